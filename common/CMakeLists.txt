@@ -1,0 +1,22 @@
+add_library(scm_common
+  camera.cc
+  features.cc
+  file_util.cc
+  image_io.cc
+  rigid3.cc
+)
+target_include_directories(scm_common PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(scm_common
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
+         opencv_core opencv_imgproc
+  PRIVATE opencv_imgcodecs opencv_features2d)
+
+scm_add_test(scm_common_camera_test SOURCES camera_test.cc
+             LIBS scm_common opencv_calib3d)
+scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)
+scm_add_test(scm_common_features_test SOURCES features_test.cc
+             LIBS scm_common scm_synth)
+scm_add_test(scm_common_image_io_test SOURCES image_io_test.cc
+             LIBS scm_common opencv_imgcodecs)
+scm_add_test(scm_common_file_util_test SOURCES file_util_test.cc
+             LIBS scm_common)

@@ -1,0 +1,63 @@
+#include "common/file_util.h"
+
+#include <sys/stat.h>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "tests/test_util.h"
+
+namespace scm {
+namespace {
+
+TEST(WriteFileAtomic, Nominal) {
+  test::TempDir dir;
+  const std::string path = dir.File("out.bin");
+  std::string data(100000, '\0');
+  for (size_t i = 0; i < data.size(); ++i) data[i] = static_cast<char>(i * 7);
+  WriteFileAtomic(path, data);
+  EXPECT_TRUE(FileExists(path));
+  EXPECT_EQ(ReadFileBytes(path), data);
+  WriteFileAtomic(path, "replaced");
+  EXPECT_EQ(ReadFileBytes(path), "replaced");
+  // No temporary files left behind.
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir.path())) {
+    (void)e;
+    ++n;
+  }
+  EXPECT_EQ(n, 1);
+}
+
+TEST(WriteFileAtomic, FailureLeavesOldFile) {
+  if (::geteuid() == 0) {
+    // Root ignores permission bits; use a folder that does not exist instead.
+    test::TempDir dir;
+    EXPECT_THROW(WriteFileAtomic(dir.File("no/such/dir/x"), "x"),
+                 std::runtime_error);
+    return;
+  }
+  test::TempDir dir;
+  const std::string path = dir.File("keep.txt");
+  WriteFileAtomic(path, "old");
+  ::chmod(dir.path().c_str(), 0555);
+  EXPECT_THROW(WriteFileAtomic(path, "new"), std::runtime_error);
+  ::chmod(dir.path().c_str(), 0755);
+  EXPECT_EQ(ReadFileBytes(path), "old");
+}
+
+TEST(WriteFileAtomic, ErrorNamesFile) {
+  test::TempDir dir;
+  const std::string path = dir.File("missing_dir/model.scm");
+  try {
+    WriteFileAtomic(path, "x");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos);
+  }
+  EXPECT_THROW(ReadFileBytes(dir.File("nothing")), std::runtime_error);
+  EXPECT_FALSE(FileExists(dir.path().string()));
+}
+
+}  // namespace
+}  // namespace scm

@@ -1,0 +1,145 @@
+#include "common/image_io.h"
+
+#include <sys/stat.h>
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+#include <stdexcept>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace scm {
+namespace {
+
+std::string LowerExtension(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  const size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash))
+    return "";
+  std::string ext = path.substr(dot + 1);
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  return ext;
+}
+
+cv::Mat ReadAnyDepth(const std::string& path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) {
+    throw std::runtime_error(path + ": image file not found");
+  }
+  if (!S_ISREG(st.st_mode)) {
+    throw std::runtime_error(path + ": not a regular file");
+  }
+  if (st.st_size == 0) {
+    throw std::runtime_error(path + ": image file is empty");
+  }
+  cv::Mat image;
+  try {
+    image = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(path + ": cannot decode image: " + e.msg);
+  }
+  if (image.empty()) {
+    throw std::runtime_error(
+        path +
+        ": cannot decode image (corrupt, truncated or unsupported "
+        "format)");
+  }
+  try {
+    return To8Bit(image);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+}
+
+}  // namespace
+
+bool HasImageExtension(const std::string& path) {
+  static const char* kExtensions[] = {"png",  "jpg",  "jpeg", "tif",
+                                      "tiff", "bmp",  "pgm",  "ppm",
+                                      "pnm",  "webp", "exr"};
+  const std::string ext = LowerExtension(path);
+  for (const char* e : kExtensions) {
+    if (ext == e) return true;
+  }
+  return false;
+}
+
+std::vector<std::string> ListImageFiles(const std::string& folder,
+                                        std::vector<std::string>* skipped) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec)) {
+    throw std::runtime_error(folder + ": not a folder (or does not exist)");
+  }
+  std::vector<std::string> images, others;
+  fs::directory_iterator it(folder, ec);
+  if (ec)
+    throw std::runtime_error(folder + ": cannot list folder: " + ec.message());
+  for (const fs::directory_entry& entry : it) {
+    if (!entry.is_regular_file(ec)) continue;
+    const std::string path = entry.path().string();
+    (HasImageExtension(path) ? images : others).push_back(path);
+  }
+  std::sort(images.begin(), images.end());
+  std::sort(others.begin(), others.end());
+  if (skipped) skipped->insert(skipped->end(), others.begin(), others.end());
+  return images;
+}
+
+cv::Mat To8Bit(const cv::Mat& image) {
+  if (image.empty()) throw std::invalid_argument("image is empty");
+  const int channels = image.channels();
+  if (channels != 1 && channels != 3 && channels != 4) {
+    throw std::invalid_argument("image has " + std::to_string(channels) +
+                                " channels; expected 1, 3 or 4");
+  }
+  cv::Mat out;
+  switch (image.depth()) {
+    case CV_8U:
+      out = image;
+      break;
+    case CV_8S:
+      image.convertTo(out, CV_8U, 1.0, 128.0);
+      break;
+    case CV_16U:
+      image.convertTo(out, CV_8U, 1.0 / 257.0);
+      break;
+    case CV_16S:
+      image.convertTo(out, CV_8U, 1.0 / 257.0, 128.0);
+      break;
+    case CV_32F:
+    case CV_64F:
+      image.convertTo(out, CV_8U, 255.0);
+      break;
+    default:
+      throw std::invalid_argument("image has an unsupported pixel depth");
+  }
+  if (channels == 4) {
+    cv::cvtColor(out, out, cv::COLOR_BGRA2BGR);
+  }
+  return out;
+}
+
+cv::Mat ToGray8(const cv::Mat& image) {
+  cv::Mat out = To8Bit(image);
+  if (out.channels() == 3) cv::cvtColor(out, out, cv::COLOR_BGR2GRAY);
+  return out;
+}
+
+cv::Mat ToBgr8(const cv::Mat& image) {
+  cv::Mat out = To8Bit(image);
+  if (out.channels() == 1) cv::cvtColor(out, out, cv::COLOR_GRAY2BGR);
+  return out;
+}
+
+cv::Mat ReadImageGray(const std::string& path) {
+  return ToGray8(ReadAnyDepth(path));
+}
+
+cv::Mat ReadImageColor(const std::string& path) {
+  return ToBgr8(ReadAnyDepth(path));
+}
+
+}  // namespace scm

@@ -1,0 +1,41 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace scm {
+
+// True when the file name has an image extension OpenCV reads (png, jpg,
+// jpeg, tif, tiff, bmp, pgm, ppm, pnm, webp, exr; case-insensitive).
+bool HasImageExtension(const std::string& path);
+
+// The image files directly inside a folder (by extension, see
+// HasImageExtension), sorted by name, as full paths. Other regular files are
+// appended to *skipped (when given); sub-folders are ignored. Throws
+// std::runtime_error naming the folder when it does not exist or cannot be
+// read.
+std::vector<std::string> ListImageFiles(const std::string& folder,
+                                        std::vector<std::string>* skipped);
+
+// Converts any OpenCV image (8- or 16-bit or float; 1, 3 or 4 channels) to
+// 8-bit. 16-bit values are scaled by 1/257 and floats in [0, 1] by 255; an
+// alpha channel is dropped. Throws std::invalid_argument for an empty image
+// or an unsupported layout.
+cv::Mat To8Bit(const cv::Mat& image);
+
+// To8Bit followed by conversion to one gray channel.
+cv::Mat ToGray8(const cv::Mat& image);
+
+// To8Bit followed by conversion to three BGR channels.
+cv::Mat ToBgr8(const cv::Mat& image);
+
+// Loads an image file as 8-bit gray (ReadImageGray) or 8-bit BGR
+// (ReadImageColor), accepting 8/16-bit, gray/colour/alpha files. Throws
+// std::runtime_error naming the file when it is missing, empty or cannot be
+// decoded.
+cv::Mat ReadImageGray(const std::string& path);
+cv::Mat ReadImageColor(const std::string& path);
+
+}  // namespace scm

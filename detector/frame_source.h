@@ -1,0 +1,36 @@
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace scm {
+
+// One input frame. When decoding failed, image is empty and error says why;
+// the caller reports it and goes on with the next frame.
+struct Frame {
+  std::string name;  // File name for images, frame index for video/camera.
+  int index = 0;     // 0-based position in the stream.
+  cv::Mat image;     // 8-bit, 1 or 3 channels, as decoded.
+  std::string error;
+};
+
+// A stream of frames from an image, a folder of images (sorted by name), a
+// video file or a camera.
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  // Fills *frame with the next frame; false at the end of the stream (a
+  // video that ends or a camera that disconnects ends it cleanly).
+  virtual bool Next(Frame* frame) = 0;
+  // What the source is, for messages ("folder x/ (36 images)").
+  virtual std::string Describe() const = 0;
+};
+
+// Opens `input`: an image file, a folder, a video file, or a camera index
+// (a non-negative integer). Throws std::runtime_error naming the input when
+// it does not exist, holds no images, or cannot be opened.
+std::unique_ptr<FrameSource> OpenFrameSource(const std::string& input);
+
+}  // namespace scm

@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The main job on the embedded default: renders a synthetic turntable set
+# (36 views) and 50 test frames (plus 10 object-free ones) with exact ground
+# truth, then builds a model and detects the object in the frames, printing
+# pose errors. Stages that are not built yet are reported as such.
+#
+#   scripts/demo.sh [OUTPUT_DIR]     (default: demo_out/)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT="${1:-demo_out}"
+scripts/setup.sh
+BUILD="${SCM_BUILD_DIR:-build}"
+SYNTH="$BUILD/tests/synth/scm-synth"
+
+echo
+echo "== 1/4 render: turntable training set (36 views, textured room) =="
+"$SYNTH" turntable --out "$OUT/turntable" --views 36 --elevations 25 --seed 1 --masks
+echo
+echo "== 2/4 render: 50 test frames (clutter, distractors, occluders) + 10 negatives =="
+"$SYNTH" frames --out "$OUT/frames" --count 50 --negatives 10 \
+  --occlusions 0,0.2,0.4,0.6 --seed 2
+
+echo
+echo "== 3/4 build a model (scm-build) =="
+if [ -x "$BUILD/builder/scm-build" ]; then
+  "$BUILD/builder/scm-build" --images "$OUT/turntable" --camera "$OUT/turntable/camera.yaml" \
+    --out "$OUT/model.scm" --workspace "$OUT/workspace" --force
+else
+  echo "not built yet: scm-build (issue 'Builder'). It will extract SIFT features,"
+  echo "run COLMAP structure-from-motion on $OUT/turntable, collapse each 3D point's"
+  echo "track into a representative descriptor and view vector, and write $OUT/model.scm."
+fi
+
+echo
+echo "== 4/4 detect and score (scm-detect) =="
+if [ -x "$BUILD/detector/scm-detect" ] && [ -f "$OUT/model.scm" ]; then
+  "$BUILD/detector/scm-detect" --model "$OUT/model.scm" --camera "$OUT/frames/camera.yaml" \
+    --input "$OUT/frames" --jsonl "$OUT/detections.jsonl"
+else
+  echo "not built yet: scm-detect (issue 'Detector'). It will match the frames in"
+  echo "$OUT/frames against the model, gate matches by view vector, estimate poses by"
+  echo "PnP-RANSAC + refinement and write $OUT/detections.jsonl; the evaluator will then"
+  echo "print rotation/translation errors against $OUT/frames/scene.json."
+fi
+echo
+echo "demo: outputs in $OUT/ (images, scene.json ground truth, camera.yaml)"

@@ -1,0 +1,9 @@
+# Test support shared by every module's tests: the seeding test main and
+# helpers. Tests link it; libraries never do.
+if(SCM_BUILD_TESTS)
+  add_library(scm_test_main STATIC test_main.cc test_util.cc)
+  target_link_libraries(scm_test_main PUBLIC scm_common GTest::gtest
+                        GTest::gmock opencv_core)
+endif()
+
+add_subdirectory(synth)

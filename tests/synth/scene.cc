@@ -1,0 +1,663 @@
+#include "tests/synth/scene.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <random>
+#include <stdexcept>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "common/file_util.h"
+
+namespace scm::synth {
+namespace {
+
+using Rng = std::mt19937;
+
+double Uniform(Rng& rng, double lo, double hi) {
+  return std::uniform_real_distribution<double>(lo, hi)(rng);
+}
+
+// One generator per image, derived from the scene seed, so an image's content
+// does not depend on how many random numbers the previous ones drew.
+Rng ImageRng(uint32_t seed, int index, uint32_t stream) {
+  std::seed_seq seq{seed, static_cast<uint32_t>(index), stream};
+  return Rng(seq);
+}
+
+Eigen::Vector3d Jitter(const Eigen::Vector3d& direction, double max_deg,
+                       Rng& rng) {
+  if (max_deg <= 0) return direction.normalized();
+  std::normal_distribution<double> n(0, 1);
+  Eigen::Vector3d axis(n(rng), n(rng), n(rng));
+  axis = axis.cross(direction);
+  if (axis.norm() < 1e-9) return direction.normalized();
+  return (AngleAxisDeg(Uniform(rng, 0, max_deg), axis) * direction)
+      .normalized();
+}
+
+Lighting MakeLighting(const Eigen::Vector3d& direction_in_cam,
+                      const RenderOptions& render, Rng& rng) {
+  Lighting l;
+  l.direction_to_light_in_cam =
+      Jitter(direction_in_cam, render.light_jitter_deg, rng);
+  const double j = render.shading_jitter;
+  l.ambient = 0.38 + Uniform(rng, -j, j + 1e-12);
+  l.diffuse = 0.7 + Uniform(rng, -j, j + 1e-12);
+  return l;
+}
+
+cv::Mat Finish(const FrameBuffer& buffer, const RenderOptions& render,
+               Rng& rng) {
+  const double gain =
+      1.0 + Uniform(rng, -render.gain_jitter, render.gain_jitter + 1e-12);
+  return FinishImage(buffer, render.blur_sigma_px, render.noise_sigma, gain,
+                     rng());
+}
+
+cv::Mat IdMask(const FrameBuffer& buffer, uint16_t id) {
+  cv::Mat mask;
+  cv::compare(buffer.ids(), cv::Scalar(id), mask, cv::CMP_EQ);
+  return mask;
+}
+
+void CheckRender(const RenderOptions& r) {
+  if (r.width < 16 || r.height < 16 || r.width > 10000 || r.height > 10000)
+    throw std::invalid_argument("render: image size must be in [16, 10000]");
+  if (!(r.focal_px > 0))
+    throw std::invalid_argument("render: focal_px must be > 0");
+  if (r.noise_sigma < 0 || r.blur_sigma_px < 0 || r.light_jitter_deg < 0 ||
+      r.gain_jitter < 0 || r.gain_jitter >= 1 || r.shading_jitter < 0 ||
+      r.shading_jitter > 0.3)
+    throw std::invalid_argument("render: noise, blur, jitter must be >= 0");
+}
+
+void CheckElevations(const std::vector<double>& e) {
+  if (e.empty())
+    throw std::invalid_argument("at least one elevation is needed");
+  for (double v : e)
+    if (!(v > -89 && v < 89))
+      throw std::invalid_argument("elevations must be in (-89, 89) degrees");
+}
+
+// Projects the corners; returns false if any is behind the camera.
+bool ProjectedBounds(const std::vector<Eigen::Vector3d>& corners,
+                     const Rigid3d& cam_from_object,
+                     const CameraIntrinsics& camera, cv::Rect2d* box) {
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const auto& c : corners) {
+    const Eigen::Vector3d p = cam_from_object * c;
+    if (p.z() < 1.0) return false;
+    const Eigen::Vector2d px = camera.ProjectIdeal(p);
+    x0 = std::min(x0, px.x());
+    y0 = std::min(y0, px.y());
+    x1 = std::max(x1, px.x());
+    y1 = std::max(y1, px.y());
+  }
+  *box = cv::Rect2d(x0, y0, x1 - x0, y1 - y0);
+  return true;
+}
+
+Scene NewScene(const std::string& layout, uint32_t seed,
+               const RenderOptions& render, const ObjectSpec& object,
+               const TexturedMesh& mesh) {
+  Scene scene;
+  scene.layout = layout;
+  scene.seed = seed;
+  scene.camera = render.Camera();
+  scene.object = object;
+  scene.object_diameter = mesh.Diameter();
+  scene.object_corners = BoundsCorners(mesh);
+  return scene;
+}
+
+// Covers `fraction` of the object's visible pixels (id 1) with a textured
+// board sliding in from a random direction: the board is the band of pixels
+// whose coordinate along the direction is below the fraction's quantile,
+// bounded across by the silhouette's extent plus a margin.
+void AddOccluder(double fraction, Rng& rng, const Texture& texture,
+                 FrameBuffer* buffer) {
+  const cv::Mat& ids = buffer->ids();
+  const double angle = Uniform(rng, 0, 2 * M_PI);
+  const double dx = std::cos(angle), dy = std::sin(angle);
+  std::vector<double> along;
+  double t_min = 1e300, t_max = -1e300;
+  for (int y = 0; y < ids.rows; ++y) {
+    const uint16_t* row = ids.ptr<uint16_t>(y);
+    for (int x = 0; x < ids.cols; ++x) {
+      if (row[x] != 1) continue;
+      along.push_back(x * dx + y * dy);
+      const double t = -x * dy + y * dx;
+      t_min = std::min(t_min, t);
+      t_max = std::max(t_max, t);
+    }
+  }
+  if (along.empty() || fraction <= 0) return;
+  std::sort(along.begin(), along.end());
+  const size_t n = along.size();
+  const size_t k = std::min(n, static_cast<size_t>(std::lround(fraction * n)));
+  const double threshold = k >= n ? along.back() + 1.0 : along[k];
+  const double margin = Uniform(rng, 10, 40);
+  const double s_start = along.front() - margin;
+  const double shade = Uniform(rng, 0.6, 1.0);
+  const double scale = Uniform(rng, 1.0, 2.0) / texture.width();
+  for (int y = 0; y < ids.rows; ++y) {
+    cv::Vec3f* color = buffer->color().ptr<cv::Vec3f>(y);
+    uint16_t* id = buffer->ids().ptr<uint16_t>(y);
+    float* depth = buffer->depth().ptr<float>(y);
+    for (int x = 0; x < ids.cols; ++x) {
+      const double s = x * dx + y * dy;
+      const double t = -x * dy + y * dx;
+      if (s >= threshold || s < s_start || t < t_min - margin ||
+          t > t_max + margin)
+        continue;
+      color[x] = texture.Sample(static_cast<float>((s - s_start) * scale),
+                                static_cast<float>((t - t_min) * scale), 0) *
+                 static_cast<float>(shade);
+      id[x] = 2;
+      depth[x] = 0;
+    }
+  }
+}
+
+void FillTruthFromBuffer(const FrameBuffer& buffer, int silhouette_pixels,
+                         ImageTruth* truth) {
+  truth->object_mask = IdMask(buffer, 1);
+  truth->visible_pixels = cv::countNonZero(truth->object_mask);
+  truth->silhouette_pixels = silhouette_pixels;
+  if (silhouette_pixels > 0) {
+    truth->visible_fraction =
+        static_cast<double>(truth->visible_pixels) / silhouette_pixels;
+    truth->occluded_fraction = 1.0 - truth->visible_fraction;
+  }
+}
+
+nlohmann::json PoseJson(const Rigid3d& pose) {
+  const Eigen::Matrix3d r = pose.RotationMatrix();
+  nlohmann::json j;
+  j["R"] = {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1),
+            r(1, 2), r(2, 0), r(2, 1), r(2, 2)};
+  j["t"] = {pose.translation.x(), pose.translation.y(), pose.translation.z()};
+  j["q_wxyz"] = {pose.rotation.w(), pose.rotation.x(), pose.rotation.y(),
+                 pose.rotation.z()};
+  return j;
+}
+
+}  // namespace
+
+void ObjectSpec::Check() const {
+  if (shape != "box" && shape != "cylinder" && shape != "obj")
+    throw std::invalid_argument(
+        "object shape must be box, cylinder or obj, got '" + shape + "'");
+  if (!(dimensions.minCoeff() > 0))
+    throw std::invalid_argument("object dimensions must be positive");
+  if (shape == "obj" && obj_path.empty())
+    throw std::invalid_argument("object shape 'obj' needs a file path");
+}
+
+TexturedMesh MakeObject(const ObjectSpec& spec) {
+  spec.Check();
+  if (spec.shape == "box") {
+    return MakeBox(spec.dimensions, spec.texture_seed, spec.texture);
+  }
+  if (spec.shape == "cylinder") {
+    return MakeCylinder(spec.dimensions.x() / 2, spec.dimensions.z(),
+                        /*segments=*/48, spec.texture_seed, spec.texture);
+  }
+  TexturedMesh mesh = LoadObj(spec.obj_path, spec.texture_seed, spec.texture);
+  NormalizeToBase(&mesh, spec.dimensions.maxCoeff());
+  return mesh;
+}
+
+std::vector<Eigen::Vector3d> BoundsCorners(const TexturedMesh& mesh) {
+  const Eigen::Vector3d lo = mesh.Min(), hi = mesh.Max();
+  std::vector<Eigen::Vector3d> corners;
+  for (int i = 0; i < 8; ++i) {
+    corners.emplace_back(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(),
+                         i & 4 ? hi.z() : lo.z());
+  }
+  return corners;
+}
+
+SilhouetteAgreement CompareMaskWithHull(
+    const cv::Mat& mask, const std::vector<Eigen::Vector2d>& points) {
+  std::vector<cv::Point2f> projected;
+  for (const auto& p : points) {
+    projected.emplace_back(static_cast<float>(p.x()),
+                           static_cast<float>(p.y()));
+  }
+  std::vector<cv::Point2f> hull;
+  cv::convexHull(projected, hull);
+  SilhouetteAgreement result;
+  for (int y = 0; y < mask.rows; ++y) {
+    const uchar* row = mask.ptr<uchar>(y);
+    for (int x = 0; x < mask.cols; ++x) {
+      const double d = cv::pointPolygonTest(hull, cv::Point2f(x, y), true);
+      if (row[x]) {
+        ++result.mask_pixels;
+        result.max_outside_px = std::max(result.max_outside_px, -d);
+      } else if (d > 0) {
+        result.max_missing_px = std::max(result.max_missing_px, d);
+      }
+    }
+  }
+  return result;
+}
+
+void RenderOptions::Check() const { CheckRender(*this); }
+
+CameraIntrinsics RenderOptions::Camera() const {
+  return CameraIntrinsics::Pinhole(width, height, focal_px);
+}
+
+void TurntableOptions::Check() const {
+  object.Check();
+  render.Check();
+  CheckElevations(elevations_deg);
+  if (num_views < 1 || num_views > 3600)
+    throw std::invalid_argument("turntable: views must be in [1, 3600]");
+  if (!(distance > 0) || !(turntable_radius > 0))
+    throw std::invalid_argument("turntable: distance and radius must be > 0");
+}
+
+void WalkaroundOptions::Check() const {
+  object.Check();
+  render.Check();
+  CheckElevations(elevations_deg);
+  if (num_views < 1 || num_views > 3600)
+    throw std::invalid_argument("walk-around: views must be in [1, 3600]");
+  if (!(distance > 0))
+    throw std::invalid_argument("walk-around: distance must be > 0");
+}
+
+void TestFramesOptions::Check() const {
+  object.Check();
+  render.Check();
+  if (num_frames < 0 || num_negatives < 0 ||
+      num_frames + num_negatives > 100000)
+    throw std::invalid_argument("frames: counts must be in [0, 100000]");
+  if (occlusions.empty())
+    throw std::invalid_argument("frames: no occlusion levels");
+  for (double o : occlusions)
+    if (!(o >= 0 && o <= 1))
+      throw std::invalid_argument(
+          "frames: occlusion fractions must be in [0, 1]");
+  if (!(min_distance > 0) || max_distance < min_distance)
+    throw std::invalid_argument("frames: bad distance range");
+  if (max_elevation_deg < min_elevation_deg || min_elevation_deg <= -89 ||
+      max_elevation_deg >= 89)
+    throw std::invalid_argument("frames: bad elevation range");
+  if (max_distractors < 0 || max_distractors > 20)
+    throw std::invalid_argument("frames: distractors must be in [0, 20]");
+}
+
+Scene RenderTurntable(const TurntableOptions& options,
+                      std::vector<cv::Mat>* images) {
+  options.Check();
+  const TexturedMesh object = MakeObject(options.object);
+  Scene scene = NewScene("turntable", options.seed, options.render,
+                         options.object, object);
+  const CameraIntrinsics& camera = scene.camera;
+  const double height = object.Max().z();
+  const Eigen::Vector3d target(0, 0, height / 2);
+
+  // The turntable (moves with the object) and the room (does not).
+  const double disk_height = 20;
+  TexturedMesh turntable = MakeCylinder(
+      options.turntable_radius, disk_height, 64, options.seed * 7919u + 11u,
+      options.textured_turntable ? TextureStyle::kChecker
+                                 : TextureStyle::kPlain,
+      512);
+  turntable.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
+                              Eigen::Vector3d(0, 0, -disk_height)));
+  TexturedMesh room;
+  room.closed = false;
+  if (options.textured_background) {
+    auto wall_texture =
+        std::make_shared<Texture>(Texture::FromImage(MakeTexture(
+            TextureStyle::kClutter, 1024, 1024, options.seed * 31u + 5u)));
+    auto floor_texture =
+        std::make_shared<Texture>(Texture::FromImage(MakeTexture(
+            TextureStyle::kNoise, 1024, 1024, options.seed * 31u + 6u)));
+    TexturedMesh wall = MakePlane(4000, 3000, 12, wall_texture, 3.0);
+    // Stand the wall up behind the turntable, facing the camera (-y).
+    wall.Transform(
+        Rigid3d(AngleAxisDeg(90, {1, 0, 0}), Eigen::Vector3d(0, 900, 1000)));
+    TexturedMesh floor = MakePlane(4000, 4000, 16, floor_texture, 4.0);
+    floor.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
+                            Eigen::Vector3d(0, 0, -disk_height)));
+    room.Append(wall);
+    room.Append(floor);
+  }
+  const cv::Vec3f plain_color(0.08f, 0.08f, 0.09f);
+  const Eigen::Vector3d light_in_world(-0.4, -0.8, 1.0);
+
+  FrameBuffer buffer(camera.width, camera.height);
+  int index = 0;
+  for (double elevation : options.elevations_deg) {
+    const double e = elevation * M_PI / 180;
+    const Eigen::Vector3d eye =
+        target +
+        options.distance * Eigen::Vector3d(0, -std::cos(e), std::sin(e));
+    const Rigid3d cam_from_world = LookAt(eye, target, {0, 0, 1});
+    for (int k = 0; k < options.num_views; ++k, ++index) {
+      Rng rng = ImageRng(options.seed, index, 1);
+      const double angle = 360.0 * k / options.num_views;
+      const Rigid3d world_from_object(AngleAxisDeg(angle, {0, 0, 1}),
+                                      Eigen::Vector3d::Zero());
+      const Rigid3d cam_from_object = cam_from_world * world_from_object;
+      const Lighting light = MakeLighting(
+          cam_from_world.rotation * light_in_world, options.render, rng);
+      buffer.Clear(plain_color);
+      if (options.textured_background) {
+        RenderMesh(room, cam_from_world, camera, light, 0, &buffer);
+      }
+      RenderMesh(turntable, cam_from_object, camera, light, 0, &buffer);
+      RenderMesh(object, cam_from_object, camera, light, 1, &buffer);
+
+      ImageTruth truth;
+      char name[32];
+      std::snprintf(name, sizeof(name), "img_%04d.png", index);
+      truth.file = name;
+      truth.cam_from_object = cam_from_object;
+      truth.elevation_deg = elevation;
+      // The camera's azimuth in the object frame is minus the table angle.
+      truth.azimuth_deg = std::fmod(360.0 - angle, 360.0);
+      truth.distance = options.distance;
+      const int silhouette = cv::countNonZero(IdMask(buffer, 1));
+      FillTruthFromBuffer(buffer, silhouette, &truth);
+      scene.images.push_back(truth);
+      images->push_back(Finish(buffer, options.render, rng));
+    }
+  }
+  return scene;
+}
+
+Scene RenderWalkaround(const WalkaroundOptions& options,
+                       std::vector<cv::Mat>* images) {
+  options.Check();
+  const TexturedMesh object = MakeObject(options.object);
+  Scene scene = NewScene("walkaround", options.seed, options.render,
+                         options.object, object);
+  const CameraIntrinsics& camera = scene.camera;
+  const Eigen::Vector3d target(0, 0, object.Max().z() / 2);
+  auto table_texture = std::make_shared<Texture>(Texture::FromImage(
+      MakeTexture(TextureStyle::kMixed, 1024, 1024, options.seed * 31u + 7u)));
+  TexturedMesh table = MakePlane(5000, 5000, 40, table_texture, 10.0);
+  const Eigen::Vector3d light_in_world(-0.3, -0.5, 1.0);
+  FrameBuffer buffer(camera.width, camera.height);
+  int index = 0;
+  for (double elevation : options.elevations_deg) {
+    const double e = elevation * M_PI / 180;
+    for (int k = 0; k < options.num_views; ++k, ++index) {
+      Rng rng = ImageRng(options.seed, index, 2);
+      const double azimuth = 360.0 * k / options.num_views;
+      const double a = azimuth * M_PI / 180;
+      const Eigen::Vector3d eye =
+          target + options.distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
+                                                      std::cos(e) * std::sin(a),
+                                                      std::sin(e));
+      const Rigid3d cam_from_object = LookAt(eye, target, {0, 0, 1});
+      const Lighting light = MakeLighting(
+          cam_from_object.rotation * light_in_world, options.render, rng);
+      buffer.Clear(cv::Vec3f(0.85f, 0.75f, 0.65f));
+      RenderMesh(table, cam_from_object, camera, light, 0, &buffer);
+      RenderMesh(object, cam_from_object, camera, light, 1, &buffer);
+      ImageTruth truth;
+      char name[32];
+      std::snprintf(name, sizeof(name), "img_%04d.png", index);
+      truth.file = name;
+      truth.cam_from_object = cam_from_object;
+      truth.elevation_deg = elevation;
+      truth.azimuth_deg = azimuth;
+      truth.distance = options.distance;
+      FillTruthFromBuffer(buffer, cv::countNonZero(IdMask(buffer, 1)), &truth);
+      scene.images.push_back(truth);
+      images->push_back(Finish(buffer, options.render, rng));
+    }
+  }
+  return scene;
+}
+
+Scene RenderTestFrames(const TestFramesOptions& options,
+                       std::vector<cv::Mat>* images) {
+  options.Check();
+  const TexturedMesh object = MakeObject(options.object);
+  Scene scene =
+      NewScene("frames", options.seed, options.render, options.object, object);
+  const CameraIntrinsics& camera = scene.camera;
+  const Eigen::Vector3d centre(0, 0, object.Max().z() / 2);
+  const double margin = 8;  // Pixels between the object and the frame edge.
+  const Texture occluder_texture = Texture::FromImage(
+      MakeTexture(TextureStyle::kLabel, 512, 512, options.seed * 31u + 9u));
+  // Distractor objects are built once (building textures costs more than
+  // rendering) and reused in random poses.
+  std::vector<TexturedMesh> distractor_pool;
+  if (options.max_distractors > 0) {
+    Rng pool_rng = ImageRng(options.seed, -1, 4);
+    for (int k = 0; k < 8; ++k) {
+      ObjectSpec spec;
+      spec.shape = k % 2 ? "box" : "cylinder";
+      spec.dimensions = {Uniform(pool_rng, 50, 150), Uniform(pool_rng, 50, 150),
+                         Uniform(pool_rng, 50, 180)};
+      if (spec.shape == "cylinder") spec.dimensions.y() = spec.dimensions.x();
+      // Seeds from a range object specs do not use by default.
+      spec.texture_seed = 1000000u + options.seed * 100u + k;
+      if (spec.texture_seed == options.object.texture_seed)
+        spec.texture_seed += 50;
+      spec.texture = k % 3 ? TextureStyle::kMixed : TextureStyle::kChecker;
+      distractor_pool.push_back(MakeObject(spec));
+    }
+  }
+  FrameBuffer buffer(camera.width, camera.height);
+  const int total = options.num_frames + options.num_negatives;
+  for (int i = 0; i < total; ++i) {
+    Rng rng = ImageRng(options.seed, i, 3);
+    const bool present = i < options.num_frames;
+    ImageTruth truth;
+    char name[32];
+    std::snprintf(name, sizeof(name), "frame_%04d.png", i);
+    truth.file = name;
+    truth.object_present = present;
+
+    if (options.clutter_background) {
+      buffer.Clear(MakeTexture(TextureStyle::kClutter, camera.width,
+                               camera.height, options.seed * 100003u + i));
+    } else {
+      buffer.Clear(cv::Vec3f(0.5f, 0.5f, 0.5f));
+    }
+
+    // A random viewpoint that keeps the whole object inside the frame.
+    Rigid3d cam_from_object;
+    cv::Rect2d object_box;
+    bool placed = false;
+    for (int attempt = 0; attempt < 200 && !placed; ++attempt) {
+      const double azimuth = Uniform(rng, 0, 360);
+      const double elevation =
+          Uniform(rng, options.min_elevation_deg, options.max_elevation_deg);
+      const double distance =
+          Uniform(rng, options.min_distance, options.max_distance);
+      const double roll =
+          Uniform(rng, -options.max_roll_deg, options.max_roll_deg);
+      const double a = azimuth * M_PI / 180, e = elevation * M_PI / 180;
+      const Eigen::Vector3d eye =
+          centre + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
+                                              std::cos(e) * std::sin(a),
+                                              std::sin(e));
+      // Aim near, not at, the centre so the object is not always centred.
+      const double spread = 0.25 * distance * camera.width / (2 * camera.fx);
+      const Eigen::Vector3d look =
+          centre + Eigen::Vector3d(Uniform(rng, -spread, spread),
+                                   Uniform(rng, -spread, spread),
+                                   Uniform(rng, -spread, spread) * 0.5);
+      const Rigid3d cam =
+          Rigid3d(AngleAxisDeg(roll, {0, 0, 1}), Eigen::Vector3d::Zero()) *
+          LookAt(eye, look, {0, 0, 1});
+      cv::Rect2d box;
+      if (!ProjectedBounds(scene.object_corners, cam, camera, &box)) continue;
+      if (box.x < margin || box.y < margin ||
+          box.br().x > camera.width - 1 - margin ||
+          box.br().y > camera.height - 1 - margin)
+        continue;
+      cam_from_object = cam;
+      object_box = box;
+      truth.azimuth_deg = azimuth;
+      truth.elevation_deg = elevation;
+      truth.distance = distance;
+      truth.roll_deg = roll;
+      placed = true;
+    }
+    if (!placed && present) {
+      throw std::runtime_error(
+          "frames: cannot fit the object inside the frame; reduce the object "
+          "size or increase the distance range");
+    }
+    truth.cam_from_object = cam_from_object;
+    const Lighting light = MakeLighting({0.2, -0.7, -1.0}, options.render, rng);
+
+    // Distractors: other textured objects that never overlap the object's
+    // projected box (so the measured occlusion is the occluder's alone).
+    const int distractors =
+        std::uniform_int_distribution<int>(0, options.max_distractors)(rng);
+    cv::Rect2d keep_out = object_box;
+    keep_out.x -= 10;
+    keep_out.y -= 10;
+    keep_out.width += 20;
+    keep_out.height += 20;
+    for (int k = 0; k < distractors; ++k) {
+      const size_t pick = std::uniform_int_distribution<size_t>(
+          0, distractor_pool.size() - 1)(rng);
+      const TexturedMesh& mesh = distractor_pool[pick];
+      const std::vector<Eigen::Vector3d> corners = BoundsCorners(mesh);
+      for (int attempt = 0; attempt < 30; ++attempt) {
+        const double depth = Uniform(rng, options.min_distance * 0.8,
+                                     options.max_distance * 1.2);
+        const Eigen::Vector2d px(Uniform(rng, 0, camera.width),
+                                 Uniform(rng, 0, camera.height));
+        std::normal_distribution<double> n(0, 1);
+        const Eigen::Quaterniond q(n(rng), n(rng), n(rng), n(rng));
+        const Rigid3d pose(q.normalized(), camera.Unproject(px) * depth);
+        cv::Rect2d box;
+        if (!ProjectedBounds(corners, pose, camera, &box)) continue;
+        if (present && (box & keep_out).area() > 0) continue;
+        RenderMesh(mesh, pose, camera, light, static_cast<uint16_t>(3 + k),
+                   &buffer);
+        ++truth.num_distractors;
+        break;
+      }
+    }
+
+    if (present) {
+      RenderMesh(object, cam_from_object, camera, light, 1, &buffer);
+      const int silhouette = cv::countNonZero(IdMask(buffer, 1));
+      truth.requested_occlusion =
+          options.occlusions[i % options.occlusions.size()];
+      AddOccluder(truth.requested_occlusion, rng, occluder_texture, &buffer);
+      FillTruthFromBuffer(buffer, silhouette, &truth);
+    } else {
+      truth.object_mask = cv::Mat::zeros(camera.height, camera.width, CV_8UC1);
+    }
+    scene.images.push_back(truth);
+    images->push_back(Finish(buffer, options.render, rng));
+  }
+  return scene;
+}
+
+nlohmann::json Scene::ToJson() const {
+  nlohmann::json j;
+  j["format"] = "siftcloud-synthetic-scene";
+  j["version"] = 1;
+  j["layout"] = layout;
+  j["seed"] = seed;
+  j["units"] = "mm";
+  j["pose_convention"] = "x_cam = R * X_object + t; R row-major";
+  j["pixel_convention"] = "centre of the top-left pixel is (0, 0)";
+  j["camera"] = {{"width", camera.width},
+                 {"height", camera.height},
+                 {"fx", camera.fx},
+                 {"fy", camera.fy},
+                 {"cx", camera.cx},
+                 {"cy", camera.cy},
+                 {"distortion", camera.distortion}};
+  nlohmann::json corners = nlohmann::json::array();
+  for (const auto& c : object_corners) corners.push_back({c.x(), c.y(), c.z()});
+  j["object"] = {
+      {"id", object.id},
+      {"name", object.name},
+      {"shape", object.shape},
+      {"dimensions",
+       {object.dimensions.x(), object.dimensions.y(), object.dimensions.z()}},
+      {"texture_seed", object.texture_seed},
+      {"texture", TextureStyleName(object.texture)},
+      {"diameter", object_diameter},
+      {"bounds_corners", corners}};
+  if (object.shape == "obj") j["object"]["obj_path"] = object.obj_path;
+  nlohmann::json list = nlohmann::json::array();
+  for (const ImageTruth& t : images) {
+    nlohmann::json e;
+    e["file"] = t.file;
+    e["object_present"] = t.object_present;
+    if (t.object_present) {
+      e["object_id"] = object.id;
+      e["cam_from_object"] = PoseJson(t.cam_from_object);
+      e["requested_occlusion"] = t.requested_occlusion;
+      e["occluded_fraction"] = t.occluded_fraction;
+      e["visible_fraction"] = t.visible_fraction;
+      e["silhouette_pixels"] = t.silhouette_pixels;
+      e["visible_pixels"] = t.visible_pixels;
+      e["azimuth_deg"] = t.azimuth_deg;
+      e["elevation_deg"] = t.elevation_deg;
+      e["distance"] = t.distance;
+      e["roll_deg"] = t.roll_deg;
+    }
+    e["num_distractors"] = t.num_distractors;
+    list.push_back(e);
+  }
+  j["images"] = list;
+  return j;
+}
+
+void WriteScene(const std::string& folder, const Scene& scene,
+                const std::vector<cv::Mat>& images, bool write_masks) {
+  namespace fs = std::filesystem;
+  if (images.size() != scene.images.size()) {
+    throw std::invalid_argument("WriteScene: images and truth differ in count");
+  }
+  std::error_code ec;
+  fs::create_directories(folder, ec);
+  if (ec)
+    throw std::runtime_error(folder +
+                             ": cannot create folder: " + ec.message());
+  if (write_masks) {
+    fs::create_directories(fs::path(folder) / "masks", ec);
+    if (ec)
+      throw std::runtime_error(folder +
+                               "/masks: cannot create folder: " + ec.message());
+  }
+  for (size_t i = 0; i < images.size(); ++i) {
+    std::vector<uchar> png;
+    if (!cv::imencode(".png", images[i], png)) {
+      throw std::runtime_error(scene.images[i].file + ": PNG encoding failed");
+    }
+    WriteFileAtomic((fs::path(folder) / scene.images[i].file).string(),
+                    std::string_view(reinterpret_cast<const char*>(png.data()),
+                                     png.size()));
+    if (write_masks && !scene.images[i].object_mask.empty()) {
+      std::vector<uchar> mask_png;
+      cv::imencode(".png", scene.images[i].object_mask, mask_png);
+      WriteFileAtomic(
+          (fs::path(folder) / "masks" / (scene.images[i].file + ".png"))
+              .string(),
+          std::string_view(reinterpret_cast<const char*>(mask_png.data()),
+                           mask_png.size()));
+    }
+  }
+  WriteCalibration((fs::path(folder) / "camera.yaml").string(), scene.camera);
+  WriteFileAtomic((fs::path(folder) / "scene.json").string(),
+                  scene.ToJson().dump(1) + "\n");
+}
+
+}  // namespace scm::synth

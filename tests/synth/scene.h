@@ -1,0 +1,161 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "common/camera.h"
+#include "common/rigid3.h"
+#include "tests/synth/mesh.h"
+#include "tests/synth/render.h"
+
+namespace scm::synth {
+
+// What object to render. Units are millimetres throughout the renderer.
+struct ObjectSpec {
+  std::string shape = "box";  // "box", "cylinder" or "obj".
+  // Box: x, y, z extents; cylinder: diameter, diameter, height. For "obj"
+  // the mesh is scaled so its largest extent is dimensions.maxCoeff().
+  Eigen::Vector3d dimensions = Eigen::Vector3d(120, 90, 160);
+  std::string obj_path;       // For shape == "obj".
+  uint32_t texture_seed = 1;  // Same seed, same textures.
+  TextureStyle texture = TextureStyle::kMixed;
+  std::string name = "box";  // Recorded in scene.json.
+  int id = 1;                // Object id recorded in scene.json.
+
+  void Check() const;
+};
+
+// Builds the mesh of an object; its frame has the base centre at the origin
+// and z up.
+TexturedMesh MakeObject(const ObjectSpec& spec);
+
+// The eight corners of the object's axis-aligned bounds, in object frame.
+std::vector<Eigen::Vector3d> BoundsCorners(const TexturedMesh& mesh);
+
+// How well a rendered silhouette agrees with the projection of the ground
+// truth: for a convex object wholly in view and unoccluded, the silhouette is
+// the convex hull of its projected corners.
+struct SilhouetteAgreement {
+  double max_outside_px =
+      0;  // Worst distance of a mask pixel outside the hull.
+  double max_missing_px = 0;  // Worst depth inside the hull of a pixel missing
+                              // from the mask.
+  int mask_pixels = 0;
+};
+SilhouetteAgreement CompareMaskWithHull(
+    const cv::Mat& mask, const std::vector<Eigen::Vector2d>& points);
+
+// Sensor and lighting options shared by all layouts.
+struct RenderOptions {
+  int width = 640;               // Pixels.
+  int height = 480;              // Pixels.
+  double focal_px = 600;         // Focal length in pixels (square pixels).
+  double noise_sigma = 2.0;      // Sensor noise, 8-bit grey levels.
+  double blur_sigma_px = 0.5;    // Optical blur, pixels (0 = none).
+  double light_jitter_deg = 25;  // Random light direction spread per image.
+  double gain_jitter = 0.1;      // Random exposure gain spread (+/-).
+  // Random spread of the ambient and diffuse light strengths (+/-).
+  double shading_jitter = 0.08;
+
+  void Check() const;
+  CameraIntrinsics Camera() const;
+};
+
+// (a) Fixed camera, object rotating on a visible turntable.
+struct TurntableOptions {
+  ObjectSpec object;
+  RenderOptions render;
+  int num_views = 36;                         // Steps per elevation.
+  std::vector<double> elevations_deg = {25};  // Camera elevations.
+  double distance = 550;                      // Camera to object centre, mm.
+  bool textured_background = true;            // Static textured wall and floor.
+  bool textured_turntable = true;  // Turntable top carries a texture.
+  double turntable_radius = 160;   // mm.
+  uint32_t seed = 1;
+
+  void Check() const;
+};
+
+// (b) Static object on a textured table, camera on a ring or hemisphere.
+struct WalkaroundOptions {
+  ObjectSpec object;
+  RenderOptions render;
+  int num_views = 36;  // Azimuth steps per elevation.
+  std::vector<double> elevations_deg = {20, 40};
+  double distance = 550;  // mm.
+  uint32_t seed = 1;
+
+  void Check() const;
+};
+
+// (c) Random test frames: cluttered backgrounds, distractors, occluders,
+// negatives.
+struct TestFramesOptions {
+  ObjectSpec object;
+  RenderOptions render;
+  int num_frames = 50;    // Frames with the object.
+  int num_negatives = 0;  // Frames without it.
+  // Requested occluded fraction of the object's silhouette, cycled over the
+  // frames (0 = no occluder).
+  std::vector<double> occlusions = {0.0};
+  double min_distance = 350, max_distance = 800;  // mm.
+  double min_elevation_deg = 5, max_elevation_deg = 70;
+  double max_roll_deg = 30;  // In-plane rotation spread (+/-).
+  int max_distractors = 3;   // Other objects per frame (0..max).
+  bool clutter_background = true;
+  uint32_t seed = 1;
+
+  void Check() const;
+};
+
+// Ground truth of one rendered image.
+struct ImageTruth {
+  std::string file;
+  bool object_present = true;
+  Rigid3d cam_from_object;
+  double requested_occlusion = 0;
+  double occluded_fraction = 0;  // Measured: hidden / silhouette pixels.
+  double visible_fraction = 0;   // Measured: visible / silhouette pixels
+                                 // (1 - occluded_fraction).
+  int silhouette_pixels = 0;     // Object pixels without occluders.
+  int visible_pixels = 0;        // Object pixels in the final image.
+  double elevation_deg = 0, azimuth_deg = 0, distance = 0, roll_deg = 0;
+  int num_distractors = 0;
+  cv::Mat object_mask;  // Visible object pixels (255), not saved
+                        // in scene.json; written as a mask file
+                        // when requested.
+};
+
+struct Scene {
+  std::string layout;
+  uint32_t seed = 0;
+  CameraIntrinsics camera;
+  ObjectSpec object;
+  double object_diameter = 0;
+  std::vector<Eigen::Vector3d> object_corners;
+  std::vector<ImageTruth> images;
+
+  nlohmann::json ToJson() const;
+};
+
+// Renders a layout into memory: images[i] and scene.images[i] correspond.
+// Progress callbacks are not needed: 640x480 frames take milliseconds.
+Scene RenderTurntable(const TurntableOptions& options,
+                      std::vector<cv::Mat>* images);
+Scene RenderWalkaround(const WalkaroundOptions& options,
+                       std::vector<cv::Mat>* images);
+Scene RenderTestFrames(const TestFramesOptions& options,
+                       std::vector<cv::Mat>* images);
+
+// Writes images (PNG), scene.json and camera.yaml (OpenCV calibration) into
+// folder (created if needed), and with write_masks a masks/ folder with
+// <image name>.png object masks (COLMAP's convention). Files are written
+// atomically. Throws std::runtime_error naming the failing path.
+void WriteScene(const std::string& folder, const Scene& scene,
+                const std::vector<cv::Mat>& images, bool write_masks);
+
+}  // namespace scm::synth

@@ -1,0 +1,235 @@
+// scm-synth: renders synthetic photo sets with exact ground truth.
+//
+//   scm-synth turntable --out DIR [--views 36] [--elevations 25,40] ...
+//   scm-synth walkaround --out DIR [--views 36] [--elevations 20,40] ...
+//   scm-synth frames --out DIR [--count 50] [--negatives 10]
+//                    [--occlusions 0,0.2,0.4] ...
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <map>
+
+#include <CLI/CLI.hpp>
+
+#include "tests/synth/scene.h"
+
+namespace {
+
+using scm::synth::ObjectSpec;
+using scm::synth::RenderOptions;
+
+struct CommonArgs {
+  std::string out;
+  std::string shape = "box";
+  std::string obj_path;
+  std::vector<double> size = {120, 90, 160};
+  uint32_t texture_seed = 1;
+  std::string texture = "mixed";
+  uint32_t seed = 1;
+  bool masks = false;
+  RenderOptions render;
+};
+
+void AddCommon(CLI::App* app, CommonArgs* a) {
+  app->add_option("--out", a->out, "Output folder (created if needed)")
+      ->required();
+  app->add_option("--object", a->shape, "Object shape: box, cylinder or obj")
+      ->check(CLI::IsMember({"box", "cylinder", "obj"}))
+      ->capture_default_str();
+  app->add_option("--obj", a->obj_path, "OBJ file for --object obj")
+      ->check(CLI::ExistingFile);
+  app->add_option("--size", a->size,
+                  "Object size in mm: x,y,z (box); diameter,diameter,height "
+                  "(cylinder); largest extent = max (obj)")
+      ->delimiter(',')
+      ->expected(3)
+      ->capture_default_str();
+  app->add_option("--texture-seed", a->texture_seed,
+                  "Seed of the object's textures (same seed, same object)")
+      ->capture_default_str();
+  app->add_option(
+         "--texture", a->texture,
+         "Object texture: mixed, checker, label, clutter, plain, noise")
+      ->check(CLI::IsMember(
+          {"mixed", "checker", "label", "clutter", "plain", "noise"}))
+      ->capture_default_str();
+  app->add_option("--seed", a->seed, "Scene seed (poses, light, noise)")
+      ->capture_default_str();
+  app->add_option("--width", a->render.width, "Image width, pixels")
+      ->capture_default_str();
+  app->add_option("--height", a->render.height, "Image height, pixels")
+      ->capture_default_str();
+  app->add_option("--focal", a->render.focal_px, "Focal length, pixels")
+      ->capture_default_str();
+  app->add_option("--noise", a->render.noise_sigma,
+                  "Sensor noise sigma, grey levels")
+      ->capture_default_str();
+  app->add_option("--blur", a->render.blur_sigma_px,
+                  "Optical blur sigma, pixels (0 = none)")
+      ->capture_default_str();
+  app->add_option("--light-jitter", a->render.light_jitter_deg,
+                  "Random light direction spread per image, degrees")
+      ->capture_default_str();
+  app->add_flag("--masks", a->masks,
+                "Also write object masks as masks/<image name>.png");
+}
+
+ObjectSpec MakeSpec(const CommonArgs& a) {
+  ObjectSpec spec;
+  spec.shape = a.shape;
+  spec.obj_path = a.obj_path;
+  spec.dimensions = Eigen::Vector3d(a.size[0], a.size[1], a.size[2]);
+  spec.texture_seed = a.texture_seed;
+  spec.texture = scm::synth::ParseTextureStyle(a.texture);
+  spec.name = a.shape;
+  return spec;
+}
+
+}  // namespace
+
+int RunSynth(int argc, char** argv) {
+  CLI::App app{
+      "scm-synth: render synthetic photo sets with exact ground truth "
+      "(images, scene.json, camera.yaml)"};
+  app.require_subcommand(1);
+
+  CommonArgs tt_args, wa_args, fr_args;
+  scm::synth::TurntableOptions tt;
+  scm::synth::WalkaroundOptions wa;
+  scm::synth::TestFramesOptions fr;
+
+  CLI::App* turntable = app.add_subcommand(
+      "turntable", "Fixed camera, object rotating on a visible turntable");
+  AddCommon(turntable, &tt_args);
+  turntable->add_option("--views", tt.num_views, "Views per elevation")
+      ->capture_default_str();
+  turntable
+      ->add_option("--elevations", tt.elevations_deg,
+                   "Camera elevations, degrees")
+      ->delimiter(',')
+      ->capture_default_str();
+  turntable->add_option("--distance", tt.distance, "Camera distance, mm")
+      ->capture_default_str();
+  bool plain_background = false, plain_turntable = false;
+  turntable->add_flag("--plain-background", plain_background,
+                      "Dark plain background instead of a textured room");
+  turntable->add_flag("--plain-turntable", plain_turntable,
+                      "Untextured turntable top");
+
+  CLI::App* walkaround = app.add_subcommand(
+      "walkaround", "Static object on a textured table, camera on a ring");
+  AddCommon(walkaround, &wa_args);
+  walkaround->add_option("--views", wa.num_views, "Views per elevation")
+      ->capture_default_str();
+  walkaround
+      ->add_option("--elevations", wa.elevations_deg,
+                   "Camera elevations, degrees")
+      ->delimiter(',')
+      ->capture_default_str();
+  walkaround->add_option("--distance", wa.distance, "Camera distance, mm")
+      ->capture_default_str();
+
+  CLI::App* frames = app.add_subcommand(
+      "frames", "Random test frames with clutter, distractors, occluders");
+  AddCommon(frames, &fr_args);
+  frames->add_option("--count", fr.num_frames, "Frames with the object")
+      ->capture_default_str();
+  frames
+      ->add_option("--negatives", fr.num_negatives, "Frames without the object")
+      ->capture_default_str();
+  frames
+      ->add_option("--occlusions", fr.occlusions,
+                   "Occluded fractions of the silhouette, cycled over frames")
+      ->delimiter(',')
+      ->capture_default_str();
+  frames->add_option("--min-distance", fr.min_distance, "mm")
+      ->capture_default_str();
+  frames->add_option("--max-distance", fr.max_distance, "mm")
+      ->capture_default_str();
+  frames->add_option("--min-elevation", fr.min_elevation_deg, "degrees")
+      ->capture_default_str();
+  frames->add_option("--max-elevation", fr.max_elevation_deg, "degrees")
+      ->capture_default_str();
+  frames
+      ->add_option("--max-roll", fr.max_roll_deg,
+                   "In-plane roll spread, degrees")
+      ->capture_default_str();
+  frames
+      ->add_option("--max-distractors", fr.max_distractors,
+                   "Distractor objects per frame")
+      ->capture_default_str();
+  bool no_clutter = false;
+  frames->add_flag("--no-clutter", no_clutter, "Plain grey background");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+
+  try {
+    const auto start = std::chrono::steady_clock::now();
+    std::vector<cv::Mat> images;
+    scm::synth::Scene scene;
+    const CommonArgs* args = nullptr;
+    if (turntable->parsed()) {
+      args = &tt_args;
+      tt.object = MakeSpec(tt_args);
+      tt.render = tt_args.render;
+      tt.seed = tt_args.seed;
+      tt.textured_background = !plain_background;
+      tt.textured_turntable = !plain_turntable;
+      scene = scm::synth::RenderTurntable(tt, &images);
+    } else if (walkaround->parsed()) {
+      args = &wa_args;
+      wa.object = MakeSpec(wa_args);
+      wa.render = wa_args.render;
+      wa.seed = wa_args.seed;
+      scene = scm::synth::RenderWalkaround(wa, &images);
+    } else {
+      args = &fr_args;
+      fr.object = MakeSpec(fr_args);
+      fr.render = fr_args.render;
+      fr.seed = fr_args.seed;
+      fr.clutter_background = !no_clutter;
+      scene = scm::synth::RenderTestFrames(fr, &images);
+    }
+    const double render_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+            .count();
+    scm::synth::WriteScene(args->out, scene, images, args->masks);
+    std::cerr << "scm-synth: " << scene.layout << ": " << images.size()
+              << " images rendered in " << render_s << " s ("
+              << (images.empty() ? 0.0 : 1000.0 * render_s / images.size())
+              << " ms each), written to " << args->out << "\n";
+    if (scene.layout == "frames") {
+      // Requested against measured occlusion, per level.
+      std::map<double, std::pair<int, double>> levels;
+      int negatives = 0;
+      for (const auto& t : scene.images) {
+        if (!t.object_present) {
+          ++negatives;
+          continue;
+        }
+        auto& level = levels[t.requested_occlusion];
+        ++level.first;
+        level.second += t.occluded_fraction;
+      }
+      std::fprintf(stderr, "  requested occlusion | frames | mean measured\n");
+      for (const auto& [requested, level] : levels) {
+        std::fprintf(stderr, "  %19.2f | %6d | %13.3f\n", requested,
+                     level.first, level.second / level.first);
+      }
+      std::fprintf(stderr, "  object-free frames: %d\n", negatives);
+    }
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "scm-synth: error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "scm-synth: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+int main(int argc, char** argv) { return RunSynth(argc, argv); }
