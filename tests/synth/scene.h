@@ -71,7 +71,7 @@ struct TurntableOptions {
   RenderOptions render;
   int num_views = 36;                         // Steps per elevation.
   std::vector<double> elevations_deg = {25};  // Camera elevations.
-  double distance = 550;                      // Camera to object centre, mm.
+  double distance = 450;                      // Camera to object centre, mm.
   bool textured_background = true;            // Static textured wall and floor.
   bool textured_turntable = true;  // Turntable top carries a texture.
   double turntable_radius = 160;   // mm.
@@ -86,7 +86,7 @@ struct WalkaroundOptions {
   RenderOptions render;
   int num_views = 36;  // Azimuth steps per elevation.
   std::vector<double> elevations_deg = {20, 40};
-  double distance = 550;  // mm.
+  double distance = 450;  // mm.
   uint32_t seed = 1;
 
   void Check() const;

@@ -97,12 +97,17 @@ void DrawShape(Rng& rng, cv::Mat* img, int size_lo, int size_hi) {
 cv::Mat Mixed(Rng& rng, int w, int h) {
   cv::Mat img = ColorField(rng, w, h, 6, 40, 220);
   const double area = static_cast<double>(w) * h;
-  const int shapes = static_cast<int>(area / 900);
-  const int size_hi = std::max(8, std::min(w, h) / 6);
-  for (int i = 0; i < shapes; ++i) DrawShape(rng, &img, 4, size_hi);
-  const int words = static_cast<int>(area / 4000);
+  // Element sizes scale with the texture so that, seen at the usual 2-4x
+  // minification, most of them stay larger than a few pixels (features that
+  // survive changes of viewpoint).
+  const int size_lo = std::max(4, std::min(w, h) / 50);
+  const int size_hi = std::max(8, std::min(w, h) / 8);
+  const int shapes = static_cast<int>(area / 500);
+  for (int i = 0; i < shapes; ++i) DrawShape(rng, &img, size_lo, size_hi);
+  const int words = static_cast<int>(area / 3000);
+  const double text_scale = std::max(0.4, std::min(w, h) / 512.0);
   for (int i = 0; i < words; ++i) {
-    DrawText(rng, &img, 0.4, 1.6, RandColor(rng));
+    DrawText(rng, &img, 0.6 * text_scale, 2.0 * text_scale, RandColor(rng));
   }
   return img;
 }

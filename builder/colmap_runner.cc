@@ -1,0 +1,179 @@
+#include "builder/colmap_runner.h"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <stdexcept>
+
+#include "common/file_util.h"
+
+extern char** environ;
+
+namespace scm {
+namespace {
+
+std::string FindInPath(const std::string& name) {
+  if (name.find('/') != std::string::npos) {
+    return ::access(name.c_str(), X_OK) == 0 ? name : "";
+  }
+  const char* path = std::getenv("PATH");
+  std::stringstream ss(path ? path : "/usr/bin:/bin");
+  std::string dir;
+  while (std::getline(ss, dir, ':')) {
+    if (dir.empty()) continue;
+    const std::string candidate = dir + "/" + name;
+    struct stat st;
+    if (::stat(candidate.c_str(), &st) == 0 && S_ISREG(st.st_mode) &&
+        ::access(candidate.c_str(), X_OK) == 0) {
+      return candidate;
+    }
+  }
+  return "";
+}
+
+// The child's environment: ours plus headless Qt.
+std::vector<std::string> ChildEnvironment() {
+  std::vector<std::string> env;
+  for (char** e = environ; *e; ++e) {
+    if (std::strncmp(*e, "QT_QPA_PLATFORM=", 16) != 0) env.emplace_back(*e);
+  }
+  env.emplace_back("QT_QPA_PLATFORM=offscreen");
+  return env;
+}
+
+// Spawns argv with stdout and stderr going to log_fd; returns the wait
+// status.
+int SpawnAndWait(const std::vector<std::string>& argv, int log_fd) {
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, log_fd, STDOUT_FILENO);
+  posix_spawn_file_actions_adddup2(&actions, log_fd, STDERR_FILENO);
+  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null",
+                                   O_RDONLY, 0);
+  std::vector<char*> args;
+  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  std::vector<std::string> env_strings = ChildEnvironment();
+  std::vector<char*> env;
+  for (auto& e : env_strings) env.push_back(e.data());
+  env.push_back(nullptr);
+  pid_t pid = 0;
+  const int rc =
+      posix_spawn(&pid, args[0], &actions, nullptr, args.data(), env.data());
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) {
+    throw std::runtime_error(argv[0] + ": cannot start: " + std::strerror(rc));
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) {
+      throw std::runtime_error(argv[0] +
+                               ": waitpid failed: " + std::strerror(errno));
+    }
+  }
+  return status;
+}
+
+std::string LastLines(const std::string& path, int n) {
+  std::ifstream in(path);
+  std::vector<std::string> lines;
+  std::string line;
+  while (std::getline(in, line)) {
+    lines.push_back(line);
+    if (static_cast<int>(lines.size()) > n) lines.erase(lines.begin());
+  }
+  std::string out;
+  for (const auto& l : lines) out += "\n    " + l;
+  return out;
+}
+
+}  // namespace
+
+std::string ParseColmapVersion(const std::string& help_output) {
+  std::smatch m;
+  static const std::regex kVersion(R"(COLMAP\s+(\d+\.\d+(\.\d+)?))");
+  if (std::regex_search(help_output, m, kVersion)) return m[1].str();
+  return "";
+}
+
+ColmapRunner::ColmapRunner(const std::string& binary) {
+  binary_ = FindInPath(binary);
+  if (binary_.empty()) {
+    throw std::runtime_error(
+        "'" + binary +
+        "' not found: install COLMAP 3.8 (Debian package 'colmap', which "
+        "scripts/setup.sh installs) or pass its path");
+  }
+  // Read the version from `colmap -h` through a temporary log.
+  char tmpl[] = "/tmp/scm_colmap_version_XXXXXX";
+  const int fd = ::mkstemp(tmpl);
+  if (fd < 0) throw std::runtime_error("cannot create a temporary file");
+  const int status = SpawnAndWait({binary_, "-h"}, fd);
+  ::close(fd);
+  std::string output;
+  try {
+    output = ReadFileBytes(tmpl);
+  } catch (...) {
+  }
+  ::unlink(tmpl);
+  (void)status;  // `colmap -h` exits 0 or 1 depending on the build.
+  version_ = ParseColmapVersion(output);
+  if (version_.empty()) {
+    throw std::runtime_error(binary_ +
+                             ": does not look like COLMAP (no version in `" +
+                             binary + " -h`)");
+  }
+  const int major = std::atoi(version_.c_str());
+  const int minor = std::atoi(version_.c_str() + version_.find('.') + 1);
+  if (major < 3 || (major == 3 && minor < 7)) {
+    throw std::runtime_error(binary_ + ": COLMAP " + version_ +
+                             " is too old; 3.8 (Debian 12) is required");
+  }
+}
+
+void ColmapRunner::Run(const std::string& command,
+                       const std::vector<std::string>& args,
+                       const std::string& log_path) const {
+  const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  if (fd < 0) {
+    throw std::runtime_error(log_path +
+                             ": cannot open log file: " + std::strerror(errno));
+  }
+  std::vector<std::string> argv = {binary_, command};
+  argv.insert(argv.end(), args.begin(), args.end());
+  std::string line = "\n$";
+  for (const auto& a : argv) line += " " + a;
+  line += "\n";
+  if (::write(fd, line.data(), line.size()) < 0) {
+    // Logging the command line is best effort.
+  }
+  int status = 0;
+  try {
+    status = SpawnAndWait(argv, fd);
+  } catch (...) {
+    ::close(fd);
+    throw;
+  }
+  ::close(fd);
+  std::string why;
+  if (WIFSIGNALED(status)) {
+    why = "was killed by signal " + std::to_string(WTERMSIG(status));
+  } else if (WIFEXITED(status) && WEXITSTATUS(status) != 0) {
+    why = "exited with status " + std::to_string(WEXITSTATUS(status));
+  }
+  if (!why.empty()) {
+    throw std::runtime_error("colmap " + command + " " + why + " (log: " +
+                             log_path + ")" + LastLines(log_path, 6));
+  }
+}
+
+}  // namespace scm

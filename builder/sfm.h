@@ -1,0 +1,68 @@
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "builder/colmap_model.h"
+#include "builder/image_set.h"
+#include "common/camera.h"
+#include "common/features.h"
+
+namespace scm {
+
+// How image pairs are chosen for matching.
+enum class PairSelection {
+  kAuto,        // Exhaustive up to exhaustive_max_images, else sequential.
+  kExhaustive,  // All pairs.
+  kSequential,  // Each image with the next `sequential_overlap` ones (in name
+                // order), wrapping around for closed turntable rings.
+};
+
+struct SfmOptions {
+  FeatureOptions features;
+  // Folder for database.db, sparse/ and colmap.log (created if needed).
+  std::string workspace;
+  std::string colmap_binary = "colmap";
+  // Threads for COLMAP (-1 = all cores).
+  int num_threads = -1;
+  PairSelection pairs = PairSelection::kAuto;
+  int exhaustive_max_images = 40;
+  int sequential_overlap = 6;
+  // When set, all images share this calibration and COLMAP keeps it fixed;
+  // otherwise COLMAP estimates one shared SIMPLE_RADIAL camera starting
+  // from a focal length of 1.2 * max(width, height).
+  std::optional<CameraIntrinsics> camera;
+  // Fewer registered images than this is a failure.
+  int min_registered_images = 3;
+
+  void Check() const;
+};
+
+struct SfmReport {
+  SfmModel model;  // The largest reconstruction.
+  int num_input_images = 0;
+  int num_registered_images = 0;
+  int64_t num_features = 0;  // Extracted over all images.
+  int num_pairs = 0;         // Pairs sent to matching.
+  int num_verified_pairs = 0;
+  double extract_s = 0, match_s = 0, map_s = 0;  // Wall times.
+  std::string colmap_version;
+  std::string log_path;
+};
+
+// The image pairs to match for n images (indices into the image list).
+std::vector<std::pair<int, int>> SelectPairs(int num_images,
+                                             const SfmOptions& options);
+
+// Features -> COLMAP database -> matching and geometric verification ->
+// mapper -> the largest model. `progress` receives one line per stage.
+// Throws std::runtime_error with a message naming likely causes when too few
+// images register.
+SfmReport RunStructureFromMotion(
+    const ImageSet& images, const SfmOptions& options,
+    const std::function<void(const std::string&)>& progress = nullptr);
+
+}  // namespace scm
