@@ -1,8 +1,10 @@
 add_library(scm_common
   camera.cc
+  crc32.cc
   features.cc
   file_util.cc
   image_io.cc
+  model.cc
   rigid3.cc
 )
 target_include_directories(scm_common PUBLIC ${PROJECT_SOURCE_DIR})
@@ -20,3 +22,4 @@ scm_add_test(scm_common_image_io_test SOURCES image_io_test.cc
              LIBS scm_common opencv_imgcodecs)
 scm_add_test(scm_common_file_util_test SOURCES file_util_test.cc
              LIBS scm_common)
+scm_add_test(scm_common_model_test SOURCES model_test.cc LIBS scm_common)

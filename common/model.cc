@@ -1,0 +1,319 @@
+#include "common/model.h"
+
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <stdexcept>
+
+#include "common/crc32.h"
+#include "common/file_util.h"
+
+namespace scm {
+namespace {
+
+// PNG-style magic: a non-ASCII first byte and CR LF / ^Z / LF catch text-mode
+// transfers and truncation to text.
+constexpr char kMagic[8] = {'\x89', 'S', 'C', 'M', '\r', '\n', '\x1a', '\n'};
+constexpr size_t kFixedHeader = 16;  // magic, version, section count
+constexpr size_t kSectionEntry = 24;  // tag, crc32, offset, size
+constexpr uint32_t kMaxSections = 32;
+constexpr size_t kPointBytes = 12;
+constexpr size_t kStatBytes = 12;
+constexpr size_t kViewBytes = 20;
+
+bool HostIsLittleEndian() {
+  const uint16_t one = 1;
+  uint8_t first;
+  std::memcpy(&first, &one, 1);
+  return first == 1;
+}
+
+template <typename T>
+void Put(std::string* out, T v) {
+  out->append(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+template <typename T>
+T Get(const char* p) {
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  return v;
+}
+
+nlohmann::json Vec3Json(const Eigen::Vector3f& v) { return {v.x(), v.y(), v.z()}; }
+
+nlohmann::json CamerasJson(const std::vector<ModelCamera>& cameras) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const ModelCamera& c : cameras) {
+    const Rigid3d& p = c.cam_from_object;
+    const CameraIntrinsics& k = c.intrinsics;
+    list.push_back({{"name", c.name},
+                    {"q_wxyz", {p.rotation.w(), p.rotation.x(), p.rotation.y(), p.rotation.z()}},
+                    {"t", {p.translation.x(), p.translation.y(), p.translation.z()}},
+                    {"width", k.width},
+                    {"height", k.height},
+                    {"fx", k.fx},
+                    {"fy", k.fy},
+                    {"cx", k.cx},
+                    {"cy", k.cy},
+                    {"distortion", k.distortion}});
+  }
+  return list;
+}
+
+class ModelError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+}  // namespace
+
+std::string DescriptorKindName(DescriptorKind kind) {
+  return kind == DescriptorKind::kRootSiftU8 ? "rootsift_u8" : "colmap_sift_u8";
+}
+
+void ObjectModel::Check() const {
+  auto fail = [](const std::string& what) { throw std::invalid_argument("model: " + what); };
+  if (stats.size() != points.size()) fail("stats and points differ in count");
+  if (static_cast<size_t>(descriptors.rows()) != views.size())
+    fail("descriptors and views differ in count");
+  for (const ModelView& v : views) {
+    if (v.point_index >= points.size()) fail("view refers to a missing point");
+    if (v.camera_index >= cameras.size()) fail("view refers to a missing camera");
+  }
+  for (const auto& p : points) {
+    if (!p.allFinite()) fail("non-finite point");
+  }
+  if (name.size() > 4096) fail("name too long");
+  feature_options.Check();
+}
+
+std::string SerializeModel(const ObjectModel& model) {
+  model.Check();
+  if (!HostIsLittleEndian()) throw std::runtime_error("model writer needs a little-endian host");
+  std::vector<std::pair<std::string, std::string>> sections;
+
+  nlohmann::json head;
+  head["name"] = model.name;
+  head["units"] = model.units;
+  head["scale_source"] = model.scale_source;
+  head["feature_options"] = FeatureOptionsToJson(model.feature_options);
+  head["descriptor_kind"] = DescriptorKindName(model.descriptor_kind);
+  head["bbox_min"] = Vec3Json(model.bbox_min);
+  head["bbox_max"] = Vec3Json(model.bbox_max);
+  head["source"] = model.source;
+  head["num_points"] = model.points.size();
+  head["num_views"] = model.views.size();
+  head["num_cameras"] = model.cameras.size();
+  sections.emplace_back("HEAD", head.dump());
+
+  std::string pnts;
+  pnts.reserve(model.points.size() * kPointBytes);
+  for (const auto& p : model.points)
+    for (int k = 0; k < 3; ++k) Put<float>(&pnts, p[k]);
+  sections.emplace_back("PNTS", std::move(pnts));
+
+  std::string stat;
+  for (const PointStats& s : model.stats) {
+    Put<uint32_t>(&stat, s.track_length);
+    Put<float>(&stat, s.reproj_error_px);
+    for (uint8_t c : s.rgb) Put<uint8_t>(&stat, c);
+    Put<uint8_t>(&stat, 0);
+  }
+  sections.emplace_back("STAT", std::move(stat));
+
+  sections.emplace_back(
+      "DESC", std::string(reinterpret_cast<const char*>(model.descriptors.data()),
+                          static_cast<size_t>(model.descriptors.size())));
+
+  std::string view;
+  for (const ModelView& v : model.views) {
+    Put<uint32_t>(&view, v.point_index);
+    for (int k = 0; k < 3; ++k) Put<float>(&view, v.direction[k]);
+    Put<uint32_t>(&view, v.camera_index);
+  }
+  sections.emplace_back("VIEW", std::move(view));
+  sections.emplace_back("CAMS", CamerasJson(model.cameras).dump());
+
+  std::string out(kMagic, sizeof(kMagic));
+  Put<uint32_t>(&out, kModelFormatVersion);
+  Put<uint32_t>(&out, static_cast<uint32_t>(sections.size()));
+  const size_t table_end = kFixedHeader + sections.size() * kSectionEntry + 4;
+  uint64_t offset = (table_end + 7) / 8 * 8;
+  std::string table;
+  for (const auto& [tag, data] : sections) {
+    table.append(tag);
+    Put<uint32_t>(&table, Crc32(data.data(), data.size()));
+    Put<uint64_t>(&table, offset);
+    Put<uint64_t>(&table, data.size());
+    offset = (offset + data.size() + 7) / 8 * 8;
+  }
+  out += table;
+  Put<uint32_t>(&out, Crc32(out.data(), out.size()));
+  for (const auto& [tag, data] : sections) {
+    out.resize((out.size() + 7) / 8 * 8, '\0');
+    out += data;
+  }
+  return out;
+}
+
+void WriteModel(const std::string& path, const ObjectModel& model) {
+  WriteFileAtomic(path, SerializeModel(model));
+}
+
+ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
+  auto fail = [&](const std::string& what) -> void {
+    throw ModelError(name + ": " + what);
+  };
+  if (!HostIsLittleEndian()) fail("model reader needs a little-endian host");
+  if (bytes.size() < kFixedHeader) {
+    if (bytes.size() >= 4 && std::memcmp(bytes.data(), kMagic, 4) != 0) {
+      fail("not a siftcloud model (wrong magic)");
+    }
+    fail("truncated: " + std::to_string(bytes.size()) + " bytes is less than a header");
+  }
+  if (std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) {
+    fail("not a siftcloud model (wrong magic)");
+  }
+  const uint32_t version = Get<uint32_t>(bytes.data() + 8);
+  if (version == 0) fail("invalid format version 0");
+  if (version > kModelFormatVersion) {
+    fail("format version " + std::to_string(version) +
+         " is newer than this program supports (" + std::to_string(kModelFormatVersion) +
+         "); update siftcloud");
+  }
+  const uint32_t num_sections = Get<uint32_t>(bytes.data() + 12);
+  if (num_sections > kMaxSections) fail("implausible section count " + std::to_string(num_sections));
+  const size_t table_end = kFixedHeader + num_sections * kSectionEntry;
+  if (bytes.size() < table_end + 4) fail("truncated in the section table");
+  if (Crc32(bytes.data(), table_end) != Get<uint32_t>(bytes.data() + table_end)) {
+    fail("bad checksum of the header and section table");
+  }
+  struct Section {
+    uint32_t crc;
+    uint64_t offset, size;
+  };
+  std::map<std::string, Section> table;
+  for (uint32_t i = 0; i < num_sections; ++i) {
+    const char* e = bytes.data() + kFixedHeader + i * kSectionEntry;
+    const std::string tag(e, 4);
+    Section s{Get<uint32_t>(e + 4), Get<uint64_t>(e + 8), Get<uint64_t>(e + 16)};
+    if (s.offset > bytes.size() || s.size > bytes.size() - s.offset) {
+      fail("truncated: section " + tag + " extends past the end of the file");
+    }
+    table[tag] = s;
+  }
+  auto section = [&](const char* tag) -> std::string_view {
+    auto it = table.find(tag);
+    if (it == table.end()) fail(std::string("missing section ") + tag);
+    const Section& s = it->second;
+    const std::string_view data(bytes.data() + s.offset, s.size);
+    if (Crc32(data.data(), data.size()) != s.crc) {
+      fail(std::string("bad checksum in section ") + tag);
+    }
+    return data;
+  };
+
+  ObjectModel model;
+  size_t num_points = 0, num_views = 0, num_cameras = 0;
+  try {
+    const std::string_view head_bytes = section("HEAD");
+    const nlohmann::json head = nlohmann::json::parse(head_bytes.begin(), head_bytes.end());
+    model.name = head.at("name").get<std::string>();
+    model.units = head.at("units").get<std::string>();
+    model.scale_source = head.at("scale_source").get<std::string>();
+    model.feature_options = FeatureOptionsFromJson(head.at("feature_options"));
+    const std::string kind = head.at("descriptor_kind").get<std::string>();
+    if (kind == "rootsift_u8") {
+      model.descriptor_kind = DescriptorKind::kRootSiftU8;
+    } else if (kind == "colmap_sift_u8") {
+      model.descriptor_kind = DescriptorKind::kColmapSiftU8;
+    } else {
+      fail("unknown descriptor kind '" + kind + "'");
+    }
+    for (int k = 0; k < 3; ++k) {
+      model.bbox_min[k] = head.at("bbox_min").at(k).get<float>();
+      model.bbox_max[k] = head.at("bbox_max").at(k).get<float>();
+    }
+    model.source = head.at("source");
+    num_points = head.at("num_points").get<size_t>();
+    num_views = head.at("num_views").get<size_t>();
+    num_cameras = head.at("num_cameras").get<size_t>();
+  } catch (const ModelError&) {
+    throw;
+  } catch (const std::exception& e) {
+    fail(std::string("bad header: ") + e.what());
+  }
+
+  // Sizes against counts, before any allocation.
+  const std::string_view pnts = section("PNTS");
+  const std::string_view stat = section("STAT");
+  const std::string_view desc = section("DESC");
+  const std::string_view view = section("VIEW");
+  if (num_points > pnts.size() / kPointBytes || pnts.size() != num_points * kPointBytes)
+    fail("section PNTS has " + std::to_string(pnts.size()) + " bytes for " +
+         std::to_string(num_points) + " points");
+  if (stat.size() != num_points * kStatBytes) fail("section STAT size does not match the point count");
+  if (num_views > desc.size() / 128 || desc.size() != num_views * 128)
+    fail("section DESC size does not match the view count");
+  if (view.size() != num_views * kViewBytes) fail("section VIEW size does not match the view count");
+
+  model.points.resize(num_points);
+  model.stats.resize(num_points);
+  for (size_t i = 0; i < num_points; ++i) {
+    for (int k = 0; k < 3; ++k) model.points[i][k] = Get<float>(pnts.data() + i * kPointBytes + 4 * k);
+    const char* s = stat.data() + i * kStatBytes;
+    model.stats[i].track_length = Get<uint32_t>(s);
+    model.stats[i].reproj_error_px = Get<float>(s + 4);
+    for (int k = 0; k < 3; ++k) model.stats[i].rgb[k] = static_cast<uint8_t>(s[8 + k]);
+  }
+  model.descriptors.resize(static_cast<Eigen::Index>(num_views), 128);
+  if (num_views > 0) std::memcpy(model.descriptors.data(), desc.data(), desc.size());
+  model.views.resize(num_views);
+  for (size_t i = 0; i < num_views; ++i) {
+    const char* v = view.data() + i * kViewBytes;
+    model.views[i].point_index = Get<uint32_t>(v);
+    for (int k = 0; k < 3; ++k) model.views[i].direction[k] = Get<float>(v + 4 + 4 * k);
+    model.views[i].camera_index = Get<uint32_t>(v + 16);
+  }
+
+  try {
+    const std::string_view cams = section("CAMS");
+    const nlohmann::json list = nlohmann::json::parse(cams.begin(), cams.end());
+    if (!list.is_array() || list.size() != num_cameras) fail("camera table size does not match the header");
+    for (const auto& c : list) {
+      ModelCamera cam;
+      cam.name = c.at("name").get<std::string>();
+      const auto q = c.at("q_wxyz").get<std::vector<double>>();
+      const auto t = c.at("t").get<std::vector<double>>();
+      if (q.size() != 4 || t.size() != 3) fail("bad camera pose in the camera table");
+      cam.cam_from_object = Rigid3d(Eigen::Quaterniond(q[0], q[1], q[2], q[3]),
+                                    Eigen::Vector3d(t[0], t[1], t[2]));
+      cam.intrinsics.width = c.at("width").get<int>();
+      cam.intrinsics.height = c.at("height").get<int>();
+      cam.intrinsics.fx = c.at("fx").get<double>();
+      cam.intrinsics.fy = c.at("fy").get<double>();
+      cam.intrinsics.cx = c.at("cx").get<double>();
+      cam.intrinsics.cy = c.at("cy").get<double>();
+      cam.intrinsics.distortion = c.at("distortion").get<std::array<double, 5>>();
+      cam.intrinsics.Check();
+      model.cameras.push_back(cam);
+    }
+  } catch (const ModelError&) {
+    throw;
+  } catch (const std::exception& e) {
+    fail(std::string("bad camera table: ") + e.what());
+  }
+  try {
+    model.Check();
+  } catch (const std::invalid_argument& e) {
+    fail(std::string("inconsistent model: ") + e.what());
+  }
+  return model;
+}
+
+ObjectModel ReadModel(const std::string& path) {
+  if (!FileExists(path)) throw std::runtime_error(path + ": model file not found");
+  return ParseModel(ReadFileBytes(path), path);
+}
+
+}  // namespace scm

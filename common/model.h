@@ -1,0 +1,87 @@
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "common/camera.h"
+#include "common/features.h"
+#include "common/rigid3.h"
+
+namespace scm {
+
+// The version this code writes; the reader accepts 1..kModelFormatVersion.
+constexpr uint32_t kModelFormatVersion = 1;
+
+// How the model's descriptors were produced, so the detector can match them
+// in their own normalization.
+enum class DescriptorKind {
+  kRootSiftU8,    // The project's extractor (common/features.h).
+  kColmapSiftU8,  // COLMAP's SIFT (also L1-root, x512, uint8) from a
+                  // workspace built elsewhere (--from-colmap).
+};
+std::string DescriptorKindName(DescriptorKind kind);
+
+// A training camera: which photo, where it was, with which intrinsics.
+struct ModelCamera {
+  std::string name;
+  Rigid3d cam_from_object;
+  CameraIntrinsics intrinsics;
+};
+
+// One representative of a 3D point: a descriptor row with the direction it
+// was seen from. A point has one or more representatives.
+struct ModelView {
+  uint32_t point_index = 0;
+  // Unit vector from the point towards the camera centre of the
+  // representative observation, in object coordinates.
+  Eigen::Vector3f direction = Eigen::Vector3f::UnitZ();
+  uint32_t camera_index = 0;  // Index into ObjectModel::cameras.
+};
+
+struct PointStats {
+  uint32_t track_length = 0;
+  float reproj_error_px = 0;
+  std::array<uint8_t, 3> rgb = {0, 0, 0};
+};
+
+// A SIFT-Cloud-Model: the object's 3D points with representative
+// descriptors and view vectors, in the object frame.
+struct ObjectModel {
+  std::string name;
+  std::string units = "unknown";       // "mm" when metric, else "unknown".
+  std::string scale_source = "sfm";    // How the scale was set.
+  FeatureOptions feature_options;
+  DescriptorKind descriptor_kind = DescriptorKind::kRootSiftU8;
+  Eigen::Vector3f bbox_min = Eigen::Vector3f::Zero();
+  Eigen::Vector3f bbox_max = Eigen::Vector3f::Zero();
+  // Free-form provenance: images, COLMAP version, builder version, date.
+  nlohmann::json source = nlohmann::json::object();
+
+  std::vector<Eigen::Vector3f> points;
+  std::vector<PointStats> stats;     // One per point.
+  DescriptorMatrix descriptors;      // One row per view.
+  std::vector<ModelView> views;      // One per descriptor row.
+  std::vector<ModelCamera> cameras;
+
+  // Throws std::invalid_argument when sizes or indices are inconsistent.
+  void Check() const;
+};
+
+// Serializes a model (see docs/model_format.md).
+std::string SerializeModel(const ObjectModel& model);
+// Writes atomically; throws std::runtime_error naming the file.
+void WriteModel(const std::string& path, const ObjectModel& model);
+
+// Parses and validates a model: magic, version, section table and its CRC,
+// each section's bounds and CRC, every size against the header's counts,
+// every index. Throws std::runtime_error starting with `name` for a bad
+// file (truncated, wrong magic, newer version, bad checksum, inconsistent).
+ObjectModel ParseModel(const std::string& bytes, const std::string& name);
+ObjectModel ReadModel(const std::string& path);
+
+}  // namespace scm

@@ -1,0 +1,165 @@
+#include "common/model.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "common/crc32.h"
+#include "common/file_util.h"
+#include "tests/test_util.h"
+
+namespace scm {
+namespace {
+
+ObjectModel SampleModel() {
+  ObjectModel m;
+  m.name = "mug";
+  m.units = "mm";
+  m.scale_source = "known-distance";
+  m.feature_options.max_num_features = 3000;
+  m.bbox_min = {-1, -2, 0};
+  m.bbox_max = {1, 2, 3};
+  m.source = {{"images", 36}, {"colmap_version", "3.8"}};
+  std::uniform_real_distribution<float> u(-1, 1);
+  auto& rng = test::TestRng();
+  for (int i = 0; i < 50; ++i) {
+    m.points.emplace_back(u(rng), u(rng), u(rng));
+    PointStats s;
+    s.track_length = 3 + i % 5;
+    s.reproj_error_px = 0.25f * (i % 4);
+    s.rgb = {static_cast<uint8_t>(i), 20, 200};
+    m.stats.push_back(s);
+  }
+  for (int c = 0; c < 3; ++c) {
+    ModelCamera cam;
+    cam.name = "img_" + std::to_string(c) + ".png";
+    cam.cam_from_object = Rigid3d(AngleAxisDeg(10.0 * c, {0, 0, 1}), Eigen::Vector3d(0, 0, 5 + c));
+    cam.intrinsics = CameraIntrinsics::Pinhole(640, 480, 600);
+    cam.intrinsics.distortion[0] = -0.1 * c;
+    m.cameras.push_back(cam);
+  }
+  m.descriptors.resize(70, 128);
+  for (int i = 0; i < 70; ++i) {
+    ModelView v;
+    v.point_index = i % 50;
+    v.direction = Eigen::Vector3f(u(rng), u(rng), u(rng)).normalized();
+    v.camera_index = i % 3;
+    m.views.push_back(v);
+    for (int k = 0; k < 128; ++k) m.descriptors(i, k) = static_cast<uint8_t>((i * 7 + k) % 256);
+  }
+  return m;
+}
+
+TEST(Crc32, KnownValue) {
+  // The standard check value of CRC-32/ISO-HDLC.
+  EXPECT_EQ(Crc32("123456789", 9), 0xCBF43926u);
+  EXPECT_EQ(Crc32("6789", 4, Crc32("12345", 5)), 0xCBF43926u);
+}
+
+TEST(Model, RoundTrip) {
+  test::TempDir dir;
+  const ObjectModel m = SampleModel();
+  WriteModel(dir.File("m.scm"), m);
+  const ObjectModel r = ReadModel(dir.File("m.scm"));
+  EXPECT_EQ(r.name, "mug");
+  EXPECT_EQ(r.units, "mm");
+  EXPECT_EQ(r.scale_source, "known-distance");
+  EXPECT_EQ(r.feature_options, m.feature_options);
+  EXPECT_EQ(r.descriptor_kind, DescriptorKind::kRootSiftU8);
+  EXPECT_EQ(r.source["images"], 36);
+  ASSERT_EQ(r.points.size(), 50u);
+  for (size_t i = 0; i < 50; ++i) {
+    EXPECT_EQ(r.points[i], m.points[i]);
+    EXPECT_EQ(r.stats[i].track_length, m.stats[i].track_length);
+    EXPECT_EQ(r.stats[i].reproj_error_px, m.stats[i].reproj_error_px);
+    EXPECT_EQ(r.stats[i].rgb, m.stats[i].rgb);
+  }
+  EXPECT_TRUE(r.descriptors == m.descriptors);
+  ASSERT_EQ(r.views.size(), 70u);
+  EXPECT_EQ(r.views[69].point_index, m.views[69].point_index);
+  EXPECT_EQ(r.views[69].direction, m.views[69].direction);
+  EXPECT_EQ(r.views[69].camera_index, m.views[69].camera_index);
+  ASSERT_EQ(r.cameras.size(), 3u);
+  EXPECT_EQ(r.cameras[2].name, "img_2.png");
+  EXPECT_THAT(r.cameras[2].cam_from_object, test::PoseNear(m.cameras[2].cam_from_object, 1e-9, 1e-12));
+  EXPECT_EQ(r.cameras[2].intrinsics.distortion[0], m.cameras[2].intrinsics.distortion[0]);
+  EXPECT_EQ(r.bbox_max, m.bbox_max);
+  // Serialization is deterministic.
+  EXPECT_EQ(SerializeModel(m), SerializeModel(r));
+}
+
+void ExpectRejected(const std::string& bytes, const std::string& fragment) {
+  try {
+    ParseModel(bytes, "x.scm");
+    ADD_FAILURE() << "accepted a bad model (" << fragment << ")";
+  } catch (const std::runtime_error& e) {
+    const std::string msg = e.what();
+    EXPECT_EQ(msg.rfind("x.scm: ", 0), 0u) << msg;
+    if (!fragment.empty()) {
+      EXPECT_NE(msg.find(fragment), std::string::npos) << msg;
+    }
+  }
+}
+
+TEST(Model, RejectsTruncation) {
+  const std::string good = SerializeModel(SampleModel());
+  // Every length short of the whole file is rejected, including each
+  // section boundary.
+  for (size_t n = 0; n < good.size(); n += (n < 400 ? 1 : 37)) {
+    ExpectRejected(good.substr(0, n), "");
+  }
+  ExpectRejected(good.substr(0, good.size() - 1), "truncated");
+}
+
+TEST(Model, RejectsFlippedBytes) {
+  const std::string good = SerializeModel(SampleModel());
+  std::uniform_int_distribution<size_t> pos(16, good.size() - 1);
+  int rejected = 0, tried = 0;
+  for (int i = 0; i < 300; ++i) {
+    std::string bad = good;
+    const size_t p = pos(test::TestRng());
+    bad[p] = static_cast<char>(bad[p] ^ 0x5A);
+    // Padding between sections carries no data; a flip there is harmless.
+    ++tried;
+    try {
+      ParseModel(bad, "x.scm");
+    } catch (const std::runtime_error&) {
+      ++rejected;
+      continue;
+    }
+    // Accepted: then the flipped byte must have been padding.
+    EXPECT_EQ(good[p], '\0') << "flip at " << p << " accepted";
+  }
+  EXPECT_GT(rejected, tried * 9 / 10);
+}
+
+TEST(Model, RejectsWrongMagicAndNewerVersion) {
+  std::string bytes = SerializeModel(SampleModel());
+  std::string wrong = bytes;
+  wrong[1] = 'X';
+  ExpectRejected(wrong, "wrong magic");
+  ExpectRejected("PK\x03\x04 a zip file, not a model at all", "wrong magic");
+  std::string newer = bytes;
+  const uint32_t v = kModelFormatVersion + 1;
+  std::memcpy(&newer[8], &v, 4);
+  ExpectRejected(newer, "newer");
+  std::string bad_table = bytes;
+  bad_table[20] ^= 1;
+  ExpectRejected(bad_table, "checksum");
+}
+
+TEST(Model, ReadErrorsNameTheFile) {
+  test::TempDir dir;
+  try {
+    ReadModel(dir.File("none.scm"));
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("none.scm"), std::string::npos);
+  }
+  ObjectModel bad = SampleModel();
+  bad.views[0].camera_index = 99;
+  EXPECT_THROW(SerializeModel(bad), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace scm
