@@ -2,15 +2,22 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
 
 add_library(scm_builder
+  build.cc
   colmap_database.cc
   colmap_model.cc
   colmap_runner.cc
   image_set.cc
+  object_frame.cc
+  ply_export.cc
   sfm.cc
+  tracks.cc
 )
 target_link_libraries(scm_builder
   PUBLIC scm_common opencv_core
   PRIVATE PkgConfig::SQLITE3 opencv_imgproc)
+
+add_executable(scm-build build_main.cc)
+target_link_libraries(scm-build PRIVATE scm_builder CLI11::CLI11)
 
 scm_add_test(scm_builder_image_set_test SOURCES image_set_test.cc
              LIBS scm_builder opencv_imgcodecs)
@@ -19,3 +26,6 @@ scm_add_test(scm_builder_colmap_database_test SOURCES colmap_database_test.cc
 scm_add_test(scm_builder_colmap_runner_test SOURCES colmap_runner_test.cc
              LIBS scm_builder)
 scm_add_test(scm_builder_sfm_test SOURCES sfm_test.cc LIBS scm_builder scm_synth)
+scm_add_test(scm_builder_build_test SOURCES build_test.cc LIBS scm_builder scm_synth)
+scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
+scm_add_test(scm_builder_object_frame_test SOURCES object_frame_test.cc LIBS scm_builder)

@@ -71,6 +71,56 @@ double SfmModel::MeanReprojectionError() const {
   return sum / points.size();
 }
 
+CameraIntrinsics ToIntrinsics(const SfmCamera& camera) {
+  CameraIntrinsics c;
+  c.width = camera.width;
+  c.height = camera.height;
+  const std::vector<double>& p = camera.params;
+  auto unsupported = [&]() {
+    return std::runtime_error(
+        "COLMAP camera model " + std::to_string(camera.model) +
+        " cannot be expressed with OpenCV's 5-coefficient model");
+  };
+  switch (camera.model) {
+    case 0:  // SIMPLE_PINHOLE f cx cy
+      c.fx = c.fy = p[0];
+      c.cx = p[1];
+      c.cy = p[2];
+      break;
+    case 1:  // PINHOLE fx fy cx cy
+      c.fx = p[0];
+      c.fy = p[1];
+      c.cx = p[2];
+      c.cy = p[3];
+      break;
+    case 2:  // SIMPLE_RADIAL f cx cy k
+    case 3:  // RADIAL f cx cy k1 k2
+      c.fx = c.fy = p[0];
+      c.cx = p[1];
+      c.cy = p[2];
+      c.distortion[0] = p[3];
+      if (camera.model == 3) c.distortion[1] = p[4];
+      break;
+    case 4:  // OPENCV fx fy cx cy k1 k2 p1 p2
+    case 6:  // FULL_OPENCV fx fy cx cy k1 k2 p1 p2 k3 k4 k5 k6
+      c.fx = p[0];
+      c.fy = p[1];
+      c.cx = p[2];
+      c.cy = p[3];
+      for (int k = 0; k < 4; ++k) c.distortion[k] = p[4 + k];
+      if (camera.model == 6) {
+        c.distortion[4] = p[8];
+        if (p[9] != 0 || p[10] != 0 || p[11] != 0) throw unsupported();
+      }
+      break;
+    default:
+      throw unsupported();
+  }
+  c.cx -= 0.5;  // COLMAP's pixel centres are at +0.5.
+  c.cy -= 0.5;
+  return c;
+}
+
 SfmModel ParseColmapBinaryModel(const std::string& cameras_bin,
                                 const std::string& images_bin,
                                 const std::string& points_bin,

@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 
+#include "common/camera.h"
 #include "common/rigid3.h"
 
 namespace scm {
@@ -53,6 +54,11 @@ struct SfmModel {
   double MeanTrackLength() const;
   double MeanReprojectionError() const;
 };
+
+// The camera in the project's model (pixel convention converted; COLMAP's
+// SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV and FULL_OPENCV
+// with k4..k6 = 0). Throws std::runtime_error for other models.
+CameraIntrinsics ToIntrinsics(const SfmCamera& camera);
 
 // Reads a COLMAP binary model folder. Every count and size is checked
 // against the bytes left in the file before anything is allocated; a

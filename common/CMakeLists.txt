@@ -13,6 +13,9 @@ target_link_libraries(scm_common
          opencv_core opencv_imgproc
   PRIVATE opencv_imgcodecs opencv_features2d)
 
+add_executable(scm-info info_main.cc)
+target_link_libraries(scm-info PRIVATE scm_common CLI11::CLI11)
+
 scm_add_test(scm_common_camera_test SOURCES camera_test.cc
              LIBS scm_common opencv_calib3d)
 scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)

@@ -21,7 +21,8 @@ uint32_t Crc32(const void* data, size_t size, uint32_t crc) {
   static const std::array<uint32_t, 256> kTable = MakeTable();
   const uint8_t* p = static_cast<const uint8_t*>(data);
   crc = ~crc;
-  for (size_t i = 0; i < size; ++i) crc = kTable[(crc ^ p[i]) & 0xFF] ^ (crc >> 8);
+  for (size_t i = 0; i < size; ++i)
+    crc = kTable[(crc ^ p[i]) & 0xFF] ^ (crc >> 8);
   return ~crc;
 }
 

@@ -14,7 +14,7 @@ namespace {
 // PNG-style magic: a non-ASCII first byte and CR LF / ^Z / LF catch text-mode
 // transfers and truncation to text.
 constexpr char kMagic[8] = {'\x89', 'S', 'C', 'M', '\r', '\n', '\x1a', '\n'};
-constexpr size_t kFixedHeader = 16;  // magic, version, section count
+constexpr size_t kFixedHeader = 16;   // magic, version, section count
 constexpr size_t kSectionEntry = 24;  // tag, crc32, offset, size
 constexpr uint32_t kMaxSections = 32;
 constexpr size_t kPointBytes = 12;
@@ -39,23 +39,27 @@ T Get(const char* p) {
   return v;
 }
 
-nlohmann::json Vec3Json(const Eigen::Vector3f& v) { return {v.x(), v.y(), v.z()}; }
+nlohmann::json Vec3Json(const Eigen::Vector3f& v) {
+  return {v.x(), v.y(), v.z()};
+}
 
 nlohmann::json CamerasJson(const std::vector<ModelCamera>& cameras) {
   nlohmann::json list = nlohmann::json::array();
   for (const ModelCamera& c : cameras) {
     const Rigid3d& p = c.cam_from_object;
     const CameraIntrinsics& k = c.intrinsics;
-    list.push_back({{"name", c.name},
-                    {"q_wxyz", {p.rotation.w(), p.rotation.x(), p.rotation.y(), p.rotation.z()}},
-                    {"t", {p.translation.x(), p.translation.y(), p.translation.z()}},
-                    {"width", k.width},
-                    {"height", k.height},
-                    {"fx", k.fx},
-                    {"fy", k.fy},
-                    {"cx", k.cx},
-                    {"cy", k.cy},
-                    {"distortion", k.distortion}});
+    list.push_back(
+        {{"name", c.name},
+         {"q_wxyz",
+          {p.rotation.w(), p.rotation.x(), p.rotation.y(), p.rotation.z()}},
+         {"t", {p.translation.x(), p.translation.y(), p.translation.z()}},
+         {"width", k.width},
+         {"height", k.height},
+         {"fx", k.fx},
+         {"fy", k.fy},
+         {"cx", k.cx},
+         {"cy", k.cy},
+         {"distortion", k.distortion}});
   }
   return list;
 }
@@ -72,13 +76,16 @@ std::string DescriptorKindName(DescriptorKind kind) {
 }
 
 void ObjectModel::Check() const {
-  auto fail = [](const std::string& what) { throw std::invalid_argument("model: " + what); };
+  auto fail = [](const std::string& what) {
+    throw std::invalid_argument("model: " + what);
+  };
   if (stats.size() != points.size()) fail("stats and points differ in count");
   if (static_cast<size_t>(descriptors.rows()) != views.size())
     fail("descriptors and views differ in count");
   for (const ModelView& v : views) {
     if (v.point_index >= points.size()) fail("view refers to a missing point");
-    if (v.camera_index >= cameras.size()) fail("view refers to a missing camera");
+    if (v.camera_index >= cameras.size())
+      fail("view refers to a missing camera");
   }
   for (const auto& p : points) {
     if (!p.allFinite()) fail("non-finite point");
@@ -89,7 +96,8 @@ void ObjectModel::Check() const {
 
 std::string SerializeModel(const ObjectModel& model) {
   model.Check();
-  if (!HostIsLittleEndian()) throw std::runtime_error("model writer needs a little-endian host");
+  if (!HostIsLittleEndian())
+    throw std::runtime_error("model writer needs a little-endian host");
   std::vector<std::pair<std::string, std::string>> sections;
 
   nlohmann::json head;
@@ -122,8 +130,9 @@ std::string SerializeModel(const ObjectModel& model) {
   sections.emplace_back("STAT", std::move(stat));
 
   sections.emplace_back(
-      "DESC", std::string(reinterpret_cast<const char*>(model.descriptors.data()),
-                          static_cast<size_t>(model.descriptors.size())));
+      "DESC",
+      std::string(reinterpret_cast<const char*>(model.descriptors.data()),
+                  static_cast<size_t>(model.descriptors.size())));
 
   std::string view;
   for (const ModelView& v : model.views) {
@@ -169,7 +178,8 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
     if (bytes.size() >= 4 && std::memcmp(bytes.data(), kMagic, 4) != 0) {
       fail("not a siftcloud model (wrong magic)");
     }
-    fail("truncated: " + std::to_string(bytes.size()) + " bytes is less than a header");
+    fail("truncated: " + std::to_string(bytes.size()) +
+         " bytes is less than a header");
   }
   if (std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) {
     fail("not a siftcloud model (wrong magic)");
@@ -178,14 +188,16 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   if (version == 0) fail("invalid format version 0");
   if (version > kModelFormatVersion) {
     fail("format version " + std::to_string(version) +
-         " is newer than this program supports (" + std::to_string(kModelFormatVersion) +
-         "); update siftcloud");
+         " is newer than this program supports (" +
+         std::to_string(kModelFormatVersion) + "); update siftcloud");
   }
   const uint32_t num_sections = Get<uint32_t>(bytes.data() + 12);
-  if (num_sections > kMaxSections) fail("implausible section count " + std::to_string(num_sections));
+  if (num_sections > kMaxSections)
+    fail("implausible section count " + std::to_string(num_sections));
   const size_t table_end = kFixedHeader + num_sections * kSectionEntry;
   if (bytes.size() < table_end + 4) fail("truncated in the section table");
-  if (Crc32(bytes.data(), table_end) != Get<uint32_t>(bytes.data() + table_end)) {
+  if (Crc32(bytes.data(), table_end) !=
+      Get<uint32_t>(bytes.data() + table_end)) {
     fail("bad checksum of the header and section table");
   }
   struct Section {
@@ -196,7 +208,8 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   for (uint32_t i = 0; i < num_sections; ++i) {
     const char* e = bytes.data() + kFixedHeader + i * kSectionEntry;
     const std::string tag(e, 4);
-    Section s{Get<uint32_t>(e + 4), Get<uint64_t>(e + 8), Get<uint64_t>(e + 16)};
+    Section s{Get<uint32_t>(e + 4), Get<uint64_t>(e + 8),
+              Get<uint64_t>(e + 16)};
     if (s.offset > bytes.size() || s.size > bytes.size() - s.offset) {
       fail("truncated: section " + tag + " extends past the end of the file");
     }
@@ -217,7 +230,8 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   size_t num_points = 0, num_views = 0, num_cameras = 0;
   try {
     const std::string_view head_bytes = section("HEAD");
-    const nlohmann::json head = nlohmann::json::parse(head_bytes.begin(), head_bytes.end());
+    const nlohmann::json head =
+        nlohmann::json::parse(head_bytes.begin(), head_bytes.end());
     model.name = head.at("name").get<std::string>();
     model.units = head.at("units").get<std::string>();
     model.scale_source = head.at("scale_source").get<std::string>();
@@ -249,43 +263,52 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   const std::string_view stat = section("STAT");
   const std::string_view desc = section("DESC");
   const std::string_view view = section("VIEW");
-  if (num_points > pnts.size() / kPointBytes || pnts.size() != num_points * kPointBytes)
+  if (num_points > pnts.size() / kPointBytes ||
+      pnts.size() != num_points * kPointBytes)
     fail("section PNTS has " + std::to_string(pnts.size()) + " bytes for " +
          std::to_string(num_points) + " points");
-  if (stat.size() != num_points * kStatBytes) fail("section STAT size does not match the point count");
+  if (stat.size() != num_points * kStatBytes)
+    fail("section STAT size does not match the point count");
   if (num_views > desc.size() / 128 || desc.size() != num_views * 128)
     fail("section DESC size does not match the view count");
-  if (view.size() != num_views * kViewBytes) fail("section VIEW size does not match the view count");
+  if (view.size() != num_views * kViewBytes)
+    fail("section VIEW size does not match the view count");
 
   model.points.resize(num_points);
   model.stats.resize(num_points);
   for (size_t i = 0; i < num_points; ++i) {
-    for (int k = 0; k < 3; ++k) model.points[i][k] = Get<float>(pnts.data() + i * kPointBytes + 4 * k);
+    for (int k = 0; k < 3; ++k)
+      model.points[i][k] = Get<float>(pnts.data() + i * kPointBytes + 4 * k);
     const char* s = stat.data() + i * kStatBytes;
     model.stats[i].track_length = Get<uint32_t>(s);
     model.stats[i].reproj_error_px = Get<float>(s + 4);
-    for (int k = 0; k < 3; ++k) model.stats[i].rgb[k] = static_cast<uint8_t>(s[8 + k]);
+    for (int k = 0; k < 3; ++k)
+      model.stats[i].rgb[k] = static_cast<uint8_t>(s[8 + k]);
   }
   model.descriptors.resize(static_cast<Eigen::Index>(num_views), 128);
-  if (num_views > 0) std::memcpy(model.descriptors.data(), desc.data(), desc.size());
+  if (num_views > 0)
+    std::memcpy(model.descriptors.data(), desc.data(), desc.size());
   model.views.resize(num_views);
   for (size_t i = 0; i < num_views; ++i) {
     const char* v = view.data() + i * kViewBytes;
     model.views[i].point_index = Get<uint32_t>(v);
-    for (int k = 0; k < 3; ++k) model.views[i].direction[k] = Get<float>(v + 4 + 4 * k);
+    for (int k = 0; k < 3; ++k)
+      model.views[i].direction[k] = Get<float>(v + 4 + 4 * k);
     model.views[i].camera_index = Get<uint32_t>(v + 16);
   }
 
   try {
     const std::string_view cams = section("CAMS");
     const nlohmann::json list = nlohmann::json::parse(cams.begin(), cams.end());
-    if (!list.is_array() || list.size() != num_cameras) fail("camera table size does not match the header");
+    if (!list.is_array() || list.size() != num_cameras)
+      fail("camera table size does not match the header");
     for (const auto& c : list) {
       ModelCamera cam;
       cam.name = c.at("name").get<std::string>();
       const auto q = c.at("q_wxyz").get<std::vector<double>>();
       const auto t = c.at("t").get<std::vector<double>>();
-      if (q.size() != 4 || t.size() != 3) fail("bad camera pose in the camera table");
+      if (q.size() != 4 || t.size() != 3)
+        fail("bad camera pose in the camera table");
       cam.cam_from_object = Rigid3d(Eigen::Quaterniond(q[0], q[1], q[2], q[3]),
                                     Eigen::Vector3d(t[0], t[1], t[2]));
       cam.intrinsics.width = c.at("width").get<int>();
@@ -294,7 +317,8 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
       cam.intrinsics.fy = c.at("fy").get<double>();
       cam.intrinsics.cx = c.at("cx").get<double>();
       cam.intrinsics.cy = c.at("cy").get<double>();
-      cam.intrinsics.distortion = c.at("distortion").get<std::array<double, 5>>();
+      cam.intrinsics.distortion =
+          c.at("distortion").get<std::array<double, 5>>();
       cam.intrinsics.Check();
       model.cameras.push_back(cam);
     }
@@ -312,7 +336,8 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
 }
 
 ObjectModel ReadModel(const std::string& path) {
-  if (!FileExists(path)) throw std::runtime_error(path + ": model file not found");
+  if (!FileExists(path))
+    throw std::runtime_error(path + ": model file not found");
   return ParseModel(ReadFileBytes(path), path);
 }
 

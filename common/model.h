@@ -53,8 +53,8 @@ struct PointStats {
 // descriptors and view vectors, in the object frame.
 struct ObjectModel {
   std::string name;
-  std::string units = "unknown";       // "mm" when metric, else "unknown".
-  std::string scale_source = "sfm";    // How the scale was set.
+  std::string units = "unknown";     // "mm" when metric, else "unknown".
+  std::string scale_source = "sfm";  // How the scale was set.
   FeatureOptions feature_options;
   DescriptorKind descriptor_kind = DescriptorKind::kRootSiftU8;
   Eigen::Vector3f bbox_min = Eigen::Vector3f::Zero();
@@ -63,9 +63,9 @@ struct ObjectModel {
   nlohmann::json source = nlohmann::json::object();
 
   std::vector<Eigen::Vector3f> points;
-  std::vector<PointStats> stats;     // One per point.
-  DescriptorMatrix descriptors;      // One row per view.
-  std::vector<ModelView> views;      // One per descriptor row.
+  std::vector<PointStats> stats;  // One per point.
+  DescriptorMatrix descriptors;   // One row per view.
+  std::vector<ModelView> views;   // One per descriptor row.
   std::vector<ModelCamera> cameras;
 
   // Throws std::invalid_argument when sizes or indices are inconsistent.

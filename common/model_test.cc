@@ -33,7 +33,8 @@ ObjectModel SampleModel() {
   for (int c = 0; c < 3; ++c) {
     ModelCamera cam;
     cam.name = "img_" + std::to_string(c) + ".png";
-    cam.cam_from_object = Rigid3d(AngleAxisDeg(10.0 * c, {0, 0, 1}), Eigen::Vector3d(0, 0, 5 + c));
+    cam.cam_from_object = Rigid3d(AngleAxisDeg(10.0 * c, {0, 0, 1}),
+                                  Eigen::Vector3d(0, 0, 5 + c));
     cam.intrinsics = CameraIntrinsics::Pinhole(640, 480, 600);
     cam.intrinsics.distortion[0] = -0.1 * c;
     m.cameras.push_back(cam);
@@ -45,7 +46,8 @@ ObjectModel SampleModel() {
     v.direction = Eigen::Vector3f(u(rng), u(rng), u(rng)).normalized();
     v.camera_index = i % 3;
     m.views.push_back(v);
-    for (int k = 0; k < 128; ++k) m.descriptors(i, k) = static_cast<uint8_t>((i * 7 + k) % 256);
+    for (int k = 0; k < 128; ++k)
+      m.descriptors(i, k) = static_cast<uint8_t>((i * 7 + k) % 256);
   }
   return m;
 }
@@ -81,8 +83,10 @@ TEST(Model, RoundTrip) {
   EXPECT_EQ(r.views[69].camera_index, m.views[69].camera_index);
   ASSERT_EQ(r.cameras.size(), 3u);
   EXPECT_EQ(r.cameras[2].name, "img_2.png");
-  EXPECT_THAT(r.cameras[2].cam_from_object, test::PoseNear(m.cameras[2].cam_from_object, 1e-9, 1e-12));
-  EXPECT_EQ(r.cameras[2].intrinsics.distortion[0], m.cameras[2].intrinsics.distortion[0]);
+  EXPECT_THAT(r.cameras[2].cam_from_object,
+              test::PoseNear(m.cameras[2].cam_from_object, 1e-9, 1e-12));
+  EXPECT_EQ(r.cameras[2].intrinsics.distortion[0],
+            m.cameras[2].intrinsics.distortion[0]);
   EXPECT_EQ(r.bbox_max, m.bbox_max);
   // Serialization is deterministic.
   EXPECT_EQ(SerializeModel(m), SerializeModel(r));

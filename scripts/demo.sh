@@ -23,12 +23,10 @@ echo "== 2/4 render: 50 test frames (clutter, distractors, occluders) + 10 negat
 echo
 echo "== 3/4 build a model (scm-build) =="
 if [ -x "$BUILD/builder/scm-build" ]; then
-  "$BUILD/builder/scm-build" --images "$OUT/turntable" --camera "$OUT/turntable/camera.yaml" \
-    --out "$OUT/model.scm" --workspace "$OUT/workspace" --force
-else
-  echo "not built yet: scm-build (issue 'Builder'). It will extract SIFT features,"
-  echo "run COLMAP structure-from-motion on $OUT/turntable, collapse each 3D point's"
-  echo "track into a representative descriptor and view vector, and write $OUT/model.scm."
+  "$BUILD/builder/scm-build" --images "$OUT/turntable" --masks "$OUT/turntable/masks" \
+    --camera "$OUT/turntable/camera.yaml" --out "$OUT/model.scm" --workspace "$OUT/workspace" \
+    --ply "$OUT/model.ply" --force
+  "$BUILD/common/scm-info" "$OUT/model.scm" | head -n 9
 fi
 
 echo

@@ -1,0 +1,224 @@
+#include "builder/build.h"
+
+#include <chrono>
+#include <ctime>
+#include <filesystem>
+#include <map>
+#include <stdexcept>
+
+#include "builder/colmap_database.h"
+#include "builder/ply_export.h"
+#include "common/camera.h"
+#include "common/file_util.h"
+
+namespace scm {
+namespace {
+
+std::string UtcNow() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+}  // namespace
+
+void BuildOptions::Check() const {
+  if (images_dir.empty()) throw std::invalid_argument("--images is required");
+  if (out.empty()) throw std::invalid_argument("--out is required");
+  tracks.Check();
+  frame.Check();
+}
+
+ObjectModel AssembleModel(const SfmModel& sfm,
+                          const TrackCollapseReport& tracks,
+                          const ObjectFrame& frame,
+                          const FeatureOptions& features,
+                          const std::string& name) {
+  ObjectModel model;
+  model.name = name;
+  model.units = frame.units;
+  model.scale_source = frame.scale_source;
+  model.feature_options = features;
+  const Sim3d& object_from_world = frame.object_from_world;
+  std::map<int64_t, uint32_t> camera_index;
+  // sfm.images is ordered by image id, which follows the sorted file names.
+  for (const auto& [id, im] : sfm.images) {
+    ModelCamera cam;
+    cam.name = im.name;
+    cam.cam_from_object =
+        object_from_world.TransformCamFromSource(im.cam_from_world);
+    cam.intrinsics = ToIntrinsics(sfm.cameras.at(im.camera_id));
+    camera_index[id] = static_cast<uint32_t>(model.cameras.size());
+    model.cameras.push_back(cam);
+  }
+  size_t num_views = 0;
+  for (const CollapsedPoint& p : tracks.points)
+    num_views += p.representatives.size();
+  model.descriptors.resize(static_cast<Eigen::Index>(num_views), 128);
+  model.bbox_min = Eigen::Vector3f::Constant(std::numeric_limits<float>::max());
+  model.bbox_max =
+      Eigen::Vector3f::Constant(std::numeric_limits<float>::lowest());
+  for (const CollapsedPoint& p : tracks.points) {
+    const uint32_t index = static_cast<uint32_t>(model.points.size());
+    const Eigen::Vector3f xyz = (object_from_world * p.xyz).cast<float>();
+    model.points.push_back(xyz);
+    model.bbox_min = model.bbox_min.cwiseMin(xyz);
+    model.bbox_max = model.bbox_max.cwiseMax(xyz);
+    PointStats s;
+    s.track_length = p.track_length;
+    s.reproj_error_px = p.reproj_error_px;
+    s.rgb = p.rgb;
+    model.stats.push_back(s);
+    for (const Representative& r : p.representatives) {
+      ModelView v;
+      v.point_index = index;
+      v.direction =
+          (object_from_world.rotation * r.direction).normalized().cast<float>();
+      v.camera_index = camera_index.at(r.image_id);
+      std::copy(
+          r.descriptor.begin(), r.descriptor.end(),
+          model.descriptors.row(static_cast<Eigen::Index>(model.views.size()))
+              .data());
+      model.views.push_back(v);
+    }
+  }
+  if (model.points.empty()) {
+    model.bbox_min = model.bbox_max = Eigen::Vector3f::Zero();
+  }
+  return model;
+}
+
+BuildReport RunBuild(const BuildOptions& options,
+                     const std::function<void(const std::string&)>& progress) {
+  namespace fs = std::filesystem;
+  options.Check();
+  const auto start = std::chrono::steady_clock::now();
+  auto say = [&](const std::string& s) {
+    if (progress) progress(s);
+  };
+  if (fs::exists(options.out) && !options.force) {
+    throw std::runtime_error(options.out +
+                             ": already exists; pass --force to overwrite it");
+  }
+  const fs::path out_dir = fs::absolute(options.out).parent_path();
+  if (!fs::is_directory(out_dir)) {
+    throw std::runtime_error(options.out + ": output folder " +
+                             out_dir.string() + " does not exist");
+  }
+  BuildReport report;
+  report.workspace =
+      options.workspace.empty()
+          ? (fs::path(options.out).replace_extension("").string() +
+             "_workspace")
+          : options.workspace;
+
+  ImageSetOptions set_options;
+  set_options.images_dir = options.images_dir;
+  set_options.masks_dir = options.masks_dir;
+  set_options.max_images = options.max_images;
+  const ImageSet set = LoadImageSet(set_options);
+  for (const std::string& s : set.skipped)
+    say("warning: skipping non-image file " + s);
+  for (const std::string& s : set.unreadable)
+    say("warning: skipping unreadable image " + s);
+  if (!options.masks_dir.empty() && !set.missing_masks.empty()) {
+    say("warning: " + std::to_string(set.missing_masks.size()) +
+        " images have no mask (first: " + set.missing_masks.front() + ")");
+  }
+  if (set.images.empty()) {
+    throw std::runtime_error(options.images_dir + ": no readable images");
+  }
+  report.num_images = static_cast<int>(set.images.size());
+  say("images: " + std::to_string(report.num_images) + " in " +
+      options.images_dir);
+
+  SfmOptions sfm_options = options.sfm;
+  sfm_options.workspace = report.workspace;
+  if (!options.camera_path.empty())
+    sfm_options.camera = ReadCalibration(options.camera_path);
+  const SfmReport sfm = RunStructureFromMotion(set, sfm_options, say);
+  report.num_features = sfm.num_features;
+  report.raw_feature_bytes = sfm.num_features * (128 + 4 * 4);
+  report.num_registered = sfm.num_registered_images;
+
+  // Descriptors of the registered images, from the database.
+  std::map<int64_t, DescriptorMatrix> descriptors;
+  {
+    ColmapDatabase db((fs::path(report.workspace) / "database.db").string());
+    std::map<std::string, int64_t> db_ids;
+    for (const ColmapImageRow& r : db.ReadImages()) db_ids[r.name] = r.image_id;
+    for (const auto& [id, im] : sfm.model.images) {
+      auto it = db_ids.find(im.name);
+      if (it == db_ids.end())
+        throw std::runtime_error("image " + im.name +
+                                 " missing from the database");
+      descriptors[id] = db.ReadDescriptors(it->second);
+    }
+  }
+  const TrackCollapseReport tracks = CollapseTracks(
+      sfm.model,
+      [&](int64_t id) -> const DescriptorMatrix& { return descriptors.at(id); },
+      options.tracks);
+  say("tracks: " + std::to_string(tracks.points.size()) + " points kept of " +
+      std::to_string(sfm.model.points.size()) +
+      " (dropped: " + std::to_string(tracks.dropped_short) + " short, " +
+      std::to_string(tracks.dropped_error) + " high error, " +
+      std::to_string(tracks.dropped_off_object) + " off object; " +
+      std::to_string(tracks.split) + " split)");
+  if (tracks.points.empty()) {
+    throw std::runtime_error("no 3D point survived the track filters; see " +
+                             sfm.log_path);
+  }
+
+  std::vector<Eigen::Vector3d> points;
+  for (const CollapsedPoint& p : tracks.points) points.push_back(p.xyz);
+  std::vector<Rigid3d> cams;
+  std::vector<std::string> names;
+  for (const auto& [id, im] : sfm.model.images) {
+    cams.push_back(im.cam_from_world);
+    names.push_back(im.name);
+  }
+  const ObjectFrame frame =
+      EstimateObjectFrame(points, cams, names, options.frame);
+  report.up_source = frame.up_source;
+
+  const std::string name =
+      options.name.empty()
+          ? fs::path(options.images_dir).lexically_normal().filename().string()
+          : options.name;
+  ObjectModel model =
+      AssembleModel(sfm.model, tracks, frame, options.sfm.features,
+                    name.empty() ? "object" : name);
+  model.source = {{"images_dir", options.images_dir},
+                  {"num_images", report.num_images},
+                  {"num_registered", report.num_registered},
+                  {"colmap_version", sfm.colmap_version},
+                  {"builder", "siftcloud scm-build"},
+                  {"created_utc", UtcNow()},
+                  {"up_axis", frame.up_source}};
+  report.num_points = static_cast<int>(model.points.size());
+  report.num_views = static_cast<int>(model.views.size());
+  double track_sum = 0, err_sum = 0;
+  for (const PointStats& s : model.stats) {
+    track_sum += s.track_length;
+    err_sum += s.reproj_error_px;
+  }
+  report.mean_track_length = track_sum / model.stats.size();
+  report.mean_reproj_error_px = err_sum / model.stats.size();
+
+  const std::string bytes = SerializeModel(model);
+  WriteFileAtomic(options.out, bytes);
+  report.model_bytes = static_cast<int64_t>(bytes.size());
+  if (!options.ply_path.empty()) WritePly(options.ply_path, model);
+  report.total_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  say("model: " + options.out + " (" + std::to_string(report.num_points) +
+      " points, " + std::to_string(report.num_views) + " descriptors, " +
+      std::to_string(report.model_bytes) + " bytes; " +
+      std::to_string(report.total_s) + " s total)");
+  return report;
+}
+
+}  // namespace scm

@@ -1,0 +1,61 @@
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "builder/object_frame.h"
+#include "builder/sfm.h"
+#include "builder/tracks.h"
+#include "common/model.h"
+
+namespace scm {
+
+struct BuildOptions {
+  std::string images_dir;
+  std::string masks_dir;    // Optional.
+  std::string camera_path;  // Optional OpenCV calibration file.
+  std::string workspace;    // Default: <out without extension>_workspace.
+  std::string out;          // The .scm file.
+  std::string name;         // Default: the images folder's name.
+  std::string ply_path;     // Optional PLY export.
+  bool force = false;       // Overwrite an existing model.
+  int max_images = 5000;
+  SfmOptions sfm;  // Its workspace, camera and features are set
+                   // from the fields above.
+  TrackCollapseOptions tracks;
+  ObjectFrameOptions frame;
+
+  void Check() const;
+};
+
+struct BuildReport {
+  int num_images = 0;
+  int num_registered = 0;
+  int64_t num_features = 0;
+  int64_t raw_feature_bytes = 0;  // Keypoints + descriptors extracted.
+  int num_points = 0;
+  int num_views = 0;
+  double mean_track_length = 0;
+  double mean_reproj_error_px = 0;
+  int64_t model_bytes = 0;
+  double total_s = 0;
+  std::string workspace;
+  std::string up_source;
+};
+
+// The whole builder: image folder -> SfM -> track collapse -> object frame
+// -> model file (atomically; never overwrites without force). Progress lines
+// go to `progress`. Throws std::runtime_error for bad input or a failed
+// stage, leaving any previous model file untouched.
+BuildReport RunBuild(const BuildOptions& options,
+                     const std::function<void(const std::string&)>& progress);
+
+// Assembles the model from the stages' results (exposed for tests).
+ObjectModel AssembleModel(const SfmModel& sfm,
+                          const TrackCollapseReport& tracks,
+                          const ObjectFrame& frame,
+                          const FeatureOptions& features,
+                          const std::string& name);
+
+}  // namespace scm

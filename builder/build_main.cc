@@ -1,0 +1,115 @@
+// scm-build: photos -> COLMAP structure-from-motion -> SIFT-Cloud-Model file.
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "builder/build.h"
+
+int RunBuildTool(int argc, char** argv) {
+  CLI::App app{
+      "scm-build: build a SIFT-Cloud-Model (.scm) of an object from photos, "
+      "using "
+      "COLMAP 3.8 structure-from-motion"};
+  scm::BuildOptions o;
+  app.add_option("--images", o.images_dir, "Folder of training photos")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  app.add_option("--out", o.out, "Model file to write (.scm)")->required();
+  app.add_option(
+         "--masks", o.masks_dir,
+         "Masks folder: <image name>.png, 0 = ignore (COLMAP's convention)")
+      ->check(CLI::ExistingDirectory);
+  app.add_option(
+         "--camera", o.camera_path,
+         "OpenCV calibration file (YAML/XML); without it COLMAP estimates one "
+         "shared camera")
+      ->check(CLI::ExistingFile);
+  app.add_option("--workspace", o.workspace,
+                 "Folder for COLMAP's database, sparse model and log "
+                 "(default: <out>_workspace next to the model)");
+  app.add_option("--name", o.name,
+                 "Object name (default: the images folder's name)");
+  app.add_flag("--force", o.force, "Overwrite an existing model file");
+  app.add_option("--ply", o.ply_path,
+                 "Also export the points as PLY (colours, view vectors)");
+  std::vector<std::string> known;
+  app.add_option(
+         "--known-distance", known,
+         "IMAGE_A IMAGE_B MM: distance between two training cameras' centres, "
+         "for a model in millimetres")
+      ->expected(3);
+  app.add_option("--max-images", o.max_images,
+                 "Refuse folders with more images")
+      ->capture_default_str();
+  app.add_option("--max-features", o.sfm.features.max_num_features,
+                 "SIFT features per image (0 = all)")
+      ->capture_default_str();
+  app.add_option("--first-octave", o.sfm.features.first_octave,
+                 "SIFT first octave (-1 upsampled, 0 native, 1 half, ...)")
+      ->capture_default_str();
+  std::string pairs = "auto";
+  app.add_option(
+         "--pairs", pairs,
+         "Pairs to match: auto (exhaustive up to 40 images, else sequential), "
+         "exhaustive, sequential")
+      ->check(CLI::IsMember({"auto", "exhaustive", "sequential"}))
+      ->capture_default_str();
+  app.add_option("--overlap", o.sfm.sequential_overlap,
+                 "Sequential matching: each image with the next N (ring wraps)")
+      ->capture_default_str();
+  app.add_option("--min-track-length", o.tracks.min_track_length,
+                 "Drop 3D points seen in fewer images")
+      ->capture_default_str();
+  app.add_option("--max-reproj-error", o.tracks.max_reproj_error_px,
+                 "Drop 3D points with a larger mean reprojection error, pixels")
+      ->capture_default_str();
+  app.add_option("--colmap", o.sfm.colmap_binary, "The colmap program")
+      ->capture_default_str();
+  app.add_option("--threads", o.sfm.num_threads,
+                 "Threads for COLMAP (-1 = all cores)")
+      ->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  o.sfm.pairs = pairs == "exhaustive"   ? scm::PairSelection::kExhaustive
+                : pairs == "sequential" ? scm::PairSelection::kSequential
+                                        : scm::PairSelection::kAuto;
+  if (!known.empty()) {
+    scm::KnownDistance kd;
+    kd.image_a = known[0];
+    kd.image_b = known[1];
+    try {
+      kd.distance = std::stod(known[2]);
+    } catch (const std::exception&) {
+      std::cerr << "scm-build: --known-distance: '" << known[2]
+                << "' is not a number\n";
+      return 2;
+    }
+    o.frame.known_distance = kd;
+  }
+  try {
+    const scm::BuildReport r = scm::RunBuild(o, [](const std::string& line) {
+      std::cerr << "scm-build: " << line << "\n";
+    });
+    std::cerr << "scm-build: done: " << r.num_registered << "/" << r.num_images
+              << " images registered, " << r.num_points
+              << " points, mean track " << r.mean_track_length
+              << ", mean reprojection error " << r.mean_reproj_error_px
+              << " px, model " << r.model_bytes << " bytes ("
+              << (r.raw_feature_bytes > 0
+                      ? 100.0 * r.model_bytes / r.raw_feature_bytes
+                      : 0)
+              << "% of the raw features)\n";
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "scm-build: error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "scm-build: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+int main(int argc, char** argv) { return RunBuildTool(argc, argv); }

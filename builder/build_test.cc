@@ -1,0 +1,119 @@
+#include "builder/build.h"
+
+#include <algorithm>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "common/file_util.h"
+#include "common/model.h"
+#include "tests/synth/scene.h"
+#include "tests/test_util.h"
+
+namespace scm {
+namespace {
+
+// Rendered 36-view turntable with a static textured room and object masks
+// -> scm-build's pipeline -> a model whose camera table matches the ground
+// truth after a similarity alignment.
+TEST(RunBuild, SyntheticTurntableEndToEnd) {
+  test::TempDir dir;
+  synth::TurntableOptions render;
+  render.num_views = 36;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderTurntable(render, &images);
+  synth::WriteScene(dir.File("images"), scene, images, /*write_masks=*/true);
+
+  BuildOptions options;
+  options.images_dir = dir.File("images");
+  options.masks_dir = dir.File("images/masks");
+  options.camera_path = dir.File("images/camera.yaml");
+  options.out = dir.File("object.scm");
+  options.ply_path = dir.File("object.ply");
+  options.sfm.features.max_num_features = 2000;
+  options.sfm.pairs = PairSelection::kSequential;
+  std::vector<std::string> progress;
+  const BuildReport report =
+      RunBuild(options, [&](const std::string& s) { progress.push_back(s); });
+  EXPECT_GE(report.num_registered, 35);
+  EXPECT_GT(report.num_points, 800);
+  EXPECT_LT(report.mean_reproj_error_px, 1.0);
+  EXPECT_GE(report.mean_track_length, 3.0);
+  EXPECT_EQ(report.up_source, "ring");
+  EXPECT_GE(progress.size(), 6u);
+
+  const ObjectModel model = ReadModel(options.out);
+  EXPECT_EQ(model.name, "images");
+  EXPECT_EQ(model.cameras.size(), static_cast<size_t>(report.num_registered));
+  EXPECT_EQ(model.feature_options, options.sfm.features);
+  for (const PointStats& s : model.stats) EXPECT_GE(s.track_length, 3u);
+
+  // Align the model's training cameras to the ground truth.
+  std::map<std::string, Rigid3d> truth;
+  for (const auto& t : scene.images) truth[t.file] = t.cam_from_object;
+  std::vector<Eigen::Vector3d> model_centres, gt_centres;
+  for (const ModelCamera& c : model.cameras) {
+    model_centres.push_back(c.cam_from_object.SourceCentreOfTarget());
+    gt_centres.push_back(truth.at(c.name).SourceCentreOfTarget());
+  }
+  const auto gt_from_model = EstimateSim3dUmeyama(model_centres, gt_centres);
+  ASSERT_TRUE(gt_from_model.has_value());
+  std::vector<double> errors;
+  for (const ModelCamera& c : model.cameras) {
+    const Rigid3d aligned =
+        gt_from_model->TransformCamFromSource(c.cam_from_object);
+    errors.push_back(
+        RotationAngleDeg(aligned.rotation, truth.at(c.name).rotation));
+  }
+  std::sort(errors.begin(), errors.end());
+  EXPECT_LT(errors[errors.size() / 2], 0.5)
+      << "median camera rotation error (deg)";
+  EXPECT_LT(AlignmentRmsError(*gt_from_model, model_centres, gt_centres),
+            0.01 * render.distance);
+  // The model's z axis is the turntable axis: the alignment's rotation maps
+  // model z onto ground-truth z (within a degree).
+  const Eigen::Vector3d z = gt_from_model->rotation * Eigen::Vector3d::UnitZ();
+  EXPECT_GT(z.z(), std::cos(M_PI / 180));
+  // The model points lie on the box (within 3% of its size).
+  int on_box = 0;
+  for (const auto& p : model.points) {
+    const Eigen::Vector3d q = *gt_from_model * p.cast<double>();
+    const Eigen::Vector3d half(60, 45, 80);
+    const Eigen::Vector3d d = (q - Eigen::Vector3d(0, 0, 80)).cwiseAbs() - half;
+    if (d.maxCoeff() < 5 && d.maxCoeff() > -5) ++on_box;
+  }
+  EXPECT_GT(on_box, static_cast<int>(model.points.size() * 0.95));
+  // The PLY export has a vertex per point.
+  const std::string ply = ReadFileBytes(options.ply_path);
+  EXPECT_NE(ply.find("element vertex " + std::to_string(model.points.size())),
+            std::string::npos);
+
+  // An existing model is never overwritten without --force.
+  const std::string before = ReadFileBytes(options.out);
+  EXPECT_THROW(RunBuild(options, nullptr), std::runtime_error);
+  EXPECT_EQ(ReadFileBytes(options.out), before);
+}
+
+TEST(RunBuild, BadInput) {
+  test::TempDir dir;
+  BuildOptions options;
+  options.images_dir = dir.File("none");
+  options.out = dir.File("x.scm");
+  EXPECT_THROW(RunBuild(options, nullptr), std::runtime_error);
+  std::filesystem::create_directory(dir.File("empty"));
+  options.images_dir = dir.File("empty");
+  try {
+    RunBuild(options, nullptr);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("no readable images"),
+              std::string::npos)
+        << e.what();
+  }
+  options.out = dir.File("no/such/dir/x.scm");
+  EXPECT_THROW(RunBuild(options, nullptr), std::runtime_error);
+  EXPECT_FALSE(FileExists(dir.File("x.scm")));
+}
+
+}  // namespace
+}  // namespace scm

@@ -1,0 +1,51 @@
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/rigid3.h"
+
+namespace scm {
+
+// A known distance between two training cameras' centres, for metric scale.
+struct KnownDistance {
+  std::string image_a;
+  std::string image_b;
+  double distance = 0;  // In `units`.
+  std::string units = "mm";
+};
+
+struct ObjectFrameOptions {
+  // Camera centres this close to a plane (smallest / largest spread of the
+  // centres) count as a ring, and its normal becomes the z axis.
+  double max_ring_flatness = 0.2;
+  std::optional<KnownDistance> known_distance;
+
+  void Check() const;
+};
+
+struct ObjectFrame {
+  Sim3d object_from_world;
+  std::string up_source;  // "ring" or "camera-up".
+  std::string units = "unknown";
+  std::string scale_source = "sfm";
+  double ring_flatness = 0;  // As measured (0 = perfectly planar).
+};
+
+// The object frame of a reconstruction: origin at the robust centre
+// (coordinate-wise median) of the object points; z along the turntable axis
+// when the cameras form a ring (the normal of the plane through their
+// centres), else along the cameras' mean up direction, pointing up in the
+// images either way; x towards the first camera, projected into the plane
+// normal to z. Scale 1 (SfM units) unless a known distance is given.
+// `camera_names[i]` names `cams_from_world[i]`. Throws std::runtime_error
+// for a known distance naming an unknown image or coincident cameras.
+ObjectFrame EstimateObjectFrame(const std::vector<Eigen::Vector3d>& points,
+                                const std::vector<Rigid3d>& cams_from_world,
+                                const std::vector<std::string>& camera_names,
+                                const ObjectFrameOptions& options);
+
+}  // namespace scm

@@ -1,0 +1,222 @@
+#include "builder/tracks.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace scm {
+namespace {
+
+// Squared distance of unit RootSIFT vectors quantized by x512.
+constexpr double kQuantScale2 = 512.0 * 512.0;
+
+int64_t SquaredDistance(const uint8_t* a, const uint8_t* b) {
+  int64_t sum = 0;
+  for (int i = 0; i < 128; ++i) {
+    const int d = static_cast<int>(a[i]) - static_cast<int>(b[i]);
+    sum += d * d;
+  }
+  return sum;
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + mid, v.end());
+  return v[mid];
+}
+
+}  // namespace
+
+void TrackCollapseOptions::Check() const {
+  if (min_track_length < 2)
+    throw std::invalid_argument("tracks: min_track_length < 2");
+  if (!(max_reproj_error_px > 0))
+    throw std::invalid_argument("tracks: max_reproj_error_px <= 0");
+  if (!(split_rms_distance > 0))
+    throw std::invalid_argument("tracks: split_rms_distance <= 0");
+  if (max_representatives < 1)
+    throw std::invalid_argument("tracks: max_representatives < 1");
+  if (min_cluster_size < 1)
+    throw std::invalid_argument("tracks: min_cluster_size < 1");
+  if (max_centre_distance_ratio < 0)
+    throw std::invalid_argument("tracks: ratio < 0");
+}
+
+int DescriptorMedoid(const std::vector<const uint8_t*>& rows) {
+  if (rows.empty()) throw std::invalid_argument("DescriptorMedoid: no rows");
+  int best = 0;
+  int64_t best_sum = std::numeric_limits<int64_t>::max();
+  for (size_t i = 0; i < rows.size(); ++i) {
+    int64_t sum = 0;
+    for (size_t j = 0; j < rows.size(); ++j) {
+      if (i != j) sum += SquaredDistance(rows[i], rows[j]);
+    }
+    if (sum < best_sum) {
+      best_sum = sum;
+      best = static_cast<int>(i);
+    }
+  }
+  return best;
+}
+
+std::vector<int> DescriptorKMedoids(const std::vector<const uint8_t*>& rows,
+                                    const TrackCollapseOptions& options,
+                                    std::vector<int>* assignment) {
+  const int n = static_cast<int>(rows.size());
+  const double limit2 =
+      options.split_rms_distance * options.split_rms_distance * kQuantScale2;
+  std::vector<int64_t> dist(static_cast<size_t>(n) * n);
+  for (int i = 0; i < n; ++i)
+    for (int j = i; j < n; ++j)
+      dist[i * n + j] = dist[j * n + i] =
+          i == j ? 0 : SquaredDistance(rows[i], rows[j]);
+
+  std::vector<int> medoids = {DescriptorMedoid(rows)};
+  assignment->assign(n, 0);
+  auto within_limit = [&](const std::vector<int>& meds,
+                          const std::vector<int>& assign) {
+    for (size_t c = 0; c < meds.size(); ++c) {
+      double sum = 0;
+      int count = 0;
+      for (int i = 0; i < n; ++i) {
+        if (assign[i] == static_cast<int>(c)) {
+          sum += dist[i * n + meds[c]];
+          ++count;
+        }
+      }
+      if (count > 0 && sum / count > limit2) return false;
+    }
+    return true;
+  };
+  if (within_limit(medoids, *assignment)) return medoids;
+  const int max_k = std::min(options.max_representatives,
+                             n / std::max(1, options.min_cluster_size));
+  for (int k = 2; k <= max_k; ++k) {
+    std::vector<int> meds = medoids;
+    // Farthest-point seeding for the new cluster.
+    int far = 0;
+    int64_t far_d = -1;
+    for (int i = 0; i < n; ++i) {
+      int64_t d = std::numeric_limits<int64_t>::max();
+      for (int m : meds) d = std::min(d, dist[i * n + m]);
+      if (d > far_d) {
+        far_d = d;
+        far = i;
+      }
+    }
+    meds.push_back(far);
+    std::vector<int> assign(n, 0);
+    for (int iter = 0; iter < 20; ++iter) {
+      for (int i = 0; i < n; ++i) {
+        int best = 0;
+        for (int c = 1; c < k; ++c)
+          if (dist[i * n + meds[c]] < dist[i * n + meds[best]]) best = c;
+        assign[i] = best;
+      }
+      bool changed = false;
+      for (int c = 0; c < k; ++c) {
+        int best = meds[c];
+        int64_t best_sum = std::numeric_limits<int64_t>::max();
+        for (int i = 0; i < n; ++i) {
+          if (assign[i] != c) continue;
+          int64_t sum = 0;
+          for (int j = 0; j < n; ++j)
+            if (assign[j] == c) sum += dist[i * n + j];
+          if (sum < best_sum) {
+            best_sum = sum;
+            best = i;
+          }
+        }
+        changed = changed || best != meds[c];
+        meds[c] = best;
+      }
+      if (!changed) break;
+    }
+    // Clusters too small to trust stop the split.
+    std::vector<int> sizes(k, 0);
+    for (int a : assign) ++sizes[a];
+    if (*std::min_element(sizes.begin(), sizes.end()) <
+        options.min_cluster_size)
+      break;
+    medoids = meds;
+    *assignment = assign;
+    if (within_limit(meds, assign)) break;
+  }
+  return medoids;
+}
+
+TrackCollapseReport CollapseTracks(
+    const SfmModel& model,
+    const std::function<const DescriptorMatrix&(int64_t)>& descriptors_of,
+    const TrackCollapseOptions& options) {
+  options.Check();
+  TrackCollapseReport report;
+  // Robust centre (coordinate-wise median) and median distance from it.
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  double max_distance = std::numeric_limits<double>::infinity();
+  if (options.max_centre_distance_ratio > 0 && !model.points.empty()) {
+    std::vector<double> coords[3];
+    for (const auto& [id, p] : model.points)
+      for (int k = 0; k < 3; ++k) coords[k].push_back(p.xyz[k]);
+    for (int k = 0; k < 3; ++k) centre[k] = Median(coords[k]);
+    std::vector<double> d;
+    for (const auto& [id, p] : model.points)
+      d.push_back((p.xyz - centre).norm());
+    max_distance = options.max_centre_distance_ratio * Median(d);
+  }
+  std::map<int64_t, Eigen::Vector3d> centres;
+  for (const auto& [id, im] : model.images)
+    centres[id] = im.cam_from_world.SourceCentreOfTarget();
+
+  for (const auto& [id, p] : model.points) {
+    if (static_cast<int>(p.track.size()) < options.min_track_length) {
+      ++report.dropped_short;
+      continue;
+    }
+    if (p.error > options.max_reproj_error_px) {
+      ++report.dropped_error;
+      continue;
+    }
+    if ((p.xyz - centre).norm() > max_distance) {
+      ++report.dropped_off_object;
+      continue;
+    }
+    std::vector<const uint8_t*> rows;
+    std::vector<int64_t> images;
+    for (const SfmTrackElement& e : p.track) {
+      const DescriptorMatrix& d = descriptors_of(e.image_id);
+      if (e.point2D_idx >= static_cast<uint32_t>(d.rows())) {
+        throw std::runtime_error(
+            "track of point " + std::to_string(id) +
+            " refers to a feature missing from the database");
+      }
+      rows.push_back(d.row(e.point2D_idx).data());
+      images.push_back(e.image_id);
+    }
+    std::vector<int> assignment;
+    const std::vector<int> medoids =
+        DescriptorKMedoids(rows, options, &assignment);
+    CollapsedPoint out;
+    out.point3D_id = id;
+    out.xyz = p.xyz;
+    out.track_length = static_cast<uint32_t>(p.track.size());
+    out.reproj_error_px = static_cast<float>(p.error);
+    out.rgb = p.rgb;
+    for (size_t c = 0; c < medoids.size(); ++c) {
+      Representative r;
+      std::copy(rows[medoids[c]], rows[medoids[c]] + 128, r.descriptor.begin());
+      r.image_id = images[medoids[c]];
+      r.direction = (centres.at(r.image_id) - p.xyz).normalized();
+      r.cluster_size =
+          static_cast<int>(std::count(assignment.begin(), assignment.end(), c));
+      out.representatives.push_back(r);
+    }
+    if (out.representatives.size() > 1) ++report.split;
+    report.points.push_back(std::move(out));
+  }
+  return report;
+}
+
+}  // namespace scm

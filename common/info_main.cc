@@ -1,0 +1,97 @@
+// scm-info: header, counts and camera table of a SIFT-Cloud-Model file.
+#include <cstdio>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "common/model.h"
+
+namespace {
+
+nlohmann::json ModelJson(const scm::ObjectModel& m, const std::string& path) {
+  nlohmann::json j;
+  j["file"] = path;
+  j["format_version"] = scm::kModelFormatVersion;
+  j["name"] = m.name;
+  j["units"] = m.units;
+  j["scale_source"] = m.scale_source;
+  j["descriptor_kind"] = scm::DescriptorKindName(m.descriptor_kind);
+  j["feature_options"] = scm::FeatureOptionsToJson(m.feature_options);
+  j["bbox_min"] = {m.bbox_min.x(), m.bbox_min.y(), m.bbox_min.z()};
+  j["bbox_max"] = {m.bbox_max.x(), m.bbox_max.y(), m.bbox_max.z()};
+  j["source"] = m.source;
+  j["num_points"] = m.points.size();
+  j["num_descriptors"] = m.views.size();
+  j["num_cameras"] = m.cameras.size();
+  nlohmann::json cams = nlohmann::json::array();
+  for (const auto& c : m.cameras) {
+    const Eigen::Matrix3d r = c.cam_from_object.RotationMatrix();
+    const Eigen::Vector3d& t = c.cam_from_object.translation;
+    cams.push_back({{"name", c.name},
+                    {"cam_from_object",
+                     {{"R",
+                       {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2),
+                        r(2, 0), r(2, 1), r(2, 2)}},
+                      {"t", {t.x(), t.y(), t.z()}}}},
+                    {"width", c.intrinsics.width},
+                    {"height", c.intrinsics.height},
+                    {"fx", c.intrinsics.fx},
+                    {"fy", c.intrinsics.fy},
+                    {"cx", c.intrinsics.cx},
+                    {"cy", c.intrinsics.cy},
+                    {"distortion", c.intrinsics.distortion}});
+  }
+  j["cameras"] = cams;
+  return j;
+}
+
+}  // namespace
+
+int RunInfo(int argc, char** argv) {
+  CLI::App app{
+      "scm-info: print a SIFT-Cloud-Model's header, counts and camera table"};
+  std::string path;
+  bool json = false;
+  app.add_option("model", path, "Model file (.scm)")->required();
+  app.add_flag("--json", json, "Print JSON instead of text");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  try {
+    const scm::ObjectModel m = scm::ReadModel(path);
+    if (json) {
+      std::cout << ModelJson(m, path).dump(2) << "\n";
+      return 0;
+    }
+    std::printf("%s: siftcloud model, format %u\n", path.c_str(),
+                scm::kModelFormatVersion);
+    std::printf("  name:         %s\n", m.name.c_str());
+    std::printf("  units:        %s (%s)\n", m.units.c_str(),
+                m.scale_source.c_str());
+    std::printf("  descriptors:  %s\n",
+                scm::DescriptorKindName(m.descriptor_kind).c_str());
+    std::printf(
+        "  points:       %zu\n  descriptors:  %zu\n  cameras:      %zu\n",
+        m.points.size(), m.views.size(), m.cameras.size());
+    std::printf("  bounding box: [%.4g %.4g %.4g] .. [%.4g %.4g %.4g]\n",
+                m.bbox_min.x(), m.bbox_min.y(), m.bbox_min.z(), m.bbox_max.x(),
+                m.bbox_max.y(), m.bbox_max.z());
+    std::printf("  features:     %s\n",
+                scm::FeatureOptionsToJson(m.feature_options).dump().c_str());
+    std::printf("  source:       %s\n", m.source.dump().c_str());
+    std::printf("  cameras (name, camera centre in object frame, fx):\n");
+    for (const auto& c : m.cameras) {
+      const Eigen::Vector3d centre = c.cam_from_object.SourceCentreOfTarget();
+      std::printf("    %-24s % .4g % .4g % .4g  fx %.1f\n", c.name.c_str(),
+                  centre.x(), centre.y(), centre.z(), c.intrinsics.fx);
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "scm-info: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+int main(int argc, char** argv) { return RunInfo(argc, argv); }
