@@ -29,3 +29,5 @@ scm_add_test(scm_builder_sfm_test SOURCES sfm_test.cc LIBS scm_builder scm_synth
 scm_add_test(scm_builder_build_test SOURCES build_test.cc LIBS scm_builder scm_synth)
 scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_object_frame_test SOURCES object_frame_test.cc LIBS scm_builder)
+scm_add_test(scm_builder_build_real_data_test SOURCES build_real_data_test.cc
+             LIBS scm_builder)

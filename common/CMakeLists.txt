@@ -3,6 +3,7 @@ add_library(scm_common
   crc32.cc
   features.cc
   file_util.cc
+  ground_truth.cc
   image_io.cc
   model.cc
   rigid3.cc
@@ -26,3 +27,4 @@ scm_add_test(scm_common_image_io_test SOURCES image_io_test.cc
 scm_add_test(scm_common_file_util_test SOURCES file_util_test.cc
              LIBS scm_common)
 scm_add_test(scm_common_model_test SOURCES model_test.cc LIBS scm_common)
+scm_add_test(scm_common_ground_truth_test SOURCES ground_truth_test.cc LIBS scm_common)

@@ -1,0 +1,110 @@
+// The builder on real photographs from ../shared/data (skipped where the
+// data is absent). Thresholds from the builder issue.
+#include <algorithm>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "builder/build.h"
+#include "common/ground_truth.h"
+#include "common/model.h"
+#include "tests/test_util.h"
+
+namespace scm {
+namespace {
+
+const std::string kData = "../shared/data/";
+
+struct CameraAgreement {
+  int matched = 0;
+  double median_centre_error = 0;  // In ground-truth units.
+  double median_rotation_deg = 0;
+  double median_distance = 0;  // Camera to object centre, GT units.
+};
+
+// Aligns the model's camera centres to the ground truth by a similarity.
+CameraAgreement CompareCameras(const ObjectModel& model,
+                               const GroundTruthCameras& truth) {
+  std::vector<Eigen::Vector3d> model_centres, gt_centres;
+  std::vector<const ModelCamera*> cams;
+  std::vector<const GroundTruthCamera*> gts;
+  for (const ModelCamera& c : model.cameras) {
+    const GroundTruthCamera* gt = truth.Find(c.name);
+    if (!gt) continue;
+    model_centres.push_back(c.cam_from_object.SourceCentreOfTarget());
+    gt_centres.push_back(gt->cam_from_world.SourceCentreOfTarget());
+    cams.push_back(&c);
+    gts.push_back(gt);
+  }
+  CameraAgreement a;
+  a.matched = static_cast<int>(cams.size());
+  const auto gt_from_model = EstimateSim3dUmeyama(model_centres, gt_centres);
+  if (!gt_from_model) return a;
+  const Eigen::Vector3d object_centre =
+      *gt_from_model * Eigen::Vector3d::Zero();
+  std::vector<double> centre_err, rot_err, dist;
+  for (size_t i = 0; i < cams.size(); ++i) {
+    centre_err.push_back(
+        (*gt_from_model * model_centres[i] - gt_centres[i]).norm());
+    const Rigid3d aligned =
+        gt_from_model->TransformCamFromSource(cams[i]->cam_from_object);
+    rot_err.push_back(
+        RotationAngleDeg(aligned.rotation, gts[i]->cam_from_world.rotation));
+    dist.push_back((gt_centres[i] - object_centre).norm());
+  }
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  a.median_centre_error = median(centre_err);
+  a.median_rotation_deg = median(rot_err);
+  a.median_distance = median(dist);
+  return a;
+}
+
+TEST(RunBuildRealData, SquirrelTurntable) {
+  const std::string dir = kData + "squirrel_turntable";
+  if (!std::filesystem::exists(dir)) GTEST_SKIP() << dir << " not present";
+  test::TempDir tmp;
+  BuildOptions options;
+  options.images_dir = dir + "/images";
+  options.out = tmp.File("squirrel.scm");
+  const BuildReport report = RunBuild(options, nullptr);
+  EXPECT_GE(report.num_registered, 34) << "of 36";
+  EXPECT_EQ(report.up_source, "ring");
+  const ObjectModel model = ReadModel(options.out);
+  const CameraAgreement a =
+      CompareCameras(model, ReadCamsTxt(dir + "/cams.txt"));
+  EXPECT_GE(a.matched, 34);
+  // The nominal turntable calibration is itself approximate: report the
+  // figure, and check it is of the right order.
+  std::cerr << "squirrel_turntable: median camera centre error "
+            << 100 * a.median_centre_error / a.median_distance
+            << "% of the camera-object distance; median rotation error "
+            << a.median_rotation_deg << " deg\n";
+  EXPECT_LT(a.median_centre_error, 0.05 * a.median_distance);
+}
+
+TEST(RunBuildRealData, DtuScan37) {
+  const std::string dir = kData + "dtu_scan37";
+  if (!std::filesystem::exists(dir)) GTEST_SKIP() << dir << " not present";
+  test::TempDir tmp;
+  BuildOptions options;
+  options.images_dir = dir + "/images";
+  options.out = tmp.File("dtu.scm");
+  const BuildReport report = RunBuild(options, nullptr);
+  EXPECT_GE(report.num_registered, 45) << "of 49";
+  const ObjectModel model = ReadModel(options.out);
+  const CameraAgreement a =
+      CompareCameras(model, ReadCamsTxt(dir + "/cams.txt"));
+  EXPECT_GE(a.matched, 45);
+  std::cerr << "dtu_scan37: median camera centre error "
+            << a.median_centre_error
+            << " mm = " << 100 * a.median_centre_error / a.median_distance
+            << "% of the camera-object distance; median rotation error "
+            << a.median_rotation_deg << " deg\n";
+  EXPECT_LT(a.median_centre_error, 0.01 * a.median_distance);
+}
+
+}  // namespace
+}  // namespace scm
