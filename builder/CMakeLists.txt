@@ -10,6 +10,7 @@ add_library(scm_builder
   object_frame.cc
   ply_export.cc
   sfm.cc
+  static_background.cc
   tracks.cc
 )
 target_link_libraries(scm_builder
@@ -31,3 +32,5 @@ scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_object_frame_test SOURCES object_frame_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_build_real_data_test SOURCES build_real_data_test.cc
              LIBS scm_builder)
+scm_add_test(scm_builder_static_background_test SOURCES static_background_test.cc
+             LIBS scm_builder scm_synth opencv_imgproc)

@@ -57,6 +57,11 @@ int RunBuildTool(int argc, char** argv) {
   app.add_option("--overlap", o.sfm.sequential_overlap,
                  "Sequential matching: each image with the next N (ring wraps)")
       ->capture_default_str();
+  bool keep_static = false;
+  app.add_flag("--keep-static", keep_static,
+               "Keep features that stay at the same pixel in many photos (by "
+               "default they "
+               "are dropped when a fixed-camera turntable is detected)");
   app.add_option("--min-track-length", o.tracks.min_track_length,
                  "Drop 3D points seen in fewer images")
       ->capture_default_str();
@@ -73,6 +78,7 @@ int RunBuildTool(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  o.sfm.static_background.enabled = !keep_static;
   o.sfm.pairs = pairs == "exhaustive"   ? scm::PairSelection::kExhaustive
                 : pairs == "sequential" ? scm::PairSelection::kSequential
                                         : scm::PairSelection::kAuto;

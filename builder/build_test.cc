@@ -13,6 +13,30 @@
 namespace scm {
 namespace {
 
+// The model's training cameras aligned to the ground truth by a similarity
+// fit of camera centres: the fit, and the median rotation error in degrees.
+std::pair<Sim3d, double> AlignToTruth(const ObjectModel& model,
+                                      const synth::Scene& scene) {
+  std::map<std::string, Rigid3d> truth;
+  for (const auto& t : scene.images) truth[t.file] = t.cam_from_object;
+  std::vector<Eigen::Vector3d> model_centres, gt_centres;
+  for (const ModelCamera& c : model.cameras) {
+    model_centres.push_back(c.cam_from_object.SourceCentreOfTarget());
+    gt_centres.push_back(truth.at(c.name).SourceCentreOfTarget());
+  }
+  const auto gt_from_model = EstimateSim3dUmeyama(model_centres, gt_centres);
+  if (!gt_from_model) return {Sim3d(), 180.0};
+  std::vector<double> errors;
+  for (const ModelCamera& c : model.cameras) {
+    const Rigid3d aligned =
+        gt_from_model->TransformCamFromSource(c.cam_from_object);
+    errors.push_back(
+        RotationAngleDeg(aligned.rotation, truth.at(c.name).rotation));
+  }
+  std::sort(errors.begin(), errors.end());
+  return {*gt_from_model, errors[errors.size() / 2]};
+}
+
 // Rendered 36-view turntable with a static textured room and object masks
 // -> scm-build's pipeline -> a model whose camera table matches the ground
 // truth after a similarity alignment.
@@ -48,26 +72,17 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
   EXPECT_EQ(model.feature_options, options.sfm.features);
   for (const PointStats& s : model.stats) EXPECT_GE(s.track_length, 3u);
 
-  // Align the model's training cameras to the ground truth.
-  std::map<std::string, Rigid3d> truth;
-  for (const auto& t : scene.images) truth[t.file] = t.cam_from_object;
+  const auto [gt_from_model_value, median_rotation_deg] =
+      AlignToTruth(model, scene);
+  const Sim3d* gt_from_model = &gt_from_model_value;
+  EXPECT_LT(median_rotation_deg, 0.5) << "median camera rotation error (deg)";
   std::vector<Eigen::Vector3d> model_centres, gt_centres;
   for (const ModelCamera& c : model.cameras) {
     model_centres.push_back(c.cam_from_object.SourceCentreOfTarget());
-    gt_centres.push_back(truth.at(c.name).SourceCentreOfTarget());
+    for (const auto& t : scene.images)
+      if (t.file == c.name)
+        gt_centres.push_back(t.cam_from_object.SourceCentreOfTarget());
   }
-  const auto gt_from_model = EstimateSim3dUmeyama(model_centres, gt_centres);
-  ASSERT_TRUE(gt_from_model.has_value());
-  std::vector<double> errors;
-  for (const ModelCamera& c : model.cameras) {
-    const Rigid3d aligned =
-        gt_from_model->TransformCamFromSource(c.cam_from_object);
-    errors.push_back(
-        RotationAngleDeg(aligned.rotation, truth.at(c.name).rotation));
-  }
-  std::sort(errors.begin(), errors.end());
-  EXPECT_LT(errors[errors.size() / 2], 0.5)
-      << "median camera rotation error (deg)";
   EXPECT_LT(AlignmentRmsError(*gt_from_model, model_centres, gt_centres),
             0.01 * render.distance);
   // The model's z axis is the turntable axis: the alignment's rotation maps
@@ -92,6 +107,35 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
   const std::string before = ReadFileBytes(options.out);
   EXPECT_THROW(RunBuild(options, nullptr), std::runtime_error);
   EXPECT_EQ(ReadFileBytes(options.out), before);
+}
+
+// The case that breaks naive structure-from-motion: a fixed camera in a
+// textured room and no masks. Static-background suppression must keep COLMAP
+// from reconstructing the room.
+TEST(RunBuild, SyntheticTurntableStaticRoomWithoutMasks) {
+  test::TempDir dir;
+  synth::TurntableOptions render;
+  render.num_views = 36;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderTurntable(render, &images);
+  synth::WriteScene(dir.File("images"), scene, images, /*write_masks=*/false);
+  BuildOptions options;
+  options.images_dir = dir.File("images");
+  options.camera_path = dir.File("images/camera.yaml");
+  options.out = dir.File("object.scm");
+  options.sfm.features.max_num_features = 2500;
+  options.sfm.pairs = PairSelection::kSequential;
+  std::vector<std::string> progress;
+  const BuildReport report =
+      RunBuild(options, [&](const std::string& s) { progress.push_back(s); });
+  EXPECT_GE(report.num_registered, 35);
+  bool reported = false;
+  for (const auto& line : progress)
+    reported = reported || line.find("dropped") != std::string::npos;
+  EXPECT_TRUE(reported) << "the number of dropped static features is reported";
+  const auto [gt_from_model, median_rotation_deg] =
+      AlignToTruth(ReadModel(options.out), scene);
+  EXPECT_LT(median_rotation_deg, 0.5) << "median camera rotation error (deg)";
 }
 
 TEST(RunBuild, BadInput) {

@@ -59,6 +59,7 @@ void SfmOptions::Check() const {
   if (min_registered_images < 2)
     throw std::invalid_argument("sfm: min_registered_images < 2");
   if (camera) camera->Check();
+  static_background.Check();
 }
 
 std::vector<std::pair<int, int>> SelectPairs(int n, const SfmOptions& options) {
@@ -110,8 +111,31 @@ SfmReport RunStructureFromMotion(
   fs::remove_all(sparse);
   fs::create_directories(sparse);
 
-  // 1. Features into the database.
+  // 1. Features, static-background suppression, then the database.
   auto start = std::chrono::steady_clock::now();
+  std::vector<FeatureSet> features(images.images.size());
+  std::vector<cv::Size> sizes(images.images.size());
+  for (size_t i = 0; i < images.images.size(); ++i) {
+    const ImageEntry& entry = images.images[i];
+    const cv::Mat gray = ReadImageGray(entry.path);
+    ExtractionRegion region;
+    if (!entry.mask_path.empty()) {
+      region.mask = ReadImageGray(entry.mask_path);
+      cv::threshold(region.mask, region.mask, 0, 255, cv::THRESH_BINARY);
+    }
+    features[i] = ExtractFeatures(gray, options.features, region);
+    sizes[i] = gray.size();
+    report.num_features += static_cast<int64_t>(features[i].size());
+  }
+  const StaticSuppressionReport suppression =
+      FindStaticFeatures(features, sizes, options.static_background);
+  report.static_background_detected = suppression.applied;
+  if (suppression.applied) {
+    report.num_static_dropped = suppression.num_static;
+    for (size_t i = 0; i < features.size(); ++i) {
+      features[i] = RemoveFlagged(features[i], suppression.is_static[i]);
+    }
+  }
   std::vector<int64_t> image_ids;
   {
     ColmapDatabase db(db_path);
@@ -143,16 +167,8 @@ SfmReport RunStructureFromMotion(
       }
       const int64_t image_id = db.AddImage(entry.name, camera_id);
       image_ids.push_back(image_id);
-      const cv::Mat gray = ReadImageGray(entry.path);
-      ExtractionRegion region;
-      if (!entry.mask_path.empty()) {
-        region.mask = ReadImageGray(entry.mask_path);
-        cv::threshold(region.mask, region.mask, 0, 255, cv::THRESH_BINARY);
-      }
-      const FeatureSet f = ExtractFeatures(gray, options.features, region);
-      db.WriteKeypoints(image_id, f.keypoints);
-      db.WriteDescriptors(image_id, f.descriptors);
-      report.num_features += static_cast<int64_t>(f.size());
+      db.WriteKeypoints(image_id, features[i].keypoints);
+      db.WriteDescriptors(image_id, features[i].descriptors);
     }
     db.Commit();
   }
@@ -160,6 +176,16 @@ SfmReport RunStructureFromMotion(
   say("features: " + std::to_string(report.num_features) + " in " +
       std::to_string(report.num_input_images) + " images (" +
       std::to_string(report.extract_s) + " s)");
+  if (suppression.applied) {
+    say("static background: fixed camera detected, dropped " +
+        std::to_string(report.num_static_dropped) + " static features (" +
+        std::to_string(100.0 * report.num_static_dropped /
+                       std::max<int64_t>(1, report.num_features)) +
+        "%); --keep-static keeps them");
+  } else if (options.static_background.enabled) {
+    say("static background: none detected (" +
+        std::to_string(suppression.num_static) + " candidate features)");
+  }
 
   // 2. Matching and geometric verification by COLMAP, on the chosen pairs.
   start = std::chrono::steady_clock::now();

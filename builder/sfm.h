@@ -8,6 +8,7 @@
 
 #include "builder/colmap_model.h"
 #include "builder/image_set.h"
+#include "builder/static_background.h"
 #include "common/camera.h"
 #include "common/features.h"
 
@@ -35,6 +36,8 @@ struct SfmOptions {
   // otherwise COLMAP estimates one shared SIMPLE_RADIAL camera starting
   // from a focal length of 1.2 * max(width, height).
   std::optional<CameraIntrinsics> camera;
+  // Static-background suppression for fixed-camera turntables.
+  StaticSuppressionOptions static_background;
   // Fewer registered images than this is a failure.
   int min_registered_images = 3;
 
@@ -45,8 +48,10 @@ struct SfmReport {
   SfmModel model;  // The largest reconstruction.
   int num_input_images = 0;
   int num_registered_images = 0;
-  int64_t num_features = 0;  // Extracted over all images.
-  int num_pairs = 0;         // Pairs sent to matching.
+  int64_t num_features = 0;        // Extracted over all images.
+  int64_t num_static_dropped = 0;  // Static background features removed.
+  bool static_background_detected = false;
+  int num_pairs = 0;  // Pairs sent to matching.
   int num_verified_pairs = 0;
   double extract_s = 0, match_s = 0, map_s = 0;  // Wall times.
   std::string colmap_version;
