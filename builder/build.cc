@@ -135,6 +135,7 @@ BuildReport RunBuild(const BuildOptions& options,
 
   SfmOptions sfm_options = options.sfm;
   sfm_options.workspace = report.workspace;
+  sfm_options.rerun_all = sfm_options.rerun_all || options.force;
   if (!options.camera_path.empty())
     sfm_options.camera = ReadCalibration(options.camera_path);
   const SfmReport sfm = RunStructureFromMotion(set, sfm_options, say);

@@ -10,6 +10,8 @@
 #include "builder/colmap_database.h"
 #include "builder/colmap_runner.h"
 
+#include "common/crc32.h"
+#include "common/file_util.h"
 #include "common/image_io.h"
 
 namespace scm {
@@ -83,6 +85,56 @@ std::vector<std::pair<int, int>> SelectPairs(int n, const SfmOptions& options) {
   return {unique.begin(), unique.end()};
 }
 
+namespace {
+
+// The workspace's record of finished stages: for each stage, the inputs it
+// ran with and what it produced. A stage is reused when its inputs are
+// unchanged and every earlier stage was reused too.
+class StageManifest {
+ public:
+  explicit StageManifest(std::string path) : path_(std::move(path)) {
+    try {
+      if (FileExists(path_))
+        json_ = nlohmann::json::parse(ReadFileBytes(path_));
+    } catch (const std::exception&) {
+      json_ =
+          nlohmann::json::object();  // A damaged manifest reruns everything.
+    }
+    if (!json_.is_object()) json_ = nlohmann::json::object();
+  }
+  // The stage's recorded results if it finished with these inputs.
+  const nlohmann::json* Finished(const std::string& stage,
+                                 const nlohmann::json& inputs) const {
+    auto it = json_.find(stage);
+    if (it == json_.end() || !it->is_object() || !it->contains("inputs") ||
+        (*it)["inputs"] != inputs || !it->contains("results"))
+      return nullptr;
+    return &(*it)["results"];
+  }
+  // Forgets a stage and everything after it (before it reruns).
+  void Invalidate(const std::vector<std::string>& stages) {
+    for (const auto& s : stages) json_.erase(s);
+    Save();
+  }
+  void Record(const std::string& stage, const nlohmann::json& inputs,
+              const nlohmann::json& results) {
+    json_[stage] = {{"inputs", inputs}, {"results", results}};
+    Save();
+  }
+
+ private:
+  void Save() const { WriteFileAtomic(path_, json_.dump(1) + "\n"); }
+  std::string path_;
+  nlohmann::json json_;
+};
+
+nlohmann::json CameraJson(const std::optional<CameraIntrinsics>& c) {
+  if (!c) return nullptr;
+  return {c->width, c->height, c->fx, c->fy, c->cx, c->cy, c->distortion};
+}
+
+}  // namespace
+
 SfmReport RunStructureFromMotion(
     const ImageSet& images, const SfmOptions& options,
     const std::function<void(const std::string&)>& progress) {
@@ -100,44 +152,83 @@ SfmReport RunStructureFromMotion(
   }
   const ColmapRunner colmap(options.colmap_binary);
   report.colmap_version = colmap.version();
-  fs::create_directories(options.workspace);
+  std::error_code ec;
+  fs::create_directories(options.workspace, ec);
+  if (ec) {
+    throw std::runtime_error(options.workspace +
+                             ": cannot create workspace: " + ec.message());
+  }
   const std::string db_path =
       (fs::path(options.workspace) / "database.db").string();
   const std::string sparse = (fs::path(options.workspace) / "sparse").string();
   report.log_path = (fs::path(options.workspace) / "colmap.log").string();
-  fs::remove(db_path);
-  fs::remove(db_path + "-wal");
-  fs::remove(db_path + "-shm");
-  fs::remove_all(sparse);
-  fs::create_directories(sparse);
+  StageManifest manifest(
+      (fs::path(options.workspace) / "stages.json").string());
+  if (options.rerun_all)
+    manifest.Invalidate({"features", "matching", "mapping"});
 
   // 1. Features, static-background suppression, then the database.
-  auto start = std::chrono::steady_clock::now();
-  std::vector<FeatureSet> features(images.images.size());
-  std::vector<cv::Size> sizes(images.images.size());
-  for (size_t i = 0; i < images.images.size(); ++i) {
-    const ImageEntry& entry = images.images[i];
-    const cv::Mat gray = ReadImageGray(entry.path);
-    ExtractionRegion region;
-    if (!entry.mask_path.empty()) {
-      region.mask = ReadImageGray(entry.mask_path);
-      cv::threshold(region.mask, region.mask, 0, 255, cv::THRESH_BINARY);
-    }
-    features[i] = ExtractFeatures(gray, options.features, region);
-    sizes[i] = gray.size();
-    report.num_features += static_cast<int64_t>(features[i].size());
-  }
-  const StaticSuppressionReport suppression =
-      FindStaticFeatures(features, sizes, options.static_background);
-  report.static_background_detected = suppression.applied;
-  if (suppression.applied) {
-    report.num_static_dropped = suppression.num_static;
-    for (size_t i = 0; i < features.size(); ++i) {
-      features[i] = RemoveFlagged(features[i], suppression.is_static[i]);
-    }
-  }
-  std::vector<int64_t> image_ids;
+  nlohmann::json feature_inputs;
   {
+    nlohmann::json list = nlohmann::json::array();
+    for (const ImageEntry& e : images.images) {
+      std::error_code err;
+      const auto bytes = fs::file_size(e.path, err);
+      const auto mtime =
+          fs::last_write_time(e.path, err).time_since_epoch().count();
+      list.push_back(
+          {e.name, e.path, e.width, e.height, bytes, mtime, e.mask_path});
+    }
+    const StaticSuppressionOptions& st = options.static_background;
+    feature_inputs = {
+        {"images", list},
+        {"features", FeatureOptionsToJson(options.features)},
+        {"camera", CameraJson(options.camera)},
+        {"static",
+         {st.enabled, st.radius_px, st.max_scale_ratio,
+          st.max_orientation_diff_deg, st.max_descriptor_distance,
+          st.min_image_fraction, st.min_images, st.min_static_fraction}}};
+  }
+  auto start = std::chrono::steady_clock::now();
+  bool reuse = false;
+  if (const nlohmann::json* done =
+          manifest.Finished("features", feature_inputs);
+      done && FileExists(db_path)) {
+    reuse = true;
+    report.num_features = done->at("num_features").get<int64_t>();
+    report.num_static_dropped = done->at("num_static_dropped").get<int64_t>();
+    report.static_background_detected = done->at("static_detected").get<bool>();
+    report.extract_s = done->at("seconds").get<double>();
+    say("features: reusing " + std::to_string(report.num_features) +
+        " features from the workspace (" + db_path + ")");
+  } else {
+    manifest.Invalidate({"features", "matching", "mapping"});
+    fs::remove(db_path);
+    fs::remove(db_path + "-wal");
+    fs::remove(db_path + "-shm");
+    std::vector<FeatureSet> features(images.images.size());
+    std::vector<cv::Size> sizes(images.images.size());
+    for (size_t i = 0; i < images.images.size(); ++i) {
+      const ImageEntry& entry = images.images[i];
+      const cv::Mat gray = ReadImageGray(entry.path);
+      ExtractionRegion region;
+      if (!entry.mask_path.empty()) {
+        region.mask = ReadImageGray(entry.mask_path);
+        cv::threshold(region.mask, region.mask, 0, 255, cv::THRESH_BINARY);
+      }
+      features[i] = ExtractFeatures(gray, options.features, region);
+      sizes[i] = gray.size();
+      report.num_features += static_cast<int64_t>(features[i].size());
+    }
+    const StaticSuppressionReport suppression =
+        FindStaticFeatures(features, sizes, options.static_background);
+    report.static_background_detected = suppression.applied;
+    if (suppression.applied) {
+      report.num_static_dropped = suppression.num_static;
+      for (size_t i = 0; i < features.size(); ++i) {
+        features[i] = RemoveFlagged(features[i], suppression.is_static[i]);
+      }
+    }
     ColmapDatabase db(db_path);
     db.BeginTransaction();
     std::map<std::pair<int, int>, int64_t> camera_by_size;
@@ -166,25 +257,29 @@ SfmReport RunStructureFromMotion(
         camera_id = camera_by_size[key] = db.AddCamera(row);
       }
       const int64_t image_id = db.AddImage(entry.name, camera_id);
-      image_ids.push_back(image_id);
       db.WriteKeypoints(image_id, features[i].keypoints);
       db.WriteDescriptors(image_id, features[i].descriptors);
     }
     db.Commit();
-  }
-  report.extract_s = Seconds(start);
-  say("features: " + std::to_string(report.num_features) + " in " +
-      std::to_string(report.num_input_images) + " images (" +
-      std::to_string(report.extract_s) + " s)");
-  if (suppression.applied) {
-    say("static background: fixed camera detected, dropped " +
-        std::to_string(report.num_static_dropped) + " static features (" +
-        std::to_string(100.0 * report.num_static_dropped /
-                       std::max<int64_t>(1, report.num_features)) +
-        "%); --keep-static keeps them");
-  } else if (options.static_background.enabled) {
-    say("static background: none detected (" +
-        std::to_string(suppression.num_static) + " candidate features)");
+    report.extract_s = Seconds(start);
+    manifest.Record("features", feature_inputs,
+                    {{"num_features", report.num_features},
+                     {"num_static_dropped", report.num_static_dropped},
+                     {"static_detected", report.static_background_detected},
+                     {"seconds", report.extract_s}});
+    say("features: " + std::to_string(report.num_features) + " in " +
+        std::to_string(report.num_input_images) + " images (" +
+        std::to_string(report.extract_s) + " s)");
+    if (suppression.applied) {
+      say("static background: fixed camera detected, dropped " +
+          std::to_string(report.num_static_dropped) + " static features (" +
+          std::to_string(100.0 * report.num_static_dropped /
+                         std::max<int64_t>(1, report.num_features)) +
+          "%); --keep-static keeps them");
+    } else if (options.static_background.enabled) {
+      say("static background: none detected (" +
+          std::to_string(suppression.num_static) + " candidate features)");
+    }
   }
 
   // 2. Matching and geometric verification by COLMAP, on the chosen pairs.
@@ -194,48 +289,74 @@ SfmReport RunStructureFromMotion(
   report.num_pairs = static_cast<int>(pairs.size());
   const std::string pair_list =
       (fs::path(options.workspace) / "pairs.txt").string();
-  {
-    std::ofstream out(pair_list);
-    for (const auto& [i, j] : pairs) {
-      out << images.images[i].name << " " << images.images[j].name << "\n";
+  std::string pair_text;
+  for (const auto& [i, j] : pairs) {
+    pair_text += images.images[i].name + " " + images.images[j].name + "\n";
+  }
+  const nlohmann::json match_inputs = {
+      {"pairs_crc", Crc32(pair_text.data(), pair_text.size())},
+      {"num_pairs", pairs.size()}};
+  const nlohmann::json* matched =
+      reuse ? manifest.Finished("matching", match_inputs) : nullptr;
+  reuse = matched != nullptr;
+  if (reuse) {
+    report.num_verified_pairs = matched->at("verified_pairs").get<int>();
+    report.match_s = matched->at("seconds").get<double>();
+    say("matching: reusing " + std::to_string(report.num_verified_pairs) +
+        " verified pairs");
+  } else {
+    manifest.Invalidate({"matching", "mapping"});
+    WriteFileAtomic(pair_list, pair_text);
+    const std::string threads = std::to_string(options.num_threads);
+    colmap.Run("matches_importer",
+               {"--database_path", db_path, "--match_list_path", pair_list,
+                "--match_type", "pairs", "--SiftMatching.use_gpu", "0",
+                "--SiftMatching.num_threads", threads},
+               report.log_path);
+    {
+      ColmapDatabase db(db_path);
+      report.num_verified_pairs =
+          static_cast<int>(db.ReadTwoViewGeometries().size());
     }
-    if (!out) throw std::runtime_error(pair_list + ": cannot write");
+    report.match_s = Seconds(start);
+    manifest.Record("matching", match_inputs,
+                    {{"verified_pairs", report.num_verified_pairs},
+                     {"seconds", report.match_s}});
+    say("matching: " + std::to_string(report.num_verified_pairs) + " of " +
+        std::to_string(report.num_pairs) + " pairs verified (" +
+        std::to_string(report.match_s) + " s)");
   }
-  const std::string threads = std::to_string(options.num_threads);
-  colmap.Run("matches_importer",
-             {"--database_path", db_path, "--match_list_path", pair_list,
-              "--match_type", "pairs", "--SiftMatching.use_gpu", "0",
-              "--SiftMatching.num_threads", threads},
-             report.log_path);
-  {
-    ColmapDatabase db(db_path);
-    report.num_verified_pairs =
-        static_cast<int>(db.ReadTwoViewGeometries().size());
-  }
-  report.match_s = Seconds(start);
-  say("matching: " + std::to_string(report.num_verified_pairs) + " of " +
-      std::to_string(report.num_pairs) + " pairs verified (" +
-      std::to_string(report.match_s) + " s)");
 
   // 3. Mapping.
   start = std::chrono::steady_clock::now();
   std::vector<std::string> mapper_args = {
-      "--database_path",
-      db_path,
-      "--image_path",
-      fs::path(images.images[0].path).parent_path().string(),
-      "--output_path",
-      sparse,
-      "--Mapper.num_threads",
-      threads};
-  if (options.camera) {
-    mapper_args.insert(mapper_args.end(),
-                       {"--Mapper.ba_refine_focal_length", "0",
-                        "--Mapper.ba_refine_principal_point", "0",
-                        "--Mapper.ba_refine_extra_params", "0"});
+      "--Mapper.ba_refine_focal_length",    options.camera ? "0" : "1",
+      "--Mapper.ba_refine_principal_point", "0",
+      "--Mapper.ba_refine_extra_params",    options.camera ? "0" : "1"};
+  const nlohmann::json map_inputs = {{"args", mapper_args}};
+  const nlohmann::json* mapped =
+      reuse ? manifest.Finished("mapping", map_inputs) : nullptr;
+  if (mapped && fs::is_directory(sparse)) {
+    report.map_s = mapped->at("seconds").get<double>();
+    say("mapping: reusing the sparse model in " + sparse);
+  } else {
+    manifest.Invalidate({"mapping"});
+    fs::remove_all(sparse);
+    fs::create_directories(sparse);
+    std::vector<std::string> args = {
+        "--database_path",
+        db_path,
+        "--image_path",
+        fs::path(images.images[0].path).parent_path().string(),
+        "--output_path",
+        sparse,
+        "--Mapper.num_threads",
+        std::to_string(options.num_threads)};
+    args.insert(args.end(), mapper_args.begin(), mapper_args.end());
+    colmap.Run("mapper", args, report.log_path);
+    report.map_s = Seconds(start);
+    manifest.Record("mapping", map_inputs, {{"seconds", report.map_s}});
   }
-  colmap.Run("mapper", mapper_args, report.log_path);
-  report.map_s = Seconds(start);
 
   // The largest of the models the mapper wrote (sparse/0, sparse/1, ...).
   size_t best = 0;

@@ -38,6 +38,8 @@ struct SfmOptions {
   std::optional<CameraIntrinsics> camera;
   // Static-background suppression for fixed-camera turntables.
   StaticSuppressionOptions static_background;
+  // Redo every stage even when the workspace holds finished ones.
+  bool rerun_all = false;
   // Fewer registered images than this is a failure.
   int min_registered_images = 3;
 
@@ -63,7 +65,9 @@ std::vector<std::pair<int, int>> SelectPairs(int num_images,
                                              const SfmOptions& options);
 
 // Features -> COLMAP database -> matching and geometric verification ->
-// mapper -> the largest model. `progress` receives one line per stage.
+// mapper -> the largest model. `progress` receives one line per stage. The
+// workspace records finished stages (stages.json): a re-run with the same
+// inputs reuses them, unless rerun_all.
 // Throws std::runtime_error with a message naming likely causes when too few
 // images register.
 SfmReport RunStructureFromMotion(

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/synth/scene.h"
 #include "tests/test_util.h"
 
 namespace scm {
@@ -22,6 +23,51 @@ TEST(SelectPairs, ExhaustiveAndSequential) {
             pairs.end());
   EXPECT_EQ(std::find(pairs.begin(), pairs.end(), std::make_pair(0, 5)),
             pairs.end());
+}
+
+// A re-run with unchanged inputs reuses every finished stage; changing the
+// feature options reruns from extraction; rerun_all redoes everything.
+TEST(RunStructureFromMotion, ResumesFinishedStages) {
+  test::TempDir dir;
+  synth::TurntableOptions render;
+  render.num_views = 36;
+  render.textured_background = false;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderTurntable(render, &images);
+  synth::WriteScene(dir.File("images"), scene, images, /*write_masks=*/true);
+  ImageSetOptions set_options;
+  set_options.images_dir = dir.File("images");
+  set_options.masks_dir = dir.File("images/masks");
+  const ImageSet set = LoadImageSet(set_options);
+  SfmOptions options;
+  options.workspace = dir.File("ws");
+  options.features.max_num_features = 800;
+  options.camera = scene.camera;
+  options.pairs = PairSelection::kSequential;
+  options.sequential_overlap = 3;
+  auto run = [&](const SfmOptions& o) {
+    std::vector<std::string> lines;
+    const SfmReport r = RunStructureFromMotion(
+        set, o, [&](const std::string& s) { lines.push_back(s); });
+    int reused = 0;
+    for (const auto& l : lines)
+      reused += l.find("reusing") != std::string::npos;
+    return std::make_pair(r, reused);
+  };
+  const auto [first, reused_first] = run(options);
+  EXPECT_EQ(reused_first, 0);
+  EXPECT_GE(first.num_registered_images, 3);
+  const auto [second, reused_second] = run(options);
+  EXPECT_EQ(reused_second, 3);
+  EXPECT_EQ(second.num_registered_images, first.num_registered_images);
+  EXPECT_EQ(second.num_features, first.num_features);
+  EXPECT_EQ(second.model.points.size(), first.model.points.size());
+  options.features.max_num_features = 700;
+  const auto [third, reused_third] = run(options);
+  EXPECT_EQ(reused_third, 0);
+  EXPECT_LT(third.num_features, first.num_features);
+  options.rerun_all = true;
+  EXPECT_EQ(run(options).second, 0);
 }
 
 }  // namespace
