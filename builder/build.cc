@@ -1,5 +1,6 @@
 #include "builder/build.h"
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <filesystem>
@@ -24,7 +25,10 @@ std::string UtcNow() {
 }  // namespace
 
 void BuildOptions::Check() const {
-  if (images_dir.empty()) throw std::invalid_argument("--images is required");
+  if (images_dir.empty() == from_colmap.empty()) {
+    throw std::invalid_argument(
+        "give exactly one of --images and --from-colmap");
+  }
   if (out.empty()) throw std::invalid_argument("--out is required");
   tracks.Check();
   frame.Check();
@@ -113,70 +117,120 @@ BuildReport RunBuild(const BuildOptions& options,
              "_workspace")
           : options.workspace;
 
-  ImageSetOptions set_options;
-  set_options.images_dir = options.images_dir;
-  set_options.masks_dir = options.masks_dir;
-  set_options.max_images = options.max_images;
-  const ImageSet set = LoadImageSet(set_options);
-  for (const std::string& s : set.skipped)
-    say("warning: skipping non-image file " + s);
-  for (const std::string& s : set.unreadable)
-    say("warning: skipping unreadable image " + s);
-  if (!options.masks_dir.empty() && !set.missing_masks.empty()) {
-    say("warning: " + std::to_string(set.missing_masks.size()) +
-        " images have no mask (first: " + set.missing_masks.front() + ")");
-  }
-  if (set.images.empty()) {
-    throw std::runtime_error(options.images_dir + ": no readable images");
-  }
-  report.num_images = static_cast<int>(set.images.size());
-  say("images: " + std::to_string(report.num_images) + " in " +
-      options.images_dir);
+  SfmModel sfm_model;
+  std::string colmap_version, log_path, db_path;
+  DescriptorKind descriptor_kind = DescriptorKind::kRootSiftU8;
+  FeatureOptions feature_options = options.sfm.features;
+  if (!options.from_colmap.empty()) {
+    // A workspace made elsewhere: database.db and the largest sparse model.
+    const fs::path ws(options.from_colmap);
+    db_path = (ws / "database.db").string();
+    if (!FileExists(db_path)) {
+      throw std::runtime_error(options.from_colmap +
+                               ": no database.db in this COLMAP workspace");
+    }
+    std::vector<fs::path> candidates = {ws, ws / "sparse"};
+    if (fs::is_directory(ws / "sparse")) {
+      for (const auto& e : fs::directory_iterator(ws / "sparse")) {
+        if (e.is_directory()) candidates.push_back(e.path());
+      }
+    }
+    std::sort(candidates.begin(), candidates.end());
+    for (const fs::path& c : candidates) {
+      if (!FileExists((c / "points3D.bin").string())) continue;
+      SfmModel m = ReadColmapBinaryModel(c.string());
+      if (m.images.size() > sfm_model.images.size()) sfm_model = std::move(m);
+    }
+    if (sfm_model.images.empty()) {
+      throw std::runtime_error(
+          options.from_colmap +
+          ": no binary sparse model (sparse/N/points3D.bin); convert a "
+          "text model with `colmap model_converter --output_type BIN`");
+    }
+    {
+      ColmapDatabase db(db_path);
+      report.num_images = static_cast<int>(db.ReadImages().size());
+    }
+    report.num_registered = static_cast<int>(sfm_model.images.size());
+    colmap_version = "external workspace";
+    log_path = db_path;
+    descriptor_kind = DescriptorKind::kColmapSiftU8;
+    say("from COLMAP workspace " + options.from_colmap + ": " +
+        std::to_string(report.num_registered) + " of " +
+        std::to_string(report.num_images) + " images registered, " +
+        std::to_string(sfm_model.points.size()) + " points");
+  } else {
+    ImageSetOptions set_options;
+    set_options.images_dir = options.images_dir;
+    set_options.masks_dir = options.masks_dir;
+    set_options.max_images = options.max_images;
+    const ImageSet set = LoadImageSet(set_options);
+    for (const std::string& s : set.skipped)
+      say("warning: skipping non-image file " + s);
+    for (const std::string& s : set.unreadable)
+      say("warning: skipping unreadable image " + s);
+    if (!options.masks_dir.empty() && !set.missing_masks.empty()) {
+      say("warning: " + std::to_string(set.missing_masks.size()) +
+          " images have no mask (first: " + set.missing_masks.front() + ")");
+    }
+    if (set.images.empty()) {
+      throw std::runtime_error(options.images_dir + ": no readable images");
+    }
+    report.num_images = static_cast<int>(set.images.size());
+    say("images: " + std::to_string(report.num_images) + " in " +
+        options.images_dir);
 
-  SfmOptions sfm_options = options.sfm;
-  sfm_options.workspace = report.workspace;
-  sfm_options.rerun_all = sfm_options.rerun_all || options.force;
-  if (!options.camera_path.empty())
-    sfm_options.camera = ReadCalibration(options.camera_path);
-  const SfmReport sfm = RunStructureFromMotion(set, sfm_options, say);
-  report.num_features = sfm.num_features;
-  report.raw_feature_bytes = sfm.num_features * (128 + 4 * 4);
-  report.num_registered = sfm.num_registered_images;
+    SfmOptions sfm_options = options.sfm;
+    sfm_options.workspace = report.workspace;
+    sfm_options.rerun_all = sfm_options.rerun_all || options.force;
+    if (!options.camera_path.empty())
+      sfm_options.camera = ReadCalibration(options.camera_path);
+    SfmReport sfm = RunStructureFromMotion(set, sfm_options, say);
+    report.num_features = sfm.num_features;
+    report.raw_feature_bytes = sfm.num_features * (128 + 4 * 4);
+    report.num_registered = sfm.num_registered_images;
+    sfm_model = std::move(sfm_model);
+    colmap_version = colmap_version;
+    log_path = log_path;
+    db_path = (fs::path(report.workspace) / "database.db").string();
+  }
 
-  // Descriptors of the registered images, from the database.
+  // Descriptors of the registered images, from the database, matched by
+  // image name (ids in an external workspace need not follow ours).
   std::map<int64_t, DescriptorMatrix> descriptors;
   {
-    ColmapDatabase db((fs::path(report.workspace) / "database.db").string());
+    ColmapDatabase db(db_path);
     std::map<std::string, int64_t> db_ids;
     for (const ColmapImageRow& r : db.ReadImages()) db_ids[r.name] = r.image_id;
-    for (const auto& [id, im] : sfm.model.images) {
+    for (const auto& [id, im] : sfm_model.images) {
       auto it = db_ids.find(im.name);
-      if (it == db_ids.end())
-        throw std::runtime_error("image " + im.name +
-                                 " missing from the database");
+      if (it == db_ids.end()) {
+        throw std::runtime_error(db_path + ": image " + im.name +
+                                 " of the sparse model is missing");
+      }
       descriptors[id] = db.ReadDescriptors(it->second);
     }
   }
   const TrackCollapseReport tracks = CollapseTracks(
-      sfm.model,
+      sfm_model,
       [&](int64_t id) -> const DescriptorMatrix& { return descriptors.at(id); },
       options.tracks);
   say("tracks: " + std::to_string(tracks.points.size()) + " points kept of " +
-      std::to_string(sfm.model.points.size()) +
+      std::to_string(sfm_model.points.size()) +
       " (dropped: " + std::to_string(tracks.dropped_short) + " short, " +
       std::to_string(tracks.dropped_error) + " high error, " +
       std::to_string(tracks.dropped_off_object) + " off object; " +
       std::to_string(tracks.split) + " split)");
   if (tracks.points.empty()) {
     throw std::runtime_error("no 3D point survived the track filters; see " +
-                             sfm.log_path);
+                             log_path);
   }
 
   std::vector<Eigen::Vector3d> points;
   for (const CollapsedPoint& p : tracks.points) points.push_back(p.xyz);
   std::vector<Rigid3d> cams;
   std::vector<std::string> names;
-  for (const auto& [id, im] : sfm.model.images) {
+  for (const auto& [id, im] : sfm_model.images) {
     cams.push_back(im.cam_from_world);
     names.push_back(im.name);
   }
@@ -185,16 +239,21 @@ BuildReport RunBuild(const BuildOptions& options,
   report.up_source = frame.up_source;
 
   const std::string name =
-      options.name.empty()
+      !options.name.empty() ? options.name
+      : options.from_colmap.empty()
           ? fs::path(options.images_dir).lexically_normal().filename().string()
-          : options.name;
-  ObjectModel model =
-      AssembleModel(sfm.model, tracks, frame, options.sfm.features,
-                    name.empty() ? "object" : name);
+          : fs::path(options.from_colmap)
+                .lexically_normal()
+                .filename()
+                .string();
+  ObjectModel model = AssembleModel(sfm_model, tracks, frame, feature_options,
+                                    name.empty() ? "object" : name);
+  model.descriptor_kind = descriptor_kind;
   model.source = {{"images_dir", options.images_dir},
+                  {"from_colmap", options.from_colmap},
                   {"num_images", report.num_images},
                   {"num_registered", report.num_registered},
-                  {"colmap_version", sfm.colmap_version},
+                  {"colmap_version", colmap_version},
                   {"builder", "siftcloud scm-build"},
                   {"created_utc", UtcNow()},
                   {"up_axis", frame.up_source}};

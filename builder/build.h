@@ -13,6 +13,9 @@ namespace scm {
 
 struct BuildOptions {
   std::string images_dir;
+  // Instead of images: an existing COLMAP workspace (database.db +
+  // sparse/N), e.g. made with GPU SIFT elsewhere.
+  std::string from_colmap;
   std::string masks_dir;    // Optional.
   std::string camera_path;  // Optional OpenCV calibration file.
   std::string workspace;    // Default: <out without extension>_workspace.

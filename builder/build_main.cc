@@ -11,9 +11,15 @@ int RunBuildTool(int argc, char** argv) {
       "using "
       "COLMAP 3.8 structure-from-motion"};
   scm::BuildOptions o;
-  app.add_option("--images", o.images_dir, "Folder of training photos")
-      ->required()
-      ->check(CLI::ExistingDirectory);
+  auto* images =
+      app.add_option("--images", o.images_dir, "Folder of training photos")
+          ->check(CLI::ExistingDirectory);
+  app.add_option("--from-colmap", o.from_colmap,
+                 "Build from an existing COLMAP workspace (database.db + "
+                 "sparse/N) instead "
+                 "of photos; its descriptors are recorded as COLMAP SIFT")
+      ->check(CLI::ExistingDirectory)
+      ->excludes(images);
   app.add_option("--out", o.out, "Model file to write (.scm)")->required();
   app.add_option(
          "--masks", o.masks_dir,

@@ -1,4 +1,5 @@
 #include "builder/build.h"
+#include "builder/colmap_runner.h"
 
 #include <algorithm>
 #include <fstream>
@@ -136,6 +137,62 @@ TEST(RunBuild, SyntheticTurntableStaticRoomWithoutMasks) {
   const auto [gt_from_model, median_rotation_deg] =
       AlignToTruth(ReadModel(options.out), scene);
   EXPECT_LT(median_rotation_deg, 0.5) << "median camera rotation error (deg)";
+}
+
+// A workspace made entirely by COLMAP (its own SIFT, matcher and mapper)
+// becomes a model whose descriptors are recorded as COLMAP SIFT.
+TEST(RunBuild, FromColmapWorkspace) {
+  test::TempDir dir;
+  synth::TurntableOptions render;
+  render.num_views = 36;
+  render.textured_background = false;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderTurntable(render, &images);
+  synth::WriteScene(dir.File("images"), scene, images, /*write_masks=*/false);
+  const std::string ws = dir.File("colmap_ws");
+  std::filesystem::create_directories(ws + "/sparse");
+  const ColmapRunner colmap;
+  const std::string log = ws + "/log.txt";
+  colmap.Run(
+      "feature_extractor",
+      {"--database_path", ws + "/database.db", "--image_path",
+       dir.File("images"), "--ImageReader.single_camera", "1",
+       "--ImageReader.camera_model", "PINHOLE", "--ImageReader.camera_params",
+       "600,600,320,240", "--SiftExtraction.use_gpu", "0",
+       "--SiftExtraction.max_num_features", "1500"},
+      log);
+  colmap.Run("sequential_matcher",
+             {"--database_path", ws + "/database.db", "--SiftMatching.use_gpu",
+              "0", "--SequentialMatching.overlap", "5",
+              "--SequentialMatching.loop_detection", "0"},
+             log);
+  colmap.Run("mapper",
+             {"--database_path", ws + "/database.db", "--image_path",
+              dir.File("images"), "--output_path", ws + "/sparse",
+              "--Mapper.ba_refine_focal_length", "0",
+              "--Mapper.ba_refine_principal_point", "0",
+              "--Mapper.ba_refine_extra_params", "0"},
+             log);
+
+  BuildOptions options;
+  options.from_colmap = ws;
+  options.out = dir.File("object.scm");
+  const BuildReport report = RunBuild(options, nullptr);
+  EXPECT_GE(report.num_registered, 30);
+  const ObjectModel model = ReadModel(options.out);
+  EXPECT_EQ(model.descriptor_kind, DescriptorKind::kColmapSiftU8);
+  EXPECT_EQ(model.name, "colmap_ws");
+  EXPECT_GT(model.points.size(), 300u);
+  const auto [gt_from_model, median_rotation_deg] = AlignToTruth(model, scene);
+  EXPECT_LT(median_rotation_deg, 0.5);
+  // COLMAP's descriptors are L1-root normalized and x512 like ours: rows
+  // have unit norm after dividing by 512.
+  const double norm = model.descriptors.row(0).cast<double>().norm() / 512.0;
+  EXPECT_NEAR(norm, 1.0, 0.05);
+
+  options.from_colmap = dir.File("images");  // Not a workspace.
+  options.force = true;
+  EXPECT_THROW(RunBuild(options, nullptr), std::runtime_error);
 }
 
 TEST(RunBuild, BadInput) {
