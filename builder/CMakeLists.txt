@@ -12,10 +12,12 @@ add_library(scm_builder
   sfm.cc
   static_background.cc
   tracks.cc
+  video_frames.cc
 )
 target_link_libraries(scm_builder
   PUBLIC scm_common opencv_core
-  PRIVATE PkgConfig::SQLITE3 opencv_imgproc)
+  PRIVATE PkgConfig::SQLITE3 opencv_imgproc opencv_imgcodecs opencv_videoio
+          opencv_video)
 
 add_executable(scm-build build_main.cc)
 target_link_libraries(scm-build PRIVATE scm_builder CLI11::CLI11)
@@ -34,3 +36,5 @@ scm_add_test(scm_builder_build_real_data_test SOURCES build_real_data_test.cc
              LIBS scm_builder)
 scm_add_test(scm_builder_static_background_test SOURCES static_background_test.cc
              LIBS scm_builder scm_synth opencv_imgproc)
+scm_add_test(scm_builder_video_frames_test SOURCES video_frames_test.cc
+             LIBS scm_builder scm_synth opencv_imgproc opencv_videoio)

@@ -160,8 +160,20 @@ BuildReport RunBuild(const BuildOptions& options,
         std::to_string(report.num_images) + " images registered, " +
         std::to_string(sfm_model.points.size()) + " points");
   } else {
+    std::string images_dir = options.images_dir;
+    if (!options.video_path.empty()) {
+      images_dir = (fs::path(report.workspace) / "frames").string();
+      std::error_code ec;
+      fs::remove_all(images_dir, ec);
+      const VideoSamplingReport v =
+          SampleVideoFrames(options.video_path, images_dir, options.video);
+      say("video: kept " + std::to_string(v.files.size()) + " of " +
+          std::to_string(v.num_frames_read) + " frames (" +
+          std::to_string(v.num_blurred) + " judged blurred) into " +
+          images_dir);
+    }
     ImageSetOptions set_options;
-    set_options.images_dir = options.images_dir;
+    set_options.images_dir = images_dir;
     set_options.masks_dir = options.masks_dir;
     set_options.max_images = options.max_images;
     const ImageSet set = LoadImageSet(set_options);
@@ -251,6 +263,7 @@ BuildReport RunBuild(const BuildOptions& options,
   model.descriptor_kind = descriptor_kind;
   model.source = {{"images_dir", options.images_dir},
                   {"from_colmap", options.from_colmap},
+                  {"video", options.video_path},
                   {"num_images", report.num_images},
                   {"num_registered", report.num_registered},
                   {"colmap_version", colmap_version},

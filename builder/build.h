@@ -7,6 +7,7 @@
 #include "builder/object_frame.h"
 #include "builder/sfm.h"
 #include "builder/tracks.h"
+#include "builder/video_frames.h"
 #include "common/model.h"
 
 namespace scm {
@@ -16,6 +17,10 @@ struct BuildOptions {
   // Instead of images: an existing COLMAP workspace (database.db +
   // sparse/N), e.g. made with GPU SIFT elsewhere.
   std::string from_colmap;
+  // Instead of images: a walk-around video; frames are sampled by motion
+  // and sharpness into <workspace>/frames.
+  std::string video_path;
+  VideoSamplingOptions video;
   std::string masks_dir;    // Optional.
   std::string camera_path;  // Optional OpenCV calibration file.
   std::string workspace;    // Default: <out without extension>_workspace.

@@ -14,12 +14,20 @@ int RunBuildTool(int argc, char** argv) {
   auto* images =
       app.add_option("--images", o.images_dir, "Folder of training photos")
           ->check(CLI::ExistingDirectory);
-  app.add_option("--from-colmap", o.from_colmap,
-                 "Build from an existing COLMAP workspace (database.db + "
-                 "sparse/N) instead "
-                 "of photos; its descriptors are recorded as COLMAP SIFT")
-      ->check(CLI::ExistingDirectory)
-      ->excludes(images);
+  auto* from_colmap =
+      app.add_option("--from-colmap", o.from_colmap,
+                     "Build from an existing COLMAP workspace (database.db + "
+                     "sparse/N) instead "
+                     "of photos; its descriptors are recorded as COLMAP SIFT")
+          ->check(CLI::ExistingDirectory)
+          ->excludes(images);
+  app.add_option("--video", o.video_path,
+                 "Build from a walk-around video instead of photos: frames are "
+                 "sampled by "
+                 "motion and sharpness (blurred frames dropped)")
+      ->check(CLI::ExistingFile)
+      ->excludes(images)
+      ->excludes(from_colmap);
   app.add_option("--out", o.out, "Model file to write (.scm)")->required();
   app.add_option(
          "--masks", o.masks_dir,
@@ -34,8 +42,12 @@ int RunBuildTool(int argc, char** argv) {
                  "Folder for COLMAP's database, sparse model and log "
                  "(default: <out>_workspace next to the model)");
   app.add_option("--name", o.name,
-                 "Object name (default: the images folder's name)");
-  app.add_flag("--force", o.force, "Overwrite an existing model file");
+                 "Object name (default: the name of the images folder, video "
+                 "or workspace)");
+  app.add_flag("--force", o.force,
+               "Overwrite an existing model file and redo every stage (a "
+               "re-run without it "
+               "reuses the workspace's finished stages)");
   app.add_option("--ply", o.ply_path,
                  "Also export the points as PLY (colours, view vectors)");
   std::vector<std::string> known;

@@ -1,0 +1,176 @@
+#include "builder/video_frames.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <stdexcept>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "common/file_util.h"
+#include "common/image_io.h"
+
+namespace scm {
+namespace {
+
+double Sharpness(const cv::Mat& gray) {
+  cv::Mat lap;
+  cv::Laplacian(gray, lap, CV_32F);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(lap, mean, stddev);
+  return stddev[0] * stddev[0];
+}
+
+cv::Mat Small(const cv::Mat& frame, int width) {
+  cv::Mat gray = ToGray8(frame), small;
+  const double s = static_cast<double>(width) / gray.cols;
+  cv::resize(gray, small, cv::Size(width, std::max(1, cvRound(gray.rows * s))),
+             0, 0, cv::INTER_AREA);
+  return small;
+}
+
+// Median displacement (pixels) of corners tracked from `a` to `b` with
+// pyramidal Lucas-Kanade: the apparent motion of the scene, which on an
+// orbit around an object is not a global translation.
+double MedianMotion(const cv::Mat& a, const cv::Mat& b) {
+  std::vector<cv::Point2f> corners;
+  cv::goodFeaturesToTrack(a, corners, /*maxCorners=*/300, /*qualityLevel=*/0.01,
+                          /*minDistance=*/5);
+  if (corners.size() < 8) return 0;
+  std::vector<cv::Point2f> moved;
+  std::vector<uchar> status;
+  std::vector<float> error;
+  cv::calcOpticalFlowPyrLK(a, b, corners, moved, status, error);
+  std::vector<double> d;
+  for (size_t i = 0; i < corners.size(); ++i) {
+    if (status[i])
+      d.push_back(
+          std::hypot(moved[i].x - corners[i].x, moved[i].y - corners[i].y));
+  }
+  if (d.size() < 8) return a.cols;  // Lost track: a large jump.
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return d[d.size() / 2];
+}
+
+}  // namespace
+
+void VideoSamplingOptions::Check() const {
+  if (!(min_motion > 0) || !(max_motion > min_motion) || max_motion > 1) {
+    throw std::invalid_argument(
+        "video sampling: need 0 < min_motion < max_motion <= 1");
+  }
+  if (!(min_sharpness_ratio >= 0 && min_sharpness_ratio < 1)) {
+    throw std::invalid_argument(
+        "video sampling: min_sharpness_ratio must be in [0, 1)");
+  }
+  if (max_frames < 2 || analysis_width < 32) {
+    throw std::invalid_argument(
+        "video sampling: max_frames >= 2, analysis_width >= 32");
+  }
+}
+
+VideoSamplingReport SampleVideoFrames(const std::string& video_path,
+                                      const std::string& out_dir,
+                                      const VideoSamplingOptions& options) {
+  options.Check();
+  if (!FileExists(video_path))
+    throw std::runtime_error(video_path + ": video file not found");
+  // Pass 1: sharpness and frame-to-frame motion at low resolution.
+  cv::VideoCapture capture;
+  if (!capture.open(video_path)) {
+    throw std::runtime_error(video_path + ": cannot open as a video");
+  }
+  std::vector<double> sharpness, cumulative;
+  cv::Mat previous;
+  double total = 0;
+  cv::Mat frame;
+  while (capture.read(frame) && !frame.empty()) {
+    const cv::Mat small = Small(frame, options.analysis_width);
+    if (!previous.empty())
+      total += MedianMotion(previous, small) / options.analysis_width;
+    previous = small;
+    sharpness.push_back(Sharpness(small));
+    cumulative.push_back(total);
+  }
+  VideoSamplingReport report;
+  report.num_frames_read = static_cast<int>(sharpness.size());
+  if (report.num_frames_read < 2) {
+    throw std::runtime_error(video_path + ": fewer than two decodable frames");
+  }
+  const int n = report.num_frames_read;
+  std::vector<bool> blurred(n, false);
+  for (int i = 0; i < n; ++i) {
+    std::vector<double> local;
+    for (int j = std::max(0, i - 15); j <= std::min(n - 1, i + 15); ++j)
+      local.push_back(sharpness[j]);
+    std::nth_element(local.begin(), local.begin() + local.size() / 2,
+                     local.end());
+    blurred[i] =
+        sharpness[i] < options.min_sharpness_ratio * local[local.size() / 2];
+    report.num_blurred += blurred[i];
+  }
+  // Greedy: from the last kept frame, the sharpest unblurred frame whose
+  // motion lies in [min, max]; if every frame there is blurred, the
+  // sharpest of them.
+  int last = 0;
+  while (last < n && blurred[last]) ++last;
+  if (last == n) last = 0;
+  report.kept_indices.push_back(last);
+  while (static_cast<int>(report.kept_indices.size()) < options.max_frames) {
+    int best = -1;
+    bool best_blurred = true;
+    for (int i = last + 1; i < n; ++i) {
+      const double motion = cumulative[i] - cumulative[last];
+      if (motion < options.min_motion) continue;
+      if (motion > options.max_motion && best >= 0) break;
+      const bool better =
+          best < 0 || (best_blurred && !blurred[i]) ||
+          (best_blurred == blurred[i] && sharpness[i] > sharpness[best]);
+      if (better) {
+        best = i;
+        best_blurred = blurred[i];
+      }
+      if (motion > options.max_motion) break;
+    }
+    if (best < 0) break;
+    report.kept_indices.push_back(best);
+    last = best;
+  }
+
+  // Pass 2: write the kept frames at full resolution.
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec)
+    throw std::runtime_error(out_dir +
+                             ": cannot create folder: " + ec.message());
+  capture.release();
+  if (!capture.open(video_path))
+    throw std::runtime_error(video_path + ": cannot reopen");
+  size_t next = 0;
+  for (int i = 0; next < report.kept_indices.size() && capture.read(frame);
+       ++i) {
+    if (i != report.kept_indices[next]) continue;
+    char name[32];
+    std::snprintf(name, sizeof(name), "frame_%06d.png", i);
+    std::vector<uchar> png;
+    cv::imencode(".png", ToBgr8(frame), png);
+    const std::string path = (fs::path(out_dir) / name).string();
+    WriteFileAtomic(path,
+                    std::string_view(reinterpret_cast<const char*>(png.data()),
+                                     png.size()));
+    report.files.push_back(path);
+    ++next;
+  }
+  if (report.files.size() != report.kept_indices.size()) {
+    throw std::runtime_error(video_path +
+                             ": the video ended early on the second read");
+  }
+  return report;
+}
+
+}  // namespace scm
