@@ -7,3 +7,10 @@ if(SCM_BUILD_TESTS)
 endif()
 
 add_subdirectory(synth)
+
+if(SCM_BUILD_TESTS)
+  add_test(NAME scm_cli_test
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli_test.sh $<TARGET_FILE:scm-build>
+                   $<TARGET_FILE:scm-info> $<TARGET_FILE:scm-synth>
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endif()

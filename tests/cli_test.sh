@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Exit codes and messages of the command-line tools (0 ok, 1 failure with a
+# message naming the file, 2 usage error).
+#   tests/cli_test.sh SCM_BUILD SCM_INFO SCM_SYNTH
+set -u
+BUILD_TOOL="$1" INFO_TOOL="$2" SYNTH_TOOL="$3"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+failures=0 passed=0
+
+expect() {  # expect CODE MESSAGE_FRAGMENT -- command...
+  local code="$1" fragment="$2"; shift 3
+  local out rc
+  out=$("$@" 2>&1); rc=$?
+  if [ "$rc" -ne "$code" ]; then
+    echo "FAIL: '$*' exited $rc, expected $code"; echo "$out" | tail -n 3; failures=$((failures + 1)); return
+  fi
+  if [ -n "$fragment" ] && ! grep -qF -- "$fragment" <<<"$out"; then
+    echo "FAIL: '$*' output lacks '$fragment'"; echo "$out" | tail -n 3; failures=$((failures + 1)); return
+  fi
+  passed=$((passed + 1))
+}
+
+mkdir -p "$tmp/empty"
+echo "not an image" > "$tmp/empty/notes.txt"
+printf 'garbage' > "$tmp/bad.scm"
+
+expect 2 "--out"              -- "$BUILD_TOOL"
+expect 0 "--known-distance"   -- "$BUILD_TOOL" --help
+expect 2 ""                   -- "$BUILD_TOOL" --images "$tmp/nowhere" --out "$tmp/m.scm"
+expect 2 "exactly one"        -- "$BUILD_TOOL" --out "$tmp/m.scm"
+expect 2 "excludes"           -- "$BUILD_TOOL" --images "$tmp/empty" --from-colmap "$tmp/empty" --out "$tmp/m.scm"
+expect 1 "no readable images" -- "$BUILD_TOOL" --images "$tmp/empty" --out "$tmp/m.scm"
+expect 1 "does not exist"     -- "$BUILD_TOOL" --images "$tmp/empty" --out "$tmp/no/dir/m.scm"
+expect 1 "no database.db"     -- "$BUILD_TOOL" --from-colmap "$tmp/empty" --out "$tmp/m.scm"
+[ -e "$tmp/m.scm" ] && { echo "FAIL: a failed build left a model behind"; failures=$((failures + 1)); }
+expect 1 "bad.scm: "          -- "$INFO_TOOL" "$tmp/bad.scm"
+expect 1 "not found"          -- "$INFO_TOOL" "$tmp/none.scm"
+expect 2 ""                   -- "$INFO_TOOL"
+expect 0 "frames"             -- "$SYNTH_TOOL" frames --out "$tmp/frames" --count 2 --negatives 1
+[ -f "$tmp/frames/scene.json" ] && [ -f "$tmp/frames/camera.yaml" ] && [ -f "$tmp/frames/frame_0002.png" ] ||
+  { echo "FAIL: scm-synth frames wrote no scene"; failures=$((failures + 1)); }
+expect 2 ""                   -- "$SYNTH_TOOL" frames --out "$tmp/x" --occlusions 2
+expect 2 ""                   -- "$SYNTH_TOOL"
+
+echo "$passed passed, $failures failed"
+[ "$failures" -eq 0 ]
