@@ -6,6 +6,7 @@ add_library(scm_builder
   colmap_database.cc
   colmap_model.cc
   colmap_runner.cc
+  feature_matching.cc
   image_set.cc
   object_frame.cc
   ply_export.cc
@@ -17,7 +18,7 @@ add_library(scm_builder
 target_link_libraries(scm_builder
   PUBLIC scm_common opencv_core
   PRIVATE PkgConfig::SQLITE3 opencv_imgproc opencv_imgcodecs opencv_videoio
-          opencv_video)
+          opencv_video opencv_flann)
 
 add_executable(scm-build build_main.cc)
 target_link_libraries(scm-build PRIVATE scm_builder CLI11::CLI11)

@@ -201,9 +201,9 @@ BuildReport RunBuild(const BuildOptions& options,
     report.num_features = sfm.num_features;
     report.raw_feature_bytes = sfm.num_features * (128 + 4 * 4);
     report.num_registered = sfm.num_registered_images;
-    sfm_model = std::move(sfm_model);
-    colmap_version = colmap_version;
-    log_path = log_path;
+    sfm_model = std::move(sfm.model);
+    colmap_version = sfm.colmap_version;
+    log_path = sfm.log_path;
     db_path = (fs::path(report.workspace) / "database.db").string();
   }
 

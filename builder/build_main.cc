@@ -72,6 +72,14 @@ int RunBuildTool(int argc, char** argv) {
          "exhaustive, sequential")
       ->check(CLI::IsMember({"auto", "exhaustive", "sequential"}))
       ->capture_default_str();
+  std::string matcher = "project";
+  app.add_option(
+         "--matcher", matcher,
+         "Putative matching: project (kd-trees, imported as raw matches) or "
+         "colmap "
+         "(COLMAP's SIFT matcher); COLMAP verifies the geometry either way")
+      ->check(CLI::IsMember({"project", "colmap"}))
+      ->capture_default_str();
   app.add_option("--overlap", o.sfm.sequential_overlap,
                  "Sequential matching: each image with the next N (ring wraps)")
       ->capture_default_str();
@@ -97,6 +105,8 @@ int RunBuildTool(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   o.sfm.static_background.enabled = !keep_static;
+  o.sfm.matcher = matcher == "colmap" ? scm::SfmOptions::Matcher::kColmap
+                                      : scm::SfmOptions::Matcher::kProject;
   o.sfm.pairs = pairs == "exhaustive"   ? scm::PairSelection::kExhaustive
                 : pairs == "sequential" ? scm::PairSelection::kSequential
                                         : scm::PairSelection::kAuto;

@@ -77,6 +77,9 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
       AlignToTruth(model, scene);
   const Sim3d* gt_from_model = &gt_from_model_value;
   EXPECT_LT(median_rotation_deg, 0.5) << "median camera rotation error (deg)";
+  std::cerr << "synthetic turntable with masks: " << report.num_registered
+            << "/36 registered, median camera rotation error "
+            << median_rotation_deg << " deg\n";
   std::vector<Eigen::Vector3d> model_centres, gt_centres;
   for (const ModelCamera& c : model.cameras) {
     model_centres.push_back(c.cam_from_object.SourceCentreOfTarget());

@@ -62,6 +62,7 @@ void SfmOptions::Check() const {
     throw std::invalid_argument("sfm: min_registered_images < 2");
   if (camera) camera->Check();
   static_background.Check();
+  pair_matching.Check();
 }
 
 std::vector<std::pair<int, int>> SelectPairs(int n, const SfmOptions& options) {
@@ -293,9 +294,15 @@ SfmReport RunStructureFromMotion(
   for (const auto& [i, j] : pairs) {
     pair_text += images.images[i].name + " " + images.images[j].name + "\n";
   }
+  const PairMatchingOptions& pm = options.pair_matching;
   const nlohmann::json match_inputs = {
       {"pairs_crc", Crc32(pair_text.data(), pair_text.size())},
-      {"num_pairs", pairs.size()}};
+      {"num_pairs", pairs.size()},
+      {"matcher",
+       options.matcher == SfmOptions::Matcher::kColmap ? "colmap" : "project"},
+      {"options",
+       {pm.max_ratio, pm.max_distance, pm.cross_check, pm.num_trees,
+        pm.num_checks}}};
   const nlohmann::json* matched =
       reuse ? manifest.Finished("matching", match_inputs) : nullptr;
   reuse = matched != nullptr;
@@ -306,13 +313,57 @@ SfmReport RunStructureFromMotion(
         " verified pairs");
   } else {
     manifest.Invalidate({"matching", "mapping"});
-    WriteFileAtomic(pair_list, pair_text);
     const std::string threads = std::to_string(options.num_threads);
-    colmap.Run("matches_importer",
-               {"--database_path", db_path, "--match_list_path", pair_list,
-                "--match_type", "pairs", "--SiftMatching.use_gpu", "0",
-                "--SiftMatching.num_threads", threads},
-               report.log_path);
+    if (options.matcher == SfmOptions::Matcher::kColmap) {
+      WriteFileAtomic(pair_list, pair_text);
+      colmap.Run("matches_importer",
+                 {"--database_path", db_path, "--match_list_path", pair_list,
+                  "--match_type", "pairs", "--SiftMatching.use_gpu", "0",
+                  "--SiftMatching.num_threads", threads},
+                 report.log_path);
+    } else {
+      // Putative matches here, as a raw match list COLMAP imports and then
+      // verifies geometrically.
+      std::vector<DescriptorMatrix> descriptors;
+      {
+        ColmapDatabase db(db_path);
+        std::map<std::string, int64_t> ids;
+        for (const ColmapImageRow& r : db.ReadImages())
+          ids[r.name] = r.image_id;
+        for (const ImageEntry& e : images.images) {
+          descriptors.push_back(db.ReadDescriptors(ids.at(e.name)));
+        }
+      }
+      std::vector<std::unique_ptr<ImageDescriptorIndex>> indices;
+      for (const DescriptorMatrix& d : descriptors) {
+        indices.push_back(
+            std::make_unique<ImageDescriptorIndex>(d, options.pair_matching));
+      }
+      std::string raw;
+      int64_t total = 0;
+      for (const auto& [i, j] : pairs) {
+        const FeatureMatches m =
+            MatchImagePair(descriptors[i], *indices[i], descriptors[j],
+                           *indices[j], options.pair_matching);
+        if (m.empty()) continue;
+        raw += images.images[i].name + " " + images.images[j].name + "\n";
+        for (const auto& [a, b] : m)
+          raw += std::to_string(a) + " " + std::to_string(b) + "\n";
+        raw += "\n";
+        total += static_cast<int64_t>(m.size());
+      }
+      const std::string raw_path =
+          (fs::path(options.workspace) / "raw_matches.txt").string();
+      WriteFileAtomic(raw_path, raw);
+      say("matching: " + std::to_string(total) + " putative matches over " +
+          std::to_string(pairs.size()) + " pairs (" +
+          std::to_string(Seconds(start)) + " s); COLMAP verifies them");
+      colmap.Run("matches_importer",
+                 {"--database_path", db_path, "--match_list_path", raw_path,
+                  "--match_type", "raw", "--SiftMatching.use_gpu", "0",
+                  "--SiftMatching.num_threads", threads},
+                 report.log_path);
+    }
     {
       ColmapDatabase db(db_path);
       report.num_verified_pairs =

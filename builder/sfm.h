@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "builder/colmap_model.h"
+#include "builder/feature_matching.h"
 #include "builder/image_set.h"
 #include "builder/static_background.h"
 #include "common/camera.h"
@@ -30,6 +31,12 @@ struct SfmOptions {
   // Threads for COLMAP (-1 = all cores).
   int num_threads = -1;
   PairSelection pairs = PairSelection::kAuto;
+  // Who computes putative matches: the project (kd-trees, imported into
+  // COLMAP as raw matches) or COLMAP's own SIFT matcher. COLMAP verifies
+  // the geometry either way.
+  enum class Matcher { kProject, kColmap };
+  Matcher matcher = Matcher::kProject;
+  PairMatchingOptions pair_matching;
   int exhaustive_max_images = 40;
   int sequential_overlap = 6;
   // When set, all images share this calibration and COLMAP keeps it fixed;
