@@ -39,3 +39,5 @@ scm_add_test(scm_builder_static_background_test SOURCES static_background_test.c
              LIBS scm_builder scm_synth opencv_imgproc)
 scm_add_test(scm_builder_video_frames_test SOURCES video_frames_test.cc
              LIBS scm_builder scm_synth opencv_imgproc opencv_videoio)
+scm_add_test(scm_builder_feature_matching_test SOURCES feature_matching_test.cc
+             LIBS scm_builder scm_synth)

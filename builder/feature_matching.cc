@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <stdexcept>
 
 #include <opencv2/flann.hpp>
@@ -72,6 +73,48 @@ void ImageDescriptorIndex::Search2(const DescriptorMatrix& queries,
   }
 }
 
+namespace {
+
+// Exact nearest neighbours through one matrix product: for small images a
+// dense product beats tree search (d^2 = |a|^2 + |b|^2 - 2 a.b).
+void BruteForce2(const DescriptorMatrix& a, const DescriptorMatrix& b,
+                 std::vector<int>* ab1, std::vector<float>* dab1,
+                 std::vector<float>* dab2, std::vector<int>* ba1) {
+  const Eigen::MatrixXf fa = a.cast<float>(), fb = b.cast<float>();
+  const Eigen::VectorXf na = fa.rowwise().squaredNorm(),
+                        nb = fb.rowwise().squaredNorm();
+  const Eigen::MatrixXf dot = fa * fb.transpose();
+  const int n = static_cast<int>(a.rows()), m = static_cast<int>(b.rows());
+  ab1->assign(n, -1);
+  dab1->assign(n, 0);
+  dab2->assign(n, 0);
+  ba1->assign(m, -1);
+  std::vector<float> best_col(m, std::numeric_limits<float>::max());
+  for (int i = 0; i < n; ++i) {
+    float d1 = std::numeric_limits<float>::max(), d2 = d1;
+    int j1 = -1;
+    for (int j = 0; j < m; ++j) {
+      const float d = std::max(0.0f, na[i] + nb[j] - 2 * dot(i, j));
+      if (d < d1) {
+        d2 = d1;
+        d1 = d;
+        j1 = j;
+      } else if (d < d2) {
+        d2 = d;
+      }
+      if (d < best_col[j]) {
+        best_col[j] = d;
+        (*ba1)[j] = i;
+      }
+    }
+    (*ab1)[i] = j1;
+    (*dab1)[i] = d1;
+    (*dab2)[i] = d2;
+  }
+}
+
+}  // namespace
+
 FeatureMatches MatchImagePair(const DescriptorMatrix& a,
                               const ImageDescriptorIndex& index_a,
                               const DescriptorMatrix& b,
@@ -84,12 +127,18 @@ FeatureMatches MatchImagePair(const DescriptorMatrix& a,
       static_cast<float>(options.max_ratio * options.max_ratio);
   std::vector<int> ab1, ab2, ba1, ba2;
   std::vector<float> dab1, dab2, dba1, dba2;
-  index_b.Search2(a, &ab1, &ab2, &dab1, &dab2);
-  if (options.cross_check) index_a.Search2(b, &ba1, &ba2, &dba1, &dba2);
+  if (a.rows() < 2 || b.rows() < 2) return {};
+  if (static_cast<double>(a.rows()) * b.rows() <=
+      options.max_brute_force_products) {
+    BruteForce2(a, b, &ab1, &dab1, &dab2, &ba1);
+  } else {
+    index_b.Search2(a, &ab1, &ab2, &dab1, &dab2);
+    if (options.cross_check) index_a.Search2(b, &ba1, &ba2, &dba1, &dba2);
+  }
   FeatureMatches matches;
   for (int i = 0; i < static_cast<int>(ab1.size()); ++i) {
     const int j = ab1[i];
-    if (j < 0 || dab1[i] > max_d2 || dab1[i] > ratio2 * dab2[i]) continue;
+    if (j < 0 || dab1[i] > max_d2 || dab1[i] >= ratio2 * dab2[i]) continue;
     if (options.cross_check && ba1[j] != i) continue;
     matches.emplace_back(static_cast<uint32_t>(i), static_cast<uint32_t>(j));
   }

@@ -8,8 +8,9 @@
 
 namespace scm {
 
-// The project's own putative matching for structure-from-motion: randomized
-// kd-trees (OpenCV's FLANN) per image, Lowe's ratio test, a distance limit
+// The project's own putative matching for structure-from-motion: exact
+// (dense product) for small images, randomized kd-trees (OpenCV's FLANN) per
+// image for large ones, Lowe's ratio test, a distance limit
 // and a mutual (cross) check, the same criteria COLMAP's SIFT matcher uses.
 // COLMAP then verifies the matches geometrically.
 struct PairMatchingOptions {
@@ -18,6 +19,9 @@ struct PairMatchingOptions {
   bool cross_check = true;    // Keep only mutual nearest neighbours.
   int num_trees = 4;          // Randomized kd-trees per image.
   int num_checks = 64;        // Leaves visited per query.
+  // Pairs with at most this many descriptor pairs (rows_a * rows_b) are
+  // matched exactly by one dense product, which is faster there.
+  double max_brute_force_products = 4e6;
 
   void Check() const;
 };

@@ -1,10 +1,12 @@
 #include "builder/sfm.h"
 
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <stdexcept>
+#include <thread>
 
 #include <opencv2/imgproc.hpp>
 #include "builder/colmap_database.h"
@@ -302,7 +304,7 @@ SfmReport RunStructureFromMotion(
        options.matcher == SfmOptions::Matcher::kColmap ? "colmap" : "project"},
       {"options",
        {pm.max_ratio, pm.max_distance, pm.cross_check, pm.num_trees,
-        pm.num_checks}}};
+        pm.num_checks, pm.max_brute_force_products}}};
   const nlohmann::json* matched =
       reuse ? manifest.Finished("matching", match_inputs) : nullptr;
   reuse = matched != nullptr;
@@ -339,18 +341,38 @@ SfmReport RunStructureFromMotion(
         indices.push_back(
             std::make_unique<ImageDescriptorIndex>(d, options.pair_matching));
       }
+      // Pairs are independent: match them on all cores, then concatenate
+      // in pair order so the file does not depend on the thread count.
+      std::vector<FeatureMatches> matches(pairs.size());
+      const int num_threads =
+          options.num_threads > 0
+              ? options.num_threads
+              : static_cast<int>(
+                    std::max(1u, std::thread::hardware_concurrency()));
+      std::atomic<size_t> next{0};
+      auto worker = [&]() {
+        for (size_t k = next++; k < pairs.size(); k = next++) {
+          const auto [i, j] = pairs[k];
+          matches[k] =
+              MatchImagePair(descriptors[i], *indices[i], descriptors[j],
+                             *indices[j], options.pair_matching);
+        }
+      };
+      std::vector<std::thread> pool;
+      for (int t = 1; t < num_threads; ++t) pool.emplace_back(worker);
+      worker();
+      for (auto& t : pool) t.join();
       std::string raw;
       int64_t total = 0;
-      for (const auto& [i, j] : pairs) {
-        const FeatureMatches m =
-            MatchImagePair(descriptors[i], *indices[i], descriptors[j],
-                           *indices[j], options.pair_matching);
-        if (m.empty()) continue;
+      for (size_t k = 0; k < pairs.size(); ++k) {
+        if (matches[k].empty()) continue;
+        const auto [i, j] = pairs[k];
         raw += images.images[i].name + " " + images.images[j].name + "\n";
-        for (const auto& [a, b] : m)
+        for (const auto& [a, b] : matches[k]) {
           raw += std::to_string(a) + " " + std::to_string(b) + "\n";
+        }
         raw += "\n";
-        total += static_cast<int64_t>(m.size());
+        total += static_cast<int64_t>(matches[k].size());
       }
       const std::string raw_path =
           (fs::path(options.workspace) / "raw_matches.txt").string();
