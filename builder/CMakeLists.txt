@@ -41,3 +41,4 @@ scm_add_test(scm_builder_video_frames_test SOURCES video_frames_test.cc
              LIBS scm_builder scm_synth opencv_imgproc opencv_videoio)
 scm_add_test(scm_builder_feature_matching_test SOURCES feature_matching_test.cc
              LIBS scm_builder scm_synth)
+scm_add_test(scm_builder_colmap_model_test SOURCES colmap_model_test.cc LIBS scm_builder)
