@@ -6,6 +6,7 @@ add_library(scm_builder
   colmap_database.cc
   colmap_model.cc
   colmap_runner.cc
+  exif.cc
   feature_matching.cc
   image_set.cc
   object_frame.cc
@@ -42,3 +43,4 @@ scm_add_test(scm_builder_video_frames_test SOURCES video_frames_test.cc
 scm_add_test(scm_builder_feature_matching_test SOURCES feature_matching_test.cc
              LIBS scm_builder scm_synth)
 scm_add_test(scm_builder_colmap_model_test SOURCES colmap_model_test.cc LIBS scm_builder)
+scm_add_test(scm_builder_exif_test SOURCES exif_test.cc LIBS scm_builder opencv_imgcodecs)

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 #include "builder/colmap_database.h"
 #include "builder/colmap_runner.h"
+#include "builder/exif.h"
 
 #include "common/crc32.h"
 #include "common/file_util.h"
@@ -254,9 +255,19 @@ SfmReport RunStructureFromMotion(
         row.model = static_cast<int>(ColmapCameraModel::kSimpleRadial);
         row.width = entry.width;
         row.height = entry.height;
-        row.params = {1.2 * std::max(entry.width, entry.height),
-                      entry.width / 2.0, entry.height / 2.0, 0.0};
-        row.prior_focal_length = false;
+        // EXIF's focal length when the photo has one, else the usual
+        // guess of 1.2 x the longer side.
+        const std::optional<double> exif =
+            ReadExifFocalLengthPx(entry.path, entry.width, entry.height);
+        const double focal =
+            exif ? *exif : 1.2 * std::max(entry.width, entry.height);
+        row.params = {focal, entry.width / 2.0, entry.height / 2.0, 0.0};
+        row.prior_focal_length = exif.has_value();
+        say(std::string("camera ") + std::to_string(entry.width) + "x" +
+            std::to_string(entry.height) + ": initial focal length " +
+            std::to_string(focal) + " px " +
+            (exif ? "(from EXIF)" : "(1.2 x the longer side; no EXIF)") +
+            ", refined by COLMAP");
         camera_id = camera_by_size[key] = db.AddCamera(row);
       }
       const int64_t image_id = db.AddImage(entry.name, camera_id);
