@@ -1,8 +1,13 @@
 add_library(scm_detector
+  descriptor_index.cc
+  detector.cc
   frame_source.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
-                      PRIVATE opencv_videoio)
+                      PRIVATE opencv_videoio opencv_flann opencv_calib3d)
+
+add_executable(scm-detect detect_main.cc)
+target_link_libraries(scm-detect PRIVATE scm_detector CLI11::CLI11)
 
 scm_add_test(scm_detector_frame_source_test SOURCES frame_source_test.cc
              LIBS scm_detector opencv_imgcodecs opencv_videoio)

@@ -14,3 +14,6 @@ if(SCM_BUILD_TESTS)
                    $<TARGET_FILE:scm-info> $<TARGET_FILE:scm-synth>
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 endif()
+
+scm_add_test(scm_detect_e2e_test SOURCES e2e/detect_e2e_test.cc
+             LIBS scm_builder scm_detector scm_synth)

@@ -1,0 +1,211 @@
+// scm-detect: find SIFT-Cloud-Models in frames; poses as JSON Lines.
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <memory>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "common/camera.h"
+#include "common/model.h"
+#include "detector/detector.h"
+#include "detector/frame_source.h"
+
+namespace {
+
+nlohmann::json DetectionJson(const scm::Detection& d,
+                             const std::string& units) {
+  const Eigen::Matrix3d r = d.cam_from_object.RotationMatrix();
+  const Eigen::Vector3d& t = d.cam_from_object.translation;
+  const Eigen::Quaterniond& q = d.cam_from_object.rotation;
+  // Roll/pitch/yaw of R = Rz(yaw) Ry(pitch) Rx(roll), degrees.
+  const double yaw = std::atan2(r(1, 0), r(0, 0)) * 180 / M_PI;
+  const double pitch = std::asin(std::clamp(-r(2, 0), -1.0, 1.0)) * 180 / M_PI;
+  const double roll = std::atan2(r(2, 1), r(2, 2)) * 180 / M_PI;
+  return {{"model", d.model_name},
+          {"score", d.score},
+          {"R",
+           {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0),
+            r(2, 1), r(2, 2)}},
+          {"t", {t.x(), t.y(), t.z()}},
+          {"units", units},
+          {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
+          {"roll_pitch_yaw_deg", {roll, pitch, yaw}},
+          {"inliers", d.num_inliers},
+          {"matches", d.num_matches},
+          {"gated", d.num_gated},
+          {"reproj_px", d.mean_reproj_px}};
+}
+
+}  // namespace
+
+int RunDetect(int argc, char** argv) {
+  CLI::App app{
+      "scm-detect: find objects (SIFT-Cloud-Models) and their 6-DoF poses in "
+      "frames"};
+  std::vector<std::string> model_paths;
+  std::string camera_path, input, jsonl_path;
+  double fx = 0, fy = 0, cx = -1, cy = -1;
+  int every = 1, max_frames = 0;
+  scm::DetectorOptions options;
+  app.add_option("--model", model_paths,
+                 "Model file (.scm); repeat for several models")
+      ->required();
+  auto* cam_opt = app.add_option("--camera", camera_path,
+                                 "OpenCV calibration file (YAML/XML)")
+                      ->check(CLI::ExistingFile);
+  app.add_option("--fx", fx, "Focal length x, pixels (instead of --camera)")
+      ->excludes(cam_opt);
+  app.add_option("--fy", fy, "Focal length y, pixels (default: --fx)")
+      ->excludes(cam_opt);
+  app.add_option("--cx", cx,
+                 "Principal point x, pixels (default: image centre)")
+      ->excludes(cam_opt);
+  app.add_option("--cy", cy,
+                 "Principal point y, pixels (default: image centre)")
+      ->excludes(cam_opt);
+  app.add_option("--input", input,
+                 "An image, a folder of images, a video file or a camera index")
+      ->required();
+  app.add_option("--jsonl", jsonl_path,
+                 "Write JSON Lines here (default: standard output)");
+  app.add_option("--every", every, "Process every N-th frame")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-frames", max_frames,
+                 "Stop after N processed frames (0 = all)")
+      ->capture_default_str();
+  app.add_option("--ratio", options.max_ratio, "Lowe's ratio test")
+      ->capture_default_str();
+  app.add_option("--gate-angle", options.gating.max_angle_deg,
+                 "View-vector gating angle, degrees")
+      ->capture_default_str();
+  bool no_gating = false;
+  app.add_flag("--no-gating", no_gating, "Disable view-vector gating");
+  app.add_option("--min-inliers", options.pose.min_inliers,
+                 "Minimum PnP inliers to accept")
+      ->capture_default_str();
+  std::string backend = "kdtree";
+  app.add_option("--index", backend,
+                 "Descriptor index: kdtree (FLANN) or bruteforce (exact)")
+      ->check(CLI::IsMember({"kdtree", "bruteforce"}))
+      ->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  if (camera_path.empty() && !(fx > 0)) {
+    std::cerr << "scm-detect: error: give --camera CALIB.yaml or --fx (and "
+                 "optionally --fy "
+                 "--cx --cy)\n";
+    return 2;
+  }
+  options.gating.enabled = !no_gating;
+  options.index.backend =
+      backend == "bruteforce"
+          ? scm::DescriptorIndexOptions::Backend::kBruteForce
+          : scm::DescriptorIndexOptions::Backend::kKdTree;
+  std::unique_ptr<scm::Detector> detector;
+  std::unique_ptr<scm::FrameSource> source;
+  scm::CameraIntrinsics calibration;
+  std::vector<std::string> units;
+  try {
+    std::vector<scm::ObjectModel> models;
+    for (const std::string& p : model_paths) {
+      models.push_back(scm::ReadModel(p));
+      units.push_back(models.back().units);
+    }
+    detector = std::make_unique<scm::Detector>(std::move(models), options);
+    if (!camera_path.empty()) calibration = scm::ReadCalibration(camera_path);
+    source = scm::OpenFrameSource(input);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "scm-detect: error: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "scm-detect: error: " << e.what() << "\n";
+    return 1;
+  }
+  std::ofstream file;
+  if (!jsonl_path.empty()) {
+    file.open(jsonl_path);
+    if (!file) {
+      std::cerr << "scm-detect: error: " << jsonl_path
+                << ": cannot open for writing\n";
+      return 1;
+    }
+  }
+  std::ostream& out = jsonl_path.empty() ? std::cout : file;
+  std::cerr << "scm-detect: " << model_paths.size() << " model(s), input "
+            << source->Describe() << "\n";
+
+  const auto start = std::chrono::steady_clock::now();
+  int processed = 0, errors = 0;
+  std::vector<int> found(model_paths.size(), 0);
+  bool warned_size = false;
+  scm::Frame frame;
+  for (int n = 0; source->Next(&frame); ++n) {
+    if (n % every != 0) continue;
+    if (max_frames > 0 && processed >= max_frames) break;
+    ++processed;
+    nlohmann::json line = {{"frame", frame.name},
+                           {"detections", nlohmann::json::array()}};
+    if (!frame.error.empty() || frame.image.empty()) {
+      line["error"] = frame.error.empty() ? "empty frame" : frame.error;
+      ++errors;
+      out << line.dump() << "\n" << std::flush;
+      continue;
+    }
+    scm::CameraIntrinsics camera;
+    if (!camera_path.empty()) {
+      camera = calibration;
+      if (camera.width != frame.image.cols ||
+          camera.height != frame.image.rows) {
+        if (!warned_size) {
+          std::cerr << "scm-detect: warning: frames are " << frame.image.cols
+                    << "x" << frame.image.rows << " but the calibration is "
+                    << camera.width << "x" << camera.height
+                    << "; intrinsics rescaled\n";
+          warned_size = true;
+        }
+        camera = camera.Rescaled(frame.image.cols, frame.image.rows);
+      }
+    } else {
+      camera = scm::CameraIntrinsics::Pinhole(frame.image.cols,
+                                              frame.image.rows, fx);
+      camera.fy = fy > 0 ? fy : fx;
+      if (cx >= 0) camera.cx = cx;
+      if (cy >= 0) camera.cy = cy;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const scm::DetectionReport report = detector->Detect(frame.image, camera);
+    const double total_ms = std::chrono::duration<double, std::milli>(
+                                std::chrono::steady_clock::now() - t0)
+                                .count();
+    for (const scm::Detection& d : report.detections) {
+      line["detections"].push_back(DetectionJson(d, units[d.model_index]));
+      ++found[d.model_index];
+    }
+    nlohmann::json timing = report.timing_ms;
+    timing["total"] = total_ms;
+    line["timing_ms"] = timing;
+    line["num_features"] = report.num_features;
+    out << line.dump() << "\n" << std::flush;
+  }
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  std::cerr << "scm-detect: " << processed << " frames (" << errors
+            << " unreadable) in " << seconds << " s, "
+            << (seconds > 0 ? processed / seconds : 0) << " fps;";
+  for (size_t k = 0; k < model_paths.size(); ++k) {
+    std::cerr << " " << detector->models()[k].name << ": " << found[k]
+              << " detections;";
+  }
+  std::cerr << "\n";
+  return 0;
+}
+
+int main(int argc, char** argv) { return RunDetect(argc, argv); }

@@ -1,0 +1,98 @@
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "common/camera.h"
+#include "common/model.h"
+#include "common/rigid3.h"
+#include "detector/descriptor_index.h"
+
+namespace scm {
+
+// View-vector gating (SIFT-Cloud-Model): matches vote for the training
+// cameras their representatives came from; only matches whose view vector
+// lies within max_angle_deg of the dominant viewing direction go on to
+// RANSAC, so matches to the far side of the object are dropped first.
+struct GatingOptions {
+  bool enabled = true;
+  double max_angle_deg = 70;  // Degrees.
+
+  void Check() const;
+};
+
+struct PoseOptions {
+  double ransac_reproj_px = 4.0;  // RANSAC inlier threshold, pixels.
+  int ransac_iterations = 2000;
+  double ransac_confidence = 0.999;
+  double inlier_reproj_px = 3.0;  // Inliers after refinement, pixels.
+  // Verification.
+  int min_inliers = 12;
+  double min_inlier_ratio = 0.1;  // Inliers / gated matches.
+  double max_mean_reproj_px = 2.0;
+  // The estimated viewing direction must agree with the inliers' view
+  // vectors: their mean angle to it at most this (the surfaces face us).
+  double max_view_angle_deg = 75;
+
+  void Check() const;
+};
+
+struct DetectorOptions {
+  DescriptorIndexOptions index;
+  double max_ratio = 0.8;  // Lowe's ratio test on the two nearest points.
+  GatingOptions gating;
+  PoseOptions pose;
+
+  void Check() const;
+};
+
+struct Detection {
+  int model_index = 0;
+  std::string model_name;
+  Rigid3d cam_from_object;  // x_cam = R * X_object + t, model units.
+  int num_matches = 0;      // Putative matches to this model.
+  int num_gated = 0;        // After view-vector gating.
+  int num_inliers = 0;
+  double mean_reproj_px = 0;
+  double score = 0;  // In [0, 1], for ranking.
+};
+
+struct DetectionReport {
+  std::vector<Detection> detections;  // Empty: nothing found ("absent").
+  int num_features = 0;
+  std::map<std::string, double> timing_ms;
+};
+
+// Finds the loaded models in single frames. Thread-compatible: Detect is
+// const and may run concurrently on different frames.
+class Detector {
+ public:
+  // All models must share feature options (they are extracted once per
+  // frame); throws std::invalid_argument otherwise.
+  Detector(std::vector<ObjectModel> models, const DetectorOptions& options);
+
+  // Detects every model in an image (any layout To8Bit accepts) seen by
+  // `camera` (rescaled by the caller to the image size). Never throws for
+  // image content; an empty or featureless image is simply "absent".
+  DetectionReport Detect(const cv::Mat& image,
+                         const CameraIntrinsics& camera) const;
+
+  const std::vector<ObjectModel>& models() const { return models_; }
+  const FeatureOptions& feature_options() const { return feature_options_; }
+
+ private:
+  std::vector<ObjectModel> models_;
+  DetectorOptions options_;
+  FeatureOptions feature_options_;
+  DescriptorMatrix all_descriptors_;
+  std::vector<std::pair<int, int>> row_owner_;  // Index row -> (model, view).
+  std::unique_ptr<DescriptorIndex> index_;
+  // Per model: unit direction from the object origin to each camera.
+  std::vector<std::vector<Eigen::Vector3d>> camera_directions_;
+};
+
+}  // namespace scm
