@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The main job on the embedded default: renders a synthetic turntable set
-# (36 views) and 50 test frames (plus 10 object-free ones) with exact ground
-# truth, then builds a model and detects the object in the frames, printing
-# pose errors. Stages that are not built yet are reported as such.
+# (36 steps at two elevations) and 50 test frames (plus 10 object-free ones)
+# with exact ground truth, builds a model (scm-build), detects the object in
+# the frames (scm-detect) and prints pose errors and detection rates per
+# occlusion level (scm-eval).
 #
 #   scripts/demo.sh [OUTPUT_DIR]     (default: demo_out/)
 set -euo pipefail
@@ -13,8 +14,8 @@ BUILD="${SCM_BUILD_DIR:-build}"
 SYNTH="$BUILD/tests/synth/scm-synth"
 
 echo
-echo "== 1/4 render: turntable training set (36 views, textured room) =="
-"$SYNTH" turntable --out "$OUT/turntable" --views 36 --elevations 25 --seed 1 --masks
+echo "== 1/4 render: turntable training set (36 steps at 2 elevations, textured room) =="
+"$SYNTH" turntable --out "$OUT/turntable" --views 36 --elevations 25,55 --seed 1 --masks
 echo
 echo "== 2/4 render: 50 test frames (clutter, distractors, occluders) + 10 negatives =="
 "$SYNTH" frames --out "$OUT/frames" --count 50 --negatives 10 \
@@ -30,15 +31,13 @@ if [ -x "$BUILD/builder/scm-build" ]; then
 fi
 
 echo
-echo "== 4/4 detect and score (scm-detect) =="
+echo "== 4/4 detect (scm-detect) and score (scm-eval) =="
 if [ -x "$BUILD/detector/scm-detect" ] && [ -f "$OUT/model.scm" ]; then
   "$BUILD/detector/scm-detect" --model "$OUT/model.scm" --camera "$OUT/frames/camera.yaml" \
     --input "$OUT/frames" --jsonl "$OUT/detections.jsonl"
-else
-  echo "not built yet: scm-detect (issue 'Detector'). It will match the frames in"
-  echo "$OUT/frames against the model, gate matches by view vector, estimate poses by"
-  echo "PnP-RANSAC + refinement and write $OUT/detections.jsonl; the evaluator will then"
-  echo "print rotation/translation errors against $OUT/frames/scene.json."
+  echo
+  "$BUILD/eval/scm-eval" --truth "$OUT/frames/scene.json" --train-truth "$OUT/turntable/scene.json" \
+    --model "$OUT/model.scm" --detections "$OUT/detections.jsonl"
 fi
 echo
-echo "demo: outputs in $OUT/ (images, scene.json ground truth, camera.yaml)"
+echo "demo: outputs in $OUT/ (images, scene.json ground truth, camera.yaml, model.scm, detections.jsonl)"

@@ -1,0 +1,61 @@
+// scm-eval: score scm-detect's JSON Lines against synthetic ground truth.
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "common/model.h"
+#include "eval/evaluate.h"
+
+int RunEval(int argc, char** argv) {
+  CLI::App app{
+      "scm-eval: pose errors and detection rates of scm-detect output against "
+      "ground truth "
+      "(synthetic scene.json); the model frame is aligned to the ground truth "
+      "through the "
+      "model's own training cameras"};
+  std::string truth_path, train_truth_path, model_path, detections_path;
+  scm::EvaluationOptions options;
+  app.add_option("--truth", truth_path, "scene.json of the test frames")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--train-truth", train_truth_path,
+                 "scene.json of the model's training photos")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--model", model_path,
+                 "The model (.scm) the detections refer to")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--detections", detections_path, "scm-detect's JSON Lines")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--max-rotation", options.max_rotation_deg,
+                 "Correct within, degrees")
+      ->capture_default_str();
+  app.add_option("--max-translation", options.max_translation_ratio,
+                 "Correct within, fraction of the camera-object distance")
+      ->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  try {
+    const scm::ObjectModel model = scm::ReadModel(model_path);
+    std::vector<std::pair<std::string, scm::Rigid3d>> cams;
+    for (const auto& c : model.cameras)
+      cams.emplace_back(c.name, c.cam_from_object);
+    const scm::Alignment alignment =
+        scm::AlignModelToTruth(cams, scm::ReadSceneTruth(train_truth_path));
+    const scm::Evaluation e =
+        scm::Evaluate(scm::ReadSceneTruth(truth_path),
+                      scm::ReadDetections(detections_path), alignment, options);
+    std::cout << scm::EvaluationMarkdown(e, alignment, options);
+  } catch (const std::exception& e) {
+    std::cerr << "scm-eval: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+int main(int argc, char** argv) { return RunEval(argc, argv); }

@@ -1,0 +1,193 @@
+#include "eval/evaluate.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+namespace scm {
+namespace {
+
+Rigid3d PoseFromJson(const nlohmann::json& r, const nlohmann::json& t) {
+  if (r.size() != 9 || t.size() != 3)
+    throw std::runtime_error("pose needs R[9] and t[3]");
+  Eigen::Matrix3d m;
+  for (int i = 0; i < 9; ++i) m(i / 3, i % 3) = r.at(i).get<double>();
+  return Rigid3d(m, Eigen::Vector3d(t[0].get<double>(), t[1].get<double>(),
+                                    t[2].get<double>()));
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+std::vector<FrameTruth> ReadSceneTruth(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot open");
+  std::vector<FrameTruth> out;
+  try {
+    const nlohmann::json j = nlohmann::json::parse(in);
+    for (const auto& e : j.at("images")) {
+      FrameTruth t;
+      t.file = e.at("file").get<std::string>();
+      t.object_present = e.at("object_present").get<bool>();
+      if (t.object_present) {
+        t.cam_from_object = PoseFromJson(e.at("cam_from_object").at("R"),
+                                         e.at("cam_from_object").at("t"));
+        t.requested_occlusion = e.value("requested_occlusion", 0.0);
+        t.occluded_fraction = e.value("occluded_fraction", 0.0);
+      }
+      out.push_back(t);
+    }
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path + ": not a scene.json: " + e.what());
+  }
+  return out;
+}
+
+std::vector<FrameResult> ReadDetections(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot open");
+  std::vector<FrameResult> out;
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.empty()) continue;
+    try {
+      const nlohmann::json j = nlohmann::json::parse(line);
+      FrameResult r;
+      r.frame = j.at("frame").is_string()
+                    ? j.at("frame").get<std::string>()
+                    : std::to_string(j.at("frame").get<int>());
+      double best = -1;
+      for (const auto& d : j.at("detections")) {
+        const double score = d.value("score", 0.0);
+        if (score > best) {
+          best = score;
+          r.cam_from_object = PoseFromJson(d.at("R"), d.at("t"));
+        }
+      }
+      out.push_back(r);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(path + ":" + std::to_string(n) +
+                               ": bad detection line: " + e.what());
+    }
+  }
+  return out;
+}
+
+Alignment AlignModelToTruth(
+    const std::vector<std::pair<std::string, Rigid3d>>& model_cameras,
+    const std::vector<FrameTruth>& training_truth) {
+  std::map<std::string, Rigid3d> truth;
+  for (const FrameTruth& t : training_truth)
+    if (t.object_present) truth[t.file] = t.cam_from_object;
+  std::vector<Eigen::Vector3d> src, dst;
+  for (const auto& [name, pose] : model_cameras) {
+    auto it = truth.find(name);
+    if (it == truth.end()) continue;
+    src.push_back(pose.SourceCentreOfTarget());
+    dst.push_back(it->second.SourceCentreOfTarget());
+  }
+  const auto sim = EstimateSim3dUmeyama(src, dst);
+  if (!sim) {
+    throw std::runtime_error(
+        "cannot align the model to the ground truth: fewer than 3 training "
+        "cameras with ground truth (" +
+        std::to_string(src.size()) + ")");
+  }
+  Alignment a;
+  a.gt_from_model = *sim;
+  a.rms_residual = AlignmentRmsError(*sim, src, dst);
+  a.num_cameras = static_cast<int>(src.size());
+  return a;
+}
+
+Evaluation Evaluate(const std::vector<FrameTruth>& truth,
+                    const std::vector<FrameResult>& results,
+                    const Alignment& alignment,
+                    const EvaluationOptions& options) {
+  std::map<std::string, const FrameResult*> by_name;
+  for (const FrameResult& r : results) by_name[r.frame] = &r;
+  Evaluation e;
+  for (const FrameTruth& t : truth) {
+    auto it = by_name.find(t.file);
+    if (it == by_name.end()) {
+      ++e.missing_frames;
+      continue;
+    }
+    const FrameResult& r = *it->second;
+    if (!t.object_present) {
+      ++e.negatives;
+      e.false_positives += r.cam_from_object.has_value();
+      continue;
+    }
+    for (BinStats* bin : {&e.by_occlusion[t.requested_occlusion], &e.all}) {
+      ++bin->frames;
+      if (!r.cam_from_object) continue;
+      ++bin->detected;
+      const Rigid3d est =
+          alignment.gt_from_model.TransformCamFromSource(*r.cam_from_object);
+      const double rot =
+          RotationAngleDeg(est.rotation, t.cam_from_object.rotation);
+      const double trans =
+          (est.translation - t.cam_from_object.translation).norm() /
+          t.cam_from_object.translation.norm();
+      if (rot <= options.max_rotation_deg &&
+          trans <= options.max_translation_ratio) {
+        ++bin->correct;
+        bin->rotation_deg.push_back(rot);
+        bin->translation_ratio.push_back(trans);
+      }
+    }
+  }
+  return e;
+}
+
+std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
+                               const EvaluationOptions& options) {
+  std::ostringstream s;
+  char buf[256];
+  std::snprintf(
+      buf, sizeof(buf),
+      "alignment: %d training cameras, RMS residual %.4g (ground-truth units)\n"
+      "correct: rotation <= %.1f deg and translation <= %.1f%% of the "
+      "distance\n\n",
+      alignment.num_cameras, alignment.rms_residual, options.max_rotation_deg,
+      100 * options.max_translation_ratio);
+  s << buf;
+  s << "| occlusion | frames | detected | correct | success | median rot (deg) "
+       "| median trans (%) |\n";
+  s << "|-----------|--------|----------|---------|---------|------------------"
+       "|------------------|\n";
+  auto row = [&](const std::string& label, const BinStats& b) {
+    std::snprintf(buf, sizeof(buf),
+                  "| %-9s | %6d | %8d | %7d | %6.1f%% | %16.3f | %16.3f |\n",
+                  label.c_str(), b.frames, b.detected, b.correct,
+                  b.frames ? 100.0 * b.correct / b.frames : 0.0,
+                  Median(b.rotation_deg), 100 * Median(b.translation_ratio));
+    s << buf;
+  };
+  for (const auto& [occ, b] : e.by_occlusion) {
+    std::snprintf(buf, sizeof(buf), "%.0f%%", 100 * occ);
+    row(buf, b);
+  }
+  row("all", e.all);
+  std::snprintf(buf, sizeof(buf),
+                "\nobject-free frames: %d, false detections: %d\n", e.negatives,
+                e.false_positives);
+  s << buf;
+  if (e.missing_frames > 0)
+    s << "frames without a detection line: " << e.missing_frames << "\n";
+  return s.str();
+}
+
+}  // namespace scm

@@ -1,0 +1,77 @@
+#pragma once
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/rigid3.h"
+
+namespace scm {
+
+// Ground truth of one test frame.
+struct FrameTruth {
+  std::string file;
+  bool object_present = true;
+  Rigid3d cam_from_object;
+  double requested_occlusion = 0;
+  double occluded_fraction = 0;
+};
+
+// The best detection the detector reported for a frame (none: absent).
+struct FrameResult {
+  std::string frame;
+  std::optional<Rigid3d> cam_from_object;  // Model units and frame.
+};
+
+// Reads a synthetic scene.json's per-image truth (and, for training sets,
+// the poses used for alignment). Throws std::runtime_error naming the file.
+std::vector<FrameTruth> ReadSceneTruth(const std::string& path);
+
+// Reads scm-detect's JSON Lines, keeping each frame's highest-scoring
+// detection. Throws std::runtime_error naming the file and line.
+std::vector<FrameResult> ReadDetections(const std::string& path);
+
+struct Alignment {
+  Sim3d gt_from_model;
+  double rms_residual = 0;  // Of the camera centres, ground-truth units.
+  int num_cameras = 0;
+};
+
+// Similarity from the model frame to the ground-truth frame through the
+// model's training cameras and their ground-truth poses (matched by name).
+Alignment AlignModelToTruth(
+    const std::vector<std::pair<std::string, Rigid3d>>& model_cameras,
+    const std::vector<FrameTruth>& training_truth);
+
+struct EvaluationOptions {
+  double max_rotation_deg = 5;          // A detection is correct within
+  double max_translation_ratio = 0.05;  // these (translation / distance).
+};
+
+struct BinStats {
+  int frames = 0;
+  int detected = 0;
+  int correct = 0;
+  std::vector<double> rotation_deg;       // Of correct detections.
+  std::vector<double> translation_ratio;  // Of correct detections.
+};
+
+struct Evaluation {
+  std::map<double, BinStats> by_occlusion;  // Requested occlusion level.
+  BinStats all;
+  int negatives = 0;
+  int false_positives = 0;
+  int missing_frames = 0;  // Truth frames absent from the detections.
+};
+
+Evaluation Evaluate(const std::vector<FrameTruth>& truth,
+                    const std::vector<FrameResult>& results,
+                    const Alignment& alignment,
+                    const EvaluationOptions& options);
+
+// A markdown report of the evaluation.
+std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
+                               const EvaluationOptions& options);
+
+}  // namespace scm

@@ -1,0 +1,100 @@
+#include "eval/evaluate.h"
+
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "tests/test_util.h"
+
+namespace scm {
+namespace {
+
+TEST(Evaluate, AlignsAndScores) {
+  // Ground truth: training cameras on a ring; the model is the truth scaled
+  // by 1/100, rotated and shifted.
+  Sim3d model_from_gt;
+  model_from_gt.scale = 0.01;
+  model_from_gt.rotation = AngleAxisDeg(40, {1, 2, 3});
+  model_from_gt.translation = {0.3, -0.2, 1};
+  std::vector<FrameTruth> train;
+  std::vector<std::pair<std::string, Rigid3d>> model_cams;
+  for (int i = 0; i < 12; ++i) {
+    FrameTruth t;
+    t.file = "img" + std::to_string(i);
+    const double a = 2 * M_PI * i / 12;
+    t.cam_from_object = LookAt({500 * std::cos(a), 500 * std::sin(a), 200},
+                               {0, 0, 80}, {0, 0, 1});
+    train.push_back(t);
+    model_cams.emplace_back(
+        t.file, model_from_gt.TransformCamFromSource(t.cam_from_object));
+  }
+  const Alignment al = AlignModelToTruth(model_cams, train);
+  EXPECT_LT(al.rms_residual, 1e-9);
+  EXPECT_EQ(al.num_cameras, 12);
+
+  std::vector<FrameTruth> test;
+  std::vector<FrameResult> results;
+  for (int i = 0; i < 4; ++i) {
+    FrameTruth t;
+    t.file = "f" + std::to_string(i);
+    t.cam_from_object = LookAt({400, -100.0 * i, 300}, {0, 0, 80}, {0, 0, 1});
+    t.requested_occlusion = i < 2 ? 0.0 : 0.4;
+    test.push_back(t);
+    FrameResult r;
+    r.frame = t.file;
+    Rigid3d est = model_from_gt.TransformCamFromSource(t.cam_from_object);
+    if (i == 3)
+      est.rotation = AngleAxisDeg(20, {0, 0, 1}) * est.rotation;  // Wrong.
+    if (i != 2) r.cam_from_object = est;  // i = 2 missed.
+    results.push_back(r);
+  }
+  FrameTruth negative;
+  negative.file = "neg";
+  negative.object_present = false;
+  test.push_back(negative);
+  FrameResult fp;
+  fp.frame = "neg";
+  fp.cam_from_object = Rigid3d();
+  results.push_back(fp);
+
+  const Evaluation e = Evaluate(test, results, al, EvaluationOptions());
+  EXPECT_EQ(e.all.frames, 4);
+  EXPECT_EQ(e.all.detected, 3);
+  EXPECT_EQ(e.all.correct, 2);
+  EXPECT_EQ(e.by_occlusion.at(0.0).correct, 2);
+  EXPECT_EQ(e.by_occlusion.at(0.4).correct, 0);
+  EXPECT_EQ(e.false_positives, 1);
+  ASSERT_EQ(e.all.rotation_deg.size(), 2u);
+  EXPECT_LT(e.all.rotation_deg[0], 1e-6);
+  EXPECT_LT(e.all.translation_ratio[0], 1e-9);
+  const std::string md = EvaluationMarkdown(e, al, EvaluationOptions());
+  EXPECT_NE(md.find("| 0%"), std::string::npos) << md;
+  EXPECT_NE(md.find("false detections: 1"), std::string::npos) << md;
+}
+
+TEST(ReadDetections, BestScoreAndErrors) {
+  test::TempDir dir;
+  std::ofstream(dir.File("d.jsonl"))
+      << R"({"frame":"a.png","detections":[{"score":0.2,"R":[1,0,0,0,1,0,0,0,1],"t":[0,0,1]},)"
+      << R"({"score":0.9,"R":[1,0,0,0,1,0,0,0,1],"t":[0,0,5]}]})"
+      << "\n"
+      << R"({"frame":7,"detections":[]})"
+      << "\n";
+  const auto r = ReadDetections(dir.File("d.jsonl"));
+  ASSERT_EQ(r.size(), 2u);
+  ASSERT_TRUE(r[0].cam_from_object.has_value());
+  EXPECT_EQ(r[0].cam_from_object->translation.z(), 5);
+  EXPECT_EQ(r[1].frame, "7");
+  EXPECT_FALSE(r[1].cam_from_object.has_value());
+  std::ofstream(dir.File("bad.jsonl")) << "{not json\n";
+  try {
+    ReadDetections(dir.File("bad.jsonl"));
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.jsonl:1"), std::string::npos);
+  }
+  EXPECT_THROW(ReadSceneTruth(dir.File("d.jsonl")), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace scm
