@@ -2,6 +2,7 @@ add_library(scm_detector
   descriptor_index.cc
   detector.cc
   frame_source.cc
+  gating.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
                       PRIVATE opencv_videoio opencv_flann opencv_calib3d)
@@ -11,3 +12,6 @@ target_link_libraries(scm-detect PRIVATE scm_detector CLI11::CLI11)
 
 scm_add_test(scm_detector_frame_source_test SOURCES frame_source_test.cc
              LIBS scm_detector opencv_imgcodecs opencv_videoio)
+scm_add_test(scm_detector_gating_test SOURCES gating_test.cc LIBS scm_detector)
+scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc
+             LIBS scm_detector)

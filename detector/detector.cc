@@ -31,12 +31,6 @@ struct Match {
 
 }  // namespace
 
-void GatingOptions::Check() const {
-  if (!(max_angle_deg > 0 && max_angle_deg <= 180)) {
-    throw std::invalid_argument("gating: max_angle_deg must be in (0, 180]");
-  }
-}
-
 void PoseOptions::Check() const {
   if (!(ransac_reproj_px > 0) || ransac_iterations < 1 ||
       !(ransac_confidence > 0) || !(ransac_confidence < 1) ||
@@ -79,11 +73,6 @@ Detector::Detector(std::vector<ObjectModel> models,
     for (int v = 0; v < static_cast<int>(m.views.size()); ++v) {
       row_owner_.emplace_back(static_cast<int>(k), v);
     }
-    std::vector<Eigen::Vector3d> dirs;
-    for (const ModelCamera& c : m.cameras) {
-      dirs.push_back(c.cam_from_object.SourceCentreOfTarget().normalized());
-    }
-    camera_directions_.push_back(dirs);
   }
   index_ = MakeDescriptorIndex(all_descriptors_, options_.index);
 }
@@ -149,28 +138,16 @@ DetectionReport Detector::Detect(const cv::Mat& image,
 
     // View-vector gating around the most-voted training camera.
     auto tg = Clock::now();
-    std::vector<Match> gated = matches;
-    if (options_.gating.enabled && !model.cameras.empty()) {
-      std::vector<int> votes(model.cameras.size(), 0);
-      for (const Match& m : matches) ++votes[model.views[m.view].camera_index];
-      const int top = static_cast<int>(
-          std::max_element(votes.begin(), votes.end()) - votes.begin());
-      // The dominant direction: mean view vector of that camera's matches.
-      Eigen::Vector3d dominant = Eigen::Vector3d::Zero();
-      for (const Match& m : matches) {
-        if (static_cast<int>(model.views[m.view].camera_index) == top) {
-          dominant += model.views[m.view].direction.cast<double>();
-        }
-      }
-      if (dominant.norm() < 1e-9) dominant = camera_directions_[k][top];
-      dominant.normalize();
-      gated.clear();
-      for (const Match& m : matches) {
-        if (AngleDeg(model.views[m.view].direction.cast<double>(), dominant) <=
-            options_.gating.max_angle_deg) {
-          gated.push_back(m);
-        }
-      }
+    std::vector<GatingInput> gating_input;
+    for (const Match& m : matches) {
+      gating_input.push_back(
+          {model.views[m.view].direction, model.views[m.view].camera_index});
+    }
+    std::vector<Match> gated;
+    for (int i :
+         GateByViewVectors(gating_input, static_cast<int>(model.cameras.size()),
+                           options_.gating)) {
+      gated.push_back(matches[i]);
     }
     det.num_gated = static_cast<int>(gated.size());
     gate_ms += Ms(tg);

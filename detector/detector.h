@@ -11,19 +11,9 @@
 #include "common/model.h"
 #include "common/rigid3.h"
 #include "detector/descriptor_index.h"
+#include "detector/gating.h"
 
 namespace scm {
-
-// View-vector gating (SIFT-Cloud-Model): matches vote for the training
-// cameras their representatives came from; only matches whose view vector
-// lies within max_angle_deg of the dominant viewing direction go on to
-// RANSAC, so matches to the far side of the object are dropped first.
-struct GatingOptions {
-  bool enabled = true;
-  double max_angle_deg = 70;  // Degrees.
-
-  void Check() const;
-};
 
 struct PoseOptions {
   double ransac_reproj_px = 4.0;  // RANSAC inlier threshold, pixels.
@@ -91,8 +81,6 @@ class Detector {
   DescriptorMatrix all_descriptors_;
   std::vector<std::pair<int, int>> row_owner_;  // Index row -> (model, view).
   std::unique_ptr<DescriptorIndex> index_;
-  // Per model: unit direction from the object origin to each camera.
-  std::vector<std::vector<Eigen::Vector3d>> camera_directions_;
 };
 
 }  // namespace scm
