@@ -3,6 +3,7 @@ add_library(scm_detector
   detector.cc
   frame_source.cc
   gating.cc
+  pose.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
                       PRIVATE opencv_videoio opencv_flann opencv_calib3d)
@@ -15,3 +16,4 @@ scm_add_test(scm_detector_frame_source_test SOURCES frame_source_test.cc
 scm_add_test(scm_detector_gating_test SOURCES gating_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc
              LIBS scm_detector)
+scm_add_test(scm_detector_pose_test SOURCES pose_test.cc LIBS scm_detector)

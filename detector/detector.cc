@@ -6,8 +6,6 @@
 #include <numeric>
 #include <stdexcept>
 
-#include <opencv2/calib3d.hpp>
-
 #include "common/image_io.h"
 
 namespace scm {
@@ -20,25 +18,12 @@ double Ms(Clock::time_point since) {
       .count();
 }
 
-double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  return std::atan2(a.cross(b).norm(), a.dot(b)) * 180.0 / M_PI;
-}
-
 struct Match {
   int keypoint = 0;
   int view = 0;  // Row within the model's views.
 };
 
 }  // namespace
-
-void PoseOptions::Check() const {
-  if (!(ransac_reproj_px > 0) || ransac_iterations < 1 ||
-      !(ransac_confidence > 0) || !(ransac_confidence < 1) ||
-      !(inlier_reproj_px > 0) || min_inliers < 4 || !(min_inlier_ratio >= 0) ||
-      !(max_mean_reproj_px > 0) || !(max_view_angle_deg > 0)) {
-    throw std::invalid_argument("pose: option out of range");
-  }
-}
 
 void DetectorOptions::Check() const {
   index.Check();
@@ -153,94 +138,24 @@ DetectionReport Detector::Detect(const cv::Mat& image,
     gate_ms += Ms(tg);
     if (det.num_gated < options_.pose.min_inliers) continue;
 
-    // PnP-RANSAC (AP3P minimal samples; OpenCV seeds its RANSAC with a
-    // fixed state, so results are reproducible), then Levenberg-Marquardt
-    // refinement on the inliers.
     auto tp = Clock::now();
-    std::vector<cv::Point3f> object_points;
-    std::vector<cv::Point2f> image_points;
+    std::vector<Eigen::Vector3d> points, views;
+    std::vector<Eigen::Vector2d> pixels;
     for (const Match& m : gated) {
-      const Eigen::Vector3f& p = model.points[model.views[m.view].point_index];
-      object_points.emplace_back(p.x(), p.y(), p.z());
+      points.push_back(
+          model.points[model.views[m.view].point_index].cast<double>());
+      views.push_back(model.views[m.view].direction.cast<double>());
       const Keypoint& kp = features.keypoints[m.keypoint];
-      image_points.emplace_back(kp.x, kp.y);
+      pixels.emplace_back(kp.x, kp.y);
     }
-    const cv::Mat k_mat = (cv::Mat_<double>(3, 3) << camera.fx, 0, camera.cx, 0,
-                           camera.fy, camera.cy, 0, 0, 1);
-    cv::Mat dist(5, 1, CV_64F);
-    for (int i = 0; i < 5; ++i) dist.at<double>(i) = camera.distortion[i];
-    cv::Mat rvec, tvec;
-    std::vector<int> inliers;
-    bool ok = false;
-    try {
-      ok = cv::solvePnPRansac(
-          object_points, image_points, k_mat, dist, rvec, tvec, false,
-          options_.pose.ransac_iterations,
-          static_cast<float>(options_.pose.ransac_reproj_px),
-          options_.pose.ransac_confidence, inliers, cv::SOLVEPNP_AP3P);
-    } catch (const cv::Exception&) {
-      ok = false;
-    }
-    if (!ok || static_cast<int>(inliers.size()) < options_.pose.min_inliers) {
-      pose_ms += Ms(tp);
-      continue;
-    }
-    std::vector<cv::Point3f> in_obj;
-    std::vector<cv::Point2f> in_img;
-    for (int i : inliers) {
-      in_obj.push_back(object_points[i]);
-      in_img.push_back(image_points[i]);
-    }
-    try {
-      cv::solvePnPRefineLM(in_obj, in_img, k_mat, dist, rvec, tvec);
-    } catch (const cv::Exception&) {
-    }
-    // Inliers and error under the refined pose.
-    std::vector<cv::Point2f> projected;
-    cv::projectPoints(object_points, rvec, tvec, k_mat, dist, projected);
-    cv::Mat r_mat;
-    cv::Rodrigues(rvec, r_mat);
-    Eigen::Matrix3d r;
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) r(a, b) = r_mat.at<double>(a, b);
-    const Eigen::Vector3d t(tvec.at<double>(0), tvec.at<double>(1),
-                            tvec.at<double>(2));
-    const Rigid3d cam_from_object(r, t);
-    const Eigen::Vector3d centre = cam_from_object.SourceCentreOfTarget();
-    int n_in = 0;
-    double err_sum = 0, view_angle_sum = 0;
-    bool in_front = true;
-    for (size_t i = 0; i < gated.size(); ++i) {
-      const double e = std::hypot(projected[i].x - image_points[i].x,
-                                  projected[i].y - image_points[i].y);
-      if (e > options_.pose.inlier_reproj_px) continue;
-      const Eigen::Vector3d p = object_points[i].x * Eigen::Vector3d::UnitX() +
-                                object_points[i].y * Eigen::Vector3d::UnitY() +
-                                object_points[i].z * Eigen::Vector3d::UnitZ();
-      if ((cam_from_object * p).z() <= 0) in_front = false;
-      ++n_in;
-      err_sum += e;
-      view_angle_sum +=
-          AngleDeg(model.views[gated[i].view].direction.cast<double>(),
-                   (centre - p).normalized());
-    }
+    const PoseReport pose =
+        EstimateVerifiedPose(points, pixels, views, camera, options_.pose);
     pose_ms += Ms(tp);
-    if (n_in < options_.pose.min_inliers || !in_front) continue;
-    det.num_inliers = n_in;
-    det.mean_reproj_px = err_sum / n_in;
-    const double ratio = static_cast<double>(n_in) / det.num_gated;
-    const double view_angle = view_angle_sum / n_in;
-    if (ratio < options_.pose.min_inlier_ratio ||
-        det.mean_reproj_px > options_.pose.max_mean_reproj_px ||
-        view_angle > options_.pose.max_view_angle_deg) {
-      continue;
-    }
-    det.cam_from_object = cam_from_object;
-    // More inliers and a smaller error rank higher; 30 inliers at zero
-    // error score 0.5.
-    det.score =
-        (static_cast<double>(n_in) / (n_in + 30.0)) *
-        (1.0 - det.mean_reproj_px / (2 * options_.pose.max_mean_reproj_px));
+    if (!pose.success) continue;
+    det.cam_from_object = pose.cam_from_object;
+    det.num_inliers = pose.num_inliers;
+    det.mean_reproj_px = pose.mean_reproj_px;
+    det.score = pose.score;
     report.detections.push_back(det);
   }
   report.timing_ms["gate"] = gate_ms;

@@ -12,24 +12,9 @@
 #include "common/rigid3.h"
 #include "detector/descriptor_index.h"
 #include "detector/gating.h"
+#include "detector/pose.h"
 
 namespace scm {
-
-struct PoseOptions {
-  double ransac_reproj_px = 4.0;  // RANSAC inlier threshold, pixels.
-  int ransac_iterations = 2000;
-  double ransac_confidence = 0.999;
-  double inlier_reproj_px = 3.0;  // Inliers after refinement, pixels.
-  // Verification.
-  int min_inliers = 12;
-  double min_inlier_ratio = 0.1;  // Inliers / gated matches.
-  double max_mean_reproj_px = 2.0;
-  // The estimated viewing direction must agree with the inliers' view
-  // vectors: their mean angle to it at most this (the surfaces face us).
-  double max_view_angle_deg = 75;
-
-  void Check() const;
-};
 
 struct DetectorOptions {
   DescriptorIndexOptions index;
