@@ -12,6 +12,7 @@ if(SCM_BUILD_TESTS)
   add_test(NAME scm_cli_test
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli_test.sh $<TARGET_FILE:scm-build>
                    $<TARGET_FILE:scm-info> $<TARGET_FILE:scm-synth>
+                   $<TARGET_FILE:scm-detect> $<TARGET_FILE:scm-eval>
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 endif()
 

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Exit codes and messages of the command-line tools (0 ok, 1 failure with a
 # message naming the file, 2 usage error).
-#   tests/cli_test.sh SCM_BUILD SCM_INFO SCM_SYNTH
+#   tests/cli_test.sh SCM_BUILD SCM_INFO SCM_SYNTH SCM_DETECT SCM_EVAL
 set -u
-BUILD_TOOL="$1" INFO_TOOL="$2" SYNTH_TOOL="$3"
+BUILD_TOOL="$1" INFO_TOOL="$2" SYNTH_TOOL="$3" DETECT_TOOL="$4" EVAL_TOOL="$5"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 failures=0 passed=0
@@ -42,6 +42,13 @@ expect 0 "frames"             -- "$SYNTH_TOOL" frames --out "$tmp/frames" --coun
   { echo "FAIL: scm-synth frames wrote no scene"; failures=$((failures + 1)); }
 expect 2 ""                   -- "$SYNTH_TOOL" frames --out "$tmp/x" --occlusions 2
 expect 2 ""                   -- "$SYNTH_TOOL"
+
+expect 2 "--model"            -- "$DETECT_TOOL"
+expect 2 "--camera"           -- "$DETECT_TOOL" --model "$tmp/bad.scm" --input "$tmp/frames"
+expect 1 "bad.scm: "          -- "$DETECT_TOOL" --model "$tmp/bad.scm" --fx 600 --input "$tmp/frames"
+expect 1 "not found"          -- "$DETECT_TOOL" --model "$tmp/none.scm" --fx 600 --input "$tmp/frames"
+expect 2 ""                   -- "$EVAL_TOOL"
+expect 0 "--detections"       -- "$EVAL_TOOL" --help
 
 echo "$passed passed, $failures failed"
 [ "$failures" -eq 0 ]
