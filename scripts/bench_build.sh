@@ -38,12 +38,15 @@ run_case() {
   # COLMAP's own CPU pipeline on the same images.
   mkdir -p "$out/colmap/sparse"
   t0=$(now)
+  # A failing stage (COLMAP's mapper gives up on some sets) counts as
+  # zero registered images, not as a failed benchmark.
   colmap feature_extractor --database_path "$out/colmap/db.db" --image_path "$images" \
-    --ImageReader.single_camera 1 --SiftExtraction.use_gpu 0 > "$out/colmap/log" 2>&1
+    --ImageReader.single_camera 1 --SiftExtraction.use_gpu 0 > "$out/colmap/log" 2>&1 &&
   colmap exhaustive_matcher --database_path "$out/colmap/db.db" --SiftMatching.use_gpu 0 \
-    >> "$out/colmap/log" 2>&1
+    >> "$out/colmap/log" 2>&1 &&
   colmap mapper --database_path "$out/colmap/db.db" --image_path "$images" \
-    --output_path "$out/colmap/sparse" >> "$out/colmap/log" 2>&1
+    --output_path "$out/colmap/sparse" >> "$out/colmap/log" 2>&1 ||
+    echo "bench_build: COLMAP's pipeline failed on $name (see $out/colmap/log)" >&2
   t1=$(now)
   local colmap_s colmap_reg=0 colmap_pts=0 d r p
   colmap_s=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.1f", b - a }')
