@@ -19,7 +19,7 @@ add_library(scm_builder
 target_link_libraries(scm_builder
   PUBLIC scm_common opencv_core
   PRIVATE PkgConfig::SQLITE3 opencv_imgproc opencv_imgcodecs opencv_videoio
-          opencv_video opencv_flann)
+          opencv_video)
 
 add_executable(scm-build build_main.cc)
 target_link_libraries(scm-build PRIVATE scm_builder CLI11::CLI11)
@@ -31,7 +31,7 @@ scm_add_test(scm_builder_colmap_database_test SOURCES colmap_database_test.cc
 scm_add_test(scm_builder_colmap_runner_test SOURCES colmap_runner_test.cc
              LIBS scm_builder)
 scm_add_test(scm_builder_sfm_test SOURCES sfm_test.cc LIBS scm_builder scm_synth)
-scm_add_test(scm_builder_build_test SOURCES build_test.cc LIBS scm_builder scm_synth)
+scm_add_test(scm_builder_build_test SOURCES build_test.cc LIBS scm_builder scm_eval scm_synth)
 scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_object_frame_test SOURCES object_frame_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_build_real_data_test SOURCES build_real_data_test.cc

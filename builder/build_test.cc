@@ -8,39 +8,38 @@
 
 #include "common/file_util.h"
 #include "common/model.h"
+#include "eval/evaluate.h"
 #include "tests/synth/scene.h"
 #include "tests/test_util.h"
 
 namespace scm {
 namespace {
 
-// The model's training cameras aligned to the ground truth by a similarity
-// fit of camera centres: the fit, and the median rotation error in degrees.
+// The model's training cameras aligned to the ground truth (scm-eval's
+// alignment): the fit, and the median camera rotation error in degrees.
 std::pair<Sim3d, double> AlignToTruth(const ObjectModel& model,
                                       const synth::Scene& scene) {
-  std::map<std::string, Rigid3d> truth;
-  for (const auto& t : scene.images) truth[t.file] = t.cam_from_object;
-  std::vector<Eigen::Vector3d> model_centres, gt_centres;
-  for (const ModelCamera& c : model.cameras) {
-    model_centres.push_back(c.cam_from_object.SourceCentreOfTarget());
-    gt_centres.push_back(truth.at(c.name).SourceCentreOfTarget());
+  std::vector<FrameTruth> truth;
+  std::map<std::string, Rigid3d> by_name;
+  for (const auto& t : scene.images) {
+    truth.push_back({t.file, true, t.cam_from_object, 0, 0});
+    by_name[t.file] = t.cam_from_object;
   }
-  const auto gt_from_model = EstimateSim3dUmeyama(model_centres, gt_centres);
-  if (!gt_from_model) return {Sim3d(), 180.0};
+  std::vector<std::pair<std::string, Rigid3d>> cams;
+  for (const ModelCamera& c : model.cameras)
+    cams.emplace_back(c.name, c.cam_from_object);
+  const Sim3d gt_from_model = AlignModelToTruth(cams, truth).gt_from_model;
   std::vector<double> errors;
   for (const ModelCamera& c : model.cameras) {
     const Rigid3d aligned =
-        gt_from_model->TransformCamFromSource(c.cam_from_object);
+        gt_from_model.TransformCamFromSource(c.cam_from_object);
     errors.push_back(
-        RotationAngleDeg(aligned.rotation, truth.at(c.name).rotation));
+        RotationAngleDeg(aligned.rotation, by_name.at(c.name).rotation));
   }
   std::sort(errors.begin(), errors.end());
-  return {*gt_from_model, errors[errors.size() / 2]};
+  return {gt_from_model, errors[errors.size() / 2]};
 }
 
-// Rendered 36-view turntable with a static textured room and object masks
-// -> scm-build's pipeline -> a model whose camera table matches the ground
-// truth after a similarity alignment.
 TEST(RunBuild, SyntheticTurntableEndToEnd) {
   test::TempDir dir;
   synth::TurntableOptions render;

@@ -6,13 +6,14 @@ add_library(scm_common
   ground_truth.cc
   image_io.cc
   model.cc
+  nearest_neighbors.cc
   rigid3.cc
 )
 target_include_directories(scm_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(scm_common
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
          opencv_core opencv_imgproc
-  PRIVATE opencv_imgcodecs opencv_features2d)
+  PRIVATE opencv_imgcodecs opencv_features2d opencv_flann)
 
 add_executable(scm-info info_main.cc)
 target_link_libraries(scm-info PRIVATE scm_common CLI11::CLI11)

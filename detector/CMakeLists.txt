@@ -6,7 +6,7 @@ add_library(scm_detector
   pose.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
-                      PRIVATE opencv_videoio opencv_flann opencv_calib3d)
+                      PRIVATE opencv_videoio opencv_calib3d)
 
 add_executable(scm-detect detect_main.cc)
 target_link_libraries(scm-detect PRIVATE scm_detector CLI11::CLI11)

@@ -5,16 +5,9 @@
 #include <vector>
 
 #include "common/features.h"
+#include "common/nearest_neighbors.h"
 
 namespace scm {
-
-// The two nearest model descriptors of one query descriptor.
-struct NearestTwo {
-  int first = -1;  // Row in the index, -1 when the index has < 2 rows.
-  int second = -1;
-  float first_d2 = 0;  // Squared Euclidean distances (uint8 units).
-  float second_d2 = 0;
-};
 
 // Nearest-neighbour search over the representative descriptors of all loaded
 // models, behind one interface so a backend can be swapped.
@@ -38,8 +31,9 @@ struct DescriptorIndexOptions {
   void Check() const;
 };
 
-// Randomized kd-trees (FLANN, through OpenCV's bundled copy) or exact
-// brute force (a dense matrix product, for evaluation and small models).
+// Randomized kd-trees (FLANN) or exact brute force (a dense matrix
+// product, for evaluation and small models), both from
+// common/nearest_neighbors.h.
 std::unique_ptr<DescriptorIndex> MakeDescriptorIndex(
     const DescriptorMatrix& descriptors, const DescriptorIndexOptions& options);
 

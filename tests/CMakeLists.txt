@@ -17,4 +17,4 @@ if(SCM_BUILD_TESTS)
 endif()
 
 scm_add_test(scm_detect_e2e_test SOURCES e2e/detect_e2e_test.cc
-             LIBS scm_builder scm_detector scm_synth)
+             LIBS scm_builder scm_detector scm_eval scm_synth)

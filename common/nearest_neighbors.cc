@@ -1,0 +1,109 @@
+#include "common/nearest_neighbors.h"
+
+#include <algorithm>
+#include <cstdlib>
+#include <limits>
+#include <stdexcept>
+
+#include <opencv2/core.hpp>
+#include <opencv2/flann.hpp>
+
+namespace scm {
+namespace {
+
+cv::Mat ToFloat(const DescriptorMatrix& d) {
+  cv::Mat u8(static_cast<int>(d.rows()), 128, CV_8U,
+             const_cast<uint8_t*>(d.data()));
+  cv::Mat f;
+  u8.convertTo(f, CV_32F);
+  return f;
+}
+
+}  // namespace
+
+struct NearestNeighborIndex::Kd {
+  cv::Mat data;
+  std::unique_ptr<cv::flann::Index> index;
+};
+
+NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
+                                           Method method, int num_trees,
+                                           int num_checks, unsigned seed)
+    : rows_(static_cast<int>(descriptors.rows())),
+      method_(method),
+      num_checks_(num_checks) {
+  if (num_trees < 1 || num_checks < 1) {
+    throw std::invalid_argument(
+        "nearest neighbours: num_trees and num_checks must be >= 1");
+  }
+  if (rows_ < 2) return;
+  if (method == Method::kExact) {
+    data_ = descriptors.cast<float>();
+    norms_ = data_.rowwise().squaredNorm();
+    return;
+  }
+  kd_ = std::make_unique<Kd>();
+  kd_->data = ToFloat(descriptors);
+  std::srand(seed);  // FLANN draws split dimensions with std::rand.
+  kd_->index = std::make_unique<cv::flann::Index>(
+      kd_->data, cv::flann::KDTreeIndexParams(num_trees),
+      cvflann::FLANN_DIST_L2);
+}
+
+NearestNeighborIndex::~NearestNeighborIndex() = default;
+
+std::vector<NearestTwo> NearestNeighborIndex::Search(
+    const DescriptorMatrix& queries, std::vector<int>* nearest_query) const {
+  std::vector<NearestTwo> out(static_cast<size_t>(queries.rows()));
+  if (nearest_query) nearest_query->assign(rows_, -1);
+  if (rows_ < 2 || queries.rows() == 0) return out;
+  if (method_ == Method::kKdTree) {
+    if (nearest_query) {
+      throw std::invalid_argument(
+          "nearest neighbours: nearest_query needs the exact method");
+    }
+    cv::Mat idx(static_cast<int>(queries.rows()), 2, CV_32S);
+    cv::Mat dist(static_cast<int>(queries.rows()), 2, CV_32F);
+    kd_->index->knnSearch(ToFloat(queries), idx, dist, 2,
+                          cv::flann::SearchParams(num_checks_));
+    for (int i = 0; i < idx.rows; ++i) {
+      out[i] = {idx.at<int>(i, 0), idx.at<int>(i, 1), dist.at<float>(i, 0),
+                dist.at<float>(i, 1)};
+    }
+    return out;
+  }
+  // Exact: d^2 = |q|^2 + |x|^2 - 2 q.x, one dense product per block of
+  // queries (bounded memory).
+  std::vector<float> best_for_row(rows_, std::numeric_limits<float>::max());
+  constexpr Eigen::Index kBlock = 512;
+  for (Eigen::Index start = 0; start < queries.rows(); start += kBlock) {
+    const Eigen::Index n = std::min(kBlock, queries.rows() - start);
+    const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
+    const Eigen::VectorXf qn = q.rowwise().squaredNorm();
+    const Eigen::MatrixXf dot = q * data_.transpose();
+    for (Eigen::Index i = 0; i < n; ++i) {
+      float d1 = std::numeric_limits<float>::max(), d2 = d1;
+      int j1 = -1, j2 = -1;
+      for (int j = 0; j < rows_; ++j) {
+        const float d = std::max(0.0f, qn[i] + norms_[j] - 2 * dot(i, j));
+        if (d < d1) {
+          d2 = d1;
+          j2 = j1;
+          d1 = d;
+          j1 = j;
+        } else if (d < d2) {
+          d2 = d;
+          j2 = j;
+        }
+        if (nearest_query && d < best_for_row[j]) {
+          best_for_row[j] = d;
+          (*nearest_query)[j] = static_cast<int>(start + i);
+        }
+      }
+      out[static_cast<size_t>(start + i)] = {j1, j2, d1, d2};
+    }
+  }
+  return out;
+}
+
+}  // namespace scm

@@ -1,0 +1,57 @@
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/features.h"
+
+namespace scm {
+
+// The two nearest indexed descriptors of one query.
+struct NearestTwo {
+  int first = -1;  // Row in the index; -1 when it has fewer than two rows.
+  int second = -1;
+  float first_d2 = 0;  // Squared Euclidean distances (uint8 units).
+  float second_d2 = 0;
+};
+
+// Nearest-neighbour search over 128-byte descriptors: the one place where
+// FLANN (randomized kd-trees, through OpenCV's copy of it) and the exact
+// dense-product search live. The builder matches image pairs with it, the
+// detector matches frames against models.
+class NearestNeighborIndex {
+ public:
+  enum class Method { kKdTree, kExact };
+
+  // num_trees and num_checks apply to kKdTree; seed fixes FLANN's random
+  // tree construction.
+  NearestNeighborIndex(const DescriptorMatrix& descriptors, Method method,
+                       int num_trees = 4, int num_checks = 128,
+                       unsigned seed = 0x5eed);
+  ~NearestNeighborIndex();
+  NearestNeighborIndex(const NearestNeighborIndex&) = delete;
+  NearestNeighborIndex& operator=(const NearestNeighborIndex&) = delete;
+
+  // For each query row, its two nearest rows. With method kExact and
+  // `nearest_query` given, also each indexed row's nearest query (-1 for
+  // none), as a mutual check needs.
+  std::vector<NearestTwo> Search(
+      const DescriptorMatrix& queries,
+      std::vector<int>* nearest_query = nullptr) const;
+
+  int size() const { return rows_; }
+  Method method() const { return method_; }
+
+ private:
+  struct Kd;
+  int rows_ = 0;
+  Method method_;
+  int num_checks_;
+  Eigen::MatrixXf data_;   // kExact: descriptors as floats.
+  Eigen::VectorXf norms_;  // kExact: squared norms.
+  std::unique_ptr<Kd> kd_;
+};
+
+}  // namespace scm
