@@ -4,9 +4,10 @@ add_library(scm_detector
   frame_source.cc
   gating.cc
   pose.cc
+  sinks.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
-                      PRIVATE opencv_videoio opencv_calib3d)
+                      PRIVATE opencv_videoio opencv_calib3d opencv_imgproc opencv_imgcodecs)
 
 add_executable(scm-detect detect_main.cc)
 target_link_libraries(scm-detect PRIVATE scm_detector CLI11::CLI11)
@@ -17,3 +18,4 @@ scm_add_test(scm_detector_gating_test SOURCES gating_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_pose_test SOURCES pose_test.cc LIBS scm_detector)
+scm_add_test(scm_detector_sinks_test SOURCES sinks_test.cc LIBS scm_detector)

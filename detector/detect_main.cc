@@ -12,6 +12,7 @@
 #include "common/model.h"
 #include "detector/detector.h"
 #include "detector/frame_source.h"
+#include "detector/sinks.h"
 
 namespace {
 
@@ -46,7 +47,7 @@ int RunDetect(int argc, char** argv) {
       "scm-detect: find objects (SIFT-Cloud-Models) and their 6-DoF poses in "
       "frames"};
   std::vector<std::string> model_paths;
-  std::string camera_path, input, jsonl_path;
+  std::string camera_path, input, jsonl_path, bop_path, overlay_path;
   double fx = 0, fy = 0, cx = -1, cy = -1;
   int every = 1, max_frames = 0;
   scm::DetectorOptions options;
@@ -71,6 +72,10 @@ int RunDetect(int argc, char** argv) {
       ->required();
   app.add_option("--jsonl", jsonl_path,
                  "Write JSON Lines here (default: standard output)");
+  app.add_option("--bop", bop_path, "Also write BOP19 results CSV here");
+  app.add_option("--overlay", overlay_path,
+                 "Draw detections (axes, 3D box) into PNGs in this folder, or "
+                 "a video (.mp4/.avi)");
   app.add_option("--every", every, "Process every N-th frame")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -138,6 +143,18 @@ int RunDetect(int argc, char** argv) {
     }
   }
   std::ostream& out = jsonl_path.empty() ? std::cout : file;
+  std::unique_ptr<scm::BopCsvSink> bop;
+  std::unique_ptr<scm::OverlaySink> overlay;
+  try {
+    if (!bop_path.empty()) bop = std::make_unique<scm::BopCsvSink>(bop_path);
+    if (!overlay_path.empty()) {
+      overlay =
+          std::make_unique<scm::OverlaySink>(overlay_path, &detector->models());
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "scm-detect: error: " << e.what() << "\n";
+    return 1;
+  }
   std::cerr << "scm-detect: " << model_paths.size() << " model(s), input "
             << source->Describe() << "\n";
 
@@ -193,6 +210,17 @@ int RunDetect(int argc, char** argv) {
     line["timing_ms"] = timing;
     line["num_features"] = report.num_features;
     out << line.dump() << "\n" << std::flush;
+    if (bop)
+      bop->Write(/*scene_id=*/0, frame.index, report.detections,
+                 total_ms / 1000.0);
+    if (overlay) {
+      try {
+        overlay->Write(frame.name, frame.image, camera, report.detections);
+      } catch (const std::exception& e) {
+        std::cerr << "scm-detect: error: " << e.what() << "\n";
+        return 1;
+      }
+    }
   }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
