@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PACKAGES=(
-  cmake g++ make pkg-config
+  cmake g++ make pkg-config time
   colmap
   libopencv-dev libopencv-contrib-dev
   libceres-dev libeigen3-dev libflann-dev libsqlite3-dev
