@@ -9,7 +9,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:-demo_out}"
-scripts/setup.sh
+# The demo test runs it from an existing build: SCM_SKIP_SETUP=1.
+[ "${SCM_SKIP_SETUP:-0}" = "1" ] || scripts/setup.sh
 BUILD="${SCM_BUILD_DIR:-build}"
 SYNTH="$BUILD/tests/synth/scm-synth"
 
@@ -27,7 +28,8 @@ if [ -x "$BUILD/builder/scm-build" ]; then
   "$BUILD/builder/scm-build" --images "$OUT/turntable" --masks "$OUT/turntable/masks" \
     --camera "$OUT/turntable/camera.yaml" --out "$OUT/model.scm" --workspace "$OUT/workspace" \
     --ply "$OUT/model.ply" --force
-  "$BUILD/common/scm-info" "$OUT/model.scm" | head -n 9
+  "$BUILD/common/scm-info" "$OUT/model.scm" > "$OUT/model_info.txt"
+  head -n 9 "$OUT/model_info.txt"
 fi
 
 echo

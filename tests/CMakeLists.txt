@@ -18,3 +18,10 @@ endif()
 
 scm_add_test(scm_detect_e2e_test SOURCES e2e/detect_e2e_test.cc
              LIBS scm_builder scm_detector scm_eval scm_synth)
+
+# The README's main command, end to end (render, build, detect, score).
+if(SCM_BUILD_TESTS)
+  add_test(NAME scm_demo_test
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/demo_test.sh ${PROJECT_BINARY_DIR}
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endif()
