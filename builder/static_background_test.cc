@@ -9,6 +9,20 @@
 namespace scm {
 namespace {
 
+// Extracts features from every image and runs the static-feature search.
+StaticSuppressionReport ExtractAndFind(const std::vector<cv::Mat>& images,
+                                       int max_features,
+                                       std::vector<FeatureSet>* features) {
+  FeatureOptions fo;
+  fo.max_num_features = max_features;
+  std::vector<cv::Size> sizes;
+  for (const cv::Mat& im : images) {
+    features->push_back(ExtractFeatures(im, fo));
+    sizes.push_back(im.size());
+  }
+  return FindStaticFeatures(*features, sizes, StaticSuppressionOptions());
+}
+
 // On a rendered fixed-camera turntable in a textured room, the room's
 // features are flagged and the object's are not.
 TEST(FindStaticFeatures, SyntheticTurntableRoom) {
@@ -16,16 +30,8 @@ TEST(FindStaticFeatures, SyntheticTurntableRoom) {
   render.num_views = 36;
   std::vector<cv::Mat> images;
   const synth::Scene scene = synth::RenderTurntable(render, &images);
-  FeatureOptions fo;
-  fo.max_num_features = 2000;
   std::vector<FeatureSet> features;
-  std::vector<cv::Size> sizes;
-  for (const cv::Mat& im : images) {
-    features.push_back(ExtractFeatures(im, fo));
-    sizes.push_back(im.size());
-  }
-  const StaticSuppressionReport r =
-      FindStaticFeatures(features, sizes, StaticSuppressionOptions());
+  const StaticSuppressionReport r = ExtractAndFind(images, 2000, &features);
   ASSERT_TRUE(r.applied);
   // Classify by the ground-truth object mask, dilated by 3 px to count
   // features on the silhouette edge as neither.
@@ -66,16 +72,8 @@ TEST(FindStaticFeatures, WalkaroundIsNotStatic) {
   render.elevations_deg = {30};
   std::vector<cv::Mat> images;
   synth::RenderWalkaround(render, &images);
-  FeatureOptions fo;
-  fo.max_num_features = 1500;
   std::vector<FeatureSet> features;
-  std::vector<cv::Size> sizes;
-  for (const cv::Mat& im : images) {
-    features.push_back(ExtractFeatures(im, fo));
-    sizes.push_back(im.size());
-  }
-  const StaticSuppressionReport r =
-      FindStaticFeatures(features, sizes, StaticSuppressionOptions());
+  const StaticSuppressionReport r = ExtractAndFind(images, 1500, &features);
   EXPECT_FALSE(r.applied);
   EXPECT_LT(r.num_static, 0.02 * r.num_features);
 }
