@@ -26,6 +26,7 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d
              videoio video calib3d)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(Ceres 2 REQUIRED)
 
 # Third-party headers are system headers: their warnings are not ours.
 include_directories(SYSTEM ${OpenCV_INCLUDE_DIRS})

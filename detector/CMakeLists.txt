@@ -4,10 +4,12 @@ add_library(scm_detector
   frame_source.cc
   gating.cc
   pose.cc
+  pose_refine.cc
+  posit.cc
   sinks.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
-                      PRIVATE opencv_videoio opencv_calib3d opencv_imgproc opencv_imgcodecs)
+                      PRIVATE Ceres::ceres opencv_videoio opencv_calib3d opencv_imgproc opencv_imgcodecs)
 
 add_executable(scm-detect detect_main.cc)
 target_link_libraries(scm-detect PRIVATE scm_detector CLI11::CLI11)
@@ -18,4 +20,6 @@ scm_add_test(scm_detector_gating_test SOURCES gating_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_pose_test SOURCES pose_test.cc LIBS scm_detector)
+scm_add_test(scm_detector_pose_refine_test SOURCES pose_refine_test.cc
+             LIBS scm_detector)
 scm_add_test(scm_detector_sinks_test SOURCES sinks_test.cc LIBS scm_detector)

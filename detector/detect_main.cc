@@ -97,11 +97,23 @@ int RunDetect(int argc, char** argv) {
                  "Descriptor index: kdtree (FLANN) or bruteforce (exact)")
       ->check(CLI::IsMember({"kdtree", "bruteforce"}))
       ->capture_default_str();
+  std::string solver = "ap3p", refinement = "ceres";
+  app.add_option("--solver", solver,
+                 "Minimal solver in PnP-RANSAC: ap3p, p3p, epnp or posit")
+      ->check(CLI::IsMember({"ap3p", "p3p", "epnp", "posit"}))
+      ->capture_default_str();
+  app.add_option("--refine", refinement,
+                 "Pose refinement: ceres (all matches, robust loss), lm "
+                 "(OpenCV, RANSAC inliers) or none")
+      ->check(CLI::IsMember({"ceres", "lm", "none"}))
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  scm::ParsePnpSolver(solver, &options.pose.solver);
+  scm::ParsePoseRefinement(refinement, &options.pose.refinement);
   if (camera_path.empty() && !(fx > 0)) {
     std::cerr << "scm-detect: error: give --camera CALIB.yaml or --fx (and "
                  "optionally --fy "

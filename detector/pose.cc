@@ -1,10 +1,18 @@
 #include "detector/pose.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <optional>
+#include <random>
 #include <stdexcept>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <opencv2/calib3d.hpp>
+
+#include "detector/pose_refine.h"
+#include "detector/posit.h"
 
 namespace scm {
 namespace {
@@ -13,13 +21,213 @@ double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b)) * 180.0 / M_PI;
 }
 
+double ReprojErrorPx(const Eigen::Vector3d& point, const Eigen::Vector2d& pixel,
+                     const PinholeK& k, const Rigid3d& pose) {
+  const Eigen::Vector3d p = pose * point;
+  if (!(p.z() > 1e-9)) return std::numeric_limits<double>::infinity();
+  return std::hypot(k.fx * p.x() / p.z() + k.cx - pixel.x(),
+                    k.fy * p.y() / p.z() + k.cy - pixel.y());
+}
+
+Rigid3d FromRvecTvec(const cv::Mat& rvec, const cv::Mat& tvec) {
+  cv::Mat r_mat;
+  cv::Rodrigues(rvec, r_mat);
+  Eigen::Matrix3d r;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) r(a, b) = r_mat.at<double>(a, b);
+  return Rigid3d(r, Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1),
+                                    tvec.at<double>(2)));
+}
+
+void ToRvecTvec(const Rigid3d& pose, cv::Mat* rvec, cv::Mat* tvec) {
+  const Eigen::Matrix3d r = pose.RotationMatrix();
+  cv::Mat r_mat(3, 3, CV_64F);
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) r_mat.at<double>(a, b) = r(a, b);
+  cv::Rodrigues(r_mat, *rvec);
+  *tvec = (cv::Mat_<double>(3, 1) << pose.translation.x(), pose.translation.y(),
+           pose.translation.z());
+}
+
+cv::Mat KMat(const PinholeK& k) {
+  return (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+}
+
+struct RansacResult {
+  Rigid3d pose;
+  std::vector<int> inliers;
+};
+
+// OpenCV's PnP-RANSAC on ideal pixels.
+std::optional<RansacResult> OpenCvRansac(
+    const std::vector<cv::Point3d>& object_points,
+    const std::vector<cv::Point2d>& image_points, const PinholeK& k,
+    const PoseOptions& options) {
+  int flags = cv::SOLVEPNP_AP3P;
+  if (options.solver == PnpSolver::kP3p) flags = cv::SOLVEPNP_P3P;
+  if (options.solver == PnpSolver::kEpnp) flags = cv::SOLVEPNP_EPNP;
+  cv::Mat rvec, tvec;
+  RansacResult result;
+  bool ok = false;
+  try {
+    ok = cv::solvePnPRansac(object_points, image_points, KMat(k), cv::noArray(),
+                            rvec, tvec, false, options.ransac_iterations,
+                            static_cast<float>(options.ransac_reproj_px),
+                            options.ransac_confidence, result.inliers, flags);
+  } catch (const cv::Exception&) {
+    ok = false;
+  }
+  if (!ok || rvec.empty() || tvec.empty()) return std::nullopt;
+  rvec.convertTo(rvec, CV_64F);
+  tvec.convertTo(tvec, CV_64F);
+  result.pose = FromRvecTvec(rvec, tvec);
+  return result;
+}
+
+// RANSAC around POSIT on 4-point samples, seeded, with the iteration count
+// adapted to the best inlier ratio so far; the final pose is POSIT on all
+// of the best sample's inliers.
+std::optional<RansacResult> PositRansac(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const PoseOptions& options) {
+  const int n = static_cast<int>(points.size());
+  std::vector<Eigen::Vector2d> normalized(n);
+  for (int i = 0; i < n; ++i) {
+    normalized[i] = {(pixels[i].x() - k.cx) / k.fx,
+                     (pixels[i].y() - k.cy) / k.fy};
+  }
+  auto count_inliers = [&](const Rigid3d& pose) {
+    std::vector<int> inliers;
+    for (int i = 0; i < n; ++i) {
+      if (ReprojErrorPx(points[i], pixels[i], k, pose) <=
+          options.ransac_reproj_px)
+        inliers.push_back(i);
+    }
+    return inliers;
+  };
+  std::mt19937 rng(options.seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  std::optional<RansacResult> best;
+  double needed = options.ransac_iterations;
+  for (int iter = 0; iter < needed && iter < options.ransac_iterations;
+       ++iter) {
+    int s[4];
+    for (int j = 0; j < 4; ++j) {
+      bool repeat;
+      do {
+        s[j] = pick(rng);
+        repeat = std::find(s, s + j, s[j]) != s + j;
+      } while (repeat);
+    }
+    std::vector<Eigen::Vector3d> sp;
+    std::vector<Eigen::Vector2d> sn;
+    for (int j : s) {
+      sp.push_back(points[j]);
+      sn.push_back(normalized[j]);
+    }
+    const std::optional<Rigid3d> pose = Posit(sp, sn);
+    if (!pose) continue;
+    std::vector<int> inliers = count_inliers(*pose);
+    if (best && inliers.size() <= best->inliers.size()) continue;
+    best = RansacResult{*pose, std::move(inliers)};
+    const double w = static_cast<double>(best->inliers.size()) / n;
+    const double miss = 1 - std::pow(w, 4);
+    if (miss <= 0) break;
+    needed = std::log(1 - options.ransac_confidence) / std::log(miss);
+  }
+  if (!best || best->inliers.size() < 4) return std::nullopt;
+  std::vector<Eigen::Vector3d> ip;
+  std::vector<Eigen::Vector2d> in;
+  for (int i : best->inliers) {
+    ip.push_back(points[i]);
+    in.push_back(normalized[i]);
+  }
+  if (const std::optional<Rigid3d> all = Posit(ip, in)) {
+    std::vector<int> inliers = count_inliers(*all);
+    if (inliers.size() >= best->inliers.size())
+      best = RansacResult{*all, std::move(inliers)};
+  }
+  return best;
+}
+
+// The points projected onto their best-fitting plane when they lie close to
+// one (thickness below 5% of their extent); nullopt otherwise. IPPE needs
+// exactly coplanar points.
+std::optional<std::vector<Eigen::Vector3d>> FlattenIfNearlyPlanar(
+    const std::vector<Eigen::Vector3d>& points) {
+  if (points.size() < 4) return std::nullopt;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : points) mean += p;
+  mean /= static_cast<double>(points.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) cov += (p - mean) * (p - mean).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  const Eigen::Vector3d ev = eig.eigenvalues().cwiseMax(0);  // Ascending.
+  if (!(std::sqrt(ev[0]) < 0.05 * std::sqrt(ev[2]))) return std::nullopt;
+  const Eigen::Vector3d normal = eig.eigenvectors().col(0);
+  std::vector<Eigen::Vector3d> flat;
+  for (const auto& p : points)
+    flat.push_back(p - normal.dot(p - mean) * normal);
+  return flat;
+}
+
 }  // namespace
+
+const char* ToString(PnpSolver solver) {
+  switch (solver) {
+    case PnpSolver::kAp3p:
+      return "ap3p";
+    case PnpSolver::kP3p:
+      return "p3p";
+    case PnpSolver::kEpnp:
+      return "epnp";
+    case PnpSolver::kPosit:
+      return "posit";
+  }
+  return "?";
+}
+
+const char* ToString(PoseRefinement refinement) {
+  switch (refinement) {
+    case PoseRefinement::kCeres:
+      return "ceres";
+    case PoseRefinement::kLm:
+      return "lm";
+    case PoseRefinement::kNone:
+      return "none";
+  }
+  return "?";
+}
+
+bool ParsePnpSolver(const std::string& name, PnpSolver* solver) {
+  for (PnpSolver s : {PnpSolver::kAp3p, PnpSolver::kP3p, PnpSolver::kEpnp,
+                      PnpSolver::kPosit}) {
+    if (name == ToString(s)) {
+      *solver = s;
+      return true;
+    }
+  }
+  return false;
+}
+
+bool ParsePoseRefinement(const std::string& name, PoseRefinement* refinement) {
+  for (PoseRefinement r :
+       {PoseRefinement::kCeres, PoseRefinement::kLm, PoseRefinement::kNone}) {
+    if (name == ToString(r)) {
+      *refinement = r;
+      return true;
+    }
+  }
+  return false;
+}
 
 void PoseOptions::Check() const {
   if (!(ransac_reproj_px > 0) || ransac_iterations < 1 ||
       !(ransac_confidence > 0) || !(ransac_confidence < 1) ||
       !(inlier_reproj_px > 0) || min_inliers < 4 || !(min_inlier_ratio >= 0) ||
-      !(max_mean_reproj_px > 0) || !(max_view_angle_deg > 0)) {
+      !(max_mean_reproj_px > 0) || !(max_view_angle_deg > 0) ||
+      !(robust_loss_px > 0) || !(min_ambiguity_margin >= 0)) {
     throw std::invalid_argument("pose: option out of range");
   }
 }
@@ -40,61 +248,100 @@ PoseReport EstimateVerifiedPose(
     report.reason = "too few correspondences";
     return report;
   }
+  // Everything below works on ideal (undistorted) pixels.
+  const PinholeK k{camera.fx, camera.fy, camera.cx, camera.cy};
+  std::vector<Eigen::Vector2d> ideal(pixels);
+  if (camera.HasDistortion()) {
+    for (auto& p : ideal) p = camera.UndistortPixel(p);
+  }
   std::vector<cv::Point3d> object_points;
   std::vector<cv::Point2d> image_points;
   for (size_t i = 0; i < points.size(); ++i) {
     object_points.emplace_back(points[i].x(), points[i].y(), points[i].z());
-    image_points.emplace_back(pixels[i].x(), pixels[i].y());
+    image_points.emplace_back(ideal[i].x(), ideal[i].y());
   }
-  const cv::Mat k = (cv::Mat_<double>(3, 3) << camera.fx, 0, camera.cx, 0,
-                     camera.fy, camera.cy, 0, 0, 1);
-  cv::Mat dist(5, 1, CV_64F);
-  for (int i = 0; i < 5; ++i) dist.at<double>(i) = camera.distortion[i];
-  cv::Mat rvec, tvec;
-  std::vector<int> inliers;
-  bool ok = false;
-  try {
-    ok = cv::solvePnPRansac(
-        object_points, image_points, k, dist, rvec, tvec, false,
-        options.ransac_iterations, static_cast<float>(options.ransac_reproj_px),
-        options.ransac_confidence, inliers, cv::SOLVEPNP_AP3P);
-  } catch (const cv::Exception&) {
-    ok = false;
-  }
-  if (!ok || static_cast<int>(inliers.size()) < options.min_inliers) {
+  const std::optional<RansacResult> ransac =
+      options.solver == PnpSolver::kPosit
+          ? PositRansac(points, ideal, k, options)
+          : OpenCvRansac(object_points, image_points, k, options);
+  if (!ransac ||
+      static_cast<int>(ransac->inliers.size()) < options.min_inliers) {
     report.reason = "RANSAC found no consensus";
     return report;
   }
   std::vector<cv::Point3d> in_obj;
   std::vector<cv::Point2d> in_img;
-  for (int i : inliers) {
+  std::vector<Eigen::Vector3d> in_points;
+  for (int i : ransac->inliers) {
     in_obj.push_back(object_points[i]);
     in_img.push_back(image_points[i]);
+    in_points.push_back(points[i]);
   }
-  try {
-    cv::solvePnPRefineLM(in_obj, in_img, k, dist, rvec, tvec);
-  } catch (const cv::Exception&) {
-    // Keep the RANSAC pose.
+
+  // Candidate poses: RANSAC's, and both planar solutions when the inliers
+  // lie on a plane.
+  std::vector<Rigid3d> candidates = {ransac->pose};
+  const std::optional<std::vector<Eigen::Vector3d>> flat =
+      options.resolve_planar_ambiguity ? FlattenIfNearlyPlanar(in_points)
+                                       : std::nullopt;
+  if (flat) {
+    std::vector<cv::Point3d> flat_obj;
+    for (const auto& p : *flat) flat_obj.emplace_back(p.x(), p.y(), p.z());
+    std::vector<cv::Mat> rvecs, tvecs;
+    try {
+      cv::solvePnPGeneric(flat_obj, in_img, KMat(k), cv::noArray(), rvecs,
+                          tvecs, false, cv::SOLVEPNP_IPPE);
+    } catch (const cv::Exception&) {
+      rvecs.clear();
+    }
+    for (size_t i = 0; i < rvecs.size() && i < tvecs.size(); ++i) {
+      rvecs[i].convertTo(rvecs[i], CV_64F);
+      tvecs[i].convertTo(tvecs[i], CV_64F);
+      candidates.push_back(FromRvecTvec(rvecs[i], tvecs[i]));
+    }
   }
-  cv::Mat r_mat;
-  cv::Rodrigues(rvec, r_mat);
-  Eigen::Matrix3d r;
-  for (int a = 0; a < 3; ++a)
-    for (int b = 0; b < 3; ++b) r(a, b) = r_mat.at<double>(a, b);
-  report.cam_from_object =
-      Rigid3d(r, Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1),
-                                 tvec.at<double>(2)));
+  RefinementOptions refine_options;
+  refine_options.loss_scale_px = options.robust_loss_px;
+  std::vector<std::pair<double, Rigid3d>> refined;  // (cost, pose)
+  for (Rigid3d pose : candidates) {
+    if (options.refinement == PoseRefinement::kCeres) {
+      report.refinement_iterations +=
+          RefinePoseCeres(points, ideal, k, refine_options, &pose).iterations;
+    } else if (options.refinement == PoseRefinement::kLm) {
+      cv::Mat rvec, tvec;
+      ToRvecTvec(pose, &rvec, &tvec);
+      try {
+        cv::solvePnPRefineLM(in_obj, in_img, KMat(k), cv::noArray(), rvec,
+                             tvec);
+        pose = FromRvecTvec(rvec, tvec);
+      } catch (const cv::Exception&) {
+        // Keep the unrefined pose.
+      }
+    }
+    refined.emplace_back(
+        RobustReprojectionCost(points, ideal, k, pose, options.robust_loss_px),
+        pose);
+  }
+  std::sort(refined.begin(), refined.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
+  report.cam_from_object = refined[0].second;
+  report.cost = refined[0].first;
+  for (size_t i = 1; i < refined.size(); ++i) {
+    if (RotationAngleDeg(refined[i].second.rotation,
+                         report.cam_from_object.rotation) > 2.0) {
+      report.alternative_cost = refined[i].first;
+      break;
+    }
+  }
   const Eigen::Vector3d centre = report.cam_from_object.SourceCentreOfTarget();
 
-  // Inliers and error under the refined pose.
-  std::vector<cv::Point2d> projected;
-  cv::projectPoints(object_points, rvec, tvec, k, dist, projected);
+  // Inliers and error under the chosen pose.
   double err_sum = 0, view_sum = 0;
   bool in_front = true;
   for (size_t i = 0; i < points.size(); ++i) {
-    const double e = std::hypot(projected[i].x - image_points[i].x,
-                                projected[i].y - image_points[i].y);
-    if (e > options.inlier_reproj_px) continue;
+    const double e =
+        ReprojErrorPx(points[i], ideal[i], k, report.cam_from_object);
+    if (!(e <= options.inlier_reproj_px)) continue;
     if ((report.cam_from_object * points[i]).z() <= 0) in_front = false;
     report.inlier_mask[i] = true;
     ++report.num_inliers;
@@ -113,6 +360,10 @@ PoseReport EstimateVerifiedPose(
   const double ratio = static_cast<double>(report.num_inliers) / points.size();
   if (!in_front) {
     report.reason = "inliers behind the camera";
+  } else if (report.alternative_cost > 0 &&
+             report.alternative_cost - report.cost <
+                 options.min_ambiguity_margin * report.num_inliers) {
+    report.reason = "ambiguous: two poses explain the matches";
   } else if (ratio < options.min_inlier_ratio) {
     report.reason = "inlier ratio too low";
   } else if (report.mean_reproj_px > options.max_mean_reproj_px) {

@@ -10,7 +10,40 @@
 
 namespace scm {
 
+// Minimal solvers inside RANSAC.
+enum class PnpSolver {
+  kAp3p,  // Ke & Roumeliotis, CVPR 2017 (OpenCV's), 4-point samples.
+  kP3p,   // Gao et al., PAMI 2003 (OpenCV's), 4-point samples.
+  kEpnp,  // Lepetit et al., IJCV 2009 (OpenCV's), 5-point samples.
+  kPosit  // DeMenthon & Davis, IJCV 1995 (posit.h), 4-point samples.
+};
+// Refinement of the RANSAC pose.
+enum class PoseRefinement {
+  kCeres,  // All correspondences, Cauchy loss (pose_refine.h).
+  kLm,     // OpenCV's solvePnPRefineLM on the RANSAC inliers, squared loss.
+  kNone
+};
+const char* ToString(PnpSolver solver);
+const char* ToString(PoseRefinement refinement);
+// Parse "ap3p" | "p3p" | "epnp" | "posit" and "ceres" | "lm" | "none";
+// false for anything else.
+bool ParsePnpSolver(const std::string& name, PnpSolver* solver);
+bool ParsePoseRefinement(const std::string& name, PoseRefinement* refinement);
+
 struct PoseOptions {
+  PnpSolver solver = PnpSolver::kAp3p;
+  PoseRefinement refinement = PoseRefinement::kCeres;
+  double robust_loss_px = 1.0;  // Cauchy scale of the Ceres refinement.
+  // A planar set of inliers has two poses that explain it almost equally
+  // well (the mirror ambiguity); refine both (OpenCV's IPPE, Collins &
+  // Bartoli, IJCV 2014) and keep the one with the lower robust cost.
+  bool resolve_planar_ambiguity = true;
+  // When the two planar solutions explain the matches almost equally well
+  // (their robust costs differ by less than this per inlier, in squared
+  // pixels / 2 for small residuals) the pose is ambiguous and rejected
+  // rather than guessed.
+  double min_ambiguity_margin = 0.05;
+  unsigned seed = 1;              // The POSIT RANSAC's sampler.
   double ransac_reproj_px = 4.0;  // RANSAC inlier threshold, pixels.
   int ransac_iterations = 2000;
   double ransac_confidence = 0.999;
@@ -36,16 +69,24 @@ struct PoseReport {
   double mean_reproj_px = 0;
   double mean_view_angle_deg = 0;  // Inliers' view vectors vs the camera.
   double score = 0;                // In [0, 1].
+  // Robust cost (pose_refine.h) of the chosen pose over all
+  // correspondences, and of the best distinct alternative candidate (a
+  // different planar solution; 0 when there was none).
+  double cost = 0;
+  double alternative_cost = 0;
+  int refinement_iterations = 0;
 };
 
-// PnP-RANSAC with AP3P minimal samples (Ke & Roumeliotis, "An Efficient
-// Algebraic Solution to the Perspective-Three-Point Problem", CVPR 2017) as
-// OpenCV implements it (its RANSAC state is fixed, so results repeat), then
-// Levenberg-Marquardt refinement on the inliers, then verification: enough
-// inliers, inlier ratio, mean reprojection error, every inlier in front of
-// the camera, and - when view_directions are given - the camera on the side
-// of the surfaces the inliers were seen from. `pixels` are distorted pixel
-// coordinates; `camera` supplies K and distortion.
+// PnP-RANSAC with the chosen minimal solver (OpenCV's RANSAC, whose state is
+// fixed, or the project's seeded one for POSIT; both adapt the iteration
+// count to the inlier ratio), candidate poses (the RANSAC pose and, for
+// planar inlier sets, both IPPE solutions), each refined (Ceres with a
+// robust loss by default), the lowest-cost one kept, then verification:
+// enough inliers, inlier ratio, mean reprojection error, every inlier in
+// front of the camera, and - when view_directions are given - the camera on
+// the side of the surfaces the inliers were seen from. `pixels` are
+// distorted pixel coordinates; `camera` supplies K and distortion (pixels
+// are undistorted first).
 PoseReport EstimateVerifiedPose(
     const std::vector<Eigen::Vector3d>& points,
     const std::vector<Eigen::Vector2d>& pixels,

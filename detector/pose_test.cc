@@ -1,5 +1,6 @@
 #include "detector/pose.h"
 
+#include <cstdio>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -99,6 +100,95 @@ TEST(EstimateVerifiedPose, RejectsWrongSideAndDegenerateInput) {
                    .success);
   EXPECT_THROW(EstimateVerifiedPose(few.points, {}, {}, kCamera, PoseOptions()),
                std::invalid_argument);
+}
+
+TEST(EstimateVerifiedPose, EverySolverAndRefinementRecoversThePose) {
+  const Correspondences c = Make(kTruth, kCamera, 150, 0.4, 0.5);
+  for (PnpSolver solver : {PnpSolver::kAp3p, PnpSolver::kP3p, PnpSolver::kEpnp,
+                           PnpSolver::kPosit}) {
+    for (PoseRefinement refinement :
+         {PoseRefinement::kCeres, PoseRefinement::kLm, PoseRefinement::kNone}) {
+      PoseOptions options;
+      options.solver = solver;
+      options.refinement = refinement;
+      const PoseReport r =
+          EstimateVerifiedPose(c.points, c.pixels, c.views, kCamera, options);
+      const std::string what =
+          std::string(ToString(solver)) + "+" + ToString(refinement);
+      ASSERT_TRUE(r.success) << what << ": " << r.reason;
+      // Unrefined RANSAC poses are looser.
+      const double rot = refinement == PoseRefinement::kNone ? 2.0 : 0.3;
+      const double trans = refinement == PoseRefinement::kNone ? 15.0 : 2.0;
+      EXPECT_THAT(r.cam_from_object, test::PoseNear(kTruth, rot, trans))
+          << what;
+    }
+  }
+}
+
+TEST(EstimateVerifiedPose, CeresRefinementLowersTheCostOfTheRansacPose) {
+  const Correspondences c = Make(kTruth, kCamera, 150, 0.3, 0.7);
+  PoseOptions none;
+  none.refinement = PoseRefinement::kNone;
+  none.resolve_planar_ambiguity = false;
+  PoseOptions ceres = none;
+  ceres.refinement = PoseRefinement::kCeres;
+  const PoseReport a =
+      EstimateVerifiedPose(c.points, c.pixels, c.views, kCamera, none);
+  const PoseReport b =
+      EstimateVerifiedPose(c.points, c.pixels, c.views, kCamera, ceres);
+  ASSERT_TRUE(a.success && b.success);
+  EXPECT_LT(b.cost, a.cost);
+  EXPECT_GT(b.refinement_iterations, 0);
+}
+
+// A planar patch seen almost face-on has two poses that explain it nearly
+// equally well (the mirror ambiguity). The flip must never be accepted: the
+// right pose or, when the two cannot be told apart, none.
+TEST(EstimateVerifiedPose, PlanarTargetsNeverGetTheFlippedPose) {
+  auto& rng = test::TestRng();
+  std::uniform_real_distribution<double> u(-60, 60), tilt(-25, 25);
+  std::normal_distribution<double> noise(0, 0.7);
+  const CameraIntrinsics cam = CameraIntrinsics::Pinhole(640, 480, 600);
+  int flipped_with = 0, flipped_without = 0, accepted_with = 0;
+  const int trials = 30;
+  for (int trial = 0; trial < trials; ++trial) {
+    // 120 mm patches from 500 to 1080 mm: 240 down to 67 pixels wide.
+    const Rigid3d truth(
+        AngleAxisDeg(180 + tilt(rng), {1, 0, 0}) *
+            AngleAxisDeg(tilt(rng), {0, 1, 0}),
+        Eigen::Vector3d(0.5 * u(rng), 0.5 * u(rng), 500 + 20 * trial));
+    Correspondences c;
+    const Eigen::Vector3d centre = truth.SourceCentreOfTarget();
+    for (int i = 0; i < 40; ++i) {
+      const Eigen::Vector3d p(u(rng), u(rng), 0);
+      c.points.push_back(p);
+      c.views.push_back((centre - p).normalized());
+      c.pixels.push_back(cam.Project(truth * p) +
+                         Eigen::Vector2d(noise(rng), noise(rng)));
+    }
+    for (bool resolve : {true, false}) {
+      PoseOptions options;
+      options.resolve_planar_ambiguity = resolve;
+      const PoseReport r =
+          EstimateVerifiedPose(c.points, c.pixels, c.views, cam, options);
+      if (!r.success) continue;
+      // Noise alone moves a small patch's pose by a few degrees; the flip
+      // is tens of degrees away.
+      const bool flipped =
+          RotationAngleDeg(r.cam_from_object.rotation, truth.rotation) > 12;
+      (resolve ? flipped_with : flipped_without) += flipped;
+      accepted_with += resolve;
+    }
+  }
+  EXPECT_EQ(flipped_with, 0) << "of " << trials;
+  EXPECT_GE(accepted_with, 20) << "of " << trials;
+  // Not a requirement, the reason for the option: without it the flip wins
+  // some of the time.
+  RecordProperty("flipped_without_resolution", flipped_without);
+  std::printf(
+      "planar patches: %d/%d accepted, flipped %d with resolution, %d "
+      "without\n",
+      accepted_with, trials, flipped_with, flipped_without);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/file_util.h"
 #include "common/model.h"
 #include "eval/evaluate.h"
 
@@ -14,6 +15,7 @@ int RunEval(int argc, char** argv) {
       "through the "
       "model's own training cameras"};
   std::string truth_path, train_truth_path, model_path, detections_path;
+  std::string per_frame_path;
   scm::EvaluationOptions options;
   app.add_option("--truth", truth_path, "scene.json of the test frames")
       ->required()
@@ -35,6 +37,9 @@ int RunEval(int argc, char** argv) {
   app.add_option("--max-translation", options.max_translation_ratio,
                  "Correct within, fraction of the camera-object distance")
       ->capture_default_str();
+  app.add_option(
+      "--per-frame", per_frame_path,
+      "Also write one CSV row per frame (errors, detected, correct)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -50,6 +55,8 @@ int RunEval(int argc, char** argv) {
     const scm::Evaluation e =
         scm::Evaluate(scm::ReadSceneTruth(truth_path),
                       scm::ReadDetections(detections_path), alignment, options);
+    if (!per_frame_path.empty())
+      scm::WriteFileAtomic(per_frame_path, scm::PerFrameCsv(e));
     std::cout << scm::EvaluationMarkdown(e, alignment, options);
   } catch (const std::exception& e) {
     std::cerr << "scm-eval: error: " << e.what() << "\n";

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -125,31 +126,59 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
       continue;
     }
     const FrameResult& r = *it->second;
+    FrameEvaluation f;
+    f.file = t.file;
+    f.object_present = t.object_present;
+    f.requested_occlusion = t.requested_occlusion;
+    f.occluded_fraction = t.occluded_fraction;
+    f.detected = r.cam_from_object.has_value();
+    f.rotation_deg = f.translation = f.translation_ratio =
+        std::numeric_limits<double>::quiet_NaN();
+    f.distance = t.cam_from_object.translation.norm();
     if (!t.object_present) {
       ++e.negatives;
-      e.false_positives += r.cam_from_object.has_value();
+      e.false_positives += f.detected;
+      e.frames.push_back(f);
       continue;
+    }
+    if (f.detected) {
+      const Rigid3d est =
+          alignment.gt_from_model.TransformCamFromSource(*r.cam_from_object);
+      f.rotation_deg =
+          RotationAngleDeg(est.rotation, t.cam_from_object.rotation);
+      f.translation = (est.translation - t.cam_from_object.translation).norm();
+      f.translation_ratio = f.translation / f.distance;
+      f.correct = f.rotation_deg <= options.max_rotation_deg &&
+                  f.translation_ratio <= options.max_translation_ratio;
     }
     for (BinStats* bin : {&e.by_occlusion[t.requested_occlusion], &e.all}) {
       ++bin->frames;
-      if (!r.cam_from_object) continue;
-      ++bin->detected;
-      const Rigid3d est =
-          alignment.gt_from_model.TransformCamFromSource(*r.cam_from_object);
-      const double rot =
-          RotationAngleDeg(est.rotation, t.cam_from_object.rotation);
-      const double trans =
-          (est.translation - t.cam_from_object.translation).norm() /
-          t.cam_from_object.translation.norm();
-      if (rot <= options.max_rotation_deg &&
-          trans <= options.max_translation_ratio) {
+      bin->detected += f.detected;
+      if (f.correct) {
         ++bin->correct;
-        bin->rotation_deg.push_back(rot);
-        bin->translation_ratio.push_back(trans);
+        bin->rotation_deg.push_back(f.rotation_deg);
+        bin->translation_ratio.push_back(f.translation_ratio);
       }
     }
+    e.frames.push_back(f);
   }
   return e;
+}
+
+std::string PerFrameCsv(const Evaluation& e) {
+  std::ostringstream s;
+  s << "frame,object_present,requested_occlusion,occluded_fraction,detected,"
+       "correct,rotation_deg,translation,translation_ratio,distance\n";
+  char buf[512];
+  for (const FrameEvaluation& f : e.frames) {
+    std::snprintf(buf, sizeof(buf),
+                  "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g\n", f.file.c_str(),
+                  f.object_present, f.requested_occlusion, f.occluded_fraction,
+                  f.detected, f.correct, f.rotation_deg, f.translation,
+                  f.translation_ratio, f.distance);
+    s << buf;
+  }
+  return s.str();
 }
 
 std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,

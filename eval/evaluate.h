@@ -57,7 +57,23 @@ struct BinStats {
   std::vector<double> translation_ratio;  // Of correct detections.
 };
 
+// One test frame's outcome.
+struct FrameEvaluation {
+  std::string file;
+  bool object_present = true;
+  double requested_occlusion = 0;
+  double occluded_fraction = 0;
+  bool detected = false;
+  bool correct = false;
+  // When detected: errors after alignment (NaN otherwise).
+  double rotation_deg = 0;
+  double translation = 0;        // Ground-truth units.
+  double translation_ratio = 0;  // Of the ground-truth camera distance.
+  double distance = 0;           // Ground-truth camera-object distance.
+};
+
 struct Evaluation {
+  std::vector<FrameEvaluation> frames;      // In truth order.
   std::map<double, BinStats> by_occlusion;  // Requested occlusion level.
   BinStats all;
   int negatives = 0;
@@ -69,6 +85,9 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
                     const std::vector<FrameResult>& results,
                     const Alignment& alignment,
                     const EvaluationOptions& options);
+
+// One CSV row per frame (header first).
+std::string PerFrameCsv(const Evaluation& e);
 
 // A markdown report of the evaluation.
 std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,

@@ -1,5 +1,7 @@
 #include "eval/evaluate.h"
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -70,6 +72,17 @@ TEST(Evaluate, AlignsAndScores) {
   const std::string md = EvaluationMarkdown(e, al, EvaluationOptions());
   EXPECT_NE(md.find("| 0%"), std::string::npos) << md;
   EXPECT_NE(md.find("false detections: 1"), std::string::npos) << md;
+  // Per frame: the wrong one is 20 degrees off, the missed one has no error.
+  ASSERT_EQ(e.frames.size(), 5u);
+  EXPECT_TRUE(e.frames[0].correct);
+  EXPECT_FALSE(e.frames[2].detected);
+  EXPECT_TRUE(std::isnan(e.frames[2].rotation_deg));
+  EXPECT_NEAR(e.frames[3].rotation_deg, 20, 1e-6);
+  EXPECT_FALSE(e.frames[3].correct);
+  EXPECT_FALSE(e.frames[4].object_present);
+  const std::string csv = PerFrameCsv(e);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 6);
+  EXPECT_NE(csv.find("f3,1,0.400,0.0000,1,0,20,"), std::string::npos) << csv;
 }
 
 TEST(ReadDetections, BestScoreAndErrors) {

@@ -1,0 +1,121 @@
+#include "detector/pose_refine.h"
+
+#include <cmath>
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <Eigen/Geometry>
+
+namespace scm {
+namespace {
+
+// Residual of one correspondence: projected minus observed pixel.
+struct ReprojectionResidual {
+  ReprojectionResidual(const Eigen::Vector3d& point,
+                       const Eigen::Vector2d& pixel, const PinholeK& k)
+      : point(point), pixel(pixel), k(k) {}
+
+  template <typename T>
+  bool operator()(const T* const pose, T* residual) const {
+    const T x[3] = {T(point.x()), T(point.y()), T(point.z())};
+    T p[3];
+    ceres::AngleAxisRotatePoint(pose, x, p);
+    p[0] += pose[3];
+    p[1] += pose[4];
+    p[2] += pose[5];
+    // Points at or behind the camera: a large constant residual keeps the
+    // cost finite and the derivative zero rather than flipping sign.
+    if (!(p[2] > T(1e-9))) {
+      residual[0] = T(1e3);
+      residual[1] = T(1e3);
+      return true;
+    }
+    residual[0] = T(k.fx) * p[0] / p[2] + T(k.cx) - T(pixel.x());
+    residual[1] = T(k.fy) * p[1] / p[2] + T(k.cy) - T(pixel.y());
+    return true;
+  }
+
+  Eigen::Vector3d point;
+  Eigen::Vector2d pixel;
+  PinholeK k;
+};
+
+void ToParameters(const Rigid3d& pose, double* parameters) {
+  const Eigen::AngleAxisd aa(pose.rotation.normalized());
+  const Eigen::Vector3d v = aa.angle() * aa.axis();
+  for (int i = 0; i < 3; ++i) {
+    parameters[i] = v[i];
+    parameters[3 + i] = pose.translation[i];
+  }
+}
+
+Rigid3d FromParameters(const double* parameters) {
+  const Eigen::Vector3d v(parameters[0], parameters[1], parameters[2]);
+  const double angle = v.norm();
+  const Eigen::Quaterniond q =
+      angle < 1e-15 ? Eigen::Quaterniond::Identity()
+                    : Eigen::Quaterniond(Eigen::AngleAxisd(angle, v / angle));
+  return Rigid3d(q,
+                 Eigen::Vector3d(parameters[3], parameters[4], parameters[5]));
+}
+
+}  // namespace
+
+double RobustReprojectionCost(const std::vector<Eigen::Vector3d>& points,
+                              const std::vector<Eigen::Vector2d>& pixels,
+                              const PinholeK& k, const Rigid3d& cam_from_object,
+                              double loss_scale_px) {
+  const double b = loss_scale_px * loss_scale_px;
+  double cost = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3d p = cam_from_object * points[i];
+    double s;
+    if (!(p.z() > 1e-9)) {
+      s = 2e6;
+    } else {
+      const double dx = k.fx * p.x() / p.z() + k.cx - pixels[i].x();
+      const double dy = k.fy * p.y() / p.z() + k.cy - pixels[i].y();
+      s = dx * dx + dy * dy;
+    }
+    cost += 0.5 * b * std::log1p(s / b);  // Ceres' CauchyLoss.
+  }
+  return cost;
+}
+
+RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
+                                  const std::vector<Eigen::Vector2d>& pixels,
+                                  const PinholeK& k,
+                                  const RefinementOptions& options,
+                                  Rigid3d* cam_from_object) {
+  RefinementSummary summary;
+  if (points.empty() || points.size() != pixels.size()) return summary;
+  double parameters[6];
+  ToParameters(*cam_from_object, parameters);
+  // One loss shared by every residual block, owned here.
+  ceres::CauchyLoss loss(options.loss_scale_px);
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  for (size_t i = 0; i < points.size(); ++i) {
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<ReprojectionResidual, 2, 6>(
+            new ReprojectionResidual(points[i], pixels[i], k)),
+        &loss, parameters);
+  }
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_QR;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.num_threads = 1;
+  solver_options.logging_type = ceres::SILENT;
+  solver_options.minimizer_progress_to_stdout = false;
+  ceres::Solver::Summary ceres_summary;
+  ceres::Solve(solver_options, &problem, &ceres_summary);
+  summary.initial_cost = ceres_summary.initial_cost;
+  summary.final_cost = ceres_summary.final_cost;
+  summary.iterations = static_cast<int>(ceres_summary.iterations.size());
+  summary.usable = ceres_summary.IsSolutionUsable();
+  if (summary.usable) *cam_from_object = FromParameters(parameters);
+  return summary;
+}
+
+}  // namespace scm

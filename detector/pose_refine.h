@@ -1,0 +1,49 @@
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/rigid3.h"
+
+namespace scm {
+
+// Pinhole projection without distortion: pixels given to the functions below
+// are ideal (undistorted) pixel coordinates.
+struct PinholeK {
+  double fx = 1, fy = 1, cx = 0, cy = 0;
+};
+
+struct RefinementOptions {
+  // Scale of the Cauchy loss on the reprojection error, pixels: residuals
+  // well below it count as squares, far above it barely at all, so outliers
+  // left among the correspondences do not pull the pose.
+  double loss_scale_px = 1.0;
+  int max_iterations = 30;
+};
+
+struct RefinementSummary {
+  double initial_cost = 0;  // Robust cost before and after, in Ceres'
+  double final_cost = 0;    // convention (half the sum of rho(r^2)).
+  int iterations = 0;
+  bool usable = false;  // Ceres reported a usable solution.
+};
+
+// The robust reprojection cost of a pose over the correspondences; points
+// behind the camera cost as much as a far outlier.
+double RobustReprojectionCost(const std::vector<Eigen::Vector3d>& points,
+                              const std::vector<Eigen::Vector2d>& pixels,
+                              const PinholeK& k, const Rigid3d& cam_from_object,
+                              double loss_scale_px);
+
+// Refines the 6-DoF pose (angle-axis and translation) by Levenberg-Marquardt
+// in Ceres, minimising the Cauchy-robustified reprojection error of all
+// correspondences, with automatic derivatives. Leaves the pose unchanged
+// when Ceres fails.
+RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
+                                  const std::vector<Eigen::Vector2d>& pixels,
+                                  const PinholeK& k,
+                                  const RefinementOptions& options,
+                                  Rigid3d* cam_from_object);
+
+}  // namespace scm
