@@ -14,9 +14,17 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(SCM_WERROR "Treat compiler warnings as errors (on in CI)" OFF)
+# The tools are built where they run (scripts/setup.sh): use the machine's
+# vector instructions (Eigen's products in the matchers gain most), short of
+# AVX-512, whose Eigen code paths trip GCC 12's -Wmaybe-uninitialized inside
+# its own intrinsics headers and gain nothing measurable here.
+option(SCM_NATIVE "Optimise for the building machine's CPU (-march=native)" ON)
 option(SCM_BUILD_TESTS "Build the unit and end-to-end tests" ON)
 
 add_compile_options(-Wall -Wextra)
+if(SCM_NATIVE)
+  add_compile_options(-march=native -mno-avx512f)
+endif()
 if(SCM_WERROR)
   add_compile_options(-Werror)
 endif()

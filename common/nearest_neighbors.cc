@@ -57,50 +57,78 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
   std::vector<NearestTwo> out(static_cast<size_t>(queries.rows()));
   if (nearest_query) nearest_query->assign(rows_, -1);
   if (rows_ < 2 || queries.rows() == 0) return out;
-  if (method_ == Method::kKdTree) {
-    if (nearest_query) {
-      throw std::invalid_argument(
-          "nearest neighbours: nearest_query needs the exact method");
-    }
-    cv::Mat idx(static_cast<int>(queries.rows()), 2, CV_32S);
-    cv::Mat dist(static_cast<int>(queries.rows()), 2, CV_32F);
-    kd_->index->knnSearch(ToFloat(queries), idx, dist, 2,
-                          cv::flann::SearchParams(num_checks_));
-    for (int i = 0; i < idx.rows; ++i) {
-      out[i] = {idx.at<int>(i, 0), idx.at<int>(i, 1), dist.at<float>(i, 0),
-                dist.at<float>(i, 1)};
-    }
-    return out;
+  if (method_ == Method::kKdTree && nearest_query) {
+    throw std::invalid_argument(
+        "nearest neighbours: nearest_query needs the exact method");
   }
-  // Exact: d^2 = |q|^2 + |x|^2 - 2 q.x, one dense product per block of
-  // queries (bounded memory).
-  std::vector<float> best_for_row(rows_, std::numeric_limits<float>::max());
-  constexpr Eigen::Index kBlock = 512;
-  for (Eigen::Index start = 0; start < queries.rows(); start += kBlock) {
-    const Eigen::Index n = std::min(kBlock, queries.rows() - start);
-    const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
-    const Eigen::VectorXf qn = q.rowwise().squaredNorm();
-    const Eigen::MatrixXf dot = q * data_.transpose();
-    for (Eigen::Index i = 0; i < n; ++i) {
-      float d1 = std::numeric_limits<float>::max(), d2 = d1;
-      int j1 = -1, j2 = -1;
-      for (int j = 0; j < rows_; ++j) {
-        const float d = std::max(0.0f, qn[i] + norms_[j] - 2 * dot(i, j));
-        if (d < d1) {
-          d2 = d1;
-          j2 = j1;
-          d1 = d;
-          j1 = j;
-        } else if (d < d2) {
-          d2 = d;
-          j2 = j;
+  // Blocks of queries run in parallel (OpenCV's thread pool); each writes
+  // its own rows, and the exact method's per-row bests are merged in block
+  // order afterwards, so results do not depend on the thread count.
+  constexpr Eigen::Index kBlock = 256;
+  const int num_blocks =
+      static_cast<int>((queries.rows() + kBlock - 1) / kBlock);
+  std::vector<std::vector<std::pair<float, int>>> block_best(
+      nearest_query ? num_blocks : 0);
+  cv::parallel_for_(cv::Range(0, num_blocks), [&](const cv::Range& range) {
+    for (int b = range.start; b < range.end; ++b) {
+      const Eigen::Index start = b * kBlock;
+      const Eigen::Index n = std::min(kBlock, queries.rows() - start);
+      if (method_ == Method::kKdTree) {
+        cv::Mat q;
+        const DescriptorMatrix block = queries.middleRows(start, n);
+        cv::Mat(static_cast<int>(n), 128, CV_8U,
+                const_cast<uint8_t*>(block.data()))
+            .convertTo(q, CV_32F);
+        cv::Mat idx(static_cast<int>(n), 2, CV_32S);
+        cv::Mat dist(static_cast<int>(n), 2, CV_32F);
+        kd_->index->knnSearch(q, idx, dist, 2,
+                              cv::flann::SearchParams(num_checks_));
+        for (int i = 0; i < idx.rows; ++i) {
+          out[static_cast<size_t>(start + i)] = {
+              idx.at<int>(i, 0), idx.at<int>(i, 1), dist.at<float>(i, 0),
+              dist.at<float>(i, 1)};
         }
-        if (nearest_query && d < best_for_row[j]) {
-          best_for_row[j] = d;
-          (*nearest_query)[j] = static_cast<int>(start + i);
+        continue;
+      }
+      // Exact: d^2 = |q|^2 + |x|^2 - 2 q.x, one dense product per block.
+      std::vector<std::pair<float, int>>* best =
+          nearest_query ? &block_best[b] : nullptr;
+      if (best) best->assign(rows_, {std::numeric_limits<float>::max(), -1});
+      const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
+      const Eigen::VectorXf qn = q.rowwise().squaredNorm();
+      const Eigen::MatrixXf dot = data_ * q.transpose();  // rows_ x n.
+      for (Eigen::Index i = 0; i < n; ++i) {
+        float d1 = std::numeric_limits<float>::max(), d2 = d1;
+        int j1 = -1, j2 = -1;
+        const float* col = dot.col(i).data();
+        for (int j = 0; j < rows_; ++j) {
+          const float d = std::max(0.0f, qn[i] + norms_[j] - 2 * col[j]);
+          if (d < d1) {
+            d2 = d1;
+            j2 = j1;
+            d1 = d;
+            j1 = j;
+          } else if (d < d2) {
+            d2 = d;
+            j2 = j;
+          }
+          if (best && d < (*best)[j].first) {
+            (*best)[j] = {d, static_cast<int>(start + i)};
+          }
+        }
+        out[static_cast<size_t>(start + i)] = {j1, j2, d1, d2};
+      }
+    }
+  });
+  if (nearest_query) {
+    std::vector<float> best_d(rows_, std::numeric_limits<float>::max());
+    for (const auto& block : block_best) {
+      for (int j = 0; j < rows_; ++j) {
+        if (block[j].first < best_d[j]) {
+          best_d[j] = block[j].first;
+          (*nearest_query)[j] = block[j].second;
         }
       }
-      out[static_cast<size_t>(start + i)] = {j1, j2, d1, d2};
     }
   }
   return out;

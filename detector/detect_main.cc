@@ -37,7 +37,9 @@ nlohmann::json DetectionJson(const scm::Detection& d,
           {"inliers", d.num_inliers},
           {"matches", d.num_matches},
           {"gated", d.num_gated},
-          {"reproj_px", d.mean_reproj_px}};
+          {"reproj_px", d.mean_reproj_px},
+          {"std_rotation_deg", d.rotation_std_deg},
+          {"std_translation_ratio", d.translation_std_ratio}};
 }
 
 }  // namespace
@@ -97,6 +99,17 @@ int RunDetect(int argc, char** argv) {
                  "Descriptor index: kdtree (FLANN) or bruteforce (exact)")
       ->check(CLI::IsMember({"kdtree", "bruteforce"}))
       ->capture_default_str();
+  int first_octave = -99;
+  app.add_option("--first-octave", first_octave,
+                 "Extract frame features from this SIFT octave instead of the "
+                 "model's (-1 upsampled, 0 native: faster, fewer fine "
+                 "features)")
+      ->check(CLI::Range(-1, 4));
+  app.add_option("--max-features", options.max_num_features,
+                 "Keep at most N frame features, strongest first (0 = the "
+                 "model's limit)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   std::string solver = "ap3p", refinement = "ceres";
   app.add_option("--solver", solver,
                  "Minimal solver in PnP-RANSAC: ap3p, p3p, epnp or posit")
@@ -112,6 +125,7 @@ int RunDetect(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  if (first_octave != -99) options.first_octave = first_octave;
   scm::ParsePnpSolver(solver, &options.pose.solver);
   scm::ParsePoseRefinement(refinement, &options.pose.refinement);
   if (camera_path.empty() && !(fx > 0)) {

@@ -31,6 +31,8 @@ void DetectorOptions::Check() const {
   pose.Check();
   if (!(max_ratio > 0 && max_ratio <= 1))
     throw std::invalid_argument("detector: bad max_ratio");
+  if (max_num_features < 0)
+    throw std::invalid_argument("detector: bad max_num_features");
 }
 
 Detector::Detector(std::vector<ObjectModel> models,
@@ -38,10 +40,9 @@ Detector::Detector(std::vector<ObjectModel> models,
     : models_(std::move(models)), options_(options) {
   options_.Check();
   if (models_.empty()) throw std::invalid_argument("detector: no models");
-  feature_options_ = models_[0].feature_options;
   Eigen::Index rows = 0;
   for (const ObjectModel& m : models_) {
-    if (m.feature_options != feature_options_) {
+    if (m.feature_options != models_[0].feature_options) {
       throw std::invalid_argument(
           "models '" + models_[0].name + "' and '" + m.name +
           "' were built with different feature options; load models "
@@ -49,6 +50,12 @@ Detector::Detector(std::vector<ObjectModel> models,
     }
     rows += m.descriptors.rows();
   }
+  feature_options_ = models_[0].feature_options;
+  if (options_.first_octave)
+    feature_options_.first_octave = *options_.first_octave;
+  if (options_.max_num_features > 0)
+    feature_options_.max_num_features = options_.max_num_features;
+  feature_options_.Check();
   all_descriptors_.resize(rows, 128);
   Eigen::Index at = 0;
   for (size_t k = 0; k < models_.size(); ++k) {
@@ -156,6 +163,8 @@ DetectionReport Detector::Detect(const cv::Mat& image,
     det.num_inliers = pose.num_inliers;
     det.mean_reproj_px = pose.mean_reproj_px;
     det.score = pose.score;
+    det.rotation_std_deg = pose.rotation_std_deg;
+    det.translation_std_ratio = pose.translation_std_ratio;
     report.detections.push_back(det);
   }
   report.timing_ms["gate"] = gate_ms;

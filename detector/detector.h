@@ -2,6 +2,7 @@
 
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,13 @@ namespace scm {
 struct DetectorOptions {
   DescriptorIndexOptions index;
   double max_ratio = 0.8;  // Lowe's ratio test on the two nearest points.
+  // Extract frames from this SIFT octave instead of the model's (e.g. 0 for
+  // a model built at -1: about 3x faster extraction, without the finest
+  // scales). Descriptors are otherwise the model's.
+  std::optional<int> first_octave;
+  // Keep at most this many frame features (strongest first) instead of the
+  // model's limit; 0 keeps the model's.
+  int max_num_features = 0;
   GatingOptions gating;
   PoseOptions pose;
 
@@ -33,7 +41,9 @@ struct Detection {
   int num_gated = 0;        // After view-vector gating.
   int num_inliers = 0;
   double mean_reproj_px = 0;
-  double score = 0;  // In [0, 1], for ranking.
+  double score = 0;                  // In [0, 1], for ranking.
+  double rotation_std_deg = 0;       // First-order pose uncertainty
+  double translation_std_ratio = 0;  // (pose.h).
 };
 
 struct DetectionReport {

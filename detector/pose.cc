@@ -151,10 +151,16 @@ std::optional<RansacResult> PositRansac(
   return best;
 }
 
-// The points projected onto their best-fitting plane when they lie close to
-// one (thickness below 5% of their extent); nullopt otherwise. IPPE needs
-// exactly coplanar points.
-std::optional<std::vector<Eigen::Vector3d>> FlattenIfNearlyPlanar(
+// The best-fitting plane of points that lie close to one (thickness below
+// kMaxPlaneThickness of their extent); nullopt otherwise.
+constexpr double kMaxPlaneThickness = 0.2;
+
+struct Plane {
+  Eigen::Vector3d centroid;
+  Eigen::Vector3d normal;
+};
+
+std::optional<Plane> FitPlaneIfNearlyPlanar(
     const std::vector<Eigen::Vector3d>& points) {
   if (points.size() < 4) return std::nullopt;
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -164,12 +170,9 @@ std::optional<std::vector<Eigen::Vector3d>> FlattenIfNearlyPlanar(
   for (const auto& p : points) cov += (p - mean) * (p - mean).transpose();
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
   const Eigen::Vector3d ev = eig.eigenvalues().cwiseMax(0);  // Ascending.
-  if (!(std::sqrt(ev[0]) < 0.05 * std::sqrt(ev[2]))) return std::nullopt;
-  const Eigen::Vector3d normal = eig.eigenvectors().col(0);
-  std::vector<Eigen::Vector3d> flat;
-  for (const auto& p : points)
-    flat.push_back(p - normal.dot(p - mean) * normal);
-  return flat;
+  if (!(std::sqrt(ev[0]) < kMaxPlaneThickness * std::sqrt(ev[2])))
+    return std::nullopt;
+  return Plane{mean, eig.eigenvectors().col(0)};
 }
 
 }  // namespace
@@ -227,7 +230,8 @@ void PoseOptions::Check() const {
       !(ransac_confidence > 0) || !(ransac_confidence < 1) ||
       !(inlier_reproj_px > 0) || min_inliers < 4 || !(min_inlier_ratio >= 0) ||
       !(max_mean_reproj_px > 0) || !(max_view_angle_deg > 0) ||
-      !(robust_loss_px > 0) || !(min_ambiguity_margin >= 0)) {
+      !(robust_loss_px > 0) || !(min_ambiguity_margin >= 0) ||
+      !(max_rotation_std_deg > 0)) {
     throw std::invalid_argument("pose: option out of range");
   }
 }
@@ -278,27 +282,24 @@ PoseReport EstimateVerifiedPose(
     in_points.push_back(points[i]);
   }
 
-  // Candidate poses: RANSAC's, and both planar solutions when the inliers
-  // lie on a plane.
+  // Candidate poses: RANSAC's and, when the inliers lie near a plane, its
+  // mirror image.
   std::vector<Rigid3d> candidates = {ransac->pose};
-  const std::optional<std::vector<Eigen::Vector3d>> flat =
-      options.resolve_planar_ambiguity ? FlattenIfNearlyPlanar(in_points)
-                                       : std::nullopt;
-  if (flat) {
-    std::vector<cv::Point3d> flat_obj;
-    for (const auto& p : *flat) flat_obj.emplace_back(p.x(), p.y(), p.z());
-    std::vector<cv::Mat> rvecs, tvecs;
-    try {
-      cv::solvePnPGeneric(flat_obj, in_img, KMat(k), cv::noArray(), rvecs,
-                          tvecs, false, cv::SOLVEPNP_IPPE);
-    } catch (const cv::Exception&) {
-      rvecs.clear();
-    }
-    for (size_t i = 0; i < rvecs.size() && i < tvecs.size(); ++i) {
-      rvecs[i].convertTo(rvecs[i], CV_64F);
-      tvecs[i].convertTo(tvecs[i], CV_64F);
-      candidates.push_back(FromRvecTvec(rvecs[i], tvecs[i]));
-    }
+  const std::optional<Plane> plane = options.resolve_planar_ambiguity
+                                         ? FitPlaneIfNearlyPlanar(in_points)
+                                         : std::nullopt;
+  if (plane) {
+    // The mirror pose: the plane's normal reflected about the viewing ray
+    // of its centroid, turning about the centroid (exact under weak
+    // perspective; the refinement does the rest).
+    const Rigid3d& p1 = ransac->pose;
+    const Eigen::Vector3d c = p1 * plane->centroid;
+    const Eigen::Vector3d v = c.normalized();
+    const Eigen::Vector3d n = p1.rotation * plane->normal;
+    const Eigen::Vector3d n2 = 2 * n.dot(v) * v - n;
+    const Eigen::Quaterniond flip = Eigen::Quaterniond::FromTwoVectors(n, n2);
+    candidates.push_back(Rigid3d(flip * p1.rotation,
+                                 c - flip * (p1.rotation * plane->centroid)));
   }
   RefinementOptions refine_options;
   refine_options.loss_scale_px = options.robust_loss_px;
@@ -355,6 +356,19 @@ PoseReport EstimateVerifiedPose(
     report.reason = "too few inliers after refinement";
     return report;
   }
+  {
+    std::vector<Eigen::Vector3d> ip;
+    std::vector<Eigen::Vector2d> ix;
+    for (size_t i = 0; i < points.size(); ++i) {
+      if (!report.inlier_mask[i]) continue;
+      ip.push_back(points[i]);
+      ix.push_back(ideal[i]);
+    }
+    const PoseUncertainty u =
+        EstimatePoseUncertainty(ip, ix, k, report.cam_from_object);
+    report.rotation_std_deg = u.valid ? u.rotation_deg : 180;
+    report.translation_std_ratio = u.valid ? u.depth_ratio : 1;
+  }
   report.mean_reproj_px = err_sum / report.num_inliers;
   report.mean_view_angle_deg = view_sum / report.num_inliers;
   const double ratio = static_cast<double>(report.num_inliers) / points.size();
@@ -364,6 +378,8 @@ PoseReport EstimateVerifiedPose(
              report.alternative_cost - report.cost <
                  options.min_ambiguity_margin * report.num_inliers) {
     report.reason = "ambiguous: two poses explain the matches";
+  } else if (report.rotation_std_deg > options.max_rotation_std_deg) {
+    report.reason = "pose too uncertain";
   } else if (ratio < options.min_inlier_ratio) {
     report.reason = "inlier ratio too low";
   } else if (report.mean_reproj_px > options.max_mean_reproj_px) {

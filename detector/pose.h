@@ -34,9 +34,9 @@ struct PoseOptions {
   PnpSolver solver = PnpSolver::kAp3p;
   PoseRefinement refinement = PoseRefinement::kCeres;
   double robust_loss_px = 1.0;  // Cauchy scale of the Ceres refinement.
-  // A planar set of inliers has two poses that explain it almost equally
-  // well (the mirror ambiguity); refine both (OpenCV's IPPE, Collins &
-  // Bartoli, IJCV 2014) and keep the one with the lower robust cost.
+  // A (nearly) planar set of inliers has two poses that explain it almost
+  // equally well (the mirror ambiguity, Schweighofer & Pinz, PAMI 2006):
+  // refine both and keep the one with the lower robust cost.
   bool resolve_planar_ambiguity = true;
   // When the two planar solutions explain the matches almost equally well
   // (their robust costs differ by less than this per inlier, in squared
@@ -55,6 +55,9 @@ struct PoseOptions {
   // The estimated viewing direction must agree with the inliers' view
   // vectors: their mean angle to it at most this (the surfaces face us).
   double max_view_angle_deg = 75;
+  // A pose this uncertain (first-order rotation standard deviation,
+  // degrees) is no detection: few, clustered inliers.
+  double max_rotation_std_deg = 3;
 
   void Check() const;
 };
@@ -75,12 +78,15 @@ struct PoseReport {
   double cost = 0;
   double alternative_cost = 0;
   int refinement_iterations = 0;
+  // First-order standard deviations of the chosen pose (pose_refine.h).
+  double rotation_std_deg = 0;
+  double translation_std_ratio = 0;  // Of the camera-object distance.
 };
 
 // PnP-RANSAC with the chosen minimal solver (OpenCV's RANSAC, whose state is
 // fixed, or the project's seeded one for POSIT; both adapt the iteration
 // count to the inlier ratio), candidate poses (the RANSAC pose and, for
-// planar inlier sets, both IPPE solutions), each refined (Ceres with a
+// nearly planar inlier sets, its mirror pose), each refined (Ceres with a
 // robust loss by default), the lowest-cost one kept, then verification:
 // enough inliers, inlier ratio, mean reprojection error, every inlier in
 // front of the camera, and - when view_directions are given - the camera on

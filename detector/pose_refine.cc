@@ -1,9 +1,11 @@
 #include "detector/pose_refine.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 namespace scm {
@@ -116,6 +118,51 @@ RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
   summary.usable = ceres_summary.IsSolutionUsable();
   if (summary.usable) *cam_from_object = FromParameters(parameters);
   return summary;
+}
+
+PoseUncertainty EstimatePoseUncertainty(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const Rigid3d& cam_from_object) {
+  PoseUncertainty u;
+  const size_t n = points.size();
+  if (n < 4 || pixels.size() != n) return u;
+  // Analytic Jacobian of the projection of x_c = R X + t under
+  // x_c -> exp([w]x) x_c + dt: d x_c / d w = -[x_c]x, d x_c / d t = I.
+  Eigen::Matrix<double, 6, 6> jtj = Eigen::Matrix<double, 6, 6>::Zero();
+  double sq_sum = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d x = cam_from_object * points[i];
+    if (!(x.z() > 1e-9)) return u;
+    const double iz = 1 / x.z();
+    Eigen::Matrix<double, 2, 3> dproj;
+    dproj << k.fx * iz, 0, -k.fx * x.x() * iz * iz, 0, k.fy * iz,
+        -k.fy * x.y() * iz * iz;
+    Eigen::Matrix3d skew;
+    skew << 0, -x.z(), x.y(), x.z(), 0, -x.x(), -x.y(), x.x(), 0;
+    Eigen::Matrix<double, 2, 6> j;
+    j.leftCols<3>() = -dproj * skew;
+    j.rightCols<3>() = dproj;
+    jtj += j.transpose() * j;
+    const Eigen::Vector2d r(k.fx * x.x() * iz + k.cx - pixels[i].x(),
+                            k.fy * x.y() * iz + k.cy - pixels[i].y());
+    sq_sum += r.squaredNorm();
+  }
+  const double sigma2 =
+      std::max(0.25, sq_sum / std::max<double>(1.0, 2.0 * n - 6));
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(jtj);
+  if (!(eig.eigenvalues()[0] > 1e-12 * eig.eigenvalues()[5])) return u;
+  const Eigen::Matrix<double, 6, 6> cov = sigma2 * jtj.inverse();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> rot(
+      cov.topLeftCorner<3, 3>());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> trans(
+      cov.bottomRightCorner<3, 3>());
+  u.rotation_deg =
+      std::sqrt(std::max(0.0, rot.eigenvalues()[2])) * 180.0 / M_PI;
+  u.translation = std::sqrt(std::max(0.0, trans.eigenvalues()[2]));
+  u.depth_ratio = u.translation / cam_from_object.translation.norm();
+  u.valid = std::isfinite(u.rotation_deg) && std::isfinite(u.translation);
+  return u;
 }
 
 }  // namespace scm

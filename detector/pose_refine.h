@@ -46,4 +46,19 @@ RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
                                   const RefinementOptions& options,
                                   Rigid3d* cam_from_object);
 
+// First-order uncertainty of a pose from its inliers: the covariance
+// sigma^2 (J^T J)^-1 of a small rotation (camera frame) and translation,
+// with sigma the inliers' RMS reprojection error (at least 0.5 px, so
+// exact synthetic data does not look infinitely certain).
+struct PoseUncertainty {
+  double rotation_deg = 0;  // Standard deviation along the worst axis.
+  double translation = 0;   // Same, in model units.
+  double depth_ratio = 0;   // Translation std / distance to the camera.
+  bool valid = false;       // False for a degenerate (rank-deficient) fit.
+};
+PoseUncertainty EstimatePoseUncertainty(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const Rigid3d& cam_from_object);
+
 }  // namespace scm

@@ -1,6 +1,9 @@
 #include "detector/pose_refine.h"
 
+#include <cmath>
 #include <random>
+
+#include <Eigen/Geometry>
 
 #include <gtest/gtest.h>
 
@@ -68,6 +71,58 @@ TEST(RobustReprojectionCost, PointsBehindTheCameraCostLikeOutliers) {
   const std::vector<Eigen::Vector3d> front = {{0, 0, 0}};
   const std::vector<Eigen::Vector2d> far = {{1e3, 1e3}};
   EXPECT_GT(behind, RobustReprojectionCost(front, far, kK, kTruth, 1.0));
+}
+
+// The predicted standard deviations agree with the spread of poses refined
+// from many noisy copies of the same observations.
+TEST(EstimatePoseUncertainty, MatchesMonteCarloSpread) {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Eigen::Vector2d> exact;
+  MakePoints(20, 0.0, &points, &exact);
+  auto& rng = test::TestRng();
+  std::normal_distribution<double> noise(0, 1.0);
+  std::vector<double> rot_err, trans_err;
+  double predicted_rot = 0, predicted_trans = 0;
+  const int trials = 300;
+  for (int t = 0; t < trials; ++t) {
+    std::vector<Eigen::Vector2d> pixels = exact;
+    for (auto& p : pixels) p += Eigen::Vector2d(noise(rng), noise(rng));
+    Rigid3d pose = kTruth;
+    RefinementOptions options;
+    options.loss_scale_px = 100;  // Nearly least squares.
+    RefinePoseCeres(points, pixels, kK, options, &pose);
+    // Rotation error in the camera frame, about the worst axis: collect the
+    // vector and take the largest per-axis spread below.
+    const Eigen::AngleAxisd d(pose.rotation * kTruth.rotation.inverse());
+    rot_err.push_back(d.angle() * 180 / M_PI);
+    trans_err.push_back((pose.translation - kTruth.translation).norm());
+    const PoseUncertainty u = EstimatePoseUncertainty(points, pixels, kK, pose);
+    ASSERT_TRUE(u.valid);
+    predicted_rot += u.rotation_deg / trials;
+    predicted_trans += u.translation / trials;
+  }
+  // The worst-axis std bounds the RMS of the total error from below
+  // (one axis) and above (sqrt(3) times, all axes equal).
+  auto rms = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x * x;
+    return std::sqrt(s / v.size());
+  };
+  EXPECT_GT(rms(rot_err), 0.7 * predicted_rot);
+  EXPECT_LT(rms(rot_err), 1.3 * std::sqrt(3.0) * predicted_rot);
+  EXPECT_GT(rms(trans_err), 0.7 * predicted_trans);
+  EXPECT_LT(rms(trans_err), 1.3 * std::sqrt(3.0) * predicted_trans);
+  // Fewer, clustered points are less certain.
+  std::vector<Eigen::Vector3d> few;
+  std::vector<Eigen::Vector2d> few_px;
+  for (int i = 0; i < 6; ++i) {
+    few.push_back(0.1 * points[i]);
+    const Eigen::Vector3d c = kTruth * few.back();
+    few_px.emplace_back(kK.fx * c.x() / c.z() + kK.cx,
+                        kK.fy * c.y() / c.z() + kK.cy);
+  }
+  EXPECT_GT(EstimatePoseUncertainty(few, few_px, kK, kTruth).rotation_deg,
+            5 * predicted_rot);
 }
 
 TEST(Posit, RecoversThePoseFromExactPoints) {
