@@ -3,6 +3,7 @@ add_library(scm_detector
   detector.cc
   frame_source.cc
   gating.cc
+  guided_matching.cc
   pose.cc
   pose_refine.cc
   posit.cc
@@ -21,5 +22,7 @@ scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_pose_test SOURCES pose_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_pose_refine_test SOURCES pose_refine_test.cc
+             LIBS scm_detector)
+scm_add_test(scm_detector_guided_matching_test SOURCES guided_matching_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_sinks_test SOURCES sinks_test.cc LIBS scm_detector)

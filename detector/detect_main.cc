@@ -38,6 +38,7 @@ nlohmann::json DetectionJson(const scm::Detection& d,
           {"matches", d.num_matches},
           {"gated", d.num_gated},
           {"reproj_px", d.mean_reproj_px},
+          {"guided", d.guided},
           {"std_rotation_deg", d.rotation_std_deg},
           {"std_translation_ratio", d.translation_std_ratio}};
 }
@@ -110,6 +111,14 @@ int RunDetect(int argc, char** argv) {
                  "model's limit)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  bool no_guided = false;
+  app.add_flag("--no-guided", no_guided,
+               "No guided matching (matching near the points projected by a "
+               "loose seed pose when the distinctive matches give no pose)");
+  app.add_option("--max-instances", options.max_instances,
+                 "Instances of each model to look for per frame")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   std::string solver = "ap3p", refinement = "ceres";
   app.add_option("--solver", solver,
                  "Minimal solver in PnP-RANSAC: ap3p, p3p, epnp or posit")
@@ -126,6 +135,7 @@ int RunDetect(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   if (first_octave != -99) options.first_octave = first_octave;
+  options.guided.enabled = !no_guided;
   scm::ParsePnpSolver(solver, &options.pose.solver);
   scm::ParsePoseRefinement(refinement, &options.pose.refinement);
   if (camera_path.empty() && !(fx > 0)) {

@@ -33,6 +33,9 @@ void DetectorOptions::Check() const {
     throw std::invalid_argument("detector: bad max_ratio");
   if (max_num_features < 0)
     throw std::invalid_argument("detector: bad max_num_features");
+  if (max_instances < 1)
+    throw std::invalid_argument("detector: max_instances must be >= 1");
+  guided.Check();
 }
 
 Detector::Detector(std::vector<ObjectModel> models,
@@ -61,6 +64,7 @@ Detector::Detector(std::vector<ObjectModel> models,
   for (size_t k = 0; k < models_.size(); ++k) {
     const ObjectModel& m = models_[k];
     all_descriptors_.middleRows(at, m.descriptors.rows()) = m.descriptors;
+    row_offset_.push_back(static_cast<int>(at));
     at += m.descriptors.rows();
     for (int v = 0; v < static_cast<int>(m.views.size()); ++v) {
       row_owner_.emplace_back(static_cast<int>(k), v);
@@ -105,70 +109,129 @@ DetectionReport Detector::Detect(const cv::Mat& image,
   }
   report.timing_ms["match"] = Ms(t0);
 
-  double gate_ms = 0, pose_ms = 0;
+  double gate_ms = 0, pose_ms = 0, guided_ms = 0;
+  const int min_matches = options_.guided.enabled
+                              ? std::min(options_.pose.min_inliers,
+                                         options_.guided.min_seed_inliers)
+                              : options_.pose.min_inliers;
   for (size_t k = 0; k < models_.size(); ++k) {
     const ObjectModel& model = models_[k];
-    std::vector<Match>& matches = per_model[k];
-    if (static_cast<int>(matches.size()) < options_.pose.min_inliers) continue;
-    // A 3D point matched by several keypoints: keep the first (best-ranked
-    // keypoint), so RANSAC sees each point once.
-    {
-      std::vector<bool> seen(model.points.size(), false);
-      std::vector<Match> unique;
-      for (const Match& m : matches) {
-        const uint32_t p = model.views[m.view].point_index;
-        if (seen[p]) continue;
-        seen[p] = true;
-        unique.push_back(m);
+    std::vector<Match> remaining = per_model[k];
+    for (int instance = 0; instance < options_.max_instances; ++instance) {
+      if (static_cast<int>(remaining.size()) < min_matches) break;
+      // A 3D point matched by several keypoints: keep the first (best-ranked
+      // keypoint), so RANSAC sees each point once.
+      std::vector<Match> matches;
+      {
+        std::vector<bool> seen(model.points.size(), false);
+        for (const Match& m : remaining) {
+          const uint32_t p = model.views[m.view].point_index;
+          if (seen[p]) continue;
+          seen[p] = true;
+          matches.push_back(m);
+        }
       }
-      matches.swap(unique);
-    }
-    Detection det;
-    det.model_index = static_cast<int>(k);
-    det.model_name = model.name;
-    det.num_matches = static_cast<int>(matches.size());
+      Detection det;
+      det.model_index = static_cast<int>(k);
+      det.model_name = model.name;
+      det.num_matches = static_cast<int>(matches.size());
 
-    // View-vector gating around the most-voted training camera.
-    auto tg = Clock::now();
-    std::vector<GatingInput> gating_input;
-    for (const Match& m : matches) {
-      gating_input.push_back(
-          {model.views[m.view].direction, model.views[m.view].camera_index});
-    }
-    std::vector<Match> gated;
-    for (int i :
-         GateByViewVectors(gating_input, static_cast<int>(model.cameras.size()),
-                           options_.gating)) {
-      gated.push_back(matches[i]);
-    }
-    det.num_gated = static_cast<int>(gated.size());
-    gate_ms += Ms(tg);
-    if (det.num_gated < options_.pose.min_inliers) continue;
+      // View-vector gating around the dominant viewing direction.
+      auto tg = Clock::now();
+      std::vector<GatingInput> gating_input;
+      for (const Match& m : matches) {
+        gating_input.push_back(
+            {model.views[m.view].direction, model.views[m.view].camera_index});
+      }
+      std::vector<Match> gated;
+      for (int i : GateByViewVectors(gating_input,
+                                     static_cast<int>(model.cameras.size()),
+                                     options_.gating)) {
+        gated.push_back(matches[i]);
+      }
+      det.num_gated = static_cast<int>(gated.size());
+      gate_ms += Ms(tg);
+      if (det.num_gated < min_matches) break;
 
-    auto tp = Clock::now();
-    std::vector<Eigen::Vector3d> points, views;
-    std::vector<Eigen::Vector2d> pixels;
-    for (const Match& m : gated) {
-      points.push_back(
-          model.points[model.views[m.view].point_index].cast<double>());
-      views.push_back(model.views[m.view].direction.cast<double>());
-      const Keypoint& kp = features.keypoints[m.keypoint];
-      pixels.emplace_back(kp.x, kp.y);
+      auto tp = Clock::now();
+      auto solve = [&](const std::vector<Match>& use, const PoseOptions& po) {
+        std::vector<Eigen::Vector3d> points, views;
+        std::vector<Eigen::Vector2d> pixels;
+        for (const Match& m : use) {
+          points.push_back(
+              model.points[model.views[m.view].point_index].cast<double>());
+          views.push_back(model.views[m.view].direction.cast<double>());
+          const Keypoint& kp = features.keypoints[m.keypoint];
+          pixels.emplace_back(kp.x, kp.y);
+        }
+        return EstimateVerifiedPose(points, pixels, views, camera, po);
+      };
+      PoseReport pose;
+      std::vector<Match> used = gated;
+      if (det.num_gated >= options_.pose.min_inliers)
+        pose = solve(gated, options_.pose);
+      pose_ms += Ms(tp);
+      if (!pose.success && options_.guided.enabled) {
+        // Too few distinctive matches (occlusion, small object): a loose
+        // seed pose from a few inliers, then matching near the projected
+        // model points, then the full verification on those matches.
+        auto tq = Clock::now();
+        PoseOptions seed_options = options_.pose;
+        seed_options.min_inliers = options_.guided.min_seed_inliers;
+        seed_options.min_inlier_ratio = 0;
+        seed_options.min_ambiguity_margin = 0;
+        seed_options.max_rotation_std_deg = 180;
+        const PoseReport seed = solve(gated, seed_options);
+        if (seed.success) {
+          used.clear();
+          for (const GuidedMatch& g : MatchGuidedByPose(
+                   model, row_offset_[k], features, nn, seed.cam_from_object,
+                   camera, options_.guided)) {
+            used.push_back({g.keypoint, g.view});
+          }
+          if (static_cast<int>(used.size()) >= options_.pose.min_inliers) {
+            pose = solve(used, options_.pose);
+            det.guided = true;
+            det.num_matches = det.num_gated = static_cast<int>(used.size());
+          }
+        }
+        guided_ms += Ms(tq);
+      }
+      if (!pose.success) break;
+      det.cam_from_object = pose.cam_from_object;
+      det.num_inliers = pose.num_inliers;
+      det.mean_reproj_px = pose.mean_reproj_px;
+      det.score = pose.score;
+      det.rotation_std_deg = pose.rotation_std_deg;
+      det.translation_std_ratio = pose.translation_std_ratio;
+      report.detections.push_back(det);
+      if (instance + 1 == options_.max_instances) break;
+      // The next instance: drop the matches of keypoints inside this one's
+      // inlier box (grown by 10%).
+      float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+      for (size_t i = 0; i < used.size(); ++i) {
+        if (!pose.inlier_mask[i]) continue;
+        const Keypoint& kp = features.keypoints[used[i].keypoint];
+        x0 = std::min(x0, kp.x);
+        y0 = std::min(y0, kp.y);
+        x1 = std::max(x1, kp.x);
+        y1 = std::max(y1, kp.y);
+      }
+      const float gx = 0.1f * (x1 - x0), gy = 0.1f * (y1 - y0);
+      std::vector<Match> rest;
+      for (const Match& m : remaining) {
+        const Keypoint& kp = features.keypoints[m.keypoint];
+        if (kp.x >= x0 - gx && kp.x <= x1 + gx && kp.y >= y0 - gy &&
+            kp.y <= y1 + gy)
+          continue;
+        rest.push_back(m);
+      }
+      remaining.swap(rest);
     }
-    const PoseReport pose =
-        EstimateVerifiedPose(points, pixels, views, camera, options_.pose);
-    pose_ms += Ms(tp);
-    if (!pose.success) continue;
-    det.cam_from_object = pose.cam_from_object;
-    det.num_inliers = pose.num_inliers;
-    det.mean_reproj_px = pose.mean_reproj_px;
-    det.score = pose.score;
-    det.rotation_std_deg = pose.rotation_std_deg;
-    det.translation_std_ratio = pose.translation_std_ratio;
-    report.detections.push_back(det);
   }
   report.timing_ms["gate"] = gate_ms;
   report.timing_ms["pose"] = pose_ms;
+  report.timing_ms["guided"] = guided_ms;
   std::sort(
       report.detections.begin(), report.detections.end(),
       [](const Detection& a, const Detection& b) { return a.score > b.score; });

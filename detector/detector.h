@@ -13,6 +13,7 @@
 #include "common/rigid3.h"
 #include "detector/descriptor_index.h"
 #include "detector/gating.h"
+#include "detector/guided_matching.h"
 #include "detector/pose.h"
 
 namespace scm {
@@ -29,6 +30,12 @@ struct DetectorOptions {
   int max_num_features = 0;
   GatingOptions gating;
   PoseOptions pose;
+  // When the distinctive matches give no verified pose, match again near
+  // the points projected by a loose seed pose (guided_matching.h).
+  GuidedMatchingOptions guided;
+  // Instances of each model to look for (side-by-side copies): after a
+  // detection its keypoints are set aside and the search repeats.
+  int max_instances = 1;
 
   void Check() const;
 };
@@ -40,6 +47,7 @@ struct Detection {
   int num_matches = 0;      // Putative matches to this model.
   int num_gated = 0;        // After view-vector gating.
   int num_inliers = 0;
+  bool guided = false;  // Found by guided matching.
   double mean_reproj_px = 0;
   double score = 0;                  // In [0, 1], for ranking.
   double rotation_std_deg = 0;       // First-order pose uncertainty
@@ -75,6 +83,7 @@ class Detector {
   FeatureOptions feature_options_;
   DescriptorMatrix all_descriptors_;
   std::vector<std::pair<int, int>> row_owner_;  // Index row -> (model, view).
+  std::vector<int> row_offset_;                 // Model -> its first row.
   std::unique_ptr<DescriptorIndex> index_;
 };
 

@@ -23,24 +23,34 @@ std::vector<int> GateByViewVectors(const std::vector<GatingInput>& matches,
       kept.push_back(i);
     return kept;
   }
-  std::vector<int> votes(num_cameras, 0);
-  for (const GatingInput& m : matches) {
-    if (m.camera_index < static_cast<uint32_t>(num_cameras))
-      ++votes[m.camera_index];
+  // The dominant direction: the match view vector with the most others
+  // within max_angle_deg (the densest viewing direction, robust to votes
+  // spread over many neighbouring training cameras), refined to the mean of
+  // those neighbours. O(n^2) in the matches, a few hundred at most.
+  const double cos_limit = std::cos(options.max_angle_deg * M_PI / 180.0);
+  const int n = static_cast<int>(matches.size());
+  std::vector<Eigen::Vector3f> dirs(n);
+  for (int i = 0; i < n; ++i) dirs[i] = matches[i].view_direction.normalized();
+  int best = -1, best_count = -1;
+  for (int i = 0; i < n; ++i) {
+    int count = 0;
+    for (int j = 0; j < n; ++j)
+      count += dirs[i].dot(dirs[j]) >= static_cast<float>(cos_limit);
+    if (count > best_count) {
+      best_count = count;
+      best = i;
+    }
   }
-  const uint32_t top = static_cast<uint32_t>(
-      std::max_element(votes.begin(), votes.end()) - votes.begin());
   Eigen::Vector3d dominant = Eigen::Vector3d::Zero();
-  for (const GatingInput& m : matches) {
-    if (m.camera_index == top) dominant += m.view_direction.cast<double>();
+  for (int j = 0; j < n; ++j) {
+    if (dirs[best].dot(dirs[j]) >= static_cast<float>(cos_limit))
+      dominant += dirs[j].cast<double>();
   }
-  if (dominant.norm() < 1e-9) {
-    for (int i = 0; i < static_cast<int>(matches.size()); ++i)
-      kept.push_back(i);
+  if (!(dominant.norm() > 1e-9)) {
+    for (int i = 0; i < n; ++i) kept.push_back(i);
     return kept;
   }
   dominant.normalize();
-  const double cos_limit = std::cos(options.max_angle_deg * M_PI / 180.0);
   for (int i = 0; i < static_cast<int>(matches.size()); ++i) {
     if (matches[i].view_direction.cast<double>().normalized().dot(dominant) >=
         cos_limit) {

@@ -1,4 +1,5 @@
-// scm-eval: score scm-detect's JSON Lines against synthetic ground truth.
+// scm-eval: score scm-detect's JSON Lines against ground truth.
+#include <algorithm>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
@@ -10,18 +11,20 @@
 int RunEval(int argc, char** argv) {
   CLI::App app{
       "scm-eval: pose errors and detection rates of scm-detect output against "
-      "ground truth "
-      "(synthetic scene.json); the model frame is aligned to the ground truth "
-      "through the "
-      "model's own training cameras"};
+      "ground truth (synthetic scene.json or a dataset's cams.txt); the model "
+      "frame is aligned to the ground truth through the model's own training "
+      "cameras, and distances are to the object's centre"};
   std::string truth_path, train_truth_path, model_path, detections_path;
   std::string per_frame_path;
   scm::EvaluationOptions options;
-  app.add_option("--truth", truth_path, "scene.json of the test frames")
+  app.add_option("--truth", truth_path,
+                 "Ground truth of the test frames: a synthetic scene.json or a "
+                 "dataset's cams.txt")
       ->required()
       ->check(CLI::ExistingFile);
   app.add_option("--train-truth", train_truth_path,
-                 "scene.json of the model's training photos")
+                 "Ground truth of the model's training photos (scene.json or "
+                 "cams.txt; matched by image name)")
       ->required()
       ->check(CLI::ExistingFile);
   app.add_option("--model", model_path,
@@ -51,9 +54,21 @@ int RunEval(int argc, char** argv) {
     for (const auto& c : model.cameras)
       cams.emplace_back(c.name, c.cam_from_object);
     const scm::Alignment alignment =
-        scm::AlignModelToTruth(cams, scm::ReadSceneTruth(train_truth_path));
+        scm::AlignModelToTruth(cams, scm::ReadTruth(train_truth_path));
+    // Distances are to the object's centre: the per-axis median of the
+    // model's points, in the truth frame.
+    if (!model.points.empty()) {
+      Eigen::Vector3d median;
+      for (int a = 0; a < 3; ++a) {
+        std::vector<float> v;
+        for (const auto& p : model.points) v.push_back(p[a]);
+        std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+        median[a] = v[v.size() / 2];
+      }
+      options.object_centre = alignment.gt_from_model * median;
+    }
     const scm::Evaluation e =
-        scm::Evaluate(scm::ReadSceneTruth(truth_path),
+        scm::Evaluate(scm::ReadTruth(truth_path),
                       scm::ReadDetections(detections_path), alignment, options);
     if (!per_frame_path.empty())
       scm::WriteFileAtomic(per_frame_path, scm::PerFrameCsv(e));

@@ -1,6 +1,7 @@
 #include "eval/evaluate.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <fstream>
 #include <limits>
@@ -8,6 +9,8 @@
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
+
+#include "common/ground_truth.h"
 
 namespace scm {
 namespace {
@@ -51,6 +54,26 @@ std::vector<FrameTruth> ReadSceneTruth(const std::string& path) {
     throw std::runtime_error(path + ": not a scene.json: " + e.what());
   }
   return out;
+}
+
+std::vector<FrameTruth> ReadCamsTxtTruth(const std::string& path) {
+  std::vector<FrameTruth> out;
+  for (const GroundTruthCamera& c : ReadCamsTxt(path).cameras) {
+    FrameTruth t;
+    t.file = c.name;
+    t.cam_from_object = c.cam_from_world;
+    out.push_back(t);
+  }
+  return out;
+}
+
+std::vector<FrameTruth> ReadTruth(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot open");
+  char c = 0;
+  while (in.get(c) && std::isspace(static_cast<unsigned char>(c))) {
+  }
+  return c == '{' ? ReadSceneTruth(path) : ReadCamsTxtTruth(path);
 }
 
 std::vector<FrameResult> ReadDetections(const std::string& path) {
@@ -134,7 +157,9 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
     f.detected = r.cam_from_object.has_value();
     f.rotation_deg = f.translation = f.translation_ratio =
         std::numeric_limits<double>::quiet_NaN();
-    f.distance = t.cam_from_object.translation.norm();
+    f.distance = options.object_centre
+                     ? (t.cam_from_object * *options.object_centre).norm()
+                     : t.cam_from_object.translation.norm();
     if (!t.object_present) {
       ++e.negatives;
       e.false_positives += f.detected;

@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "common/rigid3.h"
 
 namespace scm {
@@ -28,6 +30,14 @@ struct FrameResult {
 // the poses used for alignment). Throws std::runtime_error naming the file.
 std::vector<FrameTruth> ReadSceneTruth(const std::string& path);
 
+// Reads a dataset's cams.txt (../shared/data/README.md) as truth: every
+// image shows the object, whose frame is the dataset's world frame.
+std::vector<FrameTruth> ReadCamsTxtTruth(const std::string& path);
+
+// Either of the above, by content: a file whose first non-space character
+// is '{' is a scene.json, anything else a cams.txt.
+std::vector<FrameTruth> ReadTruth(const std::string& path);
+
 // Reads scm-detect's JSON Lines, keeping each frame's highest-scoring
 // detection. Throws std::runtime_error naming the file and line.
 std::vector<FrameResult> ReadDetections(const std::string& path);
@@ -47,6 +57,10 @@ Alignment AlignModelToTruth(
 struct EvaluationOptions {
   double max_rotation_deg = 5;          // A detection is correct within
   double max_translation_ratio = 0.05;  // these (translation / distance).
+  // The object's centre in the truth frame: the "distance" of the ratio is
+  // the camera's distance to it. Without it, to the truth frame's origin
+  // (the object's centre in synthetic scenes).
+  std::optional<Eigen::Vector3d> object_centre;
 };
 
 struct BinStats {

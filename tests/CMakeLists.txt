@@ -18,6 +18,8 @@ endif()
 
 scm_add_test(scm_detect_e2e_test SOURCES e2e/detect_e2e_test.cc
              LIBS scm_builder scm_detector scm_eval scm_synth)
+scm_add_test(scm_dtu_localize_test SOURCES e2e/dtu_localize_test.cc
+             LIBS scm_builder scm_detector scm_eval)
 
 # The README's main command, end to end (render, build, detect, score).
 if(SCM_BUILD_TESTS)

@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include "builder/build.h"
 #include "common/model.h"
@@ -31,29 +32,54 @@ double Median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-TEST(DetectEndToEnd, SyntheticTurntableModelOnTestFrames) {
-  test::TempDir dir;
-  synth::TurntableOptions render;
-  render.num_views = 36;
-  // Two rings cover the test frames' elevations (5 to 70 degrees).
-  render.elevations_deg = {25, 55};
-  std::vector<cv::Mat> train;
-  const synth::Scene train_scene = synth::RenderTurntable(render, &train);
-  synth::WriteScene(dir.File("train"), train_scene, train,
-                    /*write_masks=*/true);
-  BuildOptions build;
-  build.images_dir = dir.File("train");
-  build.masks_dir = dir.File("train/masks");
-  build.camera_path = dir.File("train/camera.yaml");
-  build.out = dir.File("object.scm");
-  build.sfm.pairs = PairSelection::kSequential;
-  RunBuild(build, nullptr);
-  const ObjectModel model = ReadModel(build.out);
-  std::vector<std::pair<std::string, Rigid3d>> cams;
-  for (const ModelCamera& c : model.cameras)
-    cams.emplace_back(c.name, c.cam_from_object);
-  const Alignment alignment = AlignModelToTruth(cams, TruthOf(train_scene));
-  EXPECT_LT(alignment.rms_residual, 0.005 * render.distance);
+// One model for all tests here: building it is most of the time.
+class DetectEndToEnd : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir();
+    synth::TurntableOptions render;
+    render.num_views = 36;
+    // Two rings cover the test frames' elevations (5 to 70 degrees).
+    render.elevations_deg = {25, 55};
+    std::vector<cv::Mat> train;
+    const synth::Scene train_scene = synth::RenderTurntable(render, &train);
+    synth::WriteScene(dir_->File("train"), train_scene, train,
+                      /*write_masks=*/true);
+    BuildOptions build;
+    build.images_dir = dir_->File("train");
+    build.masks_dir = dir_->File("train/masks");
+    build.camera_path = dir_->File("train/camera.yaml");
+    build.out = dir_->File("object.scm");
+    build.sfm.pairs = PairSelection::kSequential;
+    RunBuild(build, nullptr);
+    model_ = new ObjectModel(ReadModel(build.out));
+    std::vector<std::pair<std::string, Rigid3d>> cams;
+    for (const ModelCamera& c : model_->cameras)
+      cams.emplace_back(c.name, c.cam_from_object);
+    alignment_ = new Alignment(AlignModelToTruth(cams, TruthOf(train_scene)));
+    distance_ = render.distance;
+  }
+  static void TearDownTestSuite() {
+    delete alignment_;
+    delete model_;
+    delete dir_;
+  }
+
+  static test::TempDir* dir_;
+  static ObjectModel* model_;
+  static Alignment* alignment_;
+  static double distance_;
+};
+
+test::TempDir* DetectEndToEnd::dir_ = nullptr;
+ObjectModel* DetectEndToEnd::model_ = nullptr;
+Alignment* DetectEndToEnd::alignment_ = nullptr;
+double DetectEndToEnd::distance_ = 0;
+
+TEST_F(DetectEndToEnd, SyntheticTurntableModelOnTestFrames) {
+  const ObjectModel& model = *model_;
+  const Alignment& alignment = *alignment_;
+  EXPECT_LT(alignment.rms_residual, 0.005 * distance_);
 
   synth::TestFramesOptions frames;
   frames.num_frames = 40;
@@ -82,14 +108,87 @@ TEST(DetectEndToEnd, SyntheticTurntableModelOnTestFrames) {
                EvaluationMarkdown(e, alignment, EvaluationOptions()).c_str());
   ASSERT_FALSE(e.all.rotation_deg.empty());
   EXPECT_EQ(e.false_positives, 0);
-  // Measured 10/10, 10/10, 9/10, 6/10 (2026-12-14); the detector issue's
-  // targets are >= 98% unoccluded and >= 90% at 60% occlusion.
-  EXPECT_GE(e.by_occlusion.at(0.0).correct, 9) << "of 10 unoccluded frames";
+  // The detector issue's targets: >= 98% unoccluded and >= 90% at 60%
+  // occlusion (measured 10, 10, 10, 9 of 10 on 2026-12-14).
+  EXPECT_EQ(e.by_occlusion.at(0.0).correct, 10) << "of 10 unoccluded frames";
   EXPECT_GE(e.by_occlusion.at(0.2).correct, 9) << "of 10 frames 20% occluded";
-  EXPECT_GE(e.by_occlusion.at(0.4).correct, 8) << "of 10 frames 40% occluded";
-  EXPECT_GE(e.by_occlusion.at(0.6).correct, 5) << "of 10 frames 60% occluded";
+  EXPECT_GE(e.by_occlusion.at(0.4).correct, 9) << "of 10 frames 40% occluded";
+  EXPECT_GE(e.by_occlusion.at(0.6).correct, 9) << "of 10 frames 60% occluded";
   EXPECT_LT(Median(e.all.rotation_deg), 0.5);
   EXPECT_LT(Median(e.all.translation_ratio), 0.005);
+}
+
+// Two copies of the object in one frame. Test frames centre the object, so
+// each of two frames is turned by a pure camera rotation (the homography
+// K R K^-1, exact for any scene) to the left and to the right, and the
+// right one's object is pasted by its mask into the left one.
+TEST_F(DetectEndToEnd, FindsTwoInstancesInOneFrame) {
+  synth::TestFramesOptions frames;
+  frames.num_frames = 12;
+  frames.max_distractors = 0;
+  frames.min_distance = 600;
+  frames.max_distance = 750;
+  frames.seed = 17;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderTestFrames(frames, &images);
+  const CameraIntrinsics& cam = scene.camera;
+  auto to_mat = [](const Eigen::Matrix3d& m) {
+    cv::Mat out(3, 3, CV_64F);
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) out.at<double>(i, j) = m(i, j);
+    return out;
+  };
+  const cv::Mat k = to_mat(cam.K());
+  auto turn = [&](const cv::Mat& image, double yaw_deg, int interpolation,
+                  Rigid3d* cam_from_object) {
+    const Eigen::Matrix3d r =
+        AngleAxisDeg(yaw_deg, {0, 1, 0}).toRotationMatrix();
+    const cv::Mat h = k * to_mat(r) * k.inv();
+    cv::Mat out;
+    cv::warpPerspective(image, out, h, image.size(), interpolation);
+    *cam_from_object = Rigid3d(r, Eigen::Vector3d::Zero()) * *cam_from_object;
+    return out;
+  };
+  DetectorOptions one, two;
+  two.max_instances = 2;
+  const Detector single({*model_}, one), multi({*model_}, two);
+  int pairs = 0, both_found = 0, wrong = 0, single_count = 0;
+  for (size_t a = 0; a + 1 < images.size(); a += 2, ++pairs) {
+    const size_t b = a + 1;
+    std::vector<Rigid3d> truth = {scene.images[a].cam_from_object,
+                                  scene.images[b].cam_from_object};
+    cv::Mat composite = turn(images[a], -13, cv::INTER_LINEAR, &truth[0]);
+    Rigid3d unused = truth[1];
+    const cv::Mat right = turn(images[b], 13, cv::INTER_LINEAR, &truth[1]);
+    cv::Mat mask =
+        turn(scene.images[b].object_mask, 13, cv::INTER_NEAREST, &unused);
+    cv::dilate(mask, mask, cv::Mat::ones(5, 5, CV_8U));
+    right.copyTo(composite, mask);
+    const DetectionReport r = multi.Detect(composite, cam);
+    std::vector<bool> found(2, false);
+    for (const Detection& d : r.detections) {
+      const Rigid3d est =
+          alignment_->gt_from_model.TransformCamFromSource(d.cam_from_object);
+      bool matched = false;
+      for (int t = 0; t < 2; ++t) {
+        const double rot = RotationAngleDeg(est.rotation, truth[t].rotation);
+        const double trans = (est.translation - truth[t].translation).norm() /
+                             truth[t].translation.norm();
+        if (rot < 5 && trans < 0.05 && !found[t]) found[t] = matched = true;
+      }
+      wrong += !matched;
+    }
+    both_found += found[0] && found[1];
+    single_count +=
+        static_cast<int>(single.Detect(composite, cam).detections.size());
+  }
+  std::fprintf(stderr,
+               "two-copy frames: %d, both found in %d, wrong detections %d, "
+               "single-instance detections %d\n",
+               pairs, both_found, wrong, single_count);
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GE(both_found, pairs - 1) << "of " << pairs << " two-copy frames";
+  EXPECT_EQ(single_count, pairs) << "max_instances 1: one per frame";
 }
 
 }  // namespace
