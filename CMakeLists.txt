@@ -4,6 +4,7 @@ project(siftcloud VERSION 0.1.0 LANGUAGES CXX)
 # Modules link only downward: scm_builder and scm_detector depend on
 # scm_common and never on each other. CMake enforces the absence of cycles.
 set_property(GLOBAL PROPERTY GLOBAL_DEPENDS_NO_CYCLES ON)
+include(GNUInstallDirs)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -14,11 +15,13 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(SCM_WERROR "Treat compiler warnings as errors (on in CI)" OFF)
-# The tools are built where they run (scripts/setup.sh): use the machine's
-# vector instructions (Eigen's products in the matchers gain most), short of
-# AVX-512, whose Eigen code paths trip GCC 12's -Wmaybe-uninitialized inside
-# its own intrinsics headers and gain nothing measurable here.
-option(SCM_NATIVE "Optimise for the building machine's CPU (-march=native)" ON)
+# Optionally use the building machine's vector instructions (short of
+# AVX-512, whose Eigen code paths trip GCC 12's -Wmaybe-uninitialized in its
+# own intrinsics headers). Measured (docs/RESULTS.md): the exact matcher
+# gains 1.7x, the default kd-tree detector path nothing. Off by default:
+# the flags change Eigen's memory layout, so programs built against the
+# installed package must use them too (they are exported with scm_common).
+option(SCM_NATIVE "Optimise for the building machine's CPU (-march=native)" OFF)
 option(SCM_BUILD_TESTS "Build the unit and end-to-end tests" ON)
 
 add_compile_options(-Wall -Wextra)
@@ -62,3 +65,28 @@ add_subdirectory(builder)
 add_subdirectory(detector)
 add_subdirectory(eval)
 add_subdirectory(tests)
+
+# Installation: the tools, and the detector's C++ API as a CMake package
+# (find_package(siftcloud); examples/detect_api builds against it).
+include(CMakePackageConfigHelpers)
+install(TARGETS scm-build scm-detect scm-info scm-eval
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS scm_common scm_detector EXPORT siftcloudTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+foreach(module common detector)
+  file(GLOB headers ${PROJECT_SOURCE_DIR}/${module}/*.h)
+  install(FILES ${headers}
+          DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/siftcloud/${module})
+endforeach()
+set(SCM_PACKAGE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/siftcloud)
+install(EXPORT siftcloudTargets NAMESPACE siftcloud::
+        DESTINATION ${SCM_PACKAGE_DIR})
+configure_package_config_file(cmake/siftcloudConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/siftcloudConfig.cmake
+  INSTALL_DESTINATION ${SCM_PACKAGE_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/siftcloudConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/siftcloudConfig.cmake
+              ${PROJECT_BINARY_DIR}/siftcloudConfigVersion.cmake
+        DESTINATION ${SCM_PACKAGE_DIR})

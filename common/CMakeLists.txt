@@ -9,7 +9,16 @@ add_library(scm_common
   nearest_neighbors.cc
   rigid3.cc
 )
-target_include_directories(scm_common PUBLIC ${PROJECT_SOURCE_DIR})
+target_include_directories(scm_common PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/siftcloud>)
+# The instruction set changes Eigen's alignment (and so its heap and struct
+# layout): everything that shares Eigen objects with these libraries,
+# including programs built against the installed package, must be compiled
+# with the same flags, so they are part of the interface.
+if(SCM_NATIVE)
+  target_compile_options(scm_common PUBLIC -march=native -mno-avx512f)
+endif()
 target_link_libraries(scm_common
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
          opencv_core opencv_imgproc

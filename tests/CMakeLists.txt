@@ -14,6 +14,11 @@ if(SCM_BUILD_TESTS)
                    $<TARGET_FILE:scm-info> $<TARGET_FILE:scm-synth>
                    $<TARGET_FILE:scm-detect> $<TARGET_FILE:scm-eval>
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  # The installed package and the example that builds against it.
+  add_test(NAME scm_package_test
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/package_test.sh
+                   ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 endif()
 
 scm_add_test(scm_detect_e2e_test SOURCES e2e/detect_e2e_test.cc
