@@ -59,6 +59,10 @@ Detector::Detector(std::vector<ObjectModel> models,
   if (options_.max_num_features > 0)
     feature_options_.max_num_features = options_.max_num_features;
   feature_options_.Check();
+  for (const ObjectModel& m : models_) {
+    for (const ModelCamera& c : m.cameras)
+      training_width_ = std::max(training_width_, c.intrinsics.width);
+  }
   all_descriptors_.resize(rows, 128);
   Eigen::Index at = 0;
   for (size_t k = 0; k < models_.size(); ++k) {
@@ -73,6 +77,20 @@ Detector::Detector(std::vector<ObjectModel> models,
   index_ = MakeDescriptorIndex(all_descriptors_, options_.index);
 }
 
+FeatureOptions Detector::FrameFeatureOptions(int frame_width) const {
+  FeatureOptions o = feature_options_;
+  if (options_.first_octave || !options_.auto_first_octave ||
+      training_width_ <= 0)
+    return o;
+  // Frames much larger than the training photos: start that many octaves
+  // later, so the object's features are sought at the scales the model has.
+  const double ratio = static_cast<double>(frame_width) / training_width_;
+  if (ratio >= 1.5) {
+    o.first_octave += static_cast<int>(std::floor(std::log2(ratio) + 0.5));
+  }
+  return o;
+}
+
 DetectionReport Detector::Detect(const cv::Mat& image,
                                  const CameraIntrinsics& camera) const {
   DetectionReport report;
@@ -80,7 +98,7 @@ DetectionReport Detector::Detect(const cv::Mat& image,
   if (image.empty()) return report;
   FeatureSet features;
   try {
-    features = ExtractFeatures(image, feature_options_);
+    features = ExtractFeatures(image, FrameFeatureOptions(image.cols));
   } catch (const std::invalid_argument&) {
     return report;  // An unusable layout is an empty frame.
   }

@@ -25,6 +25,11 @@ struct DetectorOptions {
   // a model built at -1: about 3x faster extraction, without the finest
   // scales). Descriptors are otherwise the model's.
   std::optional<int> first_octave;
+  // Without first_octave: for frames at least 1.5x wider than the model's
+  // training photos, start round(log2(ratio)) octaves later (measured at
+  // 1024x768 against 640x480 photos: 2x faster extraction, the same
+  // detections).
+  bool auto_first_octave = true;
   // Keep at most this many frame features (strongest first) instead of the
   // model's limit; 0 keeps the model's.
   int max_num_features = 0;
@@ -76,11 +81,14 @@ class Detector {
 
   const std::vector<ObjectModel>& models() const { return models_; }
   const FeatureOptions& feature_options() const { return feature_options_; }
+  // The extraction options used for a frame of this width.
+  FeatureOptions FrameFeatureOptions(int frame_width) const;
 
  private:
   std::vector<ObjectModel> models_;
   DetectorOptions options_;
   FeatureOptions feature_options_;
+  int training_width_ = 0;  // Widest training photo of the models.
   DescriptorMatrix all_descriptors_;
   std::vector<std::pair<int, int>> row_owner_;  // Index row -> (model, view).
   std::vector<int> row_offset_;                 // Model -> its first row.

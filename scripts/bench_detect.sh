@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
-# Detector speed: per-stage p50/p95 latency, fps and peak memory of
-# scm-detect on synthetic test frames at 640x480 and 1024x768, with a model
-# built from a synthetic turntable (two rings). Full detection only; the
-# issue's tracking mode and ORB baseline are not implemented yet.
+# Detector benchmark: per-stage p50/p95 latency, fps, peak memory and
+# success of scm-detect on synthetic test frames at 640x480 and 1024x768,
+# side by side in the same run with the baseline pipeline of the kind
+# OpenCV's pose tutorial uses (scm-orb-baseline: ORB + brute-force Hamming +
+# solvePnPRansac, its model triangulated from the same training photos and
+# masks).
+# Both are scored by scm-eval (correct = within 5 degrees and 5% of the
+# distance). Full detection only: tracking is not implemented yet.
 #   scripts/bench_detect.sh [WORK_DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,39 +15,79 @@ BUILD="${SCM_BUILD_DIR:-build}"
 WORK="${1:-$(mktemp -d)}"
 mkdir -p "$WORK"
 SYNTH="$BUILD/tests/synth/scm-synth"
+ORB="$BUILD/tests/baseline/scm-orb-baseline"
 [ -f "$WORK/model.scm" ] || {
   "$SYNTH" turntable --out "$WORK/train" --views 36 --elevations 25,55 --masks >/dev/null 2>&1
   "$BUILD/builder/scm-build" --images "$WORK/train" --masks "$WORK/train/masks" \
     --camera "$WORK/train/camera.yaml" --out "$WORK/model.scm" --force 2> "$WORK/build.log"
 }
+[ -f "$WORK/orb.yml.gz" ] || "$ORB" build --model "$WORK/model.scm" --images "$WORK/train" \
+  --masks "$WORK/train/masks" --out "$WORK/orb.yml.gz" 2> "$WORK/orb_build.log"
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+echo "frames: 40 with the object (0/20/40/60% occluded, clutter, distractors) + 10 without, per size;"
+echo "        'clean': 20 frames, 640x480, plain background, no occluders or distractors, 350-450 mm"
 echo "targets (detector issue): >= 15 fps at 640x480, >= 6 fps at 1024x768, < 300 MB"
 echo
-echo "| size      | frames | fps  | p50 total ms | p95 total ms | p50 features | p50 match | p50 pose | peak MB | detected |"
-echo "|-----------|--------|------|--------------|--------------|--------------|-----------|----------|---------|----------|"
-for size in 640x480 1024x768; do
-  w=${size%x*} h=${size#*x}
-  focal=$(awk -v w="$w" 'BEGIN { print 600 * w / 640 }')
-  d="$WORK/frames_$size"
-  [ -d "$d" ] || "$SYNTH" frames --out "$d" --count 40 --negatives 10 --occlusions 0,0.2,0.4 \
-    --width "$w" --height "$h" --focal "$focal" --seed 11 >/dev/null 2>&1
-  /usr/bin/time -v "$BUILD/detector/scm-detect" --model "$WORK/model.scm" \
-    --camera "$d/camera.yaml" --input "$d" --jsonl "$WORK/det_$size.jsonl" 2> "$WORK/time_$size.txt"
-  peak_kb=$(sed -nE 's/.*Maximum resident set size \(kbytes\): ([0-9]+).*/\1/p' "$WORK/time_$size.txt")
-  fps=$(sed -nE 's/.* ([0-9.]+) fps;.*/\1/p' "$WORK/time_$size.txt")
-  # Percentiles of the per-frame timings, from the JSON lines.
-  stats=$(awk '
-    function grab(key,   m) { if (match($0, "\"" key "\":[0-9.e+-]+")) { m = substr($0, RSTART, RLENGTH); sub(/.*:/, "", m); return m } return "" }
-    { t = grab("total"); if (t != "") { n++; tot[n] = t; fe[n] = grab("features"); ma[n] = grab("match"); po[n] = grab("pose") }
-      if ($0 ~ /"model":/) det++ }
+
+# stats JSONL -> "n p50 p95 fe ma po" from the per-frame timings.
+stats() {
+  awk '
+    function grab(key,   m) { if (match($0, "\"" key "\":[0-9.e+-]+")) { m = substr($0, RSTART, RLENGTH); sub(/.*:/, "", m); return m } return "0" }
+    { t = grab("total"); n++; tot[n] = t; fe[n] = grab("features"); ma[n] = grab("match"); po[n] = grab("pose") }
     function pct(a, p,   i, j, k, tmp, b) { for (i = 1; i <= n; i++) b[i] = a[i] + 0
       for (i = 2; i <= n; i++) { tmp = b[i]; for (j = i - 1; j >= 1 && b[j] > tmp; j--) b[j + 1] = b[j]; b[j + 1] = tmp }
       k = int(p * (n - 1)) + 1; return b[k] }
-    END { printf "%d %.1f %.1f %.1f %.1f %.1f %d", n, pct(tot, 0.5), pct(tot, 0.95), pct(fe, 0.5), pct(ma, 0.5), pct(po, 0.5), det }' \
-    "$WORK/det_$size.jsonl")
-  read -r n p50 p95 fe ma po det <<<"$stats"
-  printf '| %-9s | %6d | %4.1f | %12.1f | %12.1f | %12.1f | %9.1f | %8.1f | %7.0f | %8d |\n' \
-    "$size" "$n" "$fps" "$p50" "$p95" "$fe" "$ma" "$po" "$((peak_kb / 1024))" "$det"
+    END { printf "%d %.1f %.1f %.1f %.1f %.1f", n, pct(tot, 0.5), pct(tot, 0.95), pct(fe, 0.5), pct(ma, 0.5), pct(po, 0.5) }' "$1"
+}
+# scm-eval -> "correct frames false_detections"
+score() {
+  "$BUILD/eval/scm-eval" --truth "$1/scene.json" --train-truth "$WORK/train/scene.json" \
+    --model "$WORK/model.scm" --detections "$2" > "$2.eval.md"
+  local row fp
+  row=$(grep '^| all' "$2.eval.md")
+  fp=$(sed -nE 's/.*false detections: ([0-9]+).*/\1/p' "$2.eval.md")
+  awk -F'|' -v fp="$fp" '{ gsub(/ /, ""); print $5, $3, fp }' <<<"$row"
+}
+
+echo "| size      | pipeline      | fps  | p50 ms | p95 ms | p50 features | p50 match | p50 pose | peak MB | correct | false det. |"
+echo "|-----------|---------------|------|--------|--------|--------------|-----------|----------|---------|---------|------------|"
+declare -A P50 CORRECT
+for size in 640x480 1024x768 clean; do
+  d="$WORK/frames_$size"
+  if [ "$size" = clean ]; then
+    [ -d "$d" ] || "$SYNTH" frames --out "$d" --count 20 --no-clutter --max-distractors 0 \
+      --min-distance 350 --max-distance 450 --min-elevation 20 --max-elevation 50 --seed 4 >/dev/null 2>&1
+  else
+    w=${size%x*} h=${size#*x}
+    focal=$(awk -v w="$w" 'BEGIN { print 600 * w / 640 }')
+    [ -d "$d" ] || "$SYNTH" frames --out "$d" --count 40 --negatives 10 --occlusions 0,0.2,0.4,0.6 \
+      --width "$w" --height "$h" --focal "$focal" --seed 11 >/dev/null 2>&1
+  fi
+  for pipeline in siftcloud orb-baseline; do
+    out="$WORK/det_${pipeline}_$size.jsonl"
+    if [ "$pipeline" = siftcloud ]; then
+      /usr/bin/time -v "$BUILD/detector/scm-detect" --model "$WORK/model.scm" \
+        --camera "$d/camera.yaml" --input "$d" --jsonl "$out" 2> "$WORK/time_${pipeline}_$size.txt"
+    else
+      /usr/bin/time -v "$ORB" detect --orb "$WORK/orb.yml.gz" --camera "$d/camera.yaml" \
+        --input "$d" --jsonl "$out" 2> "$WORK/time_${pipeline}_$size.txt"
+    fi
+    peak_kb=$(sed -nE 's/.*Maximum resident set size \(kbytes\): ([0-9]+).*/\1/p' "$WORK/time_${pipeline}_$size.txt")
+    read -r n p50 p95 fe ma po <<<"$(stats "$out")"
+    fps=$(awk -v n="$n" -v f="$out" 'BEGIN { s = 0; while ((getline l < f) > 0) if (match(l, /"total":[0-9.e+-]+/)) { m = substr(l, RSTART + 8, RLENGTH - 8); s += m } print (s > 0 ? n / (s / 1000) : 0) }')
+    read -r correct frames fp <<<"$(score "$d" "$out")"
+    P50[$pipeline,$size]=$p50
+    CORRECT[$pipeline,$size]=$correct
+    printf '| %-9s | %-13s | %4.1f | %6.1f | %6.1f | %12.1f | %9.1f | %8.1f | %7.0f | %4d/%-2d | %10d |\n' \
+      "$size" "$pipeline" "$fps" "$p50" "$p95" "$fe" "$ma" "$po" "$((peak_kb / 1024))" "$correct" "$frames" "$fp"
+  done
 done
 echo
-echo "work folder: $WORK"
+echo "| size      | p50 time ratio (siftcloud / ORB) | correct (siftcloud vs ORB) |"
+echo "|-----------|----------------------------------|----------------------------|"
+for size in 640x480 1024x768 clean; do
+  ratio=$(awk -v a="${P50[siftcloud,$size]}" -v b="${P50[orb-baseline,$size]}" 'BEGIN { printf "%.2f", (b > 0 ? a / b : 0) }')
+  printf '| %-9s | %32s | %26s |\n' "$size" "$ratio" "${CORRECT[siftcloud,$size]} vs ${CORRECT[orb-baseline,$size]}"
+done
+echo
+echo "fps = frames / sum of per-frame processing time (decoding excluded); work folder: $WORK"

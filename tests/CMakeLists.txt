@@ -7,6 +7,7 @@ if(SCM_BUILD_TESTS)
 endif()
 
 add_subdirectory(synth)
+add_subdirectory(baseline)
 
 if(SCM_BUILD_TESTS)
   add_test(NAME scm_cli_test

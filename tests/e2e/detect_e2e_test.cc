@@ -92,6 +92,16 @@ TEST_F(DetectEndToEnd, SyntheticTurntableModelOnTestFrames) {
   const synth::Scene test_scene = synth::RenderTestFrames(frames, &test_images);
 
   const Detector detector({model}, DetectorOptions());
+  // Frames of the training size keep the model's octaves; twice as wide
+  // ones start an octave later (unless the octave is given).
+  const int octave = model.feature_options.first_octave;
+  EXPECT_EQ(detector.FrameFeatureOptions(640).first_octave, octave);
+  EXPECT_EQ(detector.FrameFeatureOptions(1280).first_octave, octave + 1);
+  EXPECT_EQ(detector.FrameFeatureOptions(2560).first_octave, octave + 2);
+  DetectorOptions fixed;
+  fixed.first_octave = octave;
+  EXPECT_EQ(Detector({model}, fixed).FrameFeatureOptions(1280).first_octave,
+            octave);
   std::vector<FrameResult> results;
   for (size_t i = 0; i < test_images.size(); ++i) {
     const DetectionReport r =
