@@ -39,6 +39,7 @@ nlohmann::json DetectionJson(const scm::Detection& d,
           {"gated", d.num_gated},
           {"reproj_px", d.mean_reproj_px},
           {"guided", d.guided},
+          {"tracked", d.tracked},
           {"std_rotation_deg", d.rotation_std_deg},
           {"std_translation_ratio", d.translation_std_ratio}};
 }
@@ -111,6 +112,11 @@ int RunDetect(int argc, char** argv) {
                  "model's limit)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  bool track = false;
+  app.add_flag("--track", track,
+               "Tracking for video and sequences: search near the previous "
+               "frame's poses (features only there), full detection when "
+               "an object is lost");
   bool no_guided = false;
   app.add_flag("--no-guided", no_guided,
                "No guided matching (matching near the points projected by a "
@@ -198,6 +204,7 @@ int RunDetect(int argc, char** argv) {
   int processed = 0, errors = 0;
   std::vector<int> found(model_paths.size(), 0);
   bool warned_size = false;
+  std::vector<scm::Detection> previous;  // --track: the last frame's.
   scm::Frame frame;
   for (int n = 0; source->Next(&frame); ++n) {
     if (n % every != 0) continue;
@@ -208,6 +215,7 @@ int RunDetect(int argc, char** argv) {
     if (!frame.error.empty() || frame.image.empty()) {
       line["error"] = frame.error.empty() ? "empty frame" : frame.error;
       ++errors;
+      previous.clear();
       out << line.dump() << "\n" << std::flush;
       continue;
     }
@@ -233,7 +241,10 @@ int RunDetect(int argc, char** argv) {
       if (cy >= 0) camera.cy = cy;
     }
     const auto t0 = std::chrono::steady_clock::now();
-    const scm::DetectionReport report = detector->Detect(frame.image, camera);
+    const scm::DetectionReport report =
+        track ? detector->Track(frame.image, camera, previous)
+              : detector->Detect(frame.image, camera);
+    previous = report.detections;
     const double total_ms = std::chrono::duration<double, std::milli>(
                                 std::chrono::steady_clock::now() - t0)
                                 .count();

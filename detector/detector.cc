@@ -25,7 +25,13 @@ struct Match {
 
 }  // namespace
 
+void TrackingOptions::Check() const {
+  if (!(margin >= 0) || !(radius_px > 0))
+    throw std::invalid_argument("tracking: option out of range");
+}
+
 void DetectorOptions::Check() const {
+  tracking.Check();
   index.Check();
   gating.Check();
   pose.Check();
@@ -93,18 +99,121 @@ FeatureOptions Detector::FrameFeatureOptions(int frame_width) const {
 
 DetectionReport Detector::Detect(const cv::Mat& image,
                                  const CameraIntrinsics& camera) const {
+  return DetectImpl(image, camera, nullptr);
+}
+
+DetectionReport Detector::Track(const cv::Mat& image,
+                                const CameraIntrinsics& camera,
+                                const std::vector<Detection>& previous) const {
+  if (previous.empty() || image.empty()) return Detect(image, camera);
+  DetectionReport report = DetectImpl(image, camera, &previous);
+  // Every model seen before must be found again, else a full detection.
+  bool lost = false;
+  for (const Detection& p : previous) {
+    lost |= std::none_of(
+        report.detections.begin(), report.detections.end(),
+        [&](const Detection& d) { return d.model_index == p.model_index; });
+  }
+  if (!lost) return report;
+  const auto t0 = Clock::now();
+  DetectionReport full = Detect(image, camera);
+  for (const auto& [stage, ms] : report.timing_ms)
+    full.timing_ms["track_" + stage] = ms;
+  full.timing_ms["fallback"] = Ms(t0);
+  return full;
+}
+
+cv::Rect Detector::TrackingRegion(const std::vector<Detection>& previous,
+                                  const CameraIntrinsics& camera, int width,
+                                  int height) const {
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  for (const Detection& d : previous) {
+    const ObjectModel& m = models_.at(d.model_index);
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector3d corner((c & 1) ? m.bbox_max.x() : m.bbox_min.x(),
+                                   (c & 2) ? m.bbox_max.y() : m.bbox_min.y(),
+                                   (c & 4) ? m.bbox_max.z() : m.bbox_min.z());
+      const Eigen::Vector3d in_cam = d.cam_from_object * corner;
+      if (!(in_cam.z() > 0)) return cv::Rect(0, 0, width, height);
+      const Eigen::Vector2d px = camera.Project(in_cam);
+      x0 = std::min(x0, px.x());
+      y0 = std::min(y0, px.y());
+      x1 = std::max(x1, px.x());
+      y1 = std::max(y1, px.y());
+    }
+  }
+  const double gx = options_.tracking.margin * (x1 - x0) + 16;
+  const double gy = options_.tracking.margin * (y1 - y0) + 16;
+  const cv::Rect grown(cv::Point(static_cast<int>(std::floor(x0 - gx)),
+                                 static_cast<int>(std::floor(y0 - gy))),
+                       cv::Point(static_cast<int>(std::ceil(x1 + gx)),
+                                 static_cast<int>(std::ceil(y1 + gy))));
+  return grown & cv::Rect(0, 0, width, height);
+}
+
+DetectionReport Detector::DetectImpl(
+    const cv::Mat& image, const CameraIntrinsics& camera,
+    const std::vector<Detection>* priors) const {
   DetectionReport report;
   auto t0 = Clock::now();
   if (image.empty()) return report;
   FeatureSet features;
   try {
-    features = ExtractFeatures(image, FrameFeatureOptions(image.cols));
+    ExtractionRegion region;
+    if (priors) {
+      region.roi = TrackingRegion(*priors, camera, image.cols, image.rows);
+      if (region.roi.area() <= 0) return report;
+    }
+    features = ExtractFeatures(image, FrameFeatureOptions(image.cols), region);
   } catch (const std::invalid_argument&) {
     return report;  // An unusable layout is an empty frame.
   }
   report.num_features = static_cast<int>(features.size());
   report.timing_ms["features"] = Ms(t0);
   if (features.size() < 4) return report;
+
+  // Tracking: matching near the previous poses' projections alone, without
+  // the index search; when every model is found so, that is the frame.
+  if (priors) {
+    t0 = Clock::now();
+    GuidedMatchingOptions near = options_.guided;
+    near.radius_px = options_.tracking.radius_px;
+    for (const Detection& prior : *priors) {
+      const ObjectModel& model = models_.at(prior.model_index);
+      std::vector<Eigen::Vector3d> points, views;
+      std::vector<Eigen::Vector2d> pixels;
+      const std::vector<GuidedMatch> matches =
+          MatchGuidedByPose(model, row_offset_[prior.model_index], features, {},
+                            prior.cam_from_object, camera, near);
+      for (const GuidedMatch& g : matches) {
+        points.push_back(
+            model.points[model.views[g.view].point_index].cast<double>());
+        views.push_back(model.views[g.view].direction.cast<double>());
+        const Keypoint& kp = features.keypoints[g.keypoint];
+        pixels.emplace_back(kp.x, kp.y);
+      }
+      const PoseReport pose =
+          EstimateVerifiedPose(points, pixels, views, camera, options_.pose);
+      if (!pose.success) {
+        report.detections.clear();
+        break;
+      }
+      Detection det;
+      det.model_index = prior.model_index;
+      det.model_name = model.name;
+      det.num_matches = det.num_gated = static_cast<int>(matches.size());
+      det.guided = det.tracked = true;
+      det.cam_from_object = pose.cam_from_object;
+      det.num_inliers = pose.num_inliers;
+      det.mean_reproj_px = pose.mean_reproj_px;
+      det.score = pose.score;
+      det.rotation_std_deg = pose.rotation_std_deg;
+      det.translation_std_ratio = pose.translation_std_ratio;
+      report.detections.push_back(det);
+    }
+    report.timing_ms["track"] = Ms(t0);
+    if (!report.detections.empty()) return report;
+  }
 
   t0 = Clock::now();
   const std::vector<NearestTwo> nn = index_->Search(features.descriptors);
@@ -136,7 +245,12 @@ DetectionReport Detector::Detect(const cv::Mat& image,
     const ObjectModel& model = models_[k];
     std::vector<Match> remaining = per_model[k];
     for (int instance = 0; instance < options_.max_instances; ++instance) {
-      if (static_cast<int>(remaining.size()) < min_matches) break;
+      const bool has_prior =
+          priors && instance == 0 &&
+          std::any_of(priors->begin(), priors->end(), [&](const Detection& p) {
+            return p.model_index == static_cast<int>(k);
+          });
+      if (!has_prior && static_cast<int>(remaining.size()) < min_matches) break;
       // A 3D point matched by several keypoints: keep the first (best-ranked
       // keypoint), so RANSAC sees each point once.
       std::vector<Match> matches;
@@ -169,7 +283,7 @@ DetectionReport Detector::Detect(const cv::Mat& image,
       }
       det.num_gated = static_cast<int>(gated.size());
       gate_ms += Ms(tg);
-      if (det.num_gated < min_matches) break;
+      if (!has_prior && det.num_gated < min_matches) break;
 
       auto tp = Clock::now();
       auto solve = [&](const std::vector<Match>& use, const PoseOptions& po) {
@@ -189,6 +303,29 @@ DetectionReport Detector::Detect(const cv::Mat& image,
       if (det.num_gated >= options_.pose.min_inliers)
         pose = solve(gated, options_.pose);
       pose_ms += Ms(tp);
+      // Tracking: matching near the previous pose's projections.
+      const Detection* prior = nullptr;
+      if (priors && instance == 0) {
+        for (const Detection& p : *priors)
+          if (p.model_index == static_cast<int>(k)) prior = &p;
+      }
+      if (!pose.success && prior) {
+        auto tq = Clock::now();
+        GuidedMatchingOptions near = options_.guided;
+        near.radius_px = options_.tracking.radius_px;
+        used.clear();
+        for (const GuidedMatch& g :
+             MatchGuidedByPose(model, row_offset_[k], features, nn,
+                               prior->cam_from_object, camera, near)) {
+          used.push_back({g.keypoint, g.view});
+        }
+        if (static_cast<int>(used.size()) >= options_.pose.min_inliers) {
+          pose = solve(used, options_.pose);
+          det.guided = true;
+          det.num_matches = det.num_gated = static_cast<int>(used.size());
+        }
+        guided_ms += Ms(tq);
+      }
       if (!pose.success && options_.guided.enabled) {
         // Too few distinctive matches (occlusion, small object): a loose
         // seed pose from a few inliers, then matching near the projected
@@ -199,7 +336,9 @@ DetectionReport Detector::Detect(const cv::Mat& image,
         seed_options.min_inlier_ratio = 0;
         seed_options.min_ambiguity_margin = 0;
         seed_options.max_rotation_std_deg = 180;
-        const PoseReport seed = solve(gated, seed_options);
+        const PoseReport seed = static_cast<int>(gated.size()) >= 4
+                                    ? solve(gated, seed_options)
+                                    : PoseReport();
         if (seed.success) {
           used.clear();
           for (const GuidedMatch& g : MatchGuidedByPose(
@@ -216,6 +355,7 @@ DetectionReport Detector::Detect(const cv::Mat& image,
         guided_ms += Ms(tq);
       }
       if (!pose.success) break;
+      det.tracked = priors != nullptr;
       det.cam_from_object = pose.cam_from_object;
       det.num_inliers = pose.num_inliers;
       det.mean_reproj_px = pose.mean_reproj_px;

@@ -18,6 +18,17 @@
 
 namespace scm {
 
+// Tracking through a sequence (Detector::Track).
+struct TrackingOptions {
+  // Features are extracted in the previous poses' projected bounding boxes,
+  // grown by this fraction of their size (and 16 px) on every side.
+  double margin = 0.15;
+  // Matching near the previous pose's projections, pixels (frame motion).
+  double radius_px = 15;
+
+  void Check() const;
+};
+
 struct DetectorOptions {
   DescriptorIndexOptions index;
   double max_ratio = 0.8;  // Lowe's ratio test on the two nearest points.
@@ -41,6 +52,7 @@ struct DetectorOptions {
   // Instances of each model to look for (side-by-side copies): after a
   // detection its keypoints are set aside and the search repeats.
   int max_instances = 1;
+  TrackingOptions tracking;
 
   void Check() const;
 };
@@ -52,7 +64,8 @@ struct Detection {
   int num_matches = 0;      // Putative matches to this model.
   int num_gated = 0;        // After view-vector gating.
   int num_inliers = 0;
-  bool guided = false;  // Found by guided matching.
+  bool guided = false;   // Found by guided matching.
+  bool tracked = false;  // Found by Track from the previous frame.
   double mean_reproj_px = 0;
   double score = 0;                  // In [0, 1], for ranking.
   double rotation_std_deg = 0;       // First-order pose uncertainty
@@ -79,12 +92,27 @@ class Detector {
   DetectionReport Detect(const cv::Mat& image,
                          const CameraIntrinsics& camera) const;
 
+  // Tracking in a sequence: the previous frame's detections predict where
+  // the objects are; features are extracted only there and matched, also
+  // near the predicted points. When a model seen before is not found again,
+  // the frame gets a full Detect (timing "fallback"). With no previous
+  // detections this is Detect.
+  DetectionReport Track(const cv::Mat& image, const CameraIntrinsics& camera,
+                        const std::vector<Detection>& previous) const;
+
   const std::vector<ObjectModel>& models() const { return models_; }
   const FeatureOptions& feature_options() const { return feature_options_; }
   // The extraction options used for a frame of this width.
   FeatureOptions FrameFeatureOptions(int frame_width) const;
 
  private:
+  DetectionReport DetectImpl(const cv::Mat& image,
+                             const CameraIntrinsics& camera,
+                             const std::vector<Detection>* priors) const;
+  cv::Rect TrackingRegion(const std::vector<Detection>& previous,
+                          const CameraIntrinsics& camera, int width,
+                          int height) const;
+
   std::vector<ObjectModel> models_;
   DetectorOptions options_;
   FeatureOptions feature_options_;

@@ -33,7 +33,9 @@ std::vector<GuidedMatch> MatchGuidedByPose(
     const std::vector<NearestTwo>& nearest, const Rigid3d& cam_from_object,
     const CameraIntrinsics& camera, const GuidedMatchingOptions& options) {
   std::vector<GuidedMatch> out;
-  if (features.size() == 0 || nearest.size() != features.size()) return out;
+  if (features.size() == 0 ||
+      (!nearest.empty() && nearest.size() != features.size()))
+    return out;
   // Keypoints in a grid of radius-sized cells.
   const double cell = options.radius_px;
   auto key = [](int cx, int cy) {
@@ -95,9 +97,11 @@ std::vector<GuidedMatch> MatchGuidedByPose(
       continue;
     // Among the keypoint's two nearest model descriptors overall (the index
     // search is approximate: its second distance bounds from above).
-    const NearestTwo& nn = nearest[k1];
-    const bool is_nearest = nn.first == model_row_offset + v;
-    if (!is_nearest && !(nn.second >= 0 && d1 <= nn.second_d2)) continue;
+    if (!nearest.empty()) {
+      const NearestTwo& nn = nearest[k1];
+      const bool is_nearest = nn.first == model_row_offset + v;
+      if (!is_nearest && !(nn.second >= 0 && d1 <= nn.second_d2)) continue;
+    }
     if (d1 < best_for_keypoint[k1].first) best_for_keypoint[k1] = {d1, v};
   }
   // One match per model point: the lowest distance.

@@ -33,8 +33,9 @@ struct GuidedMatch {
 // radius_px, with a ratio test among them. A match must also be among the
 // keypoint's two nearest model descriptors overall (`nearest`, from the
 // frame's index search, one per keypoint), so a nearby but poor descriptor
-// is never taken. One match per keypoint and per model point (the lowest
-// descriptor distance wins).
+// is never taken; with `nearest` empty (tracking, where the prediction is
+// recent) only the local ratio test applies. One match per keypoint and per
+// model point (the lowest descriptor distance wins).
 std::vector<GuidedMatch> MatchGuidedByPose(
     const ObjectModel& model, int model_row_offset, const FeatureSet& features,
     const std::vector<NearestTwo>& nearest, const Rigid3d& cam_from_object,

@@ -6,7 +6,8 @@
 # solvePnPRansac, its model triangulated from the same training photos and
 # masks).
 # Both are scored by scm-eval (correct = within 5 degrees and 5% of the
-# distance). Full detection only: tracking is not implemented yet.
+# distance). The 'sequence' set is a turntable video (90 frames, 4 degrees
+# apart) run with full detection, with --track, and with the baseline.
 #   scripts/bench_detect.sh [WORK_DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,6 +27,7 @@ ORB="$BUILD/tests/baseline/scm-orb-baseline"
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
 echo "frames: 40 with the object (0/20/40/60% occluded, clutter, distractors) + 10 without, per size;"
 echo "        'clean': 20 frames, 640x480, plain background, no occluders or distractors, 350-450 mm"
+echo "        'sequence': 90 turntable frames 4 degrees apart, 640x480, textured room (tracking target >= 30 fps)"
 echo "targets (detector issue): >= 15 fps at 640x480, >= 6 fps at 1024x768, < 300 MB"
 echo
 
@@ -49,12 +51,16 @@ score() {
   awk -F'|' -v fp="$fp" '{ gsub(/ /, ""); print $5, $3, fp }' <<<"$row"
 }
 
-echo "| size      | pipeline      | fps  | p50 ms | p95 ms | p50 features | p50 match | p50 pose | peak MB | correct | false det. |"
-echo "|-----------|---------------|------|--------|--------|--------------|-----------|----------|---------|---------|------------|"
+echo "| size      | pipeline        | fps  | p50 ms | p95 ms | p50 features | p50 match | p50 pose | peak MB | correct | false det. |"
+echo "|-----------|-----------------|------|--------|--------|--------------|-----------|----------|---------|---------|------------|"
 declare -A P50 CORRECT
-for size in 640x480 1024x768 clean; do
+for size in 640x480 1024x768 clean sequence; do
   d="$WORK/frames_$size"
-  if [ "$size" = clean ]; then
+  pipelines="siftcloud orb-baseline"
+  if [ "$size" = sequence ]; then
+    pipelines="siftcloud siftcloud-track orb-baseline"
+    [ -d "$d" ] || "$SYNTH" turntable --out "$d" --views 90 --elevations 40 --seed 7 >/dev/null 2>&1
+  elif [ "$size" = clean ]; then
     [ -d "$d" ] || "$SYNTH" frames --out "$d" --count 20 --no-clutter --max-distractors 0 \
       --min-distance 350 --max-distance 450 --min-elevation 20 --max-elevation 50 --seed 4 >/dev/null 2>&1
   else
@@ -63,10 +69,12 @@ for size in 640x480 1024x768 clean; do
     [ -d "$d" ] || "$SYNTH" frames --out "$d" --count 40 --negatives 10 --occlusions 0,0.2,0.4,0.6 \
       --width "$w" --height "$h" --focal "$focal" --seed 11 >/dev/null 2>&1
   fi
-  for pipeline in siftcloud orb-baseline; do
+  for pipeline in $pipelines; do
     out="$WORK/det_${pipeline}_$size.jsonl"
-    if [ "$pipeline" = siftcloud ]; then
-      /usr/bin/time -v "$BUILD/detector/scm-detect" --model "$WORK/model.scm" \
+    if [ "$pipeline" != orb-baseline ]; then
+      track=""
+      [ "$pipeline" = siftcloud-track ] && track="--track"
+      /usr/bin/time -v "$BUILD/detector/scm-detect" --model "$WORK/model.scm" $track \
         --camera "$d/camera.yaml" --input "$d" --jsonl "$out" 2> "$WORK/time_${pipeline}_$size.txt"
     else
       /usr/bin/time -v "$ORB" detect --orb "$WORK/orb.yml.gz" --camera "$d/camera.yaml" \
@@ -78,16 +86,18 @@ for size in 640x480 1024x768 clean; do
     read -r correct frames fp <<<"$(score "$d" "$out")"
     P50[$pipeline,$size]=$p50
     CORRECT[$pipeline,$size]=$correct
-    printf '| %-9s | %-13s | %4.1f | %6.1f | %6.1f | %12.1f | %9.1f | %8.1f | %7.0f | %4d/%-2d | %10d |\n' \
+    printf '| %-9s | %-15s | %4.1f | %6.1f | %6.1f | %12.1f | %9.1f | %8.1f | %7.0f | %4d/%-2d | %10d |\n' \
       "$size" "$pipeline" "$fps" "$p50" "$p95" "$fe" "$ma" "$po" "$((peak_kb / 1024))" "$correct" "$frames" "$fp"
   done
 done
 echo
 echo "| size      | p50 time ratio (siftcloud / ORB) | correct (siftcloud vs ORB) |"
 echo "|-----------|----------------------------------|----------------------------|"
-for size in 640x480 1024x768 clean; do
+for size in 640x480 1024x768 clean sequence; do
   ratio=$(awk -v a="${P50[siftcloud,$size]}" -v b="${P50[orb-baseline,$size]}" 'BEGIN { printf "%.2f", (b > 0 ? a / b : 0) }')
   printf '| %-9s | %32s | %26s |\n' "$size" "$ratio" "${CORRECT[siftcloud,$size]} vs ${CORRECT[orb-baseline,$size]}"
 done
+ratio=$(awk -v a="${P50[siftcloud-track,sequence]}" -v b="${P50[orb-baseline,sequence]}" 'BEGIN { printf "%.2f", (b > 0 ? a / b : 0) }')
+printf '| %-9s | %32s | %26s |\n' "seq track" "$ratio" "${CORRECT[siftcloud-track,sequence]} vs ${CORRECT[orb-baseline,sequence]}"
 echo
 echo "fps = frames / sum of per-frame processing time (decoding excluded); work folder: $WORK"

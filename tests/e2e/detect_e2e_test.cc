@@ -201,5 +201,47 @@ TEST_F(DetectEndToEnd, FindsTwoInstancesInOneFrame) {
   EXPECT_EQ(single_count, pairs) << "max_instances 1: one per frame";
 }
 
+// Tracking through a sequence (the object turning 5 degrees per frame), with
+// one frame where the object is gone: tracking finds the object near the
+// previous pose, reports the empty frame as absent, and detects it again.
+TEST_F(DetectEndToEnd, TracksThroughASequence) {
+  synth::TurntableOptions render;
+  render.num_views = 72;
+  render.elevations_deg = {40};
+  render.seed = 7;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderTurntable(render, &images);
+  const Detector detector({*model_}, DetectorOptions());
+  std::vector<Detection> previous;
+  int correct = 0, tracked = 0, frames = 0;
+  const int gap = 10;
+  for (int i = 0; i < 24; ++i) {
+    if (i == gap) {
+      const cv::Mat empty(images[i].size(), CV_8UC3, cv::Scalar(90, 90, 90));
+      const DetectionReport r = detector.Track(empty, scene.camera, previous);
+      EXPECT_TRUE(r.detections.empty()) << "object-free frame " << i;
+      previous = r.detections;
+      continue;
+    }
+    ++frames;
+    const DetectionReport r = detector.Track(images[i], scene.camera, previous);
+    previous = r.detections;
+    if (r.detections.empty()) continue;
+    const Detection& d = r.detections[0];
+    tracked += d.tracked;
+    const Rigid3d est =
+        alignment_->gt_from_model.TransformCamFromSource(d.cam_from_object);
+    const Rigid3d& truth = scene.images[i].cam_from_object;
+    correct += RotationAngleDeg(est.rotation, truth.rotation) < 5 &&
+               (est.translation - truth.translation).norm() <
+                   0.05 * truth.translation.norm();
+  }
+  std::fprintf(stderr, "tracking: %d/%d correct, %d tracked\n", correct, frames,
+               tracked);
+  EXPECT_EQ(correct, frames);
+  // Frames 0 and gap + 1 start from nothing; every other one is tracked.
+  EXPECT_GE(tracked, frames - 2);
+}
+
 }  // namespace
 }  // namespace scm
