@@ -55,6 +55,9 @@ int RunEval(int argc, char** argv) {
       cams.emplace_back(c.name, c.cam_from_object);
     const scm::Alignment alignment =
         scm::AlignModelToTruth(cams, scm::ReadTruth(train_truth_path));
+    for (const auto& p : model.points)
+      options.object_points.push_back(alignment.gt_from_model *
+                                      p.cast<double>());
     // Distances are to the object's centre: the per-axis median of the
     // model's points, in the truth frame.
     if (!model.points.empty()) {
@@ -67,9 +70,10 @@ int RunEval(int argc, char** argv) {
       }
       options.object_centre = alignment.gt_from_model * median;
     }
-    const scm::Evaluation e =
-        scm::Evaluate(scm::ReadTruth(truth_path),
-                      scm::ReadDetections(detections_path), alignment, options);
+    const std::vector<scm::FrameTruth> truth =
+        scm::ReadTruth(truth_path, &options.units_per_cm);
+    const scm::Evaluation e = scm::Evaluate(
+        truth, scm::ReadDetections(detections_path), alignment, options);
     if (!per_frame_path.empty())
       scm::WriteFileAtomic(per_frame_path, scm::PerFrameCsv(e));
     std::cout << scm::EvaluationMarkdown(e, alignment, options);

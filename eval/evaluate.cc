@@ -67,13 +67,42 @@ std::vector<FrameTruth> ReadCamsTxtTruth(const std::string& path) {
   return out;
 }
 
-std::vector<FrameTruth> ReadTruth(const std::string& path) {
+namespace {
+
+double UnitsPerCm(std::string units) {
+  std::transform(units.begin(), units.end(), units.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  if (units.rfind("mm", 0) == 0 || units.rfind("millimet", 0) == 0) return 10;
+  if (units.rfind("cm", 0) == 0 || units.rfind("centimet", 0) == 0) return 1;
+  if (units == "m" || units.rfind("metre", 0) == 0 ||
+      units.rfind("meter", 0) == 0)
+    return 0.01;
+  return 0;
+}
+
+}  // namespace
+
+std::vector<FrameTruth> ReadTruth(const std::string& path,
+                                  double* units_per_cm) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path + ": cannot open");
   char c = 0;
   while (in.get(c) && std::isspace(static_cast<unsigned char>(c))) {
   }
-  return c == '{' ? ReadSceneTruth(path) : ReadCamsTxtTruth(path);
+  if (c == '{') {
+    if (units_per_cm) {
+      in.seekg(0);
+      try {
+        const nlohmann::json j = nlohmann::json::parse(in);
+        *units_per_cm = UnitsPerCm(j.value("units", std::string()));
+      } catch (const std::exception&) {
+        *units_per_cm = 0;  // ReadSceneTruth reports the problem.
+      }
+    }
+    return ReadSceneTruth(path);
+  }
+  if (units_per_cm) *units_per_cm = UnitsPerCm(ReadCamsTxt(path).units);
+  return ReadCamsTxtTruth(path);
 }
 
 std::vector<FrameResult> ReadDetections(const std::string& path) {
@@ -142,6 +171,20 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
   std::map<std::string, const FrameResult*> by_name;
   for (const FrameResult& r : results) by_name[r.frame] = &r;
   Evaluation e;
+  // ADD / ADD-S points: evenly chosen, and the diameter.
+  std::vector<Eigen::Vector3d> pts;
+  if (!options.object_points.empty()) {
+    const size_t n = options.object_points.size();
+    const size_t step =
+        std::max<size_t>(1, n / std::max(1, options.max_add_points));
+    for (size_t i = 0; i < n; i += step)
+      pts.push_back(options.object_points[i]);
+    for (size_t i = 0; i < pts.size(); ++i)
+      for (size_t j = i + 1; j < pts.size(); ++j)
+        e.diameter = std::max(e.diameter, (pts[i] - pts[j]).norm());
+    e.has_add = e.diameter > 0;
+  }
+  e.has_cm_deg = options.units_per_cm > 0;
   for (const FrameTruth& t : truth) {
     auto it = by_name.find(t.file);
     if (it == by_name.end()) {
@@ -157,6 +200,7 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
     f.detected = r.cam_from_object.has_value();
     f.rotation_deg = f.translation = f.translation_ratio =
         std::numeric_limits<double>::quiet_NaN();
+    f.add = f.add_s = std::numeric_limits<double>::quiet_NaN();
     f.distance = options.object_centre
                      ? (t.cam_from_object * *options.object_centre).norm()
                      : t.cam_from_object.translation.norm();
@@ -175,10 +219,37 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
       f.translation_ratio = f.translation / f.distance;
       f.correct = f.rotation_deg <= options.max_rotation_deg &&
                   f.translation_ratio <= options.max_translation_ratio;
+      if (e.has_add) {
+        double add = 0, add_s = 0;
+        std::vector<Eigen::Vector3d> gt_pts;
+        for (const auto& p : pts) gt_pts.push_back(t.cam_from_object * p);
+        for (size_t i = 0; i < pts.size(); ++i) {
+          const Eigen::Vector3d q = est * pts[i];
+          add += (q - gt_pts[i]).norm();
+          double best = std::numeric_limits<double>::max();
+          for (const auto& g : gt_pts) best = std::min(best, (q - g).norm());
+          add_s += best;
+        }
+        f.add = add / pts.size();
+        f.add_s = add_s / pts.size();
+      }
     }
+    // Translation in centimetres: of the camera position, as the BOP
+    // toolkit's n cm n degree metric uses the translation vector.
+    const double cm = e.has_cm_deg ? f.translation / options.units_per_cm : 0;
     for (BinStats* bin : {&e.by_occlusion[t.requested_occlusion], &e.all}) {
       ++bin->frames;
       bin->detected += f.detected;
+      if (f.detected && e.has_add) {
+        bin->add_pass += f.add < options.add_fraction * e.diameter;
+        bin->add_s_pass += f.add_s < options.add_fraction * e.diameter;
+      }
+      if (f.detected && e.has_cm_deg) {
+        for (int k = 0; k < 3; ++k) {
+          const double lim = 2 * k + 1;
+          bin->cm_deg_pass[k] += cm < lim && f.rotation_deg < lim;
+        }
+      }
       if (f.correct) {
         ++bin->correct;
         bin->rotation_deg.push_back(f.rotation_deg);
@@ -193,14 +264,16 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
 std::string PerFrameCsv(const Evaluation& e) {
   std::ostringstream s;
   s << "frame,object_present,requested_occlusion,occluded_fraction,detected,"
-       "correct,rotation_deg,translation,translation_ratio,distance\n";
+       "correct,rotation_deg,translation,translation_ratio,distance,add,"
+       "add_s\n";
   char buf[512];
   for (const FrameEvaluation& f : e.frames) {
     std::snprintf(buf, sizeof(buf),
-                  "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g\n", f.file.c_str(),
-                  f.object_present, f.requested_occlusion, f.occluded_fraction,
-                  f.detected, f.correct, f.rotation_deg, f.translation,
-                  f.translation_ratio, f.distance);
+                  "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n",
+                  f.file.c_str(), f.object_present, f.requested_occlusion,
+                  f.occluded_fraction, f.detected, f.correct, f.rotation_deg,
+                  f.translation, f.translation_ratio, f.distance, f.add,
+                  f.add_s);
     s << buf;
   }
   return s.str();
@@ -241,6 +314,40 @@ std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
   s << buf;
   if (e.missing_frames > 0)
     s << "frames without a detection line: " << e.missing_frames << "\n";
+  if (e.has_add || e.has_cm_deg) {
+    std::snprintf(
+        buf, sizeof(buf),
+        "\npose metrics (fraction of frames with the object): ADD and "
+        "ADD-S below %.2f x the diameter (%.4g)%s\n\n",
+        options.add_fraction, e.diameter,
+        e.has_cm_deg ? "; n cm n degrees" : "");
+    s << buf;
+    s << "| occlusion | ADD     | ADD-S   | 1cm 1deg | 3cm 3deg | 5cm 5deg |\n";
+    s << "|-----------|---------|---------|----------|----------|----------|\n";
+    auto pct = [](int n, int d) { return d ? 100.0 * n / d : 0.0; };
+    auto metric_row = [&](const std::string& label, const BinStats& b) {
+      if (e.has_cm_deg) {
+        std::snprintf(
+            buf, sizeof(buf),
+            "| %-9s | %6.1f%% | %6.1f%% | %7.1f%% | %7.1f%% | %7.1f%% |\n",
+            label.c_str(), pct(b.add_pass, b.frames),
+            pct(b.add_s_pass, b.frames), pct(b.cm_deg_pass[0], b.frames),
+            pct(b.cm_deg_pass[1], b.frames), pct(b.cm_deg_pass[2], b.frames));
+      } else {
+        std::snprintf(
+            buf, sizeof(buf),
+            "| %-9s | %6.1f%% | %6.1f%% |        - |        - |        - |\n",
+            label.c_str(), pct(b.add_pass, b.frames),
+            pct(b.add_s_pass, b.frames));
+      }
+      s << buf;
+    };
+    for (const auto& [occ, b] : e.by_occlusion) {
+      std::snprintf(buf, sizeof(buf), "%.0f%%", 100 * occ);
+      metric_row(buf, b);
+    }
+    metric_row("overall", e.all);
+  }
   return s.str();
 }
 

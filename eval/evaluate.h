@@ -35,8 +35,11 @@ std::vector<FrameTruth> ReadSceneTruth(const std::string& path);
 std::vector<FrameTruth> ReadCamsTxtTruth(const std::string& path);
 
 // Either of the above, by content: a file whose first non-space character
-// is '{' is a scene.json, anything else a cams.txt.
-std::vector<FrameTruth> ReadTruth(const std::string& path);
+// is '{' is a scene.json, anything else a cams.txt. `units`, when given,
+// receives the truth's units per centimetre (10 for millimetres, 0.01 for
+// metres, 0 when unknown).
+std::vector<FrameTruth> ReadTruth(const std::string& path,
+                                  double* units_per_cm = nullptr);
 
 // Reads scm-detect's JSON Lines, keeping each frame's highest-scoring
 // detection. Throws std::runtime_error naming the file and line.
@@ -61,12 +64,24 @@ struct EvaluationOptions {
   // the camera's distance to it. Without it, to the truth frame's origin
   // (the object's centre in synthetic scenes).
   std::optional<Eigen::Vector3d> object_centre;
+  // The object's points in the truth frame (e.g. the model's, aligned), for
+  // ADD and ADD-S (Hinterstoisser et al., ACCV 2012): a detection passes
+  // when the mean point distance is below add_fraction of the diameter.
+  // Empty: not computed. At most max_add_points are used (evenly chosen).
+  std::vector<Eigen::Vector3d> object_points;
+  double add_fraction = 0.1;
+  int max_add_points = 500;
+  // Truth units per centimetre (10 for millimetres), for the n cm / n
+  // degree metrics; 0 when the units are unknown (not computed).
+  double units_per_cm = 0;
 };
 
 struct BinStats {
   int frames = 0;
   int detected = 0;
   int correct = 0;
+  int add_pass = 0, add_s_pass = 0;       // When object_points are given.
+  int cm_deg_pass[3] = {0, 0, 0};         // 1cm1deg, 3cm3deg, 5cm5deg.
   std::vector<double> rotation_deg;       // Of correct detections.
   std::vector<double> translation_ratio;  // Of correct detections.
 };
@@ -84,10 +99,13 @@ struct FrameEvaluation {
   double translation = 0;        // Ground-truth units.
   double translation_ratio = 0;  // Of the ground-truth camera distance.
   double distance = 0;           // Ground-truth camera-object distance.
+  double add = 0, add_s = 0;     // Truth units; NaN when not computed.
 };
 
 struct Evaluation {
   std::vector<FrameEvaluation> frames;      // In truth order.
+  double diameter = 0;  // Of the ADD points (0 when none were given).
+  bool has_add = false, has_cm_deg = false;
   std::map<double, BinStats> by_occlusion;  // Requested occlusion level.
   BinStats all;
   int negatives = 0;

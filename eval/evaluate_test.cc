@@ -59,6 +59,24 @@ TEST(Evaluate, AlignsAndScores) {
   fp.cam_from_object = Rigid3d();
   results.push_back(fp);
 
+  EvaluationOptions with_points;
+  for (int x = -1; x <= 1; x += 2)
+    for (int y = -1; y <= 1; y += 2)
+      for (int z = -1; z <= 1; z += 2)
+        with_points.object_points.emplace_back(40 * x, 40 * y, 80 + 40 * z);
+  with_points.units_per_cm = 10;  // Millimetres.
+  const Evaluation ea = Evaluate(test, results, al, with_points);
+  EXPECT_NEAR(ea.diameter, 80 * std::sqrt(3.0), 1e-9);
+  EXPECT_EQ(ea.all.add_pass, 2);  // The two right ones; not the 20-degree one.
+  EXPECT_EQ(ea.all.add_s_pass, 2);
+  EXPECT_EQ(ea.all.cm_deg_pass[0], 2);  // Exact: within 1 cm, 1 degree.
+  EXPECT_EQ(ea.all.cm_deg_pass[2], 2);
+  EXPECT_LT(ea.frames[0].add, 1e-6);
+  EXPECT_GT(ea.frames[3].add, 0.1 * ea.diameter);
+  EXPECT_LE(ea.frames[3].add_s, ea.frames[3].add);
+  EXPECT_NE(EvaluationMarkdown(ea, al, with_points).find("5cm 5deg"),
+            std::string::npos);
+
   const Evaluation e = Evaluate(test, results, al, EvaluationOptions());
   EXPECT_EQ(e.all.frames, 4);
   EXPECT_EQ(e.all.detected, 3);
