@@ -15,6 +15,7 @@ PACKAGES=(
   libceres-dev libeigen3-dev libflann-dev libsqlite3-dev
   nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  gnuplot-nox
 )
 
 missing=()

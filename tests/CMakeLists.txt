@@ -15,6 +15,11 @@ if(SCM_BUILD_TESTS)
                    $<TARGET_FILE:scm-info> $<TARGET_FILE:scm-synth>
                    $<TARGET_FILE:scm-detect> $<TARGET_FILE:scm-eval>
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  # scripts/evaluate.sh --quick: the report generation end to end.
+  add_test(NAME scm_evaluate_test
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/evaluate_test.sh
+                   ${PROJECT_BINARY_DIR}
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   # The installed package and the example that builds against it.
   add_test(NAME scm_package_test
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/package_test.sh

@@ -1,0 +1,276 @@
+#!/usr/bin/env bash
+# The evaluation protocol, end to end (evaluation issue):
+#   1. synthetic suite: a turntable model, test frames across occlusion
+#      levels 0-80% with clutter and distractors, object-free frames;
+#   2. each real dataset with ground truth in ../shared/data: a model from
+#      the even-numbered views, the odd ones localized;
+#   3. builder quality of every model (registered photos, points, track
+#      length, reprojection error, size);
+#   4. ablations on the same frames: view-vector gating, guided matching,
+#      FLANN versus brute force, RANSAC solvers, refinement;
+#   5. the benchmark's ORB baseline on the same frames.
+# Writes OUT/REPORT.md with tables and gnuplot PNG plots (detection rate
+# against occlusion, rotation error histogram, error against distance).
+# The full run also replaces the block between the "evaluate.sh" markers in
+# docs/RESULTS.md with the report.
+#
+#   scripts/evaluate.sh [--quick] [--out DIR]     (default DIR: eval_out/)
+#
+# --quick: 24-step turntable, 20 test frames + 5 object-free ones, two
+# ablations, no real datasets, docs/RESULTS.md untouched (for the test).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+QUICK=0
+OUT=eval_out
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --quick) QUICK=1 ;;
+    --out) OUT="$2"; shift ;;
+    -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "evaluate.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+  shift
+done
+[ "${SCM_SKIP_SETUP:-0}" = "1" ] || scripts/setup.sh >/dev/null
+BUILD="${SCM_BUILD_DIR:-build}"
+SYNTH="$BUILD/tests/synth/scm-synth"
+SCM_BUILD="$BUILD/builder/scm-build"
+DETECT="$BUILD/detector/scm-detect"
+EVAL="$BUILD/eval/scm-eval"
+ORB="$BUILD/tests/baseline/scm-orb-baseline"
+DATA=../shared/data
+mkdir -p "$OUT"
+REPORT="$OUT/REPORT.md"
+started=$(date +%s)
+log() { echo "evaluate.sh: $*" >&2; }
+
+if [ "$QUICK" = 1 ]; then
+  VIEWS=24 FRAMES=20 NEGATIVES=5 ABL_FRAMES=20 ABL_NEG=5
+  ABLATIONS=("--no-gating" "--solver posit")
+else
+  VIEWS=36 FRAMES=300 NEGATIVES=100 ABL_FRAMES=100 ABL_NEG=20
+  ABLATIONS=("--no-gating" "--gate-angle 90" "--no-guided" "--index bruteforce"
+             "--solver epnp" "--solver posit" "--refine lm")
+fi
+
+# Builder summary line ("done: ...") of a build log.
+builder_row() {
+  local name="$1" log_file="$2" model="$3"
+  local line
+  line=$(grep -m1 'scm-build: done:' "$log_file" || echo "scm-build: done: (no summary)")
+  echo "| $name | ${line#scm-build: done: } | $(stat -c %s "$model") |" >> "$OUT/builder.md"
+}
+# "correct/frames" of the first table of an scm-eval report.
+correct_of() { grep -m1 '^| all' "$1" | awk -F'|' '{ gsub(/ /, ""); print $5 "/" $3 }'; }
+false_of() { sed -nE 's/.*false detections: ([0-9]+).*/\1/p' "$1"; }
+
+echo "| model | builder summary | bytes |" > "$OUT/builder.md"
+echo "|-------|-----------------|-------|" >> "$OUT/builder.md"
+
+# 1. Synthetic suite.
+S="$OUT/synthetic"
+mkdir -p "$S"
+log "synthetic: rendering $VIEWS x 2 training photos and $FRAMES + $NEGATIVES frames"
+"$SYNTH" turntable --out "$S/train" --views "$VIEWS" --elevations 25,55 --masks --seed 1 >/dev/null 2> "$S/synth_train.log"
+"$SYNTH" frames --out "$S/frames" --count "$FRAMES" --negatives "$NEGATIVES" \
+  --occlusions 0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8 --seed 5 >/dev/null 2> "$S/synth_frames.log"
+log "synthetic: building the model"
+"$SCM_BUILD" --images "$S/train" --masks "$S/train/masks" --camera "$S/train/camera.yaml" \
+  --out "$S/model.scm" --force 2> "$S/build.log"
+builder_row "synthetic turntable" "$S/build.log" "$S/model.scm"
+log "synthetic: detecting"
+"$DETECT" --model "$S/model.scm" --camera "$S/frames/camera.yaml" --input "$S/frames" \
+  --jsonl "$S/detections.jsonl" 2> "$S/detect.log"
+"$EVAL" --truth "$S/frames/scene.json" --train-truth "$S/train/scene.json" --model "$S/model.scm" \
+  --detections "$S/detections.jsonl" --per-frame "$S/per_frame.csv" > "$S/eval.md"
+fps=$(grep -oE '[0-9.]+ fps' "$S/detect.log" | head -1)
+log "synthetic: ORB baseline"
+"$ORB" build --model "$S/model.scm" --images "$S/train" --masks "$S/train/masks" \
+  --out "$S/orb.yml.gz" 2> "$S/orb_build.log"
+"$ORB" detect --orb "$S/orb.yml.gz" --camera "$S/frames/camera.yaml" --input "$S/frames" \
+  --jsonl "$S/orb.jsonl" 2> "$S/orb_detect.log"
+"$EVAL" --truth "$S/frames/scene.json" --train-truth "$S/train/scene.json" --model "$S/model.scm" \
+  --detections "$S/orb.jsonl" --per-frame "$S/orb_per_frame.csv" > "$S/orb_eval.md"
+orb_fps=$(grep -oE '[0-9.]+ fps' "$S/orb_detect.log" | head -1)
+
+# 4. Ablations on their own (smaller) frame set.
+A="$OUT/ablations"
+mkdir -p "$A"
+"$SYNTH" frames --out "$A/frames" --count "$ABL_FRAMES" --negatives "$ABL_NEG" \
+  --occlusions 0,0.2,0.4,0.6,0.8 --seed 8 >/dev/null 2> "$A/synth_frames.log"
+{
+  echo "| variant | correct | false det. | fps |"
+  echo "|---------|---------|------------|-----|"
+} > "$A/table.md"
+run_variant() {
+  local label="$1"; shift
+  local tag
+  tag=$(echo "$label" | tr -c 'a-z0-9' '_')
+  "$DETECT" --model "$S/model.scm" --camera "$A/frames/camera.yaml" --input "$A/frames" \
+    --jsonl "$A/$tag.jsonl" "$@" 2> "$A/$tag.log"
+  "$EVAL" --truth "$A/frames/scene.json" --train-truth "$S/train/scene.json" --model "$S/model.scm" \
+    --detections "$A/$tag.jsonl" > "$A/$tag.md"
+  echo "| $label | $(correct_of "$A/$tag.md") | $(false_of "$A/$tag.md") | $(grep -oE '[0-9.]+ fps' "$A/$tag.log" | head -1) |" >> "$A/table.md"
+}
+log "ablations: ${#ABLATIONS[@]} variants on $ABL_FRAMES + $ABL_NEG frames"
+run_variant "defaults"
+for a in "${ABLATIONS[@]}"; do
+  # shellcheck disable=SC2086
+  run_variant "$a" $a
+done
+
+# 2. Real datasets: even views -> model, odd views localized.
+R="$OUT/real"
+mkdir -p "$R"
+{
+  echo "| dataset | odd views | localized (5 deg / 5%) | median rot (deg) | median trans (%) |"
+  echo "|---------|-----------|------------------------|------------------|------------------|"
+} > "$R/table.md"
+if [ "$QUICK" = 0 ] && [ -d "$DATA" ]; then
+  for ds in "$DATA"/*/; do
+    ds=${ds%/}
+    name=$(basename "$ds")
+    [ -f "$ds/cams.txt" ] || continue
+    log "real: $name"
+    d="$R/$name"
+    rm -rf "$d"
+    mkdir -p "$d/train" "$d/test"
+    i=0
+    for img in $(ls "$ds/images" | sort); do
+      if [ $((i % 2)) = 0 ]; then
+        ln -s "$(realpath "$ds/images/$img")" "$d/train/$img"
+        if [ -f "$ds/masks/$img.png" ]; then
+          mkdir -p "$d/train/masks"
+          ln -s "$(realpath "$ds/masks/$img.png")" "$d/train/masks/$img.png"
+        fi
+      else
+        ln -s "$(realpath "$ds/images/$img")" "$d/test/$img"
+      fi
+      i=$((i + 1))
+    done
+    # The dataset's intrinsics (first camera) as an OpenCV calibration.
+    first=$(grep -v '^#' "$ds/cams.txt" | head -1)
+    img0="$ds/images/$(echo "$first" | awk '{ print $1 }')"
+    size=$(file -L "$img0" | grep -oE '[0-9]+ ?x ?[0-9]+' | tail -1 | tr -d ' ')
+    read -r fx fy cx cy <<<"$(echo "$first" | awk '{ print $2, $3, $4, $5 }')"
+    cat > "$d/camera.yaml" <<EOF
+%YAML:1.0
+---
+image_width: ${size%x*}
+image_height: ${size#*x}
+camera_matrix: !!opencv-matrix
+   rows: 3
+   cols: 3
+   dt: d
+   data: [ $fx, 0., $cx, 0., $fy, $cy, 0., 0., 1. ]
+distortion_coefficients: !!opencv-matrix
+   rows: 1
+   cols: 5
+   dt: d
+   data: [ 0., 0., 0., 0., 0. ]
+EOF
+    masks=()
+    [ -d "$d/train/masks" ] && masks=(--masks "$d/train/masks")
+    if ! "$SCM_BUILD" --images "$d/train" "${masks[@]}" --camera "$d/camera.yaml" \
+        --out "$d/model.scm" --force 2> "$d/build.log"; then
+      echo "| $name | - | build failed: $(tail -1 "$d/build.log") | - | - |" >> "$R/table.md"
+      continue
+    fi
+    builder_row "$name (even views)" "$d/build.log" "$d/model.scm"
+    "$DETECT" --model "$d/model.scm" --camera "$d/camera.yaml" --input "$d/test" \
+      --jsonl "$d/detections.jsonl" 2> "$d/detect.log"
+    "$EVAL" --truth "$ds/cams.txt" --train-truth "$ds/cams.txt" --model "$d/model.scm" \
+      --detections "$d/detections.jsonl" --per-frame "$d/per_frame.csv" > "$d/eval.md"
+    grep -m1 '^| all' "$d/eval.md" | awk -F'|' -v n="$name" '{ gsub(/ /, ""); printf "| %s | %s | %s (%s) | %s | %s |\n", n, $3, $5, $6, $7, $8 }' >> "$R/table.md"
+  done
+else
+  echo "| (skipped: --quick or no $DATA) | | | | |" >> "$R/table.md"
+fi
+
+# Plots (gnuplot).
+P="$OUT/plots"
+mkdir -p "$P"
+rate_dat() {  # scm-eval report -> "occlusion% success%"
+  awk -F'|' '/pose metrics/ { exit } /^\| [0-9]+%/ { o = $2; gsub(/[ %]/, "", o); s = $6; gsub(/[ %]/, "", s); print o, s }' "$1" | head -20
+}
+rate_dat "$S/eval.md" > "$P/rate_siftcloud.dat"
+rate_dat "$S/orb_eval.md" > "$P/rate_orb.dat"
+awk -F, 'NR > 1 && $6 == 1 { print $7 }' "$S/per_frame.csv" > "$P/rot_err.dat"
+awk -F, 'NR > 1 && $6 == 1 { print $10, 100 * $9, $7 }' "$S/per_frame.csv" > "$P/err_vs_distance.dat"
+plots=0
+if command -v gnuplot >/dev/null; then
+  gnuplot <<EOF && plots=1
+set terminal pngcairo size 800,500 noenhanced
+set output "$P/detection_vs_occlusion.png"
+set title "Correct detections against occlusion (synthetic)"
+set xlabel "occluded fraction of the silhouette (%)"; set ylabel "correct (%)"
+set yrange [0:105]; set grid
+plot "$P/rate_siftcloud.dat" with linespoints lw 2 title "siftcloud", \
+     "$P/rate_orb.dat" with linespoints lw 2 title "ORB baseline"
+set output "$P/rotation_error_histogram.png"
+set title "Rotation error of correct detections"
+set xlabel "rotation error (degrees)"; set ylabel "frames"; set autoscale y
+binwidth = 0.1; bin(x) = binwidth * floor(x / binwidth)
+set style fill solid 0.6
+plot "$P/rot_err.dat" using (bin(\$1)):(1.0) smooth freq with boxes title "siftcloud"
+set output "$P/error_vs_distance.png"
+set title "Pose error against camera distance"
+set xlabel "distance (mm)"; set ylabel "error"
+plot "$P/err_vs_distance.dat" using 1:2 with points pt 7 title "translation (% of distance)", \
+     "" using 1:3 with points pt 5 title "rotation (degrees)"
+EOF
+else
+  log "gnuplot not found: no plots (scripts/setup.sh installs gnuplot-nox)"
+fi
+
+elapsed=$(( $(date +%s) - started ))
+{
+  echo "# Evaluation report"
+  echo
+  echo "Generated by \`scripts/evaluate.sh$([ "$QUICK" = 1 ] && echo " --quick")\` on $(date -u '+%Y-%m-%d %H:%M UTC'),"
+  echo "$(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')), in ${elapsed} s."
+  echo
+  echo "## 1. Synthetic suite"
+  echo
+  echo "Model: ${VIEWS}-step turntable at 25 and 55 degrees (masks); $FRAMES test frames"
+  echo "(occlusion 0-80%, clutter, distractors) and $NEGATIVES object-free frames."
+  echo "siftcloud: $fps; ORB baseline: $orb_fps (wall clock, decoding included)."
+  echo
+  echo "### siftcloud"
+  echo
+  cat "$S/eval.md"
+  echo
+  echo "### ORB baseline (ORB + brute-force Hamming + solvePnPRansac)"
+  echo
+  cat "$S/orb_eval.md"
+  echo
+  if [ "$plots" = 1 ]; then
+    echo "![detection against occlusion](plots/detection_vs_occlusion.png)"
+    echo "![rotation error histogram](plots/rotation_error_histogram.png)"
+    echo "![error against distance](plots/error_vs_distance.png)"
+    echo
+  fi
+  echo "## 2. Real datasets (even views -> model, odd views localized)"
+  echo
+  cat "$R/table.md"
+  echo
+  echo "## 3. Builder quality"
+  echo
+  cat "$OUT/builder.md"
+  echo
+  echo "## 4. Ablations ($ABL_FRAMES frames at 0-80% occlusion + $ABL_NEG object-free)"
+  echo
+  cat "$A/table.md"
+  echo
+  echo "Not run: medoid versus mean descriptor (the builder has no mean-descriptor option)."
+} > "$REPORT"
+log "report: $REPORT (${elapsed} s)"
+
+if [ "$QUICK" = 0 ] && [ -f docs/RESULTS.md ] && grep -q '<!-- evaluate.sh begin -->' docs/RESULTS.md; then
+  # Replace the marked block of docs/RESULTS.md with the report (plots stay in OUT).
+  awk -v report="$REPORT" '
+    /<!-- evaluate.sh begin -->/ { print; while ((getline l < report) > 0) { sub(/^# /, "## ", l); if (l !~ /^!\[/) print l }; skip = 1; next }
+    /<!-- evaluate.sh end -->/ { skip = 0 }
+    !skip' docs/RESULTS.md > docs/RESULTS.md.tmp && mv docs/RESULTS.md.tmp docs/RESULTS.md
+  log "docs/RESULTS.md: evaluation block rewritten"
+fi
