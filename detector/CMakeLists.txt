@@ -8,6 +8,7 @@ add_library(scm_detector
   pose_refine.cc
   posit.cc
   sinks.cc
+  smoothing.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
                       PRIVATE Ceres::ceres opencv_videoio opencv_calib3d opencv_imgproc opencv_imgcodecs)
@@ -24,5 +25,7 @@ scm_add_test(scm_detector_pose_test SOURCES pose_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_pose_refine_test SOURCES pose_refine_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_guided_matching_test SOURCES guided_matching_test.cc
+             LIBS scm_detector)
+scm_add_test(scm_detector_smoothing_test SOURCES smoothing_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_sinks_test SOURCES sinks_test.cc LIBS scm_detector)

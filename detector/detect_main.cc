@@ -13,6 +13,7 @@
 #include "detector/detector.h"
 #include "detector/frame_source.h"
 #include "detector/sinks.h"
+#include "detector/smoothing.h"
 
 namespace {
 
@@ -117,6 +118,12 @@ int RunDetect(int argc, char** argv) {
                "Tracking for video and sequences: search near the previous "
                "frame's poses (features only there), full detection when "
                "an object is lost");
+  double smooth = 1.0;
+  app.add_option("--smooth", smooth,
+                 "With --track: exponential SE(3) smoothing of the reported "
+                 "poses, the weight of each new pose in (0, 1] (1 = none)")
+      ->check(CLI::Range(0.01, 1.0))
+      ->capture_default_str();
   bool no_guided = false;
   app.add_flag("--no-guided", no_guided,
                "No guided matching (matching near the points projected by a "
@@ -205,6 +212,9 @@ int RunDetect(int argc, char** argv) {
   std::vector<int> found(model_paths.size(), 0);
   bool warned_size = false;
   std::vector<scm::Detection> previous;  // --track: the last frame's.
+  std::unique_ptr<scm::PoseSmoother> smoother;
+  if (track && smooth < 1.0)
+    smoother = std::make_unique<scm::PoseSmoother>(smooth);
   scm::Frame frame;
   for (int n = 0; source->Next(&frame); ++n) {
     if (n % every != 0) continue;
@@ -245,10 +255,21 @@ int RunDetect(int argc, char** argv) {
         track ? detector->Track(frame.image, camera, previous)
               : detector->Detect(frame.image, camera);
     previous = report.detections;
+    std::vector<scm::Detection> shown = report.detections;
+    if (smoother) {
+      std::vector<bool> seen(model_paths.size(), false);
+      for (scm::Detection& d : shown) {
+        if (seen[d.model_index]) continue;  // First instance only.
+        seen[d.model_index] = true;
+        d.cam_from_object = smoother->Update(d.model_index, d.cam_from_object);
+      }
+      for (size_t k = 0; k < seen.size(); ++k)
+        if (!seen[k]) smoother->Reset(static_cast<int>(k));
+    }
     const double total_ms = std::chrono::duration<double, std::milli>(
                                 std::chrono::steady_clock::now() - t0)
                                 .count();
-    for (const scm::Detection& d : report.detections) {
+    for (const scm::Detection& d : shown) {
       line["detections"].push_back(DetectionJson(d, units[d.model_index]));
       ++found[d.model_index];
     }
@@ -257,12 +278,10 @@ int RunDetect(int argc, char** argv) {
     line["timing_ms"] = timing;
     line["num_features"] = report.num_features;
     out << line.dump() << "\n" << std::flush;
-    if (bop)
-      bop->Write(/*scene_id=*/0, frame.index, report.detections,
-                 total_ms / 1000.0);
+    if (bop) bop->Write(/*scene_id=*/0, frame.index, shown, total_ms / 1000.0);
     if (overlay) {
       try {
-        overlay->Write(frame.name, frame.image, camera, report.detections);
+        overlay->Write(frame.name, frame.image, camera, shown);
       } catch (const std::exception& e) {
         std::cerr << "scm-detect: error: " << e.what() << "\n";
         return 1;
