@@ -103,7 +103,7 @@ struct FrameEvaluation {
 };
 
 struct Evaluation {
-  std::vector<FrameEvaluation> frames;      // In truth order.
+  std::vector<FrameEvaluation> frames;  // In truth order.
   double diameter = 0;  // Of the ADD points (0 when none were given).
   bool has_add = false, has_cm_deg = false;
   std::map<double, BinStats> by_occlusion;  // Requested occlusion level.

@@ -26,10 +26,11 @@ int main(int argc, char** argv) {
     for (const scm::Detection& d : report.detections) {
       const Eigen::Matrix3d r = d.cam_from_object.RotationMatrix();
       const Eigen::Vector3d& t = d.cam_from_object.translation;
-      std::printf("%s: score %.3f, %d inliers, t = [%g %g %g], R row 0 = "
-                  "[%g %g %g]\n",
-                  d.model_name.c_str(), d.score, d.num_inliers, t.x(), t.y(),
-                  t.z(), r(0, 0), r(0, 1), r(0, 2));
+      std::printf(
+          "%s: score %.3f, %d inliers, t = [%g %g %g], R row 0 = "
+          "[%g %g %g]\n",
+          d.model_name.c_str(), d.score, d.num_inliers, t.x(), t.y(), t.z(),
+          r(0, 0), r(0, 1), r(0, 2));
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "detect_example: error: %s\n", e.what());
