@@ -23,6 +23,36 @@ struct Match {
   int view = 0;  // Row within the model's views.
 };
 
+// The verified pose of a model from matches (Match or GuidedMatch: a
+// keypoint and a row of the model's views).
+template <typename M>
+PoseReport SolvePose(const ObjectModel& model, const FeatureSet& features,
+                     const std::vector<M>& matches,
+                     const CameraIntrinsics& camera,
+                     const PoseOptions& options) {
+  std::vector<Eigen::Vector3d> points, views;
+  std::vector<Eigen::Vector2d> pixels;
+  for (const M& m : matches) {
+    const int view = m.view, keypoint = m.keypoint;
+    points.push_back(
+        model.points[model.views[view].point_index].cast<double>());
+    views.push_back(model.views[view].direction.cast<double>());
+    const Keypoint& kp = features.keypoints[keypoint];
+    pixels.emplace_back(kp.x, kp.y);
+  }
+  return EstimateVerifiedPose(points, pixels, views, camera, options);
+}
+
+// A verified pose's figures in a detection.
+void SetPose(const PoseReport& pose, Detection* det) {
+  det->cam_from_object = pose.cam_from_object;
+  det->num_inliers = pose.num_inliers;
+  det->mean_reproj_px = pose.mean_reproj_px;
+  det->score = pose.score;
+  det->rotation_std_deg = pose.rotation_std_deg;
+  det->translation_std_ratio = pose.translation_std_ratio;
+}
+
 }  // namespace
 
 void TrackingOptions::Check() const {
@@ -180,20 +210,11 @@ DetectionReport Detector::DetectImpl(
     near.radius_px = options_.tracking.radius_px;
     for (const Detection& prior : *priors) {
       const ObjectModel& model = models_.at(prior.model_index);
-      std::vector<Eigen::Vector3d> points, views;
-      std::vector<Eigen::Vector2d> pixels;
       const std::vector<GuidedMatch> matches =
           MatchGuidedByPose(model, row_offset_[prior.model_index], features, {},
                             prior.cam_from_object, camera, near);
-      for (const GuidedMatch& g : matches) {
-        points.push_back(
-            model.points[model.views[g.view].point_index].cast<double>());
-        views.push_back(model.views[g.view].direction.cast<double>());
-        const Keypoint& kp = features.keypoints[g.keypoint];
-        pixels.emplace_back(kp.x, kp.y);
-      }
       const PoseReport pose =
-          EstimateVerifiedPose(points, pixels, views, camera, options_.pose);
+          SolvePose(model, features, matches, camera, options_.pose);
       if (!pose.success) {
         report.detections.clear();
         break;
@@ -203,12 +224,7 @@ DetectionReport Detector::DetectImpl(
       det.model_name = model.name;
       det.num_matches = det.num_gated = static_cast<int>(matches.size());
       det.guided = det.tracked = true;
-      det.cam_from_object = pose.cam_from_object;
-      det.num_inliers = pose.num_inliers;
-      det.mean_reproj_px = pose.mean_reproj_px;
-      det.score = pose.score;
-      det.rotation_std_deg = pose.rotation_std_deg;
-      det.translation_std_ratio = pose.translation_std_ratio;
+      SetPose(pose, &det);
       report.detections.push_back(det);
     }
     report.timing_ms["track"] = Ms(t0);
@@ -287,16 +303,7 @@ DetectionReport Detector::DetectImpl(
 
       auto tp = Clock::now();
       auto solve = [&](const std::vector<Match>& use, const PoseOptions& po) {
-        std::vector<Eigen::Vector3d> points, views;
-        std::vector<Eigen::Vector2d> pixels;
-        for (const Match& m : use) {
-          points.push_back(
-              model.points[model.views[m.view].point_index].cast<double>());
-          views.push_back(model.views[m.view].direction.cast<double>());
-          const Keypoint& kp = features.keypoints[m.keypoint];
-          pixels.emplace_back(kp.x, kp.y);
-        }
-        return EstimateVerifiedPose(points, pixels, views, camera, po);
+        return SolvePose(model, features, use, camera, po);
       };
       PoseReport pose;
       std::vector<Match> used = gated;
@@ -356,12 +363,7 @@ DetectionReport Detector::DetectImpl(
       }
       if (!pose.success) break;
       det.tracked = priors != nullptr;
-      det.cam_from_object = pose.cam_from_object;
-      det.num_inliers = pose.num_inliers;
-      det.mean_reproj_px = pose.mean_reproj_px;
-      det.score = pose.score;
-      det.rotation_std_deg = pose.rotation_std_deg;
-      det.translation_std_ratio = pose.translation_std_ratio;
+      SetPose(pose, &det);
       report.detections.push_back(det);
       if (instance + 1 == options_.max_instances) break;
       // The next instance: drop the matches of keypoints inside this one's
