@@ -104,9 +104,10 @@ int RunDetect(int argc, char** argv) {
       ->capture_default_str();
   int first_octave = -99;
   app.add_option("--first-octave", first_octave,
-                 "Extract frame features from this SIFT octave instead of the "
-                 "model's (-1 upsampled, 0 native: faster, fewer fine "
-                 "features)")
+                 "Extract frame features from this SIFT octave (-1 upsampled, "
+                 "0 native: faster, fewer fine features). Default: the "
+                 "model's, one octave later per doubling for frames at least "
+                 "1.5x wider than its training photos")
       ->check(CLI::Range(-1, 4));
   app.add_option("--max-features", options.max_num_features,
                  "Keep at most N frame features, strongest first (0 = the "
