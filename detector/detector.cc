@@ -310,6 +310,22 @@ DetectionReport Detector::DetectImpl(
       if (det.num_gated >= options_.pose.min_inliers)
         pose = solve(gated, options_.pose);
       pose_ms += Ms(tp);
+      // Matching near the points a pose projects, then the full
+      // verification on those matches.
+      auto solve_guided = [&](const Rigid3d& near_pose,
+                              const GuidedMatchingOptions& guided_options) {
+        used.clear();
+        for (const GuidedMatch& g :
+             MatchGuidedByPose(model, row_offset_[k], features, nn, near_pose,
+                               camera, guided_options)) {
+          used.push_back({g.keypoint, g.view});
+        }
+        if (static_cast<int>(used.size()) >= options_.pose.min_inliers) {
+          pose = solve(used, options_.pose);
+          det.guided = true;
+          det.num_matches = det.num_gated = static_cast<int>(used.size());
+        }
+      };
       // Tracking: matching near the previous pose's projections.
       const Detection* prior = nullptr;
       if (priors && instance == 0) {
@@ -320,17 +336,7 @@ DetectionReport Detector::DetectImpl(
         auto tq = Clock::now();
         GuidedMatchingOptions near = options_.guided;
         near.radius_px = options_.tracking.radius_px;
-        used.clear();
-        for (const GuidedMatch& g :
-             MatchGuidedByPose(model, row_offset_[k], features, nn,
-                               prior->cam_from_object, camera, near)) {
-          used.push_back({g.keypoint, g.view});
-        }
-        if (static_cast<int>(used.size()) >= options_.pose.min_inliers) {
-          pose = solve(used, options_.pose);
-          det.guided = true;
-          det.num_matches = det.num_gated = static_cast<int>(used.size());
-        }
+        solve_guided(prior->cam_from_object, near);
         guided_ms += Ms(tq);
       }
       if (!pose.success && options_.guided.enabled) {
@@ -346,19 +352,7 @@ DetectionReport Detector::DetectImpl(
         const PoseReport seed = static_cast<int>(gated.size()) >= 4
                                     ? solve(gated, seed_options)
                                     : PoseReport();
-        if (seed.success) {
-          used.clear();
-          for (const GuidedMatch& g : MatchGuidedByPose(
-                   model, row_offset_[k], features, nn, seed.cam_from_object,
-                   camera, options_.guided)) {
-            used.push_back({g.keypoint, g.view});
-          }
-          if (static_cast<int>(used.size()) >= options_.pose.min_inliers) {
-            pose = solve(used, options_.pose);
-            det.guided = true;
-            det.num_matches = det.num_gated = static_cast<int>(used.size());
-          }
-        }
+        if (seed.success) solve_guided(seed.cam_from_object, options_.guided);
         guided_ms += Ms(tq);
       }
       if (!pose.success) break;
