@@ -1,6 +1,7 @@
 #include "detector/guided_matching.h"
 
 #include <random>
+#include <utility>
 
 #include <gtest/gtest.h>
 
@@ -72,6 +73,16 @@ Scenario Make() {
   return s;
 }
 
+// Matches that pair a point with its own projection's keypoint, and others.
+std::pair<int, int> CountRightAndWrong(const Scenario& s,
+                                       const std::vector<GuidedMatch>& m) {
+  int right = 0, wrong = 0;
+  for (const GuidedMatch& g : m) {
+    (s.keypoint_of_view[g.view] == g.keypoint ? right : wrong)++;
+  }
+  return {right, wrong};
+}
+
 TEST(MatchGuidedByPose, RecoversTheMatchesNearASeedPose) {
   const Scenario s = Make();
   // A seed pose a little off (about 2 px at the object).
@@ -80,10 +91,7 @@ TEST(MatchGuidedByPose, RecoversTheMatchesNearASeedPose) {
   const std::vector<GuidedMatch> m =
       MatchGuidedByPose(s.model, 0, s.features, s.nearest, seed, kCamera,
                         GuidedMatchingOptions());
-  int right = 0, wrong = 0;
-  for (const GuidedMatch& g : m) {
-    (s.keypoint_of_view[g.view] == g.keypoint ? right : wrong)++;
-  }
+  const auto [right, wrong] = CountRightAndWrong(s, m);
   // Points facing away from the camera (view vectors are exact here, so
   // all face it) are all projected.
   EXPECT_GE(right, 140) << "of 150";
@@ -99,10 +107,7 @@ TEST(MatchGuidedByPose, AWrongSeedFindsAlmostNothing) {
                         GuidedMatchingOptions());
   // Only points near the rotation axis stay within the radius; what is
   // found is still right (descriptors must agree too).
-  int right = 0, wrong = 0;
-  for (const GuidedMatch& g : m) {
-    (s.keypoint_of_view[g.view] == g.keypoint ? right : wrong)++;
-  }
+  const auto [right, wrong] = CountRightAndWrong(s, m);
   EXPECT_LE(right, 20);
   EXPECT_EQ(wrong, 0);
 }
