@@ -23,6 +23,13 @@ option(SCM_WERROR "Treat compiler warnings as errors (on in CI)" OFF)
 # installed package must use them too (they are exported with scm_common).
 option(SCM_NATIVE "Optimise for the building machine's CPU (-march=native)" OFF)
 option(SCM_BUILD_TESTS "Build the unit and end-to-end tests" ON)
+# Memory and undefined-behaviour checking (docs/RELIABILITY.md). The slow
+# end-to-end tests are left out of such a build; scripts/sanitize.sh builds
+# and runs the rest.
+option(SCM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# libFuzzer targets for the file readers (fuzz/); needs clang, implies
+# SCM_SANITIZE. scripts/fuzz.sh builds and runs them.
+option(SCM_FUZZ "Build the libFuzzer targets (clang only)" OFF)
 
 add_compile_options(-Wall -Wextra)
 if(SCM_NATIVE)
@@ -30,6 +37,20 @@ if(SCM_NATIVE)
 endif()
 if(SCM_WERROR)
   add_compile_options(-Werror)
+endif()
+if(SCM_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "SCM_FUZZ needs clang (CXX=clang++)")
+  endif()
+  set(SCM_SANITIZE ON)
+  # Coverage for libFuzzer in every library; the fuzz targets link the
+  # fuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(SCM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -53,7 +74,12 @@ function(scm_add_test name)
   if(NOT SCM_BUILD_TESTS)
     return()
   endif()
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "SLOW" "" "SOURCES;LIBS" ${ARGN})
+  # Slow end-to-end tests are not part of a sanitizer build (its time is
+  # spent on the unit tests and the fuzzers).
+  if(ARG_SLOW AND SCM_SANITIZE)
+    return()
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} scm_test_main GTest::gmock)
   add_test(NAME ${name} COMMAND ${name}
@@ -65,6 +91,7 @@ add_subdirectory(builder)
 add_subdirectory(detector)
 add_subdirectory(eval)
 add_subdirectory(tests)
+add_subdirectory(fuzz)
 
 # Installation: the tools, and the detector's C++ API as a CMake package
 # (find_package(siftcloud); examples/detect_api builds against it).

@@ -30,11 +30,11 @@ scm_add_test(scm_builder_colmap_database_test SOURCES colmap_database_test.cc
              LIBS scm_builder scm_synth)
 scm_add_test(scm_builder_colmap_runner_test SOURCES colmap_runner_test.cc
              LIBS scm_builder)
-scm_add_test(scm_builder_sfm_test SOURCES sfm_test.cc LIBS scm_builder scm_synth)
-scm_add_test(scm_builder_build_test SOURCES build_test.cc LIBS scm_builder scm_eval scm_synth)
+scm_add_test(scm_builder_sfm_test SLOW SOURCES sfm_test.cc LIBS scm_builder scm_synth)
+scm_add_test(scm_builder_build_test SLOW SOURCES build_test.cc LIBS scm_builder scm_eval scm_synth)
 scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_object_frame_test SOURCES object_frame_test.cc LIBS scm_builder)
-scm_add_test(scm_builder_build_real_data_test SOURCES build_real_data_test.cc
+scm_add_test(scm_builder_build_real_data_test SLOW SOURCES build_real_data_test.cc
              LIBS scm_builder)
 scm_add_test(scm_builder_static_background_test SOURCES static_background_test.cc
              LIBS scm_builder scm_synth opencv_imgproc)

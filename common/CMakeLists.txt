@@ -8,6 +8,7 @@ add_library(scm_common
   model.cc
   nearest_neighbors.cc
   rigid3.cc
+  text_tree.cc
 )
 target_include_directories(scm_common PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
@@ -29,6 +30,7 @@ target_link_libraries(scm-info PRIVATE scm_common CLI11::CLI11)
 
 scm_add_test(scm_common_camera_test SOURCES camera_test.cc
              LIBS scm_common opencv_calib3d)
+scm_add_test(scm_common_text_tree_test SOURCES text_tree_test.cc LIBS scm_common)
 scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)
 scm_add_test(scm_common_features_test SOURCES features_test.cc
              LIBS scm_common scm_synth)

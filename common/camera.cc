@@ -1,6 +1,9 @@
 #include "common/camera.h"
 
+#include <charconv>
 #include <cmath>
+#include <filesystem>
+#include <sstream>
 #include <stdexcept>
 
 #include <Eigen/Geometry>
@@ -8,6 +11,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/file_util.h"
+#include "common/text_tree.h"
 
 namespace scm {
 namespace {
@@ -126,64 +130,151 @@ CameraIntrinsics CameraIntrinsics::Pinhole(int width, int height,
   return c;
 }
 
+namespace {
+
+// Calibration files are a few hundred bytes; anything this large is not one.
+constexpr size_t kMaxCalibrationBytes = 1 << 20;
+
+// A number in a calibration file ("6.0e+02", "0.", "-3"), whole.
+bool ParseNumber(const std::string& text, double* value) {
+  const char* begin = text.data();
+  const char* end = text.data() + text.size();
+  if (begin != end && *begin == '+') ++begin;
+  const auto [ptr, ec] = std::from_chars(begin, end, *value);
+  return ec == std::errc() && ptr == end && begin != end;
+}
+
+int ParseInt(const TextNode* node, const std::string& key,
+             const std::string& name) {
+  double v = 0;
+  if (!node || node->kind != TextNode::Kind::kScalar ||
+      !ParseNumber(node->scalar, &v) || v != std::floor(v) ||
+      std::abs(v) > 1e9) {
+    throw std::runtime_error(name + ": '" + key + "' must be an integer");
+  }
+  return static_cast<int>(v);
+}
+
+// An "opencv-matrix" entry (rows, cols, dt, data; dt optional, as in the
+// ROS camera_info files that share the layout), checked against
+// `max_elements` before anything is stored. Row-major values.
+std::vector<double> ReadMatrix(const TextNode& node, int max_elements,
+                               const std::string& key, const std::string& name,
+                               int* rows, int* cols) {
+  auto fail = [&](const std::string& what) {
+    throw std::runtime_error(name + ": '" + key + "' " + what);
+  };
+  if (node.kind != TextNode::Kind::kMap)
+    fail("must be an opencv-matrix (rows, cols, dt, data)");
+  *rows = ParseInt(node.Find("rows"), key + "' rows", name);
+  *cols = ParseInt(node.Find("cols"), key + "' cols", name);
+  if (*rows < 1 || *cols < 1 || *rows > max_elements || *cols > max_elements ||
+      *rows * *cols > max_elements) {
+    fail("has an implausible size " + std::to_string(*rows) + "x" +
+         std::to_string(*cols));
+  }
+  if (const TextNode* dt = node.Find("dt")) {
+    if (dt->kind != TextNode::Kind::kScalar ||
+        (dt->scalar != "d" && dt->scalar != "f" && dt->scalar != "i")) {
+      fail("has an element type other than d, f or i");
+    }
+  }
+  const TextNode* data = node.Find("data");
+  if (!data) fail("has no data");
+  std::vector<std::string> items;
+  if (data->kind == TextNode::Kind::kSeq) {
+    for (const TextNode& v : data->seq) {
+      if (v.kind != TextNode::Kind::kScalar) fail("has a non-numeric value");
+      items.push_back(v.scalar);
+    }
+  } else if (data->kind == TextNode::Kind::kScalar) {
+    // XML: whitespace-separated values in one text.
+    std::istringstream in(data->scalar);
+    std::string item;
+    while (in >> item && static_cast<int>(items.size()) <= max_elements)
+      items.push_back(item);
+  } else {
+    fail("data must be a list of numbers");
+  }
+  if (static_cast<int>(items.size()) != *rows * *cols) {
+    fail("has " + std::to_string(items.size()) + " data values for " +
+         std::to_string(*rows) + "x" + std::to_string(*cols));
+  }
+  std::vector<double> values(items.size());
+  for (size_t i = 0; i < items.size(); ++i) {
+    if (!ParseNumber(items[i], &values[i])) {
+      fail("has a value that is not a number: '" + items[i].substr(0, 40) +
+           "'");
+    }
+  }
+  return values;
+}
+
+}  // namespace
+
 CameraIntrinsics ReadCalibration(const std::string& path) {
   if (!FileExists(path)) {
     throw std::runtime_error(path + ": calibration file not found");
   }
-  cv::FileStorage fs;
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(path, ec);
+  if (!ec && bytes > kMaxCalibrationBytes) {
+    throw std::runtime_error(path + ": " + std::to_string(bytes) +
+                             " bytes is too large for a calibration file");
+  }
+  return ParseCalibration(ReadFileBytes(path), path);
+}
+
+CameraIntrinsics ParseCalibration(const std::string& contents,
+                                  const std::string& path) {
+  if (contents.size() > kMaxCalibrationBytes) {
+    throw std::runtime_error(path + ": too large for a calibration file");
+  }
+  if (contents.find('\0') != std::string::npos) {
+    throw std::runtime_error(path + ": binary data in a calibration file");
+  }
+  TextNode root;
   try {
-    if (!fs.open(path, cv::FileStorage::READ)) {
-      throw std::runtime_error(path +
-                               ": not an OpenCV FileStorage file (YAML, XML "
-                               "or JSON) that OpenCV can parse");
-    }
-  } catch (const cv::Exception& e) {
+    root = ParseTextTree(contents);
+  } catch (const std::runtime_error& e) {
     throw std::runtime_error(path +
-                             ": cannot parse calibration file: " + e.msg);
+                             ": cannot parse calibration file: " + e.what());
   }
   CameraIntrinsics c;
-  cv::Mat k, dist;
-  try {
-    if (fs["camera_matrix"].empty()) {
-      throw std::runtime_error(path + ": missing 'camera_matrix'");
-    }
-    if (fs["image_width"].empty() || fs["image_height"].empty()) {
-      throw std::runtime_error(path +
-                               ": missing 'image_width' or 'image_height'");
-    }
-    fs["camera_matrix"] >> k;
-    if (!fs["distortion_coefficients"].empty()) {
-      fs["distortion_coefficients"] >> dist;
-    }
-    fs["image_width"] >> c.width;
-    fs["image_height"] >> c.height;
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(path + ": malformed calibration entry: " + e.msg);
+  const TextNode* k_node = root.Find("camera_matrix");
+  if (!k_node) throw std::runtime_error(path + ": missing 'camera_matrix'");
+  if (!root.Find("image_width") || !root.Find("image_height")) {
+    throw std::runtime_error(path +
+                             ": missing 'image_width' or 'image_height'");
   }
-  if (k.rows != 3 || k.cols != 3) {
+  int rows = 0, cols = 0;
+  const std::vector<double> k =
+      ReadMatrix(*k_node, 9, "camera_matrix", path, &rows, &cols);
+  if (rows != 3 || cols != 3) {
     throw std::runtime_error(path + ": 'camera_matrix' must be 3x3");
   }
-  k.convertTo(k, CV_64F);
-  c.fx = k.at<double>(0, 0);
-  c.fy = k.at<double>(1, 1);
-  c.cx = k.at<double>(0, 2);
-  c.cy = k.at<double>(1, 2);
-  if (k.at<double>(0, 1) != 0.0) {
+  c.width = ParseInt(root.Find("image_width"), "image_width", path);
+  c.height = ParseInt(root.Find("image_height"), "image_height", path);
+  c.fx = k[0];
+  c.fy = k[4];
+  c.cx = k[2];
+  c.cy = k[5];
+  if (k[1] != 0.0) {
     throw std::runtime_error(path +
                              ": 'camera_matrix' has a non-zero skew, which "
                              "is not supported");
   }
-  if (!dist.empty()) {
-    const int n = static_cast<int>(dist.total());
-    if ((dist.rows != 1 && dist.cols != 1) ||
+  if (const TextNode* d_node = root.Find("distortion_coefficients")) {
+    const std::vector<double> d =
+        ReadMatrix(*d_node, 14, "distortion_coefficients", path, &rows, &cols);
+    const int n = static_cast<int>(d.size());
+    if ((rows != 1 && cols != 1) ||
         (n != 4 && n != 5 && n != 8 && n != 12 && n != 14)) {
       throw std::runtime_error(
           path +
           ": 'distortion_coefficients' must be a vector of 4, 5, 8, "
           "12 or 14 values");
     }
-    dist.convertTo(dist, CV_64F);
-    const double* d = dist.ptr<double>();
     for (int i = 0; i < n; ++i) {
       if (i < 5) {
         c.distortion[i] = d[i];

@@ -68,6 +68,11 @@ struct CameraIntrinsics {
 // must be zero), image_width, image_height. Throws std::runtime_error naming
 // the file and the problem.
 CameraIntrinsics ReadCalibration(const std::string& path);
+// The same for a file's contents (for tests and fuzzing); `path` is used in
+// error messages. Files over 1 MiB are rejected, and every matrix's size and
+// type is checked before OpenCV reads it.
+CameraIntrinsics ParseCalibration(const std::string& contents,
+                                  const std::string& path);
 
 // Writes a calibration file in the same format, atomically. The format
 // follows the extension (.yaml/.yml, .xml, .json). Throws std::runtime_error.

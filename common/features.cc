@@ -55,7 +55,9 @@ void FeatureOptions::Check() const {
   auto fail = [](const std::string& what) {
     throw std::invalid_argument("feature options: " + what);
   };
-  if (max_num_features < 0) fail("max_num_features must be >= 0");
+  if (max_num_features < 0 || max_num_features > kMaxFeaturesPerImage)
+    fail("max_num_features must be in [0, " +
+         std::to_string(kMaxFeaturesPerImage) + "]");
   if (num_octave_layers < 1 || num_octave_layers > 10)
     fail("num_octave_layers must be in [1, 10]");
   if (!(contrast_threshold >= 0) || !std::isfinite(contrast_threshold))
@@ -172,10 +174,10 @@ FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
   };
   std::sort(order.begin(), order.end(),
             [&](int a, int b) { return key(a) < key(b); });
-  if (options.max_num_features > 0 &&
-      order.size() > static_cast<size_t>(options.max_num_features)) {
-    order.resize(options.max_num_features);
-  }
+  const size_t keep = options.max_num_features > 0
+                          ? static_cast<size_t>(options.max_num_features)
+                          : static_cast<size_t>(kMaxFeaturesPerImage);
+  if (order.size() > keep) order.resize(keep);
 
   const double sx = static_cast<double>(crop.cols) / work.cols;
   const double sy = static_cast<double>(crop.rows) / work.rows;

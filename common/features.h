@@ -12,9 +12,14 @@ namespace scm {
 
 // Every parameter of the one SIFT extractor that the builder and the detector
 // share. A model records these so the detector reproduces them exactly.
+// The most keypoints kept from one image, whatever the options say
+// (docs/RELIABILITY.md): beyond it, descriptors and matching time grow
+// without helping a pose.
+inline constexpr int kMaxFeaturesPerImage = 100000;
+
 struct FeatureOptions {
   // Keep at most this many keypoints, strongest (by DoG response) first;
-  // 0 keeps all.
+  // 0 keeps all up to kMaxFeaturesPerImage.
   int max_num_features = 4000;
   // Scale-space layers per octave (Lowe's s).
   int num_octave_layers = 3;

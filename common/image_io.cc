@@ -3,7 +3,11 @@
 #include <sys/stat.h>
 #include <algorithm>
 #include <cctype>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <mutex>
 #include <stdexcept>
 
 #include <opencv2/imgcodecs.hpp>
@@ -23,6 +27,61 @@ std::string LowerExtension(const std::string& path) {
   return ext;
 }
 
+uint32_t BigEndian(const unsigned char* p, int bytes) {
+  uint32_t v = 0;
+  for (int i = 0; i < bytes; ++i) v = (v << 8) | p[i];
+  return v;
+}
+
+// The pixel size from a PNG or JPEG header, without decoding; false for
+// other formats or a header that cannot be read (the decoder then judges).
+bool PeekImageSize(const std::string& path, int64_t* width, int64_t* height) {
+  std::ifstream in(path, std::ios::binary);
+  unsigned char head[24];
+  if (!in.read(reinterpret_cast<char*>(head), 24)) return false;
+  static const unsigned char kPng[8] = {0x89, 'P',  'N',  'G',
+                                        '\r', '\n', 0x1a, '\n'};
+  if (std::memcmp(head, kPng, 8) == 0 &&
+      std::memcmp(head + 12, "IHDR", 4) == 0) {
+    *width = BigEndian(head + 16, 4);
+    *height = BigEndian(head + 20, 4);
+    return true;
+  }
+  if (head[0] != 0xFF || head[1] != 0xD8) return false;
+  // JPEG: walk the marker segments to the first start-of-frame.
+  in.seekg(2);
+  for (int segments = 0; segments < 1000; ++segments) {
+    unsigned char m[4];
+    if (!in.read(reinterpret_cast<char*>(m), 4) || m[0] != 0xFF) return false;
+    const int marker = m[1];
+    const uint32_t length = BigEndian(m + 2, 2);
+    if (length < 2) return false;
+    const bool sof = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 &&
+                     marker != 0xC8 && marker != 0xCC;
+    if (sof) {
+      unsigned char f[5];
+      if (!in.read(reinterpret_cast<char*>(f), 5)) return false;
+      *height = BigEndian(f + 1, 2);
+      *width = BigEndian(f + 3, 2);
+      return true;
+    }
+    if (marker == 0xDA) return false;  // Scan data before any frame header.
+    in.seekg(length - 2, std::ios::cur);
+  }
+  return false;
+}
+
+// OpenCV's own decoder limit, set once to the project's (unless the user
+// set OPENCV_IO_MAX_IMAGE_PIXELS), so formats not checked above are bounded
+// too.
+void LimitDecoderPixels() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    setenv("OPENCV_IO_MAX_IMAGE_PIXELS",
+           std::to_string(kMaxImagePixels).c_str(), /*overwrite=*/0);
+  });
+}
+
 cv::Mat ReadAnyDepth(const std::string& path) {
   struct stat st;
   if (::stat(path.c_str(), &st) != 0) {
@@ -34,6 +93,18 @@ cv::Mat ReadAnyDepth(const std::string& path) {
   if (st.st_size == 0) {
     throw std::runtime_error(path + ": image file is empty");
   }
+  int64_t width = 0, height = 0;
+  if (PeekImageSize(path, &width, &height) &&
+      (width * height > kMaxImagePixels || width == 0 || height == 0)) {
+    throw std::runtime_error(
+        path + ": " + std::to_string(width) + "x" + std::to_string(height) +
+        " pixels " +
+        (width * height > 0 ? "exceed the limit of " +
+                                  std::to_string(kMaxImagePixels / 1000000) +
+                                  " megapixels per image"
+                            : "is not a valid image size"));
+  }
+  LimitDecoderPixels();
   cv::Mat image;
   try {
     image = cv::imread(path, cv::IMREAD_UNCHANGED);
@@ -43,8 +114,9 @@ cv::Mat ReadAnyDepth(const std::string& path) {
   if (image.empty()) {
     throw std::runtime_error(
         path +
-        ": cannot decode image (corrupt, truncated or unsupported "
-        "format)");
+        ": cannot decode image (corrupt, truncated, unsupported format, or "
+        "more than " +
+        std::to_string(kMaxImagePixels / 1000000) + " megapixels)");
   }
   try {
     return To8Bit(image);

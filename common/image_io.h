@@ -1,11 +1,18 @@
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
 namespace scm {
+
+// The largest image the project decodes (width x height). Larger files are
+// refused with a message before decoding: PNG and JPEG from their headers,
+// other formats through OpenCV's decoder limit (OPENCV_IO_MAX_IMAGE_PIXELS,
+// which a user may set lower). docs/RELIABILITY.md lists every limit.
+inline constexpr int64_t kMaxImagePixels = 120'000'000;
 
 // True when the file name has an image extension OpenCV reads (png, jpg,
 // jpeg, tif, tiff, bmp, pgm, ppm, pnm, webp, exr; case-insensitive).

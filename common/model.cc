@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <map>
 #include <stdexcept>
 
@@ -158,6 +159,13 @@ std::string SerializeModel(const ObjectModel& model) {
   }
   out += table;
   Put<uint32_t>(&out, Crc32(out.data(), out.size()));
+  if (offset > kMaxModelBytes) {
+    throw std::runtime_error(
+        "model '" + model.name + "' would take " + std::to_string(offset) +
+        " bytes, more than the model size limit of " +
+        std::to_string(kMaxModelBytes >> 20) +
+        " MiB (fewer images or features per image make it smaller)");
+  }
   for (const auto& [tag, data] : sections) {
     out.resize((out.size() + 7) / 8 * 8, '\0');
     out += data;
@@ -174,6 +182,10 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
     throw ModelError(name + ": " + what);
   };
   if (!HostIsLittleEndian()) fail("model reader needs a little-endian host");
+  if (bytes.size() > kMaxModelBytes) {
+    fail("larger than the model size limit of " +
+         std::to_string(kMaxModelBytes >> 20) + " MiB");
+  }
   if (bytes.size() < kFixedHeader) {
     if (bytes.size() >= 4 && std::memcmp(bytes.data(), kMagic, 4) != 0) {
       fail("not a siftcloud model (wrong magic)");
@@ -338,6 +350,14 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
 ObjectModel ReadModel(const std::string& path) {
   if (!FileExists(path))
     throw std::runtime_error(path + ": model file not found");
+  std::error_code ec;
+  const uint64_t size = std::filesystem::file_size(path, ec);
+  if (ec) throw std::runtime_error(path + ": cannot read: " + ec.message());
+  if (size > kMaxModelBytes) {
+    throw std::runtime_error(path + ": " + std::to_string(size) +
+                             " bytes exceed the model size limit of " +
+                             std::to_string(kMaxModelBytes >> 20) + " MiB");
+  }
   return ParseModel(ReadFileBytes(path), path);
 }
 

@@ -17,6 +17,10 @@ namespace scm {
 // The version this code writes; the reader accepts 1..kModelFormatVersion.
 constexpr uint32_t kModelFormatVersion = 1;
 
+// The largest model file written or read (docs/RELIABILITY.md): about 8
+// million descriptor rows, far beyond any turntable object.
+inline constexpr uint64_t kMaxModelBytes = uint64_t{1} << 30;
+
 // How the model's descriptors were produced, so the detector can match them
 // in their own normalization.
 enum class DescriptorKind {

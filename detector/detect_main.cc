@@ -45,6 +45,21 @@ nlohmann::json DetectionJson(const scm::Detection& d,
           {"std_translation_ratio", d.translation_std_ratio}};
 }
 
+// The process's resident memory (VmRSS), in MiB; -1 where /proc is absent.
+double ResidentMegabytes() {
+  std::ifstream status("/proc/self/status");
+  std::string key;
+  while (status >> key) {
+    if (key == "VmRSS:") {
+      double kb = 0;
+      status >> kb;
+      return kb / 1024.0;
+    }
+    status.ignore(1 << 16, '\n');
+  }
+  return -1;
+}
+
 }  // namespace
 
 int RunDetect(int argc, char** argv) {
@@ -143,6 +158,9 @@ int RunDetect(int argc, char** argv) {
                  "(OpenCV, RANSAC inliers) or none")
       ->check(CLI::IsMember({"ceres", "lm", "none"}))
       ->capture_default_str();
+  bool log_memory = false;
+  app.add_flag("--log-memory", log_memory,
+               "Add the process's resident memory (rss_mb) to every line");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -227,6 +245,7 @@ int RunDetect(int argc, char** argv) {
       line["error"] = frame.error.empty() ? "empty frame" : frame.error;
       ++errors;
       previous.clear();
+      if (log_memory) line["rss_mb"] = ResidentMegabytes();
       out << line.dump() << "\n" << std::flush;
       continue;
     }
@@ -252,9 +271,19 @@ int RunDetect(int argc, char** argv) {
       if (cy >= 0) camera.cy = cy;
     }
     const auto t0 = std::chrono::steady_clock::now();
-    const scm::DetectionReport report =
-        track ? detector->Track(frame.image, camera, previous)
-              : detector->Detect(frame.image, camera);
+    scm::DetectionReport report;
+    try {
+      report = track ? detector->Track(frame.image, camera, previous)
+                     : detector->Detect(frame.image, camera);
+    } catch (const std::exception& e) {
+      // Never a crash on a frame: the frame is reported, the run goes on.
+      line["error"] = std::string("detection failed: ") + e.what();
+      ++errors;
+      previous.clear();
+      if (log_memory) line["rss_mb"] = ResidentMegabytes();
+      out << line.dump() << "\n" << std::flush;
+      continue;
+    }
     previous = report.detections;
     std::vector<scm::Detection> shown = report.detections;
     if (smoother) {
@@ -278,6 +307,7 @@ int RunDetect(int argc, char** argv) {
     timing["total"] = total_ms;
     line["timing_ms"] = timing;
     line["num_features"] = report.num_features;
+    if (log_memory) line["rss_mb"] = ResidentMegabytes();
     out << line.dump() << "\n" << std::flush;
     if (bop) bop->Write(/*scene_id=*/0, frame.index, shown, total_ms / 1000.0);
     if (overlay) {
@@ -293,7 +323,7 @@ int RunDetect(int argc, char** argv) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
           .count();
   std::cerr << "scm-detect: " << processed << " frames (" << errors
-            << " unreadable) in " << seconds << " s, "
+            << " unreadable or failed) in " << seconds << " s, "
             << (seconds > 0 ? processed / seconds : 0) << " fps;";
   for (size_t k = 0; k < model_paths.size(); ++k) {
     std::cerr << " " << detector->models()[k].name << ": " << found[k]

@@ -16,6 +16,8 @@ PACKAGES=(
   nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
+  # The sanitizer and fuzzing build (scripts/sanitize.sh, scripts/fuzz.sh).
+  clang libclang-rt-14-dev
 )
 
 missing=()

@@ -9,7 +9,7 @@ endif()
 add_subdirectory(synth)
 add_subdirectory(baseline)
 
-if(SCM_BUILD_TESTS)
+if(SCM_BUILD_TESTS AND NOT SCM_SANITIZE)
   add_test(NAME scm_cli_test
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli_test.sh $<TARGET_FILE:scm-build>
                    $<TARGET_FILE:scm-info> $<TARGET_FILE:scm-synth>
@@ -27,13 +27,13 @@ if(SCM_BUILD_TESTS)
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 endif()
 
-scm_add_test(scm_detect_e2e_test SOURCES e2e/detect_e2e_test.cc
+scm_add_test(scm_detect_e2e_test SLOW SOURCES e2e/detect_e2e_test.cc
              LIBS scm_builder scm_detector scm_eval scm_synth)
-scm_add_test(scm_dtu_localize_test SOURCES e2e/dtu_localize_test.cc
+scm_add_test(scm_dtu_localize_test SLOW SOURCES e2e/dtu_localize_test.cc
              LIBS scm_builder scm_detector scm_eval)
 
 # The README's main command, end to end (render, build, detect, score).
-if(SCM_BUILD_TESTS)
+if(SCM_BUILD_TESTS AND NOT SCM_SANITIZE)
   add_test(NAME scm_demo_test
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/demo_test.sh ${PROJECT_BINARY_DIR}
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

@@ -1,0 +1,161 @@
+#include "fuzz/seeds.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include "builder/colmap_database.h"
+#include "builder/colmap_runner.h"
+#include "common/camera.h"
+#include "common/file_util.h"
+#include "common/model.h"
+#include "fuzz/fuzz_inputs.h"
+
+namespace scm::fuzz {
+namespace {
+
+namespace fs = std::filesystem;
+
+ObjectModel SeedModel(int num_points) {
+  ObjectModel m;
+  m.name = "seed";
+  m.units = num_points > 0 ? "mm" : "unknown";
+  m.source = {{"images", 2}};
+  ModelCamera cam;
+  cam.name = "a.png";
+  cam.intrinsics = CameraIntrinsics::Pinhole(640, 480, 600);
+  cam.cam_from_object.translation = Eigen::Vector3d(0, 0, 5);
+  m.cameras.push_back(cam);
+  cam.name = "b.png";
+  cam.intrinsics.distortion = {-0.1, 0.01, 0, 0, 0};
+  m.cameras.push_back(cam);
+  m.descriptors.resize(2 * num_points, 128);
+  for (int i = 0; i < num_points; ++i) {
+    m.points.emplace_back(0.1f * i, -0.05f * i, 0.02f * i);
+    PointStats s;
+    s.track_length = 2 + i % 3;
+    s.reproj_error_px = 0.5f;
+    s.rgb = {static_cast<uint8_t>(i), 20, 30};
+    m.stats.push_back(s);
+    for (int r = 0; r < 2; ++r) {
+      ModelView v;
+      v.point_index = static_cast<uint32_t>(i);
+      v.camera_index = static_cast<uint32_t>(r);
+      v.direction = Eigen::Vector3f(0, r == 0 ? 0.6f : -0.6f, 0.8f);
+      m.views.push_back(v);
+      for (int k = 0; k < 128; ++k)
+        m.descriptors(2 * i + r, k) = static_cast<uint8_t>((i * 7 + k) % 200);
+    }
+  }
+  m.bbox_min = Eigen::Vector3f(-1, -1, -1);
+  m.bbox_max = Eigen::Vector3f(1, 1, 1);
+  return m;
+}
+
+void WriteBytes(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary);
+  out << bytes;
+  if (!out) throw std::runtime_error(path + ": cannot write seed");
+}
+
+}  // namespace
+
+int WriteSeedCorpus(const std::string& dir) {
+  int count = 0;
+  for (const char* t : kTargets) fs::create_directories(fs::path(dir) / t);
+  const std::string scratch = (fs::path(dir) / "scratch").string();
+  fs::create_directories(scratch);
+
+  for (int n : {0, 1, 5}) {
+    WriteBytes(dir + "/model/points_" + std::to_string(n) + ".scm",
+               SerializeModel(SeedModel(n)));
+    ++count;
+  }
+
+  CameraIntrinsics k = CameraIntrinsics::Pinhole(640, 480, 610);
+  for (const char* ext : {"yaml", "xml", "json"}) {
+    for (bool distorted : {false, true}) {
+      k.distortion =
+          distorted ? std::array<double, 5>{-0.2, 0.05, 0.001, -0.002, 0.01}
+                    : std::array<double, 5>{};
+      const std::string tmp = scratch + "/calib." + ext;
+      WriteCalibration(tmp, k);
+      WriteBytes(
+          dir + "/calibration/" + (distorted ? "distorted." : "plain.") + ext,
+          ReadFileBytes(tmp));
+      ++count;
+    }
+  }
+
+  // A text model converted by the pinned COLMAP into its binary format.
+  const std::string txt = scratch + "/txt", bin = scratch + "/bin";
+  fs::create_directories(txt);
+  fs::create_directories(bin);
+  std::ofstream(txt + "/cameras.txt")
+      << "1 PINHOLE 640 480 600 601 320.5 240.5\n"
+      << "2 SIMPLE_RADIAL 800 600 700 400 300 -0.05\n"
+      << "3 OPENCV 640 480 500 500 320 240 0.1 -0.01 0.001 0.002\n";
+  std::ofstream(txt + "/images.txt")
+      << "1 1 0 0 0 0.1 0.2 3 1 a.png\n"
+      << "10.5 20.5 7 30.5 40.5 -1\n"
+      << "2 0.7071067811865476 0 0.7071067811865476 0 -1 0 4 2 b.png\n"
+      << "50.5 60.5 7 70.5 80.5 8\n"
+      << "3 1 0 0 0 0 0 2 3 c.png\n"
+      << "15.5 25.5 8\n";
+  std::ofstream(txt + "/points3D.txt")
+      << "7 0.5 -0.25 2.0 10 20 30 0.75 1 0 2 0\n"
+      << "8 -0.5 0.25 1.5 40 50 60 0.5 2 1 3 0\n";
+  const ColmapRunner colmap;
+  colmap.Run(
+      "model_converter",
+      {"--input_path", txt, "--output_path", bin, "--output_type", "BIN"},
+      scratch + "/colmap.log");
+  WriteBytes(dir + "/colmap_model/three_images.bin",
+             PackColmapModel(ReadFileBytes(bin + "/cameras.bin"),
+                             ReadFileBytes(bin + "/images.bin"),
+                             ReadFileBytes(bin + "/points3D.bin")));
+  WriteBytes(dir + "/colmap_model/empty.bin",
+             PackColmapModel(std::string(8, '\0'), std::string(8, '\0'),
+                             std::string(8, '\0')));
+  count += 2;
+
+  // A database as the builder writes it: cameras, images, keypoints,
+  // descriptors and raw matches.
+  const std::string db_path = scratch + "/seed.db";
+  {
+    ColmapDatabase db(db_path);
+    db.BeginTransaction();
+    ColmapCameraRow cam;
+    cam.params = {600, 600, 320.5, 240.5};
+    cam.width = 640;
+    cam.height = 480;
+    const int64_t camera_id = db.AddCamera(cam);
+    std::vector<int64_t> ids;
+    for (int i = 0; i < 3; ++i) {
+      const int64_t id =
+          db.AddImage("img" + std::to_string(i) + ".png", camera_id);
+      ids.push_back(id);
+      std::vector<Keypoint> kps(4 + i);
+      DescriptorMatrix desc(static_cast<Eigen::Index>(kps.size()), 128);
+      for (size_t j = 0; j < kps.size(); ++j) {
+        kps[j].x = 10.0f * j;
+        kps[j].y = 5.0f * j + i;
+        kps[j].scale = 2.0f;
+        kps[j].orientation = 0.1f * j;
+        for (int c = 0; c < 128; ++c)
+          desc(static_cast<Eigen::Index>(j), c) =
+              static_cast<uint8_t>((j * 31 + c + i) % 256);
+      }
+      db.WriteKeypoints(id, kps);
+      db.WriteDescriptors(id, desc);
+    }
+    db.WriteMatches(ids[0], ids[1], {{0, 1}, {2, 3}, {3, 0}});
+    db.WriteMatches(ids[1], ids[2], {{1, 1}, {4, 2}});
+    db.Commit();
+  }
+  WriteBytes(dir + "/colmap_database/builder.db", ReadFileBytes(db_path));
+  ++count;
+  fs::remove_all(scratch);
+  return count;
+}
+
+}  // namespace scm::fuzz
