@@ -194,7 +194,6 @@ BuildReport RunBuild(const BuildOptions& options,
 
     SfmOptions sfm_options = options.sfm;
     sfm_options.workspace = report.workspace;
-    sfm_options.rerun_all = sfm_options.rerun_all || options.force;
     if (!options.camera_path.empty())
       sfm_options.camera = ReadCalibration(options.camera_path);
     SfmReport sfm = RunStructureFromMotion(set, sfm_options, say);

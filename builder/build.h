@@ -27,7 +27,9 @@ struct BuildOptions {
   std::string out;          // The .scm file.
   std::string name;         // Default: the images folder's name.
   std::string ply_path;     // Optional PLY export.
-  bool force = false;       // Overwrite an existing model.
+  bool force = false;       // Overwrite an existing model. Finished
+                            // stages are still reused (sfm.rerun_all
+                            // redoes them).
   int max_images = 5000;
   SfmOptions sfm;  // Its workspace, camera and features are set
                    // from the fields above.

@@ -45,9 +45,10 @@ int RunBuildTool(int argc, char** argv) {
                  "Object name (default: the name of the images folder, video "
                  "or workspace)");
   app.add_flag("--force", o.force,
-               "Overwrite an existing model file and redo every stage (a "
-               "re-run without it "
-               "reuses the workspace's finished stages)");
+               "Overwrite an existing model file (the workspace's finished "
+               "stages are still reused when their inputs are unchanged)");
+  app.add_flag("--redo", o.sfm.rerun_all,
+               "Redo every stage instead of reusing the workspace's");
   app.add_option("--ply", o.ply_path,
                  "Also export the points as PLY (colours, view vectors)");
   std::vector<std::string> known;

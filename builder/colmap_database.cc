@@ -232,6 +232,10 @@ void ColmapDatabase::WriteMatches(int64_t image_id1, int64_t image_id2,
   s.Step();
 }
 
+void ColmapDatabase::ClearMatches() {
+  Exec("DELETE FROM matches; DELETE FROM two_view_geometries;");
+}
+
 std::vector<ColmapCameraRow> ColmapDatabase::ReadCameras() const {
   Statement s(db_,
               "SELECT camera_id, model, width, height, params, "

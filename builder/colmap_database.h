@@ -81,6 +81,10 @@ class ColmapDatabase {
   void WriteMatches(int64_t image_id1, int64_t image_id2,
                     const FeatureMatches& matches);
 
+  // Empties the matches and two_view_geometries tables (before matching
+  // again).
+  void ClearMatches();
+
   std::vector<ColmapCameraRow> ReadCameras() const;
   std::vector<ColmapImageRow> ReadImages() const;
   // Keypoints back in the project's convention. Accepts COLMAP's 2-, 4- and

@@ -66,6 +66,11 @@ TEST(ColmapDatabase, RoundTrip) {
   const FeatureMatches m12 = db.ReadMatches(1, 2);
   EXPECT_EQ(m12[0], std::make_pair(2u, 0u));
   EXPECT_EQ(db.NumRows("images"), 2);
+  // Clearing the matches (before matching again) keeps everything else.
+  ColmapDatabase(path).ClearMatches();
+  EXPECT_EQ(db.NumRows("matches"), 0);
+  EXPECT_EQ(db.NumRows("two_view_geometries"), 0);
+  EXPECT_EQ(db.ReadKeypoints(1).size(), 3u);
   const std::pair<int64_t, int64_t> expected(3, 7);
   EXPECT_EQ(ColmapPairFromId(ColmapPairId(7, 3)), expected);
 }

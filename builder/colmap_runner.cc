@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <regex>
 #include <sstream>
@@ -40,13 +41,19 @@ std::string FindInPath(const std::string& name) {
   return "";
 }
 
-// The child's environment: ours plus headless Qt.
-std::vector<std::string> ChildEnvironment() {
+// The child's environment: ours plus headless Qt, and glog's own log
+// files in `glog_dir` (a folder removed after the run: everything they hold
+// also goes to stderr, so into the log file) instead of /tmp, where COLMAP
+// would leave two files behind on every run.
+std::vector<std::string> ChildEnvironment(const std::string& glog_dir) {
   std::vector<std::string> env;
   for (char** e = environ; *e; ++e) {
-    if (std::strncmp(*e, "QT_QPA_PLATFORM=", 16) != 0) env.emplace_back(*e);
+    if (std::strncmp(*e, "QT_QPA_PLATFORM=", 16) != 0 &&
+        std::strncmp(*e, "GLOG_log_dir=", 13) != 0)
+      env.emplace_back(*e);
   }
   env.emplace_back("QT_QPA_PLATFORM=offscreen");
+  env.emplace_back("GLOG_log_dir=" + glog_dir);
   return env;
 }
 
@@ -62,7 +69,19 @@ int SpawnAndWait(const std::vector<std::string>& argv, int log_fd) {
   std::vector<char*> args;
   for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
-  std::vector<std::string> env_strings = ChildEnvironment();
+  char glog_dir[] = "/tmp/scm_colmap_glog_XXXXXX";
+  if (!::mkdtemp(glog_dir)) {
+    throw std::runtime_error(std::string("cannot create a temporary folder: ") +
+                             std::strerror(errno));
+  }
+  struct RemoveOnExit {
+    std::string dir;
+    ~RemoveOnExit() {
+      std::error_code ec;
+      std::filesystem::remove_all(dir, ec);
+    }
+  } remove_glog_dir{glog_dir};
+  std::vector<std::string> env_strings = ChildEnvironment(glog_dir);
   std::vector<char*> env;
   for (auto& e : env_strings) env.push_back(e.data());
   env.push_back(nullptr);

@@ -326,6 +326,9 @@ SfmReport RunStructureFromMotion(
         " verified pairs");
   } else {
     manifest.Invalidate({"matching", "mapping"});
+    // A matching run that was interrupted (COLMAP killed, the disk full)
+    // leaves some pairs behind, and COLMAP refuses to import a pair twice.
+    ColmapDatabase(db_path).ClearMatches();
     const std::string threads = std::to_string(options.num_threads);
     if (options.matcher == SfmOptions::Matcher::kColmap) {
       WriteFileAtomic(pair_list, pair_text);

@@ -155,8 +155,16 @@ PoseUncertainty EstimatePoseUncertainty(
   const Eigen::Matrix<double, 6, 6> cov = sigma2 * jtj.inverse();
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> rot(
       cov.topLeftCorner<3, 3>());
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> trans(
-      cov.bottomRightCorner<3, 3>());
+  // The translation moves with the rotation perturbation too:
+  // t' = exp([w]x) t + dt ~ t - [t]x w + dt, so its covariance is A C A^T
+  // with A = [-[t]x, I] (not the dt block alone, which overstates it when
+  // rotation and translation trade off, as they do for a distant object).
+  const Eigen::Vector3d& t0 = cam_from_object.translation;
+  Eigen::Matrix<double, 3, 6> a;
+  a.leftCols<3>() << 0, t0.z(), -t0.y(), -t0.z(), 0, t0.x(), t0.y(), -t0.x(), 0;
+  a.rightCols<3>().setIdentity();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> trans(a * cov *
+                                                             a.transpose());
   u.rotation_deg =
       std::sqrt(std::max(0.0, rot.eigenvalues()[2])) * 180.0 / M_PI;
   u.translation = std::sqrt(std::max(0.0, trans.eigenvalues()[2]));

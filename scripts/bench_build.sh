@@ -28,7 +28,7 @@ run_case() {
   t0=$(now)
   ours_log="$out/scm-build.log"
   "$BUILD/builder/scm-build" --images "$images" --out "$out/model.scm" \
-    --workspace "$out/ws" --force "$@" 2> "$ours_log" || { cat "$ours_log" >&2; return 1; }
+    --workspace "$out/ws" --force --redo "$@" 2> "$ours_log" || { cat "$ours_log" >&2; return 1; }
   t1=$(now)
   ours_s=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.1f", b - a }')
   local ours_reg ours_pts ours_pct

@@ -19,4 +19,5 @@ san_configure() {
 # Sanitizer reports end the process with a non-zero status; leak checking
 # is on (LeakSanitizer comes with AddressSanitizer).
 export ASAN_OPTIONS="${ASAN_OPTIONS:-abort_on_error=0:detect_leaks=1:strict_string_checks=1:check_initialization_order=1}"
+export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$PWD/scripts/lsan.supp}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"

@@ -32,9 +32,27 @@ scm_add_test(scm_detect_e2e_test SLOW SOURCES e2e/detect_e2e_test.cc
 scm_add_test(scm_dtu_localize_test SLOW SOURCES e2e/dtu_localize_test.cc
              LIBS scm_builder scm_detector scm_eval)
 
+# Reliability (docs/RELIABILITY.md): builder faults, and a short detector
+# soak (scripts/soak_detect.sh runs the full 2,000 frames).
+if(SCM_BUILD_TESTS AND NOT SCM_SANITIZE)
+  add_test(NAME scm_builder_faults_test
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/builder_faults_test.sh
+                   ${PROJECT_BINARY_DIR}
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  add_test(NAME scm_soak_test
+           COMMAND env SCM_SKIP_SETUP=1 SCM_BUILD_DIR=${PROJECT_BINARY_DIR}
+                   bash ${PROJECT_SOURCE_DIR}/scripts/soak_detect.sh 300 1
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endif()
+
 # The README's main command, end to end (render, build, detect, score).
 if(SCM_BUILD_TESTS AND NOT SCM_SANITIZE)
   add_test(NAME scm_demo_test
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/demo_test.sh ${PROJECT_BINARY_DIR}
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 endif()
+
+# The detector soak's input generator (scripts/soak_detect.sh).
+add_executable(scm-soak-frames soak/soak_frames.cc)
+target_link_libraries(scm-soak-frames PRIVATE scm_common opencv_imgcodecs
+                      opencv_imgproc opencv_videoio)
