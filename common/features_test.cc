@@ -47,6 +47,12 @@ TEST(FeatureOptions, JsonRejectsBadInput) {
   EXPECT_THROW(FeatureOptionsFromJson(out_of_range), std::invalid_argument);
   EXPECT_THROW(FeatureOptionsFromJson(nlohmann::json::array()),
                std::invalid_argument);
+  // Resource limit: no more than kMaxFeaturesPerImage per image.
+  FeatureOptions too_many;
+  too_many.max_num_features = kMaxFeaturesPerImage + 1;
+  EXPECT_THROW(too_many.Check(), std::invalid_argument);
+  too_many.max_num_features = kMaxFeaturesPerImage;
+  EXPECT_NO_THROW(too_many.Check());
 }
 
 TEST(ExtractFeatures, Nominal) {

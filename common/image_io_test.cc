@@ -79,6 +79,39 @@ TEST(ImageIo, ClearErrors) {
       .write(reinterpret_cast<const char*>(png.data()), png.size() / 3);
   expect_error(dir.File("cut.png"), "cannot decode");
   expect_error(dir.path().string(), "not a regular file");
+
+  // Resource limit: a PNG and a JPEG whose headers claim more pixels than
+  // kMaxImagePixels are refused before decoding; a zero-width one too.
+  auto with_size = [&](const std::string& ext, int w, int h) {
+    std::vector<uchar> bytes;
+    cv::imencode(ext, Gradient(CV_8UC3), bytes);
+    auto put16 = [&](size_t at, int v) {
+      bytes[at] = static_cast<uchar>(v >> 8);
+      bytes[at + 1] = static_cast<uchar>(v);
+    };
+    if (ext == ".png") {
+      for (int k = 0; k < 4; ++k) {
+        bytes[16 + k] = static_cast<uchar>(w >> (24 - 8 * k));
+        bytes[20 + k] = static_cast<uchar>(h >> (24 - 8 * k));
+      }
+    } else {
+      for (size_t i = 2; i + 8 < bytes.size(); ++i) {
+        if (bytes[i] == 0xFF && bytes[i + 1] == 0xC0) {  // baseline SOF
+          put16(i + 5, h);
+          put16(i + 7, w);
+          break;
+        }
+      }
+    }
+    const std::string path = dir.File("sized_" + std::to_string(w) + ext);
+    std::ofstream(path, std::ios::binary)
+        .write(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+    return path;
+  };
+  expect_error(with_size(".png", 20000, 20000), "exceed the limit of 120");
+  expect_error(with_size(".jpg", 60000, 60000), "exceed the limit of 120");
+  expect_error(with_size(".png", 0, 48), "not a valid image size");
+  EXPECT_EQ(ReadImageGray(with_size(".png", 64, 48)).cols, 64);
 }
 
 TEST(ImageIo, Extensions) {

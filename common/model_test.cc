@@ -1,5 +1,7 @@
 #include "common/model.h"
 
+#include <filesystem>
+#include <fstream>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -159,6 +161,18 @@ TEST(Model, ReadErrorsNameTheFile) {
     FAIL();
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("none.scm"), std::string::npos);
+  }
+  // Resource limit: a file over kMaxModelBytes is refused before reading
+  // (a sparse file: no disk space used).
+  const std::string huge = dir.File("huge.scm");
+  std::ofstream(huge).close();
+  std::filesystem::resize_file(huge, kMaxModelBytes + 1);
+  try {
+    ReadModel(huge);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("model size limit"), std::string::npos)
+        << e.what();
   }
   ObjectModel bad = SampleModel();
   bad.views[0].camera_index = 99;

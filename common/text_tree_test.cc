@@ -17,12 +17,19 @@ TEST(TextTree, ReadsWhatOpenCvWrites) {
   for (const char* ext : {".yaml", ".xml", ".json"}) {
     SCOPED_TRACE(ext);
     cv::FileStorage fs(ext, cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
-    fs << "title" << "a \"quoted\" <text> & more";
+    fs << "title"
+       << "a \"quoted\" <text> & more";
     fs << "count" << 25;
     fs << "ratio" << 0.125;
     fs << "matrix" << cv::Mat(cv::Matx23d(1, 2.5, -3e-7, 4, 5, 6));
-    fs << "list" << "[" << 1 << 2 << 3 << "]";
-    fs << "nested" << "{" << "inner" << "{" << "x" << 7 << "}" << "}";
+    fs << "list"
+       << "[" << 1 << 2 << 3 << "]";
+    fs << "nested"
+       << "{"
+       << "inner"
+       << "{"
+       << "x" << 7 << "}"
+       << "}";
     const std::string text = fs.releaseAndGetString();
     const TextNode root = ParseTextTree(text);
     ASSERT_EQ(root.kind, TextNode::Kind::kMap);

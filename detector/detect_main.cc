@@ -319,6 +319,9 @@ int RunDetect(int argc, char** argv) {
       }
     }
   }
+  if (!source->EndNote().empty()) {
+    std::cerr << "scm-detect: warning: " << source->EndNote() << "\n";
+  }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
           .count();

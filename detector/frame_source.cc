@@ -1,8 +1,10 @@
 #include "detector/frame_source.h"
 
 #include <cctype>
+#include <chrono>
 #include <filesystem>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include <opencv2/videoio.hpp>
@@ -43,20 +45,40 @@ class ImageListSource : public FrameSource {
 class VideoSource : public FrameSource {
  public:
   VideoSource(std::unique_ptr<cv::VideoCapture> capture,
-              std::string description)
-      : capture_(std::move(capture)), description_(std::move(description)) {}
+              std::string description, bool live)
+      : capture_(std::move(capture)),
+        description_(std::move(description)),
+        live_(live) {
+    if (!live_) {
+      const double n = capture_->get(cv::CAP_PROP_FRAME_COUNT);
+      if (n > 0 && n < 1e9) expected_frames_ = static_cast<int64_t>(n);
+    }
+  }
 
   bool Next(Frame* frame) override {
     if (ended_) return false;
     cv::Mat image;
     bool ok = false;
-    try {
-      ok = capture_->read(image);
-    } catch (const cv::Exception&) {
-      ok = false;
+    // A live camera may drop a frame; a file that fails to decode is over.
+    const int attempts = live_ ? kCameraRetries : 1;
+    for (int a = 0; a < attempts && !ok; ++a) {
+      if (a > 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      try {
+        ok = capture_->read(image) && !image.empty();
+      } catch (const cv::Exception&) {
+        ok = false;
+      }
     }
-    if (!ok || image.empty()) {
+    if (!ok) {
       ended_ = true;
+      if (live_) {
+        end_note_ = description_ + ": no frame for about a second after " +
+                    std::to_string(index_) + " frames; stream closed";
+      } else if (expected_frames_ > 0 && index_ < expected_frames_ - 1) {
+        end_note_ = description_ + ": ended after " + std::to_string(index_) +
+                    " of the " + std::to_string(expected_frames_) +
+                    " frames its header announces (file cut or corrupt)";
+      }
       return false;
     }
     frame->index = index_++;
@@ -72,12 +94,17 @@ class VideoSource : public FrameSource {
   }
 
   std::string Describe() const override { return description_; }
+  std::string EndNote() const override { return end_note_; }
 
  private:
+  static constexpr int kCameraRetries = 50;
   std::unique_ptr<cv::VideoCapture> capture_;
   std::string description_;
+  bool live_ = false;
+  int64_t expected_frames_ = 0;
   int index_ = 0;
   bool ended_ = false;
+  std::string end_note_;
 };
 
 bool IsCameraIndex(const std::string& s) {
@@ -119,7 +146,8 @@ std::unique_ptr<FrameSource> OpenFrameSource(const std::string& input) {
                                ": neither an image nor a video OpenCV can "
                                "open");
     }
-    return std::make_unique<VideoSource>(std::move(capture), "video " + input);
+    return std::make_unique<VideoSource>(std::move(capture), "video " + input,
+                                         /*live=*/false);
   }
   if (IsCameraIndex(input)) {
     auto capture = std::make_unique<cv::VideoCapture>();
@@ -132,7 +160,8 @@ std::unique_ptr<FrameSource> OpenFrameSource(const std::string& input) {
     if (!opened) {
       throw std::runtime_error("camera " + input + ": cannot be opened");
     }
-    return std::make_unique<VideoSource>(std::move(capture), "camera " + input);
+    return std::make_unique<VideoSource>(std::move(capture), "camera " + input,
+                                         /*live=*/true);
   }
   throw std::runtime_error(input + ": no such file or folder");
 }

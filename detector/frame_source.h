@@ -22,10 +22,15 @@ class FrameSource {
  public:
   virtual ~FrameSource() = default;
   // Fills *frame with the next frame; false at the end of the stream (a
-  // video that ends or a camera that disconnects ends it cleanly).
+  // video that ends or a camera that disconnects ends it cleanly; a camera
+  // that drops frames is given a few retries, about a second, first).
   virtual bool Next(Frame* frame) = 0;
   // What the source is, for messages ("folder x/ (36 images)").
   virtual std::string Describe() const = 0;
+  // After the end: why the stream ended early, when it did (a video file
+  // cut before the frame count its header gives, a camera that stopped
+  // delivering); empty otherwise.
+  virtual std::string EndNote() const { return ""; }
 };
 
 // Opens `input`: an image file, a folder, a video file, or a camera index

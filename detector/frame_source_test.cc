@@ -64,6 +64,37 @@ TEST(FrameSource, SingleImageAndVideo) {
     ++n;
   }
   EXPECT_EQ(n, 5);
+  EXPECT_EQ(clip->EndNote(), "");
+}
+
+// A video cut mid-file (a copy that did not finish): the frames before the
+// cut, then a clean end that says what happened.
+TEST(FrameSource, VideoCutMidFile) {
+  test::TempDir dir;
+  const std::string video = dir.File("clip.avi");
+  {
+    cv::VideoWriter writer(video, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
+                           10, cv::Size(160, 120));
+    ASSERT_TRUE(writer.isOpened());
+    cv::Mat noise(120, 160, CV_8UC3);
+    for (int i = 0; i < 30; ++i) {
+      cv::randu(noise, 0, 255);
+      writer.write(noise);
+    }
+  }
+  std::ifstream in(video, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  std::ofstream(dir.File("cut.avi"), std::ios::binary)
+      << bytes.substr(0, bytes.size() / 2);
+  auto clip = OpenFrameSource(dir.File("cut.avi"));
+  Frame frame;
+  int n = 0;
+  while (clip->Next(&frame)) ++n;
+  EXPECT_GT(n, 5);
+  EXPECT_LT(n, 30);
+  EXPECT_NE(clip->EndNote().find("file cut or corrupt"), std::string::npos)
+      << clip->EndNote();
+  EXPECT_FALSE(clip->Next(&frame));
 }
 
 TEST(FrameSource, Errors) {

@@ -51,9 +51,15 @@ check=$(awk -v n="$N" '
     sub(/.*\//, "", name)
     if (name != order[lines]) out_of_order++
     is_error = ($0 ~ /"error":/)
-    bad = (kind[name] != "good" && kind[name] != "huge_8000x6000")
+    # Unreadable files must be error lines; unusual but valid images
+    # (16-bit, alpha, gray, huge) must be processed like any frame.
+    k = kind[name]
+    bad = (k == "random_bytes" || k == "truncated_png" || k == "empty_file" ||
+           k == "zero_width_png" || k == "text_as_jpeg")
     if (bad && !is_error) missed++
     if (!bad && is_error) { wrong++; if (!first_wrong) first_wrong = $0 }
+    if (!bad && k != "good" && !is_error) unusual_ok++
+    if (!bad && k != "good") unusual++
     if (kind[name] == "good" && $0 ~ /"model":/) found++
     if (kind[name] == "good") good++
     if (kind[name] == "huge_8000x6000" && !is_error) huge_ok++
@@ -64,15 +70,16 @@ check=$(awk -v n="$N" '
   }
   END {
     growth = rss100 > 0 ? 100 * (last - rss100) / rss100 : 999
-    printf "%d %d %d %d %d %d %d %.1f %.1f %.1f %.2f\n", lines, out_of_order,
-      missed, wrong, found, good, huge_ok, rss100, last, peak, growth
+    printf "%d %d %d %d %d %d %d %d %d %.1f %.1f %.1f %.2f\n", lines,
+      out_of_order, missed, wrong, found, good, huge_ok, unusual_ok, unusual,
+      rss100, last, peak, growth
     if (first_wrong) print first_wrong > "/dev/stderr"
   }' "$WORK/soak/manifest.txt" "$WORK/soak.jsonl")
-read -r lines disorder missed wrong found good huge_ok rss100 rsslast rsspeak growth <<<"$check"
+read -r lines disorder missed wrong found good huge_ok unusual_ok unusual rss100 rsslast rsspeak growth <<<"$check"
 [ "$lines" -eq "$N" ] || { echo "soak: FAIL: $lines JSON lines for $N frames"; fail=1; }
 [ "$disorder" -eq 0 ] || { echo "soak: FAIL: $disorder lines out of order"; fail=1; }
-[ "$missed" -eq 0 ] || { echo "soak: FAIL: $missed bad files not reported as errors"; fail=1; }
-[ "$wrong" -eq 0 ] || { echo "soak: FAIL: $wrong good frames reported as errors"; fail=1; }
+[ "$missed" -eq 0 ] || { echo "soak: FAIL: $missed unreadable files not reported as errors"; fail=1; }
+[ "$wrong" -eq 0 ] || { echo "soak: FAIL: $wrong readable frames reported as errors"; fail=1; }
 awk -v g="$growth" 'BEGIN { exit !(g < 5) }' ||
   { echo "soak: FAIL: resident memory grew ${growth}% from frame 100 to the end"; fail=1; }
 
@@ -86,19 +93,21 @@ set -e
 vlines=$(wc -l < "$WORK/video.jsonl")
 [ "$vrc" -eq 0 ] || { echo "soak: FAIL: scm-detect on the cut video exited $vrc"; fail=1; }
 [ "$vlines" -ge 1 ] || { echo "soak: FAIL: no frame read from the cut video"; fail=1; }
+vnote=$(grep -o "ended after .*" "$WORK/video.log" || true)
+[ -n "$vnote" ] || { echo "soak: FAIL: no warning that the video was cut"; fail=1; }
 
 echo
 echo "| check | result |"
 echo "|---|---|"
-echo "| frame files | $N ($HUGE of 8000x6000, $(grep -vc ' good$' "$WORK/soak/manifest.txt") not good) |"
+echo "| frame files | $N ($HUGE of 8000x6000, $(grep -vc ' good$' "$WORK/soak/manifest.txt") unusual or unreadable) |"
 echo "| scm-detect exit | $rc |"
 echo "| JSON lines | $lines (out of order: $disorder) |"
-echo "| bad files reported as errors | all but $missed |"
-echo "| good frames reported as errors | $wrong |"
+echo "| unreadable files reported as errors | all but $missed |"
+echo "| readable frames reported as errors | $wrong |"
+echo "| 16-bit, alpha, gray and huge frames processed | $unusual_ok of $unusual |"
 echo "| good frames with a detection | $found of $good |"
-echo "| huge frames processed | $huge_ok of $HUGE |"
 echo "| resident memory at frame 100 / end / peak | $rss100 / $rsslast / $rsspeak MiB |"
 echo "| growth from frame 100 to the end | $growth% (limit 5%) |"
-echo "| time | $seconds s ($(awk -v n="$N" -v s="$seconds" 'BEGIN { printf "%.1f", s > 0 ? n / s : 0 }') frames/s) |"
-echo "| cut video (60 frames, cut at 55% of its bytes) | exit $vrc, $vlines frames read |"
+echo "| time | $seconds s ($(awk -v n="$N" -v s="$seconds" 'BEGIN { printf "%.1f", (s > 0 ? n / s : 0) }') frames/s) |"
+echo "| cut video (60 frames, cut at 55% of its bytes) | exit $vrc, $vlines frames read, warning: $vnote |"
 exit $fail
