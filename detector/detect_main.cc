@@ -60,6 +60,19 @@ double ResidentMegabytes() {
   return -1;
 }
 
+// Writes one JSON line and flushes it; false (with a message) when the
+// output cannot take it (a full disk, a closed pipe), so that no result is
+// lost silently.
+bool Emit(std::ostream& out, const nlohmann::json& line,
+          const std::string& path) {
+  out << line.dump() << "\n" << std::flush;
+  if (out) return true;
+  std::cerr << "scm-detect: error: "
+            << (path.empty() ? std::string("standard output") : path)
+            << ": write failed (disk full or output closed); stopping\n";
+  return false;
+}
+
 }  // namespace
 
 int RunDetect(int argc, char** argv) {
@@ -246,7 +259,7 @@ int RunDetect(int argc, char** argv) {
       ++errors;
       previous.clear();
       if (log_memory) line["rss_mb"] = ResidentMegabytes();
-      out << line.dump() << "\n" << std::flush;
+      if (!Emit(out, line, jsonl_path)) return 1;
       continue;
     }
     scm::CameraIntrinsics camera;
@@ -281,7 +294,7 @@ int RunDetect(int argc, char** argv) {
       ++errors;
       previous.clear();
       if (log_memory) line["rss_mb"] = ResidentMegabytes();
-      out << line.dump() << "\n" << std::flush;
+      if (!Emit(out, line, jsonl_path)) return 1;
       continue;
     }
     previous = report.detections;
@@ -308,11 +321,13 @@ int RunDetect(int argc, char** argv) {
     line["timing_ms"] = timing;
     line["num_features"] = report.num_features;
     if (log_memory) line["rss_mb"] = ResidentMegabytes();
-    out << line.dump() << "\n" << std::flush;
-    if (bop) bop->Write(/*scene_id=*/0, frame.index, shown, total_ms / 1000.0);
-    if (overlay) {
+    if (!Emit(out, line, jsonl_path)) return 1;
+    if (overlay || bop) {
       try {
-        overlay->Write(frame.name, frame.image, camera, shown);
+        if (bop) {
+          bop->Write(/*scene_id=*/0, frame.index, shown, total_ms / 1000.0);
+        }
+        if (overlay) overlay->Write(frame.name, frame.image, camera, shown);
       } catch (const std::exception& e) {
         std::cerr << "scm-detect: error: " << e.what() << "\n";
         return 1;

@@ -33,6 +33,10 @@ void BopCsvSink::Write(int scene_id, int image_id,
     out_ << buf;
   }
   out_.flush();
+  if (!out_) {
+    throw std::runtime_error(path_ +
+                             ": write failed (disk full or output closed)");
+  }
 }
 
 cv::Mat DrawDetections(const cv::Mat& image, const CameraIntrinsics& camera,

@@ -21,6 +21,8 @@ class BopCsvSink {
  public:
   // Throws std::runtime_error naming the file when it cannot be created.
   explicit BopCsvSink(const std::string& path);
+  // Appends a frame's rows and flushes them; throws std::runtime_error
+  // naming the file when the write fails (a full disk).
   void Write(int scene_id, int image_id,
              const std::vector<Detection>& detections, double seconds);
 

@@ -96,6 +96,18 @@ vlines=$(wc -l < "$WORK/video.jsonl")
 vnote=$(grep -o "ended after .*" "$WORK/video.log" || true)
 [ -n "$vnote" ] || { echo "soak: FAIL: no warning that the video was cut"; fail=1; }
 
+# Results that cannot be written (a full disk: /dev/full) stop the run with
+# a message instead of being lost silently.
+set +e
+"$BUILD/detector/scm-detect" --model "$WORK/model.scm" \
+  --camera "$WORK/rendered/camera.yaml" --input "$WORK/rendered" \
+  --max-frames 3 --jsonl /dev/full 2> "$WORK/full.log"
+frc=$?
+set -e
+fullmsg=$(grep -o "write failed.*" "$WORK/full.log" || true)
+[ "$frc" -eq 1 ] && [ -n "$fullmsg" ] ||
+  { echo "soak: FAIL: --jsonl /dev/full exited $frc: $(tail -1 "$WORK/full.log")"; fail=1; }
+
 echo
 echo "| check | result |"
 echo "|---|---|"
@@ -110,4 +122,5 @@ echo "| resident memory at frame 100 / end / peak | $rss100 / $rsslast / $rsspea
 echo "| growth from frame 100 to the end | $growth% (limit 5%) |"
 echo "| time | $seconds s ($(awk -v n="$N" -v s="$seconds" 'BEGIN { printf "%.1f", (s > 0 ? n / s : 0) }') frames/s) |"
 echo "| cut video (60 frames, cut at 55% of its bytes) | exit $vrc, $vlines frames read, warning: $vnote |"
+echo "| --jsonl /dev/full (disk full) | exit $frc, $fullmsg |"
 exit $fail
