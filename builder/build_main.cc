@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 
 #include "builder/build.h"
+#include "common/file_util.h"
 
 int RunBuildTool(int argc, char** argv) {
   CLI::App app{
@@ -126,7 +127,7 @@ int RunBuildTool(int argc, char** argv) {
   }
   try {
     const scm::BuildReport r = scm::RunBuild(o, [](const std::string& line) {
-      std::cerr << "scm-build: " << line << "\n";
+      std::cerr << "scm-build: " << scm::Printable(line) << "\n";
     });
     std::cerr << "scm-build: done: " << r.num_registered << "/" << r.num_images
               << " images registered, " << r.num_points
@@ -138,10 +139,10 @@ int RunBuildTool(int argc, char** argv) {
                       : 0)
               << "% of the raw features)\n";
   } catch (const std::invalid_argument& e) {
-    std::cerr << "scm-build: error: " << e.what() << "\n";
+    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
     return 2;
   } catch (const std::exception& e) {
-    std::cerr << "scm-build: error: " << e.what() << "\n";
+    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
     return 1;
   }
   return 0;

@@ -59,5 +59,12 @@ TEST(WriteFileAtomic, ErrorNamesFile) {
   EXPECT_FALSE(FileExists(dir.path().string()));
 }
 
+// A name from a crafted file cannot send escape sequences to a terminal.
+TEST(Printable, EscapesControlCharacters) {
+  EXPECT_EQ(Printable("mug \x1b[2J\x07 ok\n"), "mug \\x1b[2J\\x07 ok\\x0a");
+  EXPECT_EQ(Printable("caf\xc3\xa9 \x7f"), "caf\xc3\xa9 \\x7f");
+  EXPECT_EQ(Printable(""), "");
+}
+
 }  // namespace
 }  // namespace scm

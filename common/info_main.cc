@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/file_util.h"
 #include "common/model.h"
 
 namespace {
@@ -67,9 +68,9 @@ int RunInfo(int argc, char** argv) {
     }
     std::printf("%s: siftcloud model, format %u\n", path.c_str(),
                 scm::kModelFormatVersion);
-    std::printf("  name:         %s\n", m.name.c_str());
-    std::printf("  units:        %s (%s)\n", m.units.c_str(),
-                m.scale_source.c_str());
+    std::printf("  name:         %s\n", scm::Printable(m.name).c_str());
+    std::printf("  units:        %s (%s)\n", scm::Printable(m.units).c_str(),
+                scm::Printable(m.scale_source).c_str());
     std::printf("  descriptors:  %s\n",
                 scm::DescriptorKindName(m.descriptor_kind).c_str());
     std::printf(
@@ -80,15 +81,17 @@ int RunInfo(int argc, char** argv) {
                 m.bbox_max.y(), m.bbox_max.z());
     std::printf("  features:     %s\n",
                 scm::FeatureOptionsToJson(m.feature_options).dump().c_str());
-    std::printf("  source:       %s\n", m.source.dump().c_str());
+    std::printf("  source:       %s\n",
+                scm::Printable(m.source.dump()).c_str());
     std::printf("  cameras (name, camera centre in object frame, fx):\n");
     for (const auto& c : m.cameras) {
       const Eigen::Vector3d centre = c.cam_from_object.SourceCentreOfTarget();
-      std::printf("    %-24s % .4g % .4g % .4g  fx %.1f\n", c.name.c_str(),
-                  centre.x(), centre.y(), centre.z(), c.intrinsics.fx);
+      std::printf("    %-24s % .4g % .4g % .4g  fx %.1f\n",
+                  scm::Printable(c.name).c_str(), centre.x(), centre.y(),
+                  centre.z(), c.intrinsics.fx);
     }
   } catch (const std::exception& e) {
-    std::cerr << "scm-info: error: " << e.what() << "\n";
+    std::cerr << "scm-info: error: " << scm::Printable(e.what()) << "\n";
     return 1;
   }
   return 0;

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/camera.h"
+#include "common/file_util.h"
 #include "common/model.h"
 #include "detector/detector.h"
 #include "detector/frame_source.h"
@@ -208,10 +209,10 @@ int RunDetect(int argc, char** argv) {
     if (!camera_path.empty()) calibration = scm::ReadCalibration(camera_path);
     source = scm::OpenFrameSource(input);
   } catch (const std::invalid_argument& e) {
-    std::cerr << "scm-detect: error: " << e.what() << "\n";
+    std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
     return 1;
   } catch (const std::exception& e) {
-    std::cerr << "scm-detect: error: " << e.what() << "\n";
+    std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
     return 1;
   }
   std::ofstream file;
@@ -233,7 +234,7 @@ int RunDetect(int argc, char** argv) {
           std::make_unique<scm::OverlaySink>(overlay_path, &detector->models());
     }
   } catch (const std::exception& e) {
-    std::cerr << "scm-detect: error: " << e.what() << "\n";
+    std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
     return 1;
   }
   std::cerr << "scm-detect: " << model_paths.size() << " model(s), input "
@@ -329,7 +330,7 @@ int RunDetect(int argc, char** argv) {
         }
         if (overlay) overlay->Write(frame.name, frame.image, camera, shown);
       } catch (const std::exception& e) {
-        std::cerr << "scm-detect: error: " << e.what() << "\n";
+        std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
         return 1;
       }
     }
@@ -344,8 +345,8 @@ int RunDetect(int argc, char** argv) {
             << " unreadable or failed) in " << seconds << " s, "
             << (seconds > 0 ? processed / seconds : 0) << " fps;";
   for (size_t k = 0; k < model_paths.size(); ++k) {
-    std::cerr << " " << detector->models()[k].name << ": " << found[k]
-              << " detections;";
+    std::cerr << " " << scm::Printable(detector->models()[k].name) << ": "
+              << found[k] << " detections;";
   }
   std::cerr << "\n";
   return 0;

@@ -78,7 +78,7 @@ int RunEval(int argc, char** argv) {
       scm::WriteFileAtomic(per_frame_path, scm::PerFrameCsv(e));
     std::cout << scm::EvaluationMarkdown(e, alignment, options);
   } catch (const std::exception& e) {
-    std::cerr << "scm-eval: error: " << e.what() << "\n";
+    std::cerr << "scm-eval: error: " << scm::Printable(e.what()) << "\n";
     return 1;
   }
   return 0;
