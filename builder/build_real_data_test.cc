@@ -20,6 +20,7 @@ struct CameraAgreement {
   double median_centre_error = 0;  // In ground-truth units.
   double median_rotation_deg = 0;
   double median_distance = 0;  // Camera to object centre, GT units.
+  double scale = 0;            // Ground truth units per model unit.
 };
 
 // Aligns the model's camera centres to the ground truth by a similarity.
@@ -40,6 +41,7 @@ CameraAgreement CompareCameras(const ObjectModel& model,
   a.matched = static_cast<int>(cams.size());
   const auto gt_from_model = EstimateSim3dUmeyama(model_centres, gt_centres);
   if (!gt_from_model) return a;
+  a.scale = gt_from_model->scale;
   const Eigen::Vector3d object_centre =
       *gt_from_model * Eigen::Vector3d::Zero();
   std::vector<double> centre_err, rot_err, dist;
@@ -92,12 +94,31 @@ TEST(RunBuildRealData, DtuScan37) {
   BuildOptions options;
   options.images_dir = dir + "/images";
   options.out = tmp.File("dtu.scm");
+  // Metric scale from one known distance between two camera centres (here
+  // taken from the benchmark's calibration, in millimetres; the two photos
+  // farthest apart, as a user measuring by hand would choose): the model's
+  // size must then match the ground truth within 1%.
+  const GroundTruthCameras truth = ReadCamsTxt(dir + "/cams.txt");
+  KnownDistance known;
+  for (const GroundTruthCamera& c0 : truth.cameras) {
+    for (const GroundTruthCamera& c1 : truth.cameras) {
+      const double d = (c0.cam_from_world.SourceCentreOfTarget() -
+                        c1.cam_from_world.SourceCentreOfTarget())
+                           .norm();
+      if (d > known.distance) known = {c0.name, c1.name, d, "mm"};
+    }
+  }
+  options.frame.known_distance = known;
   const BuildReport report = RunBuild(options, nullptr);
   EXPECT_GE(report.num_registered, 45) << "of 49";
   const ObjectModel model = ReadModel(options.out);
-  const CameraAgreement a =
-      CompareCameras(model, ReadCamsTxt(dir + "/cams.txt"));
+  EXPECT_EQ(model.units, "mm");
+  const CameraAgreement a = CompareCameras(model, truth);
   EXPECT_GE(a.matched, 45);
+  std::cerr << "dtu_scan37 with --known-distance " << known.image_a << " "
+            << known.image_b << " " << known.distance
+            << " mm: model size / true size = " << 1 / a.scale << "\n";
+  EXPECT_NEAR(a.scale, 1.0, 0.01);
   std::cerr << "dtu_scan37: median camera centre error "
             << a.median_centre_error
             << " mm = " << 100 * a.median_centre_error / a.median_distance
