@@ -12,7 +12,7 @@ namespace {
 class KeypointGrid {
  public:
   KeypointGrid(const std::vector<Keypoint>& keypoints, double cell)
-      : keypoints_(keypoints), cell_(cell) {
+      : cell_(cell) {
     for (size_t i = 0; i < keypoints.size(); ++i) {
       cells_[Key(CellOf(keypoints[i].x), CellOf(keypoints[i].y))].push_back(
           static_cast<int>(i));
@@ -35,7 +35,6 @@ class KeypointGrid {
   static int64_t Key(int x, int y) {
     return (static_cast<int64_t>(x) << 32) ^ static_cast<uint32_t>(y);
   }
-  const std::vector<Keypoint>& keypoints_;
   double cell_;
   std::unordered_map<int64_t, std::vector<int>> cells_;
 };
