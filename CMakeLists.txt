@@ -93,6 +93,35 @@ add_subdirectory(eval)
 add_subdirectory(tests)
 add_subdirectory(fuzz)
 
+if(SCM_SANITIZE AND SCM_BUILD_TESTS)
+  # The unit tests CI runs under the sanitizers (scripts/sanitize.sh
+  # --quick): common/, the builder's readers and small units, the
+  # detector's units, the fuzz regressions. One target, so one parallel
+  # build; the list file tells the script which tests to run.
+  set(SCM_SANITIZE_QUICK_TESTS
+    scm_common_camera_test scm_common_rigid3_test scm_common_text_tree_test
+    scm_common_image_io_test scm_common_file_util_test scm_common_model_test
+    scm_common_ground_truth_test
+    scm_builder_colmap_model_test scm_builder_colmap_runner_test
+    scm_builder_tracks_test scm_builder_object_frame_test
+    scm_builder_image_set_test scm_builder_exif_test
+    scm_detector_frame_source_test scm_detector_gating_test
+    scm_detector_descriptor_index_test scm_detector_pose_test
+    scm_detector_pose_refine_test scm_detector_guided_matching_test
+    scm_detector_smoothing_test scm_detector_sinks_test
+    scm_fuzz_regression_test)
+  add_custom_target(scm_sanitize_quick)
+  add_dependencies(scm_sanitize_quick ${SCM_SANITIZE_QUICK_TESTS})
+  string(REPLACE ";" "\n" quick_lines "${SCM_SANITIZE_QUICK_TESTS}")
+  file(WRITE ${PROJECT_BINARY_DIR}/sanitize_quick_tests.txt "${quick_lines}\n")
+endif()
+if(SCM_FUZZ)
+  add_custom_target(scm_fuzz_all)
+  add_dependencies(scm_fuzz_all scm-fuzz-seeds scm_fuzz_model
+                   scm_fuzz_calibration scm_fuzz_colmap_model
+                   scm_fuzz_colmap_database)
+endif()
+
 # Installation: the tools, and the detector's C++ API as a CMake package
 # (find_package(siftcloud); examples/detect_api builds against it).
 include(CMakePackageConfigHelpers)

@@ -16,9 +16,13 @@ if [ ${#targets[@]} -eq 0 ]; then
 fi
 source scripts/sanitize_config.sh
 san_configure
-build_targets=(scm-fuzz-seeds)
-for t in "${targets[@]}"; do build_targets+=("scm_fuzz_$t"); done
-cmake --build "$SAN_BUILD_DIR" -j "$(nproc)" --target "${build_targets[@]}"
+if [ $# -eq 0 ]; then
+  cmake --build "$SAN_BUILD_DIR" -j "$(nproc)" --target scm_fuzz_all
+else
+  build_targets=(scm-fuzz-seeds)
+  for t in "${targets[@]}"; do build_targets+=("scm_fuzz_$t"); done
+  cmake --build "$SAN_BUILD_DIR" -j "$(nproc)" --target "${build_targets[@]}"
+fi
 
 work="$SAN_BUILD_DIR/fuzz_work"
 rm -rf "$work/seeds" "$work/artifacts"
