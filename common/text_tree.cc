@@ -290,8 +290,11 @@ struct YamlLine {
   std::string text;  // without indentation, comment and trailing space
 };
 
-// Removes a comment: '#' at the start or after whitespace, outside quotes.
-std::string StripComment(const std::string& s) {
+// Calls f(i) for every character of `s` outside single- or double-quoted
+// strings (a backslash escapes inside double quotes); stops when f returns
+// false.
+template <typename F>
+void ForEachUnquoted(const std::string& s, F&& f) {
   char quote = 0;
   for (size_t i = 0; i < s.size(); ++i) {
     const char c = s[i];
@@ -303,11 +306,23 @@ std::string StripComment(const std::string& s) {
       }
     } else if (c == '"' || c == '\'') {
       quote = c;
-    } else if (c == '#' && (i == 0 || IsSpace(s[i - 1]))) {
-      return s.substr(0, i);
+    } else if (!f(i)) {
+      return;
     }
   }
-  return s;
+}
+
+// Removes a comment: '#' at the start or after whitespace, outside quotes.
+std::string StripComment(const std::string& s) {
+  size_t end = s.size();
+  ForEachUnquoted(s, [&](size_t i) {
+    if (s[i] == '#' && (i == 0 || IsSpace(s[i - 1]))) {
+      end = i;
+      return false;
+    }
+    return true;
+  });
+  return s.substr(0, end);
 }
 
 std::vector<YamlLine> SplitYamlLines(const std::string& s) {
@@ -466,23 +481,11 @@ class FlowParser {
 // balance is an error the flow parser reports.
 int BracketBalance(const std::string& s) {
   int balance = 0;
-  char quote = 0;
-  for (size_t i = 0; i < s.size(); ++i) {
-    const char c = s[i];
-    if (quote) {
-      if (c == '\\' && quote == '"') {
-        ++i;
-      } else if (c == quote) {
-        quote = 0;
-      }
-    } else if (c == '"' || c == '\'') {
-      quote = c;
-    } else if (c == '[' || c == '{') {
-      ++balance;
-    } else if (c == ']' || c == '}') {
-      --balance;
-    }
-  }
+  ForEachUnquoted(s, [&](size_t i) {
+    if (s[i] == '[' || s[i] == '{') ++balance;
+    if (s[i] == ']' || s[i] == '}') --balance;
+    return true;
+  });
   return balance;
 }
 
