@@ -96,7 +96,7 @@ std::string Printable(const std::string& text) {
   out.reserve(text.size());
   for (const char ch : text) {
     const unsigned char c = static_cast<unsigned char>(ch);
-    if (c < 0x20 || c == 0x7f) {
+    if ((c < 0x20 && c != '\n' && c != '\t') || c == 0x7f) {
       char buf[8];
       std::snprintf(buf, sizeof(buf), "\\x%02x", c);
       out += buf;

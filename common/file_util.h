@@ -12,8 +12,9 @@ bool FileExists(const std::string& path);
 std::string ReadFileBytes(const std::string& path);
 
 // Text from a file (a model's name, an error message quoting a file) made
-// safe for a terminal: control characters (escape sequences among them)
-// become \xNN, so a crafted file cannot drive the user's terminal.
+// safe for a terminal: control characters other than newline and tab
+// (escape sequences among them) become \xNN, so a crafted file cannot drive
+// the user's terminal.
 std::string Printable(const std::string& text);
 
 // Writes data to path atomically: the bytes go to a temporary file in the

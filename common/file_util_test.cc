@@ -61,7 +61,8 @@ TEST(WriteFileAtomic, ErrorNamesFile) {
 
 // A name from a crafted file cannot send escape sequences to a terminal.
 TEST(Printable, EscapesControlCharacters) {
-  EXPECT_EQ(Printable("mug \x1b[2J\x07 ok\n"), "mug \\x1b[2J\\x07 ok\\x0a");
+  EXPECT_EQ(Printable("mug \x1b[2J\x07 ok\r\n\tend"),
+            "mug \\x1b[2J\\x07 ok\\x0d\n\tend");
   EXPECT_EQ(Printable("caf\xc3\xa9 \x7f"), "caf\xc3\xa9 \\x7f");
   EXPECT_EQ(Printable(""), "");
 }

@@ -102,6 +102,15 @@ if [ -z "${SCM_FAULTS_NO_MOUNT:-}" ] && mount -t tmpfs -o size=2m tmpfs "$disk" 
   expect_exit1 "disk full" "$tmp/full.log" "no space left" "$rc"
   check_untouched "disk full" "$disk"
   rm -f "$disk/filler"
+  # With space again, the re-run reuses every finished stage.
+  "$SCM_BUILD" "${common[@]}" --out "$disk/model.scm" --workspace "$tmp/ws1" \
+    --force > "$tmp/after_full.log" 2>&1; rc=$?
+  if [ "$rc" -eq 0 ] && grep -q "mapping: reusing" "$tmp/after_full.log"; then
+    pass "disk full: with space again the re-run reused $(grep -c reusing "$tmp/after_full.log") stages and wrote the model"
+  else
+    fail "disk full: the re-run exited $rc without resuming"; tail -3 "$tmp/after_full.log"
+  fi
+  cp "$tmp/out/model.scm" "$disk/model.scm"
   mount -o remount,ro "$disk"
   "$SCM_BUILD" "${common[@]}" --out "$disk/model.scm" --workspace "$tmp/ws1" \
     --force > "$tmp/ro.log" 2>&1; rc=$?
