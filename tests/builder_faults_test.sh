@@ -51,6 +51,18 @@ expect_exit1() {  # expect_exit1 WHAT LOG FRAGMENT RC
   fi
 }
 
+# A re-run that must succeed and reuse finished stages.
+expect_resume() {  # expect_resume WHAT OUT_MODEL LOG STAGE_REUSED
+  local what="$1" out="$2" log="$3" stage="$4" rc
+  "$SCM_BUILD" "${common[@]}" --out "$out" --workspace "$tmp/ws1" --force \
+    > "$log" 2>&1; rc=$?
+  if [ "$rc" -eq 0 ] && grep -q "$stage: reusing" "$log"; then
+    pass "$what: the re-run reused $(grep -c reusing "$log") stage(s) and wrote the model"
+  else
+    fail "$what: the re-run exited $rc without reusing $stage"; tail -3 "$log"
+  fi
+}
+
 # 1. The colmap child killed mid-run.
 "$SCM_BUILD" "${common[@]}" --out "$tmp/out/model.scm" --workspace "$tmp/ws1" \
   --force > "$tmp/kill.log" 2>&1 &
@@ -75,13 +87,7 @@ else
   expect_exit1 "kill colmap ($killed)" "$tmp/kill.log" "colmap.*(signal|killed|status)" "$rc"
 fi
 check_untouched "kill colmap"
-"$SCM_BUILD" "${common[@]}" --out "$tmp/out/model.scm" --workspace "$tmp/ws1" \
-  --force > "$tmp/resume.log" 2>&1; rc=$?
-if [ "$rc" -eq 0 ] && grep -q "features: reusing" "$tmp/resume.log"; then
-  pass "kill colmap: the re-run resumed ($(grep -c reusing "$tmp/resume.log") stage(s) reused) and finished"
-else
-  fail "kill colmap: the re-run (exit $rc) did not resume"; tail -3 "$tmp/resume.log"
-fi
+expect_resume "kill colmap" "$tmp/out/model.scm" "$tmp/resume.log" features
 sum0=$(sha256sum < "$tmp/out/model.scm")
 
 # 2. The output disk full, and 3. an unwritable output folder: a small
@@ -103,13 +109,7 @@ if [ -z "${SCM_FAULTS_NO_MOUNT:-}" ] && mount -t tmpfs -o size=2m tmpfs "$disk" 
   check_untouched "disk full" "$disk"
   rm -f "$disk/filler"
   # With space again, the re-run reuses every finished stage.
-  "$SCM_BUILD" "${common[@]}" --out "$disk/model.scm" --workspace "$tmp/ws1" \
-    --force > "$tmp/after_full.log" 2>&1; rc=$?
-  if [ "$rc" -eq 0 ] && grep -q "mapping: reusing" "$tmp/after_full.log"; then
-    pass "disk full: with space again the re-run reused $(grep -c reusing "$tmp/after_full.log") stages and wrote the model"
-  else
-    fail "disk full: the re-run exited $rc without resuming"; tail -3 "$tmp/after_full.log"
-  fi
+  expect_resume "disk full, space again" "$disk/model.scm" "$tmp/after_full.log" mapping
   cp "$tmp/out/model.scm" "$disk/model.scm"
   mount -o remount,ro "$disk"
   "$SCM_BUILD" "${common[@]}" --out "$disk/model.scm" --workspace "$tmp/ws1" \
