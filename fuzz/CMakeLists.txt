@@ -16,7 +16,9 @@ endif()
 
 if(SCM_FUZZ)
   foreach(target model calibration colmap_model colmap_database)
-    add_executable(scm_fuzz_${target} ${target}_fuzz.cc)
+    add_executable(scm_fuzz_${target} fuzz_target.cc)
+    target_compile_definitions(scm_fuzz_${target}
+                               PRIVATE SCM_FUZZ_TARGET="${target}")
     target_link_libraries(scm_fuzz_${target} PRIVATE scm_fuzz_support)
     target_link_options(scm_fuzz_${target} PRIVATE -fsanitize=fuzzer)
   endforeach()

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <stdexcept>
 
 #include "builder/colmap_database.h"
 #include "builder/colmap_model.h"
@@ -109,6 +110,21 @@ void ReadColmapDatabaseInput(const std::string& data,
     if (i > 0) db.ReadMatches(images[i - 1].image_id, images[i].image_id);
   }
   db.ReadTwoViewGeometries();
+}
+
+void ReadInput(const std::string& target, const std::string& data,
+               const std::string& scratch_dir) {
+  if (target == "model") {
+    ReadModelInput(data);
+  } else if (target == "calibration") {
+    ReadCalibrationInput(data);
+  } else if (target == "colmap_model") {
+    ReadColmapModelInput(data);
+  } else if (target == "colmap_database") {
+    ReadColmapDatabaseInput(data, scratch_dir);
+  } else {
+    throw std::invalid_argument("no fuzz target '" + target + "'");
+  }
 }
 
 }  // namespace scm::fuzz

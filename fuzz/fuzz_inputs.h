@@ -34,4 +34,10 @@ void ReadColmapModelInput(const std::string& data);
 void ReadColmapDatabaseInput(const std::string& data,
                              const std::string& scratch_dir);
 
+// The reader of a target named in fuzz/seeds.h (kTargets); `scratch_dir`
+// is used by the database target only. Throws std::invalid_argument for an
+// unknown target.
+void ReadInput(const std::string& target, const std::string& data,
+               const std::string& scratch_dir);
+
 }  // namespace scm::fuzz

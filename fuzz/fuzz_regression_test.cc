@@ -21,16 +21,15 @@ namespace fs = std::filesystem;
 
 using Reader = std::function<void(const std::string&)>;
 
+// Every target's reader, as the fuzzer calls it.
 std::map<std::string, Reader> Readers(const std::string& scratch) {
-  return {
-      {"model", ReadModelInput},
-      {"calibration", ReadCalibrationInput},
-      {"colmap_model", ReadColmapModelInput},
-      {"colmap_database",
-       [scratch](const std::string& d) {
-         ReadColmapDatabaseInput(d, scratch);
-       }},
-  };
+  std::map<std::string, Reader> readers;
+  for (const char* target : kTargets) {
+    readers[target] = [target, scratch](const std::string& data) {
+      ReadInput(target, data, scratch);
+    };
+  }
+  return readers;
 }
 
 // Runs a reader; returns "" when it accepted the input, the message when it
