@@ -6,13 +6,23 @@
 # Checks: no crash (exit 0), exactly one JSON line per frame file, every bad
 # file reported as an error line and every good one not, and resident
 # memory growth from frame 100 to the end below 5%. Prints a table.
-#   scripts/soak_detect.sh [N] [HUGE_FRAMES] [WORK_DIR]
+#   scripts/soak_detect.sh [N] [HUGE_FRAMES] [WORK_DIR]   (without WORK_DIR a
+#   temporary folder, removed at the end)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 N="${1:-2000}"
 HUGE="${2:-2}"
-WORK="${3:-$(mktemp -d)}"
+if [ -n "${3:-}" ]; then
+  WORK="$3"   # kept, and its model reused by the next run
+else
+  WORK="$(mktemp -d)"
+  trap 'rm -rf "$WORK"' EXIT
+fi
 BUILD="${SCM_BUILD_DIR:-build}"
+if ! [ "$N" -ge 200 ] 2>/dev/null; then
+  echo "soak: N must be at least 200 (memory growth is measured from frame 100)" >&2
+  exit 2
+fi
 [ "${SCM_SKIP_SETUP:-0}" = "1" ] || scripts/setup.sh
 mkdir -p "$WORK"
 echo "soak: work folder $WORK" >&2
