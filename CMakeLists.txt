@@ -54,7 +54,7 @@ if(SCM_SANITIZE)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d aruco
              videoio video calib3d)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -125,7 +125,7 @@ endif()
 # Installation: the tools, and the detector's C++ API as a CMake package
 # (find_package(siftcloud); examples/detect_api builds against it).
 include(CMakePackageConfigHelpers)
-install(TARGETS scm-build scm-detect scm-info scm-eval
+install(TARGETS scm-build scm-detect scm-info scm-eval scm-board
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(TARGETS scm_common scm_detector EXPORT siftcloudTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

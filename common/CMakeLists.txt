@@ -25,6 +25,15 @@ target_link_libraries(scm_common
          opencv_core opencv_imgproc
   PRIVATE opencv_imgcodecs opencv_features2d opencv_flann)
 
+# The ChArUco board adapter (OpenCV's aruco module, libopencv-contrib-dev).
+add_library(scm_board board.cc)
+target_link_libraries(scm_board
+  PUBLIC scm_common opencv_core
+  PRIVATE opencv_aruco opencv_imgcodecs opencv_imgproc)
+
+add_executable(scm-board board_main.cc)
+target_link_libraries(scm-board PRIVATE scm_board CLI11::CLI11)
+
 add_executable(scm-info info_main.cc)
 target_link_libraries(scm-info PRIVATE scm_common CLI11::CLI11)
 
@@ -40,3 +49,5 @@ scm_add_test(scm_common_file_util_test SOURCES file_util_test.cc
              LIBS scm_common)
 scm_add_test(scm_common_model_test SOURCES model_test.cc LIBS scm_common)
 scm_add_test(scm_common_ground_truth_test SOURCES ground_truth_test.cc LIBS scm_common)
+scm_add_test(scm_common_board_test SOURCES board_test.cc
+             LIBS scm_board opencv_imgcodecs opencv_imgproc)

@@ -1,6 +1,5 @@
 #include "common/camera.h"
 
-#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -135,20 +134,11 @@ namespace {
 // Calibration files are a few hundred bytes; anything this large is not one.
 constexpr size_t kMaxCalibrationBytes = 1 << 20;
 
-// A number in a calibration file ("6.0e+02", "0.", "-3"), whole.
-bool ParseNumber(const std::string& text, double* value) {
-  const char* begin = text.data();
-  const char* end = text.data() + text.size();
-  if (begin != end && *begin == '+') ++begin;
-  const auto [ptr, ec] = std::from_chars(begin, end, *value);
-  return ec == std::errc() && ptr == end && begin != end;
-}
-
 int ParseInt(const TextNode* node, const std::string& key,
              const std::string& name) {
   double v = 0;
   if (!node || node->kind != TextNode::Kind::kScalar ||
-      !ParseNumber(node->scalar, &v) || v != std::floor(v) ||
+      !ParseTextNumber(node->scalar, &v) || v != std::floor(v) ||
       std::abs(v) > 1e9) {
     throw std::runtime_error(name + ": '" + key + "' must be an integer");
   }
@@ -202,7 +192,7 @@ std::vector<double> ReadMatrix(const TextNode& node, int max_elements,
   }
   std::vector<double> values(items.size());
   for (size_t i = 0; i < items.size(); ++i) {
-    if (!ParseNumber(items[i], &values[i])) {
+    if (!ParseTextNumber(items[i], &values[i])) {
       fail("has a value that is not a number: '" + items[i].substr(0, 40) +
            "'");
     }

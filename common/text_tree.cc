@@ -1,6 +1,7 @@
 #include "common/text_tree.h"
 
 #include <cctype>
+#include <charconv>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -635,6 +636,14 @@ TextNode ParseTextTree(const std::string& contents) {
     Fail("the file is not a map of named entries");
   }
   return root;
+}
+
+bool ParseTextNumber(const std::string& text, double* value) {
+  const char* begin = text.data();
+  const char* end = text.data() + text.size();
+  if (begin != end && *begin == '+') ++begin;
+  const auto [ptr, ec] = std::from_chars(begin, end, *value);
+  return ec == std::errc() && ptr == end && begin != end;
 }
 
 }  // namespace scm

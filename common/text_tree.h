@@ -35,4 +35,8 @@ inline constexpr size_t kMaxTextTreeNodes = 200000;
 // std::runtime_error with a message that names the line where it can.
 TextNode ParseTextTree(const std::string& contents);
 
+// A whole scalar as a number ("6.0e+02", "0.", "-3", "+1"); false when the
+// text is anything else.
+bool ParseTextNumber(const std::string& text, double* value);
+
 }  // namespace scm

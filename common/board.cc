@@ -1,0 +1,281 @@
+#include "common/board.h"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include <opencv2/aruco/charuco.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "common/crc32.h"
+#include "common/file_util.h"
+#include "common/text_tree.h"
+
+namespace scm {
+namespace {
+
+// Board files are a few hundred bytes.
+constexpr size_t kMaxBoardBytes = 64 << 10;
+
+struct DictionaryName {
+  const char* name;
+  cv::aruco::PREDEFINED_DICTIONARY_NAME id;
+};
+
+constexpr DictionaryName kDictionaries[] = {
+    {"DICT_4X4_50", cv::aruco::DICT_4X4_50},
+    {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
+    {"DICT_4X4_250", cv::aruco::DICT_4X4_250},
+    {"DICT_5X5_50", cv::aruco::DICT_5X5_50},
+    {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
+    {"DICT_5X5_250", cv::aruco::DICT_5X5_250},
+    {"DICT_6X6_50", cv::aruco::DICT_6X6_50},
+    {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
+    {"DICT_6X6_250", cv::aruco::DICT_6X6_250},
+    {"DICT_7X7_50", cv::aruco::DICT_7X7_50},
+    {"DICT_7X7_100", cv::aruco::DICT_7X7_100},
+    {"DICT_7X7_250", cv::aruco::DICT_7X7_250},
+};
+
+int DictionarySize(const std::string& name) {
+  const size_t underscore = name.rfind('_');
+  return std::stoi(name.substr(underscore + 1));
+}
+
+cv::Ptr<cv::aruco::Dictionary> Dictionary(const std::string& name) {
+  for (const DictionaryName& d : kDictionaries) {
+    if (name == d.name) return cv::aruco::getPredefinedDictionary(d.id);
+  }
+  throw std::invalid_argument("board: unknown dictionary '" + name + "'");
+}
+
+cv::Ptr<cv::aruco::CharucoBoard> MakeBoard(const BoardSpec& spec) {
+  return cv::aruco::CharucoBoard::create(
+      spec.squares_x, spec.squares_y, static_cast<float>(spec.square_mm),
+      static_cast<float>(spec.marker_mm), Dictionary(spec.dictionary));
+}
+
+void PutU32(std::string* s, uint32_t v) {
+  for (int shift = 24; shift >= 0; shift -= 8)
+    s->push_back(static_cast<char>((v >> shift) & 0xff));
+}
+
+}  // namespace
+
+void BoardSpec::Check() const {
+  if (squares_x < 3 || squares_y < 3 || squares_x > 40 || squares_y > 40) {
+    throw std::invalid_argument("board: squares must be 3 to 40 per side");
+  }
+  if (!(square_mm > 0 && square_mm < 1000)) {
+    throw std::invalid_argument("board: square_mm must be in (0, 1000)");
+  }
+  if (!(marker_mm > 0 && marker_mm < square_mm)) {
+    throw std::invalid_argument(
+        "board: marker_mm must be positive and smaller than square_mm");
+  }
+  if (!(margin_mm >= 0 && margin_mm < 1000)) {
+    throw std::invalid_argument("board: margin_mm must be in [0, 1000)");
+  }
+  if (dpi < 30 || dpi > 2400) {
+    throw std::invalid_argument("board: dpi must be in [30, 2400]");
+  }
+  bool known = false;
+  for (const DictionaryName& d : kDictionaries) known |= dictionary == d.name;
+  if (!known) {
+    throw std::invalid_argument("board: unknown dictionary '" +
+                                Printable(dictionary) + "'");
+  }
+  // Markers fill the white squares: about half of all squares.
+  const int markers = squares_x * squares_y / 2;
+  if (markers > DictionarySize(dictionary)) {
+    throw std::invalid_argument("board: " + std::to_string(markers) +
+                                " markers do not fit in " + dictionary +
+                                "; use a larger dictionary");
+  }
+}
+
+Eigen::Vector3d BoardSpec::Corner(int id) const {
+  const int nx = squares_x - 1;
+  return Eigen::Vector3d((id % nx + 1) * square_mm, (id / nx + 1) * square_mm,
+                         0.0);
+}
+
+Eigen::Vector3d BoardSpec::Centre() const {
+  return Eigen::Vector3d(WidthMm() / 2, HeightMm() / 2, 0.0);
+}
+
+std::vector<std::string> BoardDictionaryNames() {
+  std::vector<std::string> names;
+  for (const DictionaryName& d : kDictionaries) names.push_back(d.name);
+  return names;
+}
+
+BoardSpec ParseBoard(const std::string& contents, const std::string& path) {
+  if (contents.size() > kMaxBoardBytes) {
+    throw std::runtime_error(path + ": too large for a board file");
+  }
+  if (contents.find('\0') != std::string::npos) {
+    throw std::runtime_error(path + ": binary data in a board file");
+  }
+  TextNode root;
+  try {
+    root = ParseTextTree(contents);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(path + ": cannot parse board file: " + e.what());
+  }
+  auto scalar = [&](const std::string& key) -> const std::string& {
+    const TextNode* n = root.Find(key);
+    if (!n || n->kind != TextNode::Kind::kScalar) {
+      throw std::runtime_error(path + ": missing '" + key + "'");
+    }
+    return n->scalar;
+  };
+  auto number = [&](const std::string& key) {
+    double v = 0;
+    if (!ParseTextNumber(scalar(key), &v) || !std::isfinite(v)) {
+      throw std::runtime_error(path + ": '" + key + "' must be a number");
+    }
+    return v;
+  };
+  auto integer = [&](const std::string& key) {
+    const double v = number(key);
+    if (v != std::floor(v) || std::abs(v) > 1e6) {
+      throw std::runtime_error(path + ": '" + key + "' must be an integer");
+    }
+    return static_cast<int>(v);
+  };
+  const TextNode* type = root.Find("type");
+  if (!type || type->kind != TextNode::Kind::kScalar ||
+      type->scalar != "charuco") {
+    throw std::runtime_error(path +
+                             ": not a board file (expected 'type: charuco', "
+                             "as scm-board writes it)");
+  }
+  BoardSpec spec;
+  spec.squares_x = integer("squares_x");
+  spec.squares_y = integer("squares_y");
+  spec.square_mm = number("square_mm");
+  spec.marker_mm = number("marker_mm");
+  spec.dictionary = scalar("dictionary");
+  if (root.Find("margin_mm")) spec.margin_mm = number("margin_mm");
+  if (root.Find("dpi")) spec.dpi = integer("dpi");
+  try {
+    spec.Check();
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+  return spec;
+}
+
+BoardSpec ReadBoard(const std::string& path) {
+  return ParseBoard(ReadFileBytes(path), path);
+}
+
+void WriteBoard(const std::string& path, const BoardSpec& spec) {
+  spec.Check();
+  std::ostringstream out;
+  out.precision(10);
+  out << "%YAML:1.0\n---\n"
+      << "# ChArUco board written by scm-board. Print the PNG at 100% scale,\n"
+      << "# measure a chessboard square and correct square_mm and marker_mm\n"
+      << "# if the printer scaled it.\n"
+      << "type: charuco\n"
+      << "squares_x: " << spec.squares_x << "\n"
+      << "squares_y: " << spec.squares_y << "\n"
+      << "square_mm: " << spec.square_mm << "\n"
+      << "marker_mm: " << spec.marker_mm << "\n"
+      << "dictionary: " << spec.dictionary << "\n"
+      << "margin_mm: " << spec.margin_mm << "\n"
+      << "dpi: " << spec.dpi << "\n";
+  WriteFileAtomic(path, out.str());
+}
+
+cv::Mat DrawBoard(const BoardSpec& spec, double pixels_per_mm) {
+  spec.Check();
+  if (!(pixels_per_mm > 0)) {
+    throw std::invalid_argument("board: pixels per mm must be positive");
+  }
+  const int board_w =
+      static_cast<int>(std::lround(spec.WidthMm() * pixels_per_mm));
+  const int board_h =
+      static_cast<int>(std::lround(spec.HeightMm() * pixels_per_mm));
+  const int margin =
+      static_cast<int>(std::lround(spec.margin_mm * pixels_per_mm));
+  if (static_cast<double>(board_w + 2 * margin) * (board_h + 2 * margin) >
+      2.5e8) {
+    throw std::invalid_argument("board: page image over 250 megapixels");
+  }
+  cv::Mat board;
+  MakeBoard(spec)->draw(cv::Size(board_w, board_h), board, 0, 1);
+  cv::Mat page(board_h + 2 * margin, board_w + 2 * margin, CV_8UC1,
+               cv::Scalar(255));
+  board.copyTo(page(cv::Rect(margin, margin, board_w, board_h)));
+  return page;
+}
+
+std::string EncodeBoardPng(const BoardSpec& spec) {
+  const cv::Mat page = DrawBoard(spec, spec.dpi / 25.4);
+  std::vector<uchar> png;
+  if (!cv::imencode(".png", page, png)) {
+    throw std::runtime_error("board: PNG encoding failed");
+  }
+  // pHYs (pixels per metre, unit 1) right after the 8-byte signature and
+  // the 25-byte IHDR chunk, as the PNG specification places it.
+  std::string bytes(png.begin(), png.end());
+  const uint32_t per_metre =
+      static_cast<uint32_t>(std::lround(spec.dpi / 0.0254));
+  std::string chunk = "pHYs";
+  PutU32(&chunk, per_metre);
+  PutU32(&chunk, per_metre);
+  chunk.push_back('\1');
+  std::string encoded;
+  PutU32(&encoded, 9);
+  encoded += chunk;
+  PutU32(&encoded, Crc32(chunk.data(), chunk.size()));
+  bytes.insert(33, encoded);
+  return bytes;
+}
+
+BoardDetection DetectBoard(const cv::Mat& image, const BoardSpec& spec) {
+  BoardDetection result;
+  if (image.empty()) return result;
+  cv::Mat gray;
+  if (image.channels() == 3) {
+    cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+  } else if (image.channels() == 4) {
+    cv::cvtColor(image, gray, cv::COLOR_BGRA2GRAY);
+  } else {
+    gray = image;
+  }
+  if (gray.depth() != CV_8U) {
+    gray.convertTo(gray, CV_8U, gray.depth() == CV_16U ? 1.0 / 257 : 1.0);
+  }
+  const cv::Ptr<cv::aruco::CharucoBoard> board = MakeBoard(spec);
+  cv::Ptr<cv::aruco::DetectorParameters> params =
+      cv::aruco::DetectorParameters::create();
+  std::vector<std::vector<cv::Point2f>> marker_corners, rejected;
+  std::vector<int> marker_ids;
+  cv::aruco::detectMarkers(gray, board->dictionary, marker_corners, marker_ids,
+                           params, rejected);
+  if (marker_ids.empty()) return result;
+  cv::Ptr<cv::aruco::Board> as_board = board;
+  cv::aruco::refineDetectedMarkers(gray, as_board, marker_corners, marker_ids,
+                                   rejected);
+  result.num_markers = static_cast<int>(marker_ids.size());
+  std::vector<cv::Point2f> corners;
+  std::vector<int> ids;
+  cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, gray, board,
+                                       corners, ids);
+  // OpenCV's corner refinement reports corners half a pixel down and right
+  // of the project's pixel-centre convention (measured on drawn boards,
+  // board_test.cc); shift them back.
+  for (size_t i = 0; i < ids.size(); ++i) {
+    if (ids[i] < 0 || ids[i] >= spec.NumCorners()) continue;
+    result.corners.push_back(
+        {ids[i], Eigen::Vector2d(corners[i].x - 0.5, corners[i].y - 0.5)});
+  }
+  return result;
+}
+
+}  // namespace scm
