@@ -1,9 +1,11 @@
 #include "common/board.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 
+#include <Eigen/Geometry>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -54,6 +56,20 @@ cv::Ptr<cv::aruco::CharucoBoard> MakeBoard(const BoardSpec& spec) {
   return cv::aruco::CharucoBoard::create(
       spec.squares_x, spec.squares_y, static_cast<float>(spec.square_mm),
       static_cast<float>(spec.marker_mm), Dictionary(spec.dictionary));
+}
+
+// The centre of a marker seen in perspective: where its diagonals cross
+// (incidence survives projection, so this is the projected centre). A
+// marker's corners found by thresholding sit too far in or out, but
+// symmetrically, so the crossing is unbiased where the corners are not.
+bool DiagonalIntersection(const std::vector<cv::Point2f>& q,
+                          Eigen::Vector2d* centre) {
+  const Eigen::Vector3d a0(q[0].x, q[0].y, 1), a1(q[2].x, q[2].y, 1);
+  const Eigen::Vector3d b0(q[1].x, q[1].y, 1), b1(q[3].x, q[3].y, 1);
+  const Eigen::Vector3d x = a0.cross(a1).cross(b0.cross(b1));
+  if (std::abs(x.z()) < 1e-9) return false;
+  *centre = x.head<2>() / x.z();
+  return centre->allFinite();
 }
 
 void PutU32(std::string* s, uint32_t v) {
@@ -254,6 +270,12 @@ BoardDetection DetectBoard(const cv::Mat& image, const BoardSpec& spec) {
   const cv::Ptr<cv::aruco::CharucoBoard> board = MakeBoard(spec);
   cv::Ptr<cv::aruco::DetectorParameters> params =
       cv::aruco::DetectorParameters::create();
+  // Contour refinement: with sub-pixel refinement (whose window reaches the
+  // chessboard's corners next to a small marker) marker centres were off by
+  // 0.14 px (median) and the chessboard corners interpolated from them by
+  // up to 3 px on rendered turntable views; contours gave 0.10 px and left
+  // the chessboard corners at 0.035 px (scene_test.cc).
+  params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_CONTOUR;
   std::vector<std::vector<cv::Point2f>> marker_corners, rejected;
   std::vector<int> marker_ids;
   cv::aruco::detectMarkers(gray, board->dictionary, marker_corners, marker_ids,
@@ -267,13 +289,32 @@ BoardDetection DetectBoard(const cv::Mat& image, const BoardSpec& spec) {
   std::vector<int> ids;
   cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, gray, board,
                                        corners, ids);
-  // OpenCV's corner refinement reports corners half a pixel down and right
-  // of the project's pixel-centre convention (measured on drawn boards,
-  // board_test.cc); shift them back.
+  // OpenCV's chessboard corner interpolation reports corners half a pixel
+  // down and right of the pixel-centre convention that its marker corners
+  // (and the project) use, measured on drawn boards (board_test.cc); shift
+  // them back.
+  const int num_corners = spec.NumCorners();
   for (size_t i = 0; i < ids.size(); ++i) {
-    if (ids[i] < 0 || ids[i] >= spec.NumCorners()) continue;
+    if (ids[i] < 0 || ids[i] >= num_corners) continue;
+    const cv::Point3f& p = board->chessboardCorners[ids[i]];
     result.corners.push_back(
-        {ids[i], Eigen::Vector2d(corners[i].x - 0.5, corners[i].y - 0.5)});
+        {ids[i], Eigen::Vector3d(p.x, p.y, p.z),
+         Eigen::Vector2d(corners[i].x - 0.5, corners[i].y - 0.5)});
+  }
+  result.num_chessboard_corners = static_cast<int>(result.corners.size());
+  for (size_t m = 0; m < marker_ids.size(); ++m) {
+    const auto it =
+        std::find(board->ids.begin(), board->ids.end(), marker_ids[m]);
+    if (it == board->ids.end() || marker_corners[m].size() != 4) continue;
+    Eigen::Vector2d centre;
+    if (!DiagonalIntersection(marker_corners[m], &centre)) continue;
+    const std::vector<cv::Point3f>& object =
+        board->objPoints[it - board->ids.begin()];
+    Eigen::Vector3d board_centre = Eigen::Vector3d::Zero();
+    for (const cv::Point3f& p : object)
+      board_centre += Eigen::Vector3d(p.x, p.y, p.z) / 4;
+    result.corners.push_back(
+        {num_corners + marker_ids[m], board_centre, centre});
   }
   return result;
 }

@@ -52,21 +52,28 @@ cv::Mat DrawBoard(const BoardSpec& spec, double pixels_per_mm);
 // true size.
 std::string EncodeBoardPng(const BoardSpec& spec);
 
-// One detected inner corner: its id (row-major over the inner corners, as
-// BoardSpec::Corner) and subpixel position (top-left pixel centre at 0, 0).
+// One detected board point: a chessboard inner corner (id below
+// BoardSpec::NumCorners(), row-major) or a marker corner (id = NumCorners()
+// + 4 * marker id + corner index), its position in the board frame (mm) and
+// its subpixel position in the image (top-left pixel centre at 0, 0).
 struct BoardCorner {
   int id = 0;
+  Eigen::Vector3d board = Eigen::Vector3d::Zero();
   Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
 };
 
 struct BoardDetection {
   int num_markers = 0;
+  int num_chessboard_corners = 0;  // Of `corners`, the chessboard's.
   std::vector<BoardCorner> corners;
 };
 
-// Finds the board's markers and interpolates its inner corners in an 8-bit
-// grey or BGR image. Never throws for image content; an image without the
-// board gives no corners.
+// Finds the board's markers in an 8-bit, 16-bit, grey, BGR or BGRA image
+// and returns their corners and the chessboard corners between them (a
+// chessboard corner needs two of its neighbouring markers; an object
+// standing on the board hides many, and marker corners keep a partly
+// hidden board usable). Never throws for image content; an image without
+// the board gives no corners.
 BoardDetection DetectBoard(const cv::Mat& image, const BoardSpec& spec);
 
 }  // namespace scm

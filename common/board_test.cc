@@ -30,9 +30,14 @@ TEST(Board, DetectsEveryCornerOfTheFlatPageWhereTheFrameSaysItIs) {
             std::lround((spec.HeightMm() + 2 * spec.margin_mm) * ppm));
   const BoardDetection d = DetectBoard(page, spec);
   EXPECT_EQ(d.num_markers, spec.squares_x * spec.squares_y / 2);
-  ASSERT_EQ(static_cast<int>(d.corners.size()), spec.NumCorners());
+  ASSERT_EQ(d.num_chessboard_corners, spec.NumCorners());
+  ASSERT_EQ(static_cast<int>(d.corners.size()),
+            spec.NumCorners() + d.num_markers);
   for (const BoardCorner& c : d.corners) {
-    const Eigen::Vector2d expected = PagePixel(spec, spec.Corner(c.id), ppm);
+    if (c.id < spec.NumCorners()) {
+      EXPECT_LT((c.board - spec.Corner(c.id)).norm(), 1e-4);
+    }
+    const Eigen::Vector2d expected = PagePixel(spec, c.board, ppm);
     EXPECT_LT((c.pixel - expected).norm(), 0.1)
         << "corner " << c.id << " at " << c.pixel.transpose() << ", expected "
         << expected.transpose();
@@ -50,10 +55,10 @@ TEST(Board, CornersOfBlurredLowResolutionPagesAreUnbiased) {
       cv::Mat image;
       cv::GaussianBlur(page, image, cv::Size(), sigma);
       const BoardDetection d = DetectBoard(image, spec);
-      ASSERT_EQ(static_cast<int>(d.corners.size()), spec.NumCorners());
+      ASSERT_EQ(d.num_chessboard_corners, spec.NumCorners());
       Eigen::Vector2d mean = Eigen::Vector2d::Zero();
       for (const BoardCorner& c : d.corners)
-        mean += c.pixel - PagePixel(spec, spec.Corner(c.id), ppm);
+        mean += c.pixel - PagePixel(spec, c.board, ppm);
       mean /= d.corners.size();
       EXPECT_LT(mean.norm(), 0.05) << "ppm " << ppm << " sigma " << sigma;
     }
@@ -70,10 +75,9 @@ TEST(Board, FindsNothingWithoutABoardAndAcceptsAnyPixelFormat) {
   cv::Mat page16, bgra;
   page.convertTo(page16, CV_16U, 257);
   cv::cvtColor(page, bgra, cv::COLOR_GRAY2BGRA);
-  EXPECT_EQ(static_cast<int>(DetectBoard(page16, spec).corners.size()),
+  EXPECT_EQ(DetectBoard(page16, spec).num_chessboard_corners,
             spec.NumCorners());
-  EXPECT_EQ(static_cast<int>(DetectBoard(bgra, spec).corners.size()),
-            spec.NumCorners());
+  EXPECT_EQ(DetectBoard(bgra, spec).num_chessboard_corners, spec.NumCorners());
   // Another board's markers are not this board's corners.
   BoardSpec other = spec;
   other.dictionary = "DICT_6X6_100";
@@ -151,8 +155,7 @@ TEST(Board, PngPrintsAtItsTrueSize) {
   EXPECT_EQ(u32(41), 5906u);
   EXPECT_EQ(u32(45), 5906u);
   EXPECT_EQ(png[49], 1);
-  EXPECT_EQ(static_cast<int>(DetectBoard(page, spec).corners.size()),
-            spec.NumCorners());
+  EXPECT_EQ(DetectBoard(page, spec).num_chessboard_corners, spec.NumCorners());
 }
 
 }  // namespace

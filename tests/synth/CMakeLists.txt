@@ -5,7 +5,7 @@ add_library(scm_synth
   texture.cc
 )
 target_link_libraries(scm_synth
-  PUBLIC scm_common opencv_core opencv_imgproc
+  PUBLIC scm_common scm_board opencv_core opencv_imgproc
   PRIVATE opencv_imgcodecs)
 
 add_executable(scm-synth synth_main.cc)

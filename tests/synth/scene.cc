@@ -186,7 +186,47 @@ nlohmann::json PoseJson(const Rigid3d& pose) {
   return j;
 }
 
+// The board's printed page as a plane in the object frame. MakePlane maps
+// texture columns to +x and rows to -y, and the board frame's x runs along
+// the page's columns and y down its rows: the board frame is the plane's
+// turned half a turn about x, with its origin at the page's board corner.
+TexturedMesh MakeBoardMesh(const BoardPlacement& board) {
+  const cv::Mat page = DrawBoard(board.spec, board.texture_px_per_mm);
+  cv::Mat bgr;
+  cv::cvtColor(page, bgr, cv::COLOR_GRAY2BGR);
+  auto texture = std::make_shared<Texture>(Texture::FromImage(bgr));
+  const double w = board.spec.WidthMm() + 2 * board.spec.margin_mm;
+  const double h = board.spec.HeightMm() + 2 * board.spec.margin_mm;
+  TexturedMesh mesh = MakePlane(w, h, 8, texture, 1.0);
+  mesh.Transform(
+      Rigid3d(AngleAxisDeg(board.yaw_deg, {0, 0, 1}),
+              Eigen::Vector3d(board.offset_mm.x(), board.offset_mm.y(), 0)));
+  return mesh;
+}
+
+// Paper thickness: what the board lies on is lowered by this much.
+constexpr double kBoardThickness = 0.5;  // mm.
+
 }  // namespace
+
+void BoardPlacement::Check() const {
+  spec.Check();
+  if (!(texture_px_per_mm > 0.5 && texture_px_per_mm <= 20))
+    throw std::invalid_argument(
+        "board: texture resolution must be in (0.5, 20]");
+  if (!offset_mm.allFinite() || !std::isfinite(yaw_deg))
+    throw std::invalid_argument("board: offset and yaw must be finite");
+}
+
+Rigid3d BoardPlacement::ObjectFromBoard() const {
+  const Rigid3d plane_from_board(
+      AngleAxisDeg(180, {1, 0, 0}),
+      Eigen::Vector3d(-spec.WidthMm() / 2, spec.HeightMm() / 2, 0));
+  const Rigid3d object_from_plane(
+      AngleAxisDeg(yaw_deg, {0, 0, 1}),
+      Eigen::Vector3d(offset_mm.x(), offset_mm.y(), 0));
+  return object_from_plane * plane_from_board;
+}
 
 void ObjectSpec::Check() const {
   if (shape != "box" && shape != "cylinder" && shape != "obj")
@@ -261,6 +301,7 @@ void TurntableOptions::Check() const {
     throw std::invalid_argument("turntable: views must be in [1, 3600]");
   if (!(distance > 0) || !(turntable_radius > 0))
     throw std::invalid_argument("turntable: distance and radius must be > 0");
+  if (board) board->Check();
 }
 
 void WalkaroundOptions::Check() const {
@@ -271,6 +312,7 @@ void WalkaroundOptions::Check() const {
     throw std::invalid_argument("walk-around: views must be in [1, 3600]");
   if (!(distance > 0))
     throw std::invalid_argument("walk-around: distance must be > 0");
+  if (board) board->Check();
 }
 
 void TestFramesOptions::Check() const {
@@ -311,8 +353,15 @@ Scene RenderTurntable(const TurntableOptions& options,
       options.textured_turntable ? TextureStyle::kChecker
                                  : TextureStyle::kPlain,
       512);
+  // A board lies on the turntable top, which is then lowered by the paper's
+  // thickness so the board's surface stays at z = 0.
+  const double top = options.board ? -kBoardThickness : 0.0;
   turntable.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
-                              Eigen::Vector3d(0, 0, -disk_height)));
+                              Eigen::Vector3d(0, 0, top - disk_height)));
+  if (options.board) {
+    turntable.Append(MakeBoardMesh(*options.board));
+    scene.board = options.board;
+  }
   TexturedMesh room;
   room.closed = false;
   if (options.textured_background) {
@@ -387,6 +436,12 @@ Scene RenderWalkaround(const WalkaroundOptions& options,
   auto table_texture = std::make_shared<Texture>(Texture::FromImage(
       MakeTexture(TextureStyle::kMixed, 1024, 1024, options.seed * 31u + 7u)));
   TexturedMesh table = MakePlane(5000, 5000, 40, table_texture, 10.0);
+  if (options.board) {
+    table.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
+                            Eigen::Vector3d(0, 0, -kBoardThickness)));
+    table.Append(MakeBoardMesh(*options.board));
+    scene.board = options.board;
+  }
   const Eigen::Vector3d light_in_world(-0.3, -0.5, 1.0);
   FrameBuffer buffer(camera.width, camera.height);
   int index = 0;
@@ -595,6 +650,19 @@ nlohmann::json Scene::ToJson() const {
       {"diameter", object_diameter},
       {"bounds_corners", corners}};
   if (object.shape == "obj") j["object"]["obj_path"] = object.obj_path;
+  if (board) {
+    const BoardSpec& b = board->spec;
+    j["board"] = {{"type", "charuco"},
+                  {"squares_x", b.squares_x},
+                  {"squares_y", b.squares_y},
+                  {"square_mm", b.square_mm},
+                  {"marker_mm", b.marker_mm},
+                  {"dictionary", b.dictionary},
+                  {"margin_mm", b.margin_mm},
+                  {"offset_mm", {board->offset_mm.x(), board->offset_mm.y()}},
+                  {"yaw_deg", board->yaw_deg},
+                  {"object_from_board", PoseJson(board->ObjectFromBoard())}};
+  }
   nlohmann::json list = nlohmann::json::array();
   for (const ImageTruth& t : images) {
     nlohmann::json e;

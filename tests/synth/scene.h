@@ -1,12 +1,14 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
+#include "common/board.h"
 #include "common/camera.h"
 #include "common/rigid3.h"
 #include "tests/synth/mesh.h"
@@ -49,6 +51,21 @@ struct SilhouetteAgreement {
 SilhouetteAgreement CompareMaskWithHull(
     const cv::Mat& mask, const std::vector<Eigen::Vector2d>& points);
 
+// A printed ChArUco board lying flat under the object (on the turntable top
+// or the table), its printed side up.
+struct BoardPlacement {
+  BoardSpec spec;
+  // Where the board's centre lies in the object frame (z = 0 plane), mm,
+  // and its rotation about the object's z axis, degrees.
+  Eigen::Vector2d offset_mm = Eigen::Vector2d::Zero();
+  double yaw_deg = 0;
+  double texture_px_per_mm = 6;  // Resolution of the rendered page.
+
+  void Check() const;
+  // The board frame (BoardSpec corners) in the object frame.
+  Rigid3d ObjectFromBoard() const;
+};
+
 // Sensor and lighting options shared by all layouts.
 struct RenderOptions {
   int width = 640;               // Pixels.
@@ -73,8 +90,9 @@ struct TurntableOptions {
   std::vector<double> elevations_deg = {25};  // Camera elevations.
   double distance = 450;                      // Camera to object centre, mm.
   bool textured_background = true;            // Static textured wall and floor.
-  bool textured_turntable = true;  // Turntable top carries a texture.
-  double turntable_radius = 160;   // mm.
+  bool textured_turntable = true;       // Turntable top carries a texture.
+  double turntable_radius = 160;        // mm.
+  std::optional<BoardPlacement> board;  // On the turntable top.
   uint32_t seed = 1;
 
   void Check() const;
@@ -86,7 +104,8 @@ struct WalkaroundOptions {
   RenderOptions render;
   int num_views = 36;  // Azimuth steps per elevation.
   std::vector<double> elevations_deg = {20, 40};
-  double distance = 450;  // mm.
+  double distance = 450;                // mm.
+  std::optional<BoardPlacement> board;  // On the table under the object.
   uint32_t seed = 1;
 
   void Check() const;
@@ -138,6 +157,7 @@ struct Scene {
   double object_diameter = 0;
   std::vector<Eigen::Vector3d> object_corners;
   std::vector<ImageTruth> images;
+  std::optional<BoardPlacement> board;
 
   nlohmann::json ToJson() const;
 };

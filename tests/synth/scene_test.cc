@@ -1,5 +1,6 @@
 #include "tests/synth/scene.h"
 
+#include <algorithm>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -179,6 +180,68 @@ TEST(Options, RejectBadValues) {
   ObjectSpec spec;
   spec.shape = "torus";
   EXPECT_THROW(spec.Check(), std::invalid_argument);
+}
+
+// The rendered board is where its truth says: corners found by the board
+// detector lie on the projections of object_from_board's corners.
+void ExpectBoardWhereTruthSays(const Scene& scene,
+                               const std::vector<cv::Mat>& images,
+                               int min_corners) {
+  ASSERT_TRUE(scene.board.has_value());
+  const BoardSpec& spec = scene.board->spec;
+  const Rigid3d object_from_board = scene.board->ObjectFromBoard();
+  // Chessboard corners and marker centres, separately.
+  std::vector<double> errors[2];
+  for (size_t i = 0; i < images.size(); ++i) {
+    const BoardDetection d = DetectBoard(images[i], spec);
+    EXPECT_GE(static_cast<int>(d.corners.size()), min_corners)
+        << scene.images[i].file;
+    for (const BoardCorner& c : d.corners) {
+      const Eigen::Vector3d in_cam =
+          scene.images[i].cam_from_object * (object_from_board * c.board);
+      errors[c.id < spec.NumCorners() ? 0 : 1].push_back(
+          (scene.camera.ProjectIdeal(in_cam) - c.pixel).norm());
+    }
+  }
+  const double max_median[2] = {0.1, 0.2}, max_p90[2] = {0.25, 0.5};
+  for (int k = 0; k < 2; ++k) {
+    ASSERT_GE(errors[k].size(), 20u) << k;
+    std::sort(errors[k].begin(), errors[k].end());
+    EXPECT_LT(errors[k][errors[k].size() / 2], max_median[k]) << k;
+    EXPECT_LT(errors[k][errors[k].size() * 9 / 10], max_p90[k]) << k;
+  }
+}
+
+BoardPlacement TestBoard() {
+  BoardPlacement board;
+  board.offset_mm = {15, -10};
+  board.yaw_deg = 10;
+  return board;
+}
+
+TEST(RenderTurntable, BoardOnTheTurntableIsWhereTruthSays) {
+  TurntableOptions options;
+  options.num_views = 6;
+  options.elevations_deg = {30};
+  options.board = TestBoard();
+  std::vector<cv::Mat> images;
+  const Scene scene = RenderTurntable(options, &images);
+  ExpectBoardWhereTruthSays(scene, images, 6);
+  // Recorded in scene.json, and the object still sits on the board.
+  const nlohmann::json j = scene.ToJson();
+  EXPECT_EQ(j["board"]["squares_x"], 8);
+  EXPECT_EQ(j["board"]["yaw_deg"], 10.0);
+  for (const ImageTruth& t : scene.images) ExpectPoseMatchesMask(scene, t);
+}
+
+TEST(RenderWalkaround, BoardOnTheTableIsWhereTruthSays) {
+  WalkaroundOptions options;
+  options.num_views = 6;
+  options.elevations_deg = {35};
+  options.board = TestBoard();
+  std::vector<cv::Mat> images;
+  const Scene scene = RenderWalkaround(options, &images);
+  ExpectBoardWhereTruthSays(scene, images, 6);
 }
 
 }  // namespace

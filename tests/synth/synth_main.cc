@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <optional>
 
 #include <CLI/CLI.hpp>
 
@@ -17,6 +18,35 @@ namespace {
 
 using scm::synth::ObjectSpec;
 using scm::synth::RenderOptions;
+
+struct BoardArgs {
+  std::string path;
+  std::vector<double> offset = {0, 0};
+  double yaw_deg = 0;
+};
+
+void AddBoard(CLI::App* app, BoardArgs* b, const std::string& where) {
+  app->add_option("--board", b->path,
+                  "Put this ChArUco board (scm-board's YAML) " + where)
+      ->check(CLI::ExistingFile);
+  app->add_option("--board-offset", b->offset,
+                  "Board centre in the object frame, mm: x,y")
+      ->delimiter(',')
+      ->expected(2)
+      ->capture_default_str();
+  app->add_option("--board-yaw", b->yaw_deg,
+                  "Board rotation about the object's z axis, degrees")
+      ->capture_default_str();
+}
+
+std::optional<scm::synth::BoardPlacement> MakeBoard(const BoardArgs& b) {
+  if (b.path.empty()) return std::nullopt;
+  scm::synth::BoardPlacement placement;
+  placement.spec = scm::ReadBoard(b.path);
+  placement.offset_mm = Eigen::Vector2d(b.offset[0], b.offset[1]);
+  placement.yaw_deg = b.yaw_deg;
+  return placement;
+}
 
 struct CommonArgs {
   std::string out;
@@ -115,6 +145,8 @@ int RunSynth(int argc, char** argv) {
                       "Dark plain background instead of a textured room");
   turntable->add_flag("--plain-turntable", plain_turntable,
                       "Untextured turntable top");
+  BoardArgs tt_board, wa_board;
+  AddBoard(turntable, &tt_board, "on the turntable under the object");
 
   CLI::App* walkaround = app.add_subcommand(
       "walkaround", "Static object on a textured table, camera on a ring");
@@ -128,6 +160,7 @@ int RunSynth(int argc, char** argv) {
       ->capture_default_str();
   walkaround->add_option("--distance", wa.distance, "Camera distance, mm")
       ->capture_default_str();
+  AddBoard(walkaround, &wa_board, "on the table under the object");
 
   CLI::App* frames = app.add_subcommand(
       "frames", "Random test frames with clutter, distractors, occluders");
@@ -179,12 +212,14 @@ int RunSynth(int argc, char** argv) {
       tt.seed = tt_args.seed;
       tt.textured_background = !plain_background;
       tt.textured_turntable = !plain_turntable;
+      tt.board = MakeBoard(tt_board);
       scene = scm::synth::RenderTurntable(tt, &images);
     } else if (walkaround->parsed()) {
       args = &wa_args;
       wa.object = MakeSpec(wa_args);
       wa.render = wa_args.render;
       wa.seed = wa_args.seed;
+      wa.board = MakeBoard(wa_board);
       scene = scm::synth::RenderWalkaround(wa, &images);
     } else {
       args = &fr_args;

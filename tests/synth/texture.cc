@@ -250,9 +250,16 @@ Texture Texture::FromImage(const cv::Mat& bgr8) {
   cv::Mat level;
   bgr8.convertTo(level, CV_32FC3, 1.0 / 255.0);
   t.levels.push_back(level);
+  // Each level averages 2x2 texels of the one before. Sampling assumes texel
+  // centres at (i + 0.5) / width on every level, which area averaging keeps
+  // (cv::pyrDown centres output texel i on input texel 2i instead, shifting
+  // level L by 2^(L-1) - 0.5 texels of the full texture: a rendered board
+  // corner moved by 0.5 px at 450 mm, measured in scene_test.cc).
   while (level.cols > 4 && level.rows > 4) {
     cv::Mat next;
-    cv::pyrDown(level, next);
+    cv::resize(level, next,
+               cv::Size((level.cols + 1) / 2, (level.rows + 1) / 2), 0, 0,
+               cv::INTER_AREA);
     t.levels.push_back(next);
     level = next;
   }
