@@ -2,6 +2,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
 
 add_library(scm_builder
+  board_frame.cc
   build.cc
   colmap_database.cc
   colmap_model.cc
@@ -17,7 +18,7 @@ add_library(scm_builder
   video_frames.cc
 )
 target_link_libraries(scm_builder
-  PUBLIC scm_common opencv_core
+  PUBLIC scm_common scm_board opencv_core
   PRIVATE PkgConfig::SQLITE3 opencv_imgproc opencv_imgcodecs opencv_videoio
           opencv_video)
 
@@ -44,3 +45,5 @@ scm_add_test(scm_builder_feature_matching_test SOURCES feature_matching_test.cc
              LIBS scm_builder scm_synth)
 scm_add_test(scm_builder_colmap_model_test SOURCES colmap_model_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_exif_test SOURCES exif_test.cc LIBS scm_builder opencv_imgcodecs)
+scm_add_test(scm_builder_board_frame_test SOURCES board_frame_test.cc
+             LIBS scm_builder)

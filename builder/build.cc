@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <map>
@@ -11,6 +12,7 @@
 #include "builder/ply_export.h"
 #include "common/camera.h"
 #include "common/file_util.h"
+#include "common/image_io.h"
 
 namespace scm {
 namespace {
@@ -20,6 +22,75 @@ std::string UtcNow() {
   char buf[32];
   std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
   return buf;
+}
+
+// Detects the board in every registered photo, fits it to the
+// reconstruction and derives the object frame from it; drops the collapsed
+// points on or below the board.
+ObjectFrame BoardObjectFrame(
+    const BuildOptions& options, const std::string& images_dir,
+    const SfmModel& sfm, const std::vector<Eigen::Vector3d>& points,
+    TrackCollapseReport* tracks, BuildReport* report,
+    const std::function<void(const std::string&)>& say) {
+  namespace fs = std::filesystem;
+  const BoardSpec spec = ReadBoard(options.board_path);
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<BoardView> views;
+  for (const auto& [id, im] : sfm.images) {
+    BoardView v;
+    v.name = im.name;
+    v.cam_from_world = im.cam_from_world;
+    v.camera = ToIntrinsics(sfm.cameras.at(im.camera_id));
+    v.detection = DetectBoard(
+        ReadImageGray((fs::path(images_dir) / im.name).string()), spec);
+    views.push_back(std::move(v));
+  }
+  const BoardFit fit = FitBoard(views, spec, options.board);
+  const double detect_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  char line[400];
+  std::snprintf(line, sizeof(line),
+                "board: found in %d of %zu registered images (%.1f s); %d "
+                "board points (%d observations) fit with %.3f mm residual; "
+                "scale %.4g mm per reconstruction unit; rotations from the "
+                "board alone agree with the reconstruction's to %.3f deg "
+                "(median), %.3f deg (worst)",
+                fit.num_views, views.size(), detect_s, fit.num_points,
+                fit.num_observations, fit.rms_residual_mm,
+                1.0 / fit.world_from_board.scale, fit.rotation_median_deg,
+                fit.rotation_max_deg);
+  say(line);
+  if (!fit.disagreeing_views.empty()) {
+    std::string names;
+    for (size_t i = 0; i < fit.disagreeing_views.size() && i < 5; ++i)
+      names += (i ? ", " : "") + fit.disagreeing_views[i];
+    say("warning: " + std::to_string(fit.disagreeing_views.size()) +
+        " views disagree with the board by more than " +
+        std::to_string(options.board.max_rotation_disagreement_deg) + " deg (" +
+        names + (fit.disagreeing_views.size() > 5 ? ", ..." : "") +
+        "); their reconstructed poses may be wrong");
+  }
+  std::vector<bool> keep;
+  const ObjectFrame frame =
+      ObjectFrameFromBoard(fit, points, views, spec, options.board, &keep);
+  std::vector<CollapsedPoint> kept;
+  for (size_t i = 0; i < keep.size(); ++i) {
+    if (keep[i]) kept.push_back(std::move(tracks->points[i]));
+  }
+  report->num_dropped_below_board =
+      static_cast<int>(tracks->points.size() - kept.size());
+  tracks->points = std::move(kept);
+  char kept_line[200];
+  std::snprintf(kept_line, sizeof(kept_line),
+                "board: %d points of the board, what it lies on or the "
+                "surroundings (lower than %.1f mm above it, or away from the "
+                "object) left out of the model, %zu kept",
+                report->num_dropped_below_board, options.board.clearance_mm,
+                tracks->points.size());
+  say(kept_line);
+  report->board = fit;
+  return frame;
 }
 
 }  // namespace
@@ -32,6 +103,17 @@ void BuildOptions::Check() const {
   if (out.empty()) throw std::invalid_argument("--out is required");
   tracks.Check();
   frame.Check();
+  if (!board_path.empty()) {
+    board.Check();
+    if (!from_colmap.empty()) {
+      throw std::invalid_argument(
+          "--board needs the photos (--images or --video), not --from-colmap");
+    }
+    if (frame.known_distance) {
+      throw std::invalid_argument(
+          "give --board or --known-distance for the scale, not both");
+    }
+  }
 }
 
 ObjectModel AssembleModel(const SfmModel& sfm,
@@ -119,6 +201,7 @@ BuildReport RunBuild(const BuildOptions& options,
 
   SfmModel sfm_model;
   std::string colmap_version, log_path, db_path;
+  std::string images_dir;  // Where the photos are (frames of a video).
   DescriptorKind descriptor_kind = DescriptorKind::kRootSiftU8;
   FeatureOptions feature_options = options.sfm.features;
   if (!options.from_colmap.empty()) {
@@ -160,7 +243,7 @@ BuildReport RunBuild(const BuildOptions& options,
         std::to_string(report.num_images) + " images registered, " +
         std::to_string(sfm_model.points.size()) + " points");
   } else {
-    std::string images_dir = options.images_dir;
+    images_dir = options.images_dir;
     if (!options.video_path.empty()) {
       images_dir = (fs::path(report.workspace) / "frames").string();
       std::error_code ec;
@@ -222,7 +305,7 @@ BuildReport RunBuild(const BuildOptions& options,
       descriptors[id] = db.ReadDescriptors(it->second);
     }
   }
-  const TrackCollapseReport tracks = CollapseTracks(
+  TrackCollapseReport tracks = CollapseTracks(
       sfm_model,
       [&](int64_t id) -> const DescriptorMatrix& { return descriptors.at(id); },
       options.tracks);
@@ -239,15 +322,22 @@ BuildReport RunBuild(const BuildOptions& options,
 
   std::vector<Eigen::Vector3d> points;
   for (const CollapsedPoint& p : tracks.points) points.push_back(p.xyz);
-  std::vector<Rigid3d> cams;
-  std::vector<std::string> names;
-  for (const auto& [id, im] : sfm_model.images) {
-    cams.push_back(im.cam_from_world);
-    names.push_back(im.name);
+  ObjectFrame frame;
+  if (!options.board_path.empty()) {
+    frame = BoardObjectFrame(options, images_dir, sfm_model, points, &tracks,
+                             &report, say);
+  } else {
+    std::vector<Rigid3d> cams;
+    std::vector<std::string> names;
+    for (const auto& [id, im] : sfm_model.images) {
+      cams.push_back(im.cam_from_world);
+      names.push_back(im.name);
+    }
+    frame = EstimateObjectFrame(points, cams, names, options.frame);
   }
-  const ObjectFrame frame =
-      EstimateObjectFrame(points, cams, names, options.frame);
   report.up_source = frame.up_source;
+  report.units = frame.units;
+  report.scale_source = frame.scale_source;
 
   const std::string name =
       !options.name.empty() ? options.name
@@ -269,6 +359,21 @@ BuildReport RunBuild(const BuildOptions& options,
                   {"builder", "siftcloud scm-build"},
                   {"created_utc", UtcNow()},
                   {"up_axis", frame.up_source}};
+  if (report.board) {
+    const BoardSpec spec = ReadBoard(options.board_path);
+    model.source["board"] = {
+        {"squares_x", spec.squares_x},
+        {"squares_y", spec.squares_y},
+        {"square_mm", spec.square_mm},
+        {"marker_mm", spec.marker_mm},
+        {"dictionary", spec.dictionary},
+        {"views", report.board->num_views},
+        {"points", report.board->num_points},
+        {"residual_mm", report.board->rms_residual_mm},
+        {"rotation_median_deg", report.board->rotation_median_deg},
+        {"rotation_max_deg", report.board->rotation_max_deg},
+        {"points_below_board_dropped", report.num_dropped_below_board}};
+  }
   report.num_points = static_cast<int>(model.points.size());
   report.num_views = static_cast<int>(model.views.size());
   double track_sum = 0, err_sum = 0;

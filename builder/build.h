@@ -4,6 +4,7 @@
 #include <optional>
 #include <string>
 
+#include "builder/board_frame.h"
 #include "builder/object_frame.h"
 #include "builder/sfm.h"
 #include "builder/tracks.h"
@@ -35,6 +36,10 @@ struct BuildOptions {
                    // from the fields above.
   TrackCollapseOptions tracks;
   ObjectFrameOptions frame;
+  // Optional ChArUco board (scm-board's YAML) under the object: metric
+  // scale, object frame and board points left out of the model.
+  std::string board_path;
+  BoardFrameOptions board;
 
   void Check() const;
 };
@@ -52,6 +57,10 @@ struct BuildReport {
   double total_s = 0;
   std::string workspace;
   std::string up_source;
+  std::string units = "unknown";
+  std::string scale_source;
+  std::optional<BoardFit> board;  // With a board.
+  int num_dropped_below_board = 0;
 };
 
 // The whole builder: image folder -> SfM -> track collapse -> object frame

@@ -58,6 +58,19 @@ int RunBuildTool(int argc, char** argv) {
          "IMAGE_A IMAGE_B MM: distance between two training cameras' centres, "
          "for a model in millimetres")
       ->expected(3);
+  app.add_option("--board", o.board_path,
+                 "ChArUco board under the object (scm-board's YAML): model in "
+                 "millimetres, origin on the board under the object, z up "
+                 "out of the board, x along the board's x axis; the board's "
+                 "own points are left out of the model")
+      ->check(CLI::ExistingFile);
+  app.add_option("--board-clearance", o.board.clearance_mm,
+                 "With --board: points lower than this above the board are "
+                 "not the object's, mm")
+      ->capture_default_str();
+  app.add_option("--board-min-views", o.board.min_views,
+                 "With --board: photos that must show the board")
+      ->capture_default_str();
   app.add_option("--max-images", o.max_images,
                  "Refuse folders with more images")
       ->capture_default_str();
@@ -137,7 +150,9 @@ int RunBuildTool(int argc, char** argv) {
               << (r.raw_feature_bytes > 0
                       ? 100.0 * r.model_bytes / r.raw_feature_bytes
                       : 0)
-              << "% of the raw features)\n";
+              << "% of the raw features); units " << r.units
+              << (r.scale_source.empty() ? "" : " from " + r.scale_source)
+              << "\n";
   } catch (const std::invalid_argument& e) {
     std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
     return 2;

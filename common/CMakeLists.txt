@@ -29,7 +29,7 @@ target_link_libraries(scm_common
 add_library(scm_board board.cc)
 target_link_libraries(scm_board
   PUBLIC scm_common opencv_core
-  PRIVATE opencv_aruco opencv_imgcodecs opencv_imgproc)
+  PRIVATE opencv_aruco opencv_calib3d opencv_imgcodecs opencv_imgproc)
 
 add_executable(scm-board board_main.cc)
 target_link_libraries(scm-board PRIVATE scm_board CLI11::CLI11)

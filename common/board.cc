@@ -2,16 +2,21 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <opencv2/aruco/charuco.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "common/crc32.h"
 #include "common/file_util.h"
+#include "common/image_io.h"
 #include "common/text_tree.h"
 
 namespace scm {
@@ -257,15 +262,10 @@ BoardDetection DetectBoard(const cv::Mat& image, const BoardSpec& spec) {
   BoardDetection result;
   if (image.empty()) return result;
   cv::Mat gray;
-  if (image.channels() == 3) {
-    cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
-  } else if (image.channels() == 4) {
-    cv::cvtColor(image, gray, cv::COLOR_BGRA2GRAY);
-  } else {
-    gray = image;
-  }
-  if (gray.depth() != CV_8U) {
-    gray.convertTo(gray, CV_8U, gray.depth() == CV_16U ? 1.0 / 257 : 1.0);
+  try {
+    gray = ToGray8(image);
+  } catch (const std::invalid_argument&) {
+    return result;
   }
   const cv::Ptr<cv::aruco::CharucoBoard> board = MakeBoard(spec);
   cv::Ptr<cv::aruco::DetectorParameters> params =
@@ -317,6 +317,99 @@ BoardDetection DetectBoard(const cv::Mat& image, const BoardSpec& spec) {
         {num_corners + marker_ids[m], board_centre, centre});
   }
   return result;
+}
+
+std::optional<Rigid3d> EstimateBoardPose(const BoardDetection& detection,
+                                         const CameraIntrinsics& camera,
+                                         int min_points, double max_error_px) {
+  const size_t n = detection.corners.size();
+  if (static_cast<int>(n) < std::max(4, min_points)) return std::nullopt;
+  std::vector<cv::Point3d> object;
+  std::vector<cv::Point2d> image;
+  Eigen::Matrix2d scatter = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const BoardCorner& c : detection.corners) mean += c.board.head<2>() / n;
+  for (const BoardCorner& c : detection.corners) {
+    object.emplace_back(c.board.x(), c.board.y(), c.board.z());
+    image.emplace_back(c.pixel.x(), c.pixel.y());
+    const Eigen::Vector2d d = c.board.head<2>() - mean;
+    scatter += d * d.transpose();
+  }
+  // Collinear points leave the rotation about their line free.
+  const Eigen::Vector2d spread =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(scatter).eigenvalues();
+  if (!(spread(0) > 1e-4 * spread(1))) return std::nullopt;
+  cv::Mat k, dist;
+  cv::eigen2cv(camera.K(), k);
+  dist = cv::Mat(1, 5, CV_64F);
+  for (int i = 0; i < 5; ++i) dist.at<double>(i) = camera.distortion[i];
+  // Corners found on an occluding object's outline are outliers: RANSAC
+  // over four-point planar PnP (IPPE) samples, seeded so the result is
+  // repeatable, then IPPE and Levenberg-Marquardt on the inliers.
+  cv::Mat rvec, tvec;
+  auto inliers_of = [&](const cv::Mat& r, const cv::Mat& t) {
+    std::vector<cv::Point2d> projected;
+    cv::projectPoints(object, r, t, k, dist, projected);
+    std::vector<int> in;
+    for (size_t i = 0; i < n; ++i) {
+      const cv::Point2d d = projected[i] - image[i];
+      if (d.dot(d) <= max_error_px * max_error_px)
+        in.push_back(static_cast<int>(i));
+    }
+    return in;
+  };
+  try {
+    std::mt19937 rng(static_cast<uint32_t>(n) * 7919u + 1u);
+    std::uniform_int_distribution<size_t> pick(0, n - 1);
+    std::vector<int> best;
+    for (int iteration = 0; iteration < 200; ++iteration) {
+      std::vector<size_t> sample;
+      while (sample.size() < 4) {
+        const size_t i = pick(rng);
+        if (std::find(sample.begin(), sample.end(), i) == sample.end())
+          sample.push_back(i);
+      }
+      std::vector<cv::Point3d> o;
+      std::vector<cv::Point2d> q;
+      for (size_t i : sample) {
+        o.push_back(object[i]);
+        q.push_back(image[i]);
+      }
+      cv::Mat r, t;
+      if (!cv::solvePnP(o, q, k, dist, r, t, false, cv::SOLVEPNP_IPPE))
+        continue;
+      std::vector<int> in = inliers_of(r, t);
+      if (in.size() > best.size()) best = std::move(in);
+      if (best.size() == n) break;
+    }
+    if (static_cast<int>(best.size()) < std::max(4, min_points))
+      return std::nullopt;
+    std::vector<cv::Point3d> object_in;
+    std::vector<cv::Point2d> image_in;
+    for (int i : best) {
+      object_in.push_back(object[i]);
+      image_in.push_back(image[i]);
+    }
+    if (!cv::solvePnP(object_in, image_in, k, dist, rvec, tvec, false,
+                      cv::SOLVEPNP_IPPE)) {
+      return std::nullopt;
+    }
+    cv::solvePnPRefineLM(object_in, image_in, k, dist, rvec, tvec);
+  } catch (const cv::Exception&) {
+    return std::nullopt;
+  }
+  const Eigen::Vector3d r(rvec.at<double>(0), rvec.at<double>(1),
+                          rvec.at<double>(2));
+  Rigid3d pose;
+  pose.rotation =
+      r.norm() > 0
+          ? Eigen::Quaterniond(Eigen::AngleAxisd(r.norm(), r.normalized()))
+          : Eigen::Quaterniond::Identity();
+  pose.translation = Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1),
+                                     tvec.at<double>(2));
+  if (!pose.translation.allFinite() || pose.translation.z() <= 0)
+    return std::nullopt;
+  return pose;
 }
 
 }  // namespace scm

@@ -1,10 +1,14 @@
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
+
+#include "common/camera.h"
+#include "common/rigid3.h"
 
 namespace scm {
 
@@ -75,5 +79,14 @@ struct BoardDetection {
 // hidden board usable). Never throws for image content; an image without
 // the board gives no corners.
 BoardDetection DetectBoard(const cv::Mat& image, const BoardSpec& spec);
+
+// The board's pose in one image from its detected points (RANSAC over
+// four-point planar PnP samples with max_error_px, then Levenberg-Marquardt
+// on the inliers), or nullopt with fewer than `min_points` inliers or when the
+// points lie on one line.
+std::optional<Rigid3d> EstimateBoardPose(const BoardDetection& detection,
+                                         const CameraIntrinsics& camera,
+                                         int min_points = 6,
+                                         double max_error_px = 2.0);
 
 }  // namespace scm
