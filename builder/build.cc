@@ -109,9 +109,10 @@ void BuildOptions::Check() const {
       throw std::invalid_argument(
           "--board needs the photos (--images or --video), not --from-colmap");
     }
-    if (frame.known_distance) {
+    if (frame.known_distance || frame.object_size || frame.ring_radius) {
       throw std::invalid_argument(
-          "give --board or --known-distance for the scale, not both");
+          "--board sets the scale: drop --known-distance, --object-size and "
+          "--ring-radius");
     }
   }
 }

@@ -58,6 +58,15 @@ int RunBuildTool(int argc, char** argv) {
          "IMAGE_A IMAGE_B MM: distance between two training cameras' centres, "
          "for a model in millimetres")
       ->expected(3);
+  double object_size = 0, ring_radius = 0;
+  app.add_option("--object-size", object_size,
+                 "MM: the object's size along its longest axis (the largest "
+                 "of its height and its footprint's length and width), for a "
+                 "model in millimetres");
+  app.add_option("--ring-radius", ring_radius,
+                 "MM: for a fixed camera over a turntable, the camera's "
+                 "distance from the turntable axis, for a model in "
+                 "millimetres");
   app.add_option("--board", o.board_path,
                  "ChArUco board under the object (scm-board's YAML): model in "
                  "millimetres, origin on the board under the object, z up "
@@ -125,6 +134,13 @@ int RunBuildTool(int argc, char** argv) {
   o.sfm.pairs = pairs == "exhaustive"   ? scm::PairSelection::kExhaustive
                 : pairs == "sequential" ? scm::PairSelection::kSequential
                                         : scm::PairSelection::kAuto;
+  if (object_size > 0) o.frame.object_size = object_size;
+  if (ring_radius > 0) o.frame.ring_radius = ring_radius;
+  if (object_size < 0 || ring_radius < 0) {
+    std::cerr << "scm-build: --object-size and --ring-radius must be "
+                 "positive\n";
+    return 2;
+  }
   if (!known.empty()) {
     scm::KnownDistance kd;
     kd.image_a = known[0];

@@ -110,6 +110,34 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
   const std::string before = ReadFileBytes(options.out);
   EXPECT_THROW(RunBuild(options, nullptr), std::runtime_error);
   EXPECT_EQ(ReadFileBytes(options.out), before);
+
+  // Metric scale without a board (the workspace's stages are reused): the
+  // box's height, and the camera's distance from the turntable axis.
+  options.force = true;
+  const auto scale_error = [&](const char* what) {
+    const ObjectModel m = ReadModel(options.out);
+    EXPECT_EQ(m.units, "mm") << what;
+    std::vector<Eigen::Vector3d> mc, gc;
+    for (const ModelCamera& c : m.cameras) {
+      for (const auto& t : scene.images) {
+        if (t.file != c.name) continue;
+        mc.push_back(c.cam_from_object.SourceCentreOfTarget());
+        gc.push_back(t.cam_from_object.SourceCentreOfTarget());
+      }
+    }
+    const double error =
+        std::abs(EstimateSim3dUmeyama(mc, gc, true)->scale - 1.0);
+    std::cerr << what << ": scale error " << 100 * error << "%\n";
+    return error;
+  };
+  options.frame.object_size = 160;  // The box's height, its longest side.
+  RunBuild(options, nullptr);
+  EXPECT_LT(scale_error("--object-size 160"), 0.015);
+  options.frame.object_size.reset();
+  options.frame.ring_radius =
+      render.distance * std::cos(render.elevations_deg[0] * M_PI / 180);
+  RunBuild(options, nullptr);
+  EXPECT_LT(scale_error("--ring-radius"), 0.005);
 }
 
 // The case that breaks naive structure-from-motion: a fixed camera in a

@@ -1,8 +1,13 @@
 #include "builder/object_frame.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <functional>
 #include <stdexcept>
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 #include <Eigen/SVD>
 
 namespace scm {
@@ -14,6 +19,30 @@ double Median(std::vector<double> v) {
   return v[mid];
 }
 
+// The spread between the 0.5th and 99.5th percentiles.
+double Extent(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const auto at = [&](double q) {
+    return v[static_cast<size_t>(std::lround(q * (v.size() - 1)))];
+  };
+  return at(0.995) - at(0.005);
+}
+
+// The radius of the circle through 2D points (algebraic least squares,
+// Kasa's fit), or 0 when they do not define one.
+double CircleRadius(const std::vector<Eigen::Vector2d>& p) {
+  if (p.size() < 3) return 0;
+  Eigen::MatrixXd a(p.size(), 3);
+  Eigen::VectorXd b(p.size());
+  for (size_t i = 0; i < p.size(); ++i) {
+    a.row(i) << 2 * p[i].x(), 2 * p[i].y(), 1;
+    b(i) = p[i].squaredNorm();
+  }
+  const Eigen::Vector3d x = a.colPivHouseholderQr().solve(b);
+  const double r2 = x(2) + x.head<2>().squaredNorm();
+  return r2 > 0 && std::isfinite(r2) ? std::sqrt(r2) : 0;
+}
+
 }  // namespace
 
 void ObjectFrameOptions::Check() const {
@@ -21,6 +50,18 @@ void ObjectFrameOptions::Check() const {
     throw std::invalid_argument("frame: flatness < 0");
   if (known_distance && !(known_distance->distance > 0)) {
     throw std::invalid_argument("frame: known distance must be positive");
+  }
+  if (object_size && !(*object_size > 0)) {
+    throw std::invalid_argument("--object-size must be positive");
+  }
+  if (ring_radius && !(*ring_radius > 0)) {
+    throw std::invalid_argument("--ring-radius must be positive");
+  }
+  if (int(known_distance.has_value()) + int(object_size.has_value()) +
+          int(ring_radius.has_value()) >
+      1) {
+    throw std::invalid_argument(
+        "give one scale: --known-distance, --object-size or --ring-radius");
   }
 }
 
@@ -80,7 +121,63 @@ ObjectFrame EstimateObjectFrame(const std::vector<Eigen::Vector3d>& points,
   world_to_object.row(1) = y.transpose();
   world_to_object.row(2) = z.transpose();
 
+  // Extents in SfM units: height along z, length and width along the
+  // principal axes of the footprint.
+  {
+    std::vector<double> h, u, v;
+    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    std::vector<Eigen::Vector2d> xy;
+    for (const auto& p : points) {
+      const Eigen::Vector3d q = world_to_object * (p - origin);
+      h.push_back(q.z());
+      xy.push_back(q.head<2>());
+      mean += q.head<2>() / points.size();
+    }
+    for (const auto& q : xy) cov += (q - mean) * (q - mean).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+    for (const auto& q : xy) {
+      u.push_back(eig.eigenvectors().col(1).dot(q));
+      v.push_back(eig.eigenvectors().col(0).dot(q));
+    }
+    Eigen::Vector3d e(Extent(h), Extent(u), Extent(v));
+    std::sort(e.data(), e.data() + 3, std::greater<double>());
+    frame.extents = e;
+  }
+  if (frame.up_source == "ring") {
+    std::vector<Eigen::Vector2d> ring;
+    for (const auto& c : centres)
+      ring.push_back((world_to_object * (c - origin)).head<2>());
+    frame.ring_radius = CircleRadius(ring);
+  }
+
   double scale = 1.0;
+  if (options.object_size) {
+    if (!(frame.extents(0) > 0)) {
+      throw std::runtime_error(
+          "--object-size: the model's points have no extent");
+    }
+    scale = *options.object_size / frame.extents(0);
+    frame.units = "mm";
+    char buf[96];
+    std::snprintf(buf, sizeof(buf), "object-size %.6g mm",
+                  *options.object_size);
+    frame.scale_source = buf;
+  }
+  if (options.ring_radius) {
+    if (frame.up_source != "ring" || !(frame.ring_radius > 0)) {
+      throw std::runtime_error(
+          "--ring-radius: the cameras do not form a ring (flatness " +
+          std::to_string(frame.ring_flatness) +
+          "); it needs a turntable or a circle of photos around the object");
+    }
+    scale = *options.ring_radius / frame.ring_radius;
+    frame.units = "mm";
+    char buf[96];
+    std::snprintf(buf, sizeof(buf), "ring-radius %.6g mm",
+                  *options.ring_radius);
+    frame.scale_source = buf;
+  }
   if (options.known_distance) {
     const KnownDistance& kd = *options.known_distance;
     auto find = [&](const std::string& name) {
@@ -100,6 +197,8 @@ ObjectFrame EstimateObjectFrame(const std::vector<Eigen::Vector3d>& points,
     frame.units = kd.units;
     frame.scale_source = "known-distance " + kd.image_a + " " + kd.image_b;
   }
+  frame.extents *= scale;
+  frame.ring_radius *= scale;
   frame.object_from_world.scale = scale;
   frame.object_from_world.rotation =
       Eigen::Quaterniond(world_to_object).normalized();

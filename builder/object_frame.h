@@ -22,7 +22,17 @@ struct ObjectFrameOptions {
   // Camera centres this close to a plane (smallest / largest spread of the
   // centres) count as a ring, and its normal becomes the z axis.
   double max_ring_flatness = 0.2;
+  // At most one of the scale sources below (millimetres):
   std::optional<KnownDistance> known_distance;
+  // The object's size along its longest axis: the largest of its height
+  // (along z) and its length and width (along the principal axes of its
+  // points' footprint), each measured between the 0.5th and 99.5th
+  // percentiles of the points.
+  std::optional<double> object_size;
+  // For a fixed camera over a turntable: the camera centre's distance from
+  // the turntable axis (the radius of the ring the cameras form in the
+  // object frame). Needs a ring.
+  std::optional<double> ring_radius;
 
   void Check() const;
 };
@@ -33,6 +43,10 @@ struct ObjectFrame {
   std::string units = "unknown";
   std::string scale_source = "sfm";
   double ring_flatness = 0;  // As measured (0 = perfectly planar).
+  double ring_radius = 0;    // Of a ring, in the frame's units.
+  // The object's extents along z and the footprint's principal axes (the
+  // longest first), in the frame's units.
+  Eigen::Vector3d extents = Eigen::Vector3d::Zero();
 };
 
 // The object frame of a reconstruction: origin at the robust centre
@@ -40,9 +54,10 @@ struct ObjectFrame {
 // when the cameras form a ring (the normal of the plane through their
 // centres), else along the cameras' mean up direction, pointing up in the
 // images either way; x towards the first camera, projected into the plane
-// normal to z. Scale 1 (SfM units) unless a known distance is given.
-// `camera_names[i]` names `cams_from_world[i]`. Throws std::runtime_error
-// for a known distance naming an unknown image or coincident cameras.
+// normal to z. Scale 1 (SfM units) unless a known distance, object size or
+// ring radius is given. `camera_names[i]` names `cams_from_world[i]`.
+// Throws std::runtime_error for a known distance naming an unknown image or
+// coincident cameras, and for a ring radius without a ring.
 ObjectFrame EstimateObjectFrame(const std::vector<Eigen::Vector3d>& points,
                                 const std::vector<Rigid3d>& cams_from_world,
                                 const std::vector<std::string>& camera_names,

@@ -1,5 +1,7 @@
 #include "builder/object_frame.h"
 
+#include <random>
+
 #include <gtest/gtest.h>
 
 #include "tests/test_util.h"
@@ -84,6 +86,75 @@ TEST(EstimateObjectFrame, NonRingUsesCameraUp) {
   const Eigen::Vector3d z =
       f.object_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
   EXPECT_GT(z.z(), 0.9);
+}
+
+// Points on the visible faces of a 120 x 90 x 160 mm box standing at the
+// truth origin, in the ring scene's world.
+std::vector<Eigen::Vector3d> BoxPoints(const Sim3d& world_from_truth) {
+  std::vector<Eigen::Vector3d> points;
+  auto& rng = test::TestRng();
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int i = 0; i < 4000; ++i) {
+    const int face = i % 5;
+    Eigen::Vector3d p(-60 + 120 * u(rng), -45 + 90 * u(rng), 160 * u(rng));
+    if (face == 0) p.x() = -60;
+    if (face == 1) p.x() = 60;
+    if (face == 2) p.y() = -45;
+    if (face == 3) p.y() = 45;
+    if (face == 4) p.z() = 160;
+    points.push_back(world_from_truth * p);
+  }
+  return points;
+}
+
+TEST(EstimateObjectFrame, ObjectSizeSetsScaleFromTheLongestExtent) {
+  RingScene s = MakeRing(24);
+  s.points = BoxPoints(s.world_from_truth);
+  ObjectFrameOptions options;
+  options.object_size = 160;
+  const ObjectFrame f = EstimateObjectFrame(s.points, s.cams, s.names, options);
+  EXPECT_EQ(f.units, "mm");
+  EXPECT_EQ(f.scale_source, "object-size 160 mm");
+  // Percentiles of evenly spread surface points: within 1%.
+  EXPECT_NEAR(f.object_from_world.scale, 100.0, 1.0);
+  EXPECT_NEAR(f.extents(0), 160, 1e-9);
+  EXPECT_NEAR(f.extents(1), 120, 1.5);
+  EXPECT_NEAR(f.extents(2), 90, 1.5);
+}
+
+TEST(EstimateObjectFrame, RingRadiusSetsScale) {
+  const RingScene s = MakeRing(24);
+  ObjectFrameOptions options;
+  options.ring_radius = 400;  // MakeRing's cameras circle at 400 mm.
+  const ObjectFrame f = EstimateObjectFrame(s.points, s.cams, s.names, options);
+  EXPECT_EQ(f.units, "mm");
+  EXPECT_NEAR(f.object_from_world.scale, 100.0, 1e-6);
+  EXPECT_NEAR(f.ring_radius, 400, 1e-6);
+  // A partial ring (half a turn) still defines the circle.
+  RingScene part = MakeRing(40);
+  part.cams.resize(20);
+  part.names.resize(20);
+  const ObjectFrame g =
+      EstimateObjectFrame(part.points, part.cams, part.names, options);
+  EXPECT_EQ(g.up_source, "ring");
+  EXPECT_NEAR(g.object_from_world.scale, 100.0, 1e-4);
+  // No ring: a clear error.
+  std::vector<Rigid3d> line;
+  std::vector<std::string> names;
+  for (int i = 0; i < 5; ++i) {
+    line.push_back(LookAt({-2.0 + i, -5, 1}, {0, 0, 0}, {0, 0, 1}));
+    names.push_back(std::to_string(i));
+  }
+  try {
+    EstimateObjectFrame(s.points, line, names, options);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("do not form a ring"),
+              std::string::npos);
+  }
+  options.object_size = 100;  // Two scales.
+  EXPECT_THROW(EstimateObjectFrame(s.points, s.cams, s.names, options),
+               std::invalid_argument);
 }
 
 }  // namespace
