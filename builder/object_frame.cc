@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <random>
 #include <stdexcept>
 
 #include <Eigen/Eigenvalues>
@@ -43,11 +44,76 @@ double CircleRadius(const std::vector<Eigen::Vector2d>& p) {
   return r2 > 0 && std::isfinite(r2) ? std::sqrt(r2) : 0;
 }
 
+// A plane the object stands on: the plane through the most points (seeded
+// RANSAC over point triples, then least squares on its inliers) among those
+// whose normal is within max_tilt_deg of `up`, holding at least
+// min_fraction of the points with at least min_fraction of them above it
+// (the object) and few below. Returns its upward unit normal, or nullopt.
+std::optional<Eigen::Vector3d> SupportingPlane(
+    const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& origin,
+    const Eigen::Vector3d& up, const ObjectFrameOptions& options) {
+  const size_t n = points.size();
+  if (n < 30) return std::nullopt;
+  std::vector<double> d;
+  for (const auto& p : points) d.push_back((p - origin).norm());
+  const double tol = options.plane_tolerance * Median(d);
+  if (!(tol > 0)) return std::nullopt;
+  const double cos_tilt = std::cos(options.plane_max_tilt_deg * M_PI / 180);
+  std::mt19937 rng(20261215u);
+  std::uniform_int_distribution<size_t> pick(0, n - 1);
+  size_t best_count = 0;
+  Eigen::Vector3d best_normal = up, best_point = origin;
+  for (int it = 0; it < 500; ++it) {
+    const Eigen::Vector3d& a = points[pick(rng)];
+    const Eigen::Vector3d& b = points[pick(rng)];
+    const Eigen::Vector3d& c = points[pick(rng)];
+    Eigen::Vector3d normal = (b - a).cross(c - a);
+    if (normal.norm() < 1e-12) continue;
+    normal.normalize();
+    if (normal.dot(up) < 0) normal = -normal;
+    if (normal.dot(up) < cos_tilt) continue;
+    size_t count = 0;
+    for (const auto& p : points) count += std::abs(normal.dot(p - a)) <= tol;
+    if (count > best_count) {
+      best_count = count;
+      best_normal = normal;
+      best_point = a;
+    }
+  }
+  if (best_count < options.plane_min_fraction * n) return std::nullopt;
+  // Least squares on the inliers.
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> in;
+  for (const auto& p : points) {
+    if (std::abs(best_normal.dot(p - best_point)) <= tol) in.push_back(p);
+  }
+  for (const auto& p : in) mean += p / in.size();
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : in) cov += (p - mean) * (p - mean).transpose();
+  Eigen::Vector3d normal =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors().col(0);
+  if (normal.dot(up) < 0) normal = -normal;
+  size_t above = 0, below = 0;
+  for (const auto& p : points) {
+    const double h = normal.dot(p - mean);
+    above += h > 3 * tol;
+    below += h < -3 * tol;
+  }
+  if (above < options.plane_min_fraction * n || below > 0.5 * above) {
+    return std::nullopt;
+  }
+  return normal;
+}
+
 }  // namespace
 
 void ObjectFrameOptions::Check() const {
   if (!(max_ring_flatness >= 0))
     throw std::invalid_argument("frame: flatness < 0");
+  if (!(plane_min_fraction > 0 && plane_min_fraction < 0.5) ||
+      !(plane_tolerance > 0) ||
+      !(plane_max_tilt_deg > 0 && plane_max_tilt_deg < 90))
+    throw std::invalid_argument("frame: bad supporting-plane thresholds");
   if (known_distance && !(known_distance->distance > 0)) {
     throw std::invalid_argument("frame: known distance must be positive");
   }
@@ -109,6 +175,12 @@ ObjectFrame EstimateObjectFrame(const std::vector<Eigen::Vector3d>& points,
       z = svd.matrixV().col(2);
       if (z.dot(mean_up) < 0) z = -z;
       frame.up_source = "ring";
+    }
+  }
+  if (frame.up_source != "ring") {
+    if (const auto plane = SupportingPlane(points, origin, mean_up, options)) {
+      z = *plane;
+      frame.up_source = "plane";
     }
   }
   Eigen::Vector3d x = centres[0] - origin;

@@ -37,6 +37,25 @@ RingScene MakeRing(int n) {
   return s;
 }
 
+// Points on the visible faces of a 120 x 90 x 160 mm box standing at the
+// truth origin, in the ring scene's world.
+std::vector<Eigen::Vector3d> BoxPoints(const Sim3d& world_from_truth) {
+  std::vector<Eigen::Vector3d> points;
+  auto& rng = test::TestRng();
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int i = 0; i < 4000; ++i) {
+    const int face = i % 5;
+    Eigen::Vector3d p(-60 + 120 * u(rng), -45 + 90 * u(rng), 160 * u(rng));
+    if (face == 0) p.x() = -60;
+    if (face == 1) p.x() = 60;
+    if (face == 2) p.y() = -45;
+    if (face == 3) p.y() = 45;
+    if (face == 4) p.z() = 160;
+    points.push_back(world_from_truth * p);
+  }
+  return points;
+}
+
 TEST(EstimateObjectFrame, RingAxisIsUp) {
   const RingScene s = MakeRing(24);
   ObjectFrameOptions options;
@@ -71,6 +90,47 @@ TEST(EstimateObjectFrame, KnownDistanceSetsScale) {
                std::runtime_error);
 }
 
+TEST(EstimateObjectFrame, WithoutARingATablePlaneGivesUp) {
+  // Hand-held photos at scattered heights and tilts (no ring, camera up
+  // vectors off by up to 20 degrees) of a box on a table.
+  Sim3d world_from_truth;
+  world_from_truth.scale = 0.02;
+  world_from_truth.rotation = AngleAxisDeg(50, {2, 1, -1});
+  world_from_truth.translation = {1, 2, 3};
+  std::vector<Eigen::Vector3d> points = BoxPoints(world_from_truth);
+  auto& rng = test::TestRng();
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int i = 0; i < 3000; ++i) {  // The table, with 0.3 mm noise.
+    points.push_back(world_from_truth *
+                     Eigen::Vector3d(400 * u(rng), 400 * u(rng), 0.3 * u(rng)));
+  }
+  std::vector<Rigid3d> cams;
+  std::vector<std::string> names;
+  for (int i = 0; i < 15; ++i) {
+    const double a = 0.4 * i + 0.3 * u(rng);
+    const Eigen::Vector3d eye(450 * std::cos(a), 450 * std::sin(a),
+                              250 + 200 * u(rng));
+    const Eigen::Vector3d tilted_up =
+        (Eigen::Vector3d(0, 0, 1) + 0.35 * Eigen::Vector3d(u(rng), u(rng), 0))
+            .normalized();
+    cams.push_back(world_from_truth.TransformCamFromSource(
+        LookAt(eye, {0, 0, 80}, tilted_up)));
+    names.push_back("img" + std::to_string(i));
+  }
+  const ObjectFrame f =
+      EstimateObjectFrame(points, cams, names, ObjectFrameOptions());
+  EXPECT_EQ(f.up_source, "plane");
+  const Eigen::Vector3d z_in_truth =
+      world_from_truth.rotation.inverse() *
+      (f.object_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ());
+  EXPECT_GT(z_in_truth.z(), std::cos(0.2 * M_PI / 180));
+  // Without the table the same cameras fall back to their up vectors.
+  points.resize(4000);
+  EXPECT_EQ(
+      EstimateObjectFrame(points, cams, names, ObjectFrameOptions()).up_source,
+      "camera-up");
+}
+
 TEST(EstimateObjectFrame, NonRingUsesCameraUp) {
   // Cameras along a line (not a ring): up comes from the cameras' up vector.
   std::vector<Eigen::Vector3d> points = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
@@ -86,25 +146,6 @@ TEST(EstimateObjectFrame, NonRingUsesCameraUp) {
   const Eigen::Vector3d z =
       f.object_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
   EXPECT_GT(z.z(), 0.9);
-}
-
-// Points on the visible faces of a 120 x 90 x 160 mm box standing at the
-// truth origin, in the ring scene's world.
-std::vector<Eigen::Vector3d> BoxPoints(const Sim3d& world_from_truth) {
-  std::vector<Eigen::Vector3d> points;
-  auto& rng = test::TestRng();
-  std::uniform_real_distribution<double> u(0, 1);
-  for (int i = 0; i < 4000; ++i) {
-    const int face = i % 5;
-    Eigen::Vector3d p(-60 + 120 * u(rng), -45 + 90 * u(rng), 160 * u(rng));
-    if (face == 0) p.x() = -60;
-    if (face == 1) p.x() = 60;
-    if (face == 2) p.y() = -45;
-    if (face == 3) p.y() = 45;
-    if (face == 4) p.z() = 160;
-    points.push_back(world_from_truth * p);
-  }
-  return points;
 }
 
 TEST(EstimateObjectFrame, ObjectSizeSetsScaleFromTheLongestExtent) {
