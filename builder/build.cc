@@ -180,6 +180,8 @@ BuildReport RunBuild(const BuildOptions& options,
                      const std::function<void(const std::string&)>& progress) {
   namespace fs = std::filesystem;
   options.Check();
+  // A bad board file fails before hours of structure-from-motion.
+  if (!options.board_path.empty()) ReadBoard(options.board_path);
   const auto start = std::chrono::steady_clock::now();
   auto say = [&](const std::string& s) {
     if (progress) progress(s);

@@ -22,11 +22,17 @@ int RunEval(int argc, char** argv) {
                  "dataset's cams.txt")
       ->required()
       ->check(CLI::ExistingFile);
-  app.add_option("--train-truth", train_truth_path,
-                 "Ground truth of the model's training photos (scene.json or "
-                 "cams.txt; matched by image name)")
-      ->required()
-      ->check(CLI::ExistingFile);
+  bool no_align = false;
+  auto* train = app.add_option("--train-truth", train_truth_path,
+                               "Ground truth of the model's training photos "
+                               "(scene.json or cams.txt; matched by image "
+                               "name)")
+                    ->check(CLI::ExistingFile);
+  app.add_flag("--no-align", no_align,
+               "Take the model's frame and units as the ground truth's (a "
+               "model built with a board on a synthetic set, whose frame is "
+               "the object's): errors without any fitted alignment")
+      ->excludes(train);
   app.add_option("--model", model_path,
                  "The model (.scm) the detections refer to")
       ->required()
@@ -48,13 +54,20 @@ int RunEval(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  if (train_truth_path.empty() && !no_align) {
+    std::cerr << "scm-eval: give --train-truth (to align the model to the "
+                 "ground truth) or --no-align\n";
+    return 2;
+  }
   try {
     const scm::ObjectModel model = scm::ReadModel(model_path);
     std::vector<std::pair<std::string, scm::Rigid3d>> cams;
     for (const auto& c : model.cameras)
       cams.emplace_back(c.name, c.cam_from_object);
     const scm::Alignment alignment =
-        scm::AlignModelToTruth(cams, scm::ReadTruth(train_truth_path));
+        no_align
+            ? scm::Alignment()
+            : scm::AlignModelToTruth(cams, scm::ReadTruth(train_truth_path));
     for (const auto& p : model.points)
       options.object_points.push_back(alignment.gt_from_model *
                                       p.cast<double>());

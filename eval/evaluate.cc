@@ -283,13 +283,21 @@ std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
                                const EvaluationOptions& options) {
   std::ostringstream s;
   char buf[256];
-  std::snprintf(
-      buf, sizeof(buf),
-      "alignment: %d training cameras, RMS residual %.4g (ground-truth units)\n"
-      "correct: rotation <= %.1f deg and translation <= %.1f%% of the "
-      "distance\n\n",
-      alignment.num_cameras, alignment.rms_residual, options.max_rotation_deg,
-      100 * options.max_translation_ratio);
+  if (alignment.num_cameras > 0) {
+    std::snprintf(buf, sizeof(buf),
+                  "alignment: %d training cameras, RMS residual %.4g "
+                  "(ground-truth units)\n",
+                  alignment.num_cameras, alignment.rms_residual);
+  } else {
+    std::snprintf(buf, sizeof(buf),
+                  "alignment: none (the model's frame and units are taken as "
+                  "the ground truth's)\n");
+  }
+  s << buf;
+  std::snprintf(buf, sizeof(buf),
+                "correct: rotation <= %.1f deg and translation <= %.1f%% of "
+                "the distance\n\n",
+                options.max_rotation_deg, 100 * options.max_translation_ratio);
   s << buf;
   s << "| occlusion | frames | detected | correct | success | median rot (deg) "
        "| median trans (%) |\n";

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Exit codes and messages of the command-line tools (0 ok, 1 failure with a
 # message naming the file, 2 usage error).
-#   tests/cli_test.sh SCM_BUILD SCM_INFO SCM_SYNTH SCM_DETECT SCM_EVAL
+#   tests/cli_test.sh SCM_BUILD SCM_INFO SCM_SYNTH SCM_DETECT SCM_EVAL SCM_BOARD
 set -u
 BUILD_TOOL="$1" INFO_TOOL="$2" SYNTH_TOOL="$3" DETECT_TOOL="$4" EVAL_TOOL="$5"
+BOARD_TOOL="$6"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 failures=0 passed=0
@@ -49,6 +50,24 @@ expect 1 "bad.scm: "          -- "$DETECT_TOOL" --model "$tmp/bad.scm" --fx 600 
 expect 1 "not found"          -- "$DETECT_TOOL" --model "$tmp/none.scm" --fx 600 --input "$tmp/frames"
 expect 2 ""                   -- "$EVAL_TOOL"
 expect 0 "--detections"       -- "$EVAL_TOOL" --help
+expect 2 "--no-align"         -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --model "$tmp/bad.scm" --detections "$tmp/frames/scene.json"
+
+# The board: scm-board, scm-build --board, scm-synth --board.
+expect 0 "print at 100%"      -- "$BOARD_TOOL" --out "$tmp/board.png"
+[ -s "$tmp/board.png" ] && grep -q "type: charuco" "$tmp/board.yaml" ||
+  { echo "FAIL: scm-board wrote no board"; failures=$((failures + 1)); }
+expect 1 "already exists"     -- "$BOARD_TOOL" --out "$tmp/board.png"
+expect 2 ".png"               -- "$BOARD_TOOL" --out "$tmp/board.jpg"
+expect 2 "marker_mm"          -- "$BOARD_TOOL" --out "$tmp/b2.png" --marker-mm 40
+expect 2 ""                   -- "$BOARD_TOOL" --out "$tmp/b2.png" --dictionary DICT_9X9_1
+expect 2 "do not fit"         -- "$BOARD_TOOL" --out "$tmp/b2.png" --squares 20,20 --dictionary DICT_4X4_50
+expect 1 "not a board file"   -- "$BUILD_TOOL" --images "$tmp/empty" --board "$tmp/frames/scene.json" --out "$tmp/m.scm"
+expect 2 "--from-colmap"      -- "$BUILD_TOOL" --from-colmap "$tmp/empty" --board "$tmp/board.yaml" --out "$tmp/m.scm"
+expect 2 "sets the scale"     -- "$BUILD_TOOL" --images "$tmp/empty" --board "$tmp/board.yaml" --object-size 100 --out "$tmp/m.scm"
+expect 2 "one scale"          -- "$BUILD_TOOL" --images "$tmp/empty" --ring-radius 400 --object-size 100 --out "$tmp/m.scm"
+expect 1 "not a board file"   -- "$SYNTH_TOOL" turntable --out "$tmp/tb" --views 2 --board "$tmp/frames/scene.json"
+expect 0 "turntable"          -- "$SYNTH_TOOL" turntable --out "$tmp/tb" --views 2 --board "$tmp/board.yaml"
+grep -q '"board"' "$tmp/tb/scene.json" || { echo "FAIL: scene.json lacks the board"; failures=$((failures + 1)); }
 
 echo "$passed passed, $failures failed"
 [ "$failures" -eq 0 ]
