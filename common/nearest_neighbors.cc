@@ -5,6 +5,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include <Eigen/Eigenvalues>
 #include <opencv2/core.hpp>
 #include <opencv2/flann.hpp>
 
@@ -28,18 +29,41 @@ struct NearestNeighborIndex::Kd {
 
 NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
                                            Method method, int num_trees,
-                                           int num_checks, unsigned seed)
+                                           int num_checks, unsigned seed,
+                                           int pca_dims, int pca_candidates)
     : rows_(static_cast<int>(descriptors.rows())),
       method_(method),
-      num_checks_(num_checks) {
+      num_checks_(num_checks),
+      pca_candidates_(pca_candidates) {
   if (num_trees < 1 || num_checks < 1) {
     throw std::invalid_argument(
         "nearest neighbours: num_trees and num_checks must be >= 1");
+  }
+  if (method == Method::kPca &&
+      (pca_dims < 1 || pca_dims > 128 || pca_candidates < 2)) {
+    throw std::invalid_argument(
+        "nearest neighbours: PCA dimensions must be in [1, 128] and "
+        "candidates >= 2");
   }
   if (rows_ < 2) return;
   if (method == Method::kExact) {
     data_ = descriptors.cast<float>();
     norms_ = data_.rowwise().squaredNorm();
+    return;
+  }
+  kd_ = std::make_unique<Kd>();
+  if (method == Method::kPca) {
+    data_ = descriptors.cast<float>();
+    pca_mean_ = data_.colwise().mean();
+    const Eigen::MatrixXf centred = data_.rowwise() - pca_mean_;
+    const Eigen::MatrixXf cov =
+        (centred.transpose() * centred) / static_cast<float>(rows_);
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXf> eig(cov);
+    // Eigenvalues ascend: the last columns are the principal components.
+    pca_basis_ = eig.eigenvectors().rightCols(pca_dims);
+    pca_data_ = centred * pca_basis_;
+    pca_norms_ = pca_data_.rowwise().squaredNorm();
+    pca_candidates_ = std::min(pca_candidates_, rows_);
     return;
   }
   kd_ = std::make_unique<Kd>();
@@ -57,7 +81,7 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
   std::vector<NearestTwo> out(static_cast<size_t>(queries.rows()));
   if (nearest_query) nearest_query->assign(rows_, -1);
   if (rows_ < 2 || queries.rows() == 0) return out;
-  if (method_ == Method::kKdTree && nearest_query) {
+  if (method_ != Method::kExact && nearest_query) {
     throw std::invalid_argument(
         "nearest neighbours: nearest_query needs the exact method");
   }
@@ -73,6 +97,55 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
     for (int b = range.start; b < range.end; ++b) {
       const Eigen::Index start = b * kBlock;
       const Eigen::Index n = std::min(kBlock, queries.rows() - start);
+      if (method_ == Method::kPca) {
+        // Candidates: the pca_candidates nearest in the principal subspace
+        // (one dense product per block), then exact distances among them.
+        const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
+        const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
+                            Eigen::RowMajor>
+            pq = (q.rowwise() - pca_mean_) * pca_basis_;
+        // n x rows_, row-major: each query's products are contiguous.
+        const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
+                            Eigen::RowMajor>
+            dot = pq * pca_data_.transpose();
+        const int k = pca_candidates_;
+        std::vector<std::pair<float, int>> cand(static_cast<size_t>(k));
+        for (Eigen::Index i = 0; i < n; ++i) {
+          std::fill(cand.begin(), cand.end(),
+                    std::make_pair(std::numeric_limits<float>::max(), -1));
+          const float* row = dot.row(i).data();
+          float worst = std::numeric_limits<float>::max();
+          for (int j = 0; j < rows_; ++j) {
+            // |q - x|^2 minus |q|^2, which is the same for every j.
+            const float d = pca_norms_[j] - 2 * row[j];
+            if (d >= worst) continue;
+            int a = k - 1;
+            while (a > 0 && cand[a - 1].first > d) {
+              cand[a] = cand[a - 1];
+              --a;
+            }
+            cand[a] = {d, j};
+            worst = cand[k - 1].first;
+          }
+          float d1 = std::numeric_limits<float>::max(), d2 = d1;
+          int j1 = -1, j2 = -1;
+          for (const auto& [approx, j] : cand) {
+            if (j < 0) continue;
+            const float d = (data_.row(j) - q.row(i)).squaredNorm();
+            if (d < d1) {
+              d2 = d1;
+              j2 = j1;
+              d1 = d;
+              j1 = j;
+            } else if (d < d2) {
+              d2 = d;
+              j2 = j;
+            }
+          }
+          out[static_cast<size_t>(start + i)] = {j1, j2, d1, d2};
+        }
+        continue;
+      }
       if (method_ == Method::kKdTree) {
         cv::Mat q;
         const DescriptorMatrix block = queries.middleRows(start, n);

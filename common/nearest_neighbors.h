@@ -23,13 +23,18 @@ struct NearestTwo {
 // detector matches frames against models.
 class NearestNeighborIndex {
  public:
-  enum class Method { kKdTree, kExact };
+  // kPca: exact search over the descriptors' first pca_dims principal
+  // components (of the indexed descriptors) finds pca_candidates
+  // candidates, which are then ranked by their exact 128-dimensional
+  // distance.
+  enum class Method { kKdTree, kExact, kPca };
 
   // num_trees and num_checks apply to kKdTree; seed fixes FLANN's random
   // tree construction.
   NearestNeighborIndex(const DescriptorMatrix& descriptors, Method method,
                        int num_trees = 4, int num_checks = 128,
-                       unsigned seed = 0x5eed);
+                       unsigned seed = 0x5eed, int pca_dims = 32,
+                       int pca_candidates = 8);
   ~NearestNeighborIndex();
   NearestNeighborIndex(const NearestNeighborIndex&) = delete;
   NearestNeighborIndex& operator=(const NearestNeighborIndex&) = delete;
@@ -49,8 +54,13 @@ class NearestNeighborIndex {
   int rows_ = 0;
   Method method_;
   int num_checks_;
-  Eigen::MatrixXf data_;   // kExact: descriptors as floats.
+  Eigen::MatrixXf data_;   // kExact, kPca: descriptors as floats.
   Eigen::VectorXf norms_;  // kExact: squared norms.
+  int pca_candidates_ = 8;
+  Eigen::RowVectorXf pca_mean_;  // kPca: 1 x 128.
+  Eigen::MatrixXf pca_basis_;    // kPca: 128 x pca_dims.
+  Eigen::MatrixXf pca_data_;     // kPca: rows x pca_dims.
+  Eigen::VectorXf pca_norms_;    // kPca: their squared norms.
   std::unique_ptr<Kd> kd_;
 };
 

@@ -7,24 +7,44 @@
 namespace scm {
 namespace {
 
+NearestNeighborIndex::Method ChooseMethod(const DescriptorMatrix& d,
+                                          const DescriptorIndexOptions& o) {
+  using Backend = DescriptorIndexOptions::Backend;
+  switch (o.backend) {
+    case Backend::kBruteForce:
+      return NearestNeighborIndex::Method::kExact;
+    case Backend::kKdTree:
+      return NearestNeighborIndex::Method::kKdTree;
+    case Backend::kPca:
+      return NearestNeighborIndex::Method::kPca;
+    case Backend::kAuto:
+      break;
+  }
+  return d.rows() <= o.auto_pca_max_rows
+             ? NearestNeighborIndex::Method::kPca
+             : NearestNeighborIndex::Method::kKdTree;
+}
+
 class NearestNeighborDescriptorIndex : public DescriptorIndex {
  public:
   NearestNeighborDescriptorIndex(const DescriptorMatrix& d,
                                  const DescriptorIndexOptions& o)
-      : index_(d,
-               o.backend == DescriptorIndexOptions::Backend::kBruteForce
-                   ? NearestNeighborIndex::Method::kExact
-                   : NearestNeighborIndex::Method::kKdTree,
-               o.num_trees, o.num_checks, o.random_seed) {}
+      : index_(d, ChooseMethod(d, o), o.num_trees, o.num_checks, o.random_seed,
+               o.pca_dims, o.pca_candidates) {}
   std::vector<NearestTwo> Search(
       const DescriptorMatrix& queries) const override {
     return index_.Search(queries);
   }
   int size() const override { return index_.size(); }
   std::string name() const override {
-    return index_.method() == NearestNeighborIndex::Method::kExact
-               ? "bruteforce"
-               : "kdtree";
+    switch (index_.method()) {
+      case NearestNeighborIndex::Method::kExact:
+        return "bruteforce";
+      case NearestNeighborIndex::Method::kPca:
+        return "pca";
+      default:
+        return "kdtree";
+    }
   }
 
  private:
@@ -37,6 +57,12 @@ void DescriptorIndexOptions::Check() const {
   if (num_trees < 1 || num_checks < 1) {
     throw std::invalid_argument(
         "descriptor index: num_trees and num_checks must be >= 1");
+  }
+  if (pca_dims < 1 || pca_dims > 128 || pca_candidates < 2 ||
+      auto_pca_max_rows < 0) {
+    throw std::invalid_argument(
+        "descriptor index: PCA dimensions must be in [1, 128], candidates "
+        ">= 2");
   }
 }
 

@@ -22,18 +22,27 @@ class DescriptorIndex {
 };
 
 struct DescriptorIndexOptions {
-  enum class Backend { kKdTree, kBruteForce };
-  Backend backend = Backend::kKdTree;
+  // kPca: exact search among the first pca_dims principal components, the
+  // pca_candidates nearest ranked by their full distance (its cost grows
+  // with the index size, a kd-tree's hardly). kAuto: kPca up to
+  // auto_pca_max_rows indexed descriptors, kKdTree beyond. Measured on the
+  // demo model (5,303 descriptors, 2,704 queries per frame): PCA 27-30 ms
+  // per frame and every match that passes the ratio test exactly, against
+  // 59-74 ms and 98.4% for the kd-trees (docs/RESULTS.md).
+  enum class Backend { kAuto, kKdTree, kBruteForce, kPca };
+  Backend backend = Backend::kAuto;
   int num_trees = 4;     // Randomized kd-trees (FLANN).
   int num_checks = 128;  // Leaves visited per query (FLANN).
+  int pca_dims = 32;
+  int pca_candidates = 8;
+  int auto_pca_max_rows = 20000;
   uint32_t random_seed = 0x5eed;
 
   void Check() const;
 };
 
-// Randomized kd-trees (FLANN) or exact brute force (a dense matrix
-// product, for evaluation and small models), both from
-// common/nearest_neighbors.h.
+// Randomized kd-trees (FLANN), exact brute force (a dense matrix product,
+// for evaluation) or the PCA search, all from common/nearest_neighbors.h.
 std::unique_ptr<DescriptorIndex> MakeDescriptorIndex(
     const DescriptorMatrix& descriptors, const DescriptorIndexOptions& options);
 

@@ -126,10 +126,13 @@ int RunDetect(int argc, char** argv) {
   app.add_option("--min-inliers", options.pose.min_inliers,
                  "Minimum PnP inliers to accept")
       ->capture_default_str();
-  std::string backend = "kdtree";
+  std::string backend = "auto";
   app.add_option("--index", backend,
-                 "Descriptor index: kdtree (FLANN) or bruteforce (exact)")
-      ->check(CLI::IsMember({"kdtree", "bruteforce"}))
+                 "Descriptor index: pca (exact search in 32 principal "
+                 "components, candidates ranked by the full distance), kdtree "
+                 "(FLANN), bruteforce (exact), or auto (pca up to 20,000 model "
+                 "descriptors, kdtree beyond)")
+      ->check(CLI::IsMember({"auto", "pca", "kdtree", "bruteforce"}))
       ->capture_default_str();
   int first_octave = -99;
   app.add_option("--first-octave", first_octave,
@@ -191,10 +194,11 @@ int RunDetect(int argc, char** argv) {
     return 2;
   }
   options.gating.enabled = !no_gating;
-  options.index.backend =
-      backend == "bruteforce"
-          ? scm::DescriptorIndexOptions::Backend::kBruteForce
-          : scm::DescriptorIndexOptions::Backend::kKdTree;
+  using Backend = scm::DescriptorIndexOptions::Backend;
+  options.index.backend = backend == "bruteforce" ? Backend::kBruteForce
+                          : backend == "kdtree"   ? Backend::kKdTree
+                          : backend == "pca"      ? Backend::kPca
+                                                  : Backend::kAuto;
   std::unique_ptr<scm::Detector> detector;
   std::unique_ptr<scm::FrameSource> source;
   scm::CameraIntrinsics calibration;
