@@ -4,6 +4,7 @@ add_library(scm_detector
   frame_source.cc
   gating.cc
   guided_matching.cc
+  hess_check.cc
   pose.cc
   pose_refine.cc
   posit.cc
@@ -19,6 +20,7 @@ target_link_libraries(scm-detect PRIVATE scm_detector CLI11::CLI11)
 scm_add_test(scm_detector_frame_source_test SOURCES frame_source_test.cc
              LIBS scm_detector opencv_imgcodecs opencv_videoio)
 scm_add_test(scm_detector_gating_test SOURCES gating_test.cc LIBS scm_detector)
+scm_add_test(scm_detector_hess_check_test SOURCES hess_check_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_pose_test SOURCES pose_test.cc LIBS scm_detector)

@@ -123,6 +123,13 @@ int RunDetect(int argc, char** argv) {
       ->capture_default_str();
   bool no_gating = false;
   app.add_flag("--no-gating", no_gating, "Disable view-vector gating");
+  app.add_flag("--hess-check", options.hess_check.enabled,
+               "After gating, also keep only the matches on one homography "
+               "from the most-voted training view (the SIFT-Cloud-Model "
+               "paper's 2D check, for comparison)");
+  app.add_option("--hess-px", options.hess_check.max_error_px,
+                 "Threshold of --hess-check, pixels")
+      ->capture_default_str();
   app.add_option("--min-inliers", options.pose.min_inliers,
                  "Minimum PnP inliers to accept")
       ->capture_default_str();

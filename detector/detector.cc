@@ -64,6 +64,7 @@ void DetectorOptions::Check() const {
   tracking.Check();
   index.Check();
   gating.Check();
+  hess_check.Check();
   pose.Check();
   if (!(max_ratio > 0 && max_ratio <= 1))
     throw std::invalid_argument("detector: bad max_ratio");
@@ -296,6 +297,29 @@ DetectionReport Detector::DetectImpl(
                                      static_cast<int>(model.cameras.size()),
                                      options_.gating)) {
         gated.push_back(matches[i]);
+      }
+      if (options_.hess_check.enabled && !gated.empty()) {
+        // The training camera most gated matches came from.
+        std::vector<int> votes(model.cameras.size(), 0);
+        for (const Match& m : gated) ++votes[model.views[m.view].camera_index];
+        const ModelCamera& cam =
+            model.cameras[std::max_element(votes.begin(), votes.end()) -
+                          votes.begin()];
+        std::vector<Eigen::Vector2d> projected, observed;
+        std::vector<Match> in_front;
+        for (const Match& m : gated) {
+          const Eigen::Vector3d p =
+              cam.cam_from_object *
+              model.points[model.views[m.view].point_index].cast<double>();
+          if (p.z() <= 0) continue;
+          projected.push_back(cam.intrinsics.ProjectIdeal(p));
+          observed.emplace_back(features.keypoints[m.keypoint].x,
+                                features.keypoints[m.keypoint].y);
+          in_front.push_back(m);
+        }
+        gated.clear();
+        for (int i : HessCheck(projected, observed, options_.hess_check))
+          gated.push_back(in_front[i]);
       }
       det.num_gated = static_cast<int>(gated.size());
       gate_ms += Ms(tg);

@@ -14,6 +14,7 @@
 #include "detector/descriptor_index.h"
 #include "detector/gating.h"
 #include "detector/guided_matching.h"
+#include "detector/hess_check.h"
 #include "detector/pose.h"
 
 namespace scm {
@@ -45,6 +46,8 @@ struct DetectorOptions {
   // model's limit; 0 keeps the model's.
   int max_num_features = 0;
   GatingOptions gating;
+  // The paper's homography check after gating (off: for comparison).
+  HessCheckOptions hess_check;
   PoseOptions pose;
   // When the distinctive matches give no verified pose, match again near
   // the points projected by a loose seed pose (guided_matching.h).

@@ -49,7 +49,7 @@ if [ "$QUICK" = 1 ]; then
   ABLATIONS=("--no-gating" "--solver posit")
 else
   VIEWS=36 FRAMES=300 NEGATIVES=100 ABL_FRAMES=100 ABL_NEG=20
-  ABLATIONS=("--no-gating" "--gate-angle 90" "--no-guided" "--index kdtree" "--index bruteforce"
+  ABLATIONS=("--no-gating" "--gate-angle 90" "--hess-check" "--no-guided" "--index kdtree" "--index bruteforce"
              "--solver epnp" "--solver posit" "--refine lm")
 fi
 
