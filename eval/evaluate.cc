@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <limits>
@@ -128,6 +129,11 @@ std::vector<FrameResult> ReadDetections(const std::string& path) {
           r.cam_from_object = PoseFromJson(d.at("R"), d.at("t"));
         }
       }
+      if (j.contains("timing_ms") && j["timing_ms"].is_object()) {
+        for (const auto& [stage, ms] : j["timing_ms"].items()) {
+          if (ms.is_number()) r.timing_ms[stage] = ms.get<double>();
+        }
+      }
       out.push_back(r);
     } catch (const std::exception& e) {
       throw std::runtime_error(path + ":" + std::to_string(n) +
@@ -192,6 +198,8 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
       continue;
     }
     const FrameResult& r = *it->second;
+    for (const auto& [stage, ms] : r.timing_ms)
+      e.timing_ms[stage].push_back(ms);
     FrameEvaluation f;
     f.file = t.file;
     f.object_present = t.object_present;
@@ -355,6 +363,32 @@ std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
       metric_row(buf, b);
     }
     metric_row("overall", e.all);
+  }
+  if (!e.timing_ms.empty()) {
+    // Latency per stage over the scored frames; fps from the mean total.
+    auto percentile = [](std::vector<double> v, double q) {
+      std::sort(v.begin(), v.end());
+      return v[static_cast<size_t>(std::lround(q * (v.size() - 1)))];
+    };
+    s << "\n| stage | frames | p50 ms | p95 ms | mean ms |\n"
+         "|-------|--------|--------|--------|---------|\n";
+    for (const auto& [stage, v] : e.timing_ms) {
+      double mean = 0;
+      for (double x : v) mean += x / v.size();
+      std::snprintf(buf, sizeof(buf), "| %s | %zu | %.1f | %.1f | %.1f |\n",
+                    stage.c_str(), v.size(), percentile(v, 0.5),
+                    percentile(v, 0.95), mean);
+      s << buf;
+    }
+    const auto total = e.timing_ms.find("total");
+    if (total != e.timing_ms.end()) {
+      double sum = 0;
+      for (double x : total->second) sum += x;
+      std::snprintf(buf, sizeof(buf),
+                    "\nthroughput: %.2f frames/s (from the mean total)\n",
+                    sum > 0 ? 1000.0 * total->second.size() / sum : 0.0);
+      s << buf;
+    }
   }
   return s.str();
 }

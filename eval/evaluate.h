@@ -23,7 +23,8 @@ struct FrameTruth {
 // The best detection the detector reported for a frame (none: absent).
 struct FrameResult {
   std::string frame;
-  std::optional<Rigid3d> cam_from_object;  // Model units and frame.
+  std::optional<Rigid3d> cam_from_object;   // Model units and frame.
+  std::map<std::string, double> timing_ms;  // The line's timing_ms.
 };
 
 // Reads a synthetic scene.json's per-image truth (and, for training sets,
@@ -111,6 +112,8 @@ struct Evaluation {
   int negatives = 0;
   int false_positives = 0;
   int missing_frames = 0;  // Truth frames absent from the detections.
+  // Per stage ("features", "match", ..., "total"), every frame's time, ms.
+  std::map<std::string, std::vector<double>> timing_ms;
 };
 
 Evaluation Evaluate(const std::vector<FrameTruth>& truth,

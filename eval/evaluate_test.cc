@@ -127,5 +127,37 @@ TEST(ReadDetections, BestScoreAndErrors) {
   EXPECT_THROW(ReadSceneTruth(dir.File("d.jsonl")), std::runtime_error);
 }
 
+TEST(Evaluate, LatencyPerStageFromTheDetectionLines) {
+  test::TempDir dir;
+  {
+    std::ofstream out(dir.File("d.jsonl"));
+    // 20 frames: total 100 + i ms, features 60 ms, one slow match.
+    for (int i = 0; i < 20; ++i) {
+      out << R"({"frame":"f)" << i << R"(.png","detections":[],"timing_ms":)"
+          << R"({"features":60,"match":)" << (i == 19 ? 400 : 20)
+          << R"(,"total":)" << 100 + i << "}}\n";
+    }
+  }
+  const std::vector<FrameResult> results = ReadDetections(dir.File("d.jsonl"));
+  ASSERT_EQ(results.size(), 20u);
+  EXPECT_EQ(results[3].timing_ms.at("total"), 103);
+  std::vector<FrameTruth> truth;
+  for (int i = 0; i < 20; ++i)
+    truth.push_back({"f" + std::to_string(i) + ".png", false, Rigid3d(), 0, 0});
+  const Evaluation e =
+      Evaluate(truth, results, Alignment(), EvaluationOptions());
+  ASSERT_EQ(e.timing_ms.at("match").size(), 20u);
+  const std::string md =
+      EvaluationMarkdown(e, Alignment(), EvaluationOptions());
+  // p50 of 100..119 is 110 (index round(0.5 * 19) = 10), p95 118.
+  EXPECT_NE(md.find("| total | 20 | 110.0 | 118.0 | 109.5 |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| match | 20 | 20.0 | 20.0 | 39.0 |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find("throughput: 9.13 frames/s"), std::string::npos) << md;
+  EXPECT_NE(md.find("alignment: none"), std::string::npos) << md;
+}
+
 }  // namespace
 }  // namespace scm
