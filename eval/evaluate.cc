@@ -129,6 +129,8 @@ std::vector<FrameResult> ReadDetections(const std::string& path) {
           r.cam_from_object = PoseFromJson(d.at("R"), d.at("t"));
         }
       }
+      if (j.contains("num_features") && j["num_features"].is_number())
+        r.num_features = j["num_features"].get<int>();
       if (j.contains("timing_ms") && j["timing_ms"].is_object()) {
         for (const auto& [stage, ms] : j["timing_ms"].items()) {
           if (ms.is_number()) r.timing_ms[stage] = ms.get<double>();
@@ -212,6 +214,17 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
     f.distance = options.object_centre
                      ? (t.cam_from_object * *options.object_centre).norm()
                      : t.cam_from_object.translation.norm();
+    f.num_features = r.num_features;
+    {
+      const Eigen::Vector3d v =
+          t.cam_from_object.SourceCentreOfTarget() -
+          options.object_centre.value_or(Eigen::Vector3d::Zero());
+      f.view_elevation_deg =
+          v.norm() > 0
+              ? std::asin(std::clamp(v.z() / v.norm(), -1.0, 1.0)) * 180 / M_PI
+              : 0;
+      f.view_azimuth_deg = std::atan2(v.y(), v.x()) * 180 / M_PI;
+    }
     if (!t.object_present) {
       ++e.negatives;
       e.false_positives += f.detected;
@@ -273,15 +286,16 @@ std::string PerFrameCsv(const Evaluation& e) {
   std::ostringstream s;
   s << "frame,object_present,requested_occlusion,occluded_fraction,detected,"
        "correct,rotation_deg,translation,translation_ratio,distance,add,"
-       "add_s\n";
-  char buf[512];
+       "add_s,view_elevation_deg,view_azimuth_deg,num_features\n";
+  char buf[640];
   for (const FrameEvaluation& f : e.frames) {
-    std::snprintf(buf, sizeof(buf),
-                  "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n",
-                  f.file.c_str(), f.object_present, f.requested_occlusion,
-                  f.occluded_fraction, f.detected, f.correct, f.rotation_deg,
-                  f.translation, f.translation_ratio, f.distance, f.add,
-                  f.add_s);
+    std::snprintf(
+        buf, sizeof(buf),
+        "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.2f,%.2f,%d\n",
+        f.file.c_str(), f.object_present, f.requested_occlusion,
+        f.occluded_fraction, f.detected, f.correct, f.rotation_deg,
+        f.translation, f.translation_ratio, f.distance, f.add, f.add_s,
+        f.view_elevation_deg, f.view_azimuth_deg, f.num_features);
     s << buf;
   }
   return s.str();

@@ -25,6 +25,7 @@ struct FrameResult {
   std::string frame;
   std::optional<Rigid3d> cam_from_object;   // Model units and frame.
   std::map<std::string, double> timing_ms;  // The line's timing_ms.
+  int num_features = -1;  // The frame's features (-1: not recorded).
 };
 
 // Reads a synthetic scene.json's per-image truth (and, for training sets,
@@ -101,6 +102,11 @@ struct FrameEvaluation {
   double translation_ratio = 0;  // Of the ground-truth camera distance.
   double distance = 0;           // Ground-truth camera-object distance.
   double add = 0, add_s = 0;     // Truth units; NaN when not computed.
+  // The true viewing direction: the camera centre seen from the object's
+  // centre, as elevation above the object's x-y plane and azimuth from its
+  // x axis, degrees.
+  double view_elevation_deg = 0, view_azimuth_deg = 0;
+  int num_features = -1;  // The frame's, from its detection line.
 };
 
 struct Evaluation {

@@ -135,7 +135,8 @@ TEST(Evaluate, LatencyPerStageFromTheDetectionLines) {
     for (int i = 0; i < 20; ++i) {
       out << R"({"frame":"f)" << i << R"(.png","detections":[],"timing_ms":)"
           << R"({"features":60,"match":)" << (i == 19 ? 400 : 20)
-          << R"(,"total":)" << 100 + i << "}}\n";
+          << R"(,"total":)" << 100 + i << R"(},"num_features":)" << 1000 + i
+          << "}\n";
     }
   }
   const std::vector<FrameResult> results = ReadDetections(dir.File("d.jsonl"));
@@ -157,6 +158,22 @@ TEST(Evaluate, LatencyPerStageFromTheDetectionLines) {
       << md;
   EXPECT_NE(md.find("throughput: 9.13 frames/s"), std::string::npos) << md;
   EXPECT_NE(md.find("alignment: none"), std::string::npos) << md;
+  EXPECT_EQ(results[5].num_features, 1005);
+  EXPECT_NE(PerFrameCsv(e).find(",1005\n"), std::string::npos);
+}
+
+TEST(Evaluate, ViewingDirectionOfEachFrame) {
+  // A camera 45 degrees up on the object's -y side, looking at its centre.
+  const Rigid3d cam = LookAt({0, -100, 100}, {0, 0, 0}, {0, 0, 1});
+  const std::vector<FrameTruth> truth = {{"a.png", true, cam, 0, 0}};
+  const std::vector<FrameResult> results = {{"a.png", cam, {}, 800}};
+  const Evaluation e =
+      Evaluate(truth, results, Alignment(), EvaluationOptions());
+  ASSERT_EQ(e.frames.size(), 1u);
+  EXPECT_NEAR(e.frames[0].view_elevation_deg, 45, 1e-9);
+  EXPECT_NEAR(e.frames[0].view_azimuth_deg, -90, 1e-9);
+  EXPECT_EQ(e.frames[0].num_features, 800);
+  EXPECT_TRUE(e.frames[0].correct);
 }
 
 }  // namespace

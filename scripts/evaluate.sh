@@ -197,6 +197,12 @@ rate_dat "$S/eval.md" > "$P/rate_siftcloud.dat"
 rate_dat "$S/orb_eval.md" > "$P/rate_orb.dat"
 awk -F, 'NR > 1 && $6 == 1 { print $7 }' "$S/per_frame.csv" > "$P/rot_err.dat"
 awk -F, 'NR > 1 && $6 == 1 { print $10, 100 * $9, $7 }' "$S/per_frame.csv" > "$P/err_vs_distance.dat"
+# Viewing direction of each correct detection (elevation, azimuth, errors).
+awk -F, 'NR > 1 && $6 == 1 { print $13, $14, $7, 100 * $9 }' "$S/per_frame.csv" > "$P/err_vs_view.dat"
+# Correct detections against the frame's number of features (bins of 500).
+awk -F, 'NR > 1 && $2 == 1 && $15 >= 0 { b = 500 * int($15 / 500); n[b]++; c[b] += $6 }
+  END { for (b in n) printf "%d %.1f %d\n", b + 250, 100 * c[b] / n[b], n[b] }' \
+  "$S/per_frame.csv" | sort -n > "$P/rate_vs_features.dat"
 plots=0
 if command -v gnuplot >/dev/null; then
   gnuplot <<EOF && plots=1
@@ -218,6 +224,21 @@ set title "Pose error against camera distance"
 set xlabel "distance (mm)"; set ylabel "error"
 plot "$P/err_vs_distance.dat" using 1:2 with points pt 7 title "translation (% of distance)", \
      "" using 1:3 with points pt 5 title "rotation (degrees)"
+set output "$P/error_vs_view_elevation.png"
+set title "Pose error against the viewing elevation"
+set xlabel "camera elevation above the object's x-y plane (degrees)"; set ylabel "error"
+plot "$P/err_vs_view.dat" using 1:3 with points pt 5 title "rotation (degrees)", \
+     "" using 1:4 with points pt 7 title "translation (% of distance)"
+set output "$P/error_vs_view_azimuth.png"
+set title "Pose error against the viewing azimuth (rotation about the object's z axis)"
+set xlabel "camera azimuth in the object frame (degrees)"; set ylabel "error"
+plot "$P/err_vs_view.dat" using 2:3 with points pt 5 title "rotation (degrees)", \
+     "" using 2:4 with points pt 7 title "translation (% of distance)"
+set output "$P/detection_vs_features.png"
+set title "Correct detections against the frame's number of features"
+set xlabel "SIFT features in the frame (bins of 500)"; set ylabel "correct (%)"
+set yrange [0:105]
+plot "$P/rate_vs_features.dat" using 1:2 with linespoints lw 2 title "siftcloud"
 EOF
 else
   log "gnuplot not found: no plots (scripts/setup.sh installs gnuplot-nox)"
@@ -248,6 +269,9 @@ elapsed=$(( $(date +%s) - started ))
     echo "![detection against occlusion](plots/detection_vs_occlusion.png)"
     echo "![rotation error histogram](plots/rotation_error_histogram.png)"
     echo "![error against distance](plots/error_vs_distance.png)"
+    echo "![error against viewing elevation](plots/error_vs_view_elevation.png)"
+    echo "![error against viewing azimuth](plots/error_vs_view_azimuth.png)"
+    echo "![detection against number of features](plots/detection_vs_features.png)"
     echo
   fi
   echo "## 2. Real datasets (even views -> model, odd views localized)"

@@ -19,7 +19,8 @@ done
 correct=$(grep -m1 '^| all' "$report" | awk -F'|' '{ gsub(/ /, "", $5); print $5 }')
 [ "${correct:-0}" -ge 1 ] 2>/dev/null || fail "no correct detection in the synthetic suite"
 if command -v gnuplot >/dev/null; then
-  for png in detection_vs_occlusion rotation_error_histogram error_vs_distance; do
+  for png in detection_vs_occlusion rotation_error_histogram error_vs_distance \
+      error_vs_view_elevation error_vs_view_azimuth detection_vs_features; do
     [ -s "$tmp/out/plots/$png.png" ] || fail "plot $png.png missing"
   done
 fi
