@@ -118,6 +118,12 @@ int RunBuildTool(int argc, char** argv) {
   app.add_option("--max-reproj-error", o.tracks.max_reproj_error_px,
                  "Drop 3D points with a larger mean reprojection error, pixels")
       ->capture_default_str();
+  std::string representative = "medoid";
+  app.add_option("--representative", representative,
+                 "Each track's descriptor: medoid (an observation, the "
+                 "SIFT-Cloud-Model choice) or mean (for comparison)")
+      ->check(CLI::IsMember({"medoid", "mean"}))
+      ->capture_default_str();
   app.add_option("--colmap", o.sfm.colmap_binary, "The colmap program")
       ->capture_default_str();
   app.add_option("--threads", o.sfm.num_threads,
@@ -129,6 +135,10 @@ int RunBuildTool(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   o.sfm.static_background.enabled = !keep_static;
+  o.tracks.representation =
+      representative == "mean"
+          ? scm::TrackCollapseOptions::Representation::kMean
+          : scm::TrackCollapseOptions::Representation::kMedoid;
   o.sfm.matcher = matcher == "colmap" ? scm::SfmOptions::Matcher::kColmap
                                       : scm::SfmOptions::Matcher::kProject;
   o.sfm.pairs = pairs == "exhaustive"   ? scm::PairSelection::kExhaustive

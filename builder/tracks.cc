@@ -207,6 +207,22 @@ TrackCollapseReport CollapseTracks(
     for (size_t c = 0; c < medoids.size(); ++c) {
       Representative r;
       std::copy(rows[medoids[c]], rows[medoids[c]] + 128, r.descriptor.begin());
+      if (options.representation ==
+          TrackCollapseOptions::Representation::kMean) {
+        Eigen::Matrix<double, 128, 1> mean =
+            Eigen::Matrix<double, 128, 1>::Zero();
+        Eigen::Matrix<double, 128, 1> medoid;
+        for (int k = 0; k < 128; ++k) medoid(k) = rows[medoids[c]][k];
+        for (size_t i = 0; i < rows.size(); ++i) {
+          if (assignment[i] != static_cast<int>(c)) continue;
+          for (int k = 0; k < 128; ++k) mean(k) += rows[i][k];
+        }
+        if (mean.norm() > 0) mean *= medoid.norm() / mean.norm();
+        for (int k = 0; k < 128; ++k) {
+          r.descriptor[k] =
+              static_cast<uint8_t>(std::clamp(std::lround(mean(k)), 0L, 255L));
+        }
+      }
       r.image_id = images[medoids[c]];
       r.direction = (centres.at(r.image_id) - p.xyz).normalized();
       r.cluster_size =

@@ -28,6 +28,12 @@ struct TrackCollapseOptions {
   // Points farther from the robust centre than this multiple of the median
   // distance are dropped as off-object (0 disables the filter).
   double max_centre_distance_ratio = 3.0;
+  // The representative descriptor of each cluster: its medoid (the paper's
+  // choice, a real observation) or the mean of its descriptors rescaled to
+  // the medoid's norm (for comparison). The view vector and camera are the
+  // medoid observation's either way.
+  enum class Representation { kMedoid, kMean };
+  Representation representation = Representation::kMedoid;
 
   void Check() const;
 };

@@ -135,6 +135,26 @@ TEST(CollapseTracks, FiltersAndViewVectors) {
   const auto& d = descriptors.at(rep.image_id);
   EXPECT_TRUE(std::equal(rep.descriptor.begin(), rep.descriptor.end(),
                          d.row(0).data()));
+
+  // The mean representation: the observations' mean at the medoid's norm,
+  // with the medoid's view vector and camera.
+  options.representation = TrackCollapseOptions::Representation::kMean;
+  const TrackCollapseReport m = CollapseTracks(
+      model,
+      [&](int64_t id) -> const DescriptorMatrix& { return descriptors.at(id); },
+      options);
+  ASSERT_EQ(m.points.size(), 3u);
+  const Representative& mean_rep = m.points[0].representatives[0];
+  EXPECT_EQ(mean_rep.image_id, rep.image_id);
+  EXPECT_EQ(mean_rep.direction, rep.direction);
+  Eigen::VectorXd expected = Eigen::VectorXd::Zero(128), medoid(128);
+  for (int i = 1; i <= 4; ++i)
+    for (int k = 0; k < 128; ++k) expected(k) += descriptors.at(i)(0, k);
+  for (int k = 0; k < 128; ++k) medoid(k) = rep.descriptor[k];
+  expected *= medoid.norm() / expected.norm();
+  for (int k = 0; k < 128; ++k) {
+    EXPECT_NEAR(mean_rep.descriptor[k], expected(k), 0.5001) << k;
+  }
 }
 
 }  // namespace

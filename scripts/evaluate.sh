@@ -7,6 +7,7 @@
 #   3. builder quality of every model (registered photos, points, track
 #      length, reprojection error, size);
 #   4. ablations on the same frames: view-vector gating, guided matching,
+#      medoid versus mean descriptors,
 #      FLANN versus brute force, RANSAC solvers, refinement;
 #   5. the benchmark's ORB baseline on the same frames.
 # Writes OUT/REPORT.md with tables and gnuplot PNG plots (detection rate
@@ -102,13 +103,13 @@ mkdir -p "$A"
   echo "| variant | correct | false det. | fps |"
   echo "|---------|---------|------------|-----|"
 } > "$A/table.md"
-run_variant() {
+run_variant() {  # [MODEL=path] run_variant LABEL DETECTOR_OPTIONS...
   local label="$1"; shift
-  local tag
+  local tag model="${MODEL:-$S/model.scm}"
   tag=$(echo "$label" | tr -c 'a-z0-9' '_')
-  "$DETECT" --model "$S/model.scm" --camera "$A/frames/camera.yaml" --input "$A/frames" \
+  "$DETECT" --model "$model" --camera "$A/frames/camera.yaml" --input "$A/frames" \
     --jsonl "$A/$tag.jsonl" "$@" 2> "$A/$tag.log"
-  "$EVAL" --truth "$A/frames/scene.json" --train-truth "$S/train/scene.json" --model "$S/model.scm" \
+  "$EVAL" --truth "$A/frames/scene.json" --train-truth "$S/train/scene.json" --model "$model" \
     --detections "$A/$tag.jsonl" > "$A/$tag.md"
   echo "| $label | $(correct_of "$A/$tag.md") | $(false_of "$A/$tag.md") | $(grep -oE '[0-9.]+ fps' "$A/$tag.log" | head -1) |" >> "$A/table.md"
 }
@@ -118,6 +119,12 @@ for a in "${ABLATIONS[@]}"; do
   # shellcheck disable=SC2086
   run_variant "$a" $a
 done
+# Medoid (the default) against mean descriptors: the same reconstruction
+# (the workspace's stages are reused), only the representatives differ.
+"$SCM_BUILD" --images "$S/train" --masks "$S/train/masks" --camera "$S/train/camera.yaml" \
+  --workspace "$S/model_workspace" --out "$S/model_mean.scm" --representative mean \
+  --force 2> "$S/build_mean.log"
+MODEL="$S/model_mean.scm" run_variant "model: mean descriptors (scm-build --representative mean)"
 
 # 2. Real datasets: even views -> model, odd views localized.
 R="$OUT/real"
