@@ -199,10 +199,9 @@ void ExpectBoardWhereTruthSays(const Scene& scene,
     // The board's pose from this one view.
     const std::optional<Rigid3d> pose = EstimateBoardPose(d, scene.camera);
     ASSERT_TRUE(pose.has_value()) << scene.images[i].file;
-    EXPECT_THAT(*pose,
-                test::PoseNear(scene.images[i].cam_from_object *
-                                   object_from_board,
-                               0.5, 2.0))
+    EXPECT_THAT(*pose, test::PoseNear(
+                           scene.images[i].cam_from_object * object_from_board,
+                           0.5, 2.0))
         << scene.images[i].file;
     for (const BoardCorner& c : d.corners) {
       const Eigen::Vector3d in_cam =
