@@ -1,10 +1,28 @@
 // scm-build: photos -> COLMAP structure-from-motion -> SIFT-Cloud-Model file.
+#include <cmath>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
 
 #include "builder/build.h"
 #include "common/file_util.h"
+
+namespace {
+
+// A length in millimetres that must be positive.
+const CLI::Validator kPositiveMm(
+    [](std::string& text) -> std::string {
+      try {
+        size_t used = 0;
+        const double v = std::stod(text, &used);
+        if (used == text.size() && v > 0 && std::isfinite(v)) return "";
+      } catch (const std::exception&) {
+      }
+      return "must be a positive number of millimetres, got '" + text + "'";
+    },
+    "MM > 0");
+
+}  // namespace
 
 int RunBuildTool(int argc, char** argv) {
   CLI::App app{
@@ -62,11 +80,13 @@ int RunBuildTool(int argc, char** argv) {
   app.add_option("--object-size", object_size,
                  "MM: the object's size along its longest axis (the largest "
                  "of its height and its footprint's length and width), for a "
-                 "model in millimetres");
+                 "model in millimetres")
+      ->check(kPositiveMm);
   app.add_option("--ring-radius", ring_radius,
                  "MM: for a fixed camera over a turntable, the camera's "
                  "distance from the turntable axis, for a model in "
-                 "millimetres");
+                 "millimetres")
+      ->check(kPositiveMm);
   app.add_option("--board", o.board_path,
                  "ChArUco board under the object (scm-board's YAML): model in "
                  "millimetres, origin on the board under the object, z up "
@@ -146,11 +166,6 @@ int RunBuildTool(int argc, char** argv) {
                                         : scm::PairSelection::kAuto;
   if (object_size > 0) o.frame.object_size = object_size;
   if (ring_radius > 0) o.frame.ring_radius = ring_radius;
-  if (object_size < 0 || ring_radius < 0) {
-    std::cerr << "scm-build: --object-size and --ring-radius must be "
-                 "positive\n";
-    return 2;
-  }
   if (!known.empty()) {
     scm::KnownDistance kd;
     kd.image_a = known[0];

@@ -65,6 +65,7 @@ expect 1 "not a board file"   -- "$BUILD_TOOL" --images "$tmp/empty" --board "$t
 expect 2 "--from-colmap"      -- "$BUILD_TOOL" --from-colmap "$tmp/empty" --board "$tmp/board.yaml" --out "$tmp/m.scm"
 expect 2 "sets the scale"     -- "$BUILD_TOOL" --images "$tmp/empty" --board "$tmp/board.yaml" --object-size 100 --out "$tmp/m.scm"
 expect 2 "one scale"          -- "$BUILD_TOOL" --images "$tmp/empty" --ring-radius 400 --object-size 100 --out "$tmp/m.scm"
+expect 2 "--object-size"      -- "$BUILD_TOOL" --images "$tmp/empty" --object-size 0 --out "$tmp/m.scm"
 expect 1 "not a board file"   -- "$SYNTH_TOOL" turntable --out "$tmp/tb" --views 2 --board "$tmp/frames/scene.json"
 expect 0 "turntable"          -- "$SYNTH_TOOL" turntable --out "$tmp/tb" --views 2 --board "$tmp/board.yaml"
 grep -q '"board"' "$tmp/tb/scene.json" || { echo "FAIL: scene.json lacks the board"; failures=$((failures + 1)); }
