@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <limits>
 #include <random>
 #include <stdexcept>
 
@@ -193,26 +194,36 @@ ObjectFrame EstimateObjectFrame(const std::vector<Eigen::Vector3d>& points,
   world_to_object.row(1) = y.transpose();
   world_to_object.row(2) = z.transpose();
 
-  // Extents in SfM units: height along z, length and width along the
-  // principal axes of the footprint.
+  // Extents in SfM units: height along z, length and width of the
+  // footprint along the directions of its smallest bounding rectangle
+  // (searched in half-degree steps; principal axes of a few thousand points
+  // wander by a degree or two, which lengthens a box's sides by up to 3%).
   {
-    std::vector<double> h, u, v;
-    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
-    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    std::vector<double> h;
     std::vector<Eigen::Vector2d> xy;
     for (const auto& p : points) {
       const Eigen::Vector3d q = world_to_object * (p - origin);
       h.push_back(q.z());
       xy.push_back(q.head<2>());
-      mean += q.head<2>() / points.size();
     }
-    for (const auto& q : xy) cov += (q - mean) * (q - mean).transpose();
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
-    for (const auto& q : xy) {
-      u.push_back(eig.eigenvectors().col(1).dot(q));
-      v.push_back(eig.eigenvectors().col(0).dot(q));
+    double best_area = std::numeric_limits<double>::infinity();
+    double length = 0, width = 0;
+    std::vector<double> u(xy.size()), v(xy.size());
+    for (int step = 0; step < 180; ++step) {
+      const double a = step * 0.5 * M_PI / 180;
+      const Eigen::Vector2d du(std::cos(a), std::sin(a)), dv(-du.y(), du.x());
+      for (size_t i = 0; i < xy.size(); ++i) {
+        u[i] = du.dot(xy[i]);
+        v[i] = dv.dot(xy[i]);
+      }
+      const double eu = Extent(u), ev = Extent(v);
+      if (eu * ev < best_area) {
+        best_area = eu * ev;
+        length = std::max(eu, ev);
+        width = std::min(eu, ev);
+      }
     }
-    Eigen::Vector3d e(Extent(h), Extent(u), Extent(v));
+    Eigen::Vector3d e(Extent(h), length, width);
     std::sort(e.data(), e.data() + 3, std::greater<double>());
     frame.extents = e;
   }

@@ -33,9 +33,9 @@ struct ObjectFrameOptions {
   // At most one of the scale sources below (millimetres):
   std::optional<KnownDistance> known_distance;
   // The object's size along its longest axis: the largest of its height
-  // (along z) and its length and width (along the principal axes of its
-  // points' footprint), each measured between the 0.5th and 99.5th
-  // percentiles of the points.
+  // (along z) and its length and width (the sides of the smallest rectangle
+  // around its points' footprint), each measured between the 0.5th and
+  // 99.5th percentiles of the points.
   std::optional<double> object_size;
   // For a fixed camera over a turntable: the camera centre's distance from
   // the turntable axis (the radius of the ring the cameras form in the
@@ -52,8 +52,8 @@ struct ObjectFrame {
   std::string scale_source = "sfm";
   double ring_flatness = 0;  // As measured (0 = perfectly planar).
   double ring_radius = 0;    // Of a ring, in the frame's units.
-  // The object's extents along z and the footprint's principal axes (the
-  // longest first), in the frame's units.
+  // The object's height and its footprint's length and width (the longest
+  // first), in the frame's units.
   Eigen::Vector3d extents = Eigen::Vector3d::Zero();
 };
 

@@ -45,7 +45,12 @@ std::vector<Eigen::Vector3d> BoxPoints(const Sim3d& world_from_truth) {
   std::uniform_real_distribution<double> u(0, 1);
   for (int i = 0; i < 4000; ++i) {
     const int face = i % 5;
-    Eigen::Vector3d p(-60 + 120 * u(rng), -45 + 90 * u(rng), 160 * u(rng));
+    // One draw per statement: argument evaluation order differs between
+    // compilers.
+    Eigen::Vector3d p;
+    p.x() = -60 + 120 * u(rng);
+    p.y() = -45 + 90 * u(rng);
+    p.z() = 160 * u(rng);
     if (face == 0) p.x() = -60;
     if (face == 1) p.x() = 60;
     if (face == 2) p.y() = -45;
@@ -161,6 +166,19 @@ TEST(EstimateObjectFrame, ObjectSizeSetsScaleFromTheLongestExtent) {
   EXPECT_NEAR(f.extents(0), 160, 1e-9);
   EXPECT_NEAR(f.extents(1), 120, 1.5);
   EXPECT_NEAR(f.extents(2), 90, 1.5);
+  // A box lying down (its 160 mm side horizontal, turned 30 degrees): the
+  // scale comes from the footprint's length.
+  RingScene lying = MakeRing(24);
+  lying.points.clear();
+  for (const Eigen::Vector3d& p : BoxPoints(Sim3d())) {
+    const Eigen::Vector3d q = AngleAxisDeg(30, {0, 0, 1}) *
+                              Eigen::Vector3d(p.z() - 80, p.y(), p.x() + 60);
+    lying.points.push_back(lying.world_from_truth * q);
+  }
+  const ObjectFrame g =
+      EstimateObjectFrame(lying.points, lying.cams, lying.names, options);
+  EXPECT_NEAR(g.object_from_world.scale, 100.0, 1.0);
+  EXPECT_NEAR(g.extents(1), 120, 1.5);
 }
 
 TEST(EstimateObjectFrame, RingRadiusSetsScale) {
