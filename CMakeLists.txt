@@ -101,7 +101,8 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
   set(SCM_SANITIZE_QUICK_TESTS
     scm_common_camera_test scm_common_rigid3_test scm_common_text_tree_test
     scm_common_image_io_test scm_common_file_util_test scm_common_model_test
-    scm_common_ground_truth_test
+    scm_common_ground_truth_test scm_common_board_test
+    scm_builder_board_frame_test
     scm_builder_colmap_model_test scm_builder_colmap_runner_test
     scm_builder_tracks_test scm_builder_object_frame_test
     scm_builder_image_set_test scm_builder_exif_test
@@ -109,7 +110,7 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
     scm_detector_descriptor_index_test scm_detector_pose_test
     scm_detector_pose_refine_test scm_detector_guided_matching_test
     scm_detector_smoothing_test scm_detector_sinks_test
-    scm_fuzz_regression_test)
+    scm_detector_hess_check_test scm_fuzz_regression_test)
   add_custom_target(scm_sanitize_quick)
   add_dependencies(scm_sanitize_quick ${SCM_SANITIZE_QUICK_TESTS})
   string(REPLACE ";" "\n" quick_lines "${SCM_SANITIZE_QUICK_TESTS}")
