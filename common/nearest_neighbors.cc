@@ -20,6 +20,25 @@ cv::Mat ToFloat(const DescriptorMatrix& d) {
   return f;
 }
 
+// An empty two-best record, then row j at squared distance d offered to it.
+NearestTwo NoneYet() {
+  NearestTwo t;
+  t.first_d2 = t.second_d2 = std::numeric_limits<float>::max();
+  return t;
+}
+
+void Offer(NearestTwo* t, float d, int j) {
+  if (d < t->first_d2) {
+    t->second_d2 = t->first_d2;
+    t->second = t->first;
+    t->first_d2 = d;
+    t->first = j;
+  } else if (d < t->second_d2) {
+    t->second_d2 = d;
+    t->second = j;
+  }
+}
+
 }  // namespace
 
 struct NearestNeighborIndex::Kd {
@@ -127,22 +146,11 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
             cand[a] = {d, j};
             worst = cand[k - 1].first;
           }
-          float d1 = std::numeric_limits<float>::max(), d2 = d1;
-          int j1 = -1, j2 = -1;
+          NearestTwo& two = out[static_cast<size_t>(start + i)];
+          two = NoneYet();
           for (const auto& [approx, j] : cand) {
-            if (j < 0) continue;
-            const float d = (data_.row(j) - q.row(i)).squaredNorm();
-            if (d < d1) {
-              d2 = d1;
-              j2 = j1;
-              d1 = d;
-              j1 = j;
-            } else if (d < d2) {
-              d2 = d;
-              j2 = j;
-            }
+            if (j >= 0) Offer(&two, (data_.row(j) - q.row(i)).squaredNorm(), j);
           }
-          out[static_cast<size_t>(start + i)] = {j1, j2, d1, d2};
         }
         continue;
       }
@@ -171,25 +179,16 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
       const Eigen::VectorXf qn = q.rowwise().squaredNorm();
       const Eigen::MatrixXf dot = data_ * q.transpose();  // rows_ x n.
       for (Eigen::Index i = 0; i < n; ++i) {
-        float d1 = std::numeric_limits<float>::max(), d2 = d1;
-        int j1 = -1, j2 = -1;
+        NearestTwo& two = out[static_cast<size_t>(start + i)];
+        two = NoneYet();
         const float* col = dot.col(i).data();
         for (int j = 0; j < rows_; ++j) {
           const float d = std::max(0.0f, qn[i] + norms_[j] - 2 * col[j]);
-          if (d < d1) {
-            d2 = d1;
-            j2 = j1;
-            d1 = d;
-            j1 = j;
-          } else if (d < d2) {
-            d2 = d;
-            j2 = j;
-          }
+          Offer(&two, d, j);
           if (best && d < (*best)[j].first) {
             (*best)[j] = {d, static_cast<int>(start + i)};
           }
         }
-        out[static_cast<size_t>(start + i)] = {j1, j2, d1, d2};
       }
     }
   });
