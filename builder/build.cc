@@ -28,12 +28,11 @@ std::string UtcNow() {
 // reconstruction and derives the object frame from it; drops the collapsed
 // points on or below the board.
 ObjectFrame BoardObjectFrame(
-    const BuildOptions& options, const std::string& images_dir,
-    const SfmModel& sfm, const std::vector<Eigen::Vector3d>& points,
-    TrackCollapseReport* tracks, BuildReport* report,
-    const std::function<void(const std::string&)>& say) {
+    const BuildOptions& options, const BoardSpec& spec,
+    const std::string& images_dir, const SfmModel& sfm,
+    const std::vector<Eigen::Vector3d>& points, TrackCollapseReport* tracks,
+    BuildReport* report, const std::function<void(const std::string&)>& say) {
   namespace fs = std::filesystem;
-  const BoardSpec spec = ReadBoard(options.board_path);
   const auto start = std::chrono::steady_clock::now();
   std::vector<BoardView> views;
   for (const auto& [id, im] : sfm.images) {
@@ -181,7 +180,8 @@ BuildReport RunBuild(const BuildOptions& options,
   namespace fs = std::filesystem;
   options.Check();
   // A bad board file fails before hours of structure-from-motion.
-  if (!options.board_path.empty()) ReadBoard(options.board_path);
+  std::optional<BoardSpec> board;
+  if (!options.board_path.empty()) board = ReadBoard(options.board_path);
   const auto start = std::chrono::steady_clock::now();
   auto say = [&](const std::string& s) {
     if (progress) progress(s);
@@ -327,8 +327,8 @@ BuildReport RunBuild(const BuildOptions& options,
   for (const CollapsedPoint& p : tracks.points) points.push_back(p.xyz);
   ObjectFrame frame;
   if (!options.board_path.empty()) {
-    frame = BoardObjectFrame(options, images_dir, sfm_model, points, &tracks,
-                             &report, say);
+    frame = BoardObjectFrame(options, *board, images_dir, sfm_model, points,
+                             &tracks, &report, say);
   } else {
     std::vector<Rigid3d> cams;
     std::vector<std::string> names;
@@ -363,7 +363,7 @@ BuildReport RunBuild(const BuildOptions& options,
                   {"created_utc", UtcNow()},
                   {"up_axis", frame.up_source}};
   if (report.board) {
-    const BoardSpec spec = ReadBoard(options.board_path);
+    const BoardSpec& spec = *board;
     model.source["board"] = {
         {"squares_x", spec.squares_x},
         {"squares_y", spec.squares_y},
