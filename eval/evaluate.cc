@@ -14,8 +14,6 @@
 #include "common/ground_truth.h"
 
 namespace scm {
-namespace {
-
 Rigid3d PoseFromJson(const nlohmann::json& r, const nlohmann::json& t) {
   if (r.size() != 9 || t.size() != 3)
     throw std::runtime_error("pose needs R[9] and t[3]");
@@ -31,7 +29,20 @@ double Median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-}  // namespace
+PoseError ComparePose(const Rigid3d& estimated_cam_from_model,
+                      const Rigid3d& truth_cam_from_object,
+                      const Alignment& alignment,
+                      const Eigen::Vector3d& object_centre) {
+  const Rigid3d est =
+      alignment.gt_from_model.TransformCamFromSource(estimated_cam_from_model);
+  PoseError e;
+  e.rotation_deg =
+      RotationAngleDeg(est.rotation, truth_cam_from_object.rotation);
+  e.translation = (est.translation - truth_cam_from_object.translation).norm();
+  e.distance = (truth_cam_from_object * object_centre).norm();
+  e.translation_ratio = e.distance > 0 ? e.translation / e.distance : 0;
+  return e;
+}
 
 std::vector<FrameTruth> ReadSceneTruth(const std::string& path) {
   std::ifstream in(path);
@@ -123,11 +134,15 @@ std::vector<FrameResult> ReadDetections(const std::string& path) {
                     : std::to_string(j.at("frame").get<int>());
       double best = -1;
       for (const auto& d : j.at("detections")) {
-        const double score = d.value("score", 0.0);
-        if (score > best) {
-          best = score;
-          r.cam_from_object = PoseFromJson(d.at("R"), d.at("t"));
+        ReportedDetection det;
+        det.model = d.value("model", std::string());
+        det.score = d.value("score", 0.0);
+        det.cam_from_object = PoseFromJson(d.at("R"), d.at("t"));
+        if (det.score > best) {
+          best = det.score;
+          r.cam_from_object = det.cam_from_object;
         }
+        r.detections.push_back(det);
       }
       if (j.contains("num_features") && j["num_features"].is_number())
         r.num_features = j["num_features"].get<int>();
@@ -234,9 +249,11 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
     if (f.detected) {
       const Rigid3d est =
           alignment.gt_from_model.TransformCamFromSource(*r.cam_from_object);
-      f.rotation_deg =
-          RotationAngleDeg(est.rotation, t.cam_from_object.rotation);
-      f.translation = (est.translation - t.cam_from_object.translation).norm();
+      const PoseError pe =
+          ComparePose(*r.cam_from_object, t.cam_from_object, alignment,
+                      options.object_centre.value_or(Eigen::Vector3d::Zero()));
+      f.rotation_deg = pe.rotation_deg;
+      f.translation = pe.translation;
       f.translation_ratio = f.translation / f.distance;
       f.correct = f.rotation_deg <= options.max_rotation_deg &&
                   f.translation_ratio <= options.max_translation_ratio;
@@ -378,31 +395,37 @@ std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
     }
     metric_row("overall", e.all);
   }
-  if (!e.timing_ms.empty()) {
-    // Latency per stage over the scored frames; fps from the mean total.
-    auto percentile = [](std::vector<double> v, double q) {
-      std::sort(v.begin(), v.end());
-      return v[static_cast<size_t>(std::lround(q * (v.size() - 1)))];
-    };
-    s << "\n| stage | frames | p50 ms | p95 ms | mean ms |\n"
-         "|-------|--------|--------|--------|---------|\n";
-    for (const auto& [stage, v] : e.timing_ms) {
-      double mean = 0;
-      for (double x : v) mean += x / v.size();
-      std::snprintf(buf, sizeof(buf), "| %s | %zu | %.1f | %.1f | %.1f |\n",
-                    stage.c_str(), v.size(), percentile(v, 0.5),
-                    percentile(v, 0.95), mean);
-      s << buf;
-    }
-    const auto total = e.timing_ms.find("total");
-    if (total != e.timing_ms.end()) {
-      double sum = 0;
-      for (double x : total->second) sum += x;
-      std::snprintf(buf, sizeof(buf),
-                    "\nthroughput: %.2f frames/s (from the mean total)\n",
-                    sum > 0 ? 1000.0 * total->second.size() / sum : 0.0);
-      s << buf;
-    }
+  s << TimingMarkdown(e.timing_ms);
+  return s.str();
+}
+
+std::string TimingMarkdown(
+    const std::map<std::string, std::vector<double>>& timing_ms) {
+  if (timing_ms.empty()) return "";
+  std::ostringstream s;
+  char buf[256];
+  auto percentile = [](std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(std::lround(q * (v.size() - 1)))];
+  };
+  s << "\n| stage | frames | p50 ms | p95 ms | mean ms |\n"
+       "|-------|--------|--------|--------|---------|\n";
+  for (const auto& [stage, v] : timing_ms) {
+    double mean = 0;
+    for (double x : v) mean += x / v.size();
+    std::snprintf(buf, sizeof(buf), "| %s | %zu | %.1f | %.1f | %.1f |\n",
+                  stage.c_str(), v.size(), percentile(v, 0.5),
+                  percentile(v, 0.95), mean);
+    s << buf;
+  }
+  const auto total = timing_ms.find("total");
+  if (total != timing_ms.end()) {
+    double sum = 0;
+    for (double x : total->second) sum += x;
+    std::snprintf(buf, sizeof(buf),
+                  "\nthroughput: %.2f frames/s (from the mean total)\n",
+                  sum > 0 ? 1000.0 * total->second.size() / sum : 0.0);
+    s << buf;
   }
   return s.str();
 }

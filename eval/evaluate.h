@@ -6,6 +6,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
 
 #include "common/rigid3.h"
 
@@ -20,12 +21,21 @@ struct FrameTruth {
   double occluded_fraction = 0;
 };
 
-// The best detection the detector reported for a frame (none: absent).
+// One detection of a frame's JSON line.
+struct ReportedDetection {
+  std::string model;  // The model's name.
+  double score = 0;
+  Rigid3d cam_from_object;  // Model units and frame.
+};
+
+// What the detector reported for a frame: its best detection (none:
+// absent) and all of them.
 struct FrameResult {
   std::string frame;
   std::optional<Rigid3d> cam_from_object;   // Model units and frame.
   std::map<std::string, double> timing_ms;  // The line's timing_ms.
   int num_features = -1;  // The frame's features (-1: not recorded).
+  std::vector<ReportedDetection> detections;  // Every one, as listed.
 };
 
 // Reads a synthetic scene.json's per-image truth (and, for training sets,
@@ -43,8 +53,8 @@ std::vector<FrameTruth> ReadCamsTxtTruth(const std::string& path);
 std::vector<FrameTruth> ReadTruth(const std::string& path,
                                   double* units_per_cm = nullptr);
 
-// Reads scm-detect's JSON Lines, keeping each frame's highest-scoring
-// detection. Throws std::runtime_error naming the file and line.
+// Reads scm-detect's JSON Lines: each frame's detections and the
+// highest-scoring one. Throws std::runtime_error naming the file and line.
 std::vector<FrameResult> ReadDetections(const std::string& path);
 
 struct Alignment {
@@ -133,5 +143,30 @@ std::string PerFrameCsv(const Evaluation& e);
 // A markdown report of the evaluation.
 std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
                                const EvaluationOptions& options);
+
+// Latency per stage (p50, p95, mean) and the throughput from the mean
+// total, as markdown; empty when no frame recorded timings.
+std::string TimingMarkdown(
+    const std::map<std::string, std::vector<double>>& timing_ms);
+
+// Rotation (geodesic degrees) and translation errors of an estimated pose
+// in model units and frame against the truth, through the alignment.
+struct PoseError {
+  double rotation_deg = 0;
+  double translation = 0;        // Ground-truth units.
+  double translation_ratio = 0;  // Of the distance.
+  double distance = 0;           // Truth camera to the object's centre.
+};
+PoseError ComparePose(const Rigid3d& estimated_cam_from_model,
+                      const Rigid3d& truth_cam_from_object,
+                      const Alignment& alignment,
+                      const Eigen::Vector3d& object_centre);
+
+// A pose from JSON's row-major R[9] and t[3]. Throws std::runtime_error
+// for other sizes.
+Rigid3d PoseFromJson(const nlohmann::json& r, const nlohmann::json& t);
+
+// The middle element (0 for none).
+double Median(std::vector<double> v);
 
 }  // namespace scm

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <random>
 #include <stdexcept>
 
@@ -202,6 +203,90 @@ TexturedMesh MakeBoardMesh(const BoardPlacement& board) {
       Rigid3d(AngleAxisDeg(board.yaw_deg, {0, 0, 1}),
               Eigen::Vector3d(board.offset_mm.x(), board.offset_mm.y(), 0)));
   return mesh;
+}
+
+// Distractor objects, built once (building textures costs more than
+// rendering) and reused in random poses; their texture seeds avoid those of
+// the scene's own objects.
+std::vector<TexturedMesh> MakeDistractorPool(
+    int max_distractors, uint32_t seed,
+    const std::vector<uint32_t>& object_texture_seeds) {
+  std::vector<TexturedMesh> pool;
+  if (max_distractors <= 0) return pool;
+  Rng pool_rng = ImageRng(seed, -1, 4);
+  for (int k = 0; k < 8; ++k) {
+    ObjectSpec spec;
+    spec.shape = k % 2 ? "box" : "cylinder";
+    spec.dimensions = {Uniform(pool_rng, 50, 150), Uniform(pool_rng, 50, 150),
+                       Uniform(pool_rng, 50, 180)};
+    if (spec.shape == "cylinder") spec.dimensions.y() = spec.dimensions.x();
+    // Seeds from a range object specs do not use by default.
+    spec.texture_seed = 1000000u + seed * 100u + k;
+    while (std::find(object_texture_seeds.begin(), object_texture_seeds.end(),
+                     spec.texture_seed) != object_texture_seeds.end())
+      spec.texture_seed += 50;
+    spec.texture = k % 3 ? TextureStyle::kMixed : TextureStyle::kChecker;
+    pool.push_back(MakeObject(spec));
+  }
+  return pool;
+}
+
+// Draws 0..max_count distractors from the pool at random poses and depths in
+// [min_depth, max_depth], none overlapping a keep-out box grown by 10
+// pixels; buffer ids 3, 4, ... Returns how many were drawn.
+int AddDistractors(const std::vector<TexturedMesh>& pool, int max_count,
+                   double min_depth, double max_depth,
+                   const std::vector<cv::Rect2d>& keep_out,
+                   const CameraIntrinsics& camera, const Lighting& light,
+                   Rng& rng, FrameBuffer* buffer) {
+  if (pool.empty()) return 0;
+  std::vector<cv::Rect2d> grown;
+  for (cv::Rect2d b : keep_out) {
+    b.x -= 10;
+    b.y -= 10;
+    b.width += 20;
+    b.height += 20;
+    grown.push_back(b);
+  }
+  const int count = std::uniform_int_distribution<int>(0, max_count)(rng);
+  int drawn = 0;
+  for (int k = 0; k < count; ++k) {
+    const size_t pick =
+        std::uniform_int_distribution<size_t>(0, pool.size() - 1)(rng);
+    const TexturedMesh& mesh = pool[pick];
+    const std::vector<Eigen::Vector3d> corners = BoundsCorners(mesh);
+    for (int attempt = 0; attempt < 30; ++attempt) {
+      const double depth = Uniform(rng, min_depth, max_depth);
+      const Eigen::Vector2d px(Uniform(rng, 0, camera.width),
+                               Uniform(rng, 0, camera.height));
+      std::normal_distribution<double> n(0, 1);
+      const Eigen::Quaterniond q(n(rng), n(rng), n(rng), n(rng));
+      const Rigid3d pose(q.normalized(), camera.Unproject(px) * depth);
+      cv::Rect2d box;
+      if (!ProjectedBounds(corners, pose, camera, &box)) continue;
+      if (std::any_of(grown.begin(), grown.end(), [&](const cv::Rect2d& g) {
+            return (box & g).area() > 0;
+          }))
+        continue;
+      RenderMesh(mesh, pose, camera, light, static_cast<uint16_t>(3 + k),
+                 buffer);
+      ++drawn;
+      break;
+    }
+  }
+  return drawn;
+}
+
+nlohmann::json ObjectJson(const ObjectSpec& o) {
+  nlohmann::json j = {
+      {"id", o.id},
+      {"name", o.name},
+      {"shape", o.shape},
+      {"dimensions", {o.dimensions.x(), o.dimensions.y(), o.dimensions.z()}},
+      {"texture_seed", o.texture_seed},
+      {"texture", TextureStyleName(o.texture)}};
+  if (o.shape == "obj") j["obj_path"] = o.obj_path;
+  return j;
 }
 
 // Paper thickness: what the board lies on is lowered by this much.
@@ -488,25 +573,8 @@ Scene RenderTestFrames(const TestFramesOptions& options,
   const double margin = 8;  // Pixels between the object and the frame edge.
   const Texture occluder_texture = Texture::FromImage(
       MakeTexture(TextureStyle::kLabel, 512, 512, options.seed * 31u + 9u));
-  // Distractor objects are built once (building textures costs more than
-  // rendering) and reused in random poses.
-  std::vector<TexturedMesh> distractor_pool;
-  if (options.max_distractors > 0) {
-    Rng pool_rng = ImageRng(options.seed, -1, 4);
-    for (int k = 0; k < 8; ++k) {
-      ObjectSpec spec;
-      spec.shape = k % 2 ? "box" : "cylinder";
-      spec.dimensions = {Uniform(pool_rng, 50, 150), Uniform(pool_rng, 50, 150),
-                         Uniform(pool_rng, 50, 180)};
-      if (spec.shape == "cylinder") spec.dimensions.y() = spec.dimensions.x();
-      // Seeds from a range object specs do not use by default.
-      spec.texture_seed = 1000000u + options.seed * 100u + k;
-      if (spec.texture_seed == options.object.texture_seed)
-        spec.texture_seed += 50;
-      spec.texture = k % 3 ? TextureStyle::kMixed : TextureStyle::kChecker;
-      distractor_pool.push_back(MakeObject(spec));
-    }
-  }
+  const std::vector<TexturedMesh> distractor_pool = MakeDistractorPool(
+      options.max_distractors, options.seed, {options.object.texture_seed});
   FrameBuffer buffer(camera.width, camera.height);
   const int total = options.num_frames + options.num_negatives;
   for (int i = 0; i < total; ++i) {
@@ -575,35 +643,11 @@ Scene RenderTestFrames(const TestFramesOptions& options,
 
     // Distractors: other textured objects that never overlap the object's
     // projected box (so the measured occlusion is the occluder's alone).
-    const int distractors =
-        std::uniform_int_distribution<int>(0, options.max_distractors)(rng);
-    cv::Rect2d keep_out = object_box;
-    keep_out.x -= 10;
-    keep_out.y -= 10;
-    keep_out.width += 20;
-    keep_out.height += 20;
-    for (int k = 0; k < distractors; ++k) {
-      const size_t pick = std::uniform_int_distribution<size_t>(
-          0, distractor_pool.size() - 1)(rng);
-      const TexturedMesh& mesh = distractor_pool[pick];
-      const std::vector<Eigen::Vector3d> corners = BoundsCorners(mesh);
-      for (int attempt = 0; attempt < 30; ++attempt) {
-        const double depth = Uniform(rng, options.min_distance * 0.8,
-                                     options.max_distance * 1.2);
-        const Eigen::Vector2d px(Uniform(rng, 0, camera.width),
-                                 Uniform(rng, 0, camera.height));
-        std::normal_distribution<double> n(0, 1);
-        const Eigen::Quaterniond q(n(rng), n(rng), n(rng), n(rng));
-        const Rigid3d pose(q.normalized(), camera.Unproject(px) * depth);
-        cv::Rect2d box;
-        if (!ProjectedBounds(corners, pose, camera, &box)) continue;
-        if (present && (box & keep_out).area() > 0) continue;
-        RenderMesh(mesh, pose, camera, light, static_cast<uint16_t>(3 + k),
-                   &buffer);
-        ++truth.num_distractors;
-        break;
-      }
-    }
+    std::vector<cv::Rect2d> keep_out;
+    if (present) keep_out.push_back(object_box);
+    truth.num_distractors = AddDistractors(
+        distractor_pool, options.max_distractors, options.min_distance * 0.8,
+        options.max_distance * 1.2, keep_out, camera, light, rng, &buffer);
 
     if (present) {
       RenderMesh(object, cam_from_object, camera, light, 1, &buffer);
@@ -619,6 +663,223 @@ Scene RenderTestFrames(const TestFramesOptions& options,
     images->push_back(Finish(buffer, options.render, rng));
   }
   return scene;
+}
+
+void MultiFramesOptions::Check() const {
+  render.Check();
+  if (objects.empty())
+    throw std::invalid_argument("multi: at least one object is needed");
+  for (size_t i = 0; i < objects.size(); ++i) {
+    objects[i].Check();
+    for (size_t j = 0; j < i; ++j)
+      if (objects[j].id == objects[i].id)
+        throw std::invalid_argument("multi: object ids must differ (" +
+                                    std::to_string(objects[i].id) + ")");
+  }
+  if (num_frames < 0 || num_frames > 100000)
+    throw std::invalid_argument("multi: frame count must be in [0, 100000]");
+  if (max_instances < 1 || max_instances > 4)
+    throw std::invalid_argument("multi: max instances must be in [1, 4]");
+  if (objects.size() * max_instances > 12)
+    throw std::invalid_argument(
+        "multi: at most 12 copies per frame (objects x max instances)");
+  if (!(min_distance > 0) || max_distance < min_distance)
+    throw std::invalid_argument("multi: bad distance range");
+  if (max_elevation_deg < min_elevation_deg || min_elevation_deg <= 0 ||
+      max_elevation_deg >= 89)
+    throw std::invalid_argument(
+        "multi: elevations must be in (0, 89) degrees, min <= max");
+  if (!(table_radius > 0) || min_gap < 0 || max_roll_deg < 0)
+    throw std::invalid_argument(
+        "multi: table radius must be > 0, gap and roll >= 0");
+  if (max_distractors < 0 || max_distractors > 20)
+    throw std::invalid_argument("multi: distractors must be in [0, 20]");
+}
+
+Scene RenderMultiFrames(const MultiFramesOptions& options,
+                        std::vector<cv::Mat>* images) {
+  options.Check();
+  Scene scene;
+  scene.layout = "multi";
+  scene.seed = options.seed;
+  scene.camera = options.render.Camera();
+  const CameraIntrinsics& camera = scene.camera;
+  std::vector<TexturedMesh> meshes;
+  std::vector<uint32_t> texture_seeds;
+  for (const ObjectSpec& spec : options.objects) {
+    meshes.push_back(MakeObject(spec));
+    scene.objects.push_back(
+        {spec, meshes.back().Diameter(), BoundsCorners(meshes.back())});
+    texture_seeds.push_back(spec.texture_seed);
+  }
+  const std::vector<TexturedMesh> distractor_pool =
+      MakeDistractorPool(options.max_distractors, options.seed, texture_seeds);
+  const int n = static_cast<int>(meshes.size());
+  int combinations = 1;
+  for (int k = 0; k < n; ++k) combinations *= options.max_instances + 1;
+  const double margin = 8;  // Pixels between any copy and the frame edge.
+  FrameBuffer buffer(camera.width, camera.height);
+  FrameBuffer alone(camera.width, camera.height);
+  for (int i = 0; i < options.num_frames; ++i) {
+    Rng rng = ImageRng(options.seed, i, 5);
+    ImageTruth truth;
+    char name[32];
+    std::snprintf(name, sizeof(name), "frame_%04d.png", i);
+    truth.file = name;
+    // Copies per object: the digits of the frame's combination number.
+    std::vector<int> copies;  // Object index of each copy.
+    for (int k = 0, c = i % combinations; k < n;
+         ++k, c /= options.max_instances + 1)
+      for (int m = 0; m < c % (options.max_instances + 1); ++m)
+        copies.push_back(k);
+    truth.object_present = !copies.empty();
+
+    // Footprints on the table (world z = 0), apart by the gap, then a
+    // viewpoint that keeps every copy inside the frame.
+    std::vector<Rigid3d> world_from_copy(copies.size());
+    std::vector<Rigid3d> cam_from_copy(copies.size());
+    std::vector<cv::Rect2d> boxes(copies.size());
+    Rigid3d cam_from_world;
+    bool placed = copies.empty();
+    for (int layout = 0; layout < 50 && !placed; ++layout) {
+      std::vector<Eigen::Vector3d> centres;  // x, y, footprint radius.
+      bool fits = true;
+      for (size_t c = 0; c < copies.size() && fits; ++c) {
+        const Eigen::Vector3d& d = options.objects[copies[c]].dimensions;
+        const double radius = 0.5 * std::hypot(d.x(), d.y());
+        fits = false;
+        for (int attempt = 0; attempt < 200 && !fits; ++attempt) {
+          const double r = options.table_radius * std::sqrt(Uniform(rng, 0, 1));
+          const double a = Uniform(rng, 0, 2 * M_PI);
+          const Eigen::Vector3d p(r * std::cos(a), r * std::sin(a), radius);
+          fits = std::all_of(centres.begin(), centres.end(), [&](auto& q) {
+            return std::hypot(p.x() - q.x(), p.y() - q.y()) >=
+                   p.z() + q.z() + options.min_gap;
+          });
+          if (fits) centres.push_back(p);
+        }
+        if (fits) {
+          world_from_copy[c] = Rigid3d(
+              AngleAxisDeg(Uniform(rng, 0, 360), {0, 0, 1}),
+              Eigen::Vector3d(centres.back().x(), centres.back().y(), 0));
+        }
+      }
+      if (!fits) continue;
+      Eigen::Vector3d group = Eigen::Vector3d::Zero();
+      double height = 0;
+      for (size_t c = 0; c < copies.size(); ++c) {
+        group += world_from_copy[c].translation;
+        height = std::max(height, options.objects[copies[c]].dimensions.z());
+      }
+      group = group / copies.size() + Eigen::Vector3d(0, 0, height / 2);
+      for (int attempt = 0; attempt < 100 && !placed; ++attempt) {
+        const double a = Uniform(rng, 0, 2 * M_PI);
+        const double e =
+            Uniform(rng, options.min_elevation_deg, options.max_elevation_deg) *
+            M_PI / 180;
+        const double distance =
+            Uniform(rng, options.min_distance, options.max_distance);
+        const Eigen::Vector3d eye =
+            group + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
+                                               std::cos(e) * std::sin(a),
+                                               std::sin(e));
+        cam_from_world =
+            Rigid3d(AngleAxisDeg(Uniform(rng, -options.max_roll_deg,
+                                         options.max_roll_deg),
+                                 {0, 0, 1}),
+                    Eigen::Vector3d::Zero()) *
+            LookAt(eye, group, {0, 0, 1});
+        placed = true;
+        for (size_t c = 0; c < copies.size() && placed; ++c) {
+          cam_from_copy[c] = cam_from_world * world_from_copy[c];
+          const cv::Rect2d& b = boxes[c];
+          placed = ProjectedBounds(scene.objects[copies[c]].corners,
+                                   cam_from_copy[c], camera, &boxes[c]) &&
+                   b.x >= margin && b.y >= margin &&
+                   b.br().x <= camera.width - 1 - margin &&
+                   b.br().y <= camera.height - 1 - margin;
+        }
+      }
+    }
+    if (!placed) {
+      throw std::runtime_error(
+          "multi: cannot fit " + std::to_string(copies.size()) +
+          " copies inside the frame; increase the distance range or reduce "
+          "the table radius");
+    }
+    const Lighting light = MakeLighting({0.2, -0.7, -1.0}, options.render, rng);
+    if (options.clutter_background) {
+      buffer.Clear(MakeTexture(TextureStyle::kClutter, camera.width,
+                               camera.height, options.seed * 100019u + i));
+    } else {
+      buffer.Clear(cv::Vec3f(0.5f, 0.5f, 0.5f));
+    }
+    truth.num_distractors = AddDistractors(
+        distractor_pool, options.max_distractors, options.min_distance * 0.8,
+        options.max_distance * 1.2, boxes, camera, light, rng, &buffer);
+    for (size_t c = 0; c < copies.size(); ++c) {
+      const uint16_t id = static_cast<uint16_t>(100 + c);
+      RenderMesh(meshes[copies[c]], cam_from_copy[c], camera, light, id,
+                 &buffer);
+      alone.Clear(cv::Vec3f(0, 0, 0));
+      RenderMesh(meshes[copies[c]], cam_from_copy[c], camera, light, id,
+                 &alone);
+      InstanceTruth copy;
+      copy.object_id = options.objects[copies[c]].id;
+      copy.object_name = options.objects[copies[c]].name;
+      copy.cam_from_object = cam_from_copy[c];
+      copy.silhouette_pixels = cv::countNonZero(IdMask(alone, id));
+      const Eigen::Vector3d v =
+          cam_from_copy[c].SourceCentreOfTarget() -
+          Eigen::Vector3d(0, 0, options.objects[copies[c]].dimensions.z() / 2);
+      copy.distance = v.norm();
+      copy.elevation_deg = std::asin(v.z() / v.norm()) * 180 / M_PI;
+      copy.azimuth_deg = std::atan2(v.y(), v.x()) * 180 / M_PI;
+      truth.instances.push_back(copy);
+    }
+    // Visible pixels once every copy is drawn (later copies may hide
+    // earlier ones, and the other way round).
+    truth.object_mask = cv::Mat::zeros(camera.height, camera.width, CV_8UC1);
+    for (size_t c = 0; c < truth.instances.size(); ++c) {
+      InstanceTruth& copy = truth.instances[c];
+      const cv::Mat visible = IdMask(buffer, static_cast<uint16_t>(100 + c));
+      truth.object_mask.setTo(cv::Scalar(static_cast<double>(c + 1)), visible);
+      copy.visible_pixels = cv::countNonZero(visible);
+      copy.occluded_fraction =
+          copy.silhouette_pixels > 0
+              ? 1.0 - static_cast<double>(copy.visible_pixels) /
+                          copy.silhouette_pixels
+              : 1.0;
+    }
+    scene.images.push_back(truth);
+    images->push_back(Finish(buffer, options.render, rng));
+  }
+  return scene;
+}
+
+ObjectSpec ReadSceneObject(const std::string& scene_json_path) {
+  std::ifstream in(scene_json_path);
+  if (!in) throw std::runtime_error(scene_json_path + ": cannot open");
+  try {
+    const nlohmann::json j = nlohmann::json::parse(in);
+    const nlohmann::json& o = j.at("object");
+    ObjectSpec spec;
+    spec.id = o.at("id").get<int>();
+    spec.name = o.at("name").get<std::string>();
+    spec.shape = o.at("shape").get<std::string>();
+    const auto d = o.at("dimensions").get<std::vector<double>>();
+    if (d.size() != 3) throw std::runtime_error("dimensions need 3 values");
+    spec.dimensions = Eigen::Vector3d(d[0], d[1], d[2]);
+    spec.texture_seed = o.at("texture_seed").get<uint32_t>();
+    spec.texture = ParseTextureStyle(o.at("texture").get<std::string>());
+    if (spec.shape == "obj")
+      spec.obj_path = o.at("obj_path").get<std::string>();
+    spec.Check();
+    return spec;
+  } catch (const std::exception& e) {
+    throw std::runtime_error(scene_json_path +
+                             ": no object description: " + e.what());
+  }
 }
 
 nlohmann::json Scene::ToJson() const {
@@ -639,17 +900,22 @@ nlohmann::json Scene::ToJson() const {
                  {"distortion", camera.distortion}};
   nlohmann::json corners = nlohmann::json::array();
   for (const auto& c : object_corners) corners.push_back({c.x(), c.y(), c.z()});
-  j["object"] = {
-      {"id", object.id},
-      {"name", object.name},
-      {"shape", object.shape},
-      {"dimensions",
-       {object.dimensions.x(), object.dimensions.y(), object.dimensions.z()}},
-      {"texture_seed", object.texture_seed},
-      {"texture", TextureStyleName(object.texture)},
-      {"diameter", object_diameter},
-      {"bounds_corners", corners}};
-  if (object.shape == "obj") j["object"]["obj_path"] = object.obj_path;
+  j["object"] = ObjectJson(object);
+  j["object"]["diameter"] = object_diameter;
+  j["object"]["bounds_corners"] = corners;
+  if (layout == "multi") {
+    j.erase("object");
+    nlohmann::json objs = nlohmann::json::array();
+    for (const SceneObject& o : objects) {
+      nlohmann::json oc = nlohmann::json::array();
+      for (const auto& c : o.corners) oc.push_back({c.x(), c.y(), c.z()});
+      nlohmann::json e = ObjectJson(o.spec);
+      e["diameter"] = o.diameter;
+      e["bounds_corners"] = oc;
+      objs.push_back(e);
+    }
+    j["objects"] = objs;
+  }
   if (board) {
     const BoardSpec& b = board->spec;
     j["board"] = {{"type", "charuco"},
@@ -668,7 +934,7 @@ nlohmann::json Scene::ToJson() const {
     nlohmann::json e;
     e["file"] = t.file;
     e["object_present"] = t.object_present;
-    if (t.object_present) {
+    if (t.object_present && layout != "multi") {
       e["object_id"] = object.id;
       e["cam_from_object"] = PoseJson(t.cam_from_object);
       e["requested_occlusion"] = t.requested_occlusion;
@@ -680,6 +946,21 @@ nlohmann::json Scene::ToJson() const {
       e["elevation_deg"] = t.elevation_deg;
       e["distance"] = t.distance;
       e["roll_deg"] = t.roll_deg;
+    }
+    if (layout == "multi") {
+      nlohmann::json copies = nlohmann::json::array();
+      for (const InstanceTruth& c : t.instances) {
+        copies.push_back({{"object_id", c.object_id},
+                          {"object_name", c.object_name},
+                          {"cam_from_object", PoseJson(c.cam_from_object)},
+                          {"occluded_fraction", c.occluded_fraction},
+                          {"silhouette_pixels", c.silhouette_pixels},
+                          {"visible_pixels", c.visible_pixels},
+                          {"elevation_deg", c.elevation_deg},
+                          {"azimuth_deg", c.azimuth_deg},
+                          {"distance", c.distance}});
+      }
+      e["instances"] = copies;
     }
     e["num_distractors"] = t.num_distractors;
     list.push_back(e);

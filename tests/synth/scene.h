@@ -131,6 +131,43 @@ struct TestFramesOptions {
   void Check() const;
 };
 
+// (d) Several modelled objects per frame, for precision and recall with
+// several models: each object appears 0..max_instances times (the frames
+// cycle through every combination of counts, the empty one included),
+// standing upright side by side at random places and headings on a table,
+// seen from a random viewpoint over a cluttered background with
+// distractors. The objects may hide each other; each copy's hidden fraction
+// is measured.
+struct MultiFramesOptions {
+  std::vector<ObjectSpec> objects;  // Distinct ids.
+  RenderOptions render;
+  int num_frames = 60;
+  int max_instances = 2;                          // Copies of one object.
+  double min_distance = 500, max_distance = 900;  // To the group's centre, mm.
+  double min_elevation_deg = 15, max_elevation_deg = 60;
+  double max_roll_deg = 15;   // In-plane rotation spread (+/-).
+  double table_radius = 260;  // Objects stand within this disc, mm.
+  double min_gap = 15;        // Between neighbouring footprints, mm.
+  int max_distractors = 2;    // Other objects per frame (0..max).
+  bool clutter_background = true;
+  uint32_t seed = 1;
+
+  void Check() const;
+};
+
+// One copy of an object in a multi-object frame.
+struct InstanceTruth {
+  int object_id = 0;
+  std::string object_name;
+  Rigid3d cam_from_object;
+  double occluded_fraction = 0;  // Hidden / silhouette pixels.
+  int silhouette_pixels = 0;     // The copy's pixels when drawn alone.
+  int visible_pixels = 0;        // Its pixels in the final image.
+  // The camera seen from the copy's centre: elevation above its x-y plane,
+  // azimuth from its x axis (degrees), distance (mm).
+  double elevation_deg = 0, azimuth_deg = 0, distance = 0;
+};
+
 // Ground truth of one rendered image.
 struct ImageTruth {
   std::string file;
@@ -144,9 +181,18 @@ struct ImageTruth {
   int visible_pixels = 0;        // Object pixels in the final image.
   double elevation_deg = 0, azimuth_deg = 0, distance = 0, roll_deg = 0;
   int num_distractors = 0;
+  std::vector<InstanceTruth> instances;  // Layout "multi" only.
   cv::Mat object_mask;  // Visible object pixels (255), not saved
                         // in scene.json; written as a mask file
-                        // when requested.
+                        // when requested. Layout "multi": copy k's
+                        // visible pixels are k + 1.
+};
+
+// An object of a multi-object scene.
+struct SceneObject {
+  ObjectSpec spec;
+  double diameter = 0;
+  std::vector<Eigen::Vector3d> corners;  // Bounds, object frame.
 };
 
 struct Scene {
@@ -158,6 +204,8 @@ struct Scene {
   std::vector<Eigen::Vector3d> object_corners;
   std::vector<ImageTruth> images;
   std::optional<BoardPlacement> board;
+  // Layout "multi": its objects (`object` above is then unused).
+  std::vector<SceneObject> objects;
 
   nlohmann::json ToJson() const;
 };
@@ -170,6 +218,13 @@ Scene RenderWalkaround(const WalkaroundOptions& options,
                        std::vector<cv::Mat>* images);
 Scene RenderTestFrames(const TestFramesOptions& options,
                        std::vector<cv::Mat>* images);
+Scene RenderMultiFrames(const MultiFramesOptions& options,
+                        std::vector<cv::Mat>* images);
+
+// The object a synthetic scene.json (a training set, say) shows, so that
+// other scenes can render it again. Throws std::runtime_error naming the
+// file.
+ObjectSpec ReadSceneObject(const std::string& scene_json_path);
 
 // Writes images (PNG), scene.json and camera.yaml (OpenCV calibration) into
 // folder (created if needed), and with write_masks a masks/ folder with

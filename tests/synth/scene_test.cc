@@ -251,5 +251,114 @@ TEST(RenderWalkaround, BoardOnTheTableIsWhereTruthSays) {
   ExpectBoardWhereTruthSays(scene, images, 6);
 }
 
+MultiFramesOptions TwoObjects() {
+  MultiFramesOptions options;
+  ObjectSpec box;  // The default box, id 1.
+  ObjectSpec small_box;
+  small_box.dimensions = {70, 60, 100};
+  small_box.texture_seed = 9;
+  small_box.id = 2;
+  small_box.name = "small_box";
+  options.objects = {box, small_box};
+  options.num_frames = 9;  // Every count of 0..2 copies of each.
+  return options;
+}
+
+TEST(RenderMultiFrames, CopiesWhereTruthSays) {
+  const MultiFramesOptions options = TwoObjects();
+  std::vector<cv::Mat> images;
+  const Scene scene = RenderMultiFrames(options, &images);
+  ASSERT_EQ(images.size(), 9u);
+  ASSERT_EQ(scene.objects.size(), 2u);
+  int checked = 0;
+  for (int i = 0; i < 9; ++i) {
+    const ImageTruth& t = scene.images[i];
+    // Frame i shows i % 3 copies of object 1 and i / 3 of object 2.
+    int count[3] = {0, 0, 0};
+    for (const InstanceTruth& c : t.instances) ++count[c.object_id];
+    EXPECT_EQ(count[1], i % 3) << t.file;
+    EXPECT_EQ(count[2], i / 3) << t.file;
+    EXPECT_EQ(t.object_present, i > 0);
+    for (size_t k = 0; k < t.instances.size(); ++k) {
+      const InstanceTruth& c = t.instances[k];
+      EXPECT_GT(c.silhouette_pixels, 500) << t.file;
+      EXPECT_LE(c.visible_pixels, c.silhouette_pixels) << t.file;
+      EXPECT_GE(c.occluded_fraction, 0) << t.file;
+      // Every copy stands upright on the table: its z axis is the same as
+      // the first copy's.
+      const Eigen::Vector3d up =
+          c.cam_from_object.rotation * Eigen::Vector3d::UnitZ();
+      EXPECT_GT(up.dot(t.instances[0].cam_from_object.rotation *
+                       Eigen::Vector3d::UnitZ()),
+                1 - 1e-9);
+      if (c.occluded_fraction > 0) continue;
+      // An unhidden copy's pixels are its projected bounds' hull.
+      cv::Mat mask;
+      cv::compare(t.object_mask, cv::Scalar(static_cast<double>(k + 1)), mask,
+                  cv::CMP_EQ);
+      std::vector<Eigen::Vector2d> projected;
+      for (const auto& corner : scene.objects[c.object_id - 1].corners)
+        projected.push_back(
+            scene.camera.ProjectIdeal(c.cam_from_object * corner));
+      const SilhouetteAgreement a = CompareMaskWithHull(mask, projected);
+      EXPECT_EQ(a.mask_pixels, c.visible_pixels) << t.file;
+      EXPECT_LE(a.max_outside_px, 1.0) << t.file;
+      EXPECT_LE(a.max_missing_px, 1.0) << t.file;
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 12);
+}
+
+TEST(RenderMultiFrames, JsonAndObjectRoundTrip) {
+  test::TempDir tmp;
+  const std::string dir = tmp.path().string();
+  TurntableOptions tt;
+  tt.num_views = 3;
+  tt.object.texture_seed = 5;
+  tt.object.dimensions = {100, 80, 120};
+  std::vector<cv::Mat> images;
+  WriteScene(dir + "/train", RenderTurntable(tt, &images), images, false);
+  const ObjectSpec read = ReadSceneObject(dir + "/train/scene.json");
+  EXPECT_EQ(read.shape, tt.object.shape);
+  EXPECT_EQ(read.texture_seed, 5u);
+  EXPECT_EQ(read.dimensions, tt.object.dimensions);
+
+  MultiFramesOptions options = TwoObjects();
+  options.num_frames = 4;
+  images.clear();
+  WriteScene(dir + "/multi", RenderMultiFrames(options, &images), images,
+             false);
+  std::ifstream in(dir + "/multi/scene.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("layout"), "multi");
+  EXPECT_FALSE(j.contains("object"));
+  ASSERT_EQ(j.at("objects").size(), 2u);
+  EXPECT_EQ(j.at("objects")[1].at("name"), "small_box");
+  // Frame 3: no copy of object 1, one of object 2.
+  ASSERT_EQ(j.at("images")[3].at("instances").size(), 1u);
+  EXPECT_EQ(j.at("images")[3].at("instances")[0].at("object_id"), 2);
+  EXPECT_THROW(ReadSceneObject(dir + "/multi/scene.json"), std::runtime_error);
+}
+
+TEST(RenderMultiFrames, RejectsBadOptions) {
+  std::vector<cv::Mat> images;
+  MultiFramesOptions options = TwoObjects();
+  options.objects[1].id = 1;
+  EXPECT_THROW(RenderMultiFrames(options, &images), std::invalid_argument);
+  options = TwoObjects();
+  options.objects.clear();
+  EXPECT_THROW(RenderMultiFrames(options, &images), std::invalid_argument);
+  options = TwoObjects();
+  options.max_instances = 0;
+  EXPECT_THROW(RenderMultiFrames(options, &images), std::invalid_argument);
+  // Too many copies to fit at this distance: a clear error.
+  options = TwoObjects();
+  options.max_instances = 4;
+  options.num_frames = 25;
+  options.min_distance = options.max_distance = 300;
+  EXPECT_THROW(RenderMultiFrames(options, &images), std::runtime_error);
+}
+
 }  // namespace
 }  // namespace scm::synth

@@ -4,6 +4,8 @@
 //   scm-synth walkaround --out DIR [--views 36] [--elevations 20,40] ...
 //   scm-synth frames --out DIR [--count 50] [--negatives 10]
 //                    [--occlusions 0,0.2,0.4] ...
+//   scm-synth multi --out DIR --objects-from A/scene.json,B/scene.json
+//                   [--count 60] [--max-instances 2] ...
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -194,6 +196,54 @@ int RunSynth(int argc, char** argv) {
   bool no_clutter = false;
   frames->add_flag("--no-clutter", no_clutter, "Plain grey background");
 
+  CLI::App* multi = app.add_subcommand(
+      "multi",
+      "Frames with several modelled objects (and copies of each) side by "
+      "side, for precision and recall with several models");
+  scm::synth::MultiFramesOptions mu;
+  std::string mu_out;
+  std::vector<std::string> object_scenes;
+  multi->add_option("--out", mu_out, "Output folder (created if needed)")
+      ->required();
+  multi
+      ->add_option("--objects-from", object_scenes,
+                   "The objects to show: the scene.json of each one's "
+                   "training set (scm-synth turntable or walkaround); ids "
+                   "1, 2, ... in this order")
+      ->delimiter(',')
+      ->required()
+      ->check(CLI::ExistingFile);
+  multi->add_option("--count", mu.num_frames, "Frames")->capture_default_str();
+  multi
+      ->add_option("--max-instances", mu.max_instances,
+                   "Copies of one object per frame: the frames cycle through "
+                   "every count from 0 to this for every object")
+      ->capture_default_str();
+  multi->add_option("--min-distance", mu.min_distance, "mm")
+      ->capture_default_str();
+  multi->add_option("--max-distance", mu.max_distance, "mm")
+      ->capture_default_str();
+  multi->add_option("--min-elevation", mu.min_elevation_deg, "degrees")
+      ->capture_default_str();
+  multi->add_option("--max-elevation", mu.max_elevation_deg, "degrees")
+      ->capture_default_str();
+  multi
+      ->add_option("--table-radius", mu.table_radius,
+                   "The objects stand within this disc, mm")
+      ->capture_default_str();
+  multi
+      ->add_option("--max-distractors", mu.max_distractors,
+                   "Distractor objects per frame")
+      ->capture_default_str();
+  multi->add_option("--seed", mu.seed, "Scene seed (poses, light, noise)")
+      ->capture_default_str();
+  multi->add_option("--width", mu.render.width, "Image width, pixels")
+      ->capture_default_str();
+  multi->add_option("--height", mu.render.height, "Image height, pixels")
+      ->capture_default_str();
+  multi->add_option("--focal", mu.render.focal_px, "Focal length, pixels")
+      ->capture_default_str();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -205,7 +255,19 @@ int RunSynth(int argc, char** argv) {
     std::vector<cv::Mat> images;
     scm::synth::Scene scene;
     const CommonArgs* args = nullptr;
-    if (turntable->parsed()) {
+    std::string out;
+    if (multi->parsed()) {
+      for (size_t k = 0; k < object_scenes.size(); ++k) {
+        ObjectSpec spec = scm::synth::ReadSceneObject(object_scenes[k]);
+        spec.id = static_cast<int>(k) + 1;
+        // Names stay apart (two boxes of different textures, say).
+        for (const ObjectSpec& o : mu.objects)
+          if (o.name == spec.name) spec.name += "_" + std::to_string(spec.id);
+        mu.objects.push_back(spec);
+      }
+      out = mu_out;
+      scene = scm::synth::RenderMultiFrames(mu, &images);
+    } else if (turntable->parsed()) {
       args = &tt_args;
       tt.object = MakeSpec(tt_args);
       tt.render = tt_args.render;
@@ -232,11 +294,12 @@ int RunSynth(int argc, char** argv) {
     const double render_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
             .count();
-    scm::synth::WriteScene(args->out, scene, images, args->masks);
+    if (args) out = args->out;
+    scm::synth::WriteScene(out, scene, images, args && args->masks);
     std::cerr << "scm-synth: " << scene.layout << ": " << images.size()
               << " images rendered in " << render_s << " s ("
               << (images.empty() ? 0.0 : 1000.0 * render_s / images.size())
-              << " ms each), written to " << args->out << "\n";
+              << " ms each), written to " << out << "\n";
     if (scene.layout == "frames") {
       // Requested against measured occlusion, per level.
       std::map<double, std::pair<int, double>> levels;
@@ -256,6 +319,27 @@ int RunSynth(int argc, char** argv) {
                      level.first, level.second / level.first);
       }
       std::fprintf(stderr, "  object-free frames: %d\n", negatives);
+    }
+    if (scene.layout == "multi") {
+      std::vector<int> copies(scene.objects.size(), 0);
+      int empty = 0;
+      double hidden = 0;
+      int total = 0;
+      for (const auto& t : scene.images) {
+        empty += t.instances.empty();
+        for (const auto& c : t.instances) {
+          ++copies[c.object_id - 1];
+          hidden += c.occluded_fraction;
+          ++total;
+        }
+      }
+      for (size_t k = 0; k < scene.objects.size(); ++k)
+        std::fprintf(stderr, "  %s (id %d): %d copies\n",
+                     scene.objects[k].spec.name.c_str(),
+                     scene.objects[k].spec.id, copies[k]);
+      std::fprintf(stderr,
+                   "  frames without any: %d; mean hidden fraction %.3f\n",
+                   empty, total ? hidden / total : 0.0);
     }
   } catch (const std::invalid_argument& e) {
     std::cerr << "scm-synth: error: " << e.what() << "\n";
