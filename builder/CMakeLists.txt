@@ -9,6 +9,7 @@ add_library(scm_builder
   colmap_runner.cc
   exif.cc
   feature_matching.cc
+  image_retrieval.cc
   image_set.cc
   object_frame.cc
   ply_export.cc
@@ -45,5 +46,7 @@ scm_add_test(scm_builder_feature_matching_test SOURCES feature_matching_test.cc
              LIBS scm_builder scm_synth)
 scm_add_test(scm_builder_colmap_model_test SOURCES colmap_model_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_exif_test SOURCES exif_test.cc LIBS scm_builder opencv_imgcodecs)
+scm_add_test(scm_builder_image_retrieval_test SOURCES image_retrieval_test.cc
+             LIBS scm_builder scm_synth opencv_imgproc)
 scm_add_test(scm_builder_board_frame_test SOURCES board_frame_test.cc
              LIBS scm_builder)

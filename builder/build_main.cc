@@ -112,8 +112,10 @@ int RunBuildTool(int argc, char** argv) {
   std::string pairs = "auto";
   app.add_option(
          "--pairs", pairs,
-         "Pairs to match: auto (exhaustive up to 40 images, else sequential), "
-         "exhaustive, sequential")
+         "Pairs to match: auto (exhaustive up to 40 images, else "
+         "sequential), exhaustive, sequential (a window of --overlap "
+         "neighbours in name order, plus --retrieval-pairs per image from "
+         "image retrieval)")
       ->check(CLI::IsMember({"auto", "exhaustive", "sequential"}))
       ->capture_default_str();
   std::string matcher = "project";
@@ -126,6 +128,12 @@ int RunBuildTool(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--overlap", o.sfm.sequential_overlap,
                  "Sequential matching: each image with the next N (ring wraps)")
+      ->capture_default_str();
+  app.add_option("--retrieval-pairs", o.sfm.retrieval_neighbours,
+                 "Sequential matching's loop closure: each image also with "
+                 "its N most similar images outside the window (a visual "
+                 "vocabulary over the set's own descriptors; 0 = none)")
+      ->check(CLI::Range(0, 100))
       ->capture_default_str();
   bool keep_static = false;
   app.add_flag("--keep-static", keep_static,

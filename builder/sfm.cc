@@ -4,6 +4,8 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <thread>
@@ -61,6 +63,9 @@ void SfmOptions::Check() const {
     throw std::invalid_argument("sfm: exhaustive_max_images < 2");
   if (sequential_overlap < 1)
     throw std::invalid_argument("sfm: sequential_overlap < 1");
+  if (retrieval_neighbours < 0)
+    throw std::invalid_argument("sfm: retrieval_neighbours < 0");
+  retrieval.Check();
   if (min_registered_images < 2)
     throw std::invalid_argument("sfm: min_registered_images < 2");
   if (camera) camera->Check();
@@ -68,12 +73,16 @@ void SfmOptions::Check() const {
   pair_matching.Check();
 }
 
-std::vector<std::pair<int, int>> SelectPairs(int n, const SfmOptions& options) {
+bool IsSequential(int n, const SfmOptions& options) {
+  return options.pairs == PairSelection::kSequential ||
+         (options.pairs == PairSelection::kAuto &&
+          n > options.exhaustive_max_images);
+}
+
+std::vector<std::pair<int, int>> SelectPairs(int n, const SfmOptions& options,
+                                             const SimilarImages* similar) {
   std::vector<std::pair<int, int>> pairs;
-  const bool exhaustive = options.pairs == PairSelection::kExhaustive ||
-                          (options.pairs == PairSelection::kAuto &&
-                           n <= options.exhaustive_max_images);
-  if (exhaustive) {
+  if (!IsSequential(n, options)) {
     for (int i = 0; i < n; ++i)
       for (int j = i + 1; j < n; ++j) pairs.emplace_back(i, j);
     return pairs;
@@ -84,6 +93,15 @@ std::vector<std::pair<int, int>> SelectPairs(int n, const SfmOptions& options) {
       const int j = (i + k) % n;  // Wrap around: turntable rings close.
       if (j == i) continue;
       unique.insert({std::min(i, j), std::max(i, j)});
+    }
+  }
+  if (similar && static_cast<int>(similar->ranked.size()) == n) {
+    for (int i = 0; i < n; ++i) {
+      int added = 0;
+      for (int j : similar->ranked[i]) {
+        if (added == options.retrieval_neighbours) break;
+        if (unique.insert({std::min(i, j), std::max(i, j)}).second) ++added;
+      }
     }
   }
   return {unique.begin(), unique.end()};
@@ -298,9 +316,36 @@ SfmReport RunStructureFromMotion(
 
   // 2. Matching and geometric verification by COLMAP, on the chosen pairs.
   start = std::chrono::steady_clock::now();
-  const std::vector<std::pair<int, int>> pairs =
-      SelectPairs(report.num_input_images, options);
+  // The images' descriptors, as the database holds them (after static
+  // suppression), for retrieval and the project's matcher.
+  std::vector<DescriptorMatrix> descriptors;
+  const bool sequential = IsSequential(report.num_input_images, options);
+  const bool retrieval = sequential && options.retrieval_neighbours > 0;
+  if (retrieval || options.matcher == SfmOptions::Matcher::kProject) {
+    ColmapDatabase db(db_path);
+    std::map<std::string, int64_t> ids;
+    for (const ColmapImageRow& r : db.ReadImages()) ids[r.name] = r.image_id;
+    for (const ImageEntry& e : images.images)
+      descriptors.push_back(db.ReadDescriptors(ids.at(e.name)));
+  }
+  std::optional<SimilarImages> similar;
+  if (retrieval) {
+    similar = RankSimilarImages(descriptors, options.retrieval);
+  }
+  const std::vector<std::pair<int, int>> pairs = SelectPairs(
+      report.num_input_images, options, similar ? &*similar : nullptr);
   report.num_pairs = static_cast<int>(pairs.size());
+  if (sequential) {
+    const int window = static_cast<int>(
+        SelectPairs(report.num_input_images, options, nullptr).size());
+    say("pairs: " + std::to_string(window) + " in a sequential window of " +
+        std::to_string(options.sequential_overlap) +
+        (similar ? " + " + std::to_string(report.num_pairs - window) +
+                       " from image retrieval (" +
+                       std::to_string(similar->num_words) + " words, " +
+                       std::to_string(Seconds(start)) + " s)"
+                 : std::string(" (no retrieval)")));
+  }
   const std::string pair_list =
       (fs::path(options.workspace) / "pairs.txt").string();
   std::string pair_text;
@@ -340,16 +385,6 @@ SfmReport RunStructureFromMotion(
     } else {
       // Putative matches here, as a raw match list COLMAP imports and then
       // verifies geometrically.
-      std::vector<DescriptorMatrix> descriptors;
-      {
-        ColmapDatabase db(db_path);
-        std::map<std::string, int64_t> ids;
-        for (const ColmapImageRow& r : db.ReadImages())
-          ids[r.name] = r.image_id;
-        for (const ImageEntry& e : images.images) {
-          descriptors.push_back(db.ReadDescriptors(ids.at(e.name)));
-        }
-      }
       std::vector<std::unique_ptr<ImageDescriptorIndex>> indices;
       for (const DescriptorMatrix& d : descriptors) {
         indices.push_back(

@@ -8,6 +8,7 @@
 
 #include "builder/colmap_model.h"
 #include "builder/feature_matching.h"
+#include "builder/image_retrieval.h"
 #include "builder/image_set.h"
 #include "builder/static_background.h"
 #include "common/camera.h"
@@ -20,7 +21,9 @@ enum class PairSelection {
   kAuto,        // Exhaustive up to exhaustive_max_images, else sequential.
   kExhaustive,  // All pairs.
   kSequential,  // Each image with the next `sequential_overlap` ones (in name
-                // order), wrapping around for closed turntable rings.
+                // order), wrapping around for closed turntable rings, plus
+                // each image with its `retrieval_neighbours` most similar
+                // images outside that window (loop closure).
 };
 
 struct SfmOptions {
@@ -39,6 +42,10 @@ struct SfmOptions {
   PairMatchingOptions pair_matching;
   int exhaustive_max_images = 40;
   int sequential_overlap = 6;
+  // Sequential matching's loop closure: pairs from image retrieval (0 =
+  // none).
+  int retrieval_neighbours = 5;
+  RetrievalOptions retrieval;
   // When set, all images share this calibration and COLMAP keeps it fixed;
   // otherwise COLMAP estimates one shared SIMPLE_RADIAL camera starting
   // from a focal length of 1.2 * max(width, height).
@@ -67,9 +74,16 @@ struct SfmReport {
   std::string log_path;
 };
 
-// The image pairs to match for n images (indices into the image list).
-std::vector<std::pair<int, int>> SelectPairs(int num_images,
-                                             const SfmOptions& options);
+// Whether n images are matched sequentially (with retrieval) rather than
+// exhaustively.
+bool IsSequential(int num_images, const SfmOptions& options);
+
+// The image pairs to match for n images (indices into the image list),
+// sorted. Sequential selection adds, when `similar` is given, each image's
+// retrieval_neighbours best-ranked images not yet paired with it.
+std::vector<std::pair<int, int>> SelectPairs(
+    int num_images, const SfmOptions& options,
+    const SimilarImages* similar = nullptr);
 
 // Features -> COLMAP database -> matching and geometric verification ->
 // mapper -> the largest model. `progress` receives one line per stage. The

@@ -23,6 +23,30 @@ TEST(SelectPairs, ExhaustiveAndSequential) {
             pairs.end());
   EXPECT_EQ(std::find(pairs.begin(), pairs.end(), std::make_pair(0, 5)),
             pairs.end());
+  // Retrieval adds each image's two best-ranked partners outside the
+  // window: image 0 ranks 1 (in the window), 5, 6, 4; the others rank
+  // their opposite image first.
+  SimilarImages similar;
+  similar.ranked.resize(10);
+  similar.ranked[0] = {1, 5, 6, 4};
+  for (int i = 1; i < 10; ++i) similar.ranked[i] = {(i + 5) % 10};
+  options.retrieval_neighbours = 2;
+  const auto more = SelectPairs(10, options, &similar);
+  for (const auto& p : pairs)
+    EXPECT_NE(std::find(more.begin(), more.end(), p), more.end());
+  auto has = [&](int i, int j) {
+    return std::find(more.begin(), more.end(), std::make_pair(i, j)) !=
+           more.end();
+  };
+  EXPECT_TRUE(has(0, 5));
+  EXPECT_TRUE(has(0, 6));
+  EXPECT_FALSE(has(0, 4));
+  EXPECT_TRUE(has(2, 7));
+  EXPECT_TRUE(std::is_sorted(more.begin(), more.end()));
+  EXPECT_EQ(more.size(), 30u + 5u + 1u);  // (i, i+5) for i < 5, and (0, 6).
+  // Exhaustive sets ignore it.
+  options.pairs = PairSelection::kAuto;
+  EXPECT_EQ(SelectPairs(10, options, &similar).size(), 45u);
 }
 
 // A re-run with unchanged inputs reuses every finished stage; changing the

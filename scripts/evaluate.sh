@@ -9,7 +9,9 @@
 #   4. ablations on the same frames: view-vector gating, guided matching,
 #      medoid versus mean descriptors,
 #      FLANN versus brute force, RANSAC solvers, refinement;
-#   5. the benchmark's ORB baseline on the same frames.
+#   5. the benchmark's ORB baseline on the same frames;
+#   6. several objects per frame: a second model, frames with 0-2 copies of
+#      each object side by side, precision and recall of both models.
 # Writes OUT/REPORT.md with tables and gnuplot PNG plots (detection rate
 # against occlusion, rotation error histogram, error against distance).
 # The full run also replaces the block between the "evaluate.sh" markers in
@@ -17,8 +19,9 @@
 #
 #   scripts/evaluate.sh [--quick] [--out DIR]     (default DIR: eval_out/)
 #
-# --quick: 24-step turntable, 20 test frames + 5 object-free ones, two
-# ablations, no real datasets, docs/RESULTS.md untouched (for the test).
+# --quick: 24-step turntables, 20 test frames + 5 object-free ones, two
+# ablations, 9 multi-object frames, no real datasets, docs/RESULTS.md
+# untouched (for the test).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 QUICK=0
@@ -46,10 +49,10 @@ started=$(date +%s)
 log() { echo "evaluate.sh: $*" >&2; }
 
 if [ "$QUICK" = 1 ]; then
-  VIEWS=24 FRAMES=20 NEGATIVES=5 ABL_FRAMES=20 ABL_NEG=5
+  VIEWS=24 FRAMES=20 NEGATIVES=5 ABL_FRAMES=20 ABL_NEG=5 MULTI_FRAMES=9
   ABLATIONS=("--no-gating" "--solver posit")
 else
-  VIEWS=36 FRAMES=300 NEGATIVES=100 ABL_FRAMES=100 ABL_NEG=20
+  VIEWS=36 FRAMES=300 NEGATIVES=100 ABL_FRAMES=100 ABL_NEG=20 MULTI_FRAMES=90
   ABLATIONS=("--no-gating" "--gate-angle 90" "--hess-check" "--no-guided" "--index kdtree" "--index bruteforce"
              "--solver epnp" "--solver posit" "--refine lm")
 fi
@@ -125,6 +128,26 @@ done
   --workspace "$S/model_workspace" --out "$S/model_mean.scm" --representative mean \
   --force 2> "$S/build_mean.log"
 MODEL="$S/model_mean.scm" run_variant "model: mean descriptors (scm-build --representative mean)"
+
+# 6. Several objects per frame: a second object (another box, other
+# textures), its own turntable model, frames cycling through 0-2 copies of
+# each, both models searched in one pass.
+M="$OUT/multi"
+mkdir -p "$M"
+log "multi-object: a second model and $MULTI_FRAMES frames"
+"$SYNTH" turntable --out "$M/train2" --size 150,100,110 --texture-seed 11 --views "$VIEWS" \
+  --elevations 25,55 --masks --seed 4 >/dev/null 2> "$M/synth_train.log"
+"$SCM_BUILD" --images "$M/train2" --masks "$M/train2/masks" --camera "$M/train2/camera.yaml" \
+  --out "$M/model2.scm" --name second_box --force 2> "$M/build.log"
+builder_row "second synthetic turntable" "$M/build.log" "$M/model2.scm"
+"$SYNTH" multi --out "$M/frames" --objects-from "$S/train/scene.json,$M/train2/scene.json" \
+  --count "$MULTI_FRAMES" --max-instances 2 --seed 6 >/dev/null 2> "$M/synth_frames.log"
+"$DETECT" --model "$S/model.scm" --model "$M/model2.scm" --max-instances 2 \
+  --camera "$M/frames/camera.yaml" --input "$M/frames" --jsonl "$M/detections.jsonl" 2> "$M/detect.log"
+"$EVAL" --truth "$M/frames/scene.json" --model "$S/model.scm" --train-truth "$S/train/scene.json" \
+  --model "$M/model2.scm" --train-truth "$M/train2/scene.json" --detections "$M/detections.jsonl" \
+  --per-frame "$M/per_copy.csv" > "$M/eval.md"
+multi_fps=$(grep -oE '[0-9.]+ fps' "$M/detect.log" | head -1)
 
 # 2. Real datasets: even views -> model, odd views localized.
 R="$OUT/real"
@@ -293,7 +316,14 @@ elapsed=$(( $(date +%s) - started ))
   echo
   cat "$A/table.md"
   echo
-  echo "Not run: medoid versus mean descriptor (the builder has no mean-descriptor option)."
+  echo "## 5. Several objects per frame"
+  echo
+  echo "Two models (the suite's box and a second box with other textures, each from its own"
+  echo "${VIEWS}-step turntable); $MULTI_FRAMES frames cycling through 0-2 copies of each, standing side by"
+  echo "side on a cluttered background with distractors; \`scm-detect --max-instances 2\`, both"
+  echo "models in one pass: $multi_fps."
+  echo
+  cat "$M/eval.md"
 } > "$REPORT"
 log "report: $REPORT (${elapsed} s)"
 

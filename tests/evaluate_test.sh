@@ -12,12 +12,17 @@ SCM_SKIP_SETUP=1 SCM_BUILD_DIR="$build" scripts/evaluate.sh --quick --out "$tmp/
 report="$tmp/out/REPORT.md"
 fail() { echo "evaluate_test: $*"; sed -n 1,60p "$report"; exit 1; }
 for section in "## 1. Synthetic suite" "### siftcloud" "### ORB baseline" "## 2. Real datasets" \
-    "## 3. Builder quality" "## 4. Ablations" "| defaults |" "| --no-gating |" "ADD-S"; do
+    "## 3. Builder quality" "## 4. Ablations" "| defaults |" "| --no-gating |" "ADD-S" \
+    "## 5. Several objects per frame" "| second_box |" "recall against the copy's hidden fraction"; do
   grep -qF -- "$section" "$report" || fail "missing '$section'"
 done
 # The synthetic table has a numeric 'all' row with at least one correct frame.
 correct=$(grep -m1 '^| all' "$report" | awk -F'|' '{ gsub(/ /, "", $5); print $5 }')
 [ "${correct:-0}" -ge 1 ] 2>/dev/null || fail "no correct detection in the synthetic suite"
+# The multi-object table: both models and the total have numeric rows, and
+# at least one copy was found.
+found=$(grep -m1 '^| all |' <(sed -n '/## 5. Several objects/,$p' "$report") | awk -F'|' '{ gsub(/ /, "", $5); print $5 }')
+[ "${found:-0}" -ge 1 ] 2>/dev/null || fail "no copy found in the multi-object frames"
 if command -v gnuplot >/dev/null; then
   for png in detection_vs_occlusion rotation_error_histogram error_vs_distance \
       error_vs_view_elevation error_vs_view_azimuth detection_vs_features; do

@@ -1,0 +1,40 @@
+#pragma once
+
+// Image retrieval for loop closure: which images of a set look alike, by a
+// visual vocabulary (k-means over a sample of the set's own SIFT
+// descriptors) and tf-idf weighted word histograms compared by cosine.
+// Long sets are matched in a sequential window; retrieval adds the pairs
+// the window misses: where a turntable ring closes, between the rings of
+// several camera elevations, where a walk-around comes back.
+
+#include <cstdint>
+#include <vector>
+
+#include "common/features.h"
+
+namespace scm {
+
+struct RetrievalOptions {
+  int num_words = 512;              // Vocabulary size.
+  int train_descriptors = 16000;    // Sampled over the set for k-means.
+  int descriptors_per_image = 800;  // Sampled per image for its histogram.
+  int iterations = 8;               // Lloyd iterations.
+  uint32_t seed = 0x5eed;           // Sampling and initial centres.
+
+  void Check() const;
+};
+
+struct SimilarImages {
+  // For each image, the other images by decreasing similarity (all of
+  // them), and the cosine similarities alongside.
+  std::vector<std::vector<int>> ranked;
+  std::vector<std::vector<float>> similarity;
+  int num_words = 0;  // Of the vocabulary actually built (<= num_words).
+};
+
+// Ranks every image's neighbours. Images without descriptors rank the
+// others in index order with similarity 0. Deterministic for a seed.
+SimilarImages RankSimilarImages(const std::vector<DescriptorMatrix>& images,
+                                const RetrievalOptions& options);
+
+}  // namespace scm
