@@ -331,6 +331,7 @@ PoseReport EstimateVerifiedPose(
     if (RotationAngleDeg(refined[i].second.rotation,
                          report.cam_from_object.rotation) > 2.0) {
       report.alternative_cost = refined[i].first;
+      report.alternative_pose = refined[i].second;
       break;
     }
   }

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -77,6 +78,9 @@ struct PoseReport {
   // different planar solution; 0 when there was none).
   double cost = 0;
   double alternative_cost = 0;
+  // That alternative, refined (the other planar solution), when there was
+  // one.
+  std::optional<Rigid3d> alternative_pose;
   int refinement_iterations = 0;
   // First-order standard deviations of the chosen pose (pose_refine.h).
   double rotation_std_deg = 0;

@@ -50,9 +50,21 @@ std::vector<FrameTruth> ReadSceneTruth(const std::string& path) {
   std::vector<FrameTruth> out;
   try {
     const nlohmann::json j = nlohmann::json::parse(in);
+    double fx = 0, fy = 0, cx = 0, cy = 0;
+    if (j.contains("camera") && j["camera"].is_object()) {
+      const nlohmann::json& c = j["camera"];
+      fx = c.value("fx", 0.0);
+      fy = c.value("fy", 0.0);
+      cx = c.value("cx", 0.0);
+      cy = c.value("cy", 0.0);
+    }
     for (const auto& e : j.at("images")) {
       FrameTruth t;
       t.file = e.at("file").get<std::string>();
+      t.fx = fx;
+      t.fy = fy;
+      t.cx = cx;
+      t.cy = cy;
       t.object_present = e.at("object_present").get<bool>();
       if (t.object_present) {
         t.cam_from_object = PoseFromJson(e.at("cam_from_object").at("R"),
@@ -74,6 +86,10 @@ std::vector<FrameTruth> ReadCamsTxtTruth(const std::string& path) {
     FrameTruth t;
     t.file = c.name;
     t.cam_from_object = c.cam_from_world;
+    t.fx = c.fx;
+    t.fy = c.fy;
+    t.cx = c.cx;
+    t.cy = c.cy;
     out.push_back(t);
   }
   return out;
@@ -225,7 +241,8 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
     f.detected = r.cam_from_object.has_value();
     f.rotation_deg = f.translation = f.translation_ratio =
         std::numeric_limits<double>::quiet_NaN();
-    f.add = f.add_s = std::numeric_limits<double>::quiet_NaN();
+    f.add = f.add_s = f.projection_px =
+        std::numeric_limits<double>::quiet_NaN();
     f.distance = options.object_centre
                      ? (t.cam_from_object * *options.object_centre).norm()
                      : t.cam_from_object.translation.norm();
@@ -270,6 +287,19 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
         }
         f.add = add / pts.size();
         f.add_s = add_s / pts.size();
+        if (t.fx > 0 && t.fy > 0) {
+          // Points behind either camera count as far off (1e6 px).
+          auto project = [&](const Eigen::Vector3d& q) {
+            return q.z() > 1e-9 ? Eigen::Vector2d(t.fx * q.x() / q.z() + t.cx,
+                                                  t.fy * q.y() / q.z() + t.cy)
+                                : Eigen::Vector2d(1e6, 1e6);
+          };
+          double sum = 0;
+          for (size_t i = 0; i < pts.size(); ++i)
+            sum += (project(est * pts[i]) - project(gt_pts[i])).norm();
+          f.projection_px = sum / pts.size();
+          e.has_projection = true;
+        }
       }
     }
     // Translation in centimetres: of the camera position, as the BOP
@@ -281,6 +311,7 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
       if (f.detected && e.has_add) {
         bin->add_pass += f.add < options.add_fraction * e.diameter;
         bin->add_s_pass += f.add_s < options.add_fraction * e.diameter;
+        bin->proj_pass += f.projection_px < options.max_projection_px;
       }
       if (f.detected && e.has_cm_deg) {
         for (int k = 0; k < 3; ++k) {
@@ -303,16 +334,19 @@ std::string PerFrameCsv(const Evaluation& e) {
   std::ostringstream s;
   s << "frame,object_present,requested_occlusion,occluded_fraction,detected,"
        "correct,rotation_deg,translation,translation_ratio,distance,add,"
-       "add_s,view_elevation_deg,view_azimuth_deg,num_features\n";
+       "add_s,view_elevation_deg,view_azimuth_deg,num_features,"
+       "projection_px\n";
   char buf[640];
   for (const FrameEvaluation& f : e.frames) {
     std::snprintf(
         buf, sizeof(buf),
-        "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.2f,%.2f,%d\n",
+        "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.2f,%.2f,%d,"
+        "%.6g\n",
         f.file.c_str(), f.object_present, f.requested_occlusion,
         f.occluded_fraction, f.detected, f.correct, f.rotation_deg,
         f.translation, f.translation_ratio, f.distance, f.add, f.add_s,
-        f.view_elevation_deg, f.view_azimuth_deg, f.num_features);
+        f.view_elevation_deg, f.view_azimuth_deg, f.num_features,
+        f.projection_px);
     s << buf;
   }
   return s.str();
@@ -365,29 +399,37 @@ std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
     std::snprintf(
         buf, sizeof(buf),
         "\npose metrics (fraction of frames with the object): ADD and "
-        "ADD-S below %.2f x the diameter (%.4g)%s\n\n",
+        "ADD-S below %.2f x the diameter (%.4g)%s%s\n\n",
         options.add_fraction, e.diameter,
-        e.has_cm_deg ? "; n cm n degrees" : "");
+        e.has_cm_deg ? "; n cm n degrees" : "",
+        e.has_projection ? "; 2D projection: mean point reprojection below "
+                           "the pixel limit"
+                         : "");
     s << buf;
-    s << "| occlusion | ADD     | ADD-S   | 1cm 1deg | 3cm 3deg | 5cm 5deg |\n";
-    s << "|-----------|---------|---------|----------|----------|----------|\n";
+    std::snprintf(buf, sizeof(buf), "%.0f px", options.max_projection_px);
+    const std::string proj_label = buf;
+    s << "| occlusion | ADD     | ADD-S   | 1cm 1deg | 3cm 3deg | 5cm 5deg | "
+         "2D proj "
+      << proj_label << " |\n";
+    s << "|-----------|---------|---------|----------|----------|----------|"
+         "----------|\n";
     auto pct = [](int n, int d) { return d ? 100.0 * n / d : 0.0; };
+    auto cell = [&](int n, int d, bool known) {
+      char c[32];
+      if (known)
+        std::snprintf(c, sizeof(c), " %7.1f%% |", pct(n, d));
+      else
+        std::snprintf(c, sizeof(c), "        - |");
+      return std::string(c);
+    };
     auto metric_row = [&](const std::string& label, const BinStats& b) {
-      if (e.has_cm_deg) {
-        std::snprintf(
-            buf, sizeof(buf),
-            "| %-9s | %6.1f%% | %6.1f%% | %7.1f%% | %7.1f%% | %7.1f%% |\n",
-            label.c_str(), pct(b.add_pass, b.frames),
-            pct(b.add_s_pass, b.frames), pct(b.cm_deg_pass[0], b.frames),
-            pct(b.cm_deg_pass[1], b.frames), pct(b.cm_deg_pass[2], b.frames));
-      } else {
-        std::snprintf(
-            buf, sizeof(buf),
-            "| %-9s | %6.1f%% | %6.1f%% |        - |        - |        - |\n",
-            label.c_str(), pct(b.add_pass, b.frames),
-            pct(b.add_s_pass, b.frames));
-      }
+      std::snprintf(buf, sizeof(buf), "| %-9s | %6.1f%% | %6.1f%% |",
+                    label.c_str(), pct(b.add_pass, b.frames),
+                    pct(b.add_s_pass, b.frames));
       s << buf;
+      for (int k = 0; k < 3; ++k)
+        s << cell(b.cm_deg_pass[k], b.frames, e.has_cm_deg);
+      s << cell(b.proj_pass, b.frames, e.has_projection) << "\n";
     };
     for (const auto& [occ, b] : e.by_occlusion) {
       std::snprintf(buf, sizeof(buf), "%.0f%%", 100 * occ);

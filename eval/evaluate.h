@@ -19,6 +19,9 @@ struct FrameTruth {
   Rigid3d cam_from_object;
   double requested_occlusion = 0;
   double occluded_fraction = 0;
+  // Pinhole intrinsics of the frame (pixels; fx = 0: unknown), for the 2D
+  // projection error.
+  double fx = 0, fy = 0, cx = 0, cy = 0;
 };
 
 // One detection of a frame's JSON line.
@@ -82,6 +85,11 @@ struct EvaluationOptions {
   // Empty: not computed. At most max_add_points are used (evenly chosen).
   std::vector<Eigen::Vector3d> object_points;
   double add_fraction = 0.1;
+  // The 2D projection metric (Brachmann et al., CVPR 2016): a detection
+  // passes when the mean pixel distance between the points projected with
+  // the estimated and the true pose is below this. Needs the frame's
+  // intrinsics and object_points.
+  double max_projection_px = 5;
   int max_add_points = 500;
   // Truth units per centimetre (10 for millimetres), for the n cm / n
   // degree metrics; 0 when the units are unknown (not computed).
@@ -94,6 +102,7 @@ struct BinStats {
   int correct = 0;
   int add_pass = 0, add_s_pass = 0;       // When object_points are given.
   int cm_deg_pass[3] = {0, 0, 0};         // 1cm1deg, 3cm3deg, 5cm5deg.
+  int proj_pass = 0;                      // 2D projection below the limit.
   std::vector<double> rotation_deg;       // Of correct detections.
   std::vector<double> translation_ratio;  // Of correct detections.
 };
@@ -112,6 +121,8 @@ struct FrameEvaluation {
   double translation_ratio = 0;  // Of the ground-truth camera distance.
   double distance = 0;           // Ground-truth camera-object distance.
   double add = 0, add_s = 0;     // Truth units; NaN when not computed.
+  double projection_px = 0;      // Mean 2D projection error; NaN when not
+                                 // computed.
   // The true viewing direction: the camera centre seen from the object's
   // centre, as elevation above the object's x-y plane and azimuth from its
   // x axis, degrees.
@@ -123,6 +134,7 @@ struct Evaluation {
   std::vector<FrameEvaluation> frames;  // In truth order.
   double diameter = 0;  // Of the ADD points (0 when none were given).
   bool has_add = false, has_cm_deg = false;
+  bool has_projection = false;  // Some frame had intrinsics and points.
   std::map<double, BinStats> by_occlusion;  // Requested occlusion level.
   BinStats all;
   int negatives = 0;

@@ -41,6 +41,11 @@ TEST(Evaluate, AlignsAndScores) {
     t.file = "f" + std::to_string(i);
     t.cam_from_object = LookAt({400, -100.0 * i, 300}, {0, 0, 80}, {0, 0, 1});
     t.requested_occlusion = i < 2 ? 0.0 : 0.4;
+    if (i != 1) {  // Frame 1 without intrinsics: no 2D projection error.
+      t.fx = t.fy = 600;
+      t.cx = 320;
+      t.cy = 240;
+    }
     test.push_back(t);
     FrameResult r;
     r.frame = t.file;
@@ -74,6 +79,15 @@ TEST(Evaluate, AlignsAndScores) {
   EXPECT_LT(ea.frames[0].add, 1e-6);
   EXPECT_GT(ea.frames[3].add, 0.1 * ea.diameter);
   EXPECT_LE(ea.frames[3].add_s, ea.frames[3].add);
+  // 2D projection: exact for frame 0, unknown for frame 1 (no intrinsics),
+  // far off for the 20-degree one.
+  EXPECT_TRUE(ea.has_projection);
+  EXPECT_LT(ea.frames[0].projection_px, 1e-6);
+  EXPECT_TRUE(std::isnan(ea.frames[1].projection_px));
+  EXPECT_GT(ea.frames[3].projection_px, 20);
+  EXPECT_EQ(ea.all.proj_pass, 1);
+  EXPECT_NE(EvaluationMarkdown(ea, al, with_points).find("2D proj 5 px"),
+            std::string::npos);
   EXPECT_NE(EvaluationMarkdown(ea, al, with_points).find("5cm 5deg"),
             std::string::npos);
 
@@ -159,7 +173,7 @@ TEST(Evaluate, LatencyPerStageFromTheDetectionLines) {
   EXPECT_NE(md.find("throughput: 9.13 frames/s"), std::string::npos) << md;
   EXPECT_NE(md.find("alignment: none"), std::string::npos) << md;
   EXPECT_EQ(results[5].num_features, 1005);
-  EXPECT_NE(PerFrameCsv(e).find(",1005\n"), std::string::npos);
+  EXPECT_NE(PerFrameCsv(e).find(",1005,"), std::string::npos);
 }
 
 TEST(Evaluate, ViewingDirectionOfEachFrame) {

@@ -54,22 +54,26 @@ if [ "$QUICK" = 1 ]; then
 else
   VIEWS=36 FRAMES=300 NEGATIVES=100 ABL_FRAMES=100 ABL_NEG=20 MULTI_FRAMES=90
   ABLATIONS=("--no-gating" "--gate-angle 90" "--hess-check" "--no-guided" "--index kdtree" "--index bruteforce"
-             "--solver epnp" "--solver posit" "--refine lm")
+             "--solver p3p" "--solver epnp" "--solver posit" "--refine lm")
 fi
 
-# Builder summary line ("done: ...") of a build log.
+# Builder summary line ("done: ...") of a build log, and the model cameras
+# against the ground truth: the RMS camera-centre residual of scm-eval's
+# alignment (its report's line for the model named MODEL_NAME, when given).
 builder_row() {
-  local name="$1" log_file="$2" model="$3"
-  local line
+  local name="$1" log_file="$2" model="$3" eval_md="$4" model_name="${5:-}"
+  local line cams
   line=$(grep -m1 'scm-build: done:' "$log_file" || echo "scm-build: done: (no summary)")
-  echo "| $name | ${line#scm-build: done: } | $(stat -c %s "$model") |" >> "$OUT/builder.md"
+  cams=$(grep -E "^(alignment|model ${model_name}\b).*RMS residual" "$eval_md" | head -1 |
+    sed -nE 's/.* ([0-9]+) training cameras, RMS residual ([0-9.e+-]+).*/\2 over \1 cameras/p' || true)
+  echo "| $name | ${line#scm-build: done: } | $(stat -c %s "$model") | ${cams:--} |" >> "$OUT/builder.md"
 }
 # "correct/frames" of the first table of an scm-eval report.
 correct_of() { grep -m1 '^| all' "$1" | awk -F'|' '{ gsub(/ /, ""); print $5 "/" $3 }'; }
 false_of() { sed -nE 's/.*false detections: ([0-9]+).*/\1/p' "$1"; }
 
-echo "| model | builder summary | bytes |" > "$OUT/builder.md"
-echo "|-------|-----------------|-------|" >> "$OUT/builder.md"
+echo "| model | builder summary | bytes | camera centres vs truth (RMS, truth units) |" > "$OUT/builder.md"
+echo "|-------|-----------------|-------|--------------------------------------------|" >> "$OUT/builder.md"
 
 # 1. Synthetic suite.
 S="$OUT/synthetic"
@@ -80,13 +84,13 @@ log "synthetic: rendering $VIEWS x 2 training photos and $FRAMES + $NEGATIVES fr
   --occlusions 0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8 --seed 5 >/dev/null 2> "$S/synth_frames.log"
 log "synthetic: building the model"
 "$SCM_BUILD" --images "$S/train" --masks "$S/train/masks" --camera "$S/train/camera.yaml" \
-  --out "$S/model.scm" --force 2> "$S/build.log"
-builder_row "synthetic turntable" "$S/build.log" "$S/model.scm"
+  --out "$S/model.scm" --name box --force 2> "$S/build.log"
 log "synthetic: detecting"
 "$DETECT" --model "$S/model.scm" --camera "$S/frames/camera.yaml" --input "$S/frames" \
   --jsonl "$S/detections.jsonl" 2> "$S/detect.log"
 "$EVAL" --truth "$S/frames/scene.json" --train-truth "$S/train/scene.json" --model "$S/model.scm" \
   --detections "$S/detections.jsonl" --per-frame "$S/per_frame.csv" > "$S/eval.md"
+builder_row "synthetic turntable" "$S/build.log" "$S/model.scm" "$S/eval.md"
 fps=$(grep -oE '[0-9.]+ fps' "$S/detect.log" | head -1)
 log "synthetic: ORB baseline"
 "$ORB" build --model "$S/model.scm" --images "$S/train" --masks "$S/train/masks" \
@@ -139,7 +143,6 @@ log "multi-object: a second model and $MULTI_FRAMES frames"
   --elevations 25,55 --masks --seed 4 >/dev/null 2> "$M/synth_train.log"
 "$SCM_BUILD" --images "$M/train2" --masks "$M/train2/masks" --camera "$M/train2/camera.yaml" \
   --out "$M/model2.scm" --name second_box --force 2> "$M/build.log"
-builder_row "second synthetic turntable" "$M/build.log" "$M/model2.scm"
 "$SYNTH" multi --out "$M/frames" --objects-from "$S/train/scene.json,$M/train2/scene.json" \
   --count "$MULTI_FRAMES" --max-instances 2 --seed 6 >/dev/null 2> "$M/synth_frames.log"
 "$DETECT" --model "$S/model.scm" --model "$M/model2.scm" --max-instances 2 \
@@ -147,6 +150,7 @@ builder_row "second synthetic turntable" "$M/build.log" "$M/model2.scm"
 "$EVAL" --truth "$M/frames/scene.json" --model "$S/model.scm" --train-truth "$S/train/scene.json" \
   --model "$M/model2.scm" --train-truth "$M/train2/scene.json" --detections "$M/detections.jsonl" \
   --per-frame "$M/per_copy.csv" > "$M/eval.md"
+builder_row "second synthetic turntable" "$M/build.log" "$M/model2.scm" "$M/eval.md" second_box
 multi_fps=$(grep -oE '[0-9.]+ fps' "$M/detect.log" | head -1)
 
 # 2. Real datasets: even views -> model, odd views localized.
@@ -206,11 +210,11 @@ EOF
       echo "| $name | - | build failed: $(tail -1 "$d/build.log") | - | - |" >> "$R/table.md"
       continue
     fi
-    builder_row "$name (even views)" "$d/build.log" "$d/model.scm"
     "$DETECT" --model "$d/model.scm" --camera "$d/camera.yaml" --input "$d/test" \
       --jsonl "$d/detections.jsonl" 2> "$d/detect.log"
     "$EVAL" --truth "$ds/cams.txt" --train-truth "$ds/cams.txt" --model "$d/model.scm" \
       --detections "$d/detections.jsonl" --per-frame "$d/per_frame.csv" > "$d/eval.md"
+    builder_row "$name (even views)" "$d/build.log" "$d/model.scm" "$d/eval.md"
     grep -m1 '^| all' "$d/eval.md" | awk -F'|' -v n="$name" '{ gsub(/ /, ""); printf "| %s | %s | %s (%s) | %s | %s |\n", n, $3, $5, $6, $7, $8 }' >> "$R/table.md"
   done
 else
@@ -226,6 +230,7 @@ rate_dat() {  # scm-eval report -> "occlusion% success%"
 rate_dat "$S/eval.md" > "$P/rate_siftcloud.dat"
 rate_dat "$S/orb_eval.md" > "$P/rate_orb.dat"
 awk -F, 'NR > 1 && $6 == 1 { print $7 }' "$S/per_frame.csv" > "$P/rot_err.dat"
+awk -F, 'NR > 1 && $6 == 1 { print 100 * $9 }' "$S/per_frame.csv" > "$P/trans_err.dat"
 awk -F, 'NR > 1 && $6 == 1 { print $10, 100 * $9, $7 }' "$S/per_frame.csv" > "$P/err_vs_distance.dat"
 # Viewing direction of each correct detection (elevation, azimuth, errors).
 awk -F, 'NR > 1 && $6 == 1 { print $13, $14, $7, 100 * $9 }' "$S/per_frame.csv" > "$P/err_vs_view.dat"
@@ -249,6 +254,11 @@ set xlabel "rotation error (degrees)"; set ylabel "frames"; set autoscale y
 binwidth = 0.1; bin(x) = binwidth * floor(x / binwidth)
 set style fill solid 0.6
 plot "$P/rot_err.dat" using (bin(\$1)):(1.0) smooth freq with boxes title "siftcloud"
+set output "$P/translation_error_histogram.png"
+set title "Translation error of correct detections"
+set xlabel "translation error (% of the camera-object distance)"; set ylabel "frames"
+binwidth = 0.05
+plot "$P/trans_err.dat" using (bin(\$1)):(1.0) smooth freq with boxes title "siftcloud"
 set output "$P/error_vs_distance.png"
 set title "Pose error against camera distance"
 set xlabel "distance (mm)"; set ylabel "error"
@@ -298,6 +308,7 @@ elapsed=$(( $(date +%s) - started ))
   if [ "$plots" = 1 ]; then
     echo "![detection against occlusion](plots/detection_vs_occlusion.png)"
     echo "![rotation error histogram](plots/rotation_error_histogram.png)"
+    echo "![translation error histogram](plots/translation_error_histogram.png)"
     echo "![error against distance](plots/error_vs_distance.png)"
     echo "![error against viewing elevation](plots/error_vs_view_elevation.png)"
     echo "![error against viewing azimuth](plots/error_vs_view_azimuth.png)"

@@ -13,7 +13,7 @@ report="$tmp/out/REPORT.md"
 fail() { echo "evaluate_test: $*"; sed -n 1,60p "$report"; exit 1; }
 for section in "## 1. Synthetic suite" "### siftcloud" "### ORB baseline" "## 2. Real datasets" \
     "## 3. Builder quality" "## 4. Ablations" "| defaults |" "| --no-gating |" "ADD-S" \
-    "## 5. Several objects per frame" "| second_box |" "recall against the copy's hidden fraction"; do
+    "## 5. Several objects per frame" "| second_box |" "2D proj 5 px" "recall against the copy's hidden fraction"; do
   grep -qF -- "$section" "$report" || fail "missing '$section'"
 done
 # The synthetic table has a numeric 'all' row with at least one correct frame.
@@ -24,7 +24,7 @@ correct=$(grep -m1 '^| all' "$report" | awk -F'|' '{ gsub(/ /, "", $5); print $5
 found=$(grep -m1 '^| all |' <(sed -n '/## 5. Several objects/,$p' "$report") | awk -F'|' '{ gsub(/ /, "", $5); print $5 }')
 [ "${found:-0}" -ge 1 ] 2>/dev/null || fail "no copy found in the multi-object frames"
 if command -v gnuplot >/dev/null; then
-  for png in detection_vs_occlusion rotation_error_histogram error_vs_distance \
+  for png in detection_vs_occlusion rotation_error_histogram translation_error_histogram error_vs_distance \
       error_vs_view_elevation error_vs_view_azimuth detection_vs_features; do
     [ -s "$tmp/out/plots/$png.png" ] || fail "plot $png.png missing"
   done
