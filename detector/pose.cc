@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <optional>
 #include <random>
 #include <stdexcept>
@@ -152,27 +153,52 @@ std::optional<RansacResult> PositRansac(
 }
 
 // The best-fitting plane of points that lie close to one (thickness below
-// kMaxPlaneThickness of their extent); nullopt otherwise.
+// kMaxPlaneThickness of their extent), allowing a few points off it (at
+// most kMaxOffPlane of them: RANSAC lets in a stray match or two);
+// nullopt otherwise.
 constexpr double kMaxPlaneThickness = 0.2;
+constexpr double kMaxOffPlane = 0.15;
 
 struct Plane {
   Eigen::Vector3d centroid;
   Eigen::Vector3d normal;
+  std::vector<int> members;  // The points on it (indices of the input).
 };
 
 std::optional<Plane> FitPlaneIfNearlyPlanar(
-    const std::vector<Eigen::Vector3d>& points) {
-  if (points.size() < 4) return std::nullopt;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& p : points) mean += p;
-  mean /= static_cast<double>(points.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto& p : points) cov += (p - mean) * (p - mean).transpose();
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-  const Eigen::Vector3d ev = eig.eigenvalues().cwiseMax(0);  // Ascending.
-  if (!(std::sqrt(ev[0]) < kMaxPlaneThickness * std::sqrt(ev[2])))
-    return std::nullopt;
-  return Plane{mean, eig.eigenvectors().col(0)};
+    const std::vector<Eigen::Vector3d>& all_points) {
+  if (all_points.size() < 4) return std::nullopt;
+  std::vector<Eigen::Vector3d> points = all_points;
+  std::vector<int> members(all_points.size());
+  std::iota(members.begin(), members.end(), 0);
+  const size_t keep_at_least = static_cast<size_t>(
+      std::ceil((1 - kMaxOffPlane) * static_cast<double>(all_points.size())));
+  for (;;) {
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const auto& p : points) mean += p;
+    mean /= static_cast<double>(points.size());
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (const auto& p : points) cov += (p - mean) * (p - mean).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+    const Eigen::Vector3d ev = eig.eigenvalues().cwiseMax(0);  // Ascending.
+    const Eigen::Vector3d normal = eig.eigenvectors().col(0);
+    if (std::sqrt(ev[0]) < kMaxPlaneThickness * std::sqrt(ev[2]))
+      return Plane{mean, normal, members};
+    // Drop the point farthest from the plane, while few enough are gone.
+    if (points.size() <= std::max<size_t>(4, keep_at_least))
+      return std::nullopt;
+    size_t worst = 0;
+    double worst_d = -1;
+    for (size_t i = 0; i < points.size(); ++i) {
+      const double d = std::abs((points[i] - mean).dot(normal));
+      if (d > worst_d) {
+        worst_d = d;
+        worst = i;
+      }
+    }
+    points.erase(points.begin() + static_cast<std::ptrdiff_t>(worst));
+    members.erase(members.begin() + static_cast<std::ptrdiff_t>(worst));
+  }
 }
 
 }  // namespace
@@ -231,7 +257,7 @@ void PoseOptions::Check() const {
       !(inlier_reproj_px > 0) || min_inliers < 4 || !(min_inlier_ratio >= 0) ||
       !(max_mean_reproj_px > 0) || !(max_view_angle_deg > 0) ||
       !(robust_loss_px > 0) || !(min_ambiguity_margin >= 0) ||
-      !(max_rotation_std_deg > 0)) {
+      !(min_ambiguity_rms_ratio >= 1) || !(max_rotation_std_deg > 0)) {
     throw std::invalid_argument("pose: option out of range");
   }
 }
@@ -303,24 +329,47 @@ PoseReport EstimateVerifiedPose(
   }
   RefinementOptions refine_options;
   refine_options.loss_scale_px = options.robust_loss_px;
-  std::vector<std::pair<double, Rigid3d>> refined;  // (cost, pose)
-  for (Rigid3d pose : candidates) {
+  // Two planar candidates are refined and compared on the RANSAC inliers
+  // that lie on the plane alone: the other matches (outliers under both, or
+  // a stray one RANSAC let in) must neither pull a candidate into the
+  // other's basin nor decide between them. The winner is then refined on
+  // every correspondence, as a single candidate is.
+  const bool on_inliers = candidates.size() > 1;
+  std::vector<Eigen::Vector3d> plane_points;
+  std::vector<Eigen::Vector2d> plane_pixels;
+  if (plane) {
+    for (int m : plane->members) {
+      plane_points.push_back(in_points[m]);
+      plane_pixels.push_back(ideal[ransac->inliers[m]]);
+    }
+  }
+  const std::vector<Eigen::Vector3d>& compare_points =
+      on_inliers ? plane_points : points;
+  const std::vector<Eigen::Vector2d>& compare_pixels =
+      on_inliers ? plane_pixels : ideal;
+  auto refine = [&](const std::vector<Eigen::Vector3d>& p3,
+                    const std::vector<Eigen::Vector2d>& p2, Rigid3d* pose) {
     if (options.refinement == PoseRefinement::kCeres) {
       report.refinement_iterations +=
-          RefinePoseCeres(points, ideal, k, refine_options, &pose).iterations;
+          RefinePoseCeres(p3, p2, k, refine_options, pose).iterations;
     } else if (options.refinement == PoseRefinement::kLm) {
       cv::Mat rvec, tvec;
-      ToRvecTvec(pose, &rvec, &tvec);
+      ToRvecTvec(*pose, &rvec, &tvec);
       try {
         cv::solvePnPRefineLM(in_obj, in_img, KMat(k), cv::noArray(), rvec,
                              tvec);
-        pose = FromRvecTvec(rvec, tvec);
+        *pose = FromRvecTvec(rvec, tvec);
       } catch (const cv::Exception&) {
         // Keep the unrefined pose.
       }
     }
+  };
+  std::vector<std::pair<double, Rigid3d>> refined;  // (cost, pose)
+  for (Rigid3d pose : candidates) {
+    refine(compare_points, compare_pixels, &pose);
     refined.emplace_back(
-        RobustReprojectionCost(points, ideal, k, pose, options.robust_loss_px),
+        RobustReprojectionCost(compare_points, compare_pixels, k, pose,
+                               options.robust_loss_px),
         pose);
   }
   std::sort(refined.begin(), refined.end(),
@@ -335,6 +384,8 @@ PoseReport EstimateVerifiedPose(
       break;
     }
   }
+  if (on_inliers && options.refinement == PoseRefinement::kCeres)
+    refine(points, ideal, &report.cam_from_object);
   const Eigen::Vector3d centre = report.cam_from_object.SourceCentreOfTarget();
 
   // Inliers and error under the chosen pose.
@@ -370,14 +421,32 @@ PoseReport EstimateVerifiedPose(
     report.rotation_std_deg = u.valid ? u.rotation_deg : 180;
     report.translation_std_ratio = u.valid ? u.depth_ratio : 1;
   }
+  // The alternative on the chosen pose's inliers.
+  bool ambiguous_on_inliers = false;
+  if (report.alternative_pose) {
+    double chosen_sq = 0, alternative_sq = 0;
+    for (size_t i = 0; i < points.size(); ++i) {
+      if (!report.inlier_mask[i]) continue;
+      const double e1 =
+          ReprojErrorPx(points[i], ideal[i], k, report.cam_from_object);
+      const double e2 =
+          ReprojErrorPx(points[i], ideal[i], k, *report.alternative_pose);
+      chosen_sq += e1 * e1;
+      alternative_sq += std::isfinite(e2) ? e2 * e2 : 1e12;
+    }
+    ambiguous_on_inliers =
+        alternative_sq <= options.min_ambiguity_rms_ratio *
+                              options.min_ambiguity_rms_ratio * chosen_sq;
+  }
   report.mean_reproj_px = err_sum / report.num_inliers;
   report.mean_view_angle_deg = view_sum / report.num_inliers;
   const double ratio = static_cast<double>(report.num_inliers) / points.size();
   if (!in_front) {
     report.reason = "inliers behind the camera";
-  } else if (report.alternative_cost > 0 &&
-             report.alternative_cost - report.cost <
-                 options.min_ambiguity_margin * report.num_inliers) {
+  } else if ((report.alternative_cost > 0 &&
+              report.alternative_cost - report.cost <
+                  options.min_ambiguity_margin * report.num_inliers) ||
+             ambiguous_on_inliers) {
     report.reason = "ambiguous: two poses explain the matches";
   } else if (report.rotation_std_deg > options.max_rotation_std_deg) {
     report.reason = "pose too uncertain";

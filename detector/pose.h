@@ -44,6 +44,10 @@ struct PoseOptions {
   // pixels / 2 for small residuals) the pose is ambiguous and rejected
   // rather than guessed.
   double min_ambiguity_margin = 0.05;
+  // The same on the chosen pose's inliers alone (the other matches must
+  // not decide): the alternative's RMS reprojection error over them at
+  // most this many times the chosen pose's is ambiguous too.
+  double min_ambiguity_rms_ratio = 1.15;
   unsigned seed = 1;              // The POSIT RANSAC's sampler.
   double ransac_reproj_px = 4.0;  // RANSAC inlier threshold, pixels.
   int ransac_iterations = 2000;
@@ -73,9 +77,11 @@ struct PoseReport {
   double mean_reproj_px = 0;
   double mean_view_angle_deg = 0;  // Inliers' view vectors vs the camera.
   double score = 0;                // In [0, 1].
-  // Robust cost (pose_refine.h) of the chosen pose over all
-  // correspondences, and of the best distinct alternative candidate (a
-  // different planar solution; 0 when there was none).
+  // Robust cost (pose_refine.h) of the chosen pose over the
+  // correspondences the candidates were compared on (all of them; the
+  // RANSAC inliers when there were two planar candidates), and of the best
+  // distinct alternative candidate (a different planar solution; 0 when
+  // there was none).
   double cost = 0;
   double alternative_cost = 0;
   // That alternative, refined (the other planar solution), when there was

@@ -191,5 +191,69 @@ TEST(EstimateVerifiedPose, PlanarTargetsNeverGetTheFlippedPose) {
       accepted_with, trials, flipped_with, flipped_without);
 }
 
+// The failure seen on synthetic frames with 60-80% of the object hidden:
+// the only matches are on one small face (nearly planar, so both planar
+// solutions fit them), and the other matches - outliers under both poses -
+// happen to lie a little closer to the mirror pose's projections. The
+// outliers must not decide: such a pose is rejected as ambiguous, never
+// accepted flipped.
+TEST(EstimateVerifiedPose, OutliersDoNotDecideThePlanarAmbiguity) {
+  auto& rng = test::TestRng();
+  std::uniform_real_distribution<double> u(-40, 40), tilt(20, 35),
+      dir(0, 2 * M_PI);
+  std::normal_distribution<double> noise(0, 0.4);
+  const CameraIntrinsics cam = CameraIntrinsics::Pinhole(640, 480, 600);
+  int flipped[2] = {0, 0}, accepted[2] = {0, 0};
+  const int trials = 30;
+  for (int trial = 0; trial < trials; ++trial) {
+    // An 80 mm face 700-900 mm away (~60 pixels), turned 20-35 degrees.
+    const Rigid3d truth(AngleAxisDeg(180 + tilt(rng), {1, 0, 0}),
+                        Eigen::Vector3d(u(rng), u(rng), 700 + 7 * trial));
+    const Eigen::Vector3d centre = truth.SourceCentreOfTarget();
+    // The mirror pose, as the estimator builds it.
+    const Eigen::Vector3d v = (truth * Eigen::Vector3d::Zero()).normalized();
+    const Eigen::Vector3d n = truth.rotation * Eigen::Vector3d::UnitZ();
+    const Eigen::Quaterniond flip =
+        Eigen::Quaterniond::FromTwoVectors(n, 2 * n.dot(v) * v - n);
+    const Rigid3d mirror(flip * truth.rotation,
+                         truth * Eigen::Vector3d::Zero());
+    Correspondences c;
+    for (int i = 0; i < 30; ++i) {
+      const Eigen::Vector3d p(u(rng), u(rng), 0);
+      c.points.push_back(p);
+      c.views.push_back((centre - p).normalized());
+      c.pixels.push_back(cam.Project(truth * p) +
+                         Eigen::Vector2d(noise(rng), noise(rng)));
+    }
+    // 18 outliers off the face: 8-12 pixels from their mirror-pose
+    // projection, further from their true one.
+    for (int i = 0; i < 18; ++i) {
+      const Eigen::Vector3d p(u(rng), u(rng), -40 - u(rng));
+      const double a = dir(rng), r = 8 + std::abs(noise(rng)) * 5;
+      const Eigen::Vector2d px = cam.Project(mirror * p) +
+                                 r * Eigen::Vector2d(std::cos(a), std::sin(a));
+      if ((px - cam.Project(truth * p)).norm() < 20) continue;
+      c.points.push_back(p);
+      c.views.push_back((centre - p).normalized());
+      c.pixels.push_back(px);
+    }
+    for (int k = 0; k < 2; ++k) {
+      PoseOptions options;
+      if (k == 1) options.min_ambiguity_rms_ratio = 1;  // Not checked.
+      const PoseReport r =
+          EstimateVerifiedPose(c.points, c.pixels, c.views, cam, options);
+      if (!r.success) continue;
+      ++accepted[k];
+      flipped[k] +=
+          RotationAngleDeg(r.cam_from_object.rotation, truth.rotation) > 12;
+    }
+  }
+  EXPECT_EQ(flipped[0], 0) << "of " << accepted[0] << " accepted";
+  std::printf(
+      "planar face with biased outliers: accepted %d, flipped %d; without "
+      "the check on the inliers: accepted %d, flipped %d (of %d)\n",
+      accepted[0], flipped[0], accepted[1], flipped[1], trials);
+}
+
 }  // namespace
 }  // namespace scm
