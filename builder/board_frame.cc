@@ -95,7 +95,8 @@ void BoardFrameOptions::Check() const {
   if (!(max_reproj_px > 0) || !(min_triangulation_deg >= 0) ||
       !(clearance_mm >= 0) || !(max_rotation_disagreement_deg > 0) ||
       !(region_margin >= 0) || !(footprint_height_mm >= clearance_mm) ||
-      !(footprint_margin >= 0)) {
+      !(footprint_margin >= 0) || !(max_residual_squares > 0) ||
+      !(max_median_disagreement_deg > 0)) {
     throw std::invalid_argument("board: thresholds must be positive");
   }
 }
@@ -230,6 +231,20 @@ BoardFit FitBoard(const std::vector<BoardView>& views, const BoardSpec& spec,
     fit.rotation_median_deg = Median(disagreement);
     fit.rotation_max_deg =
         *std::max_element(disagreement.begin(), disagreement.end());
+  }
+  if (fit.rms_residual_mm > options.max_residual_squares * spec.square_mm ||
+      fit.rotation_median_deg > options.max_median_disagreement_deg) {
+    char buf[512];
+    std::snprintf(
+        buf, sizeof(buf),
+        "--board: the reconstruction disagrees with the board: its points "
+        "fit with %.1f mm RMS residual (squares of %.1f mm), and the photos' "
+        "rotations from the board alone differ from the reconstruction's by "
+        "%.1f degrees (median); the structure from motion went wrong "
+        "(repetitive texture, or photos too far apart); check the photos, "
+        "or match every pair (--pairs exhaustive)",
+        fit.rms_residual_mm, spec.square_mm, fit.rotation_median_deg);
+    throw std::runtime_error(buf);
   }
   return fit;
 }

@@ -39,6 +39,13 @@ struct BoardFrameOptions {
   // A board view whose rotation from the board alone differs from the
   // reconstruction's by more than this is reported, degrees.
   double max_rotation_disagreement_deg = 1.0;
+  // A reconstruction this far from the board is wrong and the build fails:
+  // the board's points fit with an RMS residual above max_residual_squares
+  // of a square, or the photos' rotations from the board alone differ from
+  // the reconstruction's by more than max_median_disagreement_deg
+  // (median).
+  double max_residual_squares = 0.1;
+  double max_median_disagreement_deg = 5.0;
 
   void Check() const;
 };

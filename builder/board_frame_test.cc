@@ -97,6 +97,25 @@ TEST(FitBoard, ReportsViewsWhoseRotationDisagrees) {
   EXPECT_NEAR(fit.world_from_board.scale, 0.01, 0.01 * 2e-3);
 }
 
+// A reconstruction gone wrong (seen when repetitive texture linked photos
+// from opposite sides): most views' poses disagree with the board by tens
+// of degrees. That is a failed build, not a warning.
+TEST(FitBoard, AReconstructionThatDisagreesWithTheBoardFails) {
+  Rig rig = MakeRig(10, 0.1, 0.0);
+  for (size_t k = 0; k < rig.views.size(); k += 2) {
+    rig.views[k].cam_from_world.rotation =
+        AngleAxisDeg(30, {0, 1, 0}) * rig.views[k].cam_from_world.rotation;
+  }
+  try {
+    FitBoard(rig.views, rig.spec, BoardFrameOptions());
+    FAIL() << "accepted a reconstruction half of whose views are 30 deg off";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("disagrees with the board"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(FitBoard, TooFewViewsIsAClearError) {
   Rig rig = MakeRig(6, 0.1, 0.0);
   for (size_t k = 2; k < rig.views.size(); ++k)

@@ -135,6 +135,15 @@ int RunBuildTool(int argc, char** argv) {
                  "vocabulary over the set's own descriptors; 0 = none)")
       ->check(CLI::Range(0, 100))
       ->capture_default_str();
+  std::string retrieval = "auto";
+  app.add_option("--retrieval", retrieval,
+                 "When sequential matching adds the retrieval pairs: auto "
+                 "(only when the window alone leaves photos unregistered; "
+                 "matching and mapping then run again), always (from the "
+                 "start: more loop closures, but repetitive texture can "
+                 "link the wrong photos), never")
+      ->check(CLI::IsMember({"auto", "always", "never"}))
+      ->capture_default_str();
   bool keep_static = false;
   app.add_flag("--keep-static", keep_static,
                "Keep features that stay at the same pixel in many photos (by "
@@ -169,6 +178,9 @@ int RunBuildTool(int argc, char** argv) {
           : scm::TrackCollapseOptions::Representation::kMedoid;
   o.sfm.matcher = matcher == "colmap" ? scm::SfmOptions::Matcher::kColmap
                                       : scm::SfmOptions::Matcher::kProject;
+  o.sfm.retrieval_mode = retrieval == "always"  ? scm::RetrievalMode::kAlways
+                         : retrieval == "never" ? scm::RetrievalMode::kNever
+                                                : scm::RetrievalMode::kAuto;
   o.sfm.pairs = pairs == "exhaustive"   ? scm::PairSelection::kExhaustive
                 : pairs == "sequential" ? scm::PairSelection::kSequential
                                         : scm::PairSelection::kAuto;

@@ -133,6 +133,14 @@ class StageManifest {
       return nullptr;
     return &(*it)["results"];
   }
+  // The stage's recorded results, whatever its inputs were (nullptr when
+  // none).
+  const nlohmann::json* Results(const std::string& stage) const {
+    auto it = json_.find(stage);
+    if (it == json_.end() || !it->is_object() || !it->contains("results"))
+      return nullptr;
+    return &(*it)["results"];
+  }
   // Forgets a stage and everything after it (before it reruns).
   void Invalidate(const std::vector<std::string>& stages) {
     for (const auto& s : stages) json_.erase(s);
@@ -314,13 +322,17 @@ SfmReport RunStructureFromMotion(
     }
   }
 
-  // 2. Matching and geometric verification by COLMAP, on the chosen pairs.
+  // 2. Matching and geometric verification by COLMAP, on the chosen pairs,
+  // then 3. mapping. Sequential matching adds the image-retrieval pairs
+  // from the start (retrieval kAlways), or (kAuto) only when the window
+  // alone leaves images unregistered: then matching and mapping run again.
   start = std::chrono::steady_clock::now();
   // The images' descriptors, as the database holds them (after static
   // suppression), for retrieval and the project's matcher.
   std::vector<DescriptorMatrix> descriptors;
   const bool sequential = IsSequential(report.num_input_images, options);
-  const bool retrieval = sequential && options.retrieval_neighbours > 0;
+  const bool retrieval = sequential && options.retrieval_neighbours > 0 &&
+                         options.retrieval_mode != RetrievalMode::kNever;
   if (retrieval || options.matcher == SfmOptions::Matcher::kProject) {
     ColmapDatabase db(db_path);
     std::map<std::string, int64_t> ids;
@@ -329,176 +341,204 @@ SfmReport RunStructureFromMotion(
       descriptors.push_back(db.ReadDescriptors(ids.at(e.name)));
   }
   std::optional<SimilarImages> similar;
-  if (retrieval) {
-    similar = RankSimilarImages(descriptors, options.retrieval);
+  bool use_retrieval =
+      retrieval && options.retrieval_mode == RetrievalMode::kAlways;
+  if (retrieval && reuse && !use_retrieval) {
+    // A finished run that needed the retrieval pairs: start with them, so
+    // its matching and mapping can be reused.
+    const nlohmann::json* previous = manifest.Results("matching");
+    use_retrieval = previous && previous->is_object() &&
+                    previous->value("retrieval", false);
   }
-  const std::vector<std::pair<int, int>> pairs = SelectPairs(
-      report.num_input_images, options, similar ? &*similar : nullptr);
-  report.num_pairs = static_cast<int>(pairs.size());
-  if (sequential) {
-    const int window = static_cast<int>(
-        SelectPairs(report.num_input_images, options, nullptr).size());
-    say("pairs: " + std::to_string(window) + " in a sequential window of " +
-        std::to_string(options.sequential_overlap) +
-        (similar ? " + " + std::to_string(report.num_pairs - window) +
-                       " from image retrieval (" +
-                       std::to_string(similar->num_words) + " words, " +
-                       std::to_string(Seconds(start)) + " s)"
-                 : std::string(" (no retrieval)")));
-  }
-  const std::string pair_list =
-      (fs::path(options.workspace) / "pairs.txt").string();
-  std::string pair_text;
-  for (const auto& [i, j] : pairs) {
-    pair_text += images.images[i].name + " " + images.images[j].name + "\n";
-  }
-  const PairMatchingOptions& pm = options.pair_matching;
-  const nlohmann::json match_inputs = {
-      {"pairs_crc", Crc32(pair_text.data(), pair_text.size())},
-      {"num_pairs", pairs.size()},
-      {"matcher",
-       options.matcher == SfmOptions::Matcher::kColmap ? "colmap" : "project"},
-      {"options",
-       {pm.max_ratio, pm.max_distance, pm.cross_check, pm.num_trees,
-        pm.num_checks, pm.max_brute_force_products}}};
-  const nlohmann::json* matched =
-      reuse ? manifest.Finished("matching", match_inputs) : nullptr;
-  reuse = matched != nullptr;
-  if (reuse) {
-    report.num_verified_pairs = matched->at("verified_pairs").get<int>();
-    report.match_s = matched->at("seconds").get<double>();
-    say("matching: reusing " + std::to_string(report.num_verified_pairs) +
-        " verified pairs");
-  } else {
-    manifest.Invalidate({"matching", "mapping"});
-    // A matching run that was interrupted (COLMAP killed, the disk full)
-    // leaves some pairs behind, and COLMAP refuses to import a pair twice.
-    ColmapDatabase(db_path).ClearMatches();
-    const std::string threads = std::to_string(options.num_threads);
-    if (options.matcher == SfmOptions::Matcher::kColmap) {
-      WriteFileAtomic(pair_list, pair_text);
-      colmap.Run("matches_importer",
-                 {"--database_path", db_path, "--match_list_path", pair_list,
-                  "--match_type", "pairs", "--SiftMatching.use_gpu", "0",
-                  "--SiftMatching.num_threads", threads},
-                 report.log_path);
+  for (int attempt = 0;; ++attempt) {
+    if (use_retrieval && !similar) {
+      similar = RankSimilarImages(descriptors, options.retrieval);
+    }
+    const std::vector<std::pair<int, int>> pairs = SelectPairs(
+        report.num_input_images, options, use_retrieval ? &*similar : nullptr);
+    report.num_pairs = static_cast<int>(pairs.size());
+    report.used_retrieval = use_retrieval;
+    if (sequential) {
+      const int window = static_cast<int>(
+          SelectPairs(report.num_input_images, options, nullptr).size());
+      say("pairs: " + std::to_string(window) + " in a sequential window of " +
+          std::to_string(options.sequential_overlap) +
+          (use_retrieval
+               ? " + " + std::to_string(report.num_pairs - window) +
+                     " from image retrieval (" +
+                     std::to_string(similar->num_words) + " words, " +
+                     std::to_string(Seconds(start)) + " s)"
+               : std::string(retrieval ? " (image-retrieval pairs follow "
+                                         "if it leaves images unregistered)"
+                                       : " (no retrieval)")));
+    }
+    const std::string pair_list =
+        (fs::path(options.workspace) / "pairs.txt").string();
+    std::string pair_text;
+    for (const auto& [i, j] : pairs) {
+      pair_text += images.images[i].name + " " + images.images[j].name + "\n";
+    }
+    const PairMatchingOptions& pm = options.pair_matching;
+    const nlohmann::json match_inputs = {
+        {"pairs_crc", Crc32(pair_text.data(), pair_text.size())},
+        {"num_pairs", pairs.size()},
+        {"matcher", options.matcher == SfmOptions::Matcher::kColmap
+                        ? "colmap"
+                        : "project"},
+        {"options",
+         {pm.max_ratio, pm.max_distance, pm.cross_check, pm.num_trees,
+          pm.num_checks, pm.max_brute_force_products}}};
+    const nlohmann::json* matched =
+        reuse ? manifest.Finished("matching", match_inputs) : nullptr;
+    reuse = matched != nullptr;
+    if (reuse) {
+      report.num_verified_pairs = matched->at("verified_pairs").get<int>();
+      report.match_s = matched->at("seconds").get<double>();
+      say("matching: reusing " + std::to_string(report.num_verified_pairs) +
+          " verified pairs");
     } else {
-      // Putative matches here, as a raw match list COLMAP imports and then
-      // verifies geometrically.
-      std::vector<std::unique_ptr<ImageDescriptorIndex>> indices;
-      for (const DescriptorMatrix& d : descriptors) {
-        indices.push_back(
-            std::make_unique<ImageDescriptorIndex>(d, options.pair_matching));
-      }
-      // Pairs are independent: match them on all cores, then concatenate
-      // in pair order so the file does not depend on the thread count.
-      std::vector<FeatureMatches> matches(pairs.size());
-      const int num_threads =
-          options.num_threads > 0
-              ? options.num_threads
-              : static_cast<int>(
-                    std::max(1u, std::thread::hardware_concurrency()));
-      std::atomic<size_t> next{0};
-      auto worker = [&]() {
-        for (size_t k = next++; k < pairs.size(); k = next++) {
+      manifest.Invalidate({"matching", "mapping"});
+      // A matching run that was interrupted (COLMAP killed, the disk full)
+      // leaves some pairs behind, and COLMAP refuses to import a pair twice.
+      ColmapDatabase(db_path).ClearMatches();
+      const std::string threads = std::to_string(options.num_threads);
+      if (options.matcher == SfmOptions::Matcher::kColmap) {
+        WriteFileAtomic(pair_list, pair_text);
+        colmap.Run("matches_importer",
+                   {"--database_path", db_path, "--match_list_path", pair_list,
+                    "--match_type", "pairs", "--SiftMatching.use_gpu", "0",
+                    "--SiftMatching.num_threads", threads},
+                   report.log_path);
+      } else {
+        // Putative matches here, as a raw match list COLMAP imports and then
+        // verifies geometrically.
+        std::vector<std::unique_ptr<ImageDescriptorIndex>> indices;
+        for (const DescriptorMatrix& d : descriptors) {
+          indices.push_back(
+              std::make_unique<ImageDescriptorIndex>(d, options.pair_matching));
+        }
+        // Pairs are independent: match them on all cores, then concatenate
+        // in pair order so the file does not depend on the thread count.
+        std::vector<FeatureMatches> matches(pairs.size());
+        const int num_threads =
+            options.num_threads > 0
+                ? options.num_threads
+                : static_cast<int>(
+                      std::max(1u, std::thread::hardware_concurrency()));
+        std::atomic<size_t> next{0};
+        auto worker = [&]() {
+          for (size_t k = next++; k < pairs.size(); k = next++) {
+            const auto [i, j] = pairs[k];
+            matches[k] =
+                MatchImagePair(descriptors[i], *indices[i], descriptors[j],
+                               *indices[j], options.pair_matching);
+          }
+        };
+        std::vector<std::thread> pool;
+        for (int t = 1; t < num_threads; ++t) pool.emplace_back(worker);
+        worker();
+        for (auto& t : pool) t.join();
+        std::string raw;
+        int64_t total = 0;
+        for (size_t k = 0; k < pairs.size(); ++k) {
+          if (matches[k].empty()) continue;
           const auto [i, j] = pairs[k];
-          matches[k] =
-              MatchImagePair(descriptors[i], *indices[i], descriptors[j],
-                             *indices[j], options.pair_matching);
+          raw += images.images[i].name + " " + images.images[j].name + "\n";
+          for (const auto& [a, b] : matches[k]) {
+            raw += std::to_string(a) + " " + std::to_string(b) + "\n";
+          }
+          raw += "\n";
+          total += static_cast<int64_t>(matches[k].size());
         }
-      };
-      std::vector<std::thread> pool;
-      for (int t = 1; t < num_threads; ++t) pool.emplace_back(worker);
-      worker();
-      for (auto& t : pool) t.join();
-      std::string raw;
-      int64_t total = 0;
-      for (size_t k = 0; k < pairs.size(); ++k) {
-        if (matches[k].empty()) continue;
-        const auto [i, j] = pairs[k];
-        raw += images.images[i].name + " " + images.images[j].name + "\n";
-        for (const auto& [a, b] : matches[k]) {
-          raw += std::to_string(a) + " " + std::to_string(b) + "\n";
-        }
-        raw += "\n";
-        total += static_cast<int64_t>(matches[k].size());
+        const std::string raw_path =
+            (fs::path(options.workspace) / "raw_matches.txt").string();
+        WriteFileAtomic(raw_path, raw);
+        say("matching: " + std::to_string(total) + " putative matches over " +
+            std::to_string(pairs.size()) + " pairs (" +
+            std::to_string(Seconds(start)) + " s); COLMAP verifies them");
+        colmap.Run("matches_importer",
+                   {"--database_path", db_path, "--match_list_path", raw_path,
+                    "--match_type", "raw", "--SiftMatching.use_gpu", "0",
+                    "--SiftMatching.num_threads", threads},
+                   report.log_path);
       }
-      const std::string raw_path =
-          (fs::path(options.workspace) / "raw_matches.txt").string();
-      WriteFileAtomic(raw_path, raw);
-      say("matching: " + std::to_string(total) + " putative matches over " +
-          std::to_string(pairs.size()) + " pairs (" +
-          std::to_string(Seconds(start)) + " s); COLMAP verifies them");
-      colmap.Run("matches_importer",
-                 {"--database_path", db_path, "--match_list_path", raw_path,
-                  "--match_type", "raw", "--SiftMatching.use_gpu", "0",
-                  "--SiftMatching.num_threads", threads},
-                 report.log_path);
+      {
+        ColmapDatabase db(db_path);
+        report.num_verified_pairs =
+            static_cast<int>(db.ReadTwoViewGeometries().size());
+      }
+      report.match_s = Seconds(start);
+      manifest.Record("matching", match_inputs,
+                      {{"verified_pairs", report.num_verified_pairs},
+                       {"retrieval", use_retrieval},
+                       {"seconds", report.match_s}});
+      say("matching: " + std::to_string(report.num_verified_pairs) + " of " +
+          std::to_string(report.num_pairs) + " pairs verified (" +
+          std::to_string(report.match_s) + " s)");
     }
-    {
-      ColmapDatabase db(db_path);
-      report.num_verified_pairs =
-          static_cast<int>(db.ReadTwoViewGeometries().size());
+
+    // 3. Mapping.
+    start = std::chrono::steady_clock::now();
+    std::vector<std::string> mapper_args = {
+        "--Mapper.ba_refine_focal_length",    options.camera ? "0" : "1",
+        "--Mapper.ba_refine_principal_point", "0",
+        "--Mapper.ba_refine_extra_params",    options.camera ? "0" : "1"};
+    const nlohmann::json map_inputs = {{"args", mapper_args}};
+    const nlohmann::json* mapped =
+        reuse ? manifest.Finished("mapping", map_inputs) : nullptr;
+    if (mapped && fs::is_directory(sparse)) {
+      report.map_s = mapped->at("seconds").get<double>();
+      say("mapping: reusing the sparse model in " + sparse);
+    } else {
+      manifest.Invalidate({"mapping"});
+      fs::remove_all(sparse);
+      fs::create_directories(sparse);
+      std::vector<std::string> args = {
+          "--database_path",
+          db_path,
+          "--image_path",
+          fs::path(images.images[0].path).parent_path().string(),
+          "--output_path",
+          sparse,
+          "--Mapper.num_threads",
+          std::to_string(options.num_threads)};
+      args.insert(args.end(), mapper_args.begin(), mapper_args.end());
+      colmap.Run("mapper", args, report.log_path);
+      report.map_s = Seconds(start);
+      manifest.Record("mapping", map_inputs, {{"seconds", report.map_s}});
     }
-    report.match_s = Seconds(start);
-    manifest.Record("matching", match_inputs,
-                    {{"verified_pairs", report.num_verified_pairs},
-                     {"seconds", report.match_s}});
-    say("matching: " + std::to_string(report.num_verified_pairs) + " of " +
-        std::to_string(report.num_pairs) + " pairs verified (" +
-        std::to_string(report.match_s) + " s)");
+
+    // The largest of the models the mapper wrote (sparse/0, sparse/1, ...).
+    size_t best = 0;
+    for (const auto& entry : fs::directory_iterator(sparse)) {
+      if (!entry.is_directory()) continue;
+      SfmModel m = ReadColmapBinaryModel(entry.path().string());
+      if (m.images.size() > best) {
+        best = m.images.size();
+        report.model = std::move(m);
+      }
+    }
+    report.num_registered_images = static_cast<int>(best);
+    say("mapping: " + std::to_string(best) + " of " +
+        std::to_string(report.num_input_images) + " images registered, " +
+        std::to_string(report.model.points.size()) + " points (" +
+        std::to_string(report.map_s) + " s)");
+    if (use_retrieval || !retrieval || attempt > 0 ||
+        report.num_registered_images >= report.num_input_images)
+      break;
+    say("mapping: the sequential window registered " +
+        std::to_string(report.num_registered_images) + " of " +
+        std::to_string(report.num_input_images) +
+        " images; matching again with image-retrieval pairs (loop closure)");
+    use_retrieval = true;
+    reuse = false;
+    start = std::chrono::steady_clock::now();
   }
 
-  // 3. Mapping.
-  start = std::chrono::steady_clock::now();
-  std::vector<std::string> mapper_args = {
-      "--Mapper.ba_refine_focal_length",    options.camera ? "0" : "1",
-      "--Mapper.ba_refine_principal_point", "0",
-      "--Mapper.ba_refine_extra_params",    options.camera ? "0" : "1"};
-  const nlohmann::json map_inputs = {{"args", mapper_args}};
-  const nlohmann::json* mapped =
-      reuse ? manifest.Finished("mapping", map_inputs) : nullptr;
-  if (mapped && fs::is_directory(sparse)) {
-    report.map_s = mapped->at("seconds").get<double>();
-    say("mapping: reusing the sparse model in " + sparse);
-  } else {
-    manifest.Invalidate({"mapping"});
-    fs::remove_all(sparse);
-    fs::create_directories(sparse);
-    std::vector<std::string> args = {
-        "--database_path",
-        db_path,
-        "--image_path",
-        fs::path(images.images[0].path).parent_path().string(),
-        "--output_path",
-        sparse,
-        "--Mapper.num_threads",
-        std::to_string(options.num_threads)};
-    args.insert(args.end(), mapper_args.begin(), mapper_args.end());
-    colmap.Run("mapper", args, report.log_path);
-    report.map_s = Seconds(start);
-    manifest.Record("mapping", map_inputs, {{"seconds", report.map_s}});
-  }
-
-  // The largest of the models the mapper wrote (sparse/0, sparse/1, ...).
-  size_t best = 0;
-  for (const auto& entry : fs::directory_iterator(sparse)) {
-    if (!entry.is_directory()) continue;
-    SfmModel m = ReadColmapBinaryModel(entry.path().string());
-    if (m.images.size() > best) {
-      best = m.images.size();
-      report.model = std::move(m);
-    }
-  }
-  report.num_registered_images = static_cast<int>(best);
-  say("mapping: " + std::to_string(best) + " of " +
-      std::to_string(report.num_input_images) + " images registered, " +
-      std::to_string(report.model.points.size()) + " points (" +
-      std::to_string(report.map_s) + " s)");
   if (report.num_registered_images < options.min_registered_images) {
     throw std::runtime_error("structure from motion registered only " +
-                             std::to_string(best) + " of " +
-                             std::to_string(report.num_input_images) +
+                             std::to_string(report.num_registered_images) +
+                             " of " + std::to_string(report.num_input_images) +
                              " images. Likely causes: too little texture on "
                              "the object, a static textured "
                              "background dominating the matches (use masks), "

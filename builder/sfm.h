@@ -22,8 +22,18 @@ enum class PairSelection {
   kExhaustive,  // All pairs.
   kSequential,  // Each image with the next `sequential_overlap` ones (in name
                 // order), wrapping around for closed turntable rings, plus
-                // each image with its `retrieval_neighbours` most similar
-                // images outside that window (loop closure).
+                // (retrieval_mode) each image with its `retrieval_neighbours`
+                // most similar images outside that window (loop closure).
+};
+
+// When sequential matching adds image-retrieval pairs.
+enum class RetrievalMode {
+  kAuto,    // Only when the window alone leaves images unregistered (then
+            // matching and mapping run again with them).
+  kAlways,  // From the start: more loop closures, but on repetitive texture
+            // (tiles, a chessboard seen from opposite sides) they can link
+            // the wrong photos.
+  kNever,
 };
 
 struct SfmOptions {
@@ -45,6 +55,7 @@ struct SfmOptions {
   // Sequential matching's loop closure: pairs from image retrieval (0 =
   // none).
   int retrieval_neighbours = 5;
+  RetrievalMode retrieval_mode = RetrievalMode::kAuto;
   RetrievalOptions retrieval;
   // When set, all images share this calibration and COLMAP keeps it fixed;
   // otherwise COLMAP estimates one shared SIMPLE_RADIAL camera starting
@@ -68,6 +79,9 @@ struct SfmReport {
   int64_t num_static_dropped = 0;  // Static background features removed.
   bool static_background_detected = false;
   int num_pairs = 0;  // Pairs sent to matching.
+  // Whether the final matching included image-retrieval pairs (and, with
+  // RetrievalMode::kAuto, after a first mapping from the window alone).
+  bool used_retrieval = false;
   int num_verified_pairs = 0;
   double extract_s = 0, match_s = 0, map_s = 0;  // Wall times.
   std::string colmap_version;

@@ -94,5 +94,49 @@ TEST(RunStructureFromMotion, ResumesFinishedStages) {
   EXPECT_EQ(run(options).second, 0);
 }
 
+// Two rings of a turntable in name order: the sequential window joins them
+// only where the list wraps, and alone registers one ring (28 of 48 photos
+// measured). RetrievalMode::kAuto then matches and maps again with the
+// image-retrieval pairs, which join the rings; a re-run reuses that.
+TEST(RunStructureFromMotion, RetrievalPairsJoinTheRingsWhenTheWindowCannot) {
+  test::TempDir dir;
+  synth::TurntableOptions render;
+  render.num_views = 24;
+  render.elevations_deg = {25, 55};
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderTurntable(render, &images);
+  synth::WriteScene(dir.File("images"), scene, images, /*write_masks=*/true);
+  ImageSetOptions set_options;
+  set_options.images_dir = dir.File("images");
+  set_options.masks_dir = dir.File("images/masks");
+  const ImageSet set = LoadImageSet(set_options);
+  SfmOptions options;
+  options.workspace = dir.File("ws");
+  options.camera = scene.camera;
+  std::vector<std::string> lines;
+  auto progress = [&](const std::string& s) { lines.push_back(s); };
+  const SfmReport r = RunStructureFromMotion(set, options, progress);
+  EXPECT_EQ(r.num_registered_images, 48);
+  EXPECT_TRUE(r.used_retrieval);
+  const bool retried = std::any_of(lines.begin(), lines.end(), [](auto& l) {
+    return l.find("matching again with image-retrieval pairs") !=
+           std::string::npos;
+  });
+  EXPECT_TRUE(retried);
+  lines.clear();
+  const SfmReport again = RunStructureFromMotion(set, options, progress);
+  EXPECT_EQ(again.num_registered_images, 48);
+  EXPECT_EQ(std::count_if(
+                lines.begin(), lines.end(),
+                [](auto& l) { return l.find("reusing") != std::string::npos; }),
+            3);
+  // Never: the window alone.
+  options.retrieval_mode = RetrievalMode::kNever;
+  options.workspace = dir.File("ws_never");
+  const SfmReport never = RunStructureFromMotion(set, options, nullptr);
+  EXPECT_FALSE(never.used_retrieval);
+  EXPECT_LT(never.num_registered_images, 48);
+}
+
 }  // namespace
 }  // namespace scm

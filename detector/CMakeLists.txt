@@ -1,6 +1,7 @@
 add_library(scm_detector
   descriptor_index.cc
   detector.cc
+  flow_tracker.cc
   frame_source.cc
   gating.cc
   guided_matching.cc
@@ -12,7 +13,7 @@ add_library(scm_detector
   smoothing.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
-                      PRIVATE Ceres::ceres opencv_videoio opencv_calib3d opencv_imgproc opencv_imgcodecs)
+                      PRIVATE Ceres::ceres opencv_videoio opencv_video opencv_calib3d opencv_imgproc opencv_imgcodecs)
 
 add_executable(scm-detect detect_main.cc)
 target_link_libraries(scm-detect PRIVATE scm_detector CLI11::CLI11)

@@ -12,6 +12,7 @@
 #include "common/file_util.h"
 #include "common/model.h"
 #include "detector/detector.h"
+#include "detector/flow_tracker.h"
 #include "detector/frame_source.h"
 #include "detector/sinks.h"
 #include "detector/smoothing.h"
@@ -42,6 +43,7 @@ nlohmann::json DetectionJson(const scm::Detection& d,
           {"reproj_px", d.mean_reproj_px},
           {"guided", d.guided},
           {"tracked", d.tracked},
+          {"flow", d.flow},
           {"std_rotation_deg", d.rotation_std_deg},
           {"std_translation_ratio", d.translation_std_ratio}};
 }
@@ -155,9 +157,17 @@ int RunDetect(int argc, char** argv) {
       ->capture_default_str();
   bool track = false;
   app.add_flag("--track", track,
-               "Tracking for video and sequences: search near the previous "
-               "frame's poses (features only there), full detection when "
-               "an object is lost");
+               "Tracking for video and sequences: the previous frame's "
+               "inliers followed by optical flow and the pose verified "
+               "again; every --track-refresh frames, or when that fails, "
+               "SIFT near the previous poses; full detection when an object "
+               "is lost");
+  scm::FlowTrackingOptions flow_options;
+  app.add_option("--track-refresh", flow_options.refresh_every,
+                 "With --track: SIFT near the previous poses at least every "
+                 "N frames, optical flow in between (1 = SIFT every frame)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   double smooth = 1.0;
   app.add_option("--smooth", smooth,
                  "With --track: exponential SE(3) smoothing of the reported "
@@ -255,7 +265,9 @@ int RunDetect(int argc, char** argv) {
   int processed = 0, errors = 0;
   std::vector<int> found(model_paths.size(), 0);
   bool warned_size = false;
-  std::vector<scm::Detection> previous;  // --track: the last frame's.
+  std::unique_ptr<scm::SequenceTracker> tracker;  // --track.
+  if (track)
+    tracker = std::make_unique<scm::SequenceTracker>(*detector, flow_options);
   std::unique_ptr<scm::PoseSmoother> smoother;
   if (track && smooth < 1.0)
     smoother = std::make_unique<scm::PoseSmoother>(smooth);
@@ -269,7 +281,7 @@ int RunDetect(int argc, char** argv) {
     if (!frame.error.empty() || frame.image.empty()) {
       line["error"] = frame.error.empty() ? "empty frame" : frame.error;
       ++errors;
-      previous.clear();
+      if (tracker) tracker->Reset();
       if (log_memory) line["rss_mb"] = ResidentMegabytes();
       if (!Emit(out, line, jsonl_path)) return 1;
       continue;
@@ -298,18 +310,17 @@ int RunDetect(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     scm::DetectionReport report;
     try {
-      report = track ? detector->Track(frame.image, camera, previous)
-                     : detector->Detect(frame.image, camera);
+      report = tracker ? tracker->Next(frame.image, camera)
+                       : detector->Detect(frame.image, camera);
     } catch (const std::exception& e) {
       // Never a crash on a frame: the frame is reported, the run goes on.
       line["error"] = std::string("detection failed: ") + e.what();
       ++errors;
-      previous.clear();
+      if (tracker) tracker->Reset();
       if (log_memory) line["rss_mb"] = ResidentMegabytes();
       if (!Emit(out, line, jsonl_path)) return 1;
       continue;
     }
-    previous = report.detections;
     std::vector<scm::Detection> shown = report.detections;
     if (smoother) {
       std::vector<bool> seen(model_paths.size(), false);
@@ -358,6 +369,11 @@ int RunDetect(int argc, char** argv) {
   for (size_t k = 0; k < model_paths.size(); ++k) {
     std::cerr << " " << scm::Printable(detector->models()[k].name) << ": "
               << found[k] << " detections;";
+  }
+  if (tracker) {
+    std::cerr << " tracking: " << tracker->flow_frames()
+              << " frames by optical flow, " << tracker->detector_frames()
+              << " by SIFT;";
   }
   std::cerr << "\n";
   return 0;

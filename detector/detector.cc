@@ -43,8 +43,19 @@ PoseReport SolvePose(const ObjectModel& model, const FeatureSet& features,
   return EstimateVerifiedPose(points, pixels, views, camera, options);
 }
 
-// A verified pose's figures in a detection.
-void SetPose(const PoseReport& pose, Detection* det) {
+// A verified pose's figures in a detection, with its inlier keypoints and
+// the model views they matched.
+template <typename M>
+void SetPose(const PoseReport& pose, const FeatureSet& features,
+             const std::vector<M>& matches, Detection* det) {
+  det->inlier_pixels.clear();
+  det->inlier_views.clear();
+  for (size_t i = 0; i < matches.size() && i < pose.inlier_mask.size(); ++i) {
+    if (!pose.inlier_mask[i]) continue;
+    const Keypoint& kp = features.keypoints[matches[i].keypoint];
+    det->inlier_pixels.emplace_back(kp.x, kp.y);
+    det->inlier_views.push_back(matches[i].view);
+  }
   det->cam_from_object = pose.cam_from_object;
   det->num_inliers = pose.num_inliers;
   det->mean_reproj_px = pose.mean_reproj_px;
@@ -225,7 +236,7 @@ DetectionReport Detector::DetectImpl(
       det.model_name = model.name;
       det.num_matches = det.num_gated = static_cast<int>(matches.size());
       det.guided = det.tracked = true;
-      SetPose(pose, &det);
+      SetPose(pose, features, matches, &det);
       report.detections.push_back(det);
     }
     report.timing_ms["track"] = Ms(t0);
@@ -381,7 +392,7 @@ DetectionReport Detector::DetectImpl(
       }
       if (!pose.success) break;
       det.tracked = priors != nullptr;
-      SetPose(pose, &det);
+      SetPose(pose, features, used, &det);
       report.detections.push_back(det);
       if (instance + 1 == options_.max_instances) break;
       // The next instance: drop the matches of keypoints inside this one's

@@ -73,6 +73,11 @@ struct Detection {
   double score = 0;                  // In [0, 1], for ranking.
   double rotation_std_deg = 0;       // First-order pose uncertainty
   double translation_std_ratio = 0;  // (pose.h).
+  bool flow = false;  // Found by optical-flow tracking (SequenceTracker).
+  // The inliers: frame pixels (distorted, as detected) and the rows of the
+  // model's views they matched, in the same order.
+  std::vector<Eigen::Vector2f> inlier_pixels;
+  std::vector<int> inlier_views;
 };
 
 struct DetectionReport {
@@ -104,6 +109,7 @@ class Detector {
                         const std::vector<Detection>& previous) const;
 
   const std::vector<ObjectModel>& models() const { return models_; }
+  const DetectorOptions& options() const { return options_; }
   const FeatureOptions& feature_options() const { return feature_options_; }
   // The extraction options used for a frame of this width.
   FeatureOptions FrameFeatureOptions(int frame_width) const;

@@ -7,8 +7,11 @@
 # masks).
 # Both are scored by scm-eval (correct = within 5 degrees and 5% of the
 # distance). The 'sequence' set is a turntable video (90 frames, 4 degrees
-# apart) run with full detection, with --track, and with the baseline.
+# apart) run with full detection, with --track (optical flow, SIFT every 10
+# frames), with --track --track-refresh 1 (SIFT near the previous pose every
+# frame), and with the baseline.
 #   scripts/bench_detect.sh [WORK_DIR]
+# SCM_BENCH_SETS="640x480 sequence" runs only those sets (default: all four).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh >/dev/null 2>&1 || { echo "bench_detect: scripts/setup.sh failed" >&2; exit 1; }
@@ -51,14 +54,15 @@ score() {
   awk -F'|' -v fp="$fp" '{ gsub(/ /, ""); print $5, $3, fp }' <<<"$row"
 }
 
-echo "| size      | pipeline        | fps  | p50 ms | p95 ms | p50 features | p50 match | p50 pose | peak MB | correct | false det. |"
-echo "|-----------|-----------------|------|--------|--------|--------------|-----------|----------|---------|---------|------------|"
+echo "| size      | pipeline             | fps  | p50 ms | p95 ms | p50 features | p50 match | p50 pose | peak MB | correct | false det. |"
+echo "|-----------|----------------------|------|--------|--------|--------------|-----------|----------|---------|---------|------------|"
 declare -A P50 CORRECT
-for size in 640x480 1024x768 clean sequence; do
+SETS="${SCM_BENCH_SETS:-640x480 1024x768 clean sequence}"
+for size in $SETS; do
   d="$WORK/frames_$size"
   pipelines="siftcloud orb-baseline"
   if [ "$size" = sequence ]; then
-    pipelines="siftcloud siftcloud-track orb-baseline"
+    pipelines="siftcloud siftcloud-track siftcloud-track-sift orb-baseline"
     [ -d "$d" ] || "$SYNTH" turntable --out "$d" --views 90 --elevations 40 --seed 7 >/dev/null 2>&1
   elif [ "$size" = clean ]; then
     [ -d "$d" ] || "$SYNTH" frames --out "$d" --count 20 --no-clutter --max-distractors 0 \
@@ -74,6 +78,7 @@ for size in 640x480 1024x768 clean sequence; do
     if [ "$pipeline" != orb-baseline ]; then
       track=""
       [ "$pipeline" = siftcloud-track ] && track="--track"
+      [ "$pipeline" = siftcloud-track-sift ] && track="--track --track-refresh 1"
       /usr/bin/time -v "$BUILD/detector/scm-detect" --model "$WORK/model.scm" $track \
         --camera "$d/camera.yaml" --input "$d" --jsonl "$out" 2> "$WORK/time_${pipeline}_$size.txt"
     else
@@ -86,18 +91,22 @@ for size in 640x480 1024x768 clean sequence; do
     read -r correct frames fp <<<"$(score "$d" "$out")"
     P50[$pipeline,$size]=$p50
     CORRECT[$pipeline,$size]=$correct
-    printf '| %-9s | %-15s | %4.1f | %6.1f | %6.1f | %12.1f | %9.1f | %8.1f | %7.0f | %4d/%-2d | %10d |\n' \
+    printf '| %-9s | %-20s | %4.1f | %6.1f | %6.1f | %12.1f | %9.1f | %8.1f | %7.0f | %4d/%-2d | %10d |\n' \
       "$size" "$pipeline" "$fps" "$p50" "$p95" "$fe" "$ma" "$po" "$((peak_kb / 1024))" "$correct" "$frames" "$fp"
   done
 done
 echo
 echo "| size      | p50 time ratio (siftcloud / ORB) | correct (siftcloud vs ORB) |"
 echo "|-----------|----------------------------------|----------------------------|"
-for size in 640x480 1024x768 clean sequence; do
+for size in $SETS; do
   ratio=$(awk -v a="${P50[siftcloud,$size]}" -v b="${P50[orb-baseline,$size]}" 'BEGIN { printf "%.2f", (b > 0 ? a / b : 0) }')
   printf '| %-9s | %32s | %26s |\n' "$size" "$ratio" "${CORRECT[siftcloud,$size]} vs ${CORRECT[orb-baseline,$size]}"
 done
-ratio=$(awk -v a="${P50[siftcloud-track,sequence]}" -v b="${P50[orb-baseline,sequence]}" 'BEGIN { printf "%.2f", (b > 0 ? a / b : 0) }')
-printf '| %-9s | %32s | %26s |\n' "seq track" "$ratio" "${CORRECT[siftcloud-track,sequence]} vs ${CORRECT[orb-baseline,sequence]}"
+if [[ " $SETS " == *" sequence "* ]]; then
+  for t in siftcloud-track siftcloud-track-sift; do
+    ratio=$(awk -v a="${P50[$t,sequence]}" -v b="${P50[orb-baseline,sequence]}" 'BEGIN { printf "%.2f", (b > 0 ? a / b : 0) }')
+    printf '| %-9s | %32s | %26s |\n' "seq ${t#siftcloud-}" "$ratio" "${CORRECT[$t,sequence]} vs ${CORRECT[orb-baseline,sequence]}"
+  done
+fi
 echo
 echo "fps = frames / sum of per-frame processing time (decoding excluded); work folder: $WORK"

@@ -132,6 +132,14 @@ done
   --workspace "$S/model_workspace" --out "$S/model_mean.scm" --representative mean \
   --force 2> "$S/build_mean.log"
 MODEL="$S/model_mean.scm" run_variant "model: mean descriptors (scm-build --representative mean)"
+# Image-retrieval pairs from the start (the default adds them only when the
+# sequential window leaves photos unregistered): a new reconstruction.
+if [ "$QUICK" = 0 ]; then
+  "$SCM_BUILD" --images "$S/train" --masks "$S/train/masks" --camera "$S/train/camera.yaml" \
+    --workspace "$S/model_retrieval_workspace" --out "$S/model_retrieval.scm" --retrieval always \
+    --force 2> "$S/build_retrieval.log"
+  MODEL="$S/model_retrieval.scm" run_variant "model: scm-build --retrieval always"
+fi
 
 # 6. Several objects per frame: a second object (another box, other
 # textures), its own turntable model, frames cycling through 0-2 copies of

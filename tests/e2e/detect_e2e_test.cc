@@ -11,6 +11,7 @@
 #include "builder/build.h"
 #include "common/model.h"
 #include "detector/detector.h"
+#include "detector/flow_tracker.h"
 #include "eval/evaluate.h"
 #include "tests/synth/scene.h"
 #include "tests/test_util.h"
@@ -241,6 +242,59 @@ TEST_F(DetectEndToEnd, TracksThroughASequence) {
   EXPECT_EQ(correct, frames);
   // Frames 0 and gap + 1 start from nothing; every other one is tracked.
   EXPECT_GE(tracked, frames - 2);
+}
+
+// Tracking by optical flow (SequenceTracker) through the same kind of
+// sequence: most frames are answered by flow alone, every pose stays right,
+// the object-free frame is absent, and the object is found again after it.
+TEST_F(DetectEndToEnd, TracksBySequenceTrackerWithOpticalFlow) {
+  synth::TurntableOptions render;
+  render.num_views = 72;
+  render.elevations_deg = {40};
+  render.seed = 7;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderTurntable(render, &images);
+  const Detector detector({*model_}, DetectorOptions());
+  FlowTrackingOptions flow_options;
+  flow_options.refresh_every = 6;
+  SequenceTracker tracker(detector, flow_options);
+  int correct = 0, by_flow = 0, frames = 0;
+  const int gap = 14;
+  double worst_rot = 0;
+  for (int i = 0; i < 30; ++i) {
+    if (i == gap) {
+      const cv::Mat empty(images[i].size(), CV_8UC3, cv::Scalar(90, 90, 90));
+      EXPECT_TRUE(tracker.Next(empty, scene.camera).detections.empty())
+          << "object-free frame " << i;
+      continue;
+    }
+    ++frames;
+    const DetectionReport r = tracker.Next(images[i], scene.camera);
+    if (r.detections.empty()) continue;
+    const Detection& d = r.detections[0];
+    by_flow += d.flow;
+    if (d.flow) {
+      EXPECT_TRUE(r.timing_ms.count("flow")) << i;
+      EXPECT_EQ(d.inlier_pixels.size(), d.inlier_views.size());
+      EXPECT_EQ(static_cast<int>(d.inlier_views.size()), d.num_inliers);
+    }
+    const Rigid3d est =
+        alignment_->gt_from_model.TransformCamFromSource(d.cam_from_object);
+    const Rigid3d& truth = scene.images[i].cam_from_object;
+    const double rot = RotationAngleDeg(est.rotation, truth.rotation);
+    worst_rot = std::max(worst_rot, rot);
+    correct += rot < 5 && (est.translation - truth.translation).norm() <
+                              0.05 * truth.translation.norm();
+  }
+  std::fprintf(stderr,
+               "flow tracking: %d/%d correct, %d by flow (%d by SIFT), worst "
+               "rotation %.2f deg\n",
+               correct, frames, by_flow, tracker.detector_frames(), worst_rot);
+  EXPECT_EQ(correct, frames);
+  // Of 29 frames with the object, refreshes every 6 frames and two starts
+  // (frame 0, after the gap) leave at least 20 to flow.
+  EXPECT_GE(by_flow, 20);
+  EXPECT_EQ(by_flow, tracker.flow_frames());
 }
 
 }  // namespace

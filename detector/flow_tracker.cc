@@ -1,0 +1,145 @@
+#include "detector/flow_tracker.h"
+
+#include <chrono>
+#include <stdexcept>
+
+#include <opencv2/video/tracking.hpp>
+
+#include "common/image_io.h"
+
+namespace scm {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Ms(Clock::time_point since) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - since)
+      .count();
+}
+
+}  // namespace
+
+void FlowTrackingOptions::Check() const {
+  if (refresh_every < 1)
+    throw std::invalid_argument("flow tracking: refresh_every must be >= 1");
+  if (window_px < 5 || window_px % 2 == 0)
+    throw std::invalid_argument(
+        "flow tracking: window_px must be odd and >= 5");
+  if (pyramid_levels < 0 || pyramid_levels > 8)
+    throw std::invalid_argument(
+        "flow tracking: pyramid_levels must be in [0, 8]");
+  if (!(max_forward_backward_px > 0))
+    throw std::invalid_argument(
+        "flow tracking: max_forward_backward_px must be > 0");
+  if (min_points < 4)
+    throw std::invalid_argument("flow tracking: min_points must be >= 4");
+}
+
+SequenceTracker::SequenceTracker(const Detector& detector,
+                                 const FlowTrackingOptions& options)
+    : detector_(detector), options_(options) {
+  options_.Check();
+}
+
+void SequenceTracker::Reset() {
+  previous_gray_.release();
+  previous_.clear();
+  since_refresh_ = 0;
+}
+
+bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
+                                  const CameraIntrinsics& camera,
+                                  DetectionReport* report) const {
+  const PoseOptions& pose_options = detector_.options().pose;
+  const cv::Size window(options_.window_px, options_.window_px);
+  const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
+                              30, 0.01);
+  double flow_ms = 0, pose_ms = 0;
+  for (const Detection& prev : previous_) {
+    if (static_cast<int>(prev.inlier_pixels.size()) < options_.min_points)
+      return false;
+    auto t0 = Clock::now();
+    std::vector<cv::Point2f> from, to, back;
+    for (const Eigen::Vector2f& p : prev.inlier_pixels)
+      from.emplace_back(p.x(), p.y());
+    std::vector<uchar> ok, ok_back;
+    std::vector<float> err;
+    cv::calcOpticalFlowPyrLK(previous_gray_, gray, from, to, ok, err, window,
+                             options_.pyramid_levels, stop);
+    cv::calcOpticalFlowPyrLK(gray, previous_gray_, to, back, ok_back, err,
+                             window, options_.pyramid_levels, stop);
+    const ObjectModel& model = detector_.models().at(prev.model_index);
+    std::vector<Eigen::Vector3d> points, views;
+    std::vector<Eigen::Vector2d> pixels;
+    std::vector<int> rows;
+    for (size_t i = 0; i < from.size(); ++i) {
+      if (!ok[i] || !ok_back[i]) continue;
+      const double fb =
+          std::hypot(back[i].x - from[i].x, back[i].y - from[i].y);
+      if (!(fb <= options_.max_forward_backward_px)) continue;
+      if (to[i].x < 0 || to[i].y < 0 || to[i].x > gray.cols - 1 ||
+          to[i].y > gray.rows - 1)
+        continue;
+      const ModelView& v = model.views.at(prev.inlier_views[i]);
+      points.push_back(model.points[v.point_index].cast<double>());
+      views.push_back(v.direction.cast<double>());
+      pixels.emplace_back(to[i].x, to[i].y);
+      rows.push_back(prev.inlier_views[i]);
+    }
+    flow_ms += Ms(t0);
+    if (static_cast<int>(points.size()) < options_.min_points) return false;
+    t0 = Clock::now();
+    const PoseReport pose =
+        EstimateVerifiedPose(points, pixels, views, camera, pose_options);
+    pose_ms += Ms(t0);
+    if (!pose.success) return false;
+    Detection det;
+    det.model_index = prev.model_index;
+    det.model_name = prev.model_name;
+    det.cam_from_object = pose.cam_from_object;
+    det.num_matches = det.num_gated = static_cast<int>(points.size());
+    det.num_inliers = pose.num_inliers;
+    det.mean_reproj_px = pose.mean_reproj_px;
+    det.score = pose.score;
+    det.rotation_std_deg = pose.rotation_std_deg;
+    det.translation_std_ratio = pose.translation_std_ratio;
+    det.tracked = det.flow = true;
+    for (size_t i = 0; i < points.size(); ++i) {
+      if (!pose.inlier_mask[i]) continue;
+      det.inlier_pixels.emplace_back(static_cast<float>(pixels[i].x()),
+                                     static_cast<float>(pixels[i].y()));
+      det.inlier_views.push_back(rows[i]);
+    }
+    report->detections.push_back(det);
+  }
+  report->timing_ms["flow"] = flow_ms;
+  report->timing_ms["pose"] = pose_ms;
+  return true;
+}
+
+DetectionReport SequenceTracker::Next(const cv::Mat& image,
+                                      const CameraIntrinsics& camera) {
+  cv::Mat gray;
+  try {
+    if (!image.empty()) gray = ToGray8(image);
+  } catch (const std::exception&) {
+    gray.release();  // An unusable layout: as an empty frame.
+  }
+  DetectionReport report;
+  const bool flow = options_.enabled && !previous_.empty() &&
+                    since_refresh_ + 1 < options_.refresh_every &&
+                    !gray.empty() && gray.size() == previous_gray_.size();
+  if (flow && TrackByFlow(gray, camera, &report)) {
+    ++since_refresh_;
+    ++flow_frames_;
+  } else {
+    report = detector_.Track(image, camera, previous_);
+    since_refresh_ = 0;
+    ++detector_frames_;
+  }
+  previous_ = report.detections;
+  previous_gray_ = gray;
+  return report;
+}
+
+}  // namespace scm
