@@ -180,7 +180,11 @@ TEST(Evaluate, ViewingDirectionOfEachFrame) {
   // A camera 45 degrees up on the object's -y side, looking at its centre.
   const Rigid3d cam = LookAt({0, -100, 100}, {0, 0, 0}, {0, 0, 1});
   const std::vector<FrameTruth> truth = {{"a.png", true, cam, 0, 0}};
-  const std::vector<FrameResult> results = {{"a.png", cam, {}, 800}};
+  FrameResult result;
+  result.frame = "a.png";
+  result.cam_from_object = cam;
+  result.num_features = 800;
+  const std::vector<FrameResult> results = {result};
   const Evaluation e =
       Evaluate(truth, results, Alignment(), EvaluationOptions());
   ASSERT_EQ(e.frames.size(), 1u);
