@@ -49,6 +49,20 @@ TEST(SelectPairs, ExhaustiveAndSequential) {
   EXPECT_EQ(SelectPairs(10, options, &similar).size(), 45u);
 }
 
+// Renders a turntable into dir/images (with masks) and loads it as a
+// training set.
+ImageSet RenderAndLoad(const test::TempDir& dir,
+                       const synth::TurntableOptions& render,
+                       synth::Scene* scene) {
+  std::vector<cv::Mat> images;
+  *scene = synth::RenderTurntable(render, &images);
+  synth::WriteScene(dir.File("images"), *scene, images, /*write_masks=*/true);
+  ImageSetOptions set_options;
+  set_options.images_dir = dir.File("images");
+  set_options.masks_dir = dir.File("images/masks");
+  return LoadImageSet(set_options);
+}
+
 // A re-run with unchanged inputs reuses every finished stage; changing the
 // feature options reruns from extraction; rerun_all redoes everything.
 TEST(RunStructureFromMotion, ResumesFinishedStages) {
@@ -56,13 +70,8 @@ TEST(RunStructureFromMotion, ResumesFinishedStages) {
   synth::TurntableOptions render;
   render.num_views = 36;
   render.textured_background = false;
-  std::vector<cv::Mat> images;
-  const synth::Scene scene = synth::RenderTurntable(render, &images);
-  synth::WriteScene(dir.File("images"), scene, images, /*write_masks=*/true);
-  ImageSetOptions set_options;
-  set_options.images_dir = dir.File("images");
-  set_options.masks_dir = dir.File("images/masks");
-  const ImageSet set = LoadImageSet(set_options);
+  synth::Scene scene;
+  const ImageSet set = RenderAndLoad(dir, render, &scene);
   SfmOptions options;
   options.workspace = dir.File("ws");
   options.features.max_num_features = 800;
@@ -103,13 +112,8 @@ TEST(RunStructureFromMotion, RetrievalPairsJoinTheRingsWhenTheWindowCannot) {
   synth::TurntableOptions render;
   render.num_views = 24;
   render.elevations_deg = {25, 55};
-  std::vector<cv::Mat> images;
-  const synth::Scene scene = synth::RenderTurntable(render, &images);
-  synth::WriteScene(dir.File("images"), scene, images, /*write_masks=*/true);
-  ImageSetOptions set_options;
-  set_options.images_dir = dir.File("images");
-  set_options.masks_dir = dir.File("images/masks");
-  const ImageSet set = LoadImageSet(set_options);
+  synth::Scene scene;
+  const ImageSet set = RenderAndLoad(dir, render, &scene);
   SfmOptions options;
   options.workspace = dir.File("ws");
   options.camera = scene.camera;

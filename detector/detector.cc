@@ -1,22 +1,18 @@
 #include "detector/detector.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <numeric>
 #include <stdexcept>
 
 #include "common/image_io.h"
+#include "detector/timing.h"
 
 namespace scm {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double Ms(Clock::time_point since) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - since)
-      .count();
-}
+using timing::Clock;
+using timing::Ms;
 
 struct Match {
   int keypoint = 0;

@@ -1,21 +1,17 @@
 #include "detector/flow_tracker.h"
 
-#include <chrono>
 #include <stdexcept>
 
 #include <opencv2/video/tracking.hpp>
 
 #include "common/image_io.h"
+#include "detector/timing.h"
 
 namespace scm {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double Ms(Clock::time_point since) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - since)
-      .count();
-}
+using timing::Clock;
+using timing::Ms;
 
 }  // namespace
 

@@ -202,16 +202,22 @@ TEST_F(DetectEndToEnd, FindsTwoInstancesInOneFrame) {
   EXPECT_EQ(single_count, pairs) << "max_instances 1: one per frame";
 }
 
-// Tracking through a sequence (the object turning 5 degrees per frame), with
-// one frame where the object is gone: tracking finds the object near the
-// previous pose, reports the empty frame as absent, and detects it again.
-TEST_F(DetectEndToEnd, TracksThroughASequence) {
+// A turntable sequence for the tracking tests: 72 steps of 5 degrees at 40
+// degrees elevation.
+synth::Scene RenderSequence(std::vector<cv::Mat>* images) {
   synth::TurntableOptions render;
   render.num_views = 72;
   render.elevations_deg = {40};
   render.seed = 7;
+  return synth::RenderTurntable(render, images);
+}
+
+// Tracking through a sequence (the object turning 5 degrees per frame), with
+// one frame where the object is gone: tracking finds the object near the
+// previous pose, reports the empty frame as absent, and detects it again.
+TEST_F(DetectEndToEnd, TracksThroughASequence) {
   std::vector<cv::Mat> images;
-  const synth::Scene scene = synth::RenderTurntable(render, &images);
+  const synth::Scene scene = RenderSequence(&images);
   const Detector detector({*model_}, DetectorOptions());
   std::vector<Detection> previous;
   int correct = 0, tracked = 0, frames = 0;
@@ -248,12 +254,8 @@ TEST_F(DetectEndToEnd, TracksThroughASequence) {
 // sequence: most frames are answered by flow alone, every pose stays right,
 // the object-free frame is absent, and the object is found again after it.
 TEST_F(DetectEndToEnd, TracksBySequenceTrackerWithOpticalFlow) {
-  synth::TurntableOptions render;
-  render.num_views = 72;
-  render.elevations_deg = {40};
-  render.seed = 7;
   std::vector<cv::Mat> images;
-  const synth::Scene scene = synth::RenderTurntable(render, &images);
+  const synth::Scene scene = RenderSequence(&images);
   const Detector detector({*model_}, DetectorOptions());
   FlowTrackingOptions flow_options;
   flow_options.refresh_every = 6;

@@ -1,0 +1,17 @@
+#pragma once
+
+// Wall-clock timing of the detector's stages.
+
+#include <chrono>
+
+namespace scm::timing {
+
+using Clock = std::chrono::steady_clock;
+
+// Milliseconds since `since`.
+inline double Ms(Clock::time_point since) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - since)
+      .count();
+}
+
+}  // namespace scm::timing
