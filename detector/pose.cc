@@ -338,10 +338,26 @@ PoseReport EstimateVerifiedPose(
   std::vector<Eigen::Vector3d> plane_points;
   std::vector<Eigen::Vector2d> plane_pixels;
   if (plane) {
+    std::vector<cv::Point3d> plane_obj;
+    std::vector<cv::Point2d> plane_img;
     for (int m : plane->members) {
       plane_points.push_back(in_points[m]);
       plane_pixels.push_back(ideal[ransac->inliers[m]]);
+      plane_obj.push_back(in_obj[m]);
+      plane_img.push_back(in_img[m]);
     }
+    // Both planar solutions exactly (IPPE, Collins & Bartoli, IJCV 2014),
+    // besides the reflection above: it is exact only under weak
+    // perspective, and its refinement can miss the other basin.
+    std::vector<cv::Mat> rvecs, tvecs;
+    try {
+      cv::solvePnPGeneric(plane_obj, plane_img, KMat(k), cv::noArray(), rvecs,
+                          tvecs, false, cv::SOLVEPNP_IPPE);
+    } catch (const cv::Exception&) {
+      rvecs.clear();
+    }
+    for (size_t i = 0; i < rvecs.size() && i < tvecs.size(); ++i)
+      candidates.push_back(FromRvecTvec(rvecs[i], tvecs[i]));
   }
   const std::vector<Eigen::Vector3d>& compare_points =
       on_inliers ? plane_points : points;

@@ -225,14 +225,15 @@ TEST(EstimateVerifiedPose, OutliersDoNotDecideThePlanarAmbiguity) {
       c.pixels.push_back(cam.Project(truth * p) +
                          Eigen::Vector2d(noise(rng), noise(rng)));
     }
-    // 18 outliers off the face: 8-12 pixels from their mirror-pose
-    // projection, further from their true one.
+    // 18 outliers off the face: 15-20 pixels from their mirror-pose
+    // projection (outliers under both poses, the refined mirror pose
+    // being a few pixels from this one), further from their true one.
     for (int i = 0; i < 18; ++i) {
       const Eigen::Vector3d p(u(rng), u(rng), -40 - u(rng));
-      const double a = dir(rng), r = 8 + std::abs(noise(rng)) * 5;
+      const double a = dir(rng), r = 15 + std::abs(noise(rng)) * 6;
       const Eigen::Vector2d px = cam.Project(mirror * p) +
                                  r * Eigen::Vector2d(std::cos(a), std::sin(a));
-      if ((px - cam.Project(truth * p)).norm() < 20) continue;
+      if ((px - cam.Project(truth * p)).norm() < 30) continue;
       c.points.push_back(p);
       c.views.push_back((centre - p).normalized());
       c.pixels.push_back(px);
