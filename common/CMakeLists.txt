@@ -8,6 +8,7 @@ add_library(scm_common
   model.cc
   nearest_neighbors.cc
   rigid3.cc
+  sift.cc
   text_tree.cc
 )
 target_include_directories(scm_common PUBLIC

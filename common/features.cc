@@ -11,11 +11,13 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common/image_io.h"
+#include "common/sift.h"
 
 namespace scm {
 namespace {
 
-constexpr const char* kFieldNames[] = {"max_num_features",
+constexpr const char* kFieldNames[] = {"extractor",
+                                       "max_num_features",
                                        "num_octave_layers",
                                        "contrast_threshold",
                                        "edge_threshold",
@@ -70,7 +72,7 @@ void FeatureOptions::Check() const {
 }
 
 bool FeatureOptions::operator==(const FeatureOptions& o) const {
-  return max_num_features == o.max_num_features &&
+  return extractor == o.extractor && max_num_features == o.max_num_features &&
          num_octave_layers == o.num_octave_layers &&
          contrast_threshold == o.contrast_threshold &&
          edge_threshold == o.edge_threshold && sigma == o.sigma &&
@@ -78,7 +80,8 @@ bool FeatureOptions::operator==(const FeatureOptions& o) const {
 }
 
 nlohmann::json FeatureOptionsToJson(const FeatureOptions& o) {
-  return nlohmann::json{{"max_num_features", o.max_num_features},
+  return nlohmann::json{{"extractor", SiftImplementationName(o.extractor)},
+                        {"max_num_features", o.max_num_features},
                         {"num_octave_layers", o.num_octave_layers},
                         {"contrast_threshold", o.contrast_threshold},
                         {"edge_threshold", o.edge_threshold},
@@ -100,6 +103,14 @@ FeatureOptions FeatureOptionsFromJson(const nlohmann::json& json) {
     }
   }
   FeatureOptions o;
+  o.extractor = SiftImplementation::kOpenCv;
+  if (json.contains("extractor")) {
+    if (!json.at("extractor").is_string()) {
+      throw std::invalid_argument(
+          "feature options: 'extractor' must be a string");
+    }
+    o.extractor = ParseSiftImplementation(json.at("extractor").get<std::string>());
+  }
   o.max_num_features = GetField<int>(json, "max_num_features");
   o.num_octave_layers = GetField<int>(json, "num_octave_layers");
   o.contrast_threshold = GetField<double>(json, "contrast_threshold");
@@ -109,6 +120,17 @@ FeatureOptions FeatureOptionsFromJson(const nlohmann::json& json) {
   o.root_sift = GetField<bool>(json, "root_sift");
   o.Check();
   return o;
+}
+
+const char* SiftImplementationName(SiftImplementation implementation) {
+  return implementation == SiftImplementation::kNative ? "native" : "opencv";
+}
+
+SiftImplementation ParseSiftImplementation(const std::string& name) {
+  if (name == "native") return SiftImplementation::kNative;
+  if (name == "opencv") return SiftImplementation::kOpenCv;
+  throw std::invalid_argument("feature options: unknown extractor '" + name +
+                              "' (expected native or opencv)");
 }
 
 void RootSiftQuantize(const float* sift, uint8_t* out) {
@@ -140,6 +162,31 @@ FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
   }
   cv::Mat crop = gray(roi);
   cv::Mat mask_crop = region.mask.empty() ? cv::Mat() : region.mask(roi);
+  const size_t keep = options.max_num_features > 0
+                          ? static_cast<size_t>(options.max_num_features)
+                          : static_cast<size_t>(kMaxFeaturesPerImage);
+
+  if (options.extractor == SiftImplementation::kNative) {
+    const NativeSiftResult sift =
+        ExtractNativeSift(crop, mask_crop, options, keep);
+    result.keypoints = sift.keypoints;
+    result.descriptors.resize(static_cast<Eigen::Index>(sift.keypoints.size()),
+                              128);
+    for (size_t n = 0; n < sift.keypoints.size(); ++n) {
+      result.keypoints[n].x += static_cast<float>(roi.x);
+      result.keypoints[n].y += static_cast<float>(roi.y);
+      const float* d = sift.descriptors[n].data();
+      uint8_t* q = result.descriptors.row(static_cast<Eigen::Index>(n)).data();
+      if (options.root_sift) {
+        RootSiftQuantize(d, q);
+      } else {
+        for (int i = 0; i < 128; ++i) {
+          q[i] = static_cast<uint8_t>(std::min(255.0f, std::max(0.0f, d[i])));
+        }
+      }
+    }
+    return result;
+  }
 
   // first_octave >= 0: shrink so OpenCV's fixed octave -1 lands on octave
   // first_octave of the input.
@@ -174,9 +221,6 @@ FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
   };
   std::sort(order.begin(), order.end(),
             [&](int a, int b) { return key(a) < key(b); });
-  const size_t keep = options.max_num_features > 0
-                          ? static_cast<size_t>(options.max_num_features)
-                          : static_cast<size_t>(kMaxFeaturesPerImage);
   if (order.size() > keep) order.resize(keep);
 
   const double sx = static_cast<double>(crop.cols) / work.cols;

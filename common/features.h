@@ -17,7 +17,17 @@ namespace scm {
 // without helping a pose.
 inline constexpr int kMaxFeaturesPerImage = 100000;
 
+// Which SIFT implementation extracts the features.
+enum class SiftImplementation {
+  // The project's own (common/sift.h): the same parameters, 2-3x faster
+  // on two cores. The default for new models.
+  kNative,
+  // OpenCV's cv::SIFT. Models written before the field existed use it.
+  kOpenCv,
+};
+
 struct FeatureOptions {
+  SiftImplementation extractor = SiftImplementation::kNative;
   // Keep at most this many keypoints, strongest (by DoG response) first;
   // 0 keeps all up to kMaxFeaturesPerImage.
   int max_num_features = 4000;
@@ -51,7 +61,9 @@ struct FeatureOptions {
 
 // JSON (de)serialization. FromJson requires every field, with the right
 // type, and rejects unknown fields, so a model written by another version is
-// never silently reinterpreted. Throws std::invalid_argument.
+// never silently reinterpreted; the one exception is "extractor" ("native"
+// or "opencv"), which models written before it existed lack: they were
+// extracted by OpenCV. Throws std::invalid_argument.
 nlohmann::json FeatureOptionsToJson(const FeatureOptions& options);
 FeatureOptions FeatureOptionsFromJson(const nlohmann::json& json);
 
@@ -105,6 +117,11 @@ struct ExtractionRegion {
 // Hellinger kernel distance. A descriptor of all zeros stays zero.
 FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
                            const ExtractionRegion& region = {});
+
+// "native" / "opencv"; ParseSiftImplementation throws
+// std::invalid_argument on anything else.
+const char* SiftImplementationName(SiftImplementation implementation);
+SiftImplementation ParseSiftImplementation(const std::string& name);
 
 // The RootSIFT quantization above, applied to one float descriptor.
 void RootSiftQuantize(const float* sift, uint8_t* out);

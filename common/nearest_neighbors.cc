@@ -1,5 +1,12 @@
 #include "common/nearest_neighbors.h"
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cstdlib>
 #include <limits>
@@ -39,6 +46,104 @@ void Offer(NearestTwo* t, float d, int j) {
   }
 }
 
+// Squared Euclidean distance of two uint8 descriptors, exactly (the sum
+// fits a float's 24-bit mantissa).
+float SquaredDistance(const uint8_t* a, const uint8_t* b) {
+#if defined(__SSE2__)
+  const __m128i zero = _mm_setzero_si128();
+  __m128i acc = _mm_setzero_si128();
+  for (int i = 0; i < 128; i += 16) {
+    const __m128i x = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a + i));
+    const __m128i y = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + i));
+    const __m128i lo = _mm_sub_epi16(_mm_unpacklo_epi8(x, zero),
+                                     _mm_unpacklo_epi8(y, zero));
+    const __m128i hi = _mm_sub_epi16(_mm_unpackhi_epi8(x, zero),
+                                     _mm_unpackhi_epi8(y, zero));
+    acc = _mm_add_epi32(acc, _mm_madd_epi16(lo, lo));
+    acc = _mm_add_epi32(acc, _mm_madd_epi16(hi, hi));
+  }
+  alignas(16) int32_t parts[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(parts), acc);
+  return static_cast<float>(parts[0] + parts[1] + parts[2] + parts[3]);
+#else
+  int32_t sum = 0;
+  for (int i = 0; i < 128; ++i) {
+    const int32_t d = int32_t(a[i]) - int32_t(b[i]);
+    sum += d * d;
+  }
+  return static_cast<float>(sum);
+#endif
+}
+
+// Inserts (d, j) into the k best (ascending) when d beats the k-th.
+inline void Insert(std::pair<float, int>* cand, int k, float d, int j) {
+  if (!(d < cand[k - 1].first)) return;
+  int a = k - 1;
+  while (a > 0 && cand[a - 1].first > d) {
+    cand[a] = cand[a - 1];
+    --a;
+  }
+  cand[a] = {d, j};
+}
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define SCM_PCA_AVX2 1
+// The k nearest rows in the principal subspace for four queries at a time,
+// with 8-wide fused multiply-adds (chosen at run time where the processor
+// has them). blocked: the rows' components in blocks of 8 rows, each block
+// dims x 8 (component-major); norms: their squared norms, +inf for padding.
+// pq: n x dims, row-major. cand: n x k, filled.
+__attribute__((target("avx2,fma"))) void PcaCandidatesAvx2(
+    const float* pq, int n, int dims, const float* blocked,
+    const float* norms, int num_blocks, int k, std::pair<float, int>* cand) {
+  for (int i0 = 0; i0 < n; i0 += 4) {
+    const float* q[4];
+    for (int t = 0; t < 4; ++t) q[t] = pq + std::min(i0 + t, n - 1) * dims;
+    std::pair<float, int>* c[4];
+    std::pair<float, int> scratch[4][64];
+    for (int t = 0; t < 4; ++t) {
+      c[t] = i0 + t < n ? cand + (i0 + t) * k : scratch[t];
+      std::fill(c[t], c[t] + k,
+                std::make_pair(std::numeric_limits<float>::max(), -1));
+    }
+    const __m256 two = _mm256_set1_ps(2.0f);
+    for (int b = 0; b < num_blocks; ++b) {
+      const float* blk = blocked + static_cast<size_t>(b) * dims * 8;
+      __m256 a0 = _mm256_setzero_ps(), a1 = a0, a2 = a0, a3 = a0;
+      for (int d = 0; d < dims; ++d) {
+        const __m256 v = _mm256_loadu_ps(blk + d * 8);
+        a0 = _mm256_fmadd_ps(_mm256_set1_ps(q[0][d]), v, a0);
+        a1 = _mm256_fmadd_ps(_mm256_set1_ps(q[1][d]), v, a1);
+        a2 = _mm256_fmadd_ps(_mm256_set1_ps(q[2][d]), v, a2);
+        a3 = _mm256_fmadd_ps(_mm256_set1_ps(q[3][d]), v, a3);
+      }
+      const __m256 nb = _mm256_loadu_ps(norms + b * 8);
+      const __m256 acc[4] = {a0, a1, a2, a3};
+      for (int t = 0; t < 4; ++t) {
+        // |q - x|^2 minus |q|^2, which is the same for every row.
+        const __m256 dv = _mm256_sub_ps(nb, _mm256_mul_ps(two, acc[t]));
+        int bits = _mm256_movemask_ps(_mm256_cmp_ps(
+            dv, _mm256_set1_ps(c[t][k - 1].first), _CMP_LT_OQ));
+        if (bits == 0) continue;
+        alignas(32) float ds[8];
+        _mm256_store_ps(ds, dv);
+        while (bits != 0) {
+          const int lane = __builtin_ctz(static_cast<unsigned>(bits));
+          Insert(c[t], k, ds[lane], b * 8 + lane);
+          bits &= bits - 1;
+        }
+      }
+    }
+  }
+}
+
+bool HaveAvx2() {
+  static const bool have =
+      __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return have;
+}
+#endif
+
 }  // namespace
 
 struct NearestNeighborIndex::Kd {
@@ -72,9 +177,10 @@ NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
   }
   kd_ = std::make_unique<Kd>();
   if (method == Method::kPca) {
-    data_ = descriptors.cast<float>();
-    pca_mean_ = data_.colwise().mean();
-    const Eigen::MatrixXf centred = data_.rowwise() - pca_mean_;
+    pca_rows_ = descriptors;
+    const Eigen::MatrixXf data = descriptors.cast<float>();
+    pca_mean_ = data.colwise().mean();
+    const Eigen::MatrixXf centred = data.rowwise() - pca_mean_;
     const Eigen::MatrixXf cov =
         (centred.transpose() * centred) / static_cast<float>(rows_);
     const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXf> eig(cov);
@@ -83,6 +189,17 @@ NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
     pca_data_ = centred * pca_basis_;
     pca_norms_ = pca_data_.rowwise().squaredNorm();
     pca_candidates_ = std::min(pca_candidates_, rows_);
+    const int blocks = (rows_ + 7) / 8;
+    pca_blocked_.assign(static_cast<size_t>(blocks) * pca_dims * 8, 0.0f);
+    pca_blocked_norms_.assign(static_cast<size_t>(blocks) * 8,
+                              std::numeric_limits<float>::infinity());
+    for (int j = 0; j < rows_; ++j) {
+      for (int d = 0; d < pca_dims; ++d) {
+        pca_blocked_[(static_cast<size_t>(j / 8) * pca_dims + d) * 8 + j % 8] =
+            pca_data_(j, d);
+      }
+      pca_blocked_norms_[j] = pca_norms_[j];
+    }
     return;
   }
   kd_ = std::make_unique<Kd>();
@@ -123,21 +240,44 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
         const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
                             Eigen::RowMajor>
             pq = (q.rowwise() - pca_mean_) * pca_basis_;
+        const int k = pca_candidates_;
+#if defined(SCM_PCA_AVX2)
+        if (HaveAvx2() && k <= 64) {
+          std::vector<std::pair<float, int>> cands(static_cast<size_t>(n) * k);
+          PcaCandidatesAvx2(pq.data(), static_cast<int>(n),
+                            static_cast<int>(pq.cols()), pca_blocked_.data(),
+                            pca_blocked_norms_.data(), (rows_ + 7) / 8, k,
+                            cands.data());
+          for (Eigen::Index i = 0; i < n; ++i) {
+            NearestTwo& two = out[static_cast<size_t>(start + i)];
+            two = NoneYet();
+            for (int c = 0; c < k; ++c) {
+              const int j = cands[static_cast<size_t>(i) * k + c].second;
+              if (j < 0) continue;
+              Offer(&two,
+                    SquaredDistance(queries.row(start + i).data(),
+                                    pca_rows_.row(j).data()),
+                    j);
+            }
+          }
+          continue;
+        }
+#endif
         // n x rows_, row-major: each query's products are contiguous.
         const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
                             Eigen::RowMajor>
             dot = pq * pca_data_.transpose();
-        const int k = pca_candidates_;
         std::vector<std::pair<float, int>> cand(static_cast<size_t>(k));
         for (Eigen::Index i = 0; i < n; ++i) {
           std::fill(cand.begin(), cand.end(),
                     std::make_pair(std::numeric_limits<float>::max(), -1));
           const float* row = dot.row(i).data();
+          const float* norms = pca_norms_.data();
           float worst = std::numeric_limits<float>::max();
-          for (int j = 0; j < rows_; ++j) {
+          auto offer = [&](int j) {
             // |q - x|^2 minus |q|^2, which is the same for every j.
-            const float d = pca_norms_[j] - 2 * row[j];
-            if (d >= worst) continue;
+            const float d = norms[j] - 2 * row[j];
+            if (d >= worst) return;
             int a = k - 1;
             while (a > 0 && cand[a - 1].first > d) {
               cand[a] = cand[a - 1];
@@ -145,11 +285,33 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
             }
             cand[a] = {d, j};
             worst = cand[k - 1].first;
+          };
+          int col = 0;
+#if defined(__SSE2__)
+          // Four at a time; only those below the current k-th best go on
+          // to offer(), which repeats the test exactly.
+          const __m128 twos = _mm_set1_ps(2.0f);
+          for (; col + 4 <= rows_; col += 4) {
+            const __m128 d =
+                _mm_sub_ps(_mm_loadu_ps(norms + col),
+                           _mm_mul_ps(twos, _mm_loadu_ps(row + col)));
+            int bits = _mm_movemask_ps(_mm_cmplt_ps(d, _mm_set1_ps(worst)));
+            while (bits != 0) {
+              offer(col + __builtin_ctz(static_cast<unsigned>(bits)));
+              bits &= bits - 1;
+            }
           }
+#endif
+          for (; col < rows_; ++col) offer(col);
           NearestTwo& two = out[static_cast<size_t>(start + i)];
           two = NoneYet();
           for (const auto& [approx, j] : cand) {
-            if (j >= 0) Offer(&two, (data_.row(j) - q.row(i)).squaredNorm(), j);
+            if (j >= 0) {
+              Offer(&two,
+                    SquaredDistance(queries.row(start + i).data(),
+                                    pca_rows_.row(j).data()),
+                    j);
+            }
           }
         }
         continue;

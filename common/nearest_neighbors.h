@@ -61,6 +61,10 @@ class NearestNeighborIndex {
   Eigen::MatrixXf pca_basis_;    // kPca: 128 x pca_dims.
   Eigen::MatrixXf pca_data_;     // kPca: rows x pca_dims.
   Eigen::VectorXf pca_norms_;    // kPca: their squared norms.
+  DescriptorMatrix pca_rows_;    // kPca: the descriptors, for re-ranking.
+  // kPca: pca_data_ in blocks of 8 rows, component-major, and the norms
+  // padded with +inf, for the 8-wide kernel.
+  std::vector<float> pca_blocked_, pca_blocked_norms_;
   std::unique_ptr<Kd> kd_;
 };
 
