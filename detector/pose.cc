@@ -59,6 +59,11 @@ struct RansacResult {
   std::vector<int> inliers;
 };
 
+std::optional<RansacResult> OpenCvRansacUncached(
+    const std::vector<cv::Point3d>& object_points,
+    const std::vector<cv::Point2d>& image_points, const PinholeK& k,
+    const PoseOptions& options, int flags);
+
 // OpenCV's PnP-RANSAC on ideal pixels.
 std::optional<RansacResult> OpenCvRansac(
     const std::vector<cv::Point3d>& object_points,
@@ -67,6 +72,48 @@ std::optional<RansacResult> OpenCvRansac(
   int flags = cv::SOLVEPNP_AP3P;
   if (options.solver == PnpSolver::kP3p) flags = cv::SOLVEPNP_P3P;
   if (options.solver == PnpSolver::kEpnp) flags = cv::SOLVEPNP_EPNP;
+  // OpenCV's RANSAC is deterministic (fixed seed), and the detector asks
+  // twice for the same correspondences when the first pose fails its
+  // verification (then a looser seed pose for guided matching): the last
+  // call's answer is kept per thread and reused for identical inputs.
+  struct Last {
+    std::vector<cv::Point3d> object_points;
+    std::vector<cv::Point2d> image_points;
+    double fx = 0, fy = 0, cx = 0, cy = 0, reproj_px = 0, confidence = 0;
+    int iterations = 0, flags = 0;
+    std::optional<RansacResult> result;
+  };
+  thread_local Last last;
+  auto same_point = [](const auto& a, const auto& b) { return a == b; };
+  if (last.flags == flags && last.iterations == options.ransac_iterations &&
+      last.reproj_px == options.ransac_reproj_px &&
+      last.confidence == options.ransac_confidence && last.fx == k.fx &&
+      last.fy == k.fy && last.cx == k.cx && last.cy == k.cy &&
+      std::equal(last.object_points.begin(), last.object_points.end(),
+                 object_points.begin(), object_points.end(), same_point) &&
+      std::equal(last.image_points.begin(), last.image_points.end(),
+                 image_points.begin(), image_points.end(), same_point)) {
+    return last.result;
+  }
+  last.object_points = object_points;
+  last.image_points = image_points;
+  last.fx = k.fx;
+  last.fy = k.fy;
+  last.cx = k.cx;
+  last.cy = k.cy;
+  last.reproj_px = options.ransac_reproj_px;
+  last.confidence = options.ransac_confidence;
+  last.iterations = options.ransac_iterations;
+  last.flags = flags;
+  last.result = OpenCvRansacUncached(object_points, image_points, k, options,
+                                     flags);
+  return last.result;
+}
+
+std::optional<RansacResult> OpenCvRansacUncached(
+    const std::vector<cv::Point3d>& object_points,
+    const std::vector<cv::Point2d>& image_points, const PinholeK& k,
+    const PoseOptions& options, int flags) {
   cv::Mat rvec, tvec;
   RansacResult result;
   bool ok = false;
