@@ -109,6 +109,13 @@ int RunBuildTool(int argc, char** argv) {
   app.add_option("--first-octave", o.sfm.features.first_octave,
                  "SIFT first octave (-1 upsampled, 0 native, 1 half, ...)")
       ->capture_default_str();
+  std::string extractor = "native";
+  app.add_option("--extractor", extractor,
+                 "SIFT implementation: native (the project's, 2-3x faster "
+                 "detection) or opencv (OpenCV's cv::SIFT); recorded in the "
+                 "model for the detector")
+      ->check(CLI::IsMember({"native", "opencv"}))
+      ->capture_default_str();
   std::string pairs = "auto";
   app.add_option(
          "--pairs", pairs,
@@ -178,6 +185,7 @@ int RunBuildTool(int argc, char** argv) {
           : scm::TrackCollapseOptions::Representation::kMedoid;
   o.sfm.matcher = matcher == "colmap" ? scm::SfmOptions::Matcher::kColmap
                                       : scm::SfmOptions::Matcher::kProject;
+  o.sfm.features.extractor = scm::ParseSiftImplementation(extractor);
   o.sfm.retrieval_mode = retrieval == "always"  ? scm::RetrievalMode::kAlways
                          : retrieval == "never" ? scm::RetrievalMode::kNever
                                                 : scm::RetrievalMode::kAuto;

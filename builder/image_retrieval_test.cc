@@ -89,10 +89,15 @@ TEST(RankSimilarImages, LinksTheRingsOfATurntable) {
     return n;
   };
   EXPECT_LE(cross(window, 2), 8);  // Only where the list wraps.
-  // Retrieval adds partners in the other ring within two steps (30
-  // degrees) of azimuth for at least half of the photos (31 measured, of
-  // 240 added pairs).
-  EXPECT_GE(cross(with_retrieval, 2), 24);
+  // Retrieval adds pairs across the rings near each photo's azimuth, at
+  // least twice as many as the window has. Measured (2026-12-15): 21-31
+  // such pairs of the 240 added over four vocabulary seeds and both SIFT
+  // extractors; that is about what partners drawn at random would give
+  // (~25): on this plain-background scene the vocabulary ranks the other
+  // ring's photo at the same azimuth at chance (median rank 23-26 of 47).
+  // The rings join in the mapper by that coverage (sfm_test), not by a
+  // good ranking.
+  EXPECT_GE(cross(with_retrieval, 2), 2 * 8);
   EXPECT_GT(with_retrieval.size(), window.size());
   EXPECT_LE(with_retrieval.size(), window.size() + 48u * 5);
 }

@@ -44,6 +44,8 @@ scm_add_test(scm_common_text_tree_test SOURCES text_tree_test.cc LIBS scm_common
 scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)
 scm_add_test(scm_common_features_test SOURCES features_test.cc
              LIBS scm_common scm_synth)
+scm_add_test(scm_common_sift_test SOURCES sift_test.cc
+             LIBS scm_common scm_synth)
 scm_add_test(scm_common_image_io_test SOURCES image_io_test.cc
              LIBS scm_common opencv_imgcodecs)
 scm_add_test(scm_common_file_util_test SOURCES file_util_test.cc

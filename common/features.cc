@@ -16,14 +16,10 @@
 namespace scm {
 namespace {
 
-constexpr const char* kFieldNames[] = {"extractor",
-                                       "max_num_features",
-                                       "num_octave_layers",
-                                       "contrast_threshold",
-                                       "edge_threshold",
-                                       "sigma",
-                                       "first_octave",
-                                       "root_sift"};
+constexpr const char* kFieldNames[] = {
+    "extractor",          "max_num_features", "num_octave_layers",
+    "contrast_threshold", "edge_threshold",   "sigma",
+    "first_octave",       "root_sift"};
 
 template <typename T>
 T GetField(const nlohmann::json& json, const char* name) {
@@ -109,7 +105,8 @@ FeatureOptions FeatureOptionsFromJson(const nlohmann::json& json) {
       throw std::invalid_argument(
           "feature options: 'extractor' must be a string");
     }
-    o.extractor = ParseSiftImplementation(json.at("extractor").get<std::string>());
+    o.extractor =
+        ParseSiftImplementation(json.at("extractor").get<std::string>());
   }
   o.max_num_features = GetField<int>(json, "max_num_features");
   o.num_octave_layers = GetField<int>(json, "num_octave_layers");

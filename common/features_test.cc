@@ -1,5 +1,7 @@
 #include "common/features.h"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -29,6 +31,53 @@ TEST(FeatureOptions, JsonRoundTrip) {
   EXPECT_EQ(FeatureOptionsFromJson(nlohmann::json::parse(j.dump())), o);
   EXPECT_EQ(FeatureOptionsFromJson(FeatureOptionsToJson(FeatureOptions())),
             FeatureOptions());
+}
+
+// Models written before the extractor field existed were extracted by
+// OpenCV's SIFT; a new model names its extractor.
+TEST(FeatureOptions, ExtractorField) {
+  FeatureOptions o;
+  EXPECT_EQ(o.extractor, SiftImplementation::kNative);
+  nlohmann::json j = FeatureOptionsToJson(o);
+  EXPECT_EQ(j.at("extractor"), "native");
+  j.erase("extractor");
+  EXPECT_EQ(FeatureOptionsFromJson(j).extractor, SiftImplementation::kOpenCv);
+  j["extractor"] = "opencv";
+  EXPECT_EQ(FeatureOptionsFromJson(j).extractor, SiftImplementation::kOpenCv);
+  j["extractor"] = "surf";
+  EXPECT_THROW(FeatureOptionsFromJson(j), std::invalid_argument);
+  j["extractor"] = 1;
+  EXPECT_THROW(FeatureOptionsFromJson(j), std::invalid_argument);
+  FeatureOptions cv_options;
+  cv_options.extractor = SiftImplementation::kOpenCv;
+  EXPECT_NE(cv_options, o);
+}
+
+// Both extractors find features on the same image, in the same places
+// (about the same count, and most strong keypoints of one within a pixel
+// of a keypoint of the other at a similar scale).
+TEST(ExtractFeatures, NativeAndOpenCvAgree) {
+  const cv::Mat image = TexturedImage();
+  FeatureOptions native, opencv;
+  opencv.extractor = SiftImplementation::kOpenCv;
+  native.max_num_features = opencv.max_num_features = 0;
+  const FeatureSet a = ExtractFeatures(image, native);
+  const FeatureSet b = ExtractFeatures(image, opencv);
+  ASSERT_GT(b.size(), 500u);
+  EXPECT_NEAR(static_cast<double>(a.size()) / b.size(), 1.0, 0.15);
+  int near = 0;
+  const size_t tested = std::min<size_t>(300, a.size());
+  for (size_t i = 0; i < tested; ++i) {
+    const Keypoint& k = a.keypoints[i];
+    for (const Keypoint& q : b.keypoints) {
+      if (std::hypot(q.x - k.x, q.y - k.y) < 1.0f &&
+          std::abs(q.scale / k.scale - 1) < 0.2f) {
+        ++near;
+        break;
+      }
+    }
+  }
+  EXPECT_GE(near, 0.8 * tested);
 }
 
 TEST(FeatureOptions, JsonRejectsBadInput) {

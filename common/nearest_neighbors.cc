@@ -55,10 +55,10 @@ float SquaredDistance(const uint8_t* a, const uint8_t* b) {
   for (int i = 0; i < 128; i += 16) {
     const __m128i x = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a + i));
     const __m128i y = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + i));
-    const __m128i lo = _mm_sub_epi16(_mm_unpacklo_epi8(x, zero),
-                                     _mm_unpacklo_epi8(y, zero));
-    const __m128i hi = _mm_sub_epi16(_mm_unpackhi_epi8(x, zero),
-                                     _mm_unpackhi_epi8(y, zero));
+    const __m128i lo =
+        _mm_sub_epi16(_mm_unpacklo_epi8(x, zero), _mm_unpacklo_epi8(y, zero));
+    const __m128i hi =
+        _mm_sub_epi16(_mm_unpackhi_epi8(x, zero), _mm_unpackhi_epi8(y, zero));
     acc = _mm_add_epi32(acc, _mm_madd_epi16(lo, lo));
     acc = _mm_add_epi32(acc, _mm_madd_epi16(hi, hi));
   }
@@ -94,8 +94,8 @@ inline void Insert(std::pair<float, int>* cand, int k, float d, int j) {
 // dims x 8 (component-major); norms: their squared norms, +inf for padding.
 // pq: n x dims, row-major. cand: n x k, filled.
 __attribute__((target("avx2,fma"))) void PcaCandidatesAvx2(
-    const float* pq, int n, int dims, const float* blocked,
-    const float* norms, int num_blocks, int k, std::pair<float, int>* cand) {
+    const float* pq, int n, int dims, const float* blocked, const float* norms,
+    int num_blocks, int k, std::pair<float, int>* cand) {
   for (int i0 = 0; i0 < n; i0 += 4) {
     const float* q[4];
     for (int t = 0; t < 4; ++t) q[t] = pq + std::min(i0 + t, n - 1) * dims;
@@ -122,8 +122,8 @@ __attribute__((target("avx2,fma"))) void PcaCandidatesAvx2(
       for (int t = 0; t < 4; ++t) {
         // |q - x|^2 minus |q|^2, which is the same for every row.
         const __m256 dv = _mm256_sub_ps(nb, _mm256_mul_ps(two, acc[t]));
-        int bits = _mm256_movemask_ps(_mm256_cmp_ps(
-            dv, _mm256_set1_ps(c[t][k - 1].first), _CMP_LT_OQ));
+        int bits = _mm256_movemask_ps(
+            _mm256_cmp_ps(dv, _mm256_set1_ps(c[t][k - 1].first), _CMP_LT_OQ));
         if (bits == 0) continue;
         alignas(32) float ds[8];
         _mm256_store_ps(ds, dv);

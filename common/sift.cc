@@ -26,8 +26,8 @@ constexpr int kOrientationBins = 36;
 constexpr float kOrientationSigma = 1.5f;   // x the keypoint's scale
 constexpr float kOrientationRadius = 3.0f;  // x the orientation sigma
 constexpr float kOrientationPeak = 0.8f;
-constexpr int kCells = 4;  // descriptor cells per side
-constexpr int kBins = 8;   // orientation bins per cell
+constexpr int kCells = 4;           // descriptor cells per side
+constexpr int kBins = 8;            // orientation bins per cell
 constexpr float kCellWidth = 3.0f;  // x the keypoint's scale
 constexpr float kDescriptorClip = 0.2f;
 constexpr float kDescriptorScale = 512.0f;
@@ -58,11 +58,10 @@ inline float Atan2(float y, float x) {
   const float t = lo / (hi + 1e-30f);
   const float s = t * t;
   // atan(t) on [0, 1], minimax polynomial (|error| < 1e-5 rad).
-  float r = ((((0.0208351f * s - 0.0851330f) * s + 0.1801410f) * s -
-              0.3302995f) *
-                 s +
-             0.9998660f) *
-            t;
+  float r =
+      ((((0.0208351f * s - 0.0851330f) * s + 0.1801410f) * s - 0.3302995f) * s +
+       0.9998660f) *
+      t;
   if (ay > ax) r = 0.5f * kPi - r;
   if (x < 0) r = kPi - r;
   if (y < 0) r = kTwoPi - r;
@@ -119,7 +118,6 @@ struct Workspace {
 // Bases up to this many pixels keep their workspace (640x480 upsampled
 // is 1.2 M); larger ones free it after the call.
 constexpr int64_t kKeepWorkspacePixels = 1600000;
-
 
 // A refined scale-space extremum.
 struct Extremum {
@@ -229,8 +227,8 @@ bool Refine(const std::vector<cv::Mat>& dog, const FeatureOptions& options,
     if (std::abs(x[0]) < 0.5f && std::abs(x[1]) < 0.5f &&
         std::abs(x[2]) < 0.5f) {
       // Contrast and edge tests at the converged sample.
-      const float contrast = v + 0.5f * (g[0] * x[0] + g[1] * x[1] +
-                                         g[2] * x[2]);
+      const float contrast =
+          v + 0.5f * (g[0] * x[0] + g[1] * x[1] + g[2] * x[2]);
       if (std::abs(contrast) * layers < options.contrast_threshold) {
         return false;
       }
@@ -265,8 +263,7 @@ bool Refine(const std::vector<cv::Mat>& dog, const FeatureOptions& options,
 }
 
 // Gaussian weights exp(-(i - centre)^2 / (2 sigma^2)) for i = lo..hi.
-void Weights(int lo, int hi, float centre, float sigma,
-             std::vector<float>* w) {
+void Weights(int lo, int hi, float centre, float sigma, std::vector<float>* w) {
   w->resize(hi - lo + 1);
   const float k = -0.5f / (sigma * sigma);
   for (int i = lo; i <= hi; ++i) {
@@ -423,12 +420,14 @@ void Describe(const Octave& oct, const Extremum& e, float scale, float angle,
           _mm_add_ps(vpx, _mm_sub_ps(_mm_mul_ps(vc, x), _mm_mul_ps(vs, y)));
       const __m128 iy =
           _mm_add_ps(vpy, _mm_add_ps(_mm_mul_ps(vs, x), _mm_mul_ps(vc, y)));
-      const __m128 valid = _mm_and_ps(
-          _mm_and_ps(_mm_cmpge_ps(ix, lo), _mm_cmpge_ps(iy, lo)),
-          _mm_and_ps(_mm_cmplt_ps(ix, hx), _mm_cmplt_ps(iy, hy)));
+      const __m128 valid =
+          _mm_and_ps(_mm_and_ps(_mm_cmpge_ps(ix, lo), _mm_cmpge_ps(iy, lo)),
+                     _mm_and_ps(_mm_cmplt_ps(ix, hx), _mm_cmplt_ps(iy, hy)));
       // Outside samples read pixel (1, 1) and are masked out below.
-      const __m128 sx = _mm_or_ps(_mm_and_ps(valid, ix), _mm_andnot_ps(valid, one));
-      const __m128 sy = _mm_or_ps(_mm_and_ps(valid, iy), _mm_andnot_ps(valid, one));
+      const __m128 sx =
+          _mm_or_ps(_mm_and_ps(valid, ix), _mm_andnot_ps(valid, one));
+      const __m128 sy =
+          _mm_or_ps(_mm_and_ps(valid, iy), _mm_andnot_ps(valid, one));
       alignas(16) int cs[4], rs[4];
       _mm_store_si128(reinterpret_cast<__m128i*>(cs),
                       _mm_cvttps_epi32(_mm_add_ps(sx, lo)));
@@ -500,19 +499,19 @@ void Describe(const Octave& oct, const Extremum& e, float scale, float angle,
   const float scale512 =
       norm2 > 0 ? kDescriptorScale / static_cast<float>(std::sqrt(norm2)) : 0;
   for (int i = 0; i < 128; ++i) {
-    out[i] = std::min(255.0f, static_cast<float>(static_cast<int>(out[i] * scale512 + 0.5f)));
+    out[i] = std::min(
+        255.0f, static_cast<float>(static_cast<int>(out[i] * scale512 + 0.5f)));
   }
 }
 
 // Asks for the cache lines of an extremum's descriptor window.
-void Prefetch(const Octave& oct, const Extremum& e, int layers,
-              double sigma) {
+void Prefetch(const Octave& oct, const Extremum& e, int layers, double sigma) {
 #if defined(__SSE2__)
   const cv::Mat& g = oct.gauss[e.layer];
   const float scale =
       static_cast<float>(sigma * std::pow(2.0, (e.layer + e.ds) / layers));
-  const int radius = static_cast<int>(
-      kCellWidth * scale * (kCells + 1) * 0.5f * 1.4143f + 1);
+  const int radius =
+      static_cast<int>(kCellWidth * scale * (kCells + 1) * 0.5f * 1.4143f + 1);
   const int c0 = std::max(0, e.col - radius);
   const int c1 = std::min(g.cols - 1, e.col + radius);
   const int r0 = std::max(0, e.row - radius);
@@ -556,18 +555,17 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
                                    const FeatureOptions& options,
                                    size_t max_keep) {
   CV_Assert(gray.type() == CV_8UC1);
-  CV_Assert(mask.empty() || (mask.type() == CV_8UC1 && mask.size() == gray.size()));
+  CV_Assert(mask.empty() ||
+            (mask.type() == CV_8UC1 && mask.size() == gray.size()));
   NativeSiftResult result;
   const int layers = options.num_octave_layers;
-
 
   // The base image: input pixel u maps to base pixel (u + 0.5) / f - 0.5.
   const double f = std::pow(2.0, options.first_octave);
   const cv::Size base_size =
-      options.first_octave < 0
-          ? cv::Size(2 * gray.cols, 2 * gray.rows)
-          : cv::Size(std::max(1, cvRound(gray.cols / f)),
-                     std::max(1, cvRound(gray.rows / f)));
+      options.first_octave < 0 ? cv::Size(2 * gray.cols, 2 * gray.rows)
+                               : cv::Size(std::max(1, cvRound(gray.cols / f)),
+                                          std::max(1, cvRound(gray.rows / f)));
   if (std::min(base_size.width, base_size.height) < kMinOctaveSide) {
     return result;
   }
@@ -585,8 +583,8 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
   }
   const cv::Mat& base = ws.base;
   const double input_blur = kInputBlur / f;
-  const double first_blur = std::sqrt(std::max(
-      options.sigma * options.sigma - input_blur * input_blur, 0.01));
+  const double first_blur = std::sqrt(
+      std::max(options.sigma * options.sigma - input_blur * input_blur, 0.01));
   const double fx = static_cast<double>(gray.cols) / base.cols;
   const double fy = static_cast<double>(gray.rows) / base.rows;
 
@@ -680,12 +678,14 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
               const __m128 d = _mm_loadu_ps(down + c);
               const __m128 hi = _mm_and_ps(
                   _mm_and_ps(_mm_cmpgt_ps(v, thr), _mm_cmpge_ps(v, l)),
-                  _mm_and_ps(_mm_and_ps(_mm_cmpge_ps(v, rt), _mm_cmpge_ps(v, u)),
-                             _mm_cmpge_ps(v, d)));
+                  _mm_and_ps(
+                      _mm_and_ps(_mm_cmpge_ps(v, rt), _mm_cmpge_ps(v, u)),
+                      _mm_cmpge_ps(v, d)));
               const __m128 lo = _mm_and_ps(
                   _mm_and_ps(_mm_cmplt_ps(v, neg_thr), _mm_cmple_ps(v, l)),
-                  _mm_and_ps(_mm_and_ps(_mm_cmple_ps(v, rt), _mm_cmple_ps(v, u)),
-                             _mm_cmple_ps(v, d)));
+                  _mm_and_ps(
+                      _mm_and_ps(_mm_cmple_ps(v, rt), _mm_cmple_ps(v, u)),
+                      _mm_cmple_ps(v, d)));
               int bits = _mm_movemask_ps(_mm_or_ps(hi, lo));
               while (bits != 0) {
                 const int lane = __builtin_ctz(static_cast<unsigned>(bits));
@@ -800,24 +800,23 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
     return std::tie(x.octave, x.layer, x.row, x.col, a) <
            std::tie(y.octave, y.layer, y.row, y.col, b);
   });
-  cv::parallel_for_(cv::Range(0, static_cast<int>(order.size())),
-                    [&](const cv::Range& range) {
-                      for (int w = range.start; w < range.end; ++w) {
-                        if (w + 1 < range.end) {
-                          const Oriented& ahead = all[order[walk[w + 1]]];
-                          Prefetch(pyramid[ahead.e.octave], ahead.e, layers,
-                                   options.sigma);
-                        }
-                        const int i = walk[w];
-                        const Oriented& o = all[order[i]];
-                        result.keypoints[i] = o.out;
-                        const float scale = static_cast<float>(
-                            options.sigma *
-                            std::pow(2.0, (o.e.layer + o.e.ds) / layers));
-                        Describe(pyramid[o.e.octave], o.e, scale, o.angle,
-                                 result.descriptors[i].data());
-                      }
-                    });
+  cv::parallel_for_(
+      cv::Range(0, static_cast<int>(order.size())),
+      [&](const cv::Range& range) {
+        for (int w = range.start; w < range.end; ++w) {
+          if (w + 1 < range.end) {
+            const Oriented& ahead = all[order[walk[w + 1]]];
+            Prefetch(pyramid[ahead.e.octave], ahead.e, layers, options.sigma);
+          }
+          const int i = walk[w];
+          const Oriented& o = all[order[i]];
+          result.keypoints[i] = o.out;
+          const float scale = static_cast<float>(
+              options.sigma * std::pow(2.0, (o.e.layer + o.e.ds) / layers));
+          Describe(pyramid[o.e.octave], o.e, scale, o.angle,
+                   result.descriptors[i].data());
+        }
+      });
   return result;
 }
 

@@ -105,8 +105,8 @@ std::optional<RansacResult> OpenCvRansac(
   last.confidence = options.ransac_confidence;
   last.iterations = options.ransac_iterations;
   last.flags = flags;
-  last.result = OpenCvRansacUncached(object_points, image_points, k, options,
-                                     flags);
+  last.result =
+      OpenCvRansacUncached(object_points, image_points, k, options, flags);
   return last.result;
 }
 

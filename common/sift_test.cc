@@ -1,0 +1,230 @@
+#include "common/sift.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "tests/synth/texture.h"
+
+namespace scm {
+namespace {
+
+cv::Mat TexturedImage(int seed = 7) {
+  return synth::MakeTexture(synth::TextureStyle::kMixed, 640, 480, seed);
+}
+
+cv::Mat Gray(const cv::Mat& image) {
+  cv::Mat gray;
+  if (image.channels() == 3) {
+    cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+  } else {
+    gray = image;
+  }
+  return gray;
+}
+
+// Restores OpenCV's thread count on scope exit.
+struct ThreadCount {
+  explicit ThreadCount(int n) : saved(cv::getNumThreads()) {
+    cv::setNumThreads(n);
+  }
+  ~ThreadCount() { cv::setNumThreads(saved); }
+  int saved;
+};
+
+float DescriptorDistance(const std::array<float, 128>& a,
+                         const std::array<float, 128>& b) {
+  float sum = 0;
+  for (int i = 0; i < 128; ++i) sum += (a[i] - b[i]) * (a[i] - b[i]);
+  return std::sqrt(sum);
+}
+
+TEST(NativeSift, FastAtan2IsAccurateOverTheCircle) {
+  double worst = 0;
+  for (int i = 0; i < 3600; ++i) {
+    for (double r : {1e-3, 0.5, 300.0}) {
+      const double a = i * 2 * M_PI / 3600;
+      const float x = static_cast<float>(r * std::cos(a));
+      const float y = static_cast<float>(r * std::sin(a));
+      const float got = sift_internal::FastAtan2(y, x);
+      ASSERT_GE(got, 0.0f);
+      ASSERT_LT(got, static_cast<float>(2 * M_PI));
+      double want = std::atan2(y, x);
+      if (want < 0) want += 2 * M_PI;
+      double err = std::abs(got - want);
+      err = std::min(err, 2 * M_PI - err);
+      worst = std::max(worst, err);
+    }
+  }
+  EXPECT_LT(worst, 1e-4);
+  EXPECT_EQ(sift_internal::FastAtan2(0, 0), 0.0f);
+}
+
+TEST(NativeSift, StripedBlurEqualsOneCall) {
+  cv::Mat image;
+  Gray(TexturedImage()).convertTo(image, CV_32F, 1.0 / 255);
+  for (double sigma : {0.8, 1.6, 3.1}) {
+    const int ksize = cvRound(sigma * 3 * 2 + 1) | 1;
+    const cv::Mat kernel = cv::getGaussianKernel(ksize, sigma, CV_32F);
+    cv::Mat want;
+    cv::sepFilter2D(image, want, CV_32F, kernel, kernel, cv::Point(-1, -1), 0,
+                    cv::BORDER_REFLECT_101);
+    for (int threads : {1, 2, 3}) {
+      ThreadCount scope(threads);
+      cv::Mat got;
+      sift_internal::ParallelGaussianBlur(image, got, sigma);
+      EXPECT_LT(cv::norm(got, want, cv::NORM_INF), 1e-6)
+          << "sigma " << sigma << ", " << threads << " threads";
+    }
+  }
+}
+
+TEST(NativeSift, SameResultOnAnyNumberOfThreads) {
+  const cv::Mat gray = Gray(TexturedImage());
+  FeatureOptions options;
+  NativeSiftResult one;
+  {
+    ThreadCount scope(1);
+    one = ExtractNativeSift(gray, cv::Mat(), options, 3000);
+  }
+  ASSERT_GT(one.keypoints.size(), 1000u);
+  for (int threads : {2, 4}) {
+    ThreadCount scope(threads);
+    const NativeSiftResult many =
+        ExtractNativeSift(gray, cv::Mat(), options, 3000);
+    ASSERT_EQ(many.keypoints.size(), one.keypoints.size());
+    for (size_t i = 0; i < one.keypoints.size(); ++i) {
+      ASSERT_EQ(many.keypoints[i].x, one.keypoints[i].x);
+      ASSERT_EQ(many.keypoints[i].y, one.keypoints[i].y);
+      ASSERT_EQ(many.keypoints[i].orientation, one.keypoints[i].orientation);
+      ASSERT_EQ(many.descriptors[i], one.descriptors[i]);
+    }
+  }
+  // Sorted by decreasing response, at most max_keep.
+  for (size_t i = 1; i < one.keypoints.size(); ++i) {
+    EXPECT_GE(one.keypoints[i - 1].response, one.keypoints[i].response);
+  }
+  EXPECT_EQ(one.keypoints.size(), 3000u);
+}
+
+// A Gaussian blob of sigma s at a sub-pixel position: one keypoint there,
+// at scale ~s, in input pixels with the pixel-centre convention, for the
+// upsampled first octave and for the input resolution alike.
+TEST(NativeSift, BlobPositionAndScale) {
+  const double cx = 100.3, cy = 80.7, s = 4.0;
+  cv::Mat image(160, 200, CV_8U);
+  for (int r = 0; r < image.rows; ++r) {
+    for (int c = 0; c < image.cols; ++c) {
+      const double d2 = (c - cx) * (c - cx) + (r - cy) * (r - cy);
+      image.at<uint8_t>(r, c) =
+          cv::saturate_cast<uint8_t>(40 + 180 * std::exp(-d2 / (2 * s * s)));
+    }
+  }
+  for (int first_octave : {-1, 0}) {
+    FeatureOptions options;
+    options.first_octave = first_octave;
+    const NativeSiftResult got =
+        ExtractNativeSift(image, cv::Mat(), options, 10);
+    ASSERT_FALSE(got.keypoints.empty()) << "first octave " << first_octave;
+    const Keypoint& k = got.keypoints[0];
+    EXPECT_NEAR(k.x, cx, 0.15) << "first octave " << first_octave;
+    EXPECT_NEAR(k.y, cy, 0.15) << "first octave " << first_octave;
+    EXPECT_NEAR(k.scale, s, 0.2 * s) << "first octave " << first_octave;
+  }
+}
+
+// Rotating the image by 90 degrees rotates the keypoints and their
+// orientations and leaves the descriptors nearly unchanged.
+TEST(NativeSift, RotationInvariance) {
+  const cv::Mat gray = Gray(TexturedImage());
+  cv::Mat turned;
+  cv::rotate(gray, turned, cv::ROTATE_90_CLOCKWISE);
+  FeatureOptions options;
+  const NativeSiftResult a = ExtractNativeSift(gray, cv::Mat(), options, 300);
+  const NativeSiftResult b = ExtractNativeSift(turned, cv::Mat(), options, 600);
+  int found = 0, similar = 0;
+  for (size_t i = 0; i < a.keypoints.size(); ++i) {
+    const Keypoint& k = a.keypoints[i];
+    // Clockwise: (x, y) -> (rows - 1 - y, x); angles grow by 90 degrees in
+    // image coordinates (y down).
+    const float x = gray.rows - 1 - k.y, y = k.x;
+    const float angle = std::fmod(k.orientation + static_cast<float>(M_PI / 2),
+                                  static_cast<float>(2 * M_PI));
+    for (size_t j = 0; j < b.keypoints.size(); ++j) {
+      const Keypoint& q = b.keypoints[j];
+      float da = std::abs(q.orientation - angle);
+      da = std::min(da, static_cast<float>(2 * M_PI) - da);
+      if (std::hypot(q.x - x, q.y - y) < 0.5f &&
+          std::abs(q.scale / k.scale - 1) < 0.1f && da < 0.1f) {
+        ++found;
+        // Unit descriptors scaled by 512: a distance of 0.25 is small
+        // (unrelated descriptors lie around 0.9-1.2).
+        if (DescriptorDistance(a.descriptors[i], b.descriptors[j]) <
+            0.25f * 512) {
+          ++similar;
+        }
+        break;
+      }
+    }
+  }
+  EXPECT_GE(found, 0.8 * a.keypoints.size());
+  EXPECT_GE(similar, 0.95 * found);
+}
+
+// Halving the image halves positions and scales; descriptors still match
+// their counterparts better than any other keypoint.
+TEST(NativeSift, ScaleInvariance) {
+  const cv::Mat gray = Gray(TexturedImage(3));
+  cv::Mat half;
+  cv::resize(gray, half, cv::Size(gray.cols / 2, gray.rows / 2), 0, 0,
+             cv::INTER_AREA);
+  FeatureOptions options;
+  const NativeSiftResult a = ExtractNativeSift(gray, cv::Mat(), options, 4000);
+  const NativeSiftResult b = ExtractNativeSift(half, cv::Mat(), options, 300);
+  int tested = 0, right = 0;
+  for (size_t j = 0; j < b.keypoints.size(); ++j) {
+    const Keypoint& q = b.keypoints[j];
+    if (q.scale < 1.5f) continue;  // below the full image's finest scale
+    ++tested;
+    // Nearest descriptor among the full image's keypoints.
+    float best = 1e30f;
+    size_t arg = 0;
+    for (size_t i = 0; i < a.keypoints.size(); ++i) {
+      const float d = DescriptorDistance(a.descriptors[i], b.descriptors[j]);
+      if (d < best) best = d, arg = i;
+    }
+    const Keypoint& k = a.keypoints[arg];
+    const float x = (q.x + 0.5f) * 2 - 0.5f, y = (q.y + 0.5f) * 2 - 0.5f;
+    if (std::hypot(k.x - x, k.y - y) < 2.0f &&
+        std::abs(k.scale / (2 * q.scale) - 1) < 0.2f) {
+      ++right;
+    }
+  }
+  ASSERT_GT(tested, 100);
+  EXPECT_GE(right, 0.7 * tested);
+}
+
+TEST(NativeSift, MaskAndTinyImages) {
+  const cv::Mat gray = Gray(TexturedImage());
+  cv::Mat mask = cv::Mat::zeros(gray.size(), CV_8U);
+  mask(cv::Rect(100, 100, 200, 150)).setTo(255);
+  FeatureOptions options;
+  const NativeSiftResult got = ExtractNativeSift(gray, mask, options, 4000);
+  ASSERT_GT(got.keypoints.size(), 50u);
+  for (const Keypoint& k : got.keypoints) {
+    EXPECT_GT(mask.at<uint8_t>(cvRound(k.y), cvRound(k.x)), 0);
+  }
+  for (int side : {1, 5, 8, 12}) {
+    const cv::Mat tiny = gray(cv::Rect(0, 0, side, side)).clone();
+    EXPECT_NO_THROW(ExtractNativeSift(tiny, cv::Mat(), options, 100));
+  }
+  EXPECT_TRUE(ExtractNativeSift(cv::Mat(64, 64, CV_8U, cv::Scalar(128)),
+                                cv::Mat(), options, 100)
+                  .keypoints.empty());
+}
+
+}  // namespace
+}  // namespace scm
