@@ -62,7 +62,21 @@ struct RansacResult {
 std::optional<RansacResult> OpenCvRansacUncached(
     const std::vector<cv::Point3d>& object_points,
     const std::vector<cv::Point2d>& image_points, const PinholeK& k,
-    const PoseOptions& options, int flags);
+    const PoseOptions& options, int flags, int iterations);
+
+// Iterations that draw at least one all-inlier sample of `sample` points
+// with probability `confidence` when `min_inliers` of `n` are inliers,
+// at most `cap`.
+int RequiredIterations(int n, int min_inliers, int sample, double confidence,
+                       int cap) {
+  if (n <= 0) return cap;
+  const double w = std::min(1.0, static_cast<double>(min_inliers) / n);
+  const double all_in = std::pow(w, sample);
+  if (all_in >= 1.0) return 1;
+  const double k = std::log(1.0 - confidence) / std::log(1.0 - all_in);
+  if (!(k < cap)) return cap;
+  return std::max(1, static_cast<int>(std::ceil(k)));
+}
 
 // OpenCV's PnP-RANSAC on ideal pixels.
 std::optional<RansacResult> OpenCvRansac(
@@ -83,9 +97,19 @@ std::optional<RansacResult> OpenCvRansac(
     int iterations = 0, flags = 0;
     std::optional<RansacResult> result;
   };
+  // A pose is accepted only with min_inliers inliers, so its inlier ratio
+  // among these correspondences is at least min_inliers / n: that many
+  // iterations draw an all-inlier sample of it with the asked confidence,
+  // and more cannot find an acceptable pose that these would miss (with
+  // few correspondences, as on frames without the object, 2,000 were
+  // spent for nothing).
+  const int sample = flags == cv::SOLVEPNP_EPNP ? 5 : 4;
+  const int iterations = RequiredIterations(
+      static_cast<int>(object_points.size()), options.min_inliers, sample,
+      options.ransac_confidence, options.ransac_iterations);
   thread_local Last last;
   auto same_point = [](const auto& a, const auto& b) { return a == b; };
-  if (last.flags == flags && last.iterations == options.ransac_iterations &&
+  if (last.flags == flags && last.iterations == iterations &&
       last.reproj_px == options.ransac_reproj_px &&
       last.confidence == options.ransac_confidence && last.fx == k.fx &&
       last.fy == k.fy && last.cx == k.cx && last.cy == k.cy &&
@@ -103,23 +127,24 @@ std::optional<RansacResult> OpenCvRansac(
   last.cy = k.cy;
   last.reproj_px = options.ransac_reproj_px;
   last.confidence = options.ransac_confidence;
-  last.iterations = options.ransac_iterations;
+  last.iterations = iterations;
   last.flags = flags;
   last.result =
-      OpenCvRansacUncached(object_points, image_points, k, options, flags);
+      OpenCvRansacUncached(object_points, image_points, k, options, flags,
+                           iterations);
   return last.result;
 }
 
 std::optional<RansacResult> OpenCvRansacUncached(
     const std::vector<cv::Point3d>& object_points,
     const std::vector<cv::Point2d>& image_points, const PinholeK& k,
-    const PoseOptions& options, int flags) {
+    const PoseOptions& options, int flags, int iterations) {
   cv::Mat rvec, tvec;
   RansacResult result;
   bool ok = false;
   try {
     ok = cv::solvePnPRansac(object_points, image_points, KMat(k), cv::noArray(),
-                            rvec, tvec, false, options.ransac_iterations,
+                            rvec, tvec, false, iterations,
                             static_cast<float>(options.ransac_reproj_px),
                             options.ransac_confidence, result.inliers, flags);
   } catch (const cv::Exception&) {
