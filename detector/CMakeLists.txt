@@ -6,6 +6,7 @@ add_library(scm_detector
   gating.cc
   guided_matching.cc
   hess_check.cc
+  p3p.cc
   pose.cc
   pose_refine.cc
   posit.cc
@@ -25,6 +26,7 @@ scm_add_test(scm_detector_hess_check_test SOURCES hess_check_test.cc LIBS scm_de
 scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_pose_test SOURCES pose_test.cc LIBS scm_detector)
+scm_add_test(scm_detector_p3p_test SOURCES p3p_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_pose_refine_test SOURCES pose_refine_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_guided_matching_test SOURCES guided_matching_test.cc

@@ -184,8 +184,9 @@ int RunDetect(int argc, char** argv) {
       ->capture_default_str();
   std::string solver = "ap3p", refinement = "ceres";
   app.add_option("--solver", solver,
-                 "Minimal solver in PnP-RANSAC: ap3p, p3p, epnp or posit")
-      ->check(CLI::IsMember({"ap3p", "p3p", "epnp", "posit"}))
+                 "Minimal solver in PnP-RANSAC: ap3p, p3p, epnp (OpenCV's "
+                 "loop), posit or grunert (the project's loop)")
+      ->check(CLI::IsMember({"ap3p", "p3p", "epnp", "posit", "grunert"}))
       ->capture_default_str();
   app.add_option("--refine", refinement,
                  "Pose refinement: ceres (all matches, robust loss), lm "

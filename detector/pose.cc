@@ -12,6 +12,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/calib3d.hpp>
 
+#include "detector/p3p.h"
 #include "detector/pose_refine.h"
 #include "detector/posit.h"
 
@@ -129,9 +130,8 @@ std::optional<RansacResult> OpenCvRansac(
   last.confidence = options.ransac_confidence;
   last.iterations = iterations;
   last.flags = flags;
-  last.result =
-      OpenCvRansacUncached(object_points, image_points, k, options, flags,
-                           iterations);
+  last.result = OpenCvRansacUncached(object_points, image_points, k, options,
+                                     flags, iterations);
   return last.result;
 }
 
@@ -154,6 +154,77 @@ std::optional<RansacResult> OpenCvRansacUncached(
   rvec.convertTo(rvec, CV_64F);
   tvec.convertTo(tvec, CV_64F);
   result.pose = FromRvecTvec(rvec, tvec);
+  return result;
+}
+
+// RANSAC around Grunert's P3P on 3-point samples, seeded, every solution
+// of a sample scored by its inliers among all correspondences, with the
+// iteration count adapted to the best inlier ratio so far (and at most
+// what an acceptable pose needs, as for OpenCV's loop).
+std::optional<RansacResult> GrunertRansac(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const PoseOptions& options) {
+  const int n = static_cast<int>(points.size());
+  if (n < 3) return std::nullopt;
+  std::vector<Eigen::Vector3d> bearings(n);
+  for (int i = 0; i < n; ++i) {
+    bearings[i] = Eigen::Vector3d((pixels[i].x() - k.cx) / k.fx,
+                                  (pixels[i].y() - k.cy) / k.fy, 1.0)
+                      .normalized();
+  }
+  const double max_err2 = options.ransac_reproj_px * options.ransac_reproj_px;
+  auto count_inliers = [&](const Rigid3d& pose, std::vector<int>* inliers) {
+    const Eigen::Matrix3d r = pose.RotationMatrix();
+    int count = 0;
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d c = r * points[i] + pose.translation;
+      if (!(c.z() > 0)) continue;
+      const double ex = k.fx * c.x() / c.z() + k.cx - pixels[i].x();
+      const double ey = k.fy * c.y() / c.z() + k.cy - pixels[i].y();
+      if (ex * ex + ey * ey <= max_err2) {
+        ++count;
+        if (inliers) inliers->push_back(i);
+      }
+    }
+    return count;
+  };
+  const int cap =
+      RequiredIterations(n, options.min_inliers, 3, options.ransac_confidence,
+                         options.ransac_iterations);
+  std::mt19937 rng(options.seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  int best_count = 0;
+  Rigid3d best_pose;
+  double needed = cap;
+  for (int iter = 0; iter < needed && iter < cap; ++iter) {
+    int s[3];
+    for (int j = 0; j < 3; ++j) {
+      bool repeat;
+      do {
+        s[j] = pick(rng);
+        repeat = std::find(s, s + j, s[j]) != s + j;
+      } while (repeat);
+    }
+    const Eigen::Vector3d sp[3] = {points[s[0]], points[s[1]], points[s[2]]};
+    const Eigen::Vector3d sb[3] = {bearings[s[0]], bearings[s[1]],
+                                   bearings[s[2]]};
+    for (const Rigid3d& pose : SolveP3P(sp, sb)) {
+      const int count = count_inliers(pose, nullptr);
+      if (count <= best_count) continue;
+      best_count = count;
+      best_pose = pose;
+      const double w = static_cast<double>(count) / n;
+      const double miss = 1 - w * w * w;
+      needed = miss <= 0
+                   ? 0
+                   : std::log(1 - options.ransac_confidence) / std::log(miss);
+    }
+  }
+  if (best_count < 3) return std::nullopt;
+  RansacResult result;
+  result.pose = best_pose;
+  count_inliers(best_pose, &result.inliers);
   return result;
 }
 
@@ -285,6 +356,8 @@ const char* ToString(PnpSolver solver) {
       return "epnp";
     case PnpSolver::kPosit:
       return "posit";
+    case PnpSolver::kGrunert:
+      return "grunert";
   }
   return "?";
 }
@@ -303,7 +376,7 @@ const char* ToString(PoseRefinement refinement) {
 
 bool ParsePnpSolver(const std::string& name, PnpSolver* solver) {
   for (PnpSolver s : {PnpSolver::kAp3p, PnpSolver::kP3p, PnpSolver::kEpnp,
-                      PnpSolver::kPosit}) {
+                      PnpSolver::kPosit, PnpSolver::kGrunert}) {
     if (name == ToString(s)) {
       *solver = s;
       return true;
@@ -365,6 +438,8 @@ PoseReport EstimateVerifiedPose(
   const std::optional<RansacResult> ransac =
       options.solver == PnpSolver::kPosit
           ? PositRansac(points, ideal, k, options)
+      : options.solver == PnpSolver::kGrunert
+          ? GrunertRansac(points, ideal, k, options)
           : OpenCvRansac(object_points, image_points, k, options);
   if (!ransac ||
       static_cast<int>(ransac->inliers.size()) < options.min_inliers) {

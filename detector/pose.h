@@ -13,10 +13,14 @@ namespace scm {
 
 // Minimal solvers inside RANSAC.
 enum class PnpSolver {
-  kAp3p,  // Ke & Roumeliotis, CVPR 2017 (OpenCV's), 4-point samples.
-  kP3p,   // Gao et al., PAMI 2003 (OpenCV's), 4-point samples.
-  kEpnp,  // Lepetit et al., IJCV 2009 (OpenCV's), 5-point samples.
-  kPosit  // DeMenthon & Davis, IJCV 1995 (posit.h), 4-point samples.
+  kAp3p,   // Ke & Roumeliotis, CVPR 2017 (OpenCV's), 4-point samples.
+  kP3p,    // Gao et al., PAMI 2003 (OpenCV's), 4-point samples.
+  kEpnp,   // Lepetit et al., IJCV 2009 (OpenCV's), 5-point samples.
+  kPosit,  // DeMenthon & Davis, IJCV 1995 (posit.h), 4-point samples.
+  // Grunert's P3P (p3p.h) in the project's own RANSAC loop, 3-point
+  // samples, every solution scored: OpenCV's loop costs ~20 us an
+  // iteration in its matrix handling, this one a few.
+  kGrunert,
 };
 // Refinement of the RANSAC pose.
 enum class PoseRefinement {
@@ -26,8 +30,8 @@ enum class PoseRefinement {
 };
 const char* ToString(PnpSolver solver);
 const char* ToString(PoseRefinement refinement);
-// Parse "ap3p" | "p3p" | "epnp" | "posit" and "ceres" | "lm" | "none";
-// false for anything else.
+// Parse "ap3p" | "p3p" | "epnp" | "posit" | "grunert" and "ceres" | "lm" |
+// "none"; false for anything else.
 bool ParsePnpSolver(const std::string& name, PnpSolver* solver);
 bool ParsePoseRefinement(const std::string& name, PoseRefinement* refinement);
 

@@ -105,7 +105,7 @@ TEST(EstimateVerifiedPose, RejectsWrongSideAndDegenerateInput) {
 TEST(EstimateVerifiedPose, EverySolverAndRefinementRecoversThePose) {
   const Correspondences c = Make(kTruth, kCamera, 150, 0.4, 0.5);
   for (PnpSolver solver : {PnpSolver::kAp3p, PnpSolver::kP3p, PnpSolver::kEpnp,
-                           PnpSolver::kPosit}) {
+                           PnpSolver::kPosit, PnpSolver::kGrunert}) {
     for (PoseRefinement refinement :
          {PoseRefinement::kCeres, PoseRefinement::kLm, PoseRefinement::kNone}) {
       PoseOptions options;
