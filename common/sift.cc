@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <numeric>
 #include <tuple>
 
@@ -10,6 +11,9 @@
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#endif
+#if defined(__linux__)
+#include <sys/mman.h>
 #endif
 
 namespace scm {
@@ -114,6 +118,31 @@ struct Workspace {
   std::vector<Octave> octaves;
   cv::Mat input, base;
 };
+
+// (Re)allocates a CV_32F workspace image; new memory is offered to the
+// kernel for transparent huge pages before it is first touched (where the
+// system has them in "madvise" mode): the first frame faults in ~100 MB,
+// in 4 KiB pages 25,000 faults, and the descriptors' scattered reads miss
+// the TLB less.
+void Allocate(cv::Mat* m, int rows, int cols) {
+  const uchar* before = m->data;
+  m->create(rows, cols, CV_32F);
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  if (m->data != before) {
+    const uintptr_t page = 4096;
+    const uintptr_t start =
+        (reinterpret_cast<uintptr_t>(m->data) + page - 1) & ~(page - 1);
+    const uintptr_t end =
+        reinterpret_cast<uintptr_t>(m->data) + m->total() * m->elemSize();
+    if (end > start + page) {
+      madvise(reinterpret_cast<void*>(start), (end - start) & ~(page - 1),
+              MADV_HUGEPAGE);
+    }
+  }
+#else
+  (void)before;
+#endif
+}
 
 // Bases up to this many pixels keep their workspace (640x480 upsampled
 // is 1.2 M); larger ones free it after the call.
@@ -590,7 +619,7 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
 
   const int levels = layers + 3;
   ws.dog.resize(levels - 1);
-  for (cv::Mat& m : ws.dog) m.create(base.size(), CV_32F);
+  for (cv::Mat& m : ws.dog) Allocate(&m, base.rows, base.cols);
   // Incremental blurs from one Gaussian image to the next.
   std::vector<double> step(levels, 0.0);
   const double k = std::pow(2.0, 1.0 / layers);
@@ -610,7 +639,7 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
   {
     Octave& first = ws.octaves[0];
     first.gauss.resize(levels);
-    first.gauss[0].create(base.size(), CV_32F);
+    Allocate(&first.gauss[0], base.rows, base.cols);
     sift_internal::ParallelGaussianBlur(base, first.gauss[0], first_blur);
   }
 
@@ -632,7 +661,7 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
       dog[i] = cv::Mat(rows, cols, CV_32F, ws.dog[i].data);
     }
     for (int i = 1; i < levels; ++i) {
-      g[i].create(rows, cols, CV_32F);
+      Allocate(&g[i], rows, cols);
       sift_internal::ParallelGaussianBlur(g[i - 1], g[i], step[i]);
     }
     ForRows(rows, Threads() * 2, [&](int r0, int r1) {
@@ -709,7 +738,7 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
       std::vector<cv::Mat>& next_g = ws.octaves[num_octaves + 1].gauss;
       next_g.resize(levels);
       cv::Mat& next = next_g[0];
-      next.create((rows + 1) / 2, (cols + 1) / 2, CV_32F);
+      Allocate(&next, (rows + 1) / 2, (cols + 1) / 2);
       for (int r = 0; r < next.rows; ++r) {
         const float* s_row = src.ptr<float>(2 * r);
         float* d = next.ptr<float>(r);
