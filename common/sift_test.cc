@@ -7,6 +7,7 @@
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "common/image_io.h"
 #include "tests/synth/texture.h"
 
 namespace scm {
@@ -16,15 +17,7 @@ cv::Mat TexturedImage(int seed = 7) {
   return synth::MakeTexture(synth::TextureStyle::kMixed, 640, 480, seed);
 }
 
-cv::Mat Gray(const cv::Mat& image) {
-  cv::Mat gray;
-  if (image.channels() == 3) {
-    cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
-  } else {
-    gray = image;
-  }
-  return gray;
-}
+cv::Mat Gray(const cv::Mat& image) { return ToGray8(image); }
 
 // Restores OpenCV's thread count on scope exit.
 struct ThreadCount {

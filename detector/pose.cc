@@ -157,6 +157,16 @@ std::optional<RansacResult> OpenCvRansacUncached(
   return result;
 }
 
+// k distinct indices drawn by `pick` (k much smaller than its range).
+void DrawDistinct(std::mt19937* rng, std::uniform_int_distribution<int>* pick,
+                  int k, int* out) {
+  for (int j = 0; j < k; ++j) {
+    do {
+      out[j] = (*pick)(*rng);
+    } while (std::find(out, out + j, out[j]) != out + j);
+  }
+}
+
 // RANSAC around Grunert's P3P on 3-point samples, seeded, every solution
 // of a sample scored by its inliers among all correspondences, with the
 // iteration count adapted to the best inlier ratio so far (and at most
@@ -199,13 +209,7 @@ std::optional<RansacResult> GrunertRansac(
   double needed = cap;
   for (int iter = 0; iter < needed && iter < cap; ++iter) {
     int s[3];
-    for (int j = 0; j < 3; ++j) {
-      bool repeat;
-      do {
-        s[j] = pick(rng);
-        repeat = std::find(s, s + j, s[j]) != s + j;
-      } while (repeat);
-    }
+    DrawDistinct(&rng, &pick, 3, s);
     const Eigen::Vector3d sp[3] = {points[s[0]], points[s[1]], points[s[2]]};
     const Eigen::Vector3d sb[3] = {bearings[s[0]], bearings[s[1]],
                                    bearings[s[2]]};
@@ -257,13 +261,7 @@ std::optional<RansacResult> PositRansac(
   for (int iter = 0; iter < needed && iter < options.ransac_iterations;
        ++iter) {
     int s[4];
-    for (int j = 0; j < 4; ++j) {
-      bool repeat;
-      do {
-        s[j] = pick(rng);
-        repeat = std::find(s, s + j, s[j]) != s + j;
-      } while (repeat);
-    }
+    DrawDistinct(&rng, &pick, 4, s);
     std::vector<Eigen::Vector3d> sp;
     std::vector<Eigen::Vector2d> sn;
     for (int j : s) {
