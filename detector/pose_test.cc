@@ -102,6 +102,28 @@ TEST(EstimateVerifiedPose, RejectsWrongSideAndDegenerateInput) {
                std::invalid_argument);
 }
 
+// RANSAC stops after the iterations an acceptable pose needs (min_inliers
+// of n inliers): a pose with barely more inliers than that, among as many
+// outliers, is still found (an iteration bound that came out too low would
+// miss it most of the time).
+TEST(EstimateVerifiedPose, IterationBoundStillFindsAFewInliers) {
+  for (PnpSolver solver : {PnpSolver::kAp3p, PnpSolver::kGrunert}) {
+    int found = 0;
+    for (int trial = 0; trial < 20; ++trial) {
+      Correspondences c = Make(kTruth, kCamera, 30, 16.0 / 30, 0.3);
+      PoseOptions options;
+      options.solver = solver;
+      options.min_inlier_ratio = 0;
+      const PoseReport r =
+          EstimateVerifiedPose(c.points, c.pixels, c.views, kCamera, options);
+      found +=
+          r.success && r.num_inliers >= 12 &&
+          ::testing::Value(r.cam_from_object, test::PoseNear(kTruth, 1.0, 5.0));
+    }
+    EXPECT_GE(found, 19) << ToString(solver);
+  }
+}
+
 TEST(EstimateVerifiedPose, EverySolverAndRefinementRecoversThePose) {
   const Correspondences c = Make(kTruth, kCamera, 150, 0.4, 0.5);
   for (PnpSolver solver : {PnpSolver::kAp3p, PnpSolver::kP3p, PnpSolver::kEpnp,
