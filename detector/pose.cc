@@ -7,6 +7,7 @@
 #include <optional>
 #include <random>
 #include <stdexcept>
+#include <tuple>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -91,12 +92,14 @@ std::optional<RansacResult> OpenCvRansac(
   // twice for the same correspondences when the first pose fails its
   // verification (then a looser seed pose for guided matching): the last
   // call's answer is kept per thread and reused for identical inputs.
+  using Key =
+      std::tuple<int, int, double, double, double, double, double, double>;
   struct Last {
+    Key key;
     std::vector<cv::Point3d> object_points;
     std::vector<cv::Point2d> image_points;
-    double fx = 0, fy = 0, cx = 0, cy = 0, reproj_px = 0, confidence = 0;
-    int iterations = 0, flags = 0;
     std::optional<RansacResult> result;
+    bool valid = false;
   };
   // A pose is accepted only with min_inliers inliers, so its inlier ratio
   // among these correspondences is at least min_inliers / n: that many
@@ -109,27 +112,22 @@ std::optional<RansacResult> OpenCvRansac(
       static_cast<int>(object_points.size()), options.min_inliers, sample,
       options.ransac_confidence, options.ransac_iterations);
   thread_local Last last;
-  auto same_point = [](const auto& a, const auto& b) { return a == b; };
-  if (last.flags == flags && last.iterations == iterations &&
-      last.reproj_px == options.ransac_reproj_px &&
-      last.confidence == options.ransac_confidence && last.fx == k.fx &&
-      last.fy == k.fy && last.cx == k.cx && last.cy == k.cy &&
-      std::equal(last.object_points.begin(), last.object_points.end(),
-                 object_points.begin(), object_points.end(), same_point) &&
-      std::equal(last.image_points.begin(), last.image_points.end(),
-                 image_points.begin(), image_points.end(), same_point)) {
+  const Key key{flags,
+                iterations,
+                options.ransac_reproj_px,
+                options.ransac_confidence,
+                k.fx,
+                k.fy,
+                k.cx,
+                k.cy};
+  if (last.valid && last.key == key && last.object_points == object_points &&
+      last.image_points == image_points) {
     return last.result;
   }
+  last.valid = true;
+  last.key = key;
   last.object_points = object_points;
   last.image_points = image_points;
-  last.fx = k.fx;
-  last.fy = k.fy;
-  last.cx = k.cx;
-  last.cy = k.cy;
-  last.reproj_px = options.ransac_reproj_px;
-  last.confidence = options.ransac_confidence;
-  last.iterations = iterations;
-  last.flags = flags;
   last.result = OpenCvRansacUncached(object_points, image_points, k, options,
                                      flags, iterations);
   return last.result;
