@@ -101,6 +101,7 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
   set(SCM_SANITIZE_QUICK_TESTS
     scm_common_camera_test scm_common_rigid3_test scm_common_text_tree_test
     scm_common_image_io_test scm_common_file_util_test scm_common_model_test
+    scm_common_product_quantizer_test
     scm_common_ground_truth_test scm_common_board_test
     scm_builder_board_frame_test
     scm_builder_colmap_model_test scm_builder_colmap_runner_test

@@ -102,6 +102,7 @@ void BuildOptions::Check() const {
   if (out.empty()) throw std::invalid_argument("--out is required");
   tracks.Check();
   frame.Check();
+  if (quantize) quantizer.Check();
   if (!board_path.empty()) {
     board.Check();
     if (!from_colmap.empty()) {
@@ -387,6 +388,18 @@ BuildReport RunBuild(const BuildOptions& options,
   report.mean_track_length = track_sum / model.stats.size();
   report.mean_reproj_error_px = err_sum / model.stats.size();
 
+  if (options.quantize && !model.views.empty()) {
+    const auto quantize_start = std::chrono::steady_clock::now();
+    QuantizeDescriptors(&model, options.quantizer);
+    say("descriptors: " + std::to_string(model.views.size()) +
+        " product-quantized to " + std::to_string(model.quantizer.subspaces) +
+        " bytes each (" + std::to_string(model.quantizer.centroids) +
+        " centroids per subspace; " +
+        std::to_string(std::chrono::duration<double>(
+                           std::chrono::steady_clock::now() - quantize_start)
+                           .count()) +
+        " s)");
+  }
   const std::string bytes = SerializeModel(model);
   WriteFileAtomic(options.out, bytes);
   report.model_bytes = static_cast<int64_t>(bytes.size());

@@ -35,6 +35,10 @@ struct BuildOptions {
   SfmOptions sfm;  // Its workspace, camera and features are set
                    // from the fields above.
   TrackCollapseOptions tracks;
+  // Descriptors stored product-quantized (32 bytes each by default) unless
+  // quantize is false (128 bytes each, as extracted).
+  bool quantize = true;
+  ProductQuantizerOptions quantizer;
   ObjectFrameOptions frame;
   // Optional ChArUco board (scm-board's YAML) under the object: metric
   // scale, object frame and board points left out of the model.

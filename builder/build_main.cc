@@ -1,6 +1,7 @@
 // scm-build: photos -> COLMAP structure-from-motion -> SIFT-Cloud-Model file.
 #include <cmath>
 #include <iostream>
+#include <string>
 
 #include <CLI/CLI.hpp>
 
@@ -168,6 +169,13 @@ int RunBuildTool(int argc, char** argv) {
                  "SIFT-Cloud-Model choice) or mean (for comparison)")
       ->check(CLI::IsMember({"medoid", "mean"}))
       ->capture_default_str();
+  std::string descriptor_code = "pq32";
+  app.add_option("--descriptor-code", descriptor_code,
+                 "How descriptors are stored: pqN, product-quantized to N "
+                 "bytes (8, 16, 32, 64), or u8, 128 bytes as extracted "
+                 "(docs/RESULTS.md compares them)")
+      ->check(CLI::IsMember({"u8", "pq8", "pq16", "pq32", "pq64"}))
+      ->capture_default_str();
   app.add_option("--colmap", o.sfm.colmap_binary, "The colmap program")
       ->capture_default_str();
   app.add_option("--threads", o.sfm.num_threads,
@@ -179,6 +187,8 @@ int RunBuildTool(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   o.sfm.static_background.enabled = !keep_static;
+  o.quantize = descriptor_code != "u8";
+  if (o.quantize) o.quantizer.subspaces = std::stoi(descriptor_code.substr(2));
   o.tracks.representation =
       representative == "mean"
           ? scm::TrackCollapseOptions::Representation::kMean

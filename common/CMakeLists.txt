@@ -7,6 +7,7 @@ add_library(scm_common
   image_io.cc
   model.cc
   nearest_neighbors.cc
+  product_quantizer.cc
   rigid3.cc
   sift.cc
   text_tree.cc
@@ -51,6 +52,8 @@ scm_add_test(scm_common_image_io_test SOURCES image_io_test.cc
 scm_add_test(scm_common_file_util_test SOURCES file_util_test.cc
              LIBS scm_common)
 scm_add_test(scm_common_model_test SOURCES model_test.cc LIBS scm_common)
+scm_add_test(scm_common_product_quantizer_test SOURCES product_quantizer_test.cc
+  LIBS scm_common)
 scm_add_test(scm_common_ground_truth_test SOURCES ground_truth_test.cc LIBS scm_common)
 scm_add_test(scm_common_board_test SOURCES board_test.cc
              LIBS scm_board opencv_imgcodecs opencv_imgproc)

@@ -12,11 +12,12 @@ namespace {
 nlohmann::json ModelJson(const scm::ObjectModel& m, const std::string& path) {
   nlohmann::json j;
   j["file"] = path;
-  j["format_version"] = scm::kModelFormatVersion;
+  j["format_version"] = m.format_version;
   j["name"] = m.name;
   j["units"] = m.units;
   j["scale_source"] = m.scale_source;
   j["descriptor_kind"] = scm::DescriptorKindName(m.descriptor_kind);
+  j["descriptor_code"] = scm::DescriptorCodeName(m);
   j["feature_options"] = scm::FeatureOptionsToJson(m.feature_options);
   j["bbox_min"] = {m.bbox_min.x(), m.bbox_min.y(), m.bbox_min.z()};
   j["bbox_max"] = {m.bbox_max.x(), m.bbox_max.y(), m.bbox_max.z()};
@@ -67,12 +68,19 @@ int RunInfo(int argc, char** argv) {
       return 0;
     }
     std::printf("%s: siftcloud model, format %u\n", path.c_str(),
-                scm::kModelFormatVersion);
+                m.format_version);
     std::printf("  name:         %s\n", scm::Printable(m.name).c_str());
     std::printf("  units:        %s (%s)\n", scm::Printable(m.units).c_str(),
                 scm::Printable(m.scale_source).c_str());
-    std::printf("  descriptors:  %s\n",
-                scm::DescriptorKindName(m.descriptor_kind).c_str());
+    std::printf("  descriptors:  %s, %s\n",
+                scm::DescriptorKindName(m.descriptor_kind).c_str(),
+                m.quantizer.empty() ? "128 bytes each (u8)"
+                                    : (scm::DescriptorCodeName(m) + ": " +
+                                       std::to_string(m.quantizer.subspaces) +
+                                       " bytes each, product-quantized with " +
+                                       std::to_string(m.quantizer.centroids) +
+                                       " centroids per subspace")
+                                          .c_str());
     std::printf(
         "  points:       %zu\n  descriptors:  %zu\n  cameras:      %zu\n",
         m.points.size(), m.views.size(), m.cameras.size());

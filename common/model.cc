@@ -93,6 +93,36 @@ void ObjectModel::Check() const {
   }
   if (name.size() > 4096) fail("name too long");
   feature_options.Check();
+  if (!quantizer.empty()) {
+    try {
+      quantizer.Check();
+    } catch (const std::invalid_argument& e) {
+      fail(e.what());
+    }
+    if (descriptor_codes.size() != views.size() * quantizer.subspaces)
+      fail("descriptor codes and views differ in count");
+    if (DecodeDescriptors(quantizer, descriptor_codes.data(), views.size()) !=
+        descriptors)
+      fail("descriptors differ from the decoding of their codes");
+  } else if (!descriptor_codes.empty()) {
+    fail("descriptor codes without a quantizer");
+  }
+}
+
+void QuantizeDescriptors(ObjectModel* model,
+                         const ProductQuantizerOptions& options) {
+  model->quantizer = TrainProductQuantizer(model->descriptors, options);
+  model->descriptor_codes =
+      EncodeDescriptors(model->quantizer, model->descriptors);
+  model->descriptors =
+      DecodeDescriptors(model->quantizer, model->descriptor_codes.data(),
+                        static_cast<size_t>(model->descriptors.rows()));
+}
+
+std::string DescriptorCodeName(const ObjectModel& model) {
+  return model.quantizer.empty()
+             ? "u8"
+             : "pq" + std::to_string(model.quantizer.subspaces);
 }
 
 std::string SerializeModel(const ObjectModel& model) {
@@ -107,6 +137,8 @@ std::string SerializeModel(const ObjectModel& model) {
   head["scale_source"] = model.scale_source;
   head["feature_options"] = FeatureOptionsToJson(model.feature_options);
   head["descriptor_kind"] = DescriptorKindName(model.descriptor_kind);
+  const bool quantized = !model.quantizer.empty();
+  if (quantized) head["descriptor_code"] = DescriptorCodeName(model);
   head["bbox_min"] = Vec3Json(model.bbox_min);
   head["bbox_max"] = Vec3Json(model.bbox_max);
   head["source"] = model.source;
@@ -130,10 +162,23 @@ std::string SerializeModel(const ObjectModel& model) {
   }
   sections.emplace_back("STAT", std::move(stat));
 
-  sections.emplace_back(
-      "DESC",
-      std::string(reinterpret_cast<const char*>(model.descriptors.data()),
-                  static_cast<size_t>(model.descriptors.size())));
+  if (quantized) {
+    std::string book;
+    Put<uint32_t>(&book, static_cast<uint32_t>(model.quantizer.subspaces));
+    Put<uint32_t>(&book, static_cast<uint32_t>(model.quantizer.centroids));
+    book.append(reinterpret_cast<const char*>(model.quantizer.codebook.data()),
+                model.quantizer.codebook.size());
+    sections.emplace_back("PQCB", std::move(book));
+    sections.emplace_back("PQCD",
+                          std::string(reinterpret_cast<const char*>(
+                                          model.descriptor_codes.data()),
+                                      model.descriptor_codes.size()));
+  } else {
+    sections.emplace_back(
+        "DESC",
+        std::string(reinterpret_cast<const char*>(model.descriptors.data()),
+                    static_cast<size_t>(model.descriptors.size())));
+  }
 
   std::string view;
   for (const ModelView& v : model.views) {
@@ -145,7 +190,7 @@ std::string SerializeModel(const ObjectModel& model) {
   sections.emplace_back("CAMS", CamerasJson(model.cameras).dump());
 
   std::string out(kMagic, sizeof(kMagic));
-  Put<uint32_t>(&out, kModelFormatVersion);
+  Put<uint32_t>(&out, quantized ? 2u : 1u);
   Put<uint32_t>(&out, static_cast<uint32_t>(sections.size()));
   const size_t table_end = kFixedHeader + sections.size() * kSectionEntry + 4;
   uint64_t offset = (table_end + 7) / 8 * 8;
@@ -239,7 +284,9 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   };
 
   ObjectModel model;
+  model.format_version = version;
   size_t num_points = 0, num_views = 0, num_cameras = 0;
+  std::string descriptor_code;
   try {
     const std::string_view head_bytes = section("HEAD");
     const nlohmann::json head =
@@ -261,6 +308,7 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
       model.bbox_max[k] = head.at("bbox_max").at(k).get<float>();
     }
     model.source = head.at("source");
+    descriptor_code = head.value("descriptor_code", std::string("u8"));
     num_points = head.at("num_points").get<size_t>();
     num_views = head.at("num_views").get<size_t>();
     num_cameras = head.at("num_cameras").get<size_t>();
@@ -273,7 +321,6 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   // Sizes against counts, before any allocation.
   const std::string_view pnts = section("PNTS");
   const std::string_view stat = section("STAT");
-  const std::string_view desc = section("DESC");
   const std::string_view view = section("VIEW");
   if (num_points > pnts.size() / kPointBytes ||
       pnts.size() != num_points * kPointBytes)
@@ -281,8 +328,39 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
          std::to_string(num_points) + " points");
   if (stat.size() != num_points * kStatBytes)
     fail("section STAT size does not match the point count");
-  if (num_views > desc.size() / 128 || desc.size() != num_views * 128)
-    fail("section DESC size does not match the view count");
+  const bool quantized = descriptor_code != "u8";
+  std::string_view desc, book, codes;
+  if (!quantized) {
+    desc = section("DESC");
+    if (num_views > desc.size() / 128 || desc.size() != num_views * 128)
+      fail("section DESC size does not match the view count");
+  } else {
+    if (version < 2)
+      fail("descriptor code '" + descriptor_code + "' in a version 1 file");
+    book = section("PQCB");
+    codes = section("PQCD");
+    if (book.size() < 8) fail("section PQCB is too short");
+    model.quantizer.subspaces = static_cast<int>(
+        std::min<uint32_t>(Get<uint32_t>(book.data()), 1u << 20));
+    model.quantizer.centroids = static_cast<int>(
+        std::min<uint32_t>(Get<uint32_t>(book.data() + 4), 1u << 20));
+    if (descriptor_code != DescriptorCodeName(model))
+      fail("descriptor code '" + descriptor_code +
+           "' does not match the codebook's " +
+           std::to_string(model.quantizer.subspaces) + " subspaces");
+    if (model.quantizer.subspaces < 1 || 128 % model.quantizer.subspaces != 0 ||
+        model.quantizer.centroids < 1 || model.quantizer.centroids > 256)
+      fail("section PQCB has an invalid codebook shape");
+    if (book.size() != 8 + static_cast<size_t>(model.quantizer.centroids) * 128)
+      fail("section PQCB size does not match its codebook shape");
+    const size_t m = static_cast<size_t>(model.quantizer.subspaces);
+    // The decoded rows take 128 bytes each: as many as a model of 128-byte
+    // rows could hold at most.
+    if (num_views > kMaxModelBytes / 128)
+      fail("implausible view count " + std::to_string(num_views));
+    if (num_views > codes.size() / m || codes.size() != num_views * m)
+      fail("section PQCD size does not match the view count");
+  }
   if (view.size() != num_views * kViewBytes)
     fail("section VIEW size does not match the view count");
 
@@ -297,9 +375,20 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
     for (int k = 0; k < 3; ++k)
       model.stats[i].rgb[k] = static_cast<uint8_t>(s[8 + k]);
   }
-  model.descriptors.resize(static_cast<Eigen::Index>(num_views), 128);
-  if (num_views > 0)
-    std::memcpy(model.descriptors.data(), desc.data(), desc.size());
+  if (!quantized) {
+    model.descriptors.resize(static_cast<Eigen::Index>(num_views), 128);
+    if (num_views > 0)
+      std::memcpy(model.descriptors.data(), desc.data(), desc.size());
+  } else {
+    model.quantizer.codebook.assign(book.begin() + 8, book.end());
+    model.descriptor_codes.assign(codes.begin(), codes.end());
+    try {
+      model.descriptors = DecodeDescriptors(
+          model.quantizer, model.descriptor_codes.data(), num_views);
+    } catch (const std::invalid_argument& e) {
+      fail(std::string("section PQCD: ") + e.what());
+    }
+  }
   model.views.resize(num_views);
   for (size_t i = 0; i < num_views; ++i) {
     const char* v = view.data() + i * kViewBytes;

@@ -10,12 +10,16 @@
 
 #include "common/camera.h"
 #include "common/features.h"
+#include "common/product_quantizer.h"
 #include "common/rigid3.h"
 
 namespace scm {
 
-// The version this code writes; the reader accepts 1..kModelFormatVersion.
-constexpr uint32_t kModelFormatVersion = 1;
+// The newest version this code writes; the reader accepts
+// 1..kModelFormatVersion. Version 2 adds product-quantized descriptors; a
+// model with 128-byte descriptors is still written as version 1, so older
+// readers keep reading it.
+constexpr uint32_t kModelFormatVersion = 2;
 
 // The largest model file written or read (docs/RELIABILITY.md): about 8
 // million descriptor rows, far beyond any turntable object.
@@ -70,11 +74,27 @@ struct ObjectModel {
   std::vector<PointStats> stats;  // One per point.
   DescriptorMatrix descriptors;   // One row per view.
   std::vector<ModelView> views;   // One per descriptor row.
+  // Empty: the file stores `descriptors` as they are (128 bytes a row).
+  // Otherwise it stores the codebook and `descriptor_codes` (views x
+  // subspaces bytes), and `descriptors` are the codes' decoding, which is
+  // what the detector matches (QuantizeDescriptors sets all three).
+  ProductQuantizer quantizer;
+  std::vector<uint8_t> descriptor_codes;
+  // The version of the file the model was read from (0: not read).
+  uint32_t format_version = 0;
   std::vector<ModelCamera> cameras;
 
   // Throws std::invalid_argument when sizes or indices are inconsistent.
   void Check() const;
 };
+
+// Trains a product quantizer on the model's descriptors, stores their codes
+// and replaces the descriptors by the codes' decoding.
+void QuantizeDescriptors(ObjectModel* model,
+                         const ProductQuantizerOptions& options);
+
+// "u8" for 128-byte descriptors, else "pq<subspaces>" (pq32: 32 bytes).
+std::string DescriptorCodeName(const ObjectModel& model);
 
 // Serializes a model (see docs/model_format.md).
 std::string SerializeModel(const ObjectModel& model);

@@ -1,7 +1,9 @@
 #include "common/model.h"
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -152,6 +154,116 @@ TEST(Model, RejectsWrongMagicAndNewerVersion) {
   std::string bad_table = bytes;
   bad_table[20] ^= 1;
   ExpectRejected(bad_table, "checksum");
+}
+
+ObjectModel QuantizedSampleModel(int subspaces = 32) {
+  ObjectModel m = SampleModel();
+  ProductQuantizerOptions options;
+  options.subspaces = subspaces;
+  options.centroids = 16;  // Fewer than the 70 rows: codes are lossy.
+  QuantizeDescriptors(&m, options);
+  return m;
+}
+
+// Replaces a section's payload bytes in place (same size) through `patch`
+// and recomputes its checksum and the table's, so that only the semantic
+// checks can reject the result. Offsets of the fixed header may be patched
+// with tag "".
+std::string PatchSection(std::string bytes, const std::string& tag,
+                         const std::function<void(char*, size_t)>& patch) {
+  uint32_t count;
+  std::memcpy(&count, &bytes[12], 4);
+  for (uint32_t i = 0; i < count; ++i) {
+    char* entry = &bytes[16 + 24 * i];
+    if (tag.empty() || std::string(entry, 4) != tag) continue;
+    uint64_t offset, size;
+    std::memcpy(&offset, entry + 8, 8);
+    std::memcpy(&size, entry + 16, 8);
+    patch(&bytes[offset], size);
+    const uint32_t crc = Crc32(&bytes[offset], size);
+    std::memcpy(entry + 4, &crc, 4);
+  }
+  if (tag.empty()) patch(&bytes[0], 16);
+  const size_t table_end = 16 + 24 * count;
+  const uint32_t table_crc = Crc32(bytes.data(), table_end);
+  std::memcpy(&bytes[table_end], &table_crc, 4);
+  return bytes;
+}
+
+TEST(Model, QuantizedRoundTrip) {
+  const ObjectModel u8 = SampleModel();
+  const ObjectModel m = QuantizedSampleModel();
+  EXPECT_EQ(DescriptorCodeName(u8), "u8");
+  EXPECT_EQ(DescriptorCodeName(m), "pq32");
+  ASSERT_EQ(m.descriptor_codes.size(), 70u * 32);
+  EXPECT_FALSE(m.descriptors == u8.descriptors);  // 16 centroids: lossy.
+  const std::string bytes = SerializeModel(m);
+  // 128-byte descriptors stay format 1 (older readers read them); codes
+  // need format 2. The codes are a quarter of the descriptors' bytes.
+  uint32_t version;
+  std::memcpy(&version, &SerializeModel(u8)[8], 4);
+  EXPECT_EQ(version, 1u);
+  std::memcpy(&version, &bytes[8], 4);
+  EXPECT_EQ(version, 2u);
+  const double saved = static_cast<double>(SerializeModel(u8).size()) -
+                       static_cast<double>(bytes.size());
+  EXPECT_NEAR(saved, 70 * 96 - 16 * 128 - 8, 80);  // Less header, padding.
+  const ObjectModel r = ParseModel(bytes, "x.scm");
+  EXPECT_EQ(r.format_version, 2u);
+  EXPECT_EQ(r.quantizer.subspaces, 32);
+  EXPECT_EQ(r.quantizer.centroids, 16);
+  EXPECT_EQ(r.quantizer.codebook, m.quantizer.codebook);
+  EXPECT_EQ(r.descriptor_codes, m.descriptor_codes);
+  EXPECT_TRUE(r.descriptors == m.descriptors);
+  EXPECT_EQ(SerializeModel(r), bytes);
+  EXPECT_EQ(ParseModel(SerializeModel(u8), "y.scm").format_version, 1u);
+}
+
+TEST(Model, QuantizedRejectsTruncationAndFlips) {
+  const std::string good = SerializeModel(QuantizedSampleModel(16));
+  for (size_t n = 0; n < good.size(); n += (n < 400 ? 1 : 13))
+    ExpectRejected(good.substr(0, n), "");
+  std::uniform_int_distribution<size_t> pos(16, good.size() - 1);
+  for (int i = 0; i < 300; ++i) {
+    std::string bad = good;
+    const size_t p = pos(test::TestRng());
+    bad[p] = static_cast<char>(bad[p] ^ 0x21);
+    try {
+      ParseModel(bad, "x.scm");
+    } catch (const std::runtime_error&) {
+      continue;
+    }
+    EXPECT_EQ(good[p], '\0') << "flip at " << p << " accepted";
+  }
+}
+
+TEST(Model, QuantizedRejectsInconsistentCodes) {
+  const std::string good = SerializeModel(QuantizedSampleModel());
+  EXPECT_NO_THROW(PatchSection(good, "PQCD", [](char*, size_t) {}));
+  ExpectRejected(PatchSection(good, "PQCD", [](char* p, size_t) { p[5] = 16; }),
+                 "outside the codebook");
+  ExpectRejected(PatchSection(good, "PQCB",
+                              [](char* p, size_t) {
+                                const uint32_t k = 17;
+                                std::memcpy(p + 4, &k, 4);
+                              }),
+                 "PQCB size");
+  ExpectRejected(PatchSection(good, "PQCB",
+                              [](char* p, size_t) {
+                                const uint32_t m = 16;
+                                std::memcpy(p, &m, 4);
+                              }),
+                 "does not match the codebook");
+  ExpectRejected(PatchSection(good, "",
+                              [](char* p, size_t) {
+                                const uint32_t v = 1;
+                                std::memcpy(p + 8, &v, 4);
+                              }),
+                 "version 1 file");
+  // A builder bug that left descriptors and codes apart is refused on write.
+  ObjectModel m = QuantizedSampleModel();
+  m.descriptors(3, 3) ^= 1;
+  EXPECT_THROW(SerializeModel(m), std::invalid_argument);
 }
 
 TEST(Model, ReadErrorsNameTheFile) {

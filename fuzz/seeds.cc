@@ -70,6 +70,16 @@ int WriteSeedCorpus(const std::string& dir) {
                SerializeModel(SeedModel(n)));
     ++count;
   }
+  // Format 2: product-quantized descriptors (codebook and code sections).
+  {
+    ObjectModel m = SeedModel(5);
+    ProductQuantizerOptions options;
+    options.subspaces = 16;
+    options.centroids = 4;
+    QuantizeDescriptors(&m, options);
+    WriteBytes(dir + "/model/points_5_pq16.scm", SerializeModel(m));
+    ++count;
+  }
 
   CameraIntrinsics k = CameraIntrinsics::Pinhole(640, 480, 610);
   for (const char* ext : {"yaml", "xml", "json"}) {
