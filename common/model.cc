@@ -1,8 +1,11 @@
 #include "common/model.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <stdexcept>
 
@@ -19,8 +22,46 @@ constexpr size_t kFixedHeader = 16;   // magic, version, section count
 constexpr size_t kSectionEntry = 24;  // tag, crc32, offset, size
 constexpr uint32_t kMaxSections = 32;
 constexpr size_t kPointBytes = 12;
+// Format 1 records; format 2 stores the same fields in fewer bytes.
 constexpr size_t kStatBytes = 12;
 constexpr size_t kViewBytes = 20;
+constexpr size_t kStatBytes2 = 8;
+constexpr size_t kViewBytes2 = 10;
+constexpr uint32_t kMaxCameras2 = 65535;  // uint16 camera index
+
+// Octahedral encoding of a unit vector in two int16 (Meyer et al. 2010):
+// the sphere is mapped to the octahedron |x| + |y| + |z| = 1, whose lower
+// half is folded over the upper, and the result is flattened onto [-1, 1]^2.
+// Any pair decodes to a unit vector; the error is below 0.005 degrees.
+float SignNotZero(float v) { return v < 0 ? -1.f : 1.f; }
+std::array<int16_t, 2> EncodeDirection(const Eigen::Vector3f& d) {
+  const float l1 = std::abs(d.x()) + std::abs(d.y()) + std::abs(d.z());
+  float u = l1 > 0 ? d.x() / l1 : 0, v = l1 > 0 ? d.y() / l1 : 0;
+  if (l1 > 0 && d.z() < 0) {
+    const float fu = (1 - std::abs(v)) * SignNotZero(u);
+    v = (1 - std::abs(u)) * SignNotZero(v);
+    u = fu;
+  }
+  auto q = [](float x) {
+    return static_cast<int16_t>(std::lround(std::clamp(x, -1.f, 1.f) * 32767));
+  };
+  return {q(u), q(v)};
+}
+Eigen::Vector3f DecodeDirection(int16_t qu, int16_t qv) {
+  float u = std::max(qu / 32767.f, -1.f), v = std::max(qv / 32767.f, -1.f);
+  const float z = 1 - std::abs(u) - std::abs(v);
+  if (z < 0) {
+    const float fu = (1 - std::abs(v)) * SignNotZero(u);
+    v = (1 - std::abs(u)) * SignNotZero(v);
+    u = fu;
+  }
+  return Eigen::Vector3f(u, v, z).normalized();
+}
+template <typename T>
+T Saturate(double v) {
+  return static_cast<T>(std::clamp<double>(
+      std::round(v), 0, static_cast<double>(std::numeric_limits<T>::max())));
+}
 
 bool HostIsLittleEndian() {
   const uint16_t one = 1;
@@ -125,10 +166,21 @@ std::string DescriptorCodeName(const ObjectModel& model) {
              : "pq" + std::to_string(model.quantizer.subspaces);
 }
 
-std::string SerializeModel(const ObjectModel& model) {
+std::string SerializeModel(const ObjectModel& model, uint32_t version) {
   model.Check();
   if (!HostIsLittleEndian())
     throw std::runtime_error("model writer needs a little-endian host");
+  if (version < 1 || version > kModelFormatVersion)
+    throw std::invalid_argument("model: cannot write format version " +
+                                std::to_string(version));
+  const bool compact = version >= 2;
+  if (!compact && !model.quantizer.empty())
+    throw std::invalid_argument(
+        "model: format version 1 cannot store product-quantized descriptors");
+  if (compact && model.cameras.size() > kMaxCameras2)
+    throw std::invalid_argument("model: more than " +
+                                std::to_string(kMaxCameras2) +
+                                " training cameras");
   std::vector<std::pair<std::string, std::string>> sections;
 
   nlohmann::json head;
@@ -155,8 +207,13 @@ std::string SerializeModel(const ObjectModel& model) {
 
   std::string stat;
   for (const PointStats& s : model.stats) {
-    Put<uint32_t>(&stat, s.track_length);
-    Put<float>(&stat, s.reproj_error_px);
+    if (compact) {
+      Put<uint16_t>(&stat, Saturate<uint16_t>(s.track_length));
+      Put<uint16_t>(&stat, Saturate<uint16_t>(1000.0 * s.reproj_error_px));
+    } else {
+      Put<uint32_t>(&stat, s.track_length);
+      Put<float>(&stat, s.reproj_error_px);
+    }
     for (uint8_t c : s.rgb) Put<uint8_t>(&stat, c);
     Put<uint8_t>(&stat, 0);
   }
@@ -183,14 +240,19 @@ std::string SerializeModel(const ObjectModel& model) {
   std::string view;
   for (const ModelView& v : model.views) {
     Put<uint32_t>(&view, v.point_index);
-    for (int k = 0; k < 3; ++k) Put<float>(&view, v.direction[k]);
-    Put<uint32_t>(&view, v.camera_index);
+    if (compact) {
+      for (int16_t q : EncodeDirection(v.direction)) Put<int16_t>(&view, q);
+      Put<uint16_t>(&view, static_cast<uint16_t>(v.camera_index));
+    } else {
+      for (int k = 0; k < 3; ++k) Put<float>(&view, v.direction[k]);
+      Put<uint32_t>(&view, v.camera_index);
+    }
   }
   sections.emplace_back("VIEW", std::move(view));
   sections.emplace_back("CAMS", CamerasJson(model.cameras).dump());
 
   std::string out(kMagic, sizeof(kMagic));
-  Put<uint32_t>(&out, quantized ? 2u : 1u);
+  Put<uint32_t>(&out, version);
   Put<uint32_t>(&out, static_cast<uint32_t>(sections.size()));
   const size_t table_end = kFixedHeader + sections.size() * kSectionEntry + 4;
   uint64_t offset = (table_end + 7) / 8 * 8;
@@ -218,8 +280,9 @@ std::string SerializeModel(const ObjectModel& model) {
   return out;
 }
 
-void WriteModel(const std::string& path, const ObjectModel& model) {
-  WriteFileAtomic(path, SerializeModel(model));
+void WriteModel(const std::string& path, const ObjectModel& model,
+                uint32_t version) {
+  WriteFileAtomic(path, SerializeModel(model, version));
 }
 
 ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
@@ -318,6 +381,9 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
     fail(std::string("bad header: ") + e.what());
   }
 
+  if (version < 2 && descriptor_code != "u8")
+    fail("descriptor code '" + descriptor_code + "' in a version 1 file");
+
   // Sizes against counts, before any allocation.
   const std::string_view pnts = section("PNTS");
   const std::string_view stat = section("STAT");
@@ -326,7 +392,10 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
       pnts.size() != num_points * kPointBytes)
     fail("section PNTS has " + std::to_string(pnts.size()) + " bytes for " +
          std::to_string(num_points) + " points");
-  if (stat.size() != num_points * kStatBytes)
+  const bool compact = version >= 2;
+  const size_t stat_bytes = compact ? kStatBytes2 : kStatBytes;
+  const size_t view_bytes = compact ? kViewBytes2 : kViewBytes;
+  if (stat.size() != num_points * stat_bytes)
     fail("section STAT size does not match the point count");
   const bool quantized = descriptor_code != "u8";
   std::string_view desc, book, codes;
@@ -335,8 +404,6 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
     if (num_views > desc.size() / 128 || desc.size() != num_views * 128)
       fail("section DESC size does not match the view count");
   } else {
-    if (version < 2)
-      fail("descriptor code '" + descriptor_code + "' in a version 1 file");
     book = section("PQCB");
     codes = section("PQCD");
     if (book.size() < 8) fail("section PQCB is too short");
@@ -361,7 +428,7 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
     if (num_views > codes.size() / m || codes.size() != num_views * m)
       fail("section PQCD size does not match the view count");
   }
-  if (view.size() != num_views * kViewBytes)
+  if (view.size() != num_views * view_bytes)
     fail("section VIEW size does not match the view count");
 
   model.points.resize(num_points);
@@ -369,11 +436,17 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   for (size_t i = 0; i < num_points; ++i) {
     for (int k = 0; k < 3; ++k)
       model.points[i][k] = Get<float>(pnts.data() + i * kPointBytes + 4 * k);
-    const char* s = stat.data() + i * kStatBytes;
-    model.stats[i].track_length = Get<uint32_t>(s);
-    model.stats[i].reproj_error_px = Get<float>(s + 4);
+    const char* s = stat.data() + i * stat_bytes;
+    if (compact) {
+      model.stats[i].track_length = Get<uint16_t>(s);
+      model.stats[i].reproj_error_px = Get<uint16_t>(s + 2) / 1000.f;
+    } else {
+      model.stats[i].track_length = Get<uint32_t>(s);
+      model.stats[i].reproj_error_px = Get<float>(s + 4);
+    }
+    const char* rgb = s + (compact ? 4 : 8);
     for (int k = 0; k < 3; ++k)
-      model.stats[i].rgb[k] = static_cast<uint8_t>(s[8 + k]);
+      model.stats[i].rgb[k] = static_cast<uint8_t>(rgb[k]);
   }
   if (!quantized) {
     model.descriptors.resize(static_cast<Eigen::Index>(num_views), 128);
@@ -391,11 +464,17 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   }
   model.views.resize(num_views);
   for (size_t i = 0; i < num_views; ++i) {
-    const char* v = view.data() + i * kViewBytes;
+    const char* v = view.data() + i * view_bytes;
     model.views[i].point_index = Get<uint32_t>(v);
-    for (int k = 0; k < 3; ++k)
-      model.views[i].direction[k] = Get<float>(v + 4 + 4 * k);
-    model.views[i].camera_index = Get<uint32_t>(v + 16);
+    if (compact) {
+      model.views[i].direction =
+          DecodeDirection(Get<int16_t>(v + 4), Get<int16_t>(v + 6));
+      model.views[i].camera_index = Get<uint16_t>(v + 8);
+    } else {
+      for (int k = 0; k < 3; ++k)
+        model.views[i].direction[k] = Get<float>(v + 4 + 4 * k);
+      model.views[i].camera_index = Get<uint32_t>(v + 16);
+    }
   }
 
   try {

@@ -15,10 +15,10 @@
 
 namespace scm {
 
-// The newest version this code writes; the reader accepts
-// 1..kModelFormatVersion. Version 2 adds product-quantized descriptors; a
-// model with 128-byte descriptors is still written as version 1, so older
-// readers keep reading it.
+// The version this code writes by default; the reader accepts
+// 1..kModelFormatVersion. Version 2 stores the per-point statistics and the
+// view records in fewer bytes (docs/model_format.md) and may store the
+// descriptors product-quantized.
 constexpr uint32_t kModelFormatVersion = 2;
 
 // The largest model file written or read (docs/RELIABILITY.md): about 8
@@ -96,10 +96,15 @@ void QuantizeDescriptors(ObjectModel* model,
 // "u8" for 128-byte descriptors, else "pq<subspaces>" (pq32: 32 bytes).
 std::string DescriptorCodeName(const ObjectModel& model);
 
-// Serializes a model (see docs/model_format.md).
-std::string SerializeModel(const ObjectModel& model);
+// Serializes a model (see docs/model_format.md). Version 1 (for readers
+// older than 2026-12-15) cannot hold product-quantized descriptors. Version
+// 2 rounds view directions (octahedral, 2 x int16: under 0.005 degrees) and
+// reprojection errors (to 0.001 px) and holds at most 65535 cameras.
+std::string SerializeModel(const ObjectModel& model,
+                           uint32_t version = kModelFormatVersion);
 // Writes atomically; throws std::runtime_error naming the file.
-void WriteModel(const std::string& path, const ObjectModel& model);
+void WriteModel(const std::string& path, const ObjectModel& model,
+                uint32_t version = kModelFormatVersion);
 
 // Parses and validates a model: magic, version, section table and its CRC,
 // each section's bounds and CRC, every size against the header's counts,

@@ -1,5 +1,7 @@
 #include "common/model.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -67,6 +69,7 @@ TEST(Model, RoundTrip) {
   const ObjectModel m = SampleModel();
   WriteModel(dir.File("m.scm"), m);
   const ObjectModel r = ReadModel(dir.File("m.scm"));
+  EXPECT_EQ(r.format_version, kModelFormatVersion);
   EXPECT_EQ(r.name, "mug");
   EXPECT_EQ(r.units, "mm");
   EXPECT_EQ(r.scale_source, "known-distance");
@@ -82,9 +85,17 @@ TEST(Model, RoundTrip) {
   }
   EXPECT_TRUE(r.descriptors == m.descriptors);
   ASSERT_EQ(r.views.size(), 70u);
-  EXPECT_EQ(r.views[69].point_index, m.views[69].point_index);
-  EXPECT_EQ(r.views[69].direction, m.views[69].direction);
-  EXPECT_EQ(r.views[69].camera_index, m.views[69].camera_index);
+  double worst_deg = 0;
+  for (size_t i = 0; i < 70; ++i) {
+    EXPECT_EQ(r.views[i].point_index, m.views[i].point_index);
+    EXPECT_EQ(r.views[i].camera_index, m.views[i].camera_index);
+    EXPECT_NEAR(r.views[i].direction.norm(), 1.0, 1e-6);
+    const Eigen::Vector3d a = r.views[i].direction.cast<double>(),
+                          b = m.views[i].direction.cast<double>();
+    worst_deg = std::max(worst_deg,
+                         std::atan2(a.cross(b).norm(), a.dot(b)) * 180 / M_PI);
+  }
+  EXPECT_LT(worst_deg, 0.005);  // Octahedral int16 directions.
   ASSERT_EQ(r.cameras.size(), 3u);
   EXPECT_EQ(r.cameras[2].name, "img_2.png");
   EXPECT_THAT(r.cameras[2].cam_from_object,
@@ -92,8 +103,28 @@ TEST(Model, RoundTrip) {
   EXPECT_EQ(r.cameras[2].intrinsics.distortion[0],
             m.cameras[2].intrinsics.distortion[0]);
   EXPECT_EQ(r.bbox_max, m.bbox_max);
-  // Serialization is deterministic.
+  // Serialization is deterministic, and reading does not move a rounded
+  // value: a model read back is written to the same bytes.
   EXPECT_EQ(SerializeModel(m), SerializeModel(r));
+}
+
+TEST(Model, Version1StillReadAndWritten) {
+  const ObjectModel m = SampleModel();
+  const std::string v1 = SerializeModel(m, 1);
+  uint32_t version;
+  std::memcpy(&version, &v1[8], 4);
+  EXPECT_EQ(version, 1u);
+  const ObjectModel r = ParseModel(v1, "v1.scm");
+  EXPECT_EQ(r.format_version, 1u);
+  for (size_t i = 0; i < 70; ++i)  // Format 1 keeps the floats as they are.
+    EXPECT_EQ(r.views[i].direction, m.views[i].direction);
+  EXPECT_TRUE(r.descriptors == m.descriptors);
+  EXPECT_EQ(SerializeModel(r, 1), v1);
+  // Format 2 stores 10 bytes fewer per view and 4 per point (the sections'
+  // padding to 8 bytes differs).
+  EXPECT_NEAR(static_cast<double>(v1.size() - SerializeModel(m).size()),
+              70 * 10 + 50 * 4, 16);
+  EXPECT_THROW(SerializeModel(m, 3), std::invalid_argument);
 }
 
 void ExpectRejected(const std::string& bytes, const std::string& fragment) {
@@ -198,13 +229,8 @@ TEST(Model, QuantizedRoundTrip) {
   ASSERT_EQ(m.descriptor_codes.size(), 70u * 32);
   EXPECT_FALSE(m.descriptors == u8.descriptors);  // 16 centroids: lossy.
   const std::string bytes = SerializeModel(m);
-  // 128-byte descriptors stay format 1 (older readers read them); codes
-  // need format 2. The codes are a quarter of the descriptors' bytes.
-  uint32_t version;
-  std::memcpy(&version, &SerializeModel(u8)[8], 4);
-  EXPECT_EQ(version, 1u);
-  std::memcpy(&version, &bytes[8], 4);
-  EXPECT_EQ(version, 2u);
+  // Codes need format 2; they are a quarter of the descriptors' bytes.
+  EXPECT_THROW(SerializeModel(m, 1), std::invalid_argument);
   const double saved = static_cast<double>(SerializeModel(u8).size()) -
                        static_cast<double>(bytes.size());
   EXPECT_NEAR(saved, 70 * 96 - 16 * 128 - 8, 80);  // Less header, padding.
@@ -216,7 +242,6 @@ TEST(Model, QuantizedRoundTrip) {
   EXPECT_EQ(r.descriptor_codes, m.descriptor_codes);
   EXPECT_TRUE(r.descriptors == m.descriptors);
   EXPECT_EQ(SerializeModel(r), bytes);
-  EXPECT_EQ(ParseModel(SerializeModel(u8), "y.scm").format_version, 1u);
 }
 
 TEST(Model, QuantizedRejectsTruncationAndFlips) {

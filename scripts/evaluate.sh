@@ -132,6 +132,14 @@ done
   --workspace "$S/model_workspace" --out "$S/model_mean.scm" --representative mean \
   --force 2> "$S/build_mean.log"
 MODEL="$S/model_mean.scm" run_variant "model: mean descriptors (scm-build --representative mean)"
+# The descriptor code (default pq32): the same reconstruction, descriptors
+# stored as extracted (u8, 128 bytes) or in 16 bytes.
+for code in u8 pq16; do
+  "$SCM_BUILD" --images "$S/train" --masks "$S/train/masks" --camera "$S/train/camera.yaml" \
+    --workspace "$S/model_workspace" --out "$S/model_$code.scm" --descriptor-code "$code" \
+    --force 2> "$S/build_$code.log"
+  MODEL="$S/model_$code.scm" run_variant "model: scm-build --descriptor-code $code ($(stat -c %s "$S/model_$code.scm") bytes; default $(stat -c %s "$S/model.scm"))"
+done
 # Image-retrieval pairs from the start (the default adds them only when the
 # sequential window leaves photos unregistered): a new reconstruction.
 if [ "$QUICK" = 0 ]; then
