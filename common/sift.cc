@@ -301,9 +301,14 @@ void Weights(int lo, int hi, float centre, float sigma, std::vector<float>* w) {
   }
 }
 
+// Buffers of Orientations, kept between the extrema of one worker.
+struct OrientationScratch {
+  std::vector<float> wx, wy, mag, ang;
+};
+
 // Orientation peaks of one extremum (Lowe section 5).
 void Orientations(const Octave& oct, const Extremum& e, float scale,
-                  std::vector<float>* angles) {
+                  OrientationScratch* scratch, std::vector<float>* angles) {
   angles->clear();
   const cv::Mat& g = oct.gauss[e.layer];
   const float sigma = kOrientationSigma * scale;
@@ -314,13 +319,17 @@ void Orientations(const Octave& oct, const Extremum& e, float scale,
   const int r0 = std::max(1, e.row - radius);
   const int r1 = std::min(g.rows - 2, e.row + radius);
   if (c0 > c1 || r0 > r1) return;
-  std::vector<float> wx, wy;
+  std::vector<float>& wx = scratch->wx;
+  std::vector<float>& wy = scratch->wy;
   Weights(c0, c1, px, sigma, &wx);
   Weights(r0, r1, py, sigma, &wy);
   float hist[kOrientationBins] = {};
   const float to_bin = kOrientationBins / kTwoPi;
   const float radius2 = static_cast<float>((radius + 0.5) * (radius + 0.5));
-  std::vector<float> mag(c1 - c0 + 1), ang(c1 - c0 + 1);
+  std::vector<float>& mag = scratch->mag;
+  std::vector<float>& ang = scratch->ang;
+  mag.resize(c1 - c0 + 1);
+  ang.resize(c1 - c0 + 1);
   for (int r = r0; r <= r1; ++r) {
     const float ry = r - py;
     RowGradients(g, r, c0, c1, mag.data(), ang.data());
@@ -790,12 +799,13 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
   std::vector<std::vector<Oriented>> per(n);
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     std::vector<float> angles;
+    OrientationScratch scratch;
     for (int i = range.start; i < range.end; ++i) {
       const Extremum& e = extrema[i];
       const Octave& oct = pyramid[e.octave];
       const float scale = static_cast<float>(
           options.sigma * std::pow(2.0, (e.layer + e.ds) / layers));
-      Orientations(oct, e, scale, &angles);
+      Orientations(oct, e, scale, &scratch, &angles);
       for (float a : angles) {
         Oriented o;
         o.e = e;
