@@ -6,6 +6,7 @@
 #include <ctime>
 #include <filesystem>
 #include <map>
+#include <sstream>
 #include <stdexcept>
 
 #include "builder/colmap_database.h"
@@ -103,6 +104,8 @@ void BuildOptions::Check() const {
   tracks.Check();
   frame.Check();
   if (quantize) quantizer.Check();
+  if (min_features_per_photo < 0)
+    throw std::invalid_argument("--min-features must be >= 0");
   if (!board_path.empty()) {
     board.Check();
     if (!from_colmap.empty()) {
@@ -279,7 +282,27 @@ BuildReport RunBuild(const BuildOptions& options,
     say("images: " + std::to_string(report.num_images) + " in " +
         options.images_dir);
 
+    if (options.min_features_per_photo > 0) {
+      const auto choose_start = std::chrono::steady_clock::now();
+      const ContrastChoice c = ChooseContrastThreshold(
+          set, feature_options, options.min_features_per_photo);
+      if (c.threshold != feature_options.contrast_threshold) {
+        std::ostringstream line;
+        line << "features: weak texture: median " << c.initial_median
+             << " features per photo at contrast threshold "
+             << feature_options.contrast_threshold << " (" << c.sample_size
+             << " photos sampled); using " << c.threshold << " (median "
+             << c.median << "; "
+             << std::chrono::duration<double>(std::chrono::steady_clock::now() -
+                                              choose_start)
+                    .count()
+             << " s)";
+        say(line.str());
+        feature_options.contrast_threshold = c.threshold;
+      }
+    }
     SfmOptions sfm_options = options.sfm;
+    sfm_options.features = feature_options;
     sfm_options.workspace = report.workspace;
     if (!options.camera_path.empty())
       sfm_options.camera = ReadCalibration(options.camera_path);

@@ -34,6 +34,10 @@ struct BuildOptions {
   int max_images = 5000;
   SfmOptions sfm;  // Its workspace, camera and features are set
                    // from the fields above.
+  // Below this median number of features per photo (a sample of 8) the
+  // contrast threshold is halved until it is reached (weakly textured
+  // objects; ChooseContrastThreshold); 0 keeps sfm.features' threshold.
+  int min_features_per_photo = 400;
   TrackCollapseOptions tracks;
   // Descriptors stored product-quantized (32 bytes each by default) unless
   // quantize is false (128 bytes each, as extracted).

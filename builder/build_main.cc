@@ -107,6 +107,17 @@ int RunBuildTool(int argc, char** argv) {
   app.add_option("--max-features", o.sfm.features.max_num_features,
                  "SIFT features per image (0 = all)")
       ->capture_default_str();
+  auto* contrast = app.add_option(
+      "--contrast-threshold", o.sfm.features.contrast_threshold,
+      "SIFT DoG contrast threshold (OpenCV's convention), recorded in the "
+      "model for the detector; given, it is used as it is (no "
+      "--min-features adaptation)");
+  contrast->capture_default_str();
+  app.add_option("--min-features", o.min_features_per_photo,
+                 "Weak texture: while the median photo (8 sampled) has fewer "
+                 "features, the contrast threshold is halved (down to 0.005); "
+                 "0 disables")
+      ->capture_default_str();
   app.add_option("--first-octave", o.sfm.features.first_octave,
                  "SIFT first octave (-1 upsampled, 0 native, 1 half, ...)")
       ->capture_default_str();
@@ -187,6 +198,7 @@ int RunBuildTool(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   o.sfm.static_background.enabled = !keep_static;
+  if (contrast->count() > 0) o.min_features_per_photo = 0;
   o.quantize = descriptor_code != "u8";
   if (o.quantize) o.quantizer.subspaces = std::stoi(descriptor_code.substr(2));
   o.tracks.representation =

@@ -1,5 +1,6 @@
 #include "builder/sfm.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -164,6 +165,45 @@ nlohmann::json CameraJson(const std::optional<CameraIntrinsics>& c) {
 }
 
 }  // namespace
+
+ContrastChoice ChooseContrastThreshold(const ImageSet& images,
+                                       const FeatureOptions& features,
+                                       int min_features, double floor,
+                                       int sample_size) {
+  ContrastChoice choice;
+  choice.threshold = features.contrast_threshold;
+  const int n = static_cast<int>(images.images.size());
+  if (n == 0 || min_features <= 0) return choice;
+  const int k = std::min(n, std::max(1, sample_size));
+  std::vector<cv::Mat> grays;
+  std::vector<ExtractionRegion> regions(k);
+  for (int s = 0; s < k; ++s) {
+    const ImageEntry& entry = images.images[static_cast<size_t>(s) * n / k];
+    grays.push_back(ReadImageGray(entry.path));
+    if (!entry.mask_path.empty()) {
+      regions[s].mask = ReadImageGray(entry.mask_path);
+      cv::threshold(regions[s].mask, regions[s].mask, 0, 255,
+                    cv::THRESH_BINARY);
+    }
+  }
+  choice.sample_size = k;
+  FeatureOptions trial = features;
+  auto median_count = [&]() {
+    std::vector<int> counts;
+    for (int s = 0; s < k; ++s)
+      counts.push_back(static_cast<int>(
+          ExtractFeatures(grays[s], trial, regions[s]).size()));
+    std::nth_element(counts.begin(), counts.begin() + k / 2, counts.end());
+    return counts[k / 2];
+  };
+  choice.initial_median = choice.median = median_count();
+  while (choice.median < min_features && trial.contrast_threshold > floor) {
+    trial.contrast_threshold = std::max(floor, trial.contrast_threshold / 2);
+    choice.threshold = trial.contrast_threshold;
+    choice.median = median_count();
+  }
+  return choice;
+}
 
 SfmReport RunStructureFromMotion(
     const ImageSet& images, const SfmOptions& options,
@@ -479,10 +519,17 @@ SfmReport RunStructureFromMotion(
 
     // 3. Mapping.
     start = std::chrono::steady_clock::now();
+    // COLMAP discards models of fewer than 10 images, so a set of under 10
+    // photos could never give one: a model needs half the photos (3 to 10).
+    const int min_model_size =
+        std::clamp(static_cast<int>(images.images.size()) / 2, 3, 10);
+    // clang-format off
     std::vector<std::string> mapper_args = {
         "--Mapper.ba_refine_focal_length",    options.camera ? "0" : "1",
         "--Mapper.ba_refine_principal_point", "0",
-        "--Mapper.ba_refine_extra_params",    options.camera ? "0" : "1"};
+        "--Mapper.ba_refine_extra_params",    options.camera ? "0" : "1",
+        "--Mapper.min_model_size",            std::to_string(min_model_size)};
+    // clang-format on
     const nlohmann::json map_inputs = {{"args", mapper_args}};
     const nlohmann::json* mapped =
         reuse ? manifest.Finished("mapping", map_inputs) : nullptr;

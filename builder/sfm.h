@@ -99,6 +99,23 @@ std::vector<std::pair<int, int>> SelectPairs(
     int num_images, const SfmOptions& options,
     const SimilarImages* similar = nullptr);
 
+// Weakly textured objects (a glazed figurine, plaster) give SIFT at the
+// default contrast threshold too few features for views 20 degrees apart to
+// match. The threshold is halved, down to `floor`, until the median feature
+// count over an even sample of the photos (masks applied) reaches
+// `min_features`.
+struct ContrastChoice {
+  double threshold = 0;    // The one to use.
+  int initial_median = 0;  // Median features per sampled photo at the
+                           // options' threshold.
+  int median = 0;          // At the chosen one.
+  int sample_size = 0;
+};
+ContrastChoice ChooseContrastThreshold(const ImageSet& images,
+                                       const FeatureOptions& features,
+                                       int min_features, double floor = 0.005,
+                                       int sample_size = 8);
+
 // Features -> COLMAP database -> matching and geometric verification ->
 // mapper -> the largest model. `progress` receives one line per stage. The
 // workspace records finished stages (stages.json): a re-run with the same

@@ -1,10 +1,14 @@
 #include "builder/sfm.h"
 
 #include <algorithm>
+#include <filesystem>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "tests/synth/scene.h"
+#include "tests/synth/texture.h"
 #include "tests/test_util.h"
 
 namespace scm {
@@ -140,6 +144,50 @@ TEST(RunStructureFromMotion, RetrievalPairsJoinTheRingsWhenTheWindowCannot) {
   const SfmReport never = RunStructureFromMotion(set, options, nullptr);
   EXPECT_FALSE(never.used_retrieval);
   EXPECT_LT(never.num_registered_images, 48);
+}
+
+// Photos of one texture at `contrast` (1 = as generated) around mid grey.
+ImageSet WriteTexturePhotos(const test::TempDir& dir, const std::string& sub,
+                            double contrast) {
+  std::filesystem::create_directories(dir.File(sub));
+  for (int i = 0; i < 5; ++i) {
+    cv::Mat colour = synth::MakeTexture(synth::TextureStyle::kMixed, 320, 240,
+                                        static_cast<uint32_t>(40 + i));
+    cv::Mat gray, scaled;
+    cv::cvtColor(colour, gray, cv::COLOR_BGR2GRAY);
+    gray.convertTo(scaled, CV_8U, contrast, 128 * (1 - contrast));
+    cv::imwrite(dir.File(sub + "/p" + std::to_string(i) + ".png"), scaled);
+  }
+  ImageSetOptions set_options;
+  set_options.images_dir = dir.File(sub);
+  return LoadImageSet(set_options);
+}
+
+TEST(ChooseContrastThreshold, LowersTheThresholdOnlyForWeakTexture) {
+  test::TempDir dir;
+  FeatureOptions features;  // contrast_threshold 0.04
+  const ImageSet strong = WriteTexturePhotos(dir, "strong", 1.0);
+  const ContrastChoice keep = ChooseContrastThreshold(strong, features, 200);
+  EXPECT_EQ(keep.threshold, 0.04);
+  EXPECT_GE(keep.initial_median, 200);
+  EXPECT_EQ(keep.sample_size, 5);
+
+  // The same texture at a tenth of the contrast: few features at 0.04, and
+  // a lower threshold reaches the asked median.
+  const ImageSet weak = WriteTexturePhotos(dir, "weak", 0.1);
+  const ContrastChoice lowered = ChooseContrastThreshold(weak, features, 200);
+  EXPECT_LT(lowered.initial_median, 200);
+  EXPECT_LT(lowered.threshold, 0.04);
+  EXPECT_GE(lowered.threshold, 0.005);
+  EXPECT_GE(lowered.median, 200);
+  EXPECT_GT(lowered.median, lowered.initial_median);
+
+  // A blank set stops at the floor; min_features 0 changes nothing.
+  const ImageSet blank = WriteTexturePhotos(dir, "blank", 0.0);
+  const ContrastChoice floor = ChooseContrastThreshold(blank, features, 200);
+  EXPECT_EQ(floor.threshold, 0.005);
+  EXPECT_EQ(floor.median, 0);
+  EXPECT_EQ(ChooseContrastThreshold(weak, features, 0).threshold, 0.04);
 }
 
 }  // namespace
