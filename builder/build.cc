@@ -106,6 +106,11 @@ void BuildOptions::Check() const {
   if (quantize) quantizer.Check();
   if (min_features_per_photo < 0)
     throw std::invalid_argument("--min-features must be >= 0");
+  if (max_images > 65535) {
+    throw std::invalid_argument(
+        "--max-images above 65535: the model file indexes its cameras with "
+        "16 bits");
+  }
   if (!board_path.empty()) {
     board.Check();
     if (!from_colmap.empty()) {
