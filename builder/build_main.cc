@@ -150,9 +150,20 @@ int RunBuildTool(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--retrieval-pairs", o.sfm.retrieval_neighbours,
                  "Sequential matching's loop closure: each image also with "
-                 "its N most similar images outside the window (a visual "
-                 "vocabulary over the set's own descriptors; 0 = none)")
+                 "its N most similar images outside the window (0 = none)")
       ->check(CLI::Range(0, 100))
+      ->capture_default_str();
+  app.add_option("--retrieval-match-max", o.sfm.retrieval.max_matching_images,
+                 "Similar images found by matching samples of "
+                 "--retrieval-descriptors descriptors of every pair up to N "
+                 "photos; above, by a visual vocabulary (0 = always the "
+                 "vocabulary)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--retrieval-descriptors",
+                 o.sfm.retrieval.matching_descriptors,
+                 "Descriptors sampled per photo for retrieval by matching")
+      ->check(CLI::Range(2, 100000))
       ->capture_default_str();
   std::string retrieval = "auto";
   app.add_option("--retrieval", retrieval,

@@ -2,11 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <numeric>
 #include <random>
 #include <stdexcept>
 
 #include <Eigen/Dense>
+#include <opencv2/core.hpp>
+
+#include "common/nearest_neighbors.h"
 
 namespace scm {
 namespace {
@@ -46,6 +50,55 @@ std::vector<int> Assign(const Eigen::MatrixXf& x,
   return word;
 }
 
+// Ranks each image's others by decreasing s(i, j), ties by index.
+void RankBy(const Eigen::MatrixXf& s, SimilarImages* out) {
+  const int n = static_cast<int>(s.rows());
+  for (int i = 0; i < n; ++i) {
+    std::vector<int> others;
+    for (int j = 0; j < n; ++j)
+      if (j != i) others.push_back(j);
+    std::stable_sort(others.begin(), others.end(),
+                     [&](int a, int b) { return s(i, a) > s(i, b); });
+    out->ranked[i] = others;
+    for (int j : others) out->similarity[i].push_back(s(i, j));
+  }
+}
+
+// Similarity = matches passing the 0.8 ratio test from i's sample into j's
+// plus from j's into i's.
+void RankByMatching(const std::vector<DescriptorMatrix>& images,
+                    const RetrievalOptions& options, SimilarImages* out) {
+  const int n = static_cast<int>(images.size());
+  std::vector<DescriptorMatrix> samples(n);
+  std::vector<std::unique_ptr<NearestNeighborIndex>> indices(n);
+  for (int i = 0; i < n; ++i) {
+    const std::vector<int> rows = EvenRows(static_cast<int>(images[i].rows()),
+                                           options.matching_descriptors);
+    samples[i].resize(static_cast<Eigen::Index>(rows.size()), 128);
+    for (size_t r = 0; r < rows.size(); ++r)
+      samples[i].row(static_cast<Eigen::Index>(r)) = images[i].row(rows[r]);
+    if (rows.size() >= 2) {
+      indices[i] = std::make_unique<NearestNeighborIndex>(
+          samples[i], NearestNeighborIndex::Method::kExact);
+    }
+  }
+  Eigen::MatrixXf count = Eigen::MatrixXf::Zero(n, n);
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) {
+      if (samples[i].rows() == 0) continue;
+      for (int j = 0; j < n; ++j) {
+        if (j == i || !indices[j]) continue;
+        int passed = 0;
+        for (const NearestTwo& t : indices[j]->Search(samples[i]))
+          passed += t.first_d2 < 0.64f * t.second_d2;
+        count(i, j) = static_cast<float>(passed);
+      }
+    }
+  });
+  const Eigen::MatrixXf s = count + count.transpose();
+  RankBy(s, out);
+}
+
 }  // namespace
 
 void RetrievalOptions::Check() const {
@@ -54,6 +107,9 @@ void RetrievalOptions::Check() const {
   if (train_descriptors < num_words)
     throw std::invalid_argument(
         "retrieval: train_descriptors must be >= num_words");
+  if (max_matching_images < 0 || matching_descriptors < 2)
+    throw std::invalid_argument(
+        "retrieval: max_matching_images >= 0 and matching_descriptors >= 2");
   if (descriptors_per_image < 1)
     throw std::invalid_argument("retrieval: descriptors_per_image < 1");
   if (iterations < 1 || iterations > 100)
@@ -67,6 +123,10 @@ SimilarImages RankSimilarImages(const std::vector<DescriptorMatrix>& images,
   SimilarImages out;
   out.ranked.resize(n);
   out.similarity.resize(n);
+  if (n <= options.max_matching_images) {
+    RankByMatching(images, options, &out);
+    return out;
+  }
 
   // Each image's sampled descriptors, as floats.
   std::vector<Eigen::MatrixXf> sampled(n);
@@ -149,16 +209,7 @@ SimilarImages RankSimilarImages(const std::vector<DescriptorMatrix>& images,
     const float norm = v.row(i).norm();
     if (norm > 0) v.row(i) /= norm;
   }
-  const Eigen::MatrixXf s = v * v.transpose();
-  for (int i = 0; i < n; ++i) {
-    std::vector<int> others;
-    for (int j = 0; j < n; ++j)
-      if (j != i) others.push_back(j);
-    std::stable_sort(others.begin(), others.end(),
-                     [&](int a, int b) { return s(i, a) > s(i, b); });
-    out.ranked[i] = others;
-    for (int j : others) out.similarity[i].push_back(s(i, j));
-  }
+  RankBy(v * v.transpose(), &out);
   return out;
 }
 

@@ -37,24 +37,30 @@ TEST(RankSimilarImages, ImagesOfOnePlaceRankFirst) {
     images.push_back(d);
   }
   images.push_back(DescriptorMatrix(0, 128));  // An image without features.
-  RetrievalOptions options;
-  options.num_words = 64;
-  options.train_descriptors = 2000;
-  const SimilarImages s = RankSimilarImages(images, options);
-  ASSERT_EQ(s.ranked.size(), 13u);
-  EXPECT_EQ(s.num_words, 64);
-  for (int i = 0; i < 12; ++i) {
-    ASSERT_EQ(s.ranked[i].size(), 12u);
-    for (int k = 0; k < 3; ++k) {
-      EXPECT_EQ(s.ranked[i][k] % 3, i % 3) << "image " << i << " rank " << k;
-      EXPECT_GT(s.similarity[i][k], s.similarity[i][3]);
+  // By sampled matching (sets up to max_matching_images) and by the
+  // vocabulary (larger sets).
+  for (int max_matching : {300, 0}) {
+    RetrievalOptions options;
+    options.max_matching_images = max_matching;
+    options.num_words = 64;
+    options.train_descriptors = 2000;
+    const SimilarImages s = RankSimilarImages(images, options);
+    ASSERT_EQ(s.ranked.size(), 13u);
+    EXPECT_EQ(s.num_words, max_matching > 0 ? 0 : 64);
+    for (int i = 0; i < 12; ++i) {
+      ASSERT_EQ(s.ranked[i].size(), 12u);
+      for (int k = 0; k < 3; ++k) {
+        EXPECT_EQ(s.ranked[i][k] % 3, i % 3)
+            << "image " << i << " rank " << k << " max " << max_matching;
+        EXPECT_GT(s.similarity[i][k], s.similarity[i][3]);
+      }
     }
+    EXPECT_EQ(s.similarity[12][0], 0.0f);
+    // The same seed, the same ranking.
+    EXPECT_EQ(RankSimilarImages(images, options).ranked, s.ranked);
+    options.train_descriptors = 10;  // Fewer than words.
+    EXPECT_THROW(RankSimilarImages(images, options), std::invalid_argument);
   }
-  EXPECT_EQ(s.similarity[12][0], 0.0f);
-  // The same seed, the same ranking.
-  EXPECT_EQ(RankSimilarImages(images, options).ranked, s.ranked);
-  options.train_descriptors = 10;  // Fewer than words.
-  EXPECT_THROW(RankSimilarImages(images, options), std::invalid_argument);
 }
 
 // A turntable seen from two elevations, each ring in name order: the
@@ -89,15 +95,25 @@ TEST(RankSimilarImages, LinksTheRingsOfATurntable) {
     return n;
   };
   EXPECT_LE(cross(window, 2), 8);  // Only where the list wraps.
-  // Retrieval adds pairs across the rings near each photo's azimuth, at
-  // least twice as many as the window has. Measured (2026-12-15): 21-31
-  // such pairs of the 240 added over four vocabulary seeds and both SIFT
-  // extractors; that is about what partners drawn at random would give
-  // (~25): on this plain-background scene the vocabulary ranks the other
-  // ring's photo at the same azimuth at chance (median rank 23-26 of 47).
-  // The rings join in the mapper by that coverage (sfm_test), not by a
-  // good ranking.
-  EXPECT_GE(cross(with_retrieval, 2), 2 * 8);
+  // Retrieval adds pairs across the rings near each photo's azimuth.
+  // Measured (2026-12-15): by sampled matching 63 such pairs of the 240
+  // added; the vocabulary (used above 300 photos) gave 21-31 over four
+  // seeds and both SIFT extractors, about what partners drawn at random
+  // give (~25).
+  EXPECT_GE(cross(with_retrieval, 2), 5 * 8);
+  // The other ring's photo at the same azimuth ranks early (the photos
+  // next to it in its own ring, which the window already pairs, rank
+  // first): median rank 15 of 47 by matching, 23-26 (chance) by the
+  // vocabulary.
+  std::vector<int> ranks;
+  for (int i = 0; i < 48; ++i) {
+    const int partner = i < 24 ? i + 24 : i - 24;
+    ranks.push_back(static_cast<int>(
+        std::find(s.ranked[i].begin(), s.ranked[i].end(), partner) -
+        s.ranked[i].begin()));
+  }
+  std::nth_element(ranks.begin(), ranks.begin() + 24, ranks.end());
+  EXPECT_LE(ranks[24], 19);
   EXPECT_GT(with_retrieval.size(), window.size());
   EXPECT_LE(with_retrieval.size(), window.size() + 48u * 5);
 }

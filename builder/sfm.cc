@@ -406,7 +406,9 @@ SfmReport RunStructureFromMotion(
           (use_retrieval
                ? " + " + std::to_string(report.num_pairs - window) +
                      " from image retrieval (" +
-                     std::to_string(similar->num_words) + " words, " +
+                     (similar->num_words > 0
+                          ? std::to_string(similar->num_words) + " words, "
+                          : std::string("sampled matching, ")) +
                      std::to_string(Seconds(start)) + " s)"
                : std::string(retrieval ? " (image-retrieval pairs follow "
                                          "if it leaves images unregistered)"
