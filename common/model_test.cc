@@ -221,6 +221,11 @@ std::string PatchSection(std::string bytes, const std::string& tag,
   return bytes;
 }
 
+// A patch writing `value` as a uint32 at `offset`.
+std::function<void(char*, size_t)> SetU32(size_t offset, uint32_t value) {
+  return [=](char* p, size_t) { std::memcpy(p + offset, &value, 4); };
+}
+
 TEST(Model, QuantizedRoundTrip) {
   const ObjectModel u8 = SampleModel();
   const ObjectModel m = QuantizedSampleModel();
@@ -264,27 +269,16 @@ TEST(Model, QuantizedRejectsTruncationAndFlips) {
 
 TEST(Model, QuantizedRejectsInconsistentCodes) {
   const std::string good = SerializeModel(QuantizedSampleModel());
-  EXPECT_NO_THROW(PatchSection(good, "PQCD", [](char*, size_t) {}));
+  // An empty patch leaves a file the reader accepts: the rejections below
+  // come from the values, not from the checksums.
+  EXPECT_NO_THROW(
+      ParseModel(PatchSection(good, "PQCD", [](char*, size_t) {}), "x.scm"));
   ExpectRejected(PatchSection(good, "PQCD", [](char* p, size_t) { p[5] = 16; }),
                  "outside the codebook");
-  ExpectRejected(PatchSection(good, "PQCB",
-                              [](char* p, size_t) {
-                                const uint32_t k = 17;
-                                std::memcpy(p + 4, &k, 4);
-                              }),
-                 "PQCB size");
-  ExpectRejected(PatchSection(good, "PQCB",
-                              [](char* p, size_t) {
-                                const uint32_t m = 16;
-                                std::memcpy(p, &m, 4);
-                              }),
+  ExpectRejected(PatchSection(good, "PQCB", SetU32(4, 17)), "PQCB size");
+  ExpectRejected(PatchSection(good, "PQCB", SetU32(0, 16)),
                  "does not match the codebook");
-  ExpectRejected(PatchSection(good, "",
-                              [](char* p, size_t) {
-                                const uint32_t v = 1;
-                                std::memcpy(p + 8, &v, 4);
-                              }),
-                 "version 1 file");
+  ExpectRejected(PatchSection(good, "", SetU32(8, 1)), "version 1 file");
   // A builder bug that left descriptors and codes apart is refused on write.
   ObjectModel m = QuantizedSampleModel();
   m.descriptors(3, 3) ^= 1;
