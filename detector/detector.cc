@@ -87,17 +87,26 @@ Detector::Detector(std::vector<ObjectModel> models,
     : models_(std::move(models)), options_(options) {
   options_.Check();
   if (models_.empty()) throw std::invalid_argument("detector: no models");
+  // Models may differ in the contrast threshold (the builder lowers it for
+  // weakly textured objects): frames are extracted at the lowest, which
+  // finds every feature the others would, and more.
   Eigen::Index rows = 0;
+  double contrast = models_[0].feature_options.contrast_threshold;
   for (const ObjectModel& m : models_) {
-    if (m.feature_options != models_[0].feature_options) {
+    FeatureOptions same = m.feature_options;
+    same.contrast_threshold = models_[0].feature_options.contrast_threshold;
+    if (same != models_[0].feature_options) {
       throw std::invalid_argument(
           "models '" + models_[0].name + "' and '" + m.name +
           "' were built with different feature options; load models "
-          "built with the same options together");
+          "built with the same options (apart from the contrast threshold) "
+          "together");
     }
+    contrast = std::min(contrast, m.feature_options.contrast_threshold);
     rows += m.descriptors.rows();
   }
   feature_options_ = models_[0].feature_options;
+  feature_options_.contrast_threshold = contrast;
   if (options_.first_octave)
     feature_options_.first_octave = *options_.first_octave;
   if (options_.max_num_features > 0)

@@ -133,6 +133,24 @@ TEST_F(DetectEndToEnd, SyntheticTurntableModelOnTestFrames) {
 // each of two frames is turned by a pure camera rotation (the homography
 // K R K^-1, exact for any scene) to the left and to the right, and the
 // right one's object is pasted by its mask into the left one.
+// A model the builder gave a lower contrast threshold (weak texture) loads
+// together with others: frames are extracted at the lowest threshold. Other
+// differences in the feature options are refused.
+TEST_F(DetectEndToEnd, ModelsWithDifferentContrastThresholdsLoadTogether) {
+  ObjectModel low = *model_;
+  low.name = "low";
+  low.feature_options.contrast_threshold =
+      model_->feature_options.contrast_threshold / 2;
+  const Detector both({*model_, low}, DetectorOptions());
+  EXPECT_EQ(both.feature_options().contrast_threshold,
+            low.feature_options.contrast_threshold);
+  ObjectModel other = *model_;
+  other.name = "other";
+  other.feature_options.first_octave += 1;
+  EXPECT_THROW(Detector({*model_, other}, DetectorOptions()),
+               std::invalid_argument);
+}
+
 TEST_F(DetectEndToEnd, FindsTwoInstancesInOneFrame) {
   synth::TestFramesOptions frames;
   frames.num_frames = 12;
