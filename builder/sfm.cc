@@ -521,16 +521,11 @@ SfmReport RunStructureFromMotion(
 
     // 3. Mapping.
     start = std::chrono::steady_clock::now();
-    // COLMAP discards models of fewer than 10 images, so a set of under 10
-    // photos could never give one: a model needs half the photos (3 to 10).
-    const int min_model_size =
-        std::clamp(static_cast<int>(images.images.size()) / 2, 3, 10);
     // clang-format off
     std::vector<std::string> mapper_args = {
         "--Mapper.ba_refine_focal_length",    options.camera ? "0" : "1",
         "--Mapper.ba_refine_principal_point", "0",
-        "--Mapper.ba_refine_extra_params",    options.camera ? "0" : "1",
-        "--Mapper.min_model_size",            std::to_string(min_model_size)};
+        "--Mapper.ba_refine_extra_params",    options.camera ? "0" : "1"};
     // clang-format on
     const nlohmann::json map_inputs = {{"args", mapper_args}};
     const nlohmann::json* mapped =
