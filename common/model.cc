@@ -27,7 +27,15 @@ constexpr size_t kStatBytes = 12;
 constexpr size_t kViewBytes = 20;
 constexpr size_t kStatBytes2 = 8;
 constexpr size_t kViewBytes2 = 10;
-constexpr uint32_t kMaxCameras2 = 65535;  // uint16 camera index
+// Format 3: a view record is its camera index alone (the point follows from
+// the views' order and the per-point counts in STAT, the direction from the
+// camera centre).
+constexpr size_t kViewBytes3 = 2;
+constexpr uint32_t kMaxCameras2 = 65535;      // uint16 camera index
+constexpr uint32_t kMaxViewsPerPoint3 = 255;  // uint8 count in STAT
+// How far a view's direction may be from the direction to its camera for
+// format 3, which stores only the camera.
+constexpr double kMaxImplicitDirectionDeg = 0.01;
 
 // Octahedral encoding of a unit vector in two int16 (Meyer et al. 2010):
 // the sphere is mapped to the octahedron |x| + |y| + |z| = 1, whose lower
@@ -106,6 +114,46 @@ nlohmann::json CamerasJson(const std::vector<ModelCamera>& cameras) {
   return list;
 }
 
+// The unit vector from `point` towards the camera centre (NaN when the
+// point is at the centre).
+Eigen::Vector3d DirectionToCamera(const ModelCamera& camera,
+                                  const Eigen::Vector3f& point) {
+  const Eigen::Vector3d d =
+      camera.cam_from_object.SourceCentreOfTarget() - point.cast<double>();
+  const double n = d.norm();
+  return n > 0 ? Eigen::Vector3d(d / n)
+               : Eigen::Vector3d::Constant(
+                     std::numeric_limits<double>::quiet_NaN());
+}
+
+// Format 3 derives the view records' point and direction; refuses a model
+// whose views it could not reproduce.
+void CheckImplicitViews(const ObjectModel& model) {
+  auto fail = [](const std::string& what) {
+    throw std::invalid_argument("model: " + what +
+                                " (format 3 needs this; write format 2)");
+  };
+  uint32_t run = 0;
+  for (size_t i = 0; i < model.views.size(); ++i) {
+    const ModelView& v = model.views[i];
+    const bool same = i > 0 && model.views[i - 1].point_index == v.point_index;
+    if (i > 0 && !same && model.views[i - 1].point_index > v.point_index)
+      fail("views are not grouped by point in point order");
+    run = same ? run + 1 : 1;
+    if (run > kMaxViewsPerPoint3)
+      fail("point " + std::to_string(v.point_index) + " has more than " +
+           std::to_string(kMaxViewsPerPoint3) + " views");
+    const Eigen::Vector3d d = DirectionToCamera(model.cameras[v.camera_index],
+                                                model.points[v.point_index]);
+    const Eigen::Vector3d stored = v.direction.cast<double>().normalized();
+    const double deg =
+        std::atan2(d.cross(stored).norm(), d.dot(stored)) * 180 / M_PI;
+    if (!(deg <= kMaxImplicitDirectionDeg))
+      fail("view " + std::to_string(i) + "'s direction is " +
+           std::to_string(deg) + " degrees from the direction to its camera");
+  }
+}
+
 class ModelError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -117,7 +165,7 @@ std::string DescriptorKindName(DescriptorKind kind) {
   return kind == DescriptorKind::kRootSiftU8 ? "rootsift_u8" : "colmap_sift_u8";
 }
 
-void ObjectModel::Check() const {
+void ObjectModel::Check(bool check_decoding) const {
   auto fail = [](const std::string& what) {
     throw std::invalid_argument("model: " + what);
   };
@@ -142,8 +190,8 @@ void ObjectModel::Check() const {
     }
     if (descriptor_codes.size() != views.size() * quantizer.subspaces)
       fail("descriptor codes and views differ in count");
-    if (DecodeDescriptors(quantizer, descriptor_codes.data(), views.size()) !=
-        descriptors)
+    if (check_decoding && DecodeDescriptors(quantizer, descriptor_codes.data(),
+                                            views.size()) != descriptors)
       fail("descriptors differ from the decoding of their codes");
   } else if (!descriptor_codes.empty()) {
     fail("descriptor codes without a quantizer");
@@ -177,6 +225,8 @@ std::string SerializeModel(const ObjectModel& model, uint32_t version) {
   if (!compact && !model.quantizer.empty())
     throw std::invalid_argument(
         "model: format version 1 cannot store product-quantized descriptors");
+  const bool implicit_views = version >= 3;
+  if (implicit_views) CheckImplicitViews(model);
   if (compact && model.cameras.size() > kMaxCameras2)
     throw std::invalid_argument("model: more than " +
                                 std::to_string(kMaxCameras2) +
@@ -205,8 +255,13 @@ std::string SerializeModel(const ObjectModel& model, uint32_t version) {
     for (int k = 0; k < 3; ++k) Put<float>(&pnts, p[k]);
   sections.emplace_back("PNTS", std::move(pnts));
 
+  // Format 3: how many views each point has (they follow in point order).
+  std::vector<uint8_t> views_per_point(model.points.size(), 0);
+  if (implicit_views)
+    for (const ModelView& v : model.views) ++views_per_point[v.point_index];
   std::string stat;
-  for (const PointStats& s : model.stats) {
+  for (size_t i = 0; i < model.stats.size(); ++i) {
+    const PointStats& s = model.stats[i];
     if (compact) {
       Put<uint16_t>(&stat, Saturate<uint16_t>(s.track_length));
       Put<uint16_t>(&stat, Saturate<uint16_t>(1000.0 * s.reproj_error_px));
@@ -215,7 +270,7 @@ std::string SerializeModel(const ObjectModel& model, uint32_t version) {
       Put<float>(&stat, s.reproj_error_px);
     }
     for (uint8_t c : s.rgb) Put<uint8_t>(&stat, c);
-    Put<uint8_t>(&stat, 0);
+    Put<uint8_t>(&stat, views_per_point[i]);
   }
   sections.emplace_back("STAT", std::move(stat));
 
@@ -239,6 +294,10 @@ std::string SerializeModel(const ObjectModel& model, uint32_t version) {
 
   std::string view;
   for (const ModelView& v : model.views) {
+    if (implicit_views) {
+      Put<uint16_t>(&view, static_cast<uint16_t>(v.camera_index));
+      continue;
+    }
     Put<uint32_t>(&view, v.point_index);
     if (compact) {
       for (int16_t q : EncodeDirection(v.direction)) Put<int16_t>(&view, q);
@@ -394,7 +453,9 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
          std::to_string(num_points) + " points");
   const bool compact = version >= 2;
   const size_t stat_bytes = compact ? kStatBytes2 : kStatBytes;
-  const size_t view_bytes = compact ? kViewBytes2 : kViewBytes;
+  const bool implicit_views = version >= 3;
+  const size_t view_bytes =
+      implicit_views ? kViewBytes3 : (compact ? kViewBytes2 : kViewBytes);
   if (stat.size() != num_points * stat_bytes)
     fail("section STAT size does not match the point count");
   const bool quantized = descriptor_code != "u8";
@@ -462,21 +523,6 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
       fail(std::string("section PQCD: ") + e.what());
     }
   }
-  model.views.resize(num_views);
-  for (size_t i = 0; i < num_views; ++i) {
-    const char* v = view.data() + i * view_bytes;
-    model.views[i].point_index = Get<uint32_t>(v);
-    if (compact) {
-      model.views[i].direction =
-          DecodeDirection(Get<int16_t>(v + 4), Get<int16_t>(v + 6));
-      model.views[i].camera_index = Get<uint16_t>(v + 8);
-    } else {
-      for (int k = 0; k < 3; ++k)
-        model.views[i].direction[k] = Get<float>(v + 4 + 4 * k);
-      model.views[i].camera_index = Get<uint32_t>(v + 16);
-    }
-  }
-
   try {
     const std::string_view cams = section("CAMS");
     const nlohmann::json list = nlohmann::json::parse(cams.begin(), cams.end());
@@ -507,8 +553,55 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   } catch (const std::exception& e) {
     fail(std::string("bad camera table: ") + e.what());
   }
+  if (implicit_views) {
+    // Each point's views follow in order, as many as its STAT record says;
+    // the direction is the one to the view's camera.
+    size_t first = 0;
+    model.views.resize(num_views);
+    for (size_t i = 0; i < num_points; ++i) {
+      const size_t count =
+          static_cast<uint8_t>(stat[i * stat_bytes + kStatBytes2 - 1]);
+      if (count > num_views - first)
+        fail("section STAT counts more views than the header's " +
+             std::to_string(num_views));
+      for (size_t j = first; j < first + count; ++j) {
+        ModelView& v = model.views[j];
+        v.point_index = static_cast<uint32_t>(i);
+        v.camera_index = Get<uint16_t>(view.data() + j * view_bytes);
+        if (v.camera_index >= model.cameras.size())
+          fail("view " + std::to_string(j) + " refers to missing camera " +
+               std::to_string(v.camera_index));
+        const Eigen::Vector3d d =
+            DirectionToCamera(model.cameras[v.camera_index], model.points[i]);
+        if (!d.allFinite())
+          fail("point " + std::to_string(i) +
+               " is not finite or lies at its camera's centre");
+        v.direction = d.cast<float>();
+      }
+      first += count;
+    }
+    if (first != num_views)
+      fail("section STAT counts " + std::to_string(first) +
+           " views, the header " + std::to_string(num_views));
+  } else {
+    model.views.resize(num_views);
+    for (size_t i = 0; i < num_views; ++i) {
+      const char* v = view.data() + i * view_bytes;
+      model.views[i].point_index = Get<uint32_t>(v);
+      if (compact) {
+        model.views[i].direction =
+            DecodeDirection(Get<int16_t>(v + 4), Get<int16_t>(v + 6));
+        model.views[i].camera_index = Get<uint16_t>(v + 8);
+      } else {
+        for (int k = 0; k < 3; ++k)
+          model.views[i].direction[k] = Get<float>(v + 4 + 4 * k);
+        model.views[i].camera_index = Get<uint32_t>(v + 16);
+      }
+    }
+  }
+
   try {
-    model.Check();
+    model.Check(/*check_decoding=*/false);  // The decoding is the codes'.
   } catch (const std::invalid_argument& e) {
     fail(std::string("inconsistent model: ") + e.what());
   }

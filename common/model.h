@@ -18,8 +18,10 @@ namespace scm {
 // The version this code writes by default; the reader accepts
 // 1..kModelFormatVersion. Version 2 stores the per-point statistics and the
 // view records in fewer bytes (docs/model_format.md) and may store the
-// descriptors product-quantized.
-constexpr uint32_t kModelFormatVersion = 2;
+// descriptors product-quantized. Version 3 stores a view as its camera
+// alone: views follow their points in order, and the view vector is the
+// direction from the point to that camera's centre.
+constexpr uint32_t kModelFormatVersion = 3;
 
 // The largest model file written or read (docs/RELIABILITY.md): about 8
 // million descriptor rows, far beyond any turntable object.
@@ -84,8 +86,10 @@ struct ObjectModel {
   uint32_t format_version = 0;
   std::vector<ModelCamera> cameras;
 
-  // Throws std::invalid_argument when sizes or indices are inconsistent.
-  void Check() const;
+  // Throws std::invalid_argument when sizes or indices are inconsistent,
+  // or (with check_decoding) when `descriptors` are not the decoding of
+  // `descriptor_codes`.
+  void Check(bool check_decoding = true) const;
 };
 
 // Trains a product quantizer on the model's descriptors, stores their codes
@@ -100,6 +104,10 @@ std::string DescriptorCodeName(const ObjectModel& model);
 // older than 2026-12-15) cannot hold product-quantized descriptors. Version
 // 2 rounds view directions (octahedral, 2 x int16: under 0.005 degrees) and
 // reprojection errors (to 0.001 px) and holds at most 65535 cameras.
+// Version 3 also needs the views grouped by point in point order, at most
+// 255 per point, each direction within 0.01 degrees of the direction to its
+// camera (as the builder makes them); it throws std::invalid_argument
+// otherwise.
 std::string SerializeModel(const ObjectModel& model,
                            uint32_t version = kModelFormatVersion);
 // Writes atomically; throws std::runtime_error naming the file.

@@ -45,15 +45,24 @@ ObjectModel SampleModel() {
     cam.intrinsics.distortion[0] = -0.1 * c;
     m.cameras.push_back(cam);
   }
+  // 70 views grouped by point, as the builder writes them: points 0..19
+  // have two, the others one; each looks at its camera's centre.
   m.descriptors.resize(70, 128);
-  for (int i = 0; i < 70; ++i) {
-    ModelView v;
-    v.point_index = i % 50;
-    v.direction = Eigen::Vector3f(u(rng), u(rng), u(rng)).normalized();
-    v.camera_index = i % 3;
-    m.views.push_back(v);
-    for (int k = 0; k < 128; ++k)
-      m.descriptors(i, k) = static_cast<uint8_t>((i * 7 + k) % 256);
+  for (int p = 0; p < 50; ++p) {
+    for (int r = 0; r < (p < 20 ? 2 : 1); ++r) {
+      ModelView v;
+      v.point_index = p;
+      v.camera_index = (p + r) % 3;
+      v.direction =
+          (m.cameras[v.camera_index].cam_from_object.SourceCentreOfTarget() -
+           m.points[p].cast<double>())
+              .normalized()
+              .cast<float>();
+      const int i = static_cast<int>(m.views.size());
+      for (int k = 0; k < 128; ++k)
+        m.descriptors(i, k) = static_cast<uint8_t>((i * 7 + k) % 256);
+      m.views.push_back(v);
+    }
   }
   return m;
 }
@@ -95,7 +104,8 @@ TEST(Model, RoundTrip) {
     worst_deg = std::max(worst_deg,
                          std::atan2(a.cross(b).norm(), a.dot(b)) * 180 / M_PI);
   }
-  EXPECT_LT(worst_deg, 0.005);  // Octahedral int16 directions.
+  // Format 3 derives the directions from the cameras.
+  EXPECT_LT(worst_deg, 1e-4);
   ASSERT_EQ(r.cameras.size(), 3u);
   EXPECT_EQ(r.cameras[2].name, "img_2.png");
   EXPECT_THAT(r.cameras[2].cam_from_object,
@@ -120,11 +130,56 @@ TEST(Model, Version1StillReadAndWritten) {
     EXPECT_EQ(r.views[i].direction, m.views[i].direction);
   EXPECT_TRUE(r.descriptors == m.descriptors);
   EXPECT_EQ(SerializeModel(r, 1), v1);
-  // Format 2 stores 10 bytes fewer per view and 4 per point (the sections'
+  // Format 3 stores 18 bytes fewer per view and 4 per point (the sections'
   // padding to 8 bytes differs).
   EXPECT_NEAR(static_cast<double>(v1.size() - SerializeModel(m).size()),
-              70 * 10 + 50 * 4, 16);
-  EXPECT_THROW(SerializeModel(m, 3), std::invalid_argument);
+              70 * 18 + 50 * 4, 16);
+  EXPECT_THROW(SerializeModel(m, kModelFormatVersion + 1),
+               std::invalid_argument);
+}
+
+TEST(Model, Version2StillReadAndWritten) {
+  ObjectModel m = SampleModel();
+  // Format 2 stores the direction itself (octahedral), so it holds one
+  // that does not point at the camera.
+  m.views[5].direction = Eigen::Vector3f(0.6f, 0, -0.8f);
+  const std::string v2 = SerializeModel(m, 2);
+  const ObjectModel r = ParseModel(v2, "v2.scm");
+  EXPECT_EQ(r.format_version, 2u);
+  ASSERT_EQ(r.views.size(), m.views.size());
+  double worst_deg = 0;
+  for (size_t i = 0; i < r.views.size(); ++i) {
+    EXPECT_EQ(r.views[i].point_index, m.views[i].point_index);
+    EXPECT_EQ(r.views[i].camera_index, m.views[i].camera_index);
+    const Eigen::Vector3d a = r.views[i].direction.cast<double>(),
+                          b = m.views[i].direction.cast<double>();
+    worst_deg = std::max(worst_deg,
+                         std::atan2(a.cross(b).norm(), a.dot(b)) * 180 / M_PI);
+  }
+  EXPECT_LT(worst_deg, 0.005);  // Octahedral int16 directions.
+  EXPECT_EQ(SerializeModel(r, 2), v2);
+  // Format 3 cannot store that direction, and says so.
+  try {
+    SerializeModel(m);
+    ADD_FAILURE() << "format 3 wrote a direction it cannot store";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("direction to its camera"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(Model, Version3NeedsViewsGroupedByPoint) {
+  ObjectModel m = SampleModel();
+  std::swap(m.views[0], m.views[40]);  // Point 0's view after point 20's.
+  EXPECT_NO_THROW(SerializeModel(m, 2));
+  try {
+    SerializeModel(m);
+    ADD_FAILURE() << "format 3 wrote views out of point order";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("grouped by point"), std::string::npos)
+        << e.what();
+  }
 }
 
 void ExpectRejected(const std::string& bytes, const std::string& fragment) {
@@ -240,7 +295,7 @@ TEST(Model, QuantizedRoundTrip) {
                        static_cast<double>(bytes.size());
   EXPECT_NEAR(saved, 70 * 96 - 16 * 128 - 8, 80);  // Less header, padding.
   const ObjectModel r = ParseModel(bytes, "x.scm");
-  EXPECT_EQ(r.format_version, 2u);
+  EXPECT_EQ(r.format_version, kModelFormatVersion);
   EXPECT_EQ(r.quantizer.subspaces, 32);
   EXPECT_EQ(r.quantizer.centroids, 16);
   EXPECT_EQ(r.quantizer.codebook, m.quantizer.codebook);
@@ -283,6 +338,28 @@ TEST(Model, QuantizedRejectsInconsistentCodes) {
   ObjectModel m = QuantizedSampleModel();
   m.descriptors(3, 3) ^= 1;
   EXPECT_THROW(SerializeModel(m), std::invalid_argument);
+}
+
+TEST(Model, Version3RejectsInconsistentViews) {
+  const std::string good = SerializeModel(SampleModel());
+  EXPECT_NO_THROW(
+      ParseModel(PatchSection(good, "STAT", [](char*, size_t) {}), "x.scm"));
+  // STAT byte 7 of each record: the point's view count.
+  ExpectRejected(PatchSection(good, "STAT", [](char* p, size_t) { ++p[7]; }),
+                 "views");
+  ExpectRejected(PatchSection(good, "STAT", [](char* p, size_t) { p[7] = 0; }),
+                 "views");
+  // VIEW: one uint16 camera index per view.
+  ExpectRejected(PatchSection(good, "VIEW", [](char* p, size_t) { p[0] = 3; }),
+                 "missing camera 3");
+  // A point moved onto its camera's centre (camera 0 is at 0, 0, -5) has
+  // no direction.
+  ExpectRejected(PatchSection(good, "PNTS",
+                              [](char* p, size_t) {
+                                const float c[3] = {0, 0, -5};
+                                std::memcpy(p, c, sizeof(c));
+                              }),
+                 "camera's centre");
 }
 
 TEST(Model, ReadErrorsNameTheFile) {

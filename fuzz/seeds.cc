@@ -27,6 +27,8 @@ ObjectModel SeedModel(int num_points) {
   m.cameras.push_back(cam);
   cam.name = "b.png";
   cam.intrinsics.distortion = {-0.1, 0.01, 0, 0, 0};
+  cam.cam_from_object.rotation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY()));
   m.cameras.push_back(cam);
   m.descriptors.resize(2 * num_points, 128);
   for (int i = 0; i < num_points; ++i) {
@@ -40,7 +42,10 @@ ObjectModel SeedModel(int num_points) {
       ModelView v;
       v.point_index = static_cast<uint32_t>(i);
       v.camera_index = static_cast<uint32_t>(r);
-      v.direction = Eigen::Vector3f(0, r == 0 ? 0.6f : -0.6f, 0.8f);
+      v.direction = (m.cameras[r].cam_from_object.SourceCentreOfTarget() -
+                     m.points.back().cast<double>())
+                        .normalized()
+                        .cast<float>();
       m.views.push_back(v);
       for (int k = 0; k < 128; ++k)
         m.descriptors(2 * i + r, k) = static_cast<uint8_t>((i * 7 + k) % 200);
@@ -70,7 +75,13 @@ int WriteSeedCorpus(const std::string& dir) {
                SerializeModel(SeedModel(n)));
     ++count;
   }
-  // Format 2: product-quantized descriptors (codebook and code sections).
+  // The older formats the reader still accepts.
+  for (uint32_t version : {1u, 2u}) {
+    WriteBytes(dir + "/model/points_5_v" + std::to_string(version) + ".scm",
+               SerializeModel(SeedModel(5), version));
+    ++count;
+  }
+  // Product-quantized descriptors (codebook and code sections).
   {
     ObjectModel m = SeedModel(5);
     ProductQuantizerOptions options;
