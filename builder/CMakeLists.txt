@@ -13,6 +13,7 @@ add_library(scm_builder
   image_set.cc
   object_frame.cc
   ply_export.cc
+  self_detection.cc
   sfm.cc
   static_background.cc
   tracks.cc
@@ -35,6 +36,8 @@ scm_add_test(scm_builder_colmap_runner_test SOURCES colmap_runner_test.cc
 scm_add_test(scm_builder_sfm_test SLOW SOURCES sfm_test.cc LIBS scm_builder scm_synth)
 scm_add_test(scm_builder_build_test SLOW SOURCES build_test.cc LIBS scm_builder scm_eval scm_synth)
 scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
+scm_add_test(scm_builder_self_detection_test SOURCES self_detection_test.cc
+  LIBS scm_builder)
 scm_add_test(scm_builder_object_frame_test SOURCES object_frame_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_build_real_data_test SLOW SOURCES build_real_data_test.cc
              LIBS scm_builder)

@@ -11,6 +11,7 @@
 
 #include "builder/colmap_database.h"
 #include "builder/ply_export.h"
+#include "builder/self_detection.h"
 #include "common/camera.h"
 #include "common/file_util.h"
 #include "common/image_io.h"
@@ -101,6 +102,7 @@ void BuildOptions::Check() const {
         "give exactly one of --images and --from-colmap");
   }
   if (out.empty()) throw std::invalid_argument("--out is required");
+  self_detection.Check();
   tracks.Check();
   frame.Check();
   if (quantize) quantizer.Check();
@@ -321,9 +323,10 @@ BuildReport RunBuild(const BuildOptions& options,
     db_path = (fs::path(report.workspace) / "database.db").string();
   }
 
-  // Descriptors of the registered images, from the database, matched by
+  // Features of the registered images, from the database, matched by
   // image name (ids in an external workspace need not follow ours).
   std::map<int64_t, DescriptorMatrix> descriptors;
+  std::map<int64_t, std::vector<Keypoint>> keypoints;
   {
     ColmapDatabase db(db_path);
     std::map<std::string, int64_t> db_ids;
@@ -335,6 +338,8 @@ BuildReport RunBuild(const BuildOptions& options,
                                  " of the sparse model is missing");
       }
       descriptors[id] = db.ReadDescriptors(it->second);
+      if (options.self_detection.min_photos > 0)
+        keypoints[id] = db.ReadKeypoints(it->second);
     }
   }
   TrackCollapseReport tracks = CollapseTracks(
@@ -405,6 +410,51 @@ BuildReport RunBuild(const BuildOptions& options,
         {"rotation_median_deg", report.board->rotation_median_deg},
         {"rotation_max_deg", report.board->rotation_max_deg},
         {"points_below_board_dropped", report.num_dropped_below_board}};
+  }
+  if (options.self_detection.min_photos > 0 && !model.views.empty()) {
+    const auto self_start = std::chrono::steady_clock::now();
+    // The photos in the order of model.cameras (sfm_model.images').
+    std::vector<FeatureSet> photos;
+    for (const auto& [id, im] : sfm_model.images) {
+      FeatureSet f;
+      f.keypoints = std::move(keypoints.at(id));
+      f.descriptors = std::move(descriptors.at(id));
+      if (static_cast<size_t>(f.descriptors.rows()) != f.keypoints.size()) {
+        throw std::runtime_error(
+            db_path + ": image " + im.name + " has " +
+            std::to_string(f.keypoints.size()) + " keypoints but " +
+            std::to_string(f.descriptors.rows()) + " descriptors");
+      }
+      photos.push_back(std::move(f));
+    }
+    const std::vector<int> found =
+        CountSelfDetections(model, photos, options.self_detection);
+    std::vector<bool> keep(found.size());
+    for (size_t i = 0; i < found.size(); ++i)
+      keep[i] = found[i] >= options.self_detection.min_photos;
+    const int kept =
+        static_cast<int>(std::count(keep.begin(), keep.end(), true));
+    const int total = static_cast<int>(model.points.size());
+    std::ostringstream line;
+    line << "self-detection: ";
+    if (kept == 0) {
+      line << "no point is found in " << options.self_detection.min_photos
+           << " of the " << photos.size() << " photos; all " << total
+           << " kept";
+    } else {
+      KeepPoints(&model, keep);
+      report.num_dropped_unfound = total - kept;
+      line << report.num_dropped_unfound << " of " << total
+           << " points dropped (found in fewer than "
+           << options.self_detection.min_photos << " of the " << photos.size()
+           << " photos by the detector's matching)";
+    }
+    line << "; "
+         << std::chrono::duration<double>(std::chrono::steady_clock::now() -
+                                          self_start)
+                .count()
+         << " s";
+    say(line.str());
   }
   report.num_points = static_cast<int>(model.points.size());
   report.num_views = static_cast<int>(model.views.size());

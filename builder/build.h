@@ -6,6 +6,7 @@
 
 #include "builder/board_frame.h"
 #include "builder/object_frame.h"
+#include "builder/self_detection.h"
 #include "builder/sfm.h"
 #include "builder/tracks.h"
 #include "builder/video_frames.h"
@@ -39,6 +40,9 @@ struct BuildOptions {
   // objects; ChooseContrastThreshold); 0 keeps sfm.features' threshold.
   int min_features_per_photo = 400;
   TrackCollapseOptions tracks;
+  // Points the detector's matching finds in fewer training photos are
+  // dropped (builder/self_detection.h).
+  SelfDetectionOptions self_detection;
   // Descriptors stored product-quantized (32 bytes each by default) unless
   // quantize is false (128 bytes each, as extracted).
   bool quantize = true;
@@ -69,6 +73,7 @@ struct BuildReport {
   std::string scale_source;
   std::optional<BoardFit> board;  // With a board.
   int num_dropped_below_board = 0;
+  int num_dropped_unfound = 0;  // By the self-detection filter.
 };
 
 // The whole builder: image folder -> SfM -> track collapse -> object frame

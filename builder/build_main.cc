@@ -185,6 +185,11 @@ int RunBuildTool(int argc, char** argv) {
   app.add_option("--max-reproj-error", o.tracks.max_reproj_error_px,
                  "Drop 3D points with a larger mean reprojection error, pixels")
       ->capture_default_str();
+  app.add_option("--min-photos-found", o.self_detection.min_photos,
+                 "Drop 3D points that the detector's matching finds in fewer "
+                 "of the training photos (ratio test, within 4 px of the "
+                 "point's projection); 0 keeps them all")
+      ->capture_default_str();
   std::string representative = "medoid";
   app.add_option("--representative", representative,
                  "Each track's descriptor: medoid (an observation, the "
