@@ -105,7 +105,8 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
     scm_common_ground_truth_test scm_common_board_test
     scm_builder_board_frame_test
     scm_builder_colmap_model_test scm_builder_colmap_runner_test
-    scm_builder_tracks_test scm_builder_object_frame_test
+    scm_builder_tracks_test scm_builder_self_detection_test
+    scm_builder_object_frame_test
     scm_builder_image_set_test scm_builder_exif_test
     scm_detector_frame_source_test scm_detector_gating_test
     scm_detector_descriptor_index_test scm_detector_pose_test

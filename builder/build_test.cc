@@ -138,6 +138,18 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
       render.distance * std::cos(render.elevations_deg[0] * M_PI / 180);
   RunBuild(options, nullptr);
   EXPECT_LT(scale_error("--ring-radius"), 0.005);
+
+  // The self-detection filter (points found in fewer than 3 photos) only
+  // removes points, and the report counts them: without it the same
+  // reconstruction gives the first build's points plus the dropped ones.
+  options.frame.ring_radius.reset();
+  options.self_detection.min_photos = 0;
+  const BuildReport unfiltered = RunBuild(options, nullptr);
+  EXPECT_EQ(unfiltered.num_dropped_unfound, 0);
+  EXPECT_GT(report.num_dropped_unfound, 0);
+  EXPECT_EQ(unfiltered.num_points,
+            report.num_points + report.num_dropped_unfound);
+  EXPECT_GT(report.num_points, unfiltered.num_points / 2);
 }
 
 // The case that breaks naive structure-from-motion: a fixed camera in a
