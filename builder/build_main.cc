@@ -199,8 +199,10 @@ int RunBuildTool(int argc, char** argv) {
   std::string descriptor_code = "pq32";
   app.add_option("--descriptor-code", descriptor_code,
                  "How descriptors are stored: pqN, product-quantized to N "
-                 "bytes (8, 16, 32, 64), or u8, 128 bytes as extracted "
-                 "(docs/RESULTS.md compares them)")
+                 "bytes (8, 16, 32, 64), or u8, 128 bytes as extracted; pq16 "
+                 "makes a model about a quarter smaller than pq32 (under 2% "
+                 "of the raw features on the benchmark sets) for about 1.5% "
+                 "fewer correct detections (docs/RESULTS.md compares them)")
       ->check(CLI::IsMember({"u8", "pq8", "pq16", "pq32", "pq64"}))
       ->capture_default_str();
   app.add_option("--colmap", o.sfm.colmap_binary, "The colmap program")
