@@ -11,7 +11,8 @@ namespace scm {
 
 void SelfDetectionOptions::Check() const {
   if (min_photos < 0)
-    throw std::invalid_argument("self-detection: min_photos < 0");
+    throw std::invalid_argument("--min-photos-found must be 0 or more, not " +
+                                std::to_string(min_photos));
   if (!(max_ratio > 0 && max_ratio <= 1))
     throw std::invalid_argument("self-detection: ratio outside (0, 1]");
   if (!(max_pixel_error > 0))

@@ -97,6 +97,9 @@ TEST(SelfDetection, CountsPhotosWhereTheDetectorFindsThePoint) {
   EXPECT_EQ(CountSelfDetections(m, Photos(m), loose)[5], 3);
   EXPECT_THROW(CountSelfDetections(m, {}, SelfDetectionOptions()),
                std::invalid_argument);
+  SelfDetectionOptions negative;
+  negative.min_photos = -1;
+  EXPECT_THROW(negative.Check(), std::invalid_argument);
 }
 
 TEST(SelfDetection, KeepPointsKeepsViewsAndRowsTogether) {
