@@ -138,6 +138,19 @@ TEST(Model, Version1StillReadAndWritten) {
                std::invalid_argument);
 }
 
+// The default writer (format 3) refuses `m` with a message containing
+// `fragment`.
+void ExpectFormat3Refuses(const ObjectModel& m, const std::string& fragment) {
+  try {
+    SerializeModel(m);
+    ADD_FAILURE() << "format 3 wrote a model it cannot store (" << fragment
+                  << ")";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(Model, Version2StillReadAndWritten) {
   ObjectModel m = SampleModel();
   // Format 2 stores the direction itself (octahedral), so it holds one
@@ -159,27 +172,14 @@ TEST(Model, Version2StillReadAndWritten) {
   EXPECT_LT(worst_deg, 0.005);  // Octahedral int16 directions.
   EXPECT_EQ(SerializeModel(r, 2), v2);
   // Format 3 cannot store that direction, and says so.
-  try {
-    SerializeModel(m);
-    ADD_FAILURE() << "format 3 wrote a direction it cannot store";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("direction to its camera"),
-              std::string::npos)
-        << e.what();
-  }
+  ExpectFormat3Refuses(m, "direction to its camera");
 }
 
 TEST(Model, Version3NeedsViewsGroupedByPoint) {
   ObjectModel m = SampleModel();
   std::swap(m.views[0], m.views[40]);  // Point 0's view after point 20's.
   EXPECT_NO_THROW(SerializeModel(m, 2));
-  try {
-    SerializeModel(m);
-    ADD_FAILURE() << "format 3 wrote views out of point order";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("grouped by point"), std::string::npos)
-        << e.what();
-  }
+  ExpectFormat3Refuses(m, "grouped by point");
 }
 
 void ExpectRejected(const std::string& bytes, const std::string& fragment) {
