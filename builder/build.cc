@@ -471,8 +471,13 @@ BuildReport RunBuild(const BuildOptions& options,
     QuantizeDescriptors(&model, options.quantizer);
     say("descriptors: " + std::to_string(model.views.size()) +
         " product-quantized to " + std::to_string(model.quantizer.subspaces) +
-        " bytes each (" + std::to_string(model.quantizer.centroids) +
-        " centroids per subspace; " +
+        " bytes each (" + DescriptorCodeName(model) + ", " +
+        std::to_string(model.quantizer.centroids) + " centroids per subspace" +
+        (model.quantizer.rotated()
+             ? " over " + std::to_string(model.quantizer.dims) +
+                   " principal components"
+             : std::string()) +
+        "; " +
         std::to_string(std::chrono::duration<double>(
                            std::chrono::steady_clock::now() - quantize_start)
                            .count()) +

@@ -43,10 +43,11 @@ struct BuildOptions {
   // Points the detector's matching finds in fewer training photos are
   // dropped (builder/self_detection.h).
   SelfDetectionOptions self_detection;
-  // Descriptors stored product-quantized (32 bytes each by default) unless
-  // quantize is false (128 bytes each, as extracted).
+  // Descriptors stored product-quantized (16 bytes each after a rotation
+  // onto principal components by default: "opq16") unless quantize is false
+  // (128 bytes each, as extracted).
   bool quantize = true;
-  ProductQuantizerOptions quantizer;
+  ProductQuantizerOptions quantizer = DefaultModelQuantizer();
   ObjectFrameOptions frame;
   // Optional ChArUco board (scm-board's YAML) under the object: metric
   // scale, object frame and board points left out of the model.

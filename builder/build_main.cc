@@ -1,9 +1,8 @@
 // scm-build: photos -> COLMAP structure-from-motion -> SIFT-Cloud-Model file.
+#include <CLI/CLI.hpp>
 #include <cmath>
 #include <iostream>
 #include <string>
-
-#include <CLI/CLI.hpp>
 
 #include "builder/build.h"
 #include "common/file_util.h"
@@ -196,14 +195,17 @@ int RunBuildTool(int argc, char** argv) {
                  "SIFT-Cloud-Model choice) or mean (for comparison)")
       ->check(CLI::IsMember({"medoid", "mean"}))
       ->capture_default_str();
-  std::string descriptor_code = "pq32";
+  std::string descriptor_code = "opq16";
   app.add_option("--descriptor-code", descriptor_code,
-                 "How descriptors are stored: pqN, product-quantized to N "
-                 "bytes (8, 16, 32, 64), or u8, 128 bytes as extracted; pq16 "
-                 "makes a model about a quarter smaller than pq32 (under 2% "
-                 "of the raw features on the benchmark sets) for about 1.5% "
-                 "fewer correct detections (docs/RESULTS.md compares them)")
-      ->check(CLI::IsMember({"u8", "pq8", "pq16", "pq32", "pq64"}))
+                 "How descriptors are stored: opqN, rotated onto principal "
+                 "components and product-quantized to N bytes (8, 16, 24, "
+                 "32); pqN, product-quantized without the rotation (8, 16, "
+                 "32, 64); or u8, 128 bytes as extracted. opq16 keeps a model "
+                 "under 2% of the raw features on the benchmark sets; pq32 "
+                 "(about 40% larger) detected 0.7% more frames correctly "
+                 "(docs/RESULTS.md compares them)")
+      ->check(CLI::IsMember({"u8", "pq8", "pq16", "pq32", "pq64", "opq8",
+                             "opq16", "opq24", "opq32"}))
       ->capture_default_str();
   app.add_option("--colmap", o.sfm.colmap_binary, "The colmap program")
       ->capture_default_str();
@@ -218,7 +220,11 @@ int RunBuildTool(int argc, char** argv) {
   o.sfm.static_background.enabled = !keep_static;
   if (contrast->count() > 0) o.min_features_per_photo = 0;
   o.quantize = descriptor_code != "u8";
-  if (o.quantize) o.quantizer.subspaces = std::stoi(descriptor_code.substr(2));
+  if (o.quantize) {
+    o.quantizer.rotate = descriptor_code.rfind("opq", 0) == 0;
+    o.quantizer.subspaces =
+        std::stoi(descriptor_code.substr(o.quantizer.rotate ? 3 : 2));
+  }
   o.tracks.representation =
       representative == "mean"
           ? scm::TrackCollapseOptions::Representation::kMean

@@ -1,8 +1,7 @@
 // scm-info: header, counts and camera table of a SIFT-Cloud-Model file.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
-
-#include <CLI/CLI.hpp>
 
 #include "common/file_util.h"
 #include "common/model.h"
@@ -72,15 +71,21 @@ int RunInfo(int argc, char** argv) {
     std::printf("  name:         %s\n", scm::Printable(m.name).c_str());
     std::printf("  units:        %s (%s)\n", scm::Printable(m.units).c_str(),
                 scm::Printable(m.scale_source).c_str());
-    std::printf("  descriptors:  %s, %s\n",
-                scm::DescriptorKindName(m.descriptor_kind).c_str(),
-                m.quantizer.empty() ? "128 bytes each (u8)"
-                                    : (scm::DescriptorCodeName(m) + ": " +
-                                       std::to_string(m.quantizer.subspaces) +
-                                       " bytes each, product-quantized with " +
-                                       std::to_string(m.quantizer.centroids) +
-                                       " centroids per subspace")
-                                          .c_str());
+    std::printf(
+        "  descriptors:  %s, %s\n",
+        scm::DescriptorKindName(m.descriptor_kind).c_str(),
+        m.quantizer.empty()
+            ? "128 bytes each (u8)"
+            : (scm::DescriptorCodeName(m) + ": " +
+               std::to_string(m.quantizer.subspaces) +
+               " bytes each, product-quantized with " +
+               std::to_string(m.quantizer.centroids) +
+               " centroids per subspace" +
+               (m.quantizer.rotated() ? ", after a rotation onto " +
+                                            std::to_string(m.quantizer.dims) +
+                                            " principal components"
+                                      : std::string()))
+                  .c_str());
     std::printf(
         "  points:       %zu\n  descriptors:  %zu\n  cameras:      %zu\n",
         m.points.size(), m.views.size(), m.cameras.size());

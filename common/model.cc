@@ -209,9 +209,9 @@ void QuantizeDescriptors(ObjectModel* model,
 }
 
 std::string DescriptorCodeName(const ObjectModel& model) {
-  return model.quantizer.empty()
-             ? "u8"
-             : "pq" + std::to_string(model.quantizer.subspaces);
+  if (model.quantizer.empty()) return "u8";
+  return (model.quantizer.rotated() ? "opq" : "pq") +
+         std::to_string(model.quantizer.subspaces);
 }
 
 std::string SerializeModel(const ObjectModel& model, uint32_t version) {
@@ -225,6 +225,10 @@ std::string SerializeModel(const ObjectModel& model, uint32_t version) {
   if (!compact && !model.quantizer.empty())
     throw std::invalid_argument(
         "model: format version 1 cannot store product-quantized descriptors");
+  if (version < 4 && model.quantizer.rotated())
+    throw std::invalid_argument(
+        "model: format version " + std::to_string(version) +
+        " cannot store rotated (opq) descriptors; write format 4");
   const bool implicit_views = version >= 3;
   if (implicit_views) CheckImplicitViews(model);
   if (compact && model.cameras.size() > kMaxCameras2)
@@ -274,6 +278,16 @@ std::string SerializeModel(const ObjectModel& model, uint32_t version) {
   }
   sections.emplace_back("STAT", std::move(stat));
 
+  if (quantized && model.quantizer.rotated()) {
+    const ProductQuantizer& q = model.quantizer;
+    std::string rot;
+    Put<uint32_t>(&rot, static_cast<uint32_t>(q.dims));
+    for (float v : q.mean) Put<float>(&rot, v);
+    for (float v : q.basis_scale) Put<float>(&rot, v);
+    for (float v : q.coordinate_scale) Put<float>(&rot, v);
+    rot.append(reinterpret_cast<const char*>(q.basis.data()), q.basis.size());
+    sections.emplace_back("PQRT", std::move(rot));
+  }
   if (quantized) {
     std::string book;
     Put<uint32_t>(&book, static_cast<uint32_t>(model.quantizer.subspaces));
@@ -459,7 +473,7 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
   if (stat.size() != num_points * stat_bytes)
     fail("section STAT size does not match the point count");
   const bool quantized = descriptor_code != "u8";
-  std::string_view desc, book, codes;
+  std::string_view desc, book, codes, rot;
   if (!quantized) {
     desc = section("DESC");
     if (num_views > desc.size() / 128 || desc.size() != num_views * 128)
@@ -468,18 +482,39 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
     book = section("PQCB");
     codes = section("PQCD");
     if (book.size() < 8) fail("section PQCB is too short");
-    model.quantizer.subspaces = static_cast<int>(
+    ProductQuantizer& q = model.quantizer;
+    q.subspaces = static_cast<int>(
         std::min<uint32_t>(Get<uint32_t>(book.data()), 1u << 20));
-    model.quantizer.centroids = static_cast<int>(
+    q.centroids = static_cast<int>(
         std::min<uint32_t>(Get<uint32_t>(book.data() + 4), 1u << 20));
-    if (descriptor_code != DescriptorCodeName(model))
+    const bool rotated = descriptor_code.rfind("opq", 0) == 0;
+    if (descriptor_code !=
+        (rotated ? "opq" : "pq") + std::to_string(q.subspaces))
       fail("descriptor code '" + descriptor_code +
-           "' does not match the codebook's " +
-           std::to_string(model.quantizer.subspaces) + " subspaces");
-    if (model.quantizer.subspaces < 1 || 128 % model.quantizer.subspaces != 0 ||
-        model.quantizer.centroids < 1 || model.quantizer.centroids > 256)
+           "' does not match the codebook's " + std::to_string(q.subspaces) +
+           " subspaces");
+    if (rotated) {
+      if (version < 4)
+        fail("descriptor code '" + descriptor_code + "' in a version " +
+             std::to_string(version) + " file");
+      rot = section("PQRT");
+      if (rot.size() < 4) fail("section PQRT is too short");
+      q.dims = static_cast<int>(
+          std::min<uint32_t>(Get<uint32_t>(rot.data()), 1u << 20));
+      if (q.dims < 1 || q.dims > 128)
+        fail("section PQRT has " + std::to_string(q.dims) +
+             " rotated coordinates (1..128)");
+      if (rot.size() != 4 + 128 * 4 + static_cast<size_t>(q.dims) * (8 + 128))
+        fail("section PQRT size does not match its " + std::to_string(q.dims) +
+             " coordinates");
+      if (q.subspaces < 1 || q.dims % q.subspaces != 0 ||
+          q.dims < q.subspaces || q.centroids < 1 || q.centroids > 256)
+        fail("section PQCB has an invalid codebook shape");
+    } else if (q.subspaces < 1 || 128 % q.subspaces != 0 || q.centroids < 1 ||
+               q.centroids > 256) {
       fail("section PQCB has an invalid codebook shape");
-    if (book.size() != 8 + static_cast<size_t>(model.quantizer.centroids) * 128)
+    }
+    if (book.size() != 8 + static_cast<size_t>(q.centroids) * q.dims)
       fail("section PQCB size does not match its codebook shape");
     const size_t m = static_cast<size_t>(model.quantizer.subspaces);
     // The decoded rows take 128 bytes each: as many as a model of 128-byte
@@ -514,7 +549,26 @@ ObjectModel ParseModel(const std::string& bytes, const std::string& name) {
     if (num_views > 0)
       std::memcpy(model.descriptors.data(), desc.data(), desc.size());
   } else {
-    model.quantizer.codebook.assign(book.begin() + 8, book.end());
+    ProductQuantizer& q = model.quantizer;
+    q.codebook.assign(book.begin() + 8, book.end());
+    if (!rot.empty()) {
+      const size_t d = static_cast<size_t>(q.dims);
+      const char* r = rot.data() + 4;
+      auto floats = [&](std::vector<float>* out, size_t n) {
+        out->resize(n);
+        for (size_t i = 0; i < n; ++i, r += 4) (*out)[i] = Get<float>(r);
+      };
+      floats(&q.mean, 128);
+      floats(&q.basis_scale, d);
+      floats(&q.coordinate_scale, d);
+      q.basis.resize(d * 128);
+      std::memcpy(q.basis.data(), r, q.basis.size());
+      try {
+        q.Check();
+      } catch (const std::invalid_argument& e) {
+        fail(std::string("section PQRT: ") + e.what());
+      }
+    }
     model.descriptor_codes.assign(codes.begin(), codes.end());
     try {
       model.descriptors = DecodeDescriptors(

@@ -20,8 +20,9 @@ namespace scm {
 // view records in fewer bytes (docs/model_format.md) and may store the
 // descriptors product-quantized. Version 3 stores a view as its camera
 // alone: views follow their points in order, and the view vector is the
-// direction from the point to that camera's centre.
-constexpr uint32_t kModelFormatVersion = 3;
+// direction from the point to that camera's centre. Version 4 may also
+// store the descriptors with a rotated product quantizer ("opq").
+constexpr uint32_t kModelFormatVersion = 4;
 
 // The largest model file written or read (docs/RELIABILITY.md): about 8
 // million descriptor rows, far beyond any turntable object.
@@ -97,7 +98,8 @@ struct ObjectModel {
 void QuantizeDescriptors(ObjectModel* model,
                          const ProductQuantizerOptions& options);
 
-// "u8" for 128-byte descriptors, else "pq<subspaces>" (pq32: 32 bytes).
+// "u8" for 128-byte descriptors, else "pq<subspaces>" (pq32: 32 bytes), or
+// "opq<subspaces>" for a rotated quantizer.
 std::string DescriptorCodeName(const ObjectModel& model);
 
 // Serializes a model (see docs/model_format.md). Version 1 (for readers
@@ -107,7 +109,7 @@ std::string DescriptorCodeName(const ObjectModel& model);
 // Version 3 also needs the views grouped by point in point order, at most
 // 255 per point, each direction within 0.01 degrees of the direction to its
 // camera (as the builder makes them); it throws std::invalid_argument
-// otherwise.
+// otherwise. Only version 4 holds a rotated quantizer.
 std::string SerializeModel(const ObjectModel& model,
                            uint32_t version = kModelFormatVersion);
 // Writes atomically; throws std::runtime_error naming the file.

@@ -138,8 +138,8 @@ TEST(Model, Version1StillReadAndWritten) {
                std::invalid_argument);
 }
 
-// The default writer (format 3) refuses `m` with a message containing
-// `fragment`.
+// The default writer (format 3 and later) refuses `m` with a message
+// containing `fragment`.
 void ExpectFormat3Refuses(const ObjectModel& m, const std::string& fragment) {
   try {
     SerializeModel(m);
@@ -338,6 +338,70 @@ TEST(Model, QuantizedRejectsInconsistentCodes) {
   ObjectModel m = QuantizedSampleModel();
   m.descriptors(3, 3) ^= 1;
   EXPECT_THROW(SerializeModel(m), std::invalid_argument);
+}
+
+ObjectModel RotatedSampleModel() {
+  ObjectModel m = SampleModel();
+  ProductQuantizerOptions options;
+  options.subspaces = 8;
+  options.rotate = true;
+  options.centroids = 16;
+  QuantizeDescriptors(&m, options);
+  return m;
+}
+
+// A patch writing `value` as a float32 at `offset`.
+std::function<void(char*, size_t)> SetF32(size_t offset, float value) {
+  return [=](char* p, size_t) { std::memcpy(p + offset, &value, 4); };
+}
+
+TEST(Model, RotatedQuantizerRoundTrip) {
+  const ObjectModel m = RotatedSampleModel();
+  EXPECT_EQ(DescriptorCodeName(m), "opq8");
+  ASSERT_EQ(m.quantizer.dims, 32);
+  const std::string bytes = SerializeModel(m);
+  const ObjectModel r = ParseModel(bytes, "x.scm");
+  EXPECT_EQ(r.format_version, 4u);
+  ASSERT_TRUE(r.quantizer.rotated());
+  EXPECT_EQ(r.quantizer.dims, 32);
+  EXPECT_EQ(r.quantizer.mean, m.quantizer.mean);
+  EXPECT_EQ(r.quantizer.basis, m.quantizer.basis);
+  EXPECT_EQ(r.quantizer.basis_scale, m.quantizer.basis_scale);
+  EXPECT_EQ(r.quantizer.coordinate_scale, m.quantizer.coordinate_scale);
+  EXPECT_EQ(r.quantizer.codebook, m.quantizer.codebook);
+  EXPECT_EQ(r.descriptor_codes, m.descriptor_codes);
+  EXPECT_TRUE(r.descriptors == m.descriptors);
+  EXPECT_EQ(SerializeModel(r), bytes);
+  // Format 3 cannot hold the rotation and names the format that can.
+  try {
+    SerializeModel(m, 3);
+    ADD_FAILURE() << "format 3 wrote a rotated quantizer";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("write format 4"), std::string::npos)
+        << e.what();
+  }
+  // Every truncation is a clean error.
+  for (size_t n = 0; n < bytes.size(); n += (n < 400 ? 1 : 11))
+    ExpectRejected(bytes.substr(0, n), "");
+}
+
+TEST(Model, RotatedQuantizerRejectsBadRotation) {
+  const std::string good = SerializeModel(RotatedSampleModel());
+  EXPECT_NO_THROW(
+      ParseModel(PatchSection(good, "PQRT", [](char*, size_t) {}), "x.scm"));
+  // PQRT: uint32 D, float32 mean x 128, basis scales x D, coordinate scales
+  // x D, then the int8 basis.
+  ExpectRejected(PatchSection(good, "PQRT", SetU32(0, 31)), "PQRT size");
+  ExpectRejected(PatchSection(good, "PQRT", SetU32(0, 0)),
+                 "0 rotated coordinates");
+  ExpectRejected(PatchSection(good, "PQRT", SetF32(4 + 4 * 5, std::nanf(""))),
+                 "not finite");
+  ExpectRejected(PatchSection(good, "PQRT", SetF32(4 + 512 + 4 * 2, -1.f)),
+                 "negative");
+  ExpectRejected(PatchSection(good, "PQCB", SetU32(0, 16)),
+                 "does not match the codebook");
+  // A version 3 reader knows no rotation: such a file cannot say version 3.
+  ExpectRejected(PatchSection(good, "", SetU32(8, 3)), "version 3 file");
 }
 
 TEST(Model, Version3RejectsInconsistentViews) {

@@ -1,18 +1,23 @@
 #include "common/product_quantizer.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <opencv2/core.hpp>
 #include <random>
 #include <stdexcept>
 #include <string>
-
-#include <opencv2/core.hpp>
 
 namespace scm {
 namespace {
 
 bool ValidSubspaces(int m) { return m >= 1 && m <= 128 && 128 % m == 0; }
+
+bool Finite(const std::vector<float>& v) {
+  return std::all_of(v.begin(), v.end(),
+                     [](float x) { return std::isfinite(x); });
+}
 
 // A uniform draw in [0, 1) from the engine's raw output (the standard fixes
 // mt19937's sequence, not the distributions').
@@ -113,6 +118,10 @@ class SliceKMeans {
     }
   }
 
+  float Centroid(int j, int t) const {
+    return c_[static_cast<size_t>(t) * k_ + j];
+  }
+
   uint8_t Rounded(int j, int t) const {
     const float v = std::round(c_[static_cast<size_t>(t) * k_ + j]);
     return static_cast<uint8_t>(std::clamp(v, 0.f, 255.f));
@@ -131,18 +140,46 @@ void ProductQuantizer::Check() const {
   auto fail = [](const std::string& what) {
     throw std::invalid_argument("product quantizer: " + what);
   };
-  if (!ValidSubspaces(subspaces))
-    fail(std::to_string(subspaces) + " subspaces do not divide 128");
   if (centroids < 1 || centroids > 256)
     fail(std::to_string(centroids) + " centroids (1..256)");
-  if (codebook.size() != static_cast<size_t>(centroids) * 128)
+  if (!rotated()) {
+    if (!ValidSubspaces(subspaces))
+      fail(std::to_string(subspaces) + " subspaces do not divide 128");
+    if (dims != 128)
+      fail(std::to_string(dims) + " coordinates without a rotation");
+    if (!basis.empty() || !basis_scale.empty() || !coordinate_scale.empty())
+      fail("a rotation without a mean");
+  } else {
+    if (subspaces < 1 || dims < subspaces || dims > 128 || dims % subspaces)
+      fail(std::to_string(dims) + " rotated coordinates in " +
+           std::to_string(subspaces) + " subspaces");
+    const size_t d = static_cast<size_t>(dims);
+    if (mean.size() != 128 || basis.size() != d * 128 ||
+        basis_scale.size() != d || coordinate_scale.size() != d)
+      fail("rotation sizes do not match " + std::to_string(dims) +
+           " coordinates");
+    if (!Finite(mean) || !Finite(basis_scale) || !Finite(coordinate_scale))
+      fail("rotation values are not finite");
+    auto negative = [](float x) { return x < 0; };
+    if (std::any_of(basis_scale.begin(), basis_scale.end(), negative) ||
+        std::any_of(coordinate_scale.begin(), coordinate_scale.end(), negative))
+      fail("negative rotation scale");
+  }
+  if (codebook.size() != static_cast<size_t>(centroids) * dims)
     fail("codebook of " + std::to_string(codebook.size()) + " bytes for " +
          std::to_string(subspaces) + " x " + std::to_string(centroids) +
-         " centroids");
+         " centroids of " + std::to_string(slice_dims()));
 }
 
 void ProductQuantizerOptions::Check() const {
-  if (!ValidSubspaces(subspaces) || subspaces < 8 || subspaces > 64) {
+  if (rotate) {
+    if (subspaces < 1 || subspaces * kRotatedSliceDims > 128) {
+      throw std::invalid_argument(
+          "product quantizer: a rotated quantizer has 1 to " +
+          std::to_string(128 / kRotatedSliceDims) + " subspaces, not " +
+          std::to_string(subspaces));
+    }
+  } else if (!ValidSubspaces(subspaces) || subspaces < 8 || subspaces > 64) {
     throw std::invalid_argument(
         "product quantizer: subspaces must be 8, 16, "
         "32 or 64, not " +
@@ -155,6 +192,86 @@ void ProductQuantizerOptions::Check() const {
         "product quantizer: training rows >= 1 and iterations >= 0");
 }
 
+namespace {
+
+// The rotation's float weights: row r of the basis times its scale.
+std::vector<float> BasisWeights(const ProductQuantizer& q) {
+  std::vector<float> w(q.basis.size());
+  for (size_t i = 0; i < w.size(); ++i)
+    w[i] = q.basis_scale[i / 128] * static_cast<float>(q.basis[i]);
+  return w;
+}
+
+// The rotated coordinates of a row: dims values.
+void Rotate(const ProductQuantizer& q, const std::vector<float>& weights,
+            const uint8_t* row, float* out) {
+  float centred[128];
+  for (int j = 0; j < 128; ++j) centred[j] = row[j] - q.mean[j];
+  for (int r = 0; r < q.dims; ++r) {
+    const float* w = &weights[static_cast<size_t>(r) * 128];
+    float sum = 0;
+    for (int j = 0; j < 128; ++j) sum += w[j] * centred[j];
+    out[r] = sum;
+  }
+}
+
+// The coordinate value of codebook byte `b` of rotated coordinate r.
+float CoordinateValue(const ProductQuantizer& q, int r, uint8_t b) {
+  return (static_cast<int>(b) - 128) * q.coordinate_scale[r];
+}
+
+// Principal components of the sample, dealt to the slices (eigenvalue
+// allocation), as q's mean and quantized basis.
+void TrainRotation(const DescriptorMatrix& rows, const std::vector<int>& sample,
+                   ProductQuantizer* q) {
+  const int n = static_cast<int>(sample.size());
+  Eigen::Matrix<double, 128, 1> mean = Eigen::Matrix<double, 128, 1>::Zero();
+  for (int i : sample) mean += rows.row(i).transpose().cast<double>();
+  mean /= std::max(1, n);
+  Eigen::Matrix<double, 128, 128> cov = Eigen::Matrix<double, 128, 128>::Zero();
+  for (int i : sample) {
+    const Eigen::Matrix<double, 128, 1> x =
+        rows.row(i).transpose().cast<double>() - mean;
+    cov.selfadjointView<Eigen::Lower>().rankUpdate(x);
+  }
+  cov = cov.selfadjointView<Eigen::Lower>();
+  cov /= std::max(1, n);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 128, 128>> eigen(
+      cov);
+  // Largest first; each slice takes the next component while its summed
+  // log variance is the smallest among the slices not yet full.
+  const int m = q->subspaces, d = q->slice_dims();
+  std::vector<int> taken(m, 0);
+  std::vector<double> log_variance(m, 0.0);
+  q->mean.assign(128, 0.f);
+  for (int j = 0; j < 128; ++j) q->mean[j] = static_cast<float>(mean(j));
+  q->basis.assign(static_cast<size_t>(q->dims) * 128, 0);
+  q->basis_scale.assign(q->dims, 0.f);
+  for (int c = 0; c < q->dims; ++c) {
+    const int component = 127 - c;
+    int slice = -1;
+    for (int s = 0; s < m; ++s)
+      if (taken[s] < d && (slice < 0 || log_variance[s] < log_variance[slice]))
+        slice = s;
+    const int r = slice * d + taken[slice]++;
+    log_variance[slice] +=
+        std::log(std::max(eigen.eigenvalues()(component), 1e-6));
+    Eigen::Matrix<double, 128, 1> v = eigen.eigenvectors().col(component);
+    // The sign that makes the largest entry positive, for a result that does
+    // not depend on the solver's choice.
+    Eigen::Index largest = 0;
+    v.cwiseAbs().maxCoeff(&largest);
+    if (v(largest) < 0) v = -v;
+    const double scale = v.cwiseAbs().maxCoeff() / 127.0;
+    q->basis_scale[r] = static_cast<float>(scale);
+    for (int j = 0; j < 128; ++j)
+      q->basis[static_cast<size_t>(r) * 128 + j] =
+          static_cast<int8_t>(std::lround(v(j) / scale));
+  }
+}
+
+}  // namespace
+
 ProductQuantizer TrainProductQuantizer(const DescriptorMatrix& rows,
                                        const ProductQuantizerOptions& options) {
   options.Check();
@@ -163,20 +280,43 @@ ProductQuantizer TrainProductQuantizer(const DescriptorMatrix& rows,
   ProductQuantizer q;
   q.subspaces = options.subspaces;
   q.centroids = std::max(1, std::min(options.centroids, n));
+  q.dims = options.rotate ? options.subspaces * kRotatedSliceDims : 128;
   const int d = q.slice_dims(), k = q.centroids;
-  q.codebook.assign(static_cast<size_t>(k) * 128, 0);
+  q.codebook.assign(static_cast<size_t>(k) * q.dims, options.rotate ? 128 : 0);
+  if (options.rotate) {
+    q.mean.assign(128, 0.f);
+    q.basis.assign(static_cast<size_t>(q.dims) * 128, 0);
+    q.basis_scale.assign(q.dims, 0.f);
+    q.coordinate_scale.assign(q.dims, 0.f);
+  }
   if (n_all == 0) return q;
   // An even sample of the rows (all of them when they fit).
   std::vector<int> sample(n);
   for (int i = 0; i < n; ++i)
     sample[i] = static_cast<int>(static_cast<int64_t>(i) * n_all / n);
+  // The coordinates that are sliced, n x dims.
+  std::vector<float> coords(static_cast<size_t>(n) * q.dims);
+  if (options.rotate) {
+    TrainRotation(rows, sample, &q);
+    const std::vector<float> weights = BasisWeights(q);
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+      for (int i = range.start; i < range.end; ++i)
+        Rotate(q, weights, rows.row(sample[i]).data(),
+               &coords[static_cast<size_t>(i) * q.dims]);
+    });
+  } else {
+    for (int i = 0; i < n; ++i)
+      for (int t = 0; t < 128; ++t)
+        coords[static_cast<size_t>(i) * 128 + t] = rows(sample[i], t);
+  }
 
   cv::parallel_for_(cv::Range(0, q.subspaces), [&](const cv::Range& range) {
     for (int s = range.start; s < range.end; ++s) {
       std::vector<float> data(static_cast<size_t>(n) * d);
       for (int i = 0; i < n; ++i)
         for (int t = 0; t < d; ++t)
-          data[static_cast<size_t>(i) * d + t] = rows(sample[i], s * d + t);
+          data[static_cast<size_t>(i) * d + t] =
+              coords[static_cast<size_t>(i) * q.dims + s * d + t];
       SliceKMeans kmeans(data, n, d, k);
       if (k == n) {
         for (int j = 0; j < k; ++j) kmeans.SetCentroid(j, j);
@@ -186,8 +326,26 @@ ProductQuantizer TrainProductQuantizer(const DescriptorMatrix& rows,
         kmeans.Iterate(options.iterations);
       }
       uint8_t* out = q.codebook.data() + static_cast<size_t>(s) * k * d;
-      for (int j = 0; j < k; ++j)
-        for (int t = 0; t < d; ++t) out[j * d + t] = kmeans.Rounded(j, t);
+      for (int t = 0; t < d; ++t) {
+        if (!options.rotate) {
+          for (int j = 0; j < k; ++j) out[j * d + t] = kmeans.Rounded(j, t);
+          continue;
+        }
+        // Offset binary with the coordinate's own scale: the largest
+        // centroid value maps to 127 steps.
+        float largest = 0;
+        for (int j = 0; j < k; ++j)
+          largest = std::max(largest, std::abs(kmeans.Centroid(j, t)));
+        const int r = s * d + t;
+        const float scale = largest / 127.f;
+        q.coordinate_scale[r] = scale;
+        for (int j = 0; j < k; ++j) {
+          const long steps =
+              scale > 0 ? std::lround(kmeans.Centroid(j, t) / scale) : 0;
+          out[j * d + t] =
+              static_cast<uint8_t>(128 + std::clamp(steps, -127L, 127L));
+        }
+      }
     }
   });
   return q;
@@ -200,6 +358,42 @@ std::vector<uint8_t> EncodeDescriptors(const ProductQuantizer& quantizer,
             k = quantizer.centroids;
   const int n = static_cast<int>(rows.rows());
   std::vector<uint8_t> codes(static_cast<size_t>(n) * m);
+  if (quantizer.rotated()) {
+    // Nearest centroid among the codebook's values in rotated coordinates.
+    const std::vector<float> weights = BasisWeights(quantizer);
+    std::vector<float> values(quantizer.codebook.size());
+    for (int s = 0; s < m; ++s)
+      for (int j = 0; j < k; ++j)
+        for (int t = 0; t < d; ++t) {
+          const size_t at = (static_cast<size_t>(s) * k + j) * d + t;
+          values[at] =
+              CoordinateValue(quantizer, s * d + t, quantizer.codebook[at]);
+        }
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+      std::vector<float> y(quantizer.dims);
+      for (int i = range.start; i < range.end; ++i) {
+        Rotate(quantizer, weights, rows.row(i).data(), y.data());
+        for (int s = 0; s < m; ++s) {
+          int best = 0;
+          float best_d2 = std::numeric_limits<float>::max();
+          for (int j = 0; j < k; ++j) {
+            const float* c = &values[(static_cast<size_t>(s) * k + j) * d];
+            float d2 = 0;
+            for (int t = 0; t < d; ++t) {
+              const float e = y[s * d + t] - c[t];
+              d2 += e * e;
+            }
+            if (d2 < best_d2) {
+              best_d2 = d2;
+              best = j;
+            }
+          }
+          codes[static_cast<size_t>(i) * m + s] = static_cast<uint8_t>(best);
+        }
+      }
+    });
+    return codes;
+  }
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int i = range.start; i < range.end; ++i) {
       const uint8_t* row = rows.row(i).data();
@@ -228,21 +422,56 @@ std::vector<uint8_t> EncodeDescriptors(const ProductQuantizer& quantizer,
 DescriptorMatrix DecodeDescriptors(const ProductQuantizer& quantizer,
                                    const uint8_t* codes, size_t num_rows) {
   quantizer.Check();
-  const int m = quantizer.subspaces, d = quantizer.slice_dims();
-  DescriptorMatrix out(static_cast<Eigen::Index>(num_rows), 128);
-  for (size_t i = 0; i < num_rows; ++i) {
-    uint8_t* row = out.row(static_cast<Eigen::Index>(i)).data();
-    for (int s = 0; s < m; ++s) {
-      const int code = codes[i * m + s];
-      if (code >= quantizer.centroids) {
-        throw std::invalid_argument(
-            "product quantizer: code " + std::to_string(code) + " of row " +
-            std::to_string(i) + " is outside the codebook of " +
-            std::to_string(quantizer.centroids));
-      }
-      std::copy_n(quantizer.centroid(s, code), d, row + s * d);
+  const int m = quantizer.subspaces, d = quantizer.slice_dims(),
+            k = quantizer.centroids;
+  for (size_t i = 0; i < num_rows * m; ++i) {
+    if (codes[i] >= k) {
+      throw std::invalid_argument(
+          "product quantizer: code " + std::to_string(codes[i]) + " of row " +
+          std::to_string(i / m) + " is outside the codebook of " +
+          std::to_string(k));
     }
   }
+  DescriptorMatrix out(static_cast<Eigen::Index>(num_rows), 128);
+  if (!quantizer.rotated()) {
+    for (size_t i = 0; i < num_rows; ++i) {
+      uint8_t* row = out.row(static_cast<Eigen::Index>(i)).data();
+      for (int s = 0; s < m; ++s)
+        std::copy_n(quantizer.centroid(s, codes[i * m + s]), d, row + s * d);
+    }
+    return out;
+  }
+  // Each centroid's contribution to the 128 entries, then a row is the mean
+  // plus its slices' contributions, summed in slice order.
+  const std::vector<float> weights = BasisWeights(quantizer);
+  std::vector<float> part(static_cast<size_t>(m) * k * 128, 0.f);
+  for (int s = 0; s < m; ++s)
+    for (int j = 0; j < k; ++j) {
+      float* p = &part[(static_cast<size_t>(s) * k + j) * 128];
+      const uint8_t* c = quantizer.centroid(s, j);
+      for (int t = 0; t < d; ++t) {
+        const int r = s * d + t;
+        const float value = CoordinateValue(quantizer, r, c[t]);
+        const float* w = &weights[static_cast<size_t>(r) * 128];
+        for (int e = 0; e < 128; ++e) p[e] += value * w[e];
+      }
+    }
+  cv::parallel_for_(
+      cv::Range(0, static_cast<int>(num_rows)), [&](const cv::Range& range) {
+        float x[128];
+        for (int i = range.start; i < range.end; ++i) {
+          std::copy_n(quantizer.mean.data(), 128, x);
+          for (int s = 0; s < m; ++s) {
+            const float* p =
+                &part[(static_cast<size_t>(s) * k + codes[i * m + s]) * 128];
+            for (int e = 0; e < 128; ++e) x[e] += p[e];
+          }
+          uint8_t* row = out.row(i).data();
+          for (int e = 0; e < 128; ++e)
+            row[e] =
+                static_cast<uint8_t>(std::clamp(std::round(x[e]), 0.f, 255.f));
+        }
+      });
   return out;
 }
 

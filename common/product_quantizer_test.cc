@@ -1,5 +1,6 @@
 #include "common/product_quantizer.h"
 
+#include <limits>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -24,6 +25,26 @@ DescriptorMatrix ClusteredRows(int rows, int clusters, double noise) {
     for (int k = 0; k < 128; ++k)
       out(i, k) = static_cast<uint8_t>(
           std::clamp(std::lround(centres(c, k) + jitter(rng)), 0L, 255L));
+  }
+  return out;
+}
+
+// Rows whose entries are correlated, as SIFT's are: `factors` latent
+// values spread over all 128 entries, plus per-entry noise.
+DescriptorMatrix CorrelatedRows(int rows, int factors, double noise) {
+  auto& rng = test::TestRng();
+  std::normal_distribution<double> normal(0, 1);
+  Eigen::MatrixXd mix(factors, 128);
+  for (int f = 0; f < factors; ++f)
+    for (int k = 0; k < 128; ++k) mix(f, k) = 12 * normal(rng) / (1 + f / 4.0);
+  DescriptorMatrix out(rows, 128);
+  for (int i = 0; i < rows; ++i) {
+    Eigen::RowVectorXd z(factors);
+    for (int f = 0; f < factors; ++f) z(f) = normal(rng);
+    const Eigen::RowVectorXd x = z * mix;
+    for (int k = 0; k < 128; ++k)
+      out(i, k) = static_cast<uint8_t>(
+          std::clamp(std::lround(100 + x(k) + noise * normal(rng)), 0L, 255L));
   }
   return out;
 }
@@ -111,6 +132,76 @@ TEST(ProductQuantizer, SameCodebookOnAnyThreadCount) {
   cv::setNumThreads(threads);
   EXPECT_EQ(one.codebook, four.codebook);
   EXPECT_EQ(EncodeDescriptors(one, rows), EncodeDescriptors(four, rows));
+  // The rotation too.
+  o.rotate = true;
+  o.subspaces = 16;
+  cv::setNumThreads(1);
+  const ProductQuantizer rotated_one = TrainProductQuantizer(rows, o);
+  cv::setNumThreads(4);
+  const ProductQuantizer rotated_four = TrainProductQuantizer(rows, o);
+  const std::vector<uint8_t> codes = EncodeDescriptors(rotated_four, rows);
+  const DescriptorMatrix decoded_four =
+      DecodeDescriptors(rotated_four, codes.data(), rows.rows());
+  cv::setNumThreads(1);
+  EXPECT_TRUE(DecodeDescriptors(rotated_one, codes.data(), rows.rows()) ==
+              decoded_four);
+  cv::setNumThreads(threads);
+  EXPECT_EQ(rotated_one.codebook, rotated_four.codebook);
+  EXPECT_EQ(rotated_one.basis, rotated_four.basis);
+  EXPECT_EQ(rotated_one.mean, rotated_four.mean);
+  EXPECT_EQ(EncodeDescriptors(rotated_one, rows), codes);
+}
+
+TEST(ProductQuantizer, RotationCutsTheErrorOnCorrelatedRows) {
+  const DescriptorMatrix rows = CorrelatedRows(3000, 24, 3);
+  ProductQuantizerOptions plain;
+  plain.subspaces = 16;
+  ProductQuantizerOptions rotated = plain;
+  rotated.rotate = true;
+  const ProductQuantizer q = TrainProductQuantizer(rows, rotated);
+  EXPECT_TRUE(q.rotated());
+  EXPECT_EQ(q.dims, 16 * kRotatedSliceDims);
+  EXPECT_EQ(q.codebook.size(), 256u * q.dims);
+  const double mse_plain = MeanSquaredError(
+      RoundTrip(TrainProductQuantizer(rows, plain), rows), rows);
+  const double mse_rotated = MeanSquaredError(RoundTrip(q, rows), rows);
+  EXPECT_LT(mse_rotated, 0.5 * mse_plain);
+  // More bytes, less error, as without the rotation.
+  rotated.subspaces = 24;
+  EXPECT_LT(MeanSquaredError(
+                RoundTrip(TrainProductQuantizer(rows, rotated), rows), rows),
+            mse_rotated);
+}
+
+TEST(ProductQuantizer, RotatedBasisIsOrthonormalAndSlicesBalanced) {
+  const DescriptorMatrix rows = CorrelatedRows(2000, 24, 3);
+  ProductQuantizerOptions o;
+  o.subspaces = 8;
+  o.rotate = true;
+  const ProductQuantizer q = TrainProductQuantizer(rows, o);
+  ASSERT_EQ(q.dims, 32);
+  Eigen::MatrixXd w(q.dims, 128);
+  for (int r = 0; r < q.dims; ++r)
+    for (int j = 0; j < 128; ++j)
+      w(r, j) = q.basis_scale[r] * q.basis[static_cast<size_t>(r) * 128 + j];
+  const Eigen::MatrixXd gram = w * w.transpose();
+  EXPECT_LT(
+      (gram - Eigen::MatrixXd::Identity(q.dims, q.dims)).cwiseAbs().maxCoeff(),
+      0.02);
+  // Eigenvalue allocation: the eight largest components (each slice's
+  // first coordinate) go to eight different slices, so each slice's first
+  // coordinate has a larger variance than any slice's last.
+  Eigen::VectorXd variance(q.dims);
+  const Eigen::RowVectorXd mean = rows.cast<double>().colwise().mean();
+  const Eigen::MatrixXd y =
+      (rows.cast<double>().rowwise() - mean) * w.transpose();
+  for (int r = 0; r < q.dims; ++r) variance(r) = y.col(r).squaredNorm();
+  double smallest_first = 1e300, largest_last = 0;
+  for (int s = 0; s < 8; ++s) {
+    smallest_first = std::min(smallest_first, variance(s * 4));
+    largest_last = std::max(largest_last, variance(s * 4 + 3));
+  }
+  EXPECT_GT(smallest_first, largest_last);
 }
 
 TEST(ProductQuantizer, RejectsBadShapesAndCodes) {
@@ -132,11 +223,40 @@ TEST(ProductQuantizer, RejectsBadShapesAndCodes) {
                std::invalid_argument);
   q.codebook.pop_back();
   EXPECT_THROW(q.Check(), std::invalid_argument);
+  // Rotated: 1..32 slices of four components.
+  o = ProductQuantizerOptions();
+  o.rotate = true;
+  for (int m : {0, 33}) {
+    o.subspaces = m;
+    EXPECT_THROW(o.Check(), std::invalid_argument) << m;
+  }
+  o.subspaces = 12;  // Need not divide 128 once rotated.
+  EXPECT_NO_THROW(o.Check());
+  const ProductQuantizer good = TrainProductQuantizer(rows, o);
+  EXPECT_NO_THROW(good.Check());
+  ProductQuantizer bad = good;
+  bad.basis.pop_back();
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
+  bad = good;
+  bad.coordinate_scale[3] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
+  bad = good;
+  bad.basis_scale[0] = -1;
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
+  bad = good;
+  bad.dims = 50;  // Not a multiple of 12.
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
   // No rows: a valid one-centroid codebook and no codes.
   const ProductQuantizer none =
       TrainProductQuantizer(DescriptorMatrix(), ProductQuantizerOptions());
   EXPECT_NO_THROW(none.Check());
   EXPECT_TRUE(EncodeDescriptors(none, DescriptorMatrix()).empty());
+  ProductQuantizerOptions rotate_none;
+  rotate_none.rotate = true;
+  const ProductQuantizer rotated_none =
+      TrainProductQuantizer(DescriptorMatrix(), rotate_none);
+  EXPECT_NO_THROW(rotated_none.Check());
+  EXPECT_TRUE(EncodeDescriptors(rotated_none, DescriptorMatrix()).empty());
 }
 
 }  // namespace

@@ -76,7 +76,7 @@ int WriteSeedCorpus(const std::string& dir) {
     ++count;
   }
   // The older formats the reader still accepts.
-  for (uint32_t version : {1u, 2u}) {
+  for (uint32_t version : {1u, 2u, 3u}) {
     WriteBytes(dir + "/model/points_5_v" + std::to_string(version) + ".scm",
                SerializeModel(SeedModel(5), version));
     ++count;
@@ -89,6 +89,13 @@ int WriteSeedCorpus(const std::string& dir) {
     options.centroids = 4;
     QuantizeDescriptors(&m, options);
     WriteBytes(dir + "/model/points_5_pq16.scm", SerializeModel(m));
+    ++count;
+    // And with the rotation (its own section).
+    m = SeedModel(5);
+    options.rotate = true;
+    options.subspaces = 4;
+    QuantizeDescriptors(&m, options);
+    WriteBytes(dir + "/model/points_5_opq4.scm", SerializeModel(m));
     ++count;
   }
 

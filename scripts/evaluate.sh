@@ -132,9 +132,9 @@ done
   --workspace "$S/model_workspace" --out "$S/model_mean.scm" --representative mean \
   --force 2> "$S/build_mean.log"
 MODEL="$S/model_mean.scm" run_variant "model: mean descriptors (scm-build --representative mean)"
-# The descriptor code (default pq32): the same reconstruction, descriptors
-# stored as extracted (u8, 128 bytes) or in 16 bytes.
-for code in u8 pq16; do
+# The descriptor code (default opq16): the same reconstruction, descriptors
+# stored as extracted (u8, 128 bytes), in 32 bytes or in 16 without the rotation.
+for code in u8 pq32 pq16; do
   "$SCM_BUILD" --images "$S/train" --masks "$S/train/masks" --camera "$S/train/camera.yaml" \
     --workspace "$S/model_workspace" --out "$S/model_$code.scm" --descriptor-code "$code" \
     --force 2> "$S/build_$code.log"
