@@ -395,7 +395,9 @@ BuildReport RunBuild(const BuildOptions& options,
                   {"colmap_version", colmap_version},
                   {"builder", "siftcloud scm-build"},
                   {"created_utc", UtcNow()},
-                  {"up_axis", frame.up_source}};
+                  {"up_axis", frame.up_source},
+                  {"min_photos_found", options.self_detection.min_photos},
+                  {"points_dropped_unfound", 0}};
   if (report.board) {
     const BoardSpec& spec = *board;
     model.source["board"] = {
@@ -444,6 +446,7 @@ BuildReport RunBuild(const BuildOptions& options,
     } else {
       KeepPoints(&model, keep);
       report.num_dropped_unfound = total - kept;
+      model.source["points_dropped_unfound"] = report.num_dropped_unfound;
       line << report.num_dropped_unfound << " of " << total
            << " points dropped (found in fewer than "
            << options.self_detection.min_photos << " of the " << photos.size()

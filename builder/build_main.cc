@@ -1,8 +1,9 @@
 // scm-build: photos -> COLMAP structure-from-motion -> SIFT-Cloud-Model file.
-#include <CLI/CLI.hpp>
 #include <cmath>
 #include <iostream>
 #include <string>
+
+#include <CLI/CLI.hpp>
 
 #include "builder/build.h"
 #include "common/file_util.h"
@@ -202,7 +203,7 @@ int RunBuildTool(int argc, char** argv) {
                  "32); pqN, product-quantized without the rotation (8, 16, "
                  "32, 64); or u8, 128 bytes as extracted. opq16 keeps a model "
                  "under 2% of the raw features on the benchmark sets; pq32 "
-                 "(about 40% larger) detected 0.7% more frames correctly "
+                 "(about 40% larger) detected 1.2% more frames correctly "
                  "(docs/RESULTS.md compares them)")
       ->check(CLI::IsMember({"u8", "pq8", "pq16", "pq32", "pq64", "opq8",
                              "opq16", "opq24", "opq32"}))

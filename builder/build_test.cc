@@ -71,6 +71,12 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
   EXPECT_EQ(model.cameras.size(), static_cast<size_t>(report.num_registered));
   EXPECT_EQ(model.feature_options, options.sfm.features);
   for (const PointStats& s : model.stats) EXPECT_GE(s.track_length, 3u);
+  // The default descriptor code, and the filter recorded in the model.
+  EXPECT_EQ(DescriptorCodeName(model), "opq16");
+  EXPECT_EQ(model.format_version, 4u);
+  EXPECT_EQ(model.source.value("min_photos_found", -1), 3);
+  EXPECT_EQ(model.source.value("points_dropped_unfound", -1),
+            report.num_dropped_unfound);
 
   const auto [gt_from_model_value, median_rotation_deg] =
       AlignToTruth(model, scene);
@@ -146,6 +152,7 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
   options.self_detection.min_photos = 0;
   const BuildReport unfiltered = RunBuild(options, nullptr);
   EXPECT_EQ(unfiltered.num_dropped_unfound, 0);
+  EXPECT_EQ(ReadModel(options.out).source.value("min_photos_found", -1), 0);
   EXPECT_GT(report.num_dropped_unfound, 0);
   EXPECT_EQ(unfiltered.num_points,
             report.num_points + report.num_dropped_unfound);

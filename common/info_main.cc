@@ -1,7 +1,8 @@
 // scm-info: header, counts and camera table of a SIFT-Cloud-Model file.
-#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
+
+#include <CLI/CLI.hpp>
 
 #include "common/file_util.h"
 #include "common/model.h"

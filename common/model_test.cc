@@ -398,6 +398,8 @@ TEST(Model, RotatedQuantizerRejectsBadRotation) {
                  "not finite");
   ExpectRejected(PatchSection(good, "PQRT", SetF32(4 + 512 + 4 * 2, -1.f)),
                  "negative");
+  ExpectRejected(PatchSection(good, "PQRT", SetF32(4 + 512 + 4 * 32, 1e30f)),
+                 "out of range");
   ExpectRejected(PatchSection(good, "PQCB", SetU32(0, 16)),
                  "does not match the codebook");
   // A version 3 reader knows no rotation: such a file cannot say version 3.

@@ -1,13 +1,14 @@
 #include "common/product_quantizer.h"
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <opencv2/core.hpp>
 #include <random>
 #include <stdexcept>
 #include <string>
+
+#include <Eigen/Eigenvalues>
+#include <opencv2/core.hpp>
 
 namespace scm {
 namespace {
@@ -164,6 +165,16 @@ void ProductQuantizer::Check() const {
     if (std::any_of(basis_scale.begin(), basis_scale.end(), negative) ||
         std::any_of(coordinate_scale.begin(), coordinate_scale.end(), negative))
       fail("negative rotation scale");
+    // Bounds far beyond what descriptors of 0..255 give (a unit basis row
+    // has entries up to 1; a coordinate is at most 255 sqrt(128) ~ 2885),
+    // so that decoding stays finite.
+    auto above = [](float limit) { return [=](float x) { return x > limit; }; };
+    if (std::any_of(mean.begin(), mean.end(), above(255.f)) ||
+        std::any_of(mean.begin(), mean.end(), negative) ||
+        std::any_of(basis_scale.begin(), basis_scale.end(), above(1.f)) ||
+        std::any_of(coordinate_scale.begin(), coordinate_scale.end(),
+                    above(100.f)))
+      fail("rotation values out of range");
   }
   if (codebook.size() != static_cast<size_t>(centroids) * dims)
     fail("codebook of " + std::to_string(codebook.size()) + " bytes for " +
@@ -467,9 +478,10 @@ DescriptorMatrix DecodeDescriptors(const ProductQuantizer& quantizer,
             for (int e = 0; e < 128; ++e) x[e] += p[e];
           }
           uint8_t* row = out.row(i).data();
-          for (int e = 0; e < 128; ++e)
-            row[e] =
-                static_cast<uint8_t>(std::clamp(std::round(x[e]), 0.f, 255.f));
+          for (int e = 0; e < 128; ++e) {
+            const float v = std::round(x[e]);
+            row[e] = v >= 255.f ? 255 : v > 0.f ? static_cast<uint8_t>(v) : 0;
+          }
         }
       });
   return out;

@@ -81,7 +81,7 @@ constexpr int kRotatedSliceDims = 4;
 
 // What scm-build uses unless told otherwise: rotated, 16 bytes ("opq16").
 // Measured on two sets of 300 synthetic frames (docs/RESULTS.md, three
-// codebook seeds each): 536 of 600 detected correctly against 540 with pq32
+// codebook seeds each): 534 of 600 detected correctly against 540 with pq32
 // and 531 with pq16, and a model of 1.8% of the raw features instead of
 // 2.5% with pq32 on the benchmark turntable.
 inline ProductQuantizerOptions DefaultModelQuantizer() {

@@ -244,6 +244,12 @@ TEST(ProductQuantizer, RejectsBadShapesAndCodes) {
   bad.basis_scale[0] = -1;
   EXPECT_THROW(bad.Check(), std::invalid_argument);
   bad = good;
+  bad.coordinate_scale[1] = 1e30f;  // Would decode to infinities.
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
+  bad = good;
+  bad.mean[7] = 300;
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
+  bad = good;
   bad.dims = 50;  // Not a multiple of 12.
   EXPECT_THROW(bad.Check(), std::invalid_argument);
   // No rows: a valid one-centroid codebook and no codes.
