@@ -226,6 +226,27 @@ void Rotate(const ProductQuantizer& q, const std::vector<float>& weights,
   }
 }
 
+// The nearest of k centroids to the d values at x (squared distance summed
+// in Distance; ties to the lower index); centroid(j) points at centroid j.
+template <typename Distance, typename Value, typename CentroidOf>
+int NearestCentroid(const Value* x, int d, int k, const CentroidOf& centroid) {
+  int best = 0;
+  Distance best_d2 = std::numeric_limits<Distance>::max();
+  for (int j = 0; j < k; ++j) {
+    const auto* c = centroid(j);
+    Distance d2 = 0;
+    for (int t = 0; t < d; ++t) {
+      const Distance e = static_cast<Distance>(x[t]) - c[t];
+      d2 += e * e;
+    }
+    if (d2 < best_d2) {
+      best_d2 = d2;
+      best = j;
+    }
+  }
+  return best;
+}
+
 // The coordinate value of codebook byte `b` of rotated coordinate r.
 float CoordinateValue(const ProductQuantizer& q, int r, uint8_t b) {
   return (static_cast<int>(b) - 128) * q.coordinate_scale[r];
@@ -385,20 +406,9 @@ std::vector<uint8_t> EncodeDescriptors(const ProductQuantizer& quantizer,
       for (int i = range.start; i < range.end; ++i) {
         Rotate(quantizer, weights, rows.row(i).data(), y.data());
         for (int s = 0; s < m; ++s) {
-          int best = 0;
-          float best_d2 = std::numeric_limits<float>::max();
-          for (int j = 0; j < k; ++j) {
-            const float* c = &values[(static_cast<size_t>(s) * k + j) * d];
-            float d2 = 0;
-            for (int t = 0; t < d; ++t) {
-              const float e = y[s * d + t] - c[t];
-              d2 += e * e;
-            }
-            if (d2 < best_d2) {
-              best_d2 = d2;
-              best = j;
-            }
-          }
+          const int best = NearestCentroid<float>(&y[s * d], d, k, [&](int j) {
+            return &values[(static_cast<size_t>(s) * k + j) * d];
+          });
           codes[static_cast<size_t>(i) * m + s] = static_cast<uint8_t>(best);
         }
       }
@@ -409,20 +419,8 @@ std::vector<uint8_t> EncodeDescriptors(const ProductQuantizer& quantizer,
     for (int i = range.start; i < range.end; ++i) {
       const uint8_t* row = rows.row(i).data();
       for (int s = 0; s < m; ++s) {
-        const uint8_t* x = row + s * d;
-        int best = 0, best_d2 = std::numeric_limits<int>::max();
-        for (int j = 0; j < k; ++j) {
-          const uint8_t* c = quantizer.centroid(s, j);
-          int d2 = 0;
-          for (int t = 0; t < d; ++t) {
-            const int e = int{x[t]} - int{c[t]};
-            d2 += e * e;
-          }
-          if (d2 < best_d2) {
-            best_d2 = d2;
-            best = j;
-          }
-        }
+        const int best = NearestCentroid<int>(
+            row + s * d, d, k, [&](int j) { return quantizer.centroid(s, j); });
         codes[static_cast<size_t>(i) * m + s] = static_cast<uint8_t>(best);
       }
     }
