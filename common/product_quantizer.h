@@ -51,8 +51,9 @@ struct ProductQuantizer {
   // Throws std::invalid_argument unless the shapes agree: without a
   // rotation, subspaces divides 128 and dims is 128; with one, dims is a
   // multiple of subspaces up to 128, the rotation has its sizes and its
-  // values are finite (scales >= 0); centroids is in 1..256 and the
-  // codebook has its size.
+  // values are finite and in range (mean 0..255, basis scales 0..1,
+  // coordinate scales 0..100); centroids is in 1..256 and the codebook has
+  // its size.
   void Check() const;
 };
 
