@@ -41,6 +41,7 @@ nlohmann::json DetectionJson(const scm::Detection& d,
           {"matches", d.num_matches},
           {"gated", d.num_gated},
           {"reproj_px", d.mean_reproj_px},
+          {"view_angle_deg", d.mean_view_angle_deg},
           {"guided", d.guided},
           {"tracked", d.tracked},
           {"flow", d.flow},
@@ -161,7 +162,9 @@ int RunDetect(int argc, char** argv) {
                "inliers followed by optical flow and the pose verified "
                "again; every --track-refresh frames, or when that fails, "
                "SIFT near the previous poses; full detection when an object "
-               "is lost");
+               "is lost, found weakly (under 24 inliers or over 1 px mean "
+               "error) or moved more than 15 degrees or 15% of its distance "
+               "from the previous frame");
   scm::FlowTrackingOptions flow_options;
   app.add_option("--track-refresh", flow_options.refresh_every,
                  "With --track: SIFT near the previous poses at least every "

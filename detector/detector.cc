@@ -55,6 +55,7 @@ void SetPose(const PoseReport& pose, const FeatureSet& features,
   det->cam_from_object = pose.cam_from_object;
   det->num_inliers = pose.num_inliers;
   det->mean_reproj_px = pose.mean_reproj_px;
+  det->mean_view_angle_deg = pose.mean_view_angle_deg;
   det->score = pose.score;
   det->rotation_std_deg = pose.rotation_std_deg;
   det->translation_std_ratio = pose.translation_std_ratio;
@@ -63,8 +64,18 @@ void SetPose(const PoseReport& pose, const FeatureSet& features,
 }  // namespace
 
 void TrackingOptions::Check() const {
-  if (!(margin >= 0) || !(radius_px > 0))
+  if (!(margin >= 0) || !(radius_px > 0) || min_inliers < 4 ||
+      !(max_mean_reproj_px > 0) || !(max_jump_deg > 0) || !(max_jump_ratio > 0))
     throw std::invalid_argument("tracking: option out of range");
+}
+
+bool WithinTrackingJump(const Rigid3d& previous, const Rigid3d& pose,
+                        const TrackingOptions& options) {
+  const double distance = previous.translation.norm();
+  return RotationAngleDeg(previous.rotation, pose.rotation) <=
+             options.max_jump_deg &&
+         (pose.translation - previous.translation).norm() <=
+             options.max_jump_ratio * distance;
 }
 
 void DetectorOptions::Check() const {
@@ -146,22 +157,15 @@ FeatureOptions Detector::FrameFeatureOptions(int frame_width) const {
 
 DetectionReport Detector::Detect(const cv::Mat& image,
                                  const CameraIntrinsics& camera) const {
-  return DetectImpl(image, camera, nullptr);
+  return DetectImpl(image, camera);
 }
 
 DetectionReport Detector::Track(const cv::Mat& image,
                                 const CameraIntrinsics& camera,
                                 const std::vector<Detection>& previous) const {
   if (previous.empty() || image.empty()) return Detect(image, camera);
-  DetectionReport report = DetectImpl(image, camera, &previous);
-  // Every model seen before must be found again, else a full detection.
-  bool lost = false;
-  for (const Detection& p : previous) {
-    lost |= std::none_of(
-        report.detections.begin(), report.detections.end(),
-        [&](const Detection& d) { return d.model_index == p.model_index; });
-  }
-  if (!lost) return report;
+  DetectionReport report = TrackNearPrevious(image, camera, previous);
+  if (!report.detections.empty()) return report;
   const auto t0 = Clock::now();
   DetectionReport full = Detect(image, camera);
   for (const auto& [stage, ms] : report.timing_ms)
@@ -198,19 +202,16 @@ cv::Rect Detector::TrackingRegion(const std::vector<Detection>& previous,
   return grown & cv::Rect(0, 0, width, height);
 }
 
-DetectionReport Detector::DetectImpl(
+DetectionReport Detector::TrackNearPrevious(
     const cv::Mat& image, const CameraIntrinsics& camera,
-    const std::vector<Detection>* priors) const {
+    const std::vector<Detection>& previous) const {
   DetectionReport report;
   auto t0 = Clock::now();
-  if (image.empty()) return report;
   FeatureSet features;
   try {
     ExtractionRegion region;
-    if (priors) {
-      region.roi = TrackingRegion(*priors, camera, image.cols, image.rows);
-      if (region.roi.area() <= 0) return report;
-    }
+    region.roi = TrackingRegion(previous, camera, image.cols, image.rows);
+    if (region.roi.area() <= 0) return report;
     features = ExtractFeatures(image, FrameFeatureOptions(image.cols), region);
   } catch (const std::invalid_argument&) {
     return report;  // An unusable layout is an empty frame.
@@ -219,34 +220,52 @@ DetectionReport Detector::DetectImpl(
   report.timing_ms["features"] = Ms(t0);
   if (features.size() < 4) return report;
 
-  // Tracking: matching near the previous poses' projections alone, without
-  // the index search; when every model is found so, that is the frame.
-  if (priors) {
-    t0 = Clock::now();
-    GuidedMatchingOptions near = options_.guided;
-    near.radius_px = options_.tracking.radius_px;
-    for (const Detection& prior : *priors) {
-      const ObjectModel& model = models_.at(prior.model_index);
-      const std::vector<GuidedMatch> matches =
-          MatchGuidedByPose(model, row_offset_[prior.model_index], features, {},
-                            prior.cam_from_object, camera, near);
-      const PoseReport pose =
-          SolvePose(model, features, matches, camera, options_.pose);
-      if (!pose.success) {
-        report.detections.clear();
-        break;
-      }
-      Detection det;
-      det.model_index = prior.model_index;
-      det.model_name = model.name;
-      det.num_matches = det.num_gated = static_cast<int>(matches.size());
-      det.guided = det.tracked = true;
-      SetPose(pose, features, matches, &det);
-      report.detections.push_back(det);
+  // Matching near the previous poses' projections alone, without the index
+  // search; every model must be found so, strongly and near where it was.
+  t0 = Clock::now();
+  GuidedMatchingOptions near = options_.guided;
+  near.radius_px = options_.tracking.radius_px;
+  const TrackingOptions& tracking = options_.tracking;
+  for (const Detection& prior : previous) {
+    const ObjectModel& model = models_.at(prior.model_index);
+    const std::vector<GuidedMatch> matches =
+        MatchGuidedByPose(model, row_offset_[prior.model_index], features, {},
+                          prior.cam_from_object, camera, near);
+    const PoseReport pose =
+        SolvePose(model, features, matches, camera, options_.pose);
+    if (!pose.success || pose.num_inliers < tracking.min_inliers ||
+        pose.mean_reproj_px > tracking.max_mean_reproj_px ||
+        !WithinTrackingJump(prior.cam_from_object, pose.cam_from_object,
+                            tracking)) {
+      report.detections.clear();
+      break;
     }
-    report.timing_ms["track"] = Ms(t0);
-    if (!report.detections.empty()) return report;
+    Detection det;
+    det.model_index = prior.model_index;
+    det.model_name = model.name;
+    det.num_matches = det.num_gated = static_cast<int>(matches.size());
+    det.guided = det.tracked = true;
+    SetPose(pose, features, matches, &det);
+    report.detections.push_back(det);
   }
+  report.timing_ms["track"] = Ms(t0);
+  return report;
+}
+
+DetectionReport Detector::DetectImpl(const cv::Mat& image,
+                                     const CameraIntrinsics& camera) const {
+  DetectionReport report;
+  auto t0 = Clock::now();
+  if (image.empty()) return report;
+  FeatureSet features;
+  try {
+    features = ExtractFeatures(image, FrameFeatureOptions(image.cols));
+  } catch (const std::invalid_argument&) {
+    return report;  // An unusable layout is an empty frame.
+  }
+  report.num_features = static_cast<int>(features.size());
+  report.timing_ms["features"] = Ms(t0);
+  if (features.size() < 4) return report;
 
   t0 = Clock::now();
   const std::vector<NearestTwo> nn = index_->Search(features.descriptors);
@@ -278,12 +297,7 @@ DetectionReport Detector::DetectImpl(
     const ObjectModel& model = models_[k];
     std::vector<Match> remaining = per_model[k];
     for (int instance = 0; instance < options_.max_instances; ++instance) {
-      const bool has_prior =
-          priors && instance == 0 &&
-          std::any_of(priors->begin(), priors->end(), [&](const Detection& p) {
-            return p.model_index == static_cast<int>(k);
-          });
-      if (!has_prior && static_cast<int>(remaining.size()) < min_matches) break;
+      if (static_cast<int>(remaining.size()) < min_matches) break;
       // A 3D point matched by several keypoints: keep the first (best-ranked
       // keypoint), so RANSAC sees each point once.
       std::vector<Match> matches;
@@ -339,7 +353,7 @@ DetectionReport Detector::DetectImpl(
       }
       det.num_gated = static_cast<int>(gated.size());
       gate_ms += Ms(tg);
-      if (!has_prior && det.num_gated < min_matches) break;
+      if (det.num_gated < min_matches) break;
 
       auto tp = Clock::now();
       auto solve = [&](const std::vector<Match>& use, const PoseOptions& po) {
@@ -366,19 +380,6 @@ DetectionReport Detector::DetectImpl(
           det.num_matches = det.num_gated = static_cast<int>(used.size());
         }
       };
-      // Tracking: matching near the previous pose's projections.
-      const Detection* prior = nullptr;
-      if (priors && instance == 0) {
-        for (const Detection& p : *priors)
-          if (p.model_index == static_cast<int>(k)) prior = &p;
-      }
-      if (!pose.success && prior) {
-        auto tq = Clock::now();
-        GuidedMatchingOptions near = options_.guided;
-        near.radius_px = options_.tracking.radius_px;
-        solve_guided(prior->cam_from_object, near);
-        guided_ms += Ms(tq);
-      }
       if (!pose.success && options_.guided.enabled) {
         // Too few distinctive matches (occlusion, small object): a loose
         // seed pose from a few inliers, then matching near the projected
@@ -396,7 +397,6 @@ DetectionReport Detector::DetectImpl(
         guided_ms += Ms(tq);
       }
       if (!pose.success) break;
-      det.tracked = priors != nullptr;
       SetPose(pose, features, used, &det);
       report.detections.push_back(det);
       if (instance + 1 == options_.max_instances) break;

@@ -26,9 +26,28 @@ struct TrackingOptions {
   double margin = 0.15;
   // Matching near the previous pose's projections, pixels (frame motion).
   double radius_px = 15;
+  // A pose found near the previous one is kept only when it is strong;
+  // otherwise the frame gets a full detection. Tracking never lowers the
+  // bar: a local search around a wrong prediction finds a few chance
+  // matches that fit a pose close to the prediction (measured on the dtu
+  // views in order: 13-21 inliers at 1.3-1.8 px mean error, 9-35 degrees
+  // off, against 30+ inliers at under 1 px for the right local fits).
+  int min_inliers = 24;
+  double max_mean_reproj_px = 1.0;
+  // The most a tracked pose (local search or optical flow) may move from
+  // the previous frame's: rotation, degrees, and translation, as a fraction
+  // of the previous camera-object distance. A larger move is confirmed by a
+  // full detection.
+  double max_jump_deg = 15;
+  double max_jump_ratio = 0.15;
 
   void Check() const;
 };
+
+// True when `pose`, found by tracking from `previous`, moved no more than
+// the tracking options allow.
+bool WithinTrackingJump(const Rigid3d& previous, const Rigid3d& pose,
+                        const TrackingOptions& options);
 
 struct DetectorOptions {
   DescriptorIndexOptions index;
@@ -70,6 +89,9 @@ struct Detection {
   bool guided = false;   // Found by guided matching.
   bool tracked = false;  // Found by Track from the previous frame.
   double mean_reproj_px = 0;
+  // Mean angle between the inliers' view vectors and the direction to the
+  // estimated camera, degrees (pose.h).
+  double mean_view_angle_deg = 0;
   double score = 0;                  // In [0, 1], for ranking.
   double rotation_std_deg = 0;       // First-order pose uncertainty
   double translation_std_ratio = 0;  // (pose.h).
@@ -101,9 +123,10 @@ class Detector {
                          const CameraIntrinsics& camera) const;
 
   // Tracking in a sequence: the previous frame's detections predict where
-  // the objects are; features are extracted only there and matched, also
-  // near the predicted points. When a model seen before is not found again,
-  // the frame gets a full Detect (timing "fallback"). With no previous
+  // the objects are; features are extracted only there and matched near
+  // the predicted points. When any model seen before is not found so, or
+  // its pose is weak or jumps (TrackingOptions), the frame gets a full
+  // Detect and reports its answer (timing "fallback"). With no previous
   // detections this is Detect.
   DetectionReport Track(const cv::Mat& image, const CameraIntrinsics& camera,
                         const std::vector<Detection>& previous) const;
@@ -116,8 +139,12 @@ class Detector {
 
  private:
   DetectionReport DetectImpl(const cv::Mat& image,
-                             const CameraIntrinsics& camera,
-                             const std::vector<Detection>* priors) const;
+                             const CameraIntrinsics& camera) const;
+  // Track's local search; no detections unless every previous model is
+  // found again, strongly.
+  DetectionReport TrackNearPrevious(
+      const cv::Mat& image, const CameraIntrinsics& camera,
+      const std::vector<Detection>& previous) const;
   cv::Rect TrackingRegion(const std::vector<Detection>& previous,
                           const CameraIntrinsics& camera, int width,
                           int height) const;

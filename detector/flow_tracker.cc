@@ -88,7 +88,12 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
     const PoseReport pose =
         EstimateVerifiedPose(points, pixels, views, camera, pose_options);
     pose_ms += Ms(t0);
-    if (!pose.success) return false;
+    // The same bar as Detector::Track's local search: a pose that jumps
+    // goes to the detector.
+    if (!pose.success ||
+        !WithinTrackingJump(prev.cam_from_object, pose.cam_from_object,
+                            detector_.options().tracking))
+      return false;
     Detection det;
     det.model_index = prev.model_index;
     det.model_name = prev.model_name;
@@ -96,6 +101,7 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
     det.num_matches = det.num_gated = static_cast<int>(points.size());
     det.num_inliers = pose.num_inliers;
     det.mean_reproj_px = pose.mean_reproj_px;
+    det.mean_view_angle_deg = pose.mean_view_angle_deg;
     det.score = pose.score;
     det.rotation_std_deg = pose.rotation_std_deg;
     det.translation_std_ratio = pose.translation_std_ratio;

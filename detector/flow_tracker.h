@@ -6,9 +6,9 @@
 // start), and each object's pose is estimated and verified again from
 // those 2D-3D correspondences alone - no feature extraction. Every
 // refresh_every frames, or when an object keeps too few points or its pose
-// fails verification, the frame goes to Detector::Track (SIFT near the
-// previous poses, full detection when an object is lost), which also
-// renews the points.
+// fails verification or jumps (TrackingOptions), the frame goes to
+// Detector::Track (SIFT near the previous poses, full detection when an object
+// is lost), which also renews the points.
 
 #include <opencv2/core.hpp>
 

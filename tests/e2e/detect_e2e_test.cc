@@ -317,5 +317,46 @@ TEST_F(DetectEndToEnd, TracksBySequenceTrackerWithOpticalFlow) {
   EXPECT_EQ(by_flow, tracker.flow_frames());
 }
 
+// A sequence that jumps (the object turning 5 degrees a frame, then 65
+// degrees at once) and loses the object for a frame: the tracker answers
+// the jump and the return by full detection, and no reported pose is off by
+// more than 5 degrees (tracking never reports a weak local fit).
+TEST_F(DetectEndToEnd, TrackingFallsBackToFullDetectionOnAJump) {
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = RenderSequence(&images);
+  const Detector detector({*model_}, DetectorOptions());
+  SequenceTracker tracker(detector, FlowTrackingOptions());
+  const std::vector<int> order = {0, 1, 2, 3, 4, 5, 18, 19, 20, -1, 21, 22};
+  int reported = 0;
+  double worst_rot = 0;
+  for (size_t f = 0; f < order.size(); ++f) {
+    const int i = order[f];
+    if (i < 0) {
+      const cv::Mat empty(images[0].size(), CV_8UC3, cv::Scalar(90, 90, 90));
+      EXPECT_TRUE(tracker.Next(empty, scene.camera).detections.empty());
+      continue;
+    }
+    const DetectionReport r = tracker.Next(images[i], scene.camera);
+    if (f == 6) {
+      // The jump: the prediction is 65 degrees off; a full detection.
+      EXPECT_TRUE(r.timing_ms.count("fallback")) << "frame " << i;
+    }
+    if (r.detections.empty()) continue;
+    ++reported;
+    const Rigid3d est = alignment_->gt_from_model.TransformCamFromSource(
+        r.detections[0].cam_from_object);
+    const Rigid3d& truth = scene.images[i].cam_from_object;
+    const double rot = RotationAngleDeg(est.rotation, truth.rotation);
+    worst_rot = std::max(worst_rot, rot);
+    EXPECT_LT(rot, 5) << "frame " << i;
+    EXPECT_LT((est.translation - truth.translation).norm(),
+              0.05 * truth.translation.norm())
+        << "frame " << i;
+  }
+  std::fprintf(stderr, "jump sequence: %d of 11 reported, worst %.2f deg\n",
+               reported, worst_rot);
+  EXPECT_GE(reported, 10);
+}
+
 }  // namespace
 }  // namespace scm

@@ -1,5 +1,7 @@
 // Real photos: a model of dtu_scan37 built from its even-numbered views
-// localizes the odd-numbered ones (the detector issue's real-data test).
+// localizes the odd-numbered ones (the detector issue's real-data test),
+// and tracking through all the views in order, as a video, reports no
+// wrong pose (the trust issue's real sequence).
 // The model frame is aligned to the benchmark's frame through the model's
 // own training cameras; errors are against the benchmark's calibration.
 // Skipped when ../shared/data is absent.
@@ -14,6 +16,7 @@
 #include "common/image_io.h"
 #include "common/model.h"
 #include "detector/detector.h"
+#include "detector/flow_tracker.h"
 #include "eval/evaluate.h"
 #include "tests/test_util.h"
 
@@ -33,10 +36,11 @@ TEST(DtuLocalization, EvenViewsModelLocalizesOddViews) {
   const GroundTruthCameras truth = ReadCamsTxt((data / "cams.txt").string());
   test::TempDir dir;
   fs::create_directories(dir.File("train/masks"));
-  std::vector<std::string> test_names;
+  std::vector<std::string> test_names, all_names;
   for (const std::string& path :
        ListImageFiles((data / "images").string(), nullptr)) {
     const std::string name = fs::path(path).filename().string();
+    all_names.push_back(name);
     const int index = std::stoi(name);
     if (index % 2 == 1) {
       test_names.push_back(name);
@@ -73,28 +77,6 @@ TEST(DtuLocalization, EvenViewsModelLocalizesOddViews) {
   EXPECT_GE(alignment.num_cameras, 23) << "of 25 training views";
 
   const Detector detector({model}, DetectorOptions());
-  std::vector<FrameTruth> test_truth;
-  std::vector<FrameResult> results;
-  for (const std::string& name : test_names) {
-    const GroundTruthCamera* gt = truth.Find(name);
-    ASSERT_NE(gt, nullptr) << name;
-    CameraIntrinsics k = camera;
-    k.fx = gt->fx;
-    k.fy = gt->fy;
-    k.cx = gt->cx;
-    k.cy = gt->cy;
-    const DetectionReport r =
-        detector.Detect(ReadImageGray((data / "images" / name).string()), k);
-    FrameResult fr;
-    fr.frame = name;
-    if (!r.detections.empty())
-      fr.cam_from_object = r.detections[0].cam_from_object;
-    results.push_back(fr);
-    FrameTruth t;
-    t.file = name;
-    t.cam_from_object = gt->cam_from_world;
-    test_truth.push_back(t);
-  }
   EvaluationOptions options;
   // Distances to the object: the median of the model's points.
   Eigen::Vector3d centre;
@@ -104,7 +86,38 @@ TEST(DtuLocalization, EvenViewsModelLocalizesOddViews) {
     centre[a] = Median(v);
   }
   options.object_centre = alignment.gt_from_model * centre;
-  const Evaluation e = Evaluate(test_truth, results, alignment, options);
+  // Each view's pose by `detect` (full detection, or a tracker's next
+  // frame), scored against the benchmark.
+  auto evaluate = [&](const std::vector<std::string>& names, auto detect) {
+    std::vector<FrameTruth> frame_truth;
+    std::vector<FrameResult> results;
+    for (const std::string& name : names) {
+      const GroundTruthCamera* gt = truth.Find(name);
+      EXPECT_NE(gt, nullptr) << name;
+      if (gt == nullptr) continue;
+      CameraIntrinsics k = camera;
+      k.fx = gt->fx;
+      k.fy = gt->fy;
+      k.cx = gt->cx;
+      k.cy = gt->cy;
+      const DetectionReport r =
+          detect(ReadImageGray((data / "images" / name).string()), k);
+      FrameResult fr;
+      fr.frame = name;
+      if (!r.detections.empty())
+        fr.cam_from_object = r.detections[0].cam_from_object;
+      results.push_back(fr);
+      FrameTruth t;
+      t.file = name;
+      t.cam_from_object = gt->cam_from_world;
+      frame_truth.push_back(t);
+    }
+    return Evaluate(frame_truth, results, alignment, options);
+  };
+  auto full = [&](const cv::Mat& image, const CameraIntrinsics& k) {
+    return detector.Detect(image, k);
+  };
+  const Evaluation e = evaluate(test_names, full);
   std::fprintf(stderr, "%s", EvaluationMarkdown(e, alignment, options).c_str());
   // Targets (detector issue): >= 90% localized, median rotation error < 1
   // degree, median translation error < 1% of the camera-object distance.
@@ -113,6 +126,27 @@ TEST(DtuLocalization, EvenViewsModelLocalizesOddViews) {
   ASSERT_FALSE(e.all.rotation_deg.empty());
   EXPECT_LT(Median(e.all.rotation_deg), 1.0);
   EXPECT_LT(Median(e.all.translation_ratio), 0.01);
+
+  // Every view in order as a video (11-30 degrees between views): tracking
+  // (optical flow, SIFT near the previous pose) reports no wrong pose and
+  // finds as many right ones as full detection. Before tracking kept the
+  // full detection's bar, 8 of its 47 poses here were wrong (9-35 degrees),
+  // all from the local search near the previous pose (2026-12-17).
+  const Evaluation e_full = evaluate(all_names, full);
+  SequenceTracker tracker(detector, FlowTrackingOptions());
+  const Evaluation e_track =
+      evaluate(all_names, [&](const cv::Mat& image, const CameraIntrinsics& k) {
+        return tracker.Next(image, k);
+      });
+  std::fprintf(stderr,
+               "all %zu views in order: full detection %d detected, %d "
+               "correct; tracking %d detected, %d correct (%d by flow)\n",
+               all_names.size(), e_full.all.detected, e_full.all.correct,
+               e_track.all.detected, e_track.all.correct,
+               tracker.flow_frames());
+  EXPECT_EQ(e_track.all.detected, e_track.all.correct) << "wrong poses";
+  EXPECT_EQ(e_full.all.detected, e_full.all.correct) << "wrong poses";
+  EXPECT_GE(e_track.all.correct, e_full.all.correct);
 }
 
 }  // namespace
