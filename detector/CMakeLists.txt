@@ -1,4 +1,5 @@
 add_library(scm_detector
+  confidence.cc
   descriptor_index.cc
   detector.cc
   flow_tracker.cc
@@ -21,6 +22,8 @@ target_link_libraries(scm-detect PRIVATE scm_detector CLI11::CLI11)
 
 scm_add_test(scm_detector_frame_source_test SOURCES frame_source_test.cc
              LIBS scm_detector opencv_imgcodecs opencv_videoio)
+scm_add_test(scm_detector_confidence_test SOURCES confidence_test.cc
+             LIBS scm_detector)
 scm_add_test(scm_detector_gating_test SOURCES gating_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_hess_check_test SOURCES hess_check_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc

@@ -11,6 +11,7 @@
 #include "common/camera.h"
 #include "common/file_util.h"
 #include "common/model.h"
+#include "detector/confidence.h"
 #include "detector/detector.h"
 #include "detector/flow_tracker.h"
 #include "detector/frame_source.h"
@@ -19,8 +20,10 @@
 
 namespace {
 
-nlohmann::json DetectionJson(const scm::Detection& d,
-                             const std::string& units) {
+nlohmann::json DetectionJson(const scm::Detection& d, const std::string& units,
+                             double noise_px) {
+  const scm::ConfidenceFeatures features =
+      scm::ConfidenceFeaturesOf(d, noise_px);
   const Eigen::Matrix3d r = d.cam_from_object.RotationMatrix();
   const Eigen::Vector3d& t = d.cam_from_object.translation;
   const Eigen::Quaterniond& q = d.cam_from_object.rotation;
@@ -30,6 +33,9 @@ nlohmann::json DetectionJson(const scm::Detection& d,
   const double roll = std::atan2(r(2, 1), r(2, 2)) * 180 / M_PI;
   return {{"model", d.model_name},
           {"score", d.score},
+          {"confidence", d.confidence},
+          {"confidence_features",
+           std::vector<double>(features.begin(), features.end())},
           {"R",
            {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0),
             r(2, 1), r(2, 2)}},
@@ -42,6 +48,7 @@ nlohmann::json DetectionJson(const scm::Detection& d,
           {"gated", d.num_gated},
           {"reproj_px", d.mean_reproj_px},
           {"view_angle_deg", d.mean_view_angle_deg},
+          {"alternative_rms_ratio", d.alternative_rms_ratio},
           {"guided", d.guided},
           {"tracked", d.tracked},
           {"flow", d.flow},
@@ -136,6 +143,13 @@ int RunDetect(int argc, char** argv) {
   app.add_option("--min-inliers", options.pose.min_inliers,
                  "Minimum PnP inliers to accept")
       ->capture_default_str();
+  app.add_option("--min-confidence", options.min_confidence,
+                 "Report only poses whose calibrated confidence (the "
+                 "probability of being within 5 degrees / 5%, the JSON "
+                 "line's `confidence`) is at least this; higher trades "
+                 "recall for precision")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   std::string backend = "auto";
   app.add_option("--index", backend,
                  "Descriptor index: pca (exact search in 32 principal "
@@ -224,11 +238,13 @@ int RunDetect(int argc, char** argv) {
   std::unique_ptr<scm::FrameSource> source;
   scm::CameraIntrinsics calibration;
   std::vector<std::string> units;
+  std::vector<double> noise_px;  // Per model, for the confidence's figures.
   try {
     std::vector<scm::ObjectModel> models;
     for (const std::string& p : model_paths) {
       models.push_back(scm::ReadModel(p));
       units.push_back(models.back().units);
+      noise_px.push_back(scm::ModelNoisePx(models.back()));
     }
     detector = std::make_unique<scm::Detector>(std::move(models), options);
     if (!camera_path.empty()) calibration = scm::ReadCalibration(camera_path);
@@ -340,7 +356,8 @@ int RunDetect(int argc, char** argv) {
                                 std::chrono::steady_clock::now() - t0)
                                 .count();
     for (const scm::Detection& d : shown) {
-      line["detections"].push_back(DetectionJson(d, units[d.model_index]));
+      line["detections"].push_back(
+          DetectionJson(d, units[d.model_index], noise_px[d.model_index]));
       ++found[d.model_index];
     }
     nlohmann::json timing = report.timing_ms;

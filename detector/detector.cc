@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "common/image_io.h"
+#include "detector/confidence.h"
 #include "detector/timing.h"
 
 namespace scm {
@@ -56,6 +57,7 @@ void SetPose(const PoseReport& pose, const FeatureSet& features,
   det->num_inliers = pose.num_inliers;
   det->mean_reproj_px = pose.mean_reproj_px;
   det->mean_view_angle_deg = pose.mean_view_angle_deg;
+  det->alternative_rms_ratio = pose.alternative_rms_ratio;
   det->score = pose.score;
   det->rotation_std_deg = pose.rotation_std_deg;
   det->translation_std_ratio = pose.translation_std_ratio;
@@ -90,6 +92,8 @@ void DetectorOptions::Check() const {
     throw std::invalid_argument("detector: bad max_num_features");
   if (max_instances < 1)
     throw std::invalid_argument("detector: max_instances must be >= 1");
+  if (!(min_confidence >= 0 && min_confidence <= 1))
+    throw std::invalid_argument("detector: min_confidence must be in [0, 1]");
   guided.Check();
 }
 
@@ -126,6 +130,7 @@ Detector::Detector(std::vector<ObjectModel> models,
   for (const ObjectModel& m : models_) {
     for (const ModelCamera& c : m.cameras)
       training_width_ = std::max(training_width_, c.intrinsics.width);
+    model_noise_px_.push_back(ModelNoisePx(m));
   }
   all_descriptors_.resize(rows, 128);
   Eigen::Index at = 0;
@@ -153,6 +158,11 @@ FeatureOptions Detector::FrameFeatureOptions(int frame_width) const {
     o.first_octave += static_cast<int>(std::floor(std::log2(ratio) + 0.5));
   }
   return o;
+}
+
+double Detector::Confidence(const Detection& detection) const {
+  return DetectionConfidence(detection,
+                             model_noise_px_.at(detection.model_index));
 }
 
 DetectionReport Detector::Detect(const cv::Mat& image,
@@ -233,19 +243,23 @@ DetectionReport Detector::TrackNearPrevious(
                           prior.cam_from_object, camera, near);
     const PoseReport pose =
         SolvePose(model, features, matches, camera, options_.pose);
-    if (!pose.success || pose.num_inliers < tracking.min_inliers ||
-        pose.mean_reproj_px > tracking.max_mean_reproj_px ||
-        !WithinTrackingJump(prior.cam_from_object, pose.cam_from_object,
-                            tracking)) {
-      report.detections.clear();
-      break;
-    }
     Detection det;
     det.model_index = prior.model_index;
     det.model_name = model.name;
     det.num_matches = det.num_gated = static_cast<int>(matches.size());
     det.guided = det.tracked = true;
-    SetPose(pose, features, matches, &det);
+    if (pose.success) {
+      SetPose(pose, features, matches, &det);
+      det.confidence = Confidence(det);
+    }
+    if (!pose.success || pose.num_inliers < tracking.min_inliers ||
+        pose.mean_reproj_px > tracking.max_mean_reproj_px ||
+        det.confidence < options_.min_confidence ||
+        !WithinTrackingJump(prior.cam_from_object, pose.cam_from_object,
+                            tracking)) {
+      report.detections.clear();
+      break;
+    }
     report.detections.push_back(det);
   }
   report.timing_ms["track"] = Ms(t0);
@@ -398,6 +412,8 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
       }
       if (!pose.success) break;
       SetPose(pose, features, used, &det);
+      det.confidence = Confidence(det);
+      if (det.confidence < options_.min_confidence) break;
       report.detections.push_back(det);
       if (instance + 1 == options_.max_instances) break;
       // The next instance: drop the matches of keypoints inside this one's

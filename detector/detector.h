@@ -75,6 +75,11 @@ struct DetectorOptions {
   // detection its keypoints are set aside and the search repeats.
   int max_instances = 1;
   TrackingOptions tracking;
+  // Detections whose calibrated confidence (confidence.h: the probability
+  // that the pose is within 5 degrees / 5%) is below this are not reported;
+  // tracked poses below it go to full detection. 0 reports every verified
+  // pose.
+  double min_confidence = 0;
 
   void Check() const;
 };
@@ -92,7 +97,13 @@ struct Detection {
   // Mean angle between the inliers' view vectors and the direction to the
   // estimated camera, degrees (pose.h).
   double mean_view_angle_deg = 0;
-  double score = 0;                  // In [0, 1], for ranking.
+  // The planar alternative's RMS error over the inliers over the pose's
+  // (pose.h; 0 when the inliers were not planar).
+  double alternative_rms_ratio = 0;
+  double score = 0;  // In [0, 1], for ranking.
+  // Calibrated: the probability that the pose is within 5 degrees and 5%
+  // of the distance (confidence.h).
+  double confidence = 0;
   double rotation_std_deg = 0;       // First-order pose uncertainty
   double translation_std_ratio = 0;  // (pose.h).
   bool flow = false;  // Found by optical-flow tracking (SequenceTracker).
@@ -136,6 +147,8 @@ class Detector {
   const FeatureOptions& feature_options() const { return feature_options_; }
   // The extraction options used for a frame of this width.
   FeatureOptions FrameFeatureOptions(int frame_width) const;
+  // The calibrated confidence of a detection of one of the models.
+  double Confidence(const Detection& detection) const;
 
  private:
   DetectionReport DetectImpl(const cv::Mat& image,
@@ -152,7 +165,8 @@ class Detector {
   std::vector<ObjectModel> models_;
   DetectorOptions options_;
   FeatureOptions feature_options_;
-  int training_width_ = 0;  // Widest training photo of the models.
+  int training_width_ = 0;              // Widest training photo of the models.
+  std::vector<double> model_noise_px_;  // ModelNoisePx, per model.
   DescriptorMatrix all_descriptors_;
   std::vector<std::pair<int, int>> row_owner_;  // Index row -> (model, view).
   std::vector<int> row_offset_;                 // Model -> its first row.

@@ -106,6 +106,8 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
     det.rotation_std_deg = pose.rotation_std_deg;
     det.translation_std_ratio = pose.translation_std_ratio;
     det.tracked = det.flow = true;
+    det.confidence = detector_.Confidence(det);
+    if (det.confidence < detector_.options().min_confidence) return false;
     for (size_t i = 0; i < points.size(); ++i) {
       if (!pose.inlier_mask[i]) continue;
       det.inlier_pixels.emplace_back(static_cast<float>(pixels[i].x()),

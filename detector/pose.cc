@@ -596,6 +596,8 @@ PoseReport EstimateVerifiedPose(
     ambiguous_on_inliers =
         alternative_sq <= options.min_ambiguity_rms_ratio *
                               options.min_ambiguity_rms_ratio * chosen_sq;
+    report.alternative_rms_ratio =
+        chosen_sq > 0 ? std::sqrt(alternative_sq / chosen_sq) : 0;
   }
   report.mean_reproj_px = err_sum / report.num_inliers;
   report.mean_view_angle_deg = view_sum / report.num_inliers;

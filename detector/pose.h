@@ -91,6 +91,9 @@ struct PoseReport {
   // That alternative, refined (the other planar solution), when there was
   // one.
   std::optional<Rigid3d> alternative_pose;
+  // The alternative's RMS reprojection error over the chosen pose's
+  // inliers, divided by the chosen pose's (0 when there was none).
+  double alternative_rms_ratio = 0;
   int refinement_iterations = 0;
   // First-order standard deviations of the chosen pose (pose_refine.h).
   double rotation_std_deg = 0;

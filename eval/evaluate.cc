@@ -1,5 +1,7 @@
 #include "eval/evaluate.h"
 
+#include "eval/calibration.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -12,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/ground_truth.h"
+#include "eval/calibration.h"
 
 namespace scm {
 Rigid3d PoseFromJson(const nlohmann::json& r, const nlohmann::json& t) {
@@ -153,10 +156,18 @@ std::vector<FrameResult> ReadDetections(const std::string& path) {
         ReportedDetection det;
         det.model = d.value("model", std::string());
         det.score = d.value("score", 0.0);
+        det.confidence = d.value("confidence", -1.0);
+        if (d.contains("confidence_features") &&
+            d["confidence_features"].is_array()) {
+          det.confidence_features =
+              d["confidence_features"].get<std::vector<double>>();
+        }
         det.cam_from_object = PoseFromJson(d.at("R"), d.at("t"));
         if (det.score > best) {
           best = det.score;
           r.cam_from_object = det.cam_from_object;
+          r.confidence = det.confidence;
+          r.confidence_features = det.confidence_features;
         }
         r.detections.push_back(det);
       }
@@ -247,6 +258,10 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
                      ? (t.cam_from_object * *options.object_centre).norm()
                      : t.cam_from_object.translation.norm();
     f.num_features = r.num_features;
+    if (f.detected) {
+      f.confidence = r.confidence;
+      f.confidence_features = r.confidence_features;
+    }
     {
       const Eigen::Vector3d v =
           t.cam_from_object.SourceCentreOfTarget() -
@@ -335,19 +350,26 @@ std::string PerFrameCsv(const Evaluation& e) {
   s << "frame,object_present,requested_occlusion,occluded_fraction,detected,"
        "correct,rotation_deg,translation,translation_ratio,distance,add,"
        "add_s,view_elevation_deg,view_azimuth_deg,num_features,"
-       "projection_px\n";
+       "projection_px,confidence,confidence_features\n";
   char buf[640];
   for (const FrameEvaluation& f : e.frames) {
     std::snprintf(
         buf, sizeof(buf),
         "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.2f,%.2f,%d,"
-        "%.6g\n",
+        "%.6g,%.4f,",
         f.file.c_str(), f.object_present, f.requested_occlusion,
         f.occluded_fraction, f.detected, f.correct, f.rotation_deg,
         f.translation, f.translation_ratio, f.distance, f.add, f.add_s,
         f.view_elevation_deg, f.view_azimuth_deg, f.num_features,
-        f.projection_px);
+        f.projection_px, f.confidence);
     s << buf;
+    // The confidence's figures, space-separated in one field.
+    for (size_t i = 0; i < f.confidence_features.size(); ++i) {
+      std::snprintf(buf, sizeof(buf), "%s%.6g", i ? " " : "",
+                    f.confidence_features[i]);
+      s << buf;
+    }
+    s << "\n";
   }
   return s.str();
 }
@@ -373,15 +395,16 @@ std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
                 options.max_rotation_deg, 100 * options.max_translation_ratio);
   s << buf;
   s << "| occlusion | frames | detected | correct | success | median rot (deg) "
-       "| median trans (%) |\n";
+       "| median trans (%) | wrong pose |\n";
   s << "|-----------|--------|----------|---------|---------|------------------"
-       "|------------------|\n";
+       "|------------------|------------|\n";
   auto row = [&](const std::string& label, const BinStats& b) {
-    std::snprintf(buf, sizeof(buf),
-                  "| %-9s | %6d | %8d | %7d | %6.1f%% | %16.3f | %16.3f |\n",
-                  label.c_str(), b.frames, b.detected, b.correct,
-                  b.frames ? 100.0 * b.correct / b.frames : 0.0,
-                  Median(b.rotation_deg), 100 * Median(b.translation_ratio));
+    std::snprintf(
+        buf, sizeof(buf),
+        "| %-9s | %6d | %8d | %7d | %6.1f%% | %16.3f | %16.3f | %10d |\n",
+        label.c_str(), b.frames, b.detected, b.correct,
+        b.frames ? 100.0 * b.correct / b.frames : 0.0, Median(b.rotation_deg),
+        100 * Median(b.translation_ratio), b.detected - b.correct);
     s << buf;
   };
   for (const auto& [occ, b] : e.by_occlusion) {
@@ -437,8 +460,28 @@ std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
     }
     metric_row("overall", e.all);
   }
+  const CalibrationReport calibration = CalibrationOf(e);
+  if (calibration.detections > 0) {
+    s << "\nconfidence (the JSON line's `confidence`: the probability of a "
+         "right pose) against the poses' outcome, frames with the object:\n\n"
+      << CalibrationMarkdown(calibration);
+  }
   s << TimingMarkdown(e.timing_ms);
   return s.str();
+}
+
+CalibrationReport CalibrationOf(const Evaluation& e) {
+  std::vector<double> confidence;
+  std::vector<int> correct;
+  int positives = 0;
+  for (const FrameEvaluation& f : e.frames) {
+    if (!f.object_present) continue;
+    ++positives;
+    if (!f.detected || f.confidence < 0) continue;
+    confidence.push_back(f.confidence);
+    correct.push_back(f.correct);
+  }
+  return Calibrate(confidence, correct, positives);
 }
 
 std::string TimingMarkdown(

@@ -9,6 +9,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "common/rigid3.h"
+#include "eval/calibration.h"
 
 namespace scm {
 
@@ -28,6 +29,9 @@ struct FrameTruth {
 struct ReportedDetection {
   std::string model;  // The model's name.
   double score = 0;
+  double confidence = -1;  // The line's `confidence`; -1 when absent.
+  // The line's `confidence_features` (detector/confidence.h); may be empty.
+  std::vector<double> confidence_features;
   Rigid3d cam_from_object;  // Model units and frame.
 };
 
@@ -39,6 +43,9 @@ struct FrameResult {
   std::map<std::string, double> timing_ms;  // The line's timing_ms.
   int num_features = -1;  // The frame's features (-1: not recorded).
   std::vector<ReportedDetection> detections;  // Every one, as listed.
+  // The best detection's confidence (-1: none) and figures.
+  double confidence = -1;
+  std::vector<double> confidence_features;
 };
 
 // Reads a synthetic scene.json's per-image truth (and, for training sets,
@@ -127,7 +134,9 @@ struct FrameEvaluation {
   // centre, as elevation above the object's x-y plane and azimuth from its
   // x axis, degrees.
   double view_elevation_deg = 0, view_azimuth_deg = 0;
-  int num_features = -1;  // The frame's, from its detection line.
+  int num_features = -1;   // The frame's, from its detection line.
+  double confidence = -1;  // The best detection's; -1 when none.
+  std::vector<double> confidence_features;
 };
 
 struct Evaluation {
@@ -151,6 +160,10 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
 
 // One CSV row per frame (header first).
 std::string PerFrameCsv(const Evaluation& e);
+
+// The confidence of the best detection of every frame with the object
+// against whether its pose was right (calibration.h).
+CalibrationReport CalibrationOf(const Evaluation& e);
 
 // A markdown report of the evaluation.
 std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
