@@ -4,6 +4,7 @@
 // samples. Prints the weights, as detector/confidence.cc holds them, and
 // the reliability table of the fitted confidence on the same samples.
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -33,13 +34,17 @@ int RunFitConfidence(int argc, char** argv) {
       "scm-fit-confidence: fit the detector's confidence (a logistic model of "
       "the detections' figures) to scm-eval --per-frame CSVs"};
   std::vector<std::string> paths;
-  double l2 = 1e-3;
+  double l2 = 1;
   app.add_option("csv", paths, "scm-eval --per-frame CSV files")
       ->required()
       ->check(CLI::ExistingFile);
   app.add_option("--l2", l2, "L2 penalty on the weights")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  bool check = false;
+  app.add_flag("--check", check,
+               "No fit: the reliability table of the CSVs' own `confidence` "
+               "column (the detector's confidence, e.g. on real frames)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -48,6 +53,7 @@ int RunFitConfidence(int argc, char** argv) {
   try {
     std::vector<std::vector<double>> x;
     std::vector<int> y;
+    std::vector<double> reported;  // The CSVs' confidence column.
     int positives = 0;
     for (const std::string& path : paths) {
       std::ifstream in(path);
@@ -56,13 +62,16 @@ int RunFitConfidence(int argc, char** argv) {
       std::getline(in, line);
       const std::vector<std::string> header = SplitCsv(line);
       int present = -1, detected = -1, correct = -1, features = -1;
+      int confidence = -1;
       for (int i = 0; i < static_cast<int>(header.size()); ++i) {
         if (header[i] == "object_present") present = i;
         if (header[i] == "detected") detected = i;
         if (header[i] == "correct") correct = i;
+        if (header[i] == "confidence") confidence = i;
         if (header[i] == "confidence_features") features = i;
       }
-      if (present < 0 || detected < 0 || correct < 0 || features < 0) {
+      if (present < 0 || detected < 0 || correct < 0 || features < 0 ||
+          confidence < 0) {
         throw std::runtime_error(
             path + ": not an scm-eval per-frame CSV with confidence_features");
       }
@@ -85,9 +94,15 @@ int RunFitConfidence(int argc, char** argv) {
                                    ": a different number of figures");
         x.push_back(row);
         y.push_back(f[correct] == "1");
+        reported.push_back(std::atof(f[confidence].c_str()));
       }
     }
     if (x.empty()) throw std::runtime_error("no detections with figures");
+    if (check) {
+      std::cout << scm::CalibrationMarkdown(
+          scm::Calibrate(reported, y, positives));
+      return 0;
+    }
     const std::vector<double> w = scm::FitLogistic(x, y, l2);
     std::cout << "samples: " << x.size() << " detections ("
               << std::count(y.begin(), y.end(), 1) << " right) of " << positives

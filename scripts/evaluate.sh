@@ -11,7 +11,11 @@
 #      FLANN versus brute force, RANSAC solvers, refinement;
 #   5. the benchmark's ORB baseline on the same frames;
 #   6. several objects per frame: a second model, frames with 0-2 copies of
-#      each object side by side, precision and recall of both models.
+#      each object side by side, precision and recall of both models;
+#   7. trust (the report's section 6): wrong poses per occlusion level on the suite's frames and a
+#      second seed's, the confidence's reliability table and the recall a
+#      --min-confidence costs, and tracking (--track) against full detection
+#      on real sequences (each real dataset's views in order, as a video).
 # Writes OUT/REPORT.md with tables and gnuplot PNG plots (detection rate
 # against occlusion, rotation error histogram, error against distance).
 # The full run also replaces the block between the "evaluate.sh" markers in
@@ -42,6 +46,7 @@ SCM_BUILD="$BUILD/builder/scm-build"
 DETECT="$BUILD/detector/scm-detect"
 EVAL="$BUILD/eval/scm-eval"
 ORB="$BUILD/tests/baseline/scm-orb-baseline"
+FIT="$BUILD/eval/scm-fit-confidence"
 DATA=../shared/data
 mkdir -p "$OUT"
 REPORT="$OUT/REPORT.md"
@@ -91,6 +96,16 @@ log "synthetic: detecting"
 "$EVAL" --truth "$S/frames/scene.json" --train-truth "$S/train/scene.json" --model "$S/model.scm" \
   --detections "$S/detections.jsonl" --per-frame "$S/per_frame.csv" > "$S/eval.md"
 builder_row "synthetic turntable" "$S/build.log" "$S/model.scm" "$S/eval.md"
+# 7. Trust: a second seed's frames with the same model.
+if [ "$QUICK" = 0 ]; then
+  log "trust: a second seed's $FRAMES frames"
+  "$SYNTH" frames --out "$S/frames6" --count "$FRAMES" --negatives 0 \
+    --occlusions 0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8 --seed 6 >/dev/null 2> "$S/synth_frames6.log"
+  "$DETECT" --model "$S/model.scm" --camera "$S/frames6/camera.yaml" --input "$S/frames6" \
+    --jsonl "$S/detections6.jsonl" 2> "$S/detect6.log"
+  "$EVAL" --truth "$S/frames6/scene.json" --train-truth "$S/train/scene.json" --model "$S/model.scm" \
+    --detections "$S/detections6.jsonl" --per-frame "$S/per_frame6.csv" > "$S/eval6.md"
+fi
 fps=$(grep -oE '[0-9.]+ fps' "$S/detect.log" | head -1)
 log "synthetic: ORB baseline"
 "$ORB" build --model "$S/model.scm" --images "$S/train" --masks "$S/train/masks" \
@@ -176,6 +191,10 @@ mkdir -p "$R"
   echo "| dataset | odd views | localized (5 deg / 5%) | median rot (deg) | median trans (%) |"
   echo "|---------|-----------|------------------------|------------------|------------------|"
 } > "$R/table.md"
+{
+  echo "| sequence (every view in order) | detector | frames | right poses | wrong poses | speed |"
+  echo "|--------------------------------|----------|--------|-------------|-------------|-------|"
+} > "$R/sequences.md"
 if [ "$QUICK" = 0 ] && [ -d "$DATA" ]; then
   for ds in "$DATA"/*/; do
     ds=${ds%/}
@@ -231,6 +250,20 @@ EOF
     "$EVAL" --truth "$ds/cams.txt" --train-truth "$ds/cams.txt" --model "$d/model.scm" \
       --detections "$d/detections.jsonl" --per-frame "$d/per_frame.csv" > "$d/eval.md"
     builder_row "$name (even views)" "$d/build.log" "$d/model.scm" "$d/eval.md"
+    # Every view in order as a video: full detection against tracking.
+    mkdir -p "$d/sequence"
+    for img in $(ls "$ds/images" | sort); do ln -sf "$(realpath "$ds/images/$img")" "$d/sequence/$img"; done
+    for mode in full track; do
+      extra=()
+      [ "$mode" = track ] && extra=(--track)
+      "$DETECT" --model "$d/model.scm" --camera "$d/camera.yaml" --input "$d/sequence" \
+        --jsonl "$d/sequence_$mode.jsonl" "${extra[@]}" 2> "$d/sequence_$mode.log"
+      "$EVAL" --truth "$ds/cams.txt" --train-truth "$ds/cams.txt" --model "$d/model.scm" \
+        --detections "$d/sequence_$mode.jsonl" --per-frame "$d/sequence_$mode.csv" > "$d/sequence_$mode.md"
+      grep -m1 '^| all' "$d/sequence_$mode.md" | awk -F'|' -v n="$name" -v m="$mode" \
+        -v fps="$(grep -oE '[0-9.]+ fps' "$d/sequence_$mode.log" | head -1)" \
+        '{ gsub(/ /, ""); printf "| %s | %s | %s | %s | %s | %s |\n", n, (m == "track" ? "--track" : "full detection"), $3, $5, $9, fps }' >> "$R/sequences.md"
+    done
     grep -m1 '^| all' "$d/eval.md" | awk -F'|' -v n="$name" '{ gsub(/ /, ""); printf "| %s | %s | %s (%s) | %s | %s |\n", n, $3, $5, $6, $7, $8 }' >> "$R/table.md"
   done
 else
@@ -351,6 +384,47 @@ elapsed=$(( $(date +%s) - started ))
   echo "models in one pass: $multi_fps."
   echo
   cat "$M/eval.md"
+  echo
+  if [ "$QUICK" = 0 ]; then
+    echo "## 6. Trust: wrong poses, confidence, tracking"
+    echo
+    echo "A wrong pose is worse than \"absent\". The suite's $FRAMES frames (seed 5, section 1) and"
+    echo "another $FRAMES of the same protocol (seed 6), default options:"
+    echo
+    echo "| occlusion | seed 5: detected | right | wrong | seed 6: detected | right | wrong |"
+    echo "|-----------|------------------|-------|-------|------------------|-------|-------|"
+    occlusion_rows() { awk -F'|' '/pose metrics/ { exit } /^\| ([0-9]+%|all)/ { print $2 "|" $4 "|" $5 "|" $9 }' "$1"; }
+    paste -d'|' <(occlusion_rows "$S/eval.md") <(occlusion_rows "$S/eval6.md" | cut -d'|' -f2-) |
+      awk -F'|' '{ printf "|%s|%s|%s|%s|%s|%s|%s|\n", $1, $2, $3, $4, $5, $6, $7 }'
+    echo
+    echo "The calibrated confidence (the JSON line's \`confidence\`, detector/confidence.h: fitted"
+    echo "on these rendered frames with a relaxed verification) against the outcome, both seeds:"
+    echo
+    "$FIT" --check "$S/per_frame.csv" "$S/per_frame6.csv"
+    echo
+    echo "What \`--min-confidence\` costs on the same 2 x $FRAMES frames (the best pose of a frame is"
+    echo "dropped below the threshold, as scm-detect does):"
+    echo
+    echo "| --min-confidence | right poses | wrong poses | right at 60% | right at 80% |"
+    echo "|------------------|-------------|-------------|--------------|--------------|"
+    for c in 0 0.5 0.8 0.9 0.95; do
+      awk -F, -v c="$c" 'FNR > 1 && $2 == 1 && $5 == 1 && $17 >= c {
+          if ($6 == 1) { r++; if ($3 + 0 == 0.6) r6++; if ($3 + 0 == 0.8) r8++ } else w++ }
+        END { printf "| %s | %d | %d | %d | %d |\n", c, r, w, r6, r8 }' "$S/per_frame.csv" "$S/per_frame6.csv"
+    done
+    echo
+    echo "Real sequences: each dataset's views in order as a video (the model from its even views),"
+    echo "full detection against \`--track\` (optical flow, SIFT near the previous pose):"
+    echo
+    cat "$R/sequences.md"
+    echo
+    echo "The confidence on the real frames (odd views and sequences of every real dataset):"
+    echo
+    real_csvs=$(ls "$R"/*/per_frame.csv "$R"/*/sequence_*.csv 2>/dev/null || true)
+    # shellcheck disable=SC2086
+    [ -n "$real_csvs" ] && "$FIT" --check $real_csvs
+    echo
+  fi
 } > "$REPORT"
 log "report: $REPORT (${elapsed} s)"
 
