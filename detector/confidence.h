@@ -4,8 +4,8 @@
 // within 5 degrees and 5% of the distance of the truth, from a logistic
 // model over figures every detection has (inliers, their error against the
 // model's own reconstruction error, pose uncertainty, inlier ratio, guided
-// matching). The weights are fitted on rendered frames (`scm-eval
-// --fit-confidence`, docs/RESULTS.md) and checked on real ones.
+// matching). The weights are fitted on rendered frames
+// (scm-fit-confidence, docs/RESULTS.md) and checked on real ones.
 
 #include <array>
 

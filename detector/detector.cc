@@ -413,8 +413,10 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
       if (!pose.success) break;
       SetPose(pose, features, used, &det);
       det.confidence = Confidence(det);
-      if (det.confidence < options_.min_confidence) break;
-      report.detections.push_back(det);
+      // Below min_confidence: not reported, but its matches are set aside
+      // like a reported instance's.
+      if (det.confidence >= options_.min_confidence)
+        report.detections.push_back(det);
       if (instance + 1 == options_.max_instances) break;
       // The next instance: drop the matches of keypoints inside this one's
       // inlier box (grown by 10%).

@@ -88,8 +88,10 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
     const PoseReport pose =
         EstimateVerifiedPose(points, pixels, views, camera, pose_options);
     pose_ms += Ms(t0);
-    // The same bar as Detector::Track's local search: a pose that jumps
-    // goes to the detector.
+    // A pose that jumps from the previous one (TrackingOptions), or below
+    // the detector's min_confidence, goes to the detector. The local
+    // search's inlier and error bars are not applied: these points are the
+    // previous frame's verified inliers, followed, not fresh matches.
     if (!pose.success ||
         !WithinTrackingJump(prev.cam_from_object, pose.cam_from_object,
                             detector_.options().tracking))
@@ -102,6 +104,7 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
     det.num_inliers = pose.num_inliers;
     det.mean_reproj_px = pose.mean_reproj_px;
     det.mean_view_angle_deg = pose.mean_view_angle_deg;
+    det.alternative_rms_ratio = pose.alternative_rms_ratio;
     det.score = pose.score;
     det.rotation_std_deg = pose.rotation_std_deg;
     det.translation_std_ratio = pose.translation_std_ratio;

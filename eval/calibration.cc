@@ -61,6 +61,8 @@ CalibrationReport Calibrate(const std::vector<double>& confidence,
     r.bins.push_back(bin);
   }
   for (size_t i = 0; i < confidence.size(); ++i) {
+    if (!std::isfinite(confidence[i]))
+      throw std::invalid_argument("Calibrate: a confidence is not finite");
     const double c = std::clamp(confidence[i], 0.0, 1.0);
     ReliabilityBin& bin =
         r.bins[std::min(num_bins - 1, static_cast<int>(c * num_bins))];

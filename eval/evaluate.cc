@@ -1,7 +1,5 @@
 #include "eval/evaluate.h"
 
-#include "eval/calibration.h"
-
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -156,11 +154,19 @@ std::vector<FrameResult> ReadDetections(const std::string& path) {
         ReportedDetection det;
         det.model = d.value("model", std::string());
         det.score = d.value("score", 0.0);
-        det.confidence = d.value("confidence", -1.0);
+        // Both optional (older lines have neither); a non-finite value is
+        // written as null and read as absent.
+        if (d.contains("confidence") && d["confidence"].is_number())
+          det.confidence = d["confidence"].get<double>();
         if (d.contains("confidence_features") &&
             d["confidence_features"].is_array()) {
-          det.confidence_features =
-              d["confidence_features"].get<std::vector<double>>();
+          for (const auto& v : d["confidence_features"]) {
+            if (!v.is_number()) {
+              det.confidence_features.clear();
+              break;
+            }
+            det.confidence_features.push_back(v.get<double>());
+          }
         }
         det.cam_from_object = PoseFromJson(d.at("R"), d.at("t"));
         if (det.score > best) {

@@ -4,8 +4,8 @@
 // samples. Prints the weights, as detector/confidence.cc holds them, and
 // the reliability table of the fitted confidence on the same samples.
 #include <algorithm>
-#include <cstdlib>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <iomanip>
 #include <iostream>

@@ -400,7 +400,7 @@ elapsed=$(( $(date +%s) - started ))
     echo "The calibrated confidence (the JSON line's \`confidence\`, detector/confidence.h: fitted"
     echo "on these rendered frames with a relaxed verification) against the outcome, both seeds:"
     echo
-    "$FIT" --check "$S/per_frame.csv" "$S/per_frame6.csv"
+    "$FIT" --check "$S/per_frame.csv" "$S/per_frame6.csv" || echo "(no detection with a confidence)"
     echo
     echo "What \`--min-confidence\` costs on the same 2 x $FRAMES frames (the best pose of a frame is"
     echo "dropped below the threshold, as scm-detect does):"
@@ -422,7 +422,7 @@ elapsed=$(( $(date +%s) - started ))
     echo
     real_csvs=$(ls "$R"/*/per_frame.csv "$R"/*/sequence_*.csv 2>/dev/null || true)
     # shellcheck disable=SC2086
-    [ -n "$real_csvs" ] && "$FIT" --check $real_csvs
+    [ -n "$real_csvs" ] && { "$FIT" --check $real_csvs || echo "(no detection with a confidence)"; }
     echo
   fi
 } > "$REPORT"
