@@ -112,7 +112,8 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
     scm_detector_descriptor_index_test scm_detector_pose_test
     scm_detector_pose_refine_test scm_detector_guided_matching_test
     scm_detector_smoothing_test scm_detector_sinks_test
-    scm_detector_hess_check_test scm_fuzz_regression_test)
+    scm_detector_hess_check_test scm_detector_confidence_test
+    scm_eval_calibration_test scm_fuzz_regression_test)
   add_custom_target(scm_sanitize_quick)
   add_dependencies(scm_sanitize_quick ${SCM_SANITIZE_QUICK_TESTS})
   string(REPLACE ";" "\n" quick_lines "${SCM_SANITIZE_QUICK_TESTS}")
