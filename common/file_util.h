@@ -2,11 +2,23 @@
 
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace scm {
 
 // True when path names an existing regular file.
 bool FileExists(const std::string& path);
+
+// True when both paths exist and name the same file or folder (device and
+// inode): different names for it (a link, "./x", "../d/x") are seen
+// through.
+bool SameFile(const std::string& a, const std::string& b);
+
+// The first of `inputs` that is the same file or folder as `output`
+// (SameFile), or empty: for refusing an output that would overwrite an
+// input.
+std::string InputNamedByOutput(const std::string& output,
+                               const std::vector<std::string>& inputs);
 
 // Reads a whole file into memory. Throws std::runtime_error naming the file.
 std::string ReadFileBytes(const std::string& path);

@@ -60,6 +60,24 @@ TEST(WriteFileAtomic, ErrorNamesFile) {
 }
 
 // A name from a crafted file cannot send escape sequences to a terminal.
+TEST(SameFile, SeesThroughNamesAndLinks) {
+  test::TempDir dir;
+  WriteFileAtomic(dir.File("a.txt"), "a");
+  WriteFileAtomic(dir.File("b.txt"), "a");
+  std::filesystem::create_symlink(dir.File("a.txt"), dir.File("link.txt"));
+  std::filesystem::create_hard_link(dir.File("a.txt"), dir.File("hard.txt"));
+  EXPECT_TRUE(SameFile(dir.File("a.txt"), dir.File("./a.txt")));
+  EXPECT_TRUE(SameFile(dir.File("a.txt"), dir.File("link.txt")));
+  EXPECT_TRUE(SameFile(dir.File("a.txt"), dir.File("hard.txt")));
+  EXPECT_TRUE(SameFile(dir.path().string(), dir.File(".")));
+  EXPECT_FALSE(SameFile(dir.File("a.txt"), dir.File("b.txt")));  // Same bytes.
+  EXPECT_FALSE(SameFile(dir.File("a.txt"), dir.File("none.txt")));
+  EXPECT_EQ(InputNamedByOutput(dir.File("link.txt"),
+                               {dir.File("b.txt"), dir.File("a.txt")}),
+            dir.File("a.txt"));
+  EXPECT_EQ(InputNamedByOutput(dir.File("new.txt"), {dir.File("a.txt")}), "");
+}
+
 TEST(Printable, EscapesControlCharacters) {
   EXPECT_EQ(Printable("mug \x1b[2J\x07 ok\r\n\tend"),
             "mug \\x1b[2J\\x07 ok\\x0d\n\tend");

@@ -5,11 +5,14 @@
 #include <iostream>
 #include <memory>
 
+#include <sys/stat.h>
+
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "common/camera.h"
 #include "common/file_util.h"
+#include "common/image_io.h"
 #include "common/model.h"
 #include "detector/confidence.h"
 #include "detector/detector.h"
@@ -227,6 +230,36 @@ int RunDetect(int argc, char** argv) {
                  "optionally --fy "
                  "--cx --cy)\n";
     return 2;
+  }
+  // An output must never overwrite an input, whatever it is called: the
+  // models, the calibration, the input (file or folder) and its frames.
+  {
+    std::vector<std::string> inputs = model_paths;
+    if (!camera_path.empty()) inputs.push_back(camera_path);
+    inputs.push_back(input);
+    struct stat st;
+    if (::stat(input.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+      try {
+        for (const std::string& f : scm::ListImageFiles(input, nullptr))
+          inputs.push_back(f);
+      } catch (const std::exception&) {
+        // An unreadable folder is reported when it is opened.
+      }
+    }
+    for (const auto& [flag, path] :
+         {std::pair<const char*, const std::string&>{"--jsonl", jsonl_path},
+          {"--bop", bop_path},
+          {"--overlay", overlay_path}}) {
+      if (path.empty()) continue;
+      const std::string same = scm::InputNamedByOutput(path, inputs);
+      if (same.empty()) continue;
+      std::cerr << "scm-detect: error: " << flag << " " << scm::Printable(path)
+                << " is the input " << scm::Printable(same)
+                << " (the same file or folder): writing it would destroy the "
+                   "input; "
+                   "choose another output\n";
+      return 2;
+    }
   }
   options.gating.enabled = !no_gating;
   using Backend = scm::DescriptorIndexOptions::Backend;

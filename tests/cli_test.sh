@@ -48,6 +48,18 @@ expect 2 "--model"            -- "$DETECT_TOOL"
 expect 2 "--camera"           -- "$DETECT_TOOL" --model "$tmp/bad.scm" --input "$tmp/frames"
 expect 1 "bad.scm: "          -- "$DETECT_TOOL" --model "$tmp/bad.scm" --fx 600 --input "$tmp/frames"
 expect 1 "not found"          -- "$DETECT_TOOL" --model "$tmp/none.scm" --fx 600 --input "$tmp/frames"
+# An output that is an input is refused (exit 2, both named), by file
+# identity, not by name; the input is untouched.
+cp "$tmp/bad.scm" "$tmp/model_copy.scm"
+sum_before=$(cat "$tmp/frames"/*.png "$tmp/model_copy.scm" | md5sum)
+expect 2 "is the input"       -- "$DETECT_TOOL" --model "$tmp/model_copy.scm" --fx 600 --input "$tmp/frames" --jsonl "$tmp/./model_copy.scm"
+expect 2 "is the input"       -- "$DETECT_TOOL" --model "$tmp/model_copy.scm" --fx 600 --input "$tmp/frames" --overlay "$tmp/frames/."
+ln -s "$tmp/frames" "$tmp/frames_link"
+expect 2 "is the input"       -- "$DETECT_TOOL" --model "$tmp/model_copy.scm" --fx 600 --input "$tmp/frames" --overlay "$tmp/frames_link"
+expect 2 "frame_0001.png"     -- "$DETECT_TOOL" --model "$tmp/model_copy.scm" --fx 600 --input "$tmp/frames" --bop "$tmp/frames/frame_0001.png"
+expect 2 "is the input"       -- "$DETECT_TOOL" --model "$tmp/model_copy.scm" --camera "$tmp/frames/camera.yaml" --input "$tmp/frames" --jsonl "$tmp/frames/camera.yaml"
+[ "$(cat "$tmp/frames"/*.png "$tmp/model_copy.scm" | md5sum)" = "$sum_before" ] ||
+  { echo "FAIL: an output replaced an input"; failures=$((failures + 1)); }
 expect 2 ""                   -- "$EVAL_TOOL"
 expect 0 "--detections"       -- "$EVAL_TOOL" --help
 expect 2 "--no-align"         -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --model "$tmp/bad.scm" --detections "$tmp/frames/scene.json"
