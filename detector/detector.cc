@@ -212,27 +212,34 @@ cv::Rect Detector::TrackingRegion(const std::vector<Detection>& previous,
   return grown & cv::Rect(0, 0, width, height);
 }
 
+FeatureSet Detector::FrameFeatures(const cv::Mat& image,
+                                   const ExtractionRegion& region,
+                                   DetectionReport* report) const {
+  const auto t0 = Clock::now();
+  FeatureSet features;
+  try {
+    features = ExtractFeatures(image, FrameFeatureOptions(image.cols), region);
+  } catch (const std::invalid_argument&) {
+    return FeatureSet();  // An unusable layout is an empty frame.
+  }
+  report->num_features = static_cast<int>(features.size());
+  report->timing_ms["features"] = Ms(t0);
+  return features;
+}
+
 DetectionReport Detector::TrackNearPrevious(
     const cv::Mat& image, const CameraIntrinsics& camera,
     const std::vector<Detection>& previous) const {
   DetectionReport report;
-  auto t0 = Clock::now();
-  FeatureSet features;
-  try {
-    ExtractionRegion region;
-    region.roi = TrackingRegion(previous, camera, image.cols, image.rows);
-    if (region.roi.area() <= 0) return report;
-    features = ExtractFeatures(image, FrameFeatureOptions(image.cols), region);
-  } catch (const std::invalid_argument&) {
-    return report;  // An unusable layout is an empty frame.
-  }
-  report.num_features = static_cast<int>(features.size());
-  report.timing_ms["features"] = Ms(t0);
+  ExtractionRegion region;
+  region.roi = TrackingRegion(previous, camera, image.cols, image.rows);
+  if (region.roi.area() <= 0) return report;
+  const FeatureSet features = FrameFeatures(image, region, &report);
   if (features.size() < 4) return report;
 
   // Matching near the previous poses' projections alone, without the index
   // search; every model must be found so, strongly and near where it was.
-  t0 = Clock::now();
+  const auto t0 = Clock::now();
   GuidedMatchingOptions near = options_.guided;
   near.radius_px = options_.tracking.radius_px;
   const TrackingOptions& tracking = options_.tracking;
@@ -269,19 +276,11 @@ DetectionReport Detector::TrackNearPrevious(
 DetectionReport Detector::DetectImpl(const cv::Mat& image,
                                      const CameraIntrinsics& camera) const {
   DetectionReport report;
-  auto t0 = Clock::now();
   if (image.empty()) return report;
-  FeatureSet features;
-  try {
-    features = ExtractFeatures(image, FrameFeatureOptions(image.cols));
-  } catch (const std::invalid_argument&) {
-    return report;  // An unusable layout is an empty frame.
-  }
-  report.num_features = static_cast<int>(features.size());
-  report.timing_ms["features"] = Ms(t0);
+  const FeatureSet features = FrameFeatures(image, ExtractionRegion(), &report);
   if (features.size() < 4) return report;
 
-  t0 = Clock::now();
+  auto t0 = Clock::now();
   const std::vector<NearestTwo> nn = index_->Search(features.descriptors);
   const float ratio2 =
       static_cast<float>(options_.max_ratio * options_.max_ratio);

@@ -153,6 +153,10 @@ class Detector {
  private:
   DetectionReport DetectImpl(const cv::Mat& image,
                              const CameraIntrinsics& camera) const;
+  // The frame's features in `region`, their count and time in `report`;
+  // none for an image layout that cannot be read.
+  FeatureSet FrameFeatures(const cv::Mat& image, const ExtractionRegion& region,
+                           DetectionReport* report) const;
   // Track's local search; no detections unless every previous model is
   // found again, strongly.
   DetectionReport TrackNearPrevious(
