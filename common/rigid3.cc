@@ -47,6 +47,27 @@ double RotationAngleDeg(const Eigen::Quaterniond& a,
   return RotationAngleDeg(a.normalized().inverse() * b.normalized());
 }
 
+Eigen::Vector3d RollPitchYawDeg(const Eigen::Matrix3d& r) {
+  constexpr double kDeg = 180.0 / M_PI;
+  // cos(pitch) from the first column: atan2 stays accurate near +-90
+  // degrees, where asin(-r(2, 0)) does not.
+  const double cos_pitch = std::hypot(r(0, 0), r(1, 0));
+  const double pitch = std::atan2(-r(2, 0), cos_pitch);
+  // Gimbal lock: only roll - yaw (or roll + yaw) is defined; take roll 0.
+  if (cos_pitch < 1e-9) {
+    return {0, pitch * kDeg, std::atan2(-r(0, 1), r(1, 1)) * kDeg};
+  }
+  return {std::atan2(r(2, 1), r(2, 2)) * kDeg, pitch * kDeg,
+          std::atan2(r(1, 0), r(0, 0)) * kDeg};
+}
+
+Eigen::Matrix3d FromRollPitchYawDeg(const Eigen::Vector3d& rpy) {
+  return (AngleAxisDeg(rpy.z(), Eigen::Vector3d::UnitZ()) *
+          AngleAxisDeg(rpy.y(), Eigen::Vector3d::UnitY()) *
+          AngleAxisDeg(rpy.x(), Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
 double RotationAngleDeg(const Eigen::Quaterniond& r) {
   const Eigen::Quaterniond q = r.normalized();
   // atan2 of the vector and scalar parts is accurate near 0 and 180 degrees,

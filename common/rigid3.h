@@ -64,6 +64,16 @@ double RotationAngleDeg(const Eigen::Quaterniond& r);
 // Rotation about an axis (need not be unit) by an angle in degrees.
 Eigen::Quaterniond AngleAxisDeg(double angle_deg, const Eigen::Vector3d& axis);
 
+// Roll, pitch and yaw of a rotation matrix, degrees, in the convention
+// R = Rz(yaw) * Ry(pitch) * Rx(roll): rotations about the fixed x, y and z
+// axes in that order (extrinsic x-y-z), which is the same as yaw about z,
+// then pitch about the new y, then roll about the newest x (intrinsic
+// z-y'-x''). Roll and yaw are in (-180, 180], pitch in [-90, 90]; at pitch
+// +-90 (gimbal lock) roll and yaw are not unique and roll is reported 0.
+Eigen::Vector3d RollPitchYawDeg(const Eigen::Matrix3d& r);
+// The inverse: Rz(yaw) * Ry(pitch) * Rx(roll) from degrees.
+Eigen::Matrix3d FromRollPitchYawDeg(const Eigen::Vector3d& roll_pitch_yaw_deg);
+
 // Least-squares similarity dst ~ s R src + t (Umeyama, "Least-squares
 // estimation of transformation parameters between two point patterns",
 // PAMI 1991). Needs at least three non-collinear pairs; returns nullopt for

@@ -134,5 +134,41 @@ TEST(Sim3d, TransformsCameraPoses) {
   EXPECT_LT((b - 4.0 * a).norm(), 1e-10);
 }
 
+TEST(RollPitchYaw, IsRzRyRxOfTheMatrix) {
+  // By hand: yaw 90 about z turns x onto y; then pitch and roll 0.
+  const Eigen::Vector3d yaw_only = RollPitchYawDeg(
+      AngleAxisDeg(90, Eigen::Vector3d::UnitZ()).toRotationMatrix());
+  EXPECT_NEAR(yaw_only.x(), 0, 1e-9);
+  EXPECT_NEAR(yaw_only.y(), 0, 1e-9);
+  EXPECT_NEAR(yaw_only.z(), 90, 1e-9);
+  // Pitch 30 about y: R(2, 0) = -sin(30 degrees).
+  const Eigen::Matrix3d pitch = FromRollPitchYawDeg({0, 30, 0});
+  EXPECT_NEAR(pitch(2, 0), -0.5, 1e-12);
+  // Random angles round-trip, and the matrix is the product of the three
+  // elementary rotations in the documented order (not another order).
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> angle(-179, 179), tilt(-89, 89);
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector3d rpy(angle(rng), tilt(rng), angle(rng));
+    const Eigen::Matrix3d r =
+        Eigen::AngleAxisd(rpy.z() * M_PI / 180, Eigen::Vector3d::UnitZ())
+            .toRotationMatrix() *
+        Eigen::AngleAxisd(rpy.y() * M_PI / 180, Eigen::Vector3d::UnitY())
+            .toRotationMatrix() *
+        Eigen::AngleAxisd(rpy.x() * M_PI / 180, Eigen::Vector3d::UnitX())
+            .toRotationMatrix();
+    EXPECT_TRUE(r.isApprox(FromRollPitchYawDeg(rpy), 1e-12));
+    const Eigen::Vector3d back = RollPitchYawDeg(r);
+    EXPECT_NEAR(back.x(), rpy.x(), 1e-7);
+    EXPECT_NEAR(back.y(), rpy.y(), 1e-7);
+    EXPECT_NEAR(back.z(), rpy.z(), 1e-7);
+  }
+  // Gimbal lock: pitch 90; the matrix is still reproduced.
+  const Eigen::Matrix3d locked = FromRollPitchYawDeg({20, 90, 50});
+  const Eigen::Vector3d l = RollPitchYawDeg(locked);
+  EXPECT_NEAR(l.y(), 90, 1e-6);
+  EXPECT_TRUE(FromRollPitchYawDeg(l).isApprox(locked, 1e-9));
+}
+
 }  // namespace
 }  // namespace scm

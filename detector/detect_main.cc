@@ -30,10 +30,8 @@ nlohmann::json DetectionJson(const scm::Detection& d, const std::string& units,
   const Eigen::Matrix3d r = d.cam_from_object.RotationMatrix();
   const Eigen::Vector3d& t = d.cam_from_object.translation;
   const Eigen::Quaterniond& q = d.cam_from_object.rotation;
-  // Roll/pitch/yaw of R = Rz(yaw) Ry(pitch) Rx(roll), degrees.
-  const double yaw = std::atan2(r(1, 0), r(0, 0)) * 180 / M_PI;
-  const double pitch = std::asin(std::clamp(-r(2, 0), -1.0, 1.0)) * 180 / M_PI;
-  const double roll = std::atan2(r(2, 1), r(2, 2)) * 180 / M_PI;
+  // R = Rz(yaw) Ry(pitch) Rx(roll), degrees (rigid3.h).
+  const Eigen::Vector3d rpy = scm::RollPitchYawDeg(r);
   return {{"model", d.model_name},
           {"score", d.score},
           {"confidence", d.confidence},
@@ -45,7 +43,7 @@ nlohmann::json DetectionJson(const scm::Detection& d, const std::string& units,
           {"t", {t.x(), t.y(), t.z()}},
           {"units", units},
           {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
-          {"roll_pitch_yaw_deg", {roll, pitch, yaw}},
+          {"roll_pitch_yaw_deg", {rpy.x(), rpy.y(), rpy.z()}},
           {"inliers", d.num_inliers},
           {"matches", d.num_matches},
           {"gated", d.num_gated},
