@@ -53,14 +53,7 @@ void SetPose(const PoseReport& pose, const FeatureSet& features,
     det->inlier_pixels.emplace_back(kp.x, kp.y);
     det->inlier_views.push_back(matches[i].view);
   }
-  det->cam_from_object = pose.cam_from_object;
-  det->num_inliers = pose.num_inliers;
-  det->mean_reproj_px = pose.mean_reproj_px;
-  det->mean_view_angle_deg = pose.mean_view_angle_deg;
-  det->alternative_rms_ratio = pose.alternative_rms_ratio;
-  det->score = pose.score;
-  det->rotation_std_deg = pose.rotation_std_deg;
-  det->translation_std_ratio = pose.translation_std_ratio;
+  CopyPoseFigures(pose, det);
 }
 
 }  // namespace
@@ -69,6 +62,17 @@ void TrackingOptions::Check() const {
   if (!(margin >= 0) || !(radius_px > 0) || min_inliers < 4 ||
       !(max_mean_reproj_px > 0) || !(max_jump_deg > 0) || !(max_jump_ratio > 0))
     throw std::invalid_argument("tracking: option out of range");
+}
+
+void CopyPoseFigures(const PoseReport& pose, Detection* det) {
+  det->cam_from_object = pose.cam_from_object;
+  det->num_inliers = pose.num_inliers;
+  det->mean_reproj_px = pose.mean_reproj_px;
+  det->mean_view_angle_deg = pose.mean_view_angle_deg;
+  det->alternative_rms_ratio = pose.alternative_rms_ratio;
+  det->score = pose.score;
+  det->rotation_std_deg = pose.rotation_std_deg;
+  det->translation_std_ratio = pose.translation_std_ratio;
 }
 
 bool WithinTrackingJump(const Rigid3d& previous, const Rigid3d& pose,

@@ -113,6 +113,10 @@ struct Detection {
   std::vector<int> inlier_views;
 };
 
+// A verified pose's figures (pose, inliers, errors, score, uncertainty) in
+// a detection; its inlier lists are the caller's.
+void CopyPoseFigures(const PoseReport& pose, Detection* det);
+
 struct DetectionReport {
   std::vector<Detection> detections;  // Empty: nothing found ("absent").
   int num_features = 0;

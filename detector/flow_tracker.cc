@@ -99,15 +99,8 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
     Detection det;
     det.model_index = prev.model_index;
     det.model_name = prev.model_name;
-    det.cam_from_object = pose.cam_from_object;
     det.num_matches = det.num_gated = static_cast<int>(points.size());
-    det.num_inliers = pose.num_inliers;
-    det.mean_reproj_px = pose.mean_reproj_px;
-    det.mean_view_angle_deg = pose.mean_view_angle_deg;
-    det.alternative_rms_ratio = pose.alternative_rms_ratio;
-    det.score = pose.score;
-    det.rotation_std_deg = pose.rotation_std_deg;
-    det.translation_std_ratio = pose.translation_std_ratio;
+    CopyPoseFigures(pose, &det);
     det.tracked = det.flow = true;
     det.confidence = detector_.Confidence(det);
     if (det.confidence < detector_.options().min_confidence) return false;
