@@ -136,6 +136,8 @@ install(TARGETS scm_common scm_detector EXPORT siftcloudTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 foreach(module common detector)
   file(GLOB headers ${PROJECT_SOURCE_DIR}/${module}/*.h)
+  # The command-line tools' shared helpers are not part of the library.
+  list(FILTER headers EXCLUDE REGEX "/cli\\.h$")
   install(FILES ${headers}
           DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/siftcloud/${module})
 endforeach()

@@ -25,7 +25,7 @@ target_link_libraries(scm_builder
           opencv_video)
 
 add_executable(scm-build build_main.cc)
-target_link_libraries(scm-build PRIVATE scm_builder CLI11::CLI11)
+target_link_libraries(scm-build PRIVATE scm_builder scm_cli)
 
 scm_add_test(scm_builder_image_set_test SOURCES image_set_test.cc
              LIBS scm_builder opencv_imgcodecs)

@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 
 #include "builder/build.h"
+#include "common/cli.h"
 #include "common/file_util.h"
 
 namespace {
@@ -279,4 +280,6 @@ int RunBuildTool(int argc, char** argv) {
   return 0;
 }
 
-int main(int argc, char** argv) { return RunBuildTool(argc, argv); }
+int main(int argc, char** argv) {
+  return scm::RunTool("scm-build", RunBuildTool, argc, argv);
+}

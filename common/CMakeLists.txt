@@ -33,11 +33,15 @@ target_link_libraries(scm_board
   PUBLIC scm_common opencv_core
   PRIVATE opencv_aruco opencv_calib3d opencv_imgcodecs opencv_imgproc)
 
+# What the command-line tools share (common/cli.h); not installed.
+add_library(scm_cli STATIC cli.cc)
+target_link_libraries(scm_cli PUBLIC scm_common CLI11::CLI11)
+
 add_executable(scm-board board_main.cc)
-target_link_libraries(scm-board PRIVATE scm_board CLI11::CLI11)
+target_link_libraries(scm-board PRIVATE scm_board scm_cli)
 
 add_executable(scm-info info_main.cc)
-target_link_libraries(scm-info PRIVATE scm_common CLI11::CLI11)
+target_link_libraries(scm-info PRIVATE scm_cli)
 
 scm_add_test(scm_common_camera_test SOURCES camera_test.cc
              LIBS scm_common opencv_calib3d)

@@ -12,6 +12,7 @@
 #include <CLI/CLI.hpp>
 
 #include "common/board.h"
+#include "common/cli.h"
 #include "common/file_util.h"
 
 int RunBoard(int argc, char** argv) {
@@ -89,4 +90,6 @@ int RunBoard(int argc, char** argv) {
   return 0;
 }
 
-int main(int argc, char** argv) { return RunBoard(argc, argv); }
+int main(int argc, char** argv) {
+  return scm::RunTool("scm-board", RunBoard, argc, argv);
+}

@@ -1,7 +1,12 @@
 #include "common/file_util.h"
 
 #include <sys/stat.h>
+#include <unistd.h>
+
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -86,4 +91,100 @@ TEST(Printable, EscapesControlCharacters) {
 }
 
 }  // namespace
+
+TEST(WriteFileAtomic, FollowsALinkAndReplacesItsTarget) {
+  test::TempDir dir;
+  const std::string target = dir.File("real.csv");
+  const std::string link = dir.File("link.csv");
+  WriteFileAtomic(target, "old");
+  std::filesystem::create_symlink("real.csv", link);
+  WriteFileAtomic(link, "new");
+  EXPECT_TRUE(std::filesystem::is_symlink(link));  // The link stays a link.
+  EXPECT_EQ(ReadFileBytes(target), "new");
+  // A dangling link is followed to the name it gives, as `>` does.
+  const std::string dangling = dir.File("dangling.csv");
+  std::filesystem::create_symlink("made.csv", dangling);
+  WriteFileAtomic(dangling, "made");
+  EXPECT_TRUE(std::filesystem::is_symlink(dangling));
+  EXPECT_EQ(ReadFileBytes(dir.File("made.csv")), "made");
+}
+
+TEST(WriteFileAtomic, KeepsTheReplacedFilesPermissions) {
+  test::TempDir dir;
+  const std::string path = dir.File("private.csv");
+  WriteFileAtomic(path, "old");
+  ::chmod(path.c_str(), 0600);
+  WriteFileAtomic(path, "new");
+  struct stat st;
+  ASSERT_EQ(::stat(path.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600u);
+}
+
+TEST(WriteFileAtomic, WritesAFifoInPlace) {
+  test::TempDir dir;
+  const std::string fifo = dir.File("pipe");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0644), 0);
+  std::string received;
+  std::thread reader([&] {
+    std::ifstream in(fifo, std::ios::binary);
+    received.assign(std::istreambuf_iterator<char>(in),
+                    std::istreambuf_iterator<char>());
+  });
+  WriteFileAtomic(fifo, "through the pipe");
+  reader.join();
+  EXPECT_EQ(received, "through the pipe");
+  struct stat st;
+  ASSERT_EQ(::lstat(fifo.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISFIFO(st.st_mode));  // Not replaced by a regular file.
+}
+
+TEST(WriteFileAtomic, WritesADeviceInPlaceAndReportsItsErrors) {
+  WriteFileAtomic("/dev/null", "discarded");
+  struct stat st;
+  ASSERT_EQ(::stat("/dev/null", &st), 0);
+  EXPECT_TRUE(S_ISCHR(st.st_mode));
+  if (::access("/dev/full", W_OK) == 0) {
+    try {
+      WriteFileAtomic("/dev/full", "lost");
+      ADD_FAILURE() << "a write to /dev/full did not fail";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("/dev/full"), std::string::npos);
+    }
+    ASSERT_EQ(::stat("/dev/full", &st), 0);
+    EXPECT_TRUE(S_ISCHR(st.st_mode));
+  }
+}
+
+TEST(WriteFileAtomic, RefusesAFolder) {
+  test::TempDir dir;
+  const std::string folder = dir.File("out");
+  std::filesystem::create_directory(folder);
+  EXPECT_THROW(WriteFileAtomic(folder, "x"), std::runtime_error);
+  EXPECT_TRUE(std::filesystem::is_directory(folder));
+}
+
+TEST(Printable, EscapesC1ControlsAndInvalidBytes) {
+  // U+009B (CSI) and U+0085 (NEL) in UTF-8, and a lone 0x9b byte.
+  EXPECT_EQ(Printable("a\xc2\x9b" "2Jb\xc2\x85" "c"),
+            "a\\xc2\\x9b2Jb\\xc2\\x85c");
+  EXPECT_EQ(Printable("x\x9b[2Jy"), "x\\x9b[2Jy");
+  // Printable characters beyond ASCII stay (U+00A0 and after).
+  EXPECT_EQ(Printable("\xc2\xa0\xe2\x82\xac\xf0\x9f\x99\x82"),
+            "\xc2\xa0\xe2\x82\xac\xf0\x9f\x99\x82");
+  // Overlong and surrogate forms are not valid UTF-8.
+  EXPECT_EQ(Printable("\xc0\xaf"), "\\xc0\\xaf");
+  EXPECT_EQ(Printable("\xed\xa0\x80"), "\\xed\\xa0\\x80");
+}
+
+TEST(Utf8, InvalidBytesAreEscapedAndValidTextKept) {
+  EXPECT_TRUE(IsValidUtf8("frame_0001.png"));
+  EXPECT_TRUE(IsValidUtf8("caf\xc3\xa9"));
+  EXPECT_FALSE(IsValidUtf8("bad\xff\xfe.png"));
+  EXPECT_FALSE(IsValidUtf8("cut\xc3"));
+  EXPECT_EQ(EscapeInvalidUtf8("bad\xff\xfe.png"), "bad\\xff\\xfe.png");
+  EXPECT_EQ(EscapeInvalidUtf8("caf\xc3\xa9"), "caf\xc3\xa9");
+  EXPECT_EQ(EscapeInvalidUtf8("cut\xc3"), "cut\\xc3");
+  EXPECT_TRUE(IsValidUtf8(EscapeInvalidUtf8("\x80\xc3(\xf5")));
+}
+
 }  // namespace scm

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/cli.h"
 #include "common/file_util.h"
 #include "common/model.h"
 
@@ -111,4 +112,6 @@ int RunInfo(int argc, char** argv) {
   return 0;
 }
 
-int main(int argc, char** argv) { return RunInfo(argc, argv); }
+int main(int argc, char** argv) {
+  return scm::RunTool("scm-info", RunInfo, argc, argv);
+}

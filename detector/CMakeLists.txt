@@ -18,7 +18,7 @@ target_link_libraries(scm_detector PUBLIC scm_common opencv_core
                       PRIVATE Ceres::ceres opencv_videoio opencv_video opencv_calib3d opencv_imgproc opencv_imgcodecs)
 
 add_executable(scm-detect detect_main.cc)
-target_link_libraries(scm-detect PRIVATE scm_detector CLI11::CLI11)
+target_link_libraries(scm-detect PRIVATE scm_detector scm_cli)
 
 scm_add_test(scm_detector_frame_source_test SOURCES frame_source_test.cc
              LIBS scm_detector opencv_imgcodecs opencv_videoio)

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/camera.h"
+#include "common/cli.h"
 #include "common/file_util.h"
 #include "common/image_io.h"
 #include "common/model.h"
@@ -32,7 +33,7 @@ nlohmann::json DetectionJson(const scm::Detection& d, const std::string& units,
   const Eigen::Quaterniond& q = d.cam_from_object.rotation;
   // R = Rz(yaw) Ry(pitch) Rx(roll), degrees (rigid3.h).
   const Eigen::Vector3d rpy = scm::RollPitchYawDeg(r);
-  return {{"model", d.model_name},
+  return {{"model", scm::EscapeInvalidUtf8(d.model_name)},
           {"score", d.score},
           {"confidence", d.confidence},
           {"confidence_features",
@@ -72,12 +73,28 @@ double ResidentMegabytes() {
   return -1;
 }
 
+// The bytes of text as lower-case hexadecimal, two digits each.
+std::string HexBytes(const std::string& text) {
+  static const char kDigits[] = "0123456789abcdef";
+  std::string out;
+  for (const char ch : text) {
+    const unsigned char c = static_cast<unsigned char>(ch);
+    out += kDigits[c >> 4];
+    out += kDigits[c & 15];
+  }
+  return out;
+}
+
 // Writes one JSON line and flushes it; false (with a message) when the
 // output cannot take it (a full disk, a closed pipe), so that no result is
 // lost silently.
 bool Emit(std::ostream& out, const nlohmann::json& line,
           const std::string& path) {
-  out << line.dump() << "\n" << std::flush;
+  // Text is made valid UTF-8 where it is put in; the replacing handler is
+  // the last guard, so that no byte sequence can stop the run.
+  out << line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)
+      << "\n"
+      << std::flush;
   if (out) return true;
   std::cerr << "scm-detect: error: "
             << (path.empty() ? std::string("standard output") : path)
@@ -291,7 +308,7 @@ int RunDetect(int argc, char** argv) {
   if (!jsonl_path.empty()) {
     file.open(jsonl_path);
     if (!file) {
-      std::cerr << "scm-detect: error: " << jsonl_path
+      std::cerr << "scm-detect: error: " << scm::Printable(jsonl_path)
                 << ": cannot open for writing\n";
       return 1;
     }
@@ -327,10 +344,14 @@ int RunDetect(int argc, char** argv) {
     if (n % every != 0) continue;
     if (max_frames > 0 && processed >= max_frames) break;
     ++processed;
-    nlohmann::json line = {{"frame", frame.name},
+    // A name that is not valid UTF-8 (a file name is bytes) is written with
+    // those bytes as \xNN, and losslessly as frame_hex.
+    nlohmann::json line = {{"frame", scm::EscapeInvalidUtf8(frame.name)},
                            {"detections", nlohmann::json::array()}};
+    if (!scm::IsValidUtf8(frame.name)) line["frame_hex"] = HexBytes(frame.name);
     if (!frame.error.empty() || frame.image.empty()) {
-      line["error"] = frame.error.empty() ? "empty frame" : frame.error;
+      line["error"] = frame.error.empty() ? "empty frame"
+                                          : scm::EscapeInvalidUtf8(frame.error);
       ++errors;
       if (tracker) tracker->Reset();
       if (log_memory) line["rss_mb"] = ResidentMegabytes();
@@ -365,7 +386,8 @@ int RunDetect(int argc, char** argv) {
                        : detector->Detect(frame.image, camera);
     } catch (const std::exception& e) {
       // Never a crash on a frame: the frame is reported, the run goes on.
-      line["error"] = std::string("detection failed: ") + e.what();
+      line["error"] =
+          scm::EscapeInvalidUtf8(std::string("detection failed: ") + e.what());
       ++errors;
       if (tracker) tracker->Reset();
       if (log_memory) line["rss_mb"] = ResidentMegabytes();
@@ -388,7 +410,8 @@ int RunDetect(int argc, char** argv) {
                                 .count();
     for (const scm::Detection& d : shown) {
       line["detections"].push_back(
-          DetectionJson(d, units[d.model_index], noise_px[d.model_index]));
+          DetectionJson(d, scm::EscapeInvalidUtf8(units[d.model_index]),
+                        noise_px[d.model_index]));
       ++found[d.model_index];
     }
     nlohmann::json timing = report.timing_ms;
@@ -431,4 +454,6 @@ int RunDetect(int argc, char** argv) {
   return 0;
 }
 
-int main(int argc, char** argv) { return RunDetect(argc, argv); }
+int main(int argc, char** argv) {
+  return scm::RunTool("scm-detect", RunDetect, argc, argv);
+}

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/cli.h"
 #include "common/file_util.h"
 #include "common/model.h"
 #include "eval/evaluate.h"
@@ -160,4 +161,6 @@ int RunEval(int argc, char** argv) {
   return 0;
 }
 
-int main(int argc, char** argv) { return RunEval(argc, argv); }
+int main(int argc, char** argv) {
+  return scm::RunTool("scm-eval", RunEval, argc, argv);
+}

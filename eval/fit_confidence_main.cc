@@ -13,6 +13,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/cli.h"
 #include "common/file_util.h"
 #include "eval/calibration.h"
 
@@ -127,4 +128,6 @@ int RunFitConfidence(int argc, char** argv) {
   return 0;
 }
 
-int main(int argc, char** argv) { return RunFitConfidence(argc, argv); }
+int main(int argc, char** argv) {
+  return scm::RunTool("scm-fit-confidence", RunFitConfidence, argc, argv);
+}

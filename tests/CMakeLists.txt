@@ -14,7 +14,7 @@ if(SCM_BUILD_TESTS AND NOT SCM_SANITIZE)
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli_test.sh $<TARGET_FILE:scm-build>
                    $<TARGET_FILE:scm-info> $<TARGET_FILE:scm-synth>
                    $<TARGET_FILE:scm-detect> $<TARGET_FILE:scm-eval>
-                   $<TARGET_FILE:scm-board>
+                   $<TARGET_FILE:scm-board> $<TARGET_FILE:scm-fuzz-seeds>
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   # scripts/evaluate.sh --quick: the report generation end to end.
   add_test(NAME scm_evaluate_test

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Exit codes and messages of the command-line tools (0 ok, 1 failure with a
 # message naming the file, 2 usage error).
-#   tests/cli_test.sh SCM_BUILD SCM_INFO SCM_SYNTH SCM_DETECT SCM_EVAL SCM_BOARD
+#   tests/cli_test.sh SCM_BUILD SCM_INFO SCM_SYNTH SCM_DETECT SCM_EVAL SCM_BOARD \
+#                     SCM_FUZZ_SEEDS
 set -u
 BUILD_TOOL="$1" INFO_TOOL="$2" SYNTH_TOOL="$3" DETECT_TOOL="$4" EVAL_TOOL="$5"
-BOARD_TOOL="$6"
+BOARD_TOOL="$6" SEEDS_TOOL="$7"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 failures=0 passed=0
@@ -81,6 +82,50 @@ expect 2 "--object-size"      -- "$BUILD_TOOL" --images "$tmp/empty" --object-si
 expect 1 "not a board file"   -- "$SYNTH_TOOL" turntable --out "$tmp/tb" --views 2 --board "$tmp/frames/scene.json"
 expect 0 "turntable"          -- "$SYNTH_TOOL" turntable --out "$tmp/tb" --views 2 --board "$tmp/board.yaml"
 grep -q '"board"' "$tmp/tb/scene.json" || { echo "FAIL: scene.json lacks the board"; failures=$((failures + 1)); }
+
+# Writes that fail are exit 1 with a message, in every tool; names that are
+# not UTF-8 are written validly and losslessly. A valid model without points
+# (from the fuzz seeds) runs the detector end to end.
+"$SEEDS_TOOL" "$tmp/seeds" > /dev/null 2>&1
+seed_model="$tmp/seeds/model/points_0.scm"
+mkdir -p "$tmp/odd"
+cp "$tmp/frames/frame_0000.png" "$tmp/odd/$(printf 'bad\xff\xfe.png')"
+cp "$tmp/frames/frame_0001.png" "$tmp/odd/good.png"
+expect 0 "2 frames"           -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/odd" --jsonl "$tmp/odd.jsonl"
+[ "$(wc -l < "$tmp/odd.jsonl")" -eq 2 ] && iconv -f UTF-8 -t UTF-8 "$tmp/odd.jsonl" > /dev/null &&
+  grep -qF '"frame_hex":"626164fffe2e706e67"' "$tmp/odd.jsonl" ||
+  { echo "FAIL: a name that is not UTF-8 was not written validly and losslessly"; failures=$((failures + 1)); }
+"$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" 2>"$tmp/pipe.err" | head -c 10 > /dev/null
+rc=${PIPESTATUS[0]}
+if [ "$rc" -ne 1 ] || ! grep -q "write failed" "$tmp/pipe.err"; then
+  echo "FAIL: scm-detect into a closed pipe exited $rc: $(cat "$tmp/pipe.err")"; failures=$((failures + 1))
+else passed=$((passed + 1)); fi
+if [ -w /dev/full ]; then
+  expect 1 "write failed"       -- bash -c '"$0" "$1" > /dev/full' "$INFO_TOOL" "$seed_model"
+  expect 1 "write failed"       -- bash -c '"$0" --json "$1" > /dev/full' "$INFO_TOOL" "$seed_model"
+  expect 1 "write failed"       -- bash -c '"$0" --model "$1" --fx 600 --input "$2" > /dev/full' "$DETECT_TOOL" "$seed_model" "$tmp/frames"
+  expect 1 "/dev/full"          -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --jsonl /dev/full
+  "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --jsonl "$tmp/frames.jsonl" 2>/dev/null
+  expect 1 "write failed"       -- bash -c '"$0" --truth "$1" --no-align --model "$2" --detections "$3" > /dev/full' "$EVAL_TOOL" "$tmp/frames/scene.json" "$seed_model" "$tmp/frames.jsonl"
+  expect 1 "/dev/full"          -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/frames.jsonl" --per-frame /dev/full
+fi
+# --per-frame onto a FIFO is written through it; onto a link, to its target.
+mkfifo "$tmp/per_frame.fifo"
+cat "$tmp/per_frame.fifo" > "$tmp/fifo.out" &
+expect 0 ""                   -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/frames.jsonl" --per-frame "$tmp/per_frame.fifo"
+wait
+[ -p "$tmp/per_frame.fifo" ] && grep -q "^frame" "$tmp/fifo.out" ||
+  { echo "FAIL: --per-frame replaced a FIFO or wrote nothing through it"; failures=$((failures + 1)); }
+echo old > "$tmp/real.csv"; ln -s real.csv "$tmp/link.csv"
+expect 0 ""                   -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/frames.jsonl" --per-frame "$tmp/link.csv"
+[ -L "$tmp/link.csv" ] && grep -q "^frame" "$tmp/real.csv" ||
+  { echo "FAIL: --per-frame replaced a link instead of its target"; failures=$((failures + 1)); }
+# A C1 control character (U+009B, CSI) from a file never reaches the terminal.
+printf 'x\xc2\x9b2J' > "$tmp/$(printf 'c1\xc2\x9b2J.scm')"
+out=$("$INFO_TOOL" "$tmp/$(printf 'c1\xc2\x9b2J.scm')" 2>&1)
+if grep -q "$(printf '\xc2\x9b')" <<<"$out" || ! grep -qF 'c1\xc2\x9b2J.scm' <<<"$out"; then
+  echo "FAIL: a C1 control reached the terminal: $out"; failures=$((failures + 1))
+else passed=$((passed + 1)); fi
 
 echo "$passed passed, $failures failed"
 [ "$failures" -eq 0 ]
