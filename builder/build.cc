@@ -6,6 +6,7 @@
 #include <ctime>
 #include <filesystem>
 #include <map>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -97,9 +98,12 @@ ObjectFrame BoardObjectFrame(
 }  // namespace
 
 void BuildOptions::Check() const {
-  if (images_dir.empty() == from_colmap.empty()) {
+  const int sources = (images_dir.empty() ? 0 : 1) +
+                      (video_path.empty() ? 0 : 1) +
+                      (from_colmap.empty() ? 0 : 1);
+  if (sources != 1) {
     throw std::invalid_argument(
-        "give exactly one of --images and --from-colmap");
+        "give exactly one of --images, --video and --from-colmap");
   }
   if (out.empty()) throw std::invalid_argument("--out is required");
   self_detection.Check();
@@ -311,8 +315,22 @@ BuildReport RunBuild(const BuildOptions& options,
     SfmOptions sfm_options = options.sfm;
     sfm_options.features = feature_options;
     sfm_options.workspace = report.workspace;
-    if (!options.camera_path.empty())
+    if (!options.camera_path.empty()) {
       sfm_options.camera = ReadCalibration(options.camera_path);
+      say("camera: " + options.camera_path + ": " +
+          DescribeIntrinsics(*sfm_options.camera) + ", fixed in mapping");
+      // Photos of another size get the calibration rescaled, with a warning;
+      // another aspect ratio is refused (CalibrationForImage), before any
+      // work is done.
+      std::set<std::pair<int, int>> sizes;
+      for (const ImageEntry& e : set.images) {
+        if (!sizes.insert({e.width, e.height}).second) continue;
+        std::string note;
+        CalibrationForImage(*sfm_options.camera, e.width, e.height,
+                            options.camera_path, &note);
+        if (!note.empty()) say("warning: " + note);
+      }
+    }
     SfmReport sfm = RunStructureFromMotion(set, sfm_options, say);
     report.num_features = sfm.num_features;
     report.raw_feature_bytes = sfm.num_features * (128 + 4 * 4);

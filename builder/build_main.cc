@@ -14,12 +14,9 @@ namespace {
 // A length in millimetres that must be positive.
 const CLI::Validator kPositiveMm(
     [](std::string& text) -> std::string {
-      try {
-        size_t used = 0;
-        const double v = std::stod(text, &used);
-        if (used == text.size() && v > 0 && std::isfinite(v)) return "";
-      } catch (const std::exception&) {
-      }
+      double v;
+      if (CLI::detail::lexical_cast(text, v) && v > 0 && std::isfinite(v))
+        return "";
       return "must be a positive number of millimetres, got '" + text + "'";
     },
     "MM > 0");
@@ -98,6 +95,7 @@ int RunBuildTool(int argc, char** argv) {
   app.add_option("--board-clearance", o.board.clearance_mm,
                  "With --board: points lower than this above the board are "
                  "not the object's, mm")
+      ->check(scm::NonNegativeFinite())
       ->capture_default_str();
   app.add_option("--board-min-views", o.board.min_views,
                  "With --board: photos that must show the board")
@@ -113,7 +111,7 @@ int RunBuildTool(int argc, char** argv) {
       "SIFT DoG contrast threshold (OpenCV's convention), recorded in the "
       "model for the detector; given, it is used as it is (no "
       "--min-features adaptation)");
-  contrast->capture_default_str();
+  contrast->check(scm::PositiveFinite())->capture_default_str();
   app.add_option("--min-features", o.min_features_per_photo,
                  "Weak texture: while the median photo (8 sampled) has fewer "
                  "features, the contrast threshold is halved (down to 0.005); "
@@ -185,6 +183,7 @@ int RunBuildTool(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--max-reproj-error", o.tracks.max_reproj_error_px,
                  "Drop 3D points with a larger mean reprojection error, pixels")
+      ->check(scm::PositiveFinite())
       ->capture_default_str();
   app.add_option("--min-photos-found", o.self_detection.min_photos,
                  "Drop 3D points that the detector's matching finds in fewer "
@@ -246,14 +245,23 @@ int RunBuildTool(int argc, char** argv) {
     scm::KnownDistance kd;
     kd.image_a = known[0];
     kd.image_b = known[1];
-    try {
-      kd.distance = std::stod(known[2]);
-    } catch (const std::exception&) {
-      std::cerr << "scm-build: --known-distance: '" << known[2]
-                << "' is not a number\n";
+    std::string mm = known[2];
+    const std::string bad = kPositiveMm(mm);
+    if (!bad.empty()) {
+      std::cerr << "scm-build: error: --known-distance: "
+                << scm::Printable(bad) << "\n";
       return 2;
     }
+    kd.distance = std::stod(known[2]);
     o.frame.known_distance = kd;
+  }
+  // One rule for every option: a value out of range is a usage error,
+  // found before any work; what goes wrong later is a failure (exit 1).
+  try {
+    o.Check();
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
+    return 2;
   }
   try {
     const scm::BuildReport r = scm::RunBuild(o, [](const std::string& line) {
@@ -270,9 +278,6 @@ int RunBuildTool(int argc, char** argv) {
               << "% of the raw features); units " << r.units
               << (r.scale_source.empty() ? "" : " from " + r.scale_source)
               << "\n";
-  } catch (const std::invalid_argument& e) {
-    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
-    return 2;
   } catch (const std::exception& e) {
     std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
     return 1;

@@ -265,5 +265,27 @@ TEST(RunBuild, BadInput) {
   EXPECT_FALSE(FileExists(dir.File("x.scm")));
 }
 
+TEST(BuildOptions, ExactlyOneSourceOfPhotos) {
+  BuildOptions options;
+  options.out = "x.scm";
+  options.video_path = "walkaround.mp4";  // The README's --video command.
+  EXPECT_NO_THROW(options.Check());
+  options.images_dir = "photos";
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.video_path.clear();
+  EXPECT_NO_THROW(options.Check());
+  options.from_colmap = "workspace";
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.images_dir.clear();
+  EXPECT_NO_THROW(options.Check());
+  options.from_colmap.clear();
+  try {
+    options.Check();
+    FAIL() << "no source of photos was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("--video"), std::string::npos);
+  }
+}
+
 }  // namespace
 }  // namespace scm

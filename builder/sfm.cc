@@ -310,11 +310,8 @@ SfmReport RunStructureFromMotion(
       if (it != camera_by_size.end()) {
         camera_id = it->second;
       } else if (options.camera) {
-        const CameraIntrinsics c =
-            options.camera->width == entry.width &&
-                    options.camera->height == entry.height
-                ? *options.camera
-                : options.camera->Rescaled(entry.width, entry.height);
+        const CameraIntrinsics c = CalibrationForImage(
+            *options.camera, entry.width, entry.height, "the calibration");
         camera_id = camera_by_size[key] = db.AddCamera(CameraRow(c));
       } else {
         ColmapCameraRow row;

@@ -32,14 +32,17 @@ int RunBoard(int argc, char** argv) {
       ->expected(2)
       ->capture_default_str();
   app.add_option("--square-mm", spec.square_mm, "Side of a square, mm")
+      ->check(scm::PositiveFinite())
       ->capture_default_str();
   app.add_option("--marker-mm", spec.marker_mm,
                  "Side of a marker, mm (smaller than a square)")
+      ->check(scm::PositiveFinite())
       ->capture_default_str();
   app.add_option("--dictionary", spec.dictionary, "ArUco marker dictionary")
       ->check(CLI::IsMember(scm::BoardDictionaryNames()))
       ->capture_default_str();
   app.add_option("--margin-mm", spec.margin_mm, "White margin, mm")
+      ->check(scm::NonNegativeFinite())
       ->capture_default_str();
   app.add_option("--dpi", spec.dpi, "Resolution of the image, dots per inch")
       ->capture_default_str();

@@ -1,6 +1,7 @@
 #include "common/camera.h"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <sstream>
 #include <stdexcept>
@@ -115,6 +116,61 @@ CameraIntrinsics CameraIntrinsics::Rescaled(int new_width,
   // Pixel centres: continuous coordinate u covers [u - 0.5, u + 0.5].
   out.cx = (cx + 0.5) * sx - 0.5;
   out.cy = (cy + 0.5) * sy - 0.5;
+  return out;
+}
+
+CameraIntrinsics CalibrationForImage(const CameraIntrinsics& calibration,
+                                     int width, int height,
+                                     const std::string& source,
+                                     std::string* note) {
+  if (note) note->clear();
+  if (calibration.width == width && calibration.height == height)
+    return calibration;
+  const auto size = [](int w, int h) {
+    return std::to_string(w) + "x" + std::to_string(h);
+  };
+  const double aspect = static_cast<double>(width) / height;
+  const double calibrated =
+      static_cast<double>(calibration.width) / calibration.height;
+  if (std::abs(aspect / calibrated - 1) > 0.01) {
+    char ratios[96];
+    std::snprintf(ratios, sizeof(ratios), " (aspect %.3f against %.3f)",
+                  aspect, calibrated);
+    throw std::runtime_error(
+        source + ": the calibration is for " +
+        size(calibration.width, calibration.height) +
+        " images but these are " + size(width, height) + ratios +
+        "; an image of another aspect ratio (cropped, or from another "
+        "camera) cannot use it: calibrate at this size");
+  }
+  const CameraIntrinsics out = calibration.Rescaled(width, height);
+  if (note) {
+    char buf[160];
+    std::snprintf(buf, sizeof(buf),
+                  "; intrinsics rescaled by %.4g (fx %.1f -> %.1f, fy %.1f "
+                  "-> %.1f)",
+                  static_cast<double>(width) / calibration.width,
+                  calibration.fx, out.fx, calibration.fy, out.fy);
+    *note = "images are " + size(width, height) + " but " + source +
+            " is a calibration for " +
+            size(calibration.width, calibration.height) + buf;
+  }
+  return out;
+}
+
+std::string DescribeIntrinsics(const CameraIntrinsics& c) {
+  char buf[160];
+  std::snprintf(buf, sizeof(buf), "%dx%d, fx %.1f fy %.1f, cx %.1f cy %.1f",
+                c.width, c.height, c.fx, c.fy, c.cx, c.cy);
+  std::string out = buf;
+  bool distorted = false;
+  for (const double k : c.distortion) distorted = distorted || k != 0;
+  if (!distorted) return out + ", no distortion";
+  out += ", distortion";
+  for (const double k : c.distortion) {
+    std::snprintf(buf, sizeof(buf), " %.4g", k);
+    out += buf;
+  }
   return out;
 }
 

@@ -74,6 +74,24 @@ CameraIntrinsics ReadCalibration(const std::string& path);
 CameraIntrinsics ParseCalibration(const std::string& contents,
                                   const std::string& path);
 
+// A calibration applied to images of width x height. The same size: the
+// calibration itself. The same aspect ratio (within 1%) at another size (a
+// calibration made at full resolution, frames resized): the calibration
+// rescaled, and *note (when given) says so with both sizes and the focal
+// lengths, for a warning. Another aspect ratio (a cropped image, a
+// calibration of another camera): std::runtime_error naming both sizes, since
+// no rescaling gives the right intrinsics. `source` names the calibration in
+// the messages.
+CameraIntrinsics CalibrationForImage(const CameraIntrinsics& calibration,
+                                     int width, int height,
+                                     const std::string& source,
+                                     std::string* note = nullptr);
+
+// One line describing a camera: size, focal lengths, principal point and
+// distortion ("800x600, fx 1441.6 fy 1441.6, cx 399.5 cy 299.5, no
+// distortion").
+std::string DescribeIntrinsics(const CameraIntrinsics& camera);
+
 // Writes a calibration file in the same format, atomically. The format
 // follows the extension (.yaml/.yml, .xml, .json). Throws std::runtime_error.
 void WriteCalibration(const std::string& path, const CameraIntrinsics& camera);

@@ -210,5 +210,45 @@ TEST(Calibration, ClearErrors) {
   ExpectReadFails(bad_focal, "focal");
 }
 
+TEST(Calibration, ForAnImageOfAnotherSize) {
+  CameraIntrinsics c = CameraIntrinsics::Pinhole(800, 600, 1441.6);
+  std::string note = "stale";
+  // The same size: the calibration itself, nothing to say.
+  CameraIntrinsics same = CalibrationForImage(c, 800, 600, "calib.yaml", &note);
+  EXPECT_EQ(same.fx, c.fx);
+  EXPECT_TRUE(note.empty());
+  // Half the size: rescaled, and said.
+  CameraIntrinsics half = CalibrationForImage(c, 400, 300, "calib.yaml", &note);
+  EXPECT_NEAR(half.fx, 720.8, 1e-9);
+  EXPECT_NEAR(half.fy, 720.8, 1e-9);
+  EXPECT_NE(note.find("calib.yaml"), std::string::npos) << note;
+  EXPECT_NE(note.find("800x600"), std::string::npos) << note;
+  EXPECT_NE(note.find("400x300"), std::string::npos) << note;
+  // Another aspect ratio (the 800x500 calibration on 800x600 photos,
+  // which was stretched to fy 1729.9): refused, both sizes named.
+  CameraIntrinsics wide = CameraIntrinsics::Pinhole(800, 500, 1441.6);
+  try {
+    CalibrationForImage(wide, 800, 600, "calib.yaml", &note);
+    FAIL() << "a calibration of another aspect ratio was accepted";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("800x500"), std::string::npos) << what;
+    EXPECT_NE(what.find("800x600"), std::string::npos) << what;
+  }
+  // Within 1% (a 1920x1080 calibration on 1280x722 frames) is a rescale.
+  CameraIntrinsics hd = CameraIntrinsics::Pinhole(1920, 1080, 1500);
+  EXPECT_NO_THROW(CalibrationForImage(hd, 1280, 722, "hd.yaml"));
+}
+
+TEST(Calibration, DescribesItself) {
+  CameraIntrinsics c = CameraIntrinsics::Pinhole(800, 600, 1441.6);
+  EXPECT_EQ(DescribeIntrinsics(c),
+            "800x600, fx 1441.6 fy 1441.6, cx 399.5 cy 299.5, no distortion");
+  c.distortion = {-0.1, 0.01, 0, 0, 0};
+  EXPECT_EQ(DescribeIntrinsics(c),
+            "800x600, fx 1441.6 fy 1441.6, cx 399.5 cy 299.5, distortion "
+            "-0.1 0.01 0 0 0");
+}
+
 }  // namespace
 }  // namespace scm

@@ -120,14 +120,18 @@ int RunDetect(int argc, char** argv) {
                                  "OpenCV calibration file (YAML/XML)")
                       ->check(CLI::ExistingFile);
   app.add_option("--fx", fx, "Focal length x, pixels (instead of --camera)")
+      ->check(scm::PositiveFinite())
       ->excludes(cam_opt);
   app.add_option("--fy", fy, "Focal length y, pixels (default: --fx)")
+      ->check(scm::PositiveFinite())
       ->excludes(cam_opt);
   app.add_option("--cx", cx,
                  "Principal point x, pixels (default: image centre)")
+      ->check(scm::NonNegativeFinite())
       ->excludes(cam_opt);
   app.add_option("--cy", cy,
                  "Principal point y, pixels (default: image centre)")
+      ->check(scm::NonNegativeFinite())
       ->excludes(cam_opt);
   app.add_option("--input", input,
                  "An image, a folder of images, a video file or a camera index")
@@ -143,11 +147,14 @@ int RunDetect(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--max-frames", max_frames,
                  "Stop after N processed frames (0 = all)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  app.add_option("--ratio", options.max_ratio, "Lowe's ratio test")
+  app.add_option("--ratio", options.max_ratio, "Lowe's ratio test, in (0, 1]")
+      ->check(scm::PositiveFinite() & CLI::Range(0.0, 1.0))
       ->capture_default_str();
   app.add_option("--gate-angle", options.gating.max_angle_deg,
-                 "View-vector gating angle, degrees")
+                 "View-vector gating angle, degrees, in (0, 180]")
+      ->check(scm::PositiveFinite() & CLI::Range(0.0, 180.0))
       ->capture_default_str();
   bool no_gating = false;
   app.add_flag("--no-gating", no_gating, "Disable view-vector gating");
@@ -157,16 +164,18 @@ int RunDetect(int argc, char** argv) {
                "paper's 2D check, for comparison)");
   app.add_option("--hess-px", options.hess_check.max_error_px,
                  "Threshold of --hess-check, pixels")
+      ->check(scm::PositiveFinite())
       ->capture_default_str();
   app.add_option("--min-inliers", options.pose.min_inliers,
-                 "Minimum PnP inliers to accept")
+                 "Minimum PnP inliers to accept (4 or more)")
+      ->check(CLI::Range(4, 1000000))
       ->capture_default_str();
   app.add_option("--min-confidence", options.min_confidence,
                  "Report only poses whose calibrated confidence (the "
                  "probability of being within 5 degrees / 5%, the JSON "
                  "line's `confidence`) is at least this; higher trades "
                  "recall for precision")
-      ->check(CLI::Range(0.0, 1.0))
+      ->check(scm::FiniteNumber() & CLI::Range(0.0, 1.0))
       ->capture_default_str();
   std::string backend = "auto";
   app.add_option("--index", backend,
@@ -207,7 +216,7 @@ int RunDetect(int argc, char** argv) {
   app.add_option("--smooth", smooth,
                  "With --track: exponential SE(3) smoothing of the reported "
                  "poses, the weight of each new pose in (0, 1] (1 = none)")
-      ->check(CLI::Range(0.01, 1.0))
+      ->check(scm::FiniteNumber() & CLI::Range(0.01, 1.0))
       ->capture_default_str();
   bool no_guided = false;
   app.add_flag("--no-guided", no_guided,
@@ -240,6 +249,15 @@ int RunDetect(int argc, char** argv) {
   options.guided.enabled = !no_guided;
   scm::ParsePnpSolver(solver, &options.pose.solver);
   scm::ParsePoseRefinement(refinement, &options.pose.refinement);
+  options.gating.enabled = !no_gating;
+  // One rule for every option: a value out of range is a usage error.
+  try {
+    options.Check();
+    flow_options.Check();
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "scm-detect: error: " << e.what() << "\n";
+    return 2;
+  }
   if (camera_path.empty() && !(fx > 0)) {
     std::cerr << "scm-detect: error: give --camera CALIB.yaml or --fx (and "
                  "optionally --fy "
@@ -276,7 +294,6 @@ int RunDetect(int argc, char** argv) {
       return 2;
     }
   }
-  options.gating.enabled = !no_gating;
   using Backend = scm::DescriptorIndexOptions::Backend;
   options.index.backend = backend == "bruteforce" ? Backend::kBruteForce
                           : backend == "kdtree"   ? Backend::kKdTree
@@ -332,7 +349,7 @@ int RunDetect(int argc, char** argv) {
   const auto start = std::chrono::steady_clock::now();
   int processed = 0, errors = 0;
   std::vector<int> found(model_paths.size(), 0);
-  bool warned_size = false;
+  bool warned_size = false, warned_aspect = false;
   std::unique_ptr<scm::SequenceTracker> tracker;  // --track.
   if (track)
     tracker = std::make_unique<scm::SequenceTracker>(*detector, flow_options);
@@ -360,17 +377,28 @@ int RunDetect(int argc, char** argv) {
     }
     scm::CameraIntrinsics camera;
     if (!camera_path.empty()) {
-      camera = calibration;
-      if (camera.width != frame.image.cols ||
-          camera.height != frame.image.rows) {
-        if (!warned_size) {
-          std::cerr << "scm-detect: warning: frames are " << frame.image.cols
-                    << "x" << frame.image.rows << " but the calibration is "
-                    << camera.width << "x" << camera.height
-                    << "; intrinsics rescaled\n";
-          warned_size = true;
+      // Another size is rescaled (warned once); another aspect ratio is an
+      // error of this frame (a folder may mix sizes).
+      std::string note;
+      try {
+        camera = scm::CalibrationForImage(calibration, frame.image.cols,
+                                          frame.image.rows, camera_path, &note);
+      } catch (const std::exception& e) {
+        line["error"] = scm::EscapeInvalidUtf8(e.what());
+        ++errors;
+        if (!warned_aspect) {
+          std::cerr << "scm-detect: error: " << scm::Printable(e.what())
+                    << "\n";
+          warned_aspect = true;
         }
-        camera = camera.Rescaled(frame.image.cols, frame.image.rows);
+        if (tracker) tracker->Reset();
+        if (log_memory) line["rss_mb"] = ResidentMegabytes();
+        if (!Emit(out, line, jsonl_path)) return 1;
+        continue;
+      }
+      if (!note.empty() && !warned_size) {
+        std::cerr << "scm-detect: warning: " << scm::Printable(note) << "\n";
+        warned_size = true;
       }
     } else {
       camera = scm::CameraIntrinsics::Pinhole(frame.image.cols,

@@ -47,9 +47,11 @@ int RunEval(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("--max-rotation", options.max_rotation_deg,
                  "Correct within, degrees")
+      ->check(scm::PositiveFinite())
       ->capture_default_str();
   app.add_option("--max-translation", options.max_translation_ratio,
                  "Correct within, fraction of the camera-object distance")
+      ->check(scm::PositiveFinite())
       ->capture_default_str();
   app.add_option(
       "--per-frame", per_frame_path,

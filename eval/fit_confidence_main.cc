@@ -40,7 +40,7 @@ int RunFitConfidence(int argc, char** argv) {
       ->required()
       ->check(CLI::ExistingFile);
   app.add_option("--l2", l2, "L2 penalty on the weights")
-      ->check(CLI::NonNegativeNumber)
+      ->check(scm::NonNegativeFinite())
       ->capture_default_str();
   bool check = false;
   app.add_flag("--check", check,

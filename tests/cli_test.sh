@@ -35,7 +35,20 @@ expect 2 "excludes"           -- "$BUILD_TOOL" --images "$tmp/empty" --from-colm
 expect 1 "no readable images" -- "$BUILD_TOOL" --images "$tmp/empty" --out "$tmp/m.scm"
 expect 1 "does not exist"     -- "$BUILD_TOOL" --images "$tmp/empty" --out "$tmp/no/dir/m.scm"
 expect 1 "no database.db"     -- "$BUILD_TOOL" --from-colmap "$tmp/empty" --out "$tmp/m.scm"
+# The README's --video build gets past the options (here to the file, which
+# is no video).
+echo "not a video" > "$tmp/walk.mp4"
+expect 1 "walk.mp4"           -- "$BUILD_TOOL" --video "$tmp/walk.mp4" --out "$tmp/m.scm"
 [ -e "$tmp/m.scm" ] && { echo "FAIL: a failed build left a model behind"; failures=$((failures + 1)); }
+# One rule for numeric options: a bad value is exit 2 naming the option.
+expect 2 "--fx"               -- "$DETECT_TOOL" --model "$tmp/bad.scm" --fx inf --input "$tmp/frames"
+expect 2 "--fy"               -- "$DETECT_TOOL" --model "$tmp/bad.scm" --fx 600 --fy -5 --input "$tmp/frames"
+expect 2 "--cx"               -- "$DETECT_TOOL" --model "$tmp/bad.scm" --fx 600 --cx nan --input "$tmp/frames"
+expect 2 "--ratio"            -- "$DETECT_TOOL" --model "$tmp/bad.scm" --fx 600 --ratio 5 --input "$tmp/frames"
+expect 2 "--min-confidence"   -- "$DETECT_TOOL" --model "$tmp/bad.scm" --fx 600 --min-confidence nan --input "$tmp/frames"
+expect 2 "--known-distance"   -- "$BUILD_TOOL" --images "$tmp/empty" --known-distance a.png b.png inf --out "$tmp/m.scm"
+expect 2 "--max-reproj-error" -- "$BUILD_TOOL" --images "$tmp/empty" --max-reproj-error nan --out "$tmp/m.scm"
+expect 2 "--square-mm"        -- "$BOARD_TOOL" --out "$tmp/b3.png" --square-mm inf
 expect 1 "bad.scm: "          -- "$INFO_TOOL" "$tmp/bad.scm"
 expect 1 "not found"          -- "$INFO_TOOL" "$tmp/none.scm"
 expect 2 ""                   -- "$INFO_TOOL"
@@ -64,6 +77,7 @@ expect 2 "is the input"       -- "$DETECT_TOOL" --model "$tmp/model_copy.scm" --
 expect 2 ""                   -- "$EVAL_TOOL"
 expect 0 "--detections"       -- "$EVAL_TOOL" --help
 expect 2 "--no-align"         -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --model "$tmp/bad.scm" --detections "$tmp/frames/scene.json"
+expect 2 "--max-rotation"     -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$tmp/bad.scm" --detections "$tmp/frames/scene.json" --max-rotation inf
 
 # The board: scm-board, scm-build --board, scm-synth --board.
 expect 0 "print at 100%"      -- "$BOARD_TOOL" --out "$tmp/board.png"
@@ -109,6 +123,17 @@ if [ -w /dev/full ]; then
   expect 1 "write failed"       -- bash -c '"$0" --truth "$1" --no-align --model "$2" --detections "$3" > /dev/full' "$EVAL_TOOL" "$tmp/frames/scene.json" "$seed_model" "$tmp/frames.jsonl"
   expect 1 "/dev/full"          -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/frames.jsonl" --per-frame /dev/full
 fi
+# A calibration of another aspect ratio is refused by both tools (the
+# detector per frame, naming the sizes); one of another size is rescaled with
+# a warning.
+sed -e 's/^image_height: 480/image_height: 400/' "$tmp/frames/camera.yaml" > "$tmp/wide.yaml"
+sed -e 's/^image_width: 640/image_width: 320/' -e 's/^image_height: 480/image_height: 240/' "$tmp/frames/camera.yaml" > "$tmp/half.yaml"
+expect 0 "640x400"            -- "$DETECT_TOOL" --model "$seed_model" --camera "$tmp/wide.yaml" --input "$tmp/frames" --jsonl "$tmp/wide.jsonl"
+[ "$(grep -c '"error":.*aspect' "$tmp/wide.jsonl")" -eq 3 ] ||
+  { echo "FAIL: frames of another aspect ratio than the calibration were not refused"; failures=$((failures + 1)); }
+expect 0 "rescaled"           -- "$DETECT_TOOL" --model "$seed_model" --camera "$tmp/half.yaml" --input "$tmp/frames" --jsonl "$tmp/half.jsonl"
+expect 1 "640x400"            -- "$BUILD_TOOL" --images "$tmp/frames" --camera "$tmp/wide.yaml" --out "$tmp/m.scm" --workspace "$tmp/ws_wide"
+[ -e "$tmp/ws_wide/database.db" ] && { echo "FAIL: the builder worked before refusing the calibration"; failures=$((failures + 1)); }
 # --per-frame onto a FIFO is written through it; onto a link, to its target.
 mkfifo "$tmp/per_frame.fifo"
 cat "$tmp/per_frame.fifo" > "$tmp/fifo.out" &
