@@ -4,6 +4,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include <sys/stat.h>
 
@@ -138,7 +139,24 @@ int RunDetect(int argc, char** argv) {
       ->required();
   app.add_option("--jsonl", jsonl_path,
                  "Write JSON Lines here (default: standard output)");
-  app.add_option("--bop", bop_path, "Also write BOP19 results CSV here");
+  app.add_option("--bop", bop_path,
+                 "Also write BOP19 results CSV here (t in millimetres, score "
+                 "the confidence, im_id from the frame's file name)");
+  std::vector<std::string> obj_ids;
+  app.add_option("--obj-id", obj_ids,
+                 "With --bop: NAME=ID, a model's BOP object id (NAME its name "
+                 "or file stem); repeat per model. Default: the number in the "
+                 "model's name (obj_000005 -> 5)");
+  int scene_id = -1;
+  app.add_option("--scene-id", scene_id,
+                 "With --bop: the BOP scene id. Default: the input folder's "
+                 "number (test/000048/rgb -> 48), else 0")
+      ->check(CLI::NonNegativeNumber);
+  double bop_mm_per_unit = 0;
+  app.add_option("--bop-mm-per-unit", bop_mm_per_unit,
+                 "With --bop: millimetres per model unit, for a model "
+                 "without metric units")
+      ->check(scm::PositiveFinite());
   app.add_option("--overlay", overlay_path,
                  "Draw detections (axes, 3D box) into PNGs in this folder, or "
                  "a video (.mp4/.avi)");
@@ -333,8 +351,34 @@ int RunDetect(int argc, char** argv) {
   std::ostream& out = jsonl_path.empty() ? std::cout : file;
   std::unique_ptr<scm::BopCsvSink> bop;
   std::unique_ptr<scm::OverlaySink> overlay;
+  if (!bop_path.empty()) {
+    // BOP's conventions need an object id and millimetres for every model:
+    // without them the rows would be wrong, so it is a usage error.
+    std::vector<scm::BopObject> objects;
+    try {
+      objects = scm::ResolveBopObjects(detector->models(), model_paths,
+                                       obj_ids, bop_mm_per_unit);
+    } catch (const std::invalid_argument& e) {
+      std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
+      return 2;
+    }
+    if (scene_id < 0) {
+      const std::optional<int> from_folder = scm::BopSceneId(input);
+      scene_id = from_folder.value_or(0);
+      std::cerr << "scm-detect: BOP scene_id " << scene_id
+                << (from_folder ? " (from the input's folder name)"
+                                : " (the input's folder has no number; "
+                                  "--scene-id sets it)")
+                << "\n";
+    }
+    try {
+      bop = std::make_unique<scm::BopCsvSink>(bop_path, std::move(objects));
+    } catch (const std::exception& e) {
+      std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
+      return 1;
+    }
+  }
   try {
-    if (!bop_path.empty()) bop = std::make_unique<scm::BopCsvSink>(bop_path);
     if (!overlay_path.empty()) {
       overlay =
           std::make_unique<scm::OverlaySink>(overlay_path, &detector->models());
@@ -349,7 +393,7 @@ int RunDetect(int argc, char** argv) {
   const auto start = std::chrono::steady_clock::now();
   int processed = 0, errors = 0;
   std::vector<int> found(model_paths.size(), 0);
-  bool warned_size = false, warned_aspect = false;
+  bool warned_size = false, warned_aspect = false, warned_image_id = false;
   std::unique_ptr<scm::SequenceTracker> tracker;  // --track.
   if (track)
     tracker = std::make_unique<scm::SequenceTracker>(*detector, flow_options);
@@ -451,7 +495,16 @@ int RunDetect(int argc, char** argv) {
     if (overlay || bop) {
       try {
         if (bop) {
-          bop->Write(/*scene_id=*/0, frame.index, shown, total_ms / 1000.0);
+          const std::optional<int> image_id = scm::BopImageId(frame.name);
+          if (!image_id && !warned_image_id) {
+            std::cerr << "scm-detect: warning: --bop: "
+                      << scm::Printable(frame.name)
+                      << " has no number in its name; frames without one "
+                         "get their position in the input as im_id\n";
+            warned_image_id = true;
+          }
+          bop->Write(scene_id, image_id.value_or(frame.index), shown,
+                     total_ms / 1000.0);
         }
         if (overlay) overlay->Write(frame.name, frame.image, camera, shown);
       } catch (const std::exception& e) {

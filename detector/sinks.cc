@@ -1,7 +1,10 @@
 #include "detector/sinks.h"
 
+#include <cctype>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
+#include <map>
 #include <stdexcept>
 
 #include <opencv2/imgcodecs.hpp>
@@ -12,7 +15,127 @@
 
 namespace scm {
 
-BopCsvSink::BopCsvSink(const std::string& path) : path_(path), out_(path) {
+namespace {
+
+// The value of the last run of decimal digits in text; none without digits
+// or when it does not fit an int.
+std::optional<int> LastNumber(const std::string& text) {
+  size_t end = text.size();
+  while (end > 0 && !std::isdigit(static_cast<unsigned char>(text[end - 1])))
+    --end;
+  size_t begin = end;
+  while (begin > 0 &&
+         std::isdigit(static_cast<unsigned char>(text[begin - 1])))
+    --begin;
+  if (begin == end) return std::nullopt;
+  long long value = 0;
+  for (size_t i = begin; i < end; ++i) {
+    value = value * 10 + (text[i] - '0');
+    if (value > std::numeric_limits<int>::max()) return std::nullopt;
+  }
+  return static_cast<int>(value);
+}
+
+// The whole text as a number (BOP's folder names: "000048").
+std::optional<int> WholeNumber(const std::string& text) {
+  if (text.empty() || text.size() > 9) return std::nullopt;
+  for (const char c : text)
+    if (!std::isdigit(static_cast<unsigned char>(c))) return std::nullopt;
+  return std::stoi(text);
+}
+
+}  // namespace
+
+std::optional<int> BopImageId(const std::string& frame_name) {
+  return LastNumber(std::filesystem::path(frame_name).stem().string());
+}
+
+std::optional<int> BopSceneId(const std::string& input) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path p = fs::weakly_canonical(fs::path(input), ec);
+  if (ec) p = fs::path(input);
+  if (!fs::is_directory(p, ec)) p = p.parent_path();
+  if (p.filename().empty()) p = p.parent_path();  // A trailing slash.
+  if (const auto id = WholeNumber(p.filename().string())) return id;
+  const std::string leaf = p.filename().string();
+  if (leaf == "rgb" || leaf == "gray" || leaf == "depth")
+    return WholeNumber(p.parent_path().filename().string());
+  return std::nullopt;
+}
+
+std::optional<double> MillimetresPerUnit(const std::string& units) {
+  if (units == "mm") return 1.0;
+  if (units == "cm") return 10.0;
+  if (units == "m") return 1000.0;
+  return std::nullopt;
+}
+
+std::vector<BopObject> ResolveBopObjects(
+    const std::vector<ObjectModel>& models,
+    const std::vector<std::string>& model_paths,
+    const std::vector<std::string>& obj_ids, double mm_per_unit) {
+  std::map<std::string, int> given;
+  for (const std::string& item : obj_ids) {
+    const size_t eq = item.rfind('=');
+    const std::optional<int> id =
+        eq == std::string::npos ? std::nullopt
+                                : WholeNumber(item.substr(eq + 1));
+    if (!id || *id < 1 || eq == 0)
+      throw std::invalid_argument("--obj-id: expected NAME=ID with ID a "
+                                  "positive whole number, got '" +
+                                  item + "'");
+    given[item.substr(0, eq)] = *id;
+  }
+  std::vector<BopObject> out;
+  std::map<int, std::string> used;
+  for (size_t k = 0; k < models.size(); ++k) {
+    const std::string& name = models[k].name;
+    const std::string stem =
+        k < model_paths.size()
+            ? std::filesystem::path(model_paths[k]).stem().string()
+            : name;
+    BopObject o;
+    std::optional<int> id;
+    if (given.count(name)) {
+      id = given[name];
+    } else if (given.count(stem)) {
+      id = given[stem];
+    } else {
+      id = LastNumber(name);
+    }
+    if (!id || *id < 1) {
+      throw std::invalid_argument(
+          "--bop: model '" + name +
+          "' has no BOP object id (no number in its name): give --obj-id " +
+          stem + "=ID");
+    }
+    if (used.count(*id)) {
+      throw std::invalid_argument("--bop: models '" + used[*id] + "' and '" +
+                                  name + "' both have object id " +
+                                  std::to_string(*id) + ": give --obj-id");
+    }
+    used[*id] = name;
+    o.obj_id = *id;
+    const std::optional<double> mm = MillimetresPerUnit(models[k].units);
+    if (mm) {
+      o.mm_per_unit = *mm;
+    } else if (mm_per_unit > 0) {
+      o.mm_per_unit = mm_per_unit;
+    } else {
+      throw std::invalid_argument(
+          "--bop: model '" + name + "' has no metric units (units '" +
+          models[k].units +
+          "'; BOP's t is in millimetres): build it with a scale (--board, "
+          "--known-distance, --object-size) or give --bop-mm-per-unit");
+    }
+    out.push_back(o);
+  }
+  return out;
+}
+
+BopCsvSink::BopCsvSink(const std::string& path, std::vector<BopObject> objects)
+    : path_(path), objects_(std::move(objects)), out_(path) {
   if (!out_) throw std::runtime_error(path + ": cannot open for writing");
   out_ << "scene_id,im_id,obj_id,score,R,t,time\n";
 }
@@ -21,14 +144,15 @@ void BopCsvSink::Write(int scene_id, int image_id,
                        const std::vector<Detection>& detections,
                        double seconds) {
   for (const Detection& d : detections) {
+    const BopObject& o = objects_.at(d.model_index);
     const Eigen::Matrix3d r = d.cam_from_object.RotationMatrix();
-    const Eigen::Vector3d& t = d.cam_from_object.translation;
+    const Eigen::Vector3d t = d.cam_from_object.translation * o.mm_per_unit;
     char buf[512];
     std::snprintf(buf, sizeof(buf),
                   "%d,%d,%d,%.6f,%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f "
                   "%.9f,%.6f %.6f %.6f,%.6f\n",
-                  scene_id, image_id, d.model_index + 1, d.score, r(0, 0),
-                  r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1),
+                  scene_id, image_id, o.obj_id, d.confidence, r(0, 0), r(0, 1),
+                  r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1),
                   r(2, 2), t.x(), t.y(), t.z(), seconds);
     out_ << buf;
   }

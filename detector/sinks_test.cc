@@ -1,5 +1,6 @@
 #include "detector/sinks.h"
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -23,19 +24,38 @@ TEST(Sinks, BopCsvAndOverlay) {
   d.cam_from_object = LookAt({300, -300, 250}, {0, 0, 50}, {0, 0, 1});
   d.num_inliers = 42;
   d.score = 0.75;
+  d.confidence = 0.875;
   {
-    BopCsvSink bop(dir.File("r.csv"));
-    bop.Write(0, 7, {d}, 0.05);
+    // A model in centimetres with BOP object id 5.
+    BopCsvSink bop(dir.File("r.csv"), {BopObject{5, 10.0}});
+    bop.Write(48, 39, {d}, 0.05);
   }
+  // The BOP toolkit's format: a header, then scene_id,im_id,obj_id,score,
+  // R (9 values, row-major, space-separated), t (3 values, millimetres),
+  // time (seconds for the image).
   std::istringstream csv(ReadFileBytes(dir.File("r.csv")));
   std::string header, row;
   std::getline(csv, header);
   std::getline(csv, row);
   EXPECT_EQ(header, "scene_id,im_id,obj_id,score,R,t,time");
-  EXPECT_EQ(row.rfind("0,7,1,0.750000,", 0), 0u) << row;
-  int commas = 0;
-  for (char c : row) commas += c == ',';
-  EXPECT_EQ(commas, 6);
+  EXPECT_EQ(row.rfind("48,39,5,0.875000,", 0), 0u) << row;
+  std::vector<std::string> fields;
+  std::stringstream split(row);
+  for (std::string f; std::getline(split, f, ',');) fields.push_back(f);
+  ASSERT_EQ(fields.size(), 7u) << row;
+  std::istringstream rs(fields[4]), ts(fields[5]);
+  const Eigen::Matrix3d r = d.cam_from_object.RotationMatrix();
+  for (int i = 0; i < 9; ++i) {
+    double v;
+    ASSERT_TRUE(rs >> v);
+    EXPECT_NEAR(v, r(i / 3, i % 3), 1e-8);
+  }
+  for (int i = 0; i < 3; ++i) {
+    double v;
+    ASSERT_TRUE(ts >> v);
+    EXPECT_NEAR(v, 10.0 * d.cam_from_object.translation[i], 1e-5);
+  }
+  EXPECT_EQ(fields[6], "0.050000");
 
   const CameraIntrinsics cam = CameraIntrinsics::Pinhole(640, 480, 600);
   const cv::Mat blank(480, 640, CV_8UC3, cv::Scalar(0, 0, 0));
@@ -54,6 +74,64 @@ TEST(Sinks, BopCsvAndOverlay) {
   OverlaySink overlay(dir.File("ovl"), &models);
   overlay.Write("frame_0001.png", blank, cam, {d});
   EXPECT_TRUE(FileExists(dir.File("ovl/frame_0001.png")));
+}
+
+TEST(Bop, ImageIdFromTheFileName) {
+  EXPECT_EQ(BopImageId("000039.jpg"), 39);
+  EXPECT_EQ(BopImageId("frame_0039.png"), 39);
+  EXPECT_EQ(BopImageId("39"), 39);  // A video's frame.
+  EXPECT_EQ(BopImageId("cam2_000007.png"), 7);
+  EXPECT_EQ(BopImageId("mug.png"), std::nullopt);
+  EXPECT_EQ(BopImageId("99999999999999.png"), std::nullopt);
+}
+
+TEST(Bop, SceneIdFromTheFolder) {
+  test::TempDir dir;
+  const std::filesystem::path rgb =
+      std::filesystem::path(dir.path()) / "test" / "000048" / "rgb";
+  std::filesystem::create_directories(rgb);
+  EXPECT_EQ(BopSceneId(rgb.string()), 48);
+  EXPECT_EQ(BopSceneId(rgb.string() + "/"), 48);
+  EXPECT_EQ(BopSceneId((rgb / "000039.png").string()), 48);
+  EXPECT_EQ(BopSceneId(rgb.parent_path().string()), 48);
+  EXPECT_EQ(BopSceneId(dir.path()), std::nullopt);
+}
+
+TEST(Bop, ObjectIdsAndMillimetres) {
+  ObjectModel a, b;
+  a.name = "obj_000005";
+  a.units = "mm";
+  b.name = "mug";
+  b.units = "unknown";
+  // The id from the name, millimetres from the units.
+  std::vector<BopObject> o = ResolveBopObjects({a}, {"a.scm"}, {}, 0);
+  ASSERT_EQ(o.size(), 1u);
+  EXPECT_EQ(o[0].obj_id, 5);
+  EXPECT_EQ(o[0].mm_per_unit, 1.0);
+  // No number in the name, no metric units: refused, saying what to give.
+  try {
+    ResolveBopObjects({a, b}, {"a.scm", "models/mug.scm"}, {}, 0);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("--obj-id mug=ID"), std::string::npos)
+        << e.what();
+  }
+  try {
+    ResolveBopObjects({b}, {"mug.scm"}, {"mug=3"}, 0);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("--bop-mm-per-unit"),
+              std::string::npos)
+        << e.what();
+  }
+  o = ResolveBopObjects({a, b}, {"a.scm", "mug.scm"}, {"mug=3"}, 2.5);
+  EXPECT_EQ(o[1].obj_id, 3);
+  EXPECT_EQ(o[1].mm_per_unit, 2.5);
+  EXPECT_EQ(o[0].mm_per_unit, 1.0);  // Metric units win.
+  EXPECT_THROW(ResolveBopObjects({a, b}, {"a.scm", "mug.scm"}, {"mug=5"}, 1),
+               std::invalid_argument);  // Two models with id 5.
+  EXPECT_THROW(ResolveBopObjects({b}, {"mug.scm"}, {"mug=x"}, 1),
+               std::invalid_argument);
 }
 
 }  // namespace

@@ -134,6 +134,14 @@ expect 0 "640x400"            -- "$DETECT_TOOL" --model "$seed_model" --camera "
 expect 0 "rescaled"           -- "$DETECT_TOOL" --model "$seed_model" --camera "$tmp/half.yaml" --input "$tmp/frames" --jsonl "$tmp/half.jsonl"
 expect 1 "640x400"            -- "$BUILD_TOOL" --images "$tmp/frames" --camera "$tmp/wide.yaml" --out "$tmp/m.scm" --workspace "$tmp/ws_wide"
 [ -e "$tmp/ws_wide/database.db" ] && { echo "FAIL: the builder worked before refusing the calibration"; failures=$((failures + 1)); }
+# --bop needs each model's object id and millimetres: refused without them
+# (exit 2, saying what to give); the scene id from a BOP folder name.
+expect 2 "--obj-id points_0=ID" -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --bop "$tmp/r.csv"
+expect 2 "--bop-mm-per-unit"  -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --bop "$tmp/r.csv" --obj-id seed=4
+mkdir -p "$tmp/bop/000048/rgb" && cp "$tmp/frames/frame_0000.png" "$tmp/bop/000048/rgb/000039.png"
+expect 0 "scene_id 48"        -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/bop/000048/rgb" --bop "$tmp/r.csv" --obj-id seed=4 --bop-mm-per-unit 10
+[ "$(cat "$tmp/r.csv")" = "scene_id,im_id,obj_id,score,R,t,time" ] ||
+  { echo "FAIL: a BOP file without estimates is not the header alone"; failures=$((failures + 1)); }
 # --per-frame onto a FIFO is written through it; onto a link, to its target.
 mkfifo "$tmp/per_frame.fifo"
 cat "$tmp/per_frame.fifo" > "$tmp/fifo.out" &
