@@ -248,8 +248,8 @@ int RunBuildTool(int argc, char** argv) {
     std::string mm = known[2];
     const std::string bad = kPositiveMm(mm);
     if (!bad.empty()) {
-      std::cerr << "scm-build: error: --known-distance: "
-                << scm::Printable(bad) << "\n";
+      std::cerr << "scm-build: error: --known-distance: " << scm::Printable(bad)
+                << "\n";
       return 2;
     }
     kd.distance = std::stod(known[2]);

@@ -134,12 +134,12 @@ CameraIntrinsics CalibrationForImage(const CameraIntrinsics& calibration,
       static_cast<double>(calibration.width) / calibration.height;
   if (std::abs(aspect / calibrated - 1) > 0.01) {
     char ratios[96];
-    std::snprintf(ratios, sizeof(ratios), " (aspect %.3f against %.3f)",
-                  aspect, calibrated);
+    std::snprintf(ratios, sizeof(ratios), " (aspect %.3f against %.3f)", aspect,
+                  calibrated);
     throw std::runtime_error(
         source + ": the calibration is for " +
-        size(calibration.width, calibration.height) +
-        " images but these are " + size(width, height) + ratios +
+        size(calibration.width, calibration.height) + " images but these are " +
+        size(width, height) + ratios +
         "; an image of another aspect ratio (cropped, or from another "
         "camera) cannot use it: calibrate at this size");
   }

@@ -9,8 +9,7 @@
 
 namespace scm {
 
-int RunTool(const char* name, int (*body)(int, char**), int argc,
-            char** argv) {
+int RunTool(const char* name, int (*body)(int, char**), int argc, char** argv) {
   std::signal(SIGPIPE, SIG_IGN);
   int rc;
   try {

@@ -20,8 +20,7 @@ namespace scm {
 //   the tool says so and exits 1 (a body that failed has given its reason).
 // Exit codes: 0 success, 1 failure (a file, the data, a write), 2 a bad
 // command line (an unknown option, a value out of range).
-int RunTool(const char* name, int (*body)(int, char**), int argc,
-            char** argv);
+int RunTool(const char* name, int (*body)(int, char**), int argc, char** argv);
 
 // Option checks that accept only finite numbers (CLI11's own range checks
 // let "inf" and "nan" through): a bad value is a usage error, exit 2, with a

@@ -78,12 +78,12 @@ std::string FollowLinks(const std::string& path) {
   fs::path p(path);
   for (int hops = 0; hops < 40; ++hops) {
     struct stat st;
-    if (::lstat(p.c_str(), &st) != 0 || !S_ISLNK(st.st_mode))
-      return p.string();
+    if (::lstat(p.c_str(), &st) != 0 || !S_ISLNK(st.st_mode)) return p.string();
     std::error_code ec;
     const fs::path link = fs::read_symlink(p, ec);
-    if (ec) throw std::runtime_error(path + ": cannot read the link: " +
-                                     ec.message());
+    if (ec)
+      throw std::runtime_error(path +
+                               ": cannot read the link: " + ec.message());
     p = link.is_absolute() ? link : p.parent_path() / link;
   }
   throw std::runtime_error(path + ": too many levels of symbolic links");
@@ -239,9 +239,9 @@ std::string Printable(const std::string& text) {
   const std::string_view view(text);
   for (size_t i = 0; i < view.size();) {
     const size_t n = Utf8Sequence(view, i, &code);
-    const bool control = n > 0 && ((code < 0x20 && code != '\n' &&
-                                    code != '\t') ||
-                                   (code >= 0x7f && code <= 0x9f));
+    const bool control =
+        n > 0 && ((code < 0x20 && code != '\n' && code != '\t') ||
+                  (code >= 0x7f && code <= 0x9f));
     if (n == 0) {
       AppendHexByte(static_cast<unsigned char>(view[i]), &out);
       ++i;

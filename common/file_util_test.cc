@@ -165,7 +165,9 @@ TEST(WriteFileAtomic, RefusesAFolder) {
 
 TEST(Printable, EscapesC1ControlsAndInvalidBytes) {
   // U+009B (CSI) and U+0085 (NEL) in UTF-8, and a lone 0x9b byte.
-  EXPECT_EQ(Printable("a\xc2\x9b" "2Jb\xc2\x85" "c"),
+  EXPECT_EQ(Printable("a\xc2\x9b"
+                      "2Jb\xc2\x85"
+                      "c"),
             "a\\xc2\\x9b2Jb\\xc2\\x85c");
   EXPECT_EQ(Printable("x\x9b[2Jy"), "x\\x9b[2Jy");
   // Printable characters beyond ASCII stay (U+00A0 and after).

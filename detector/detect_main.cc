@@ -356,8 +356,8 @@ int RunDetect(int argc, char** argv) {
     // without them the rows would be wrong, so it is a usage error.
     std::vector<scm::BopObject> objects;
     try {
-      objects = scm::ResolveBopObjects(detector->models(), model_paths,
-                                       obj_ids, bop_mm_per_unit);
+      objects = scm::ResolveBopObjects(detector->models(), model_paths, obj_ids,
+                                       bop_mm_per_unit);
     } catch (const std::invalid_argument& e) {
       std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
       return 2;

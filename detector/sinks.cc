@@ -24,8 +24,7 @@ std::optional<int> LastNumber(const std::string& text) {
   while (end > 0 && !std::isdigit(static_cast<unsigned char>(text[end - 1])))
     --end;
   size_t begin = end;
-  while (begin > 0 &&
-         std::isdigit(static_cast<unsigned char>(text[begin - 1])))
+  while (begin > 0 && std::isdigit(static_cast<unsigned char>(text[begin - 1])))
     --begin;
   if (begin == end) return std::nullopt;
   long long value = 0;
@@ -78,13 +77,14 @@ std::vector<BopObject> ResolveBopObjects(
   std::map<std::string, int> given;
   for (const std::string& item : obj_ids) {
     const size_t eq = item.rfind('=');
-    const std::optional<int> id =
-        eq == std::string::npos ? std::nullopt
-                                : WholeNumber(item.substr(eq + 1));
+    const std::optional<int> id = eq == std::string::npos
+                                      ? std::nullopt
+                                      : WholeNumber(item.substr(eq + 1));
     if (!id || *id < 1 || eq == 0)
-      throw std::invalid_argument("--obj-id: expected NAME=ID with ID a "
-                                  "positive whole number, got '" +
-                                  item + "'");
+      throw std::invalid_argument(
+          "--obj-id: expected NAME=ID with ID a "
+          "positive whole number, got '" +
+          item + "'");
     given[item.substr(0, eq)] = *id;
   }
   std::vector<BopObject> out;
@@ -152,8 +152,8 @@ void BopCsvSink::Write(int scene_id, int image_id,
                   "%d,%d,%d,%.6f,%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f "
                   "%.9f,%.6f %.6f %.6f,%.6f\n",
                   scene_id, image_id, o.obj_id, d.confidence, r(0, 0), r(0, 1),
-                  r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1),
-                  r(2, 2), t.x(), t.y(), t.z(), seconds);
+                  r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2),
+                  t.x(), t.y(), t.z(), seconds);
     out_ << buf;
   }
   out_.flush();

@@ -56,6 +56,18 @@ int RunEval(int argc, char** argv) {
   app.add_option(
       "--per-frame", per_frame_path,
       "Also write one CSV row per frame (errors, detected, correct)");
+  std::string frame_names_path;
+  auto* names_opt =
+      app.add_option("--frame-names", frame_names_path,
+                     "A file of frame names, one per line: the k-th detection "
+                     "line is the frame named on line k (a video's numbered "
+                     "frames against a truth that names files)")
+          ->check(CLI::ExistingFile);
+  bool in_truth_order = false;
+  app.add_flag("--in-truth-order", in_truth_order,
+               "The k-th detection line is the truth's k-th frame (a video "
+               "made from the truth's frames in order)")
+      ->excludes(names_opt);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -111,8 +123,33 @@ int RunEval(int argc, char** argv) {
       }
       centres.push_back(alignments.back().gt_from_model * median);
     }
-    const std::vector<scm::FrameResult> detections =
+    std::vector<scm::FrameResult> detections =
         scm::ReadDetections(detections_path);
+    if (!frame_names_path.empty()) {
+      scm::RenameFrames(scm::ReadFrameNames(frame_names_path), frame_names_path,
+                        &detections);
+    }
+    // The truth's frame names, in order, for the mapping and the check that
+    // the two files are about the same frames.
+    std::vector<std::string> truth_names;
+    if (multi) {
+      for (const auto& f : scm::ReadMultiSceneTruth(truth_path).frames)
+        truth_names.push_back(f.file);
+    } else {
+      for (const auto& f : scm::ReadTruth(truth_path))
+        truth_names.push_back(f.file);
+    }
+    if (in_truth_order) {
+      if (detections.size() > truth_names.size())
+        throw std::runtime_error(
+            detections_path + ": " + std::to_string(detections.size()) +
+            " frames, more than the " + std::to_string(truth_names.size()) +
+            " of " + truth_path + " (--in-truth-order)");
+      truth_names.resize(detections.size());
+      scm::RenameFrames(truth_names, truth_path, &detections);
+    }
+    scm::RequireMatchingFrames(detections, truth_names, detections_path,
+                               truth_path);
     if (multi) {
       const scm::MultiSceneTruth truth = scm::ReadMultiSceneTruth(truth_path);
       std::vector<scm::ModelUnderTest> under_test;

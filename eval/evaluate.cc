@@ -6,11 +6,13 @@
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
 
+#include "common/file_util.h"
 #include "common/ground_truth.h"
 #include "eval/calibration.h"
 
@@ -218,6 +220,50 @@ Alignment AlignModelToTruth(
   a.rms_residual = AlignmentRmsError(*sim, src, dst);
   a.num_cameras = static_cast<int>(src.size());
   return a;
+}
+
+void RenameFrames(const std::vector<std::string>& names,
+                  const std::string& source,
+                  std::vector<FrameResult>* results) {
+  if (names.size() != results->size()) {
+    throw std::runtime_error(
+        source + ": " + std::to_string(names.size()) + " frame names for " +
+        std::to_string(results->size()) +
+        " detection lines; give one name per processed frame, in order");
+  }
+  for (size_t k = 0; k < names.size(); ++k) (*results)[k].frame = names[k];
+}
+
+std::vector<std::string> ReadFrameNames(const std::string& path) {
+  std::istringstream in(ReadFileBytes(path));
+  std::vector<std::string> names;
+  for (std::string line; std::getline(in, line);) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (!line.empty()) names.push_back(line);
+  }
+  if (names.empty()) throw std::runtime_error(path + ": no frame names");
+  return names;
+}
+
+void RequireMatchingFrames(const std::vector<FrameResult>& results,
+                           const std::vector<std::string>& truth_names,
+                           const std::string& detections_path,
+                           const std::string& truth_path) {
+  const std::set<std::string> truth(truth_names.begin(), truth_names.end());
+  for (const FrameResult& r : results)
+    if (truth.count(r.frame)) return;
+  std::string example;
+  if (!results.empty() && !truth_names.empty()) {
+    example = " (its first frame is '" + results.front().frame +
+              "', the truth's first is '" + truth_names.front() + "')";
+  }
+  throw std::runtime_error(
+      detections_path + ": none of its " + std::to_string(results.size()) +
+      " frames is named like one of the " + std::to_string(truth_names.size()) +
+      " frames of " + truth_path + example +
+      "; for a video or a camera, whose frames are numbered, give "
+      "--frame-names FILE (one name per processed frame) or "
+      "--in-truth-order");
 }
 
 Evaluation Evaluate(const std::vector<FrameTruth>& truth,

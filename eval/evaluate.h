@@ -67,6 +67,25 @@ std::vector<FrameTruth> ReadTruth(const std::string& path,
 // highest-scoring one. Throws std::runtime_error naming the file and line.
 std::vector<FrameResult> ReadDetections(const std::string& path);
 
+// Names detection lines after truth frames, for inputs whose frames are
+// numbered (a video: "0", "1", ...) while the truth names files: the k-th
+// line gets names[k]. Throws std::runtime_error naming `source` when the
+// counts differ.
+void RenameFrames(const std::vector<std::string>& names,
+                  const std::string& source, std::vector<FrameResult>* results);
+
+// Reads a list of frame names, one per line (blank lines skipped). Throws
+// std::runtime_error naming the file.
+std::vector<std::string> ReadFrameNames(const std::string& path);
+
+// Throws std::runtime_error, naming both files, an example of each side's
+// names and the options that map them, when no detection line is named like
+// a truth frame: scoring would give an all-zero table.
+void RequireMatchingFrames(const std::vector<FrameResult>& results,
+                           const std::vector<std::string>& truth_names,
+                           const std::string& detections_path,
+                           const std::string& truth_path);
+
 struct Alignment {
   Sim3d gt_from_model;
   double rms_residual = 0;  // Of the camera centres, ground-truth units.

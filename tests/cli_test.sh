@@ -142,6 +142,15 @@ mkdir -p "$tmp/bop/000048/rgb" && cp "$tmp/frames/frame_0000.png" "$tmp/bop/0000
 expect 0 "scene_id 48"        -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/bop/000048/rgb" --bop "$tmp/r.csv" --obj-id seed=4 --bop-mm-per-unit 10
 [ "$(cat "$tmp/r.csv")" = "scene_id,im_id,obj_id,score,R,t,time" ] ||
   { echo "FAIL: a BOP file without estimates is not the header alone"; failures=$((failures + 1)); }
+# Detection lines that match no truth frame (a video's numbered frames) are
+# an error, not an all-zero table; --frame-names or --in-truth-order maps them.
+sed -e 's/"frame":"frame_000\([0-9]\)\.png"/"frame":"\1"/' "$tmp/frames.jsonl" > "$tmp/video.jsonl"
+expect 1 "--frame-names"      -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/video.jsonl"
+expect 0 "| total | 3 |"    -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/video.jsonl" --in-truth-order
+printf 'frame_0000.png\nframe_0001.png\nframe_0002.png\n' > "$tmp/names.txt"
+expect 0 "| total | 3 |"    -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/video.jsonl" --frame-names "$tmp/names.txt"
+printf 'frame_0000.png\n' > "$tmp/short.txt"
+expect 1 "1 frame names for 3" -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/video.jsonl" --frame-names "$tmp/short.txt"
 # --per-frame onto a FIFO is written through it; onto a link, to its target.
 mkfifo "$tmp/per_frame.fifo"
 cat "$tmp/per_frame.fifo" > "$tmp/fifo.out" &
