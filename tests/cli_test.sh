@@ -153,7 +153,7 @@ printf 'frame_0000.png\n' > "$tmp/short.txt"
 expect 1 "1 frame names for 3" -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/video.jsonl" --frame-names "$tmp/short.txt"
 # --per-frame onto a FIFO is written through it; onto a link, to its target.
 mkfifo "$tmp/per_frame.fifo"
-cat "$tmp/per_frame.fifo" > "$tmp/fifo.out" &
+timeout 30 cat "$tmp/per_frame.fifo" > "$tmp/fifo.out" &   # bounded: a writer that replaced the FIFO never opens it
 expect 0 ""                   -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/frames.jsonl" --per-frame "$tmp/per_frame.fifo"
 wait
 [ -p "$tmp/per_frame.fifo" ] && grep -q "^frame" "$tmp/fifo.out" ||
