@@ -129,7 +129,8 @@ endif()
 # Installation: the tools, and the detector's C++ API as a CMake package
 # (find_package(siftcloud); examples/detect_api builds against it).
 include(CMakePackageConfigHelpers)
-install(TARGETS scm-build scm-detect scm-info scm-eval scm-fit-confidence scm-board
+install(TARGETS scm-build scm-calibration scm-detect scm-info scm-eval
+                scm-fit-confidence scm-board
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(TARGETS scm_common scm_detector EXPORT siftcloudTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

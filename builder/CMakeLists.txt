@@ -27,6 +27,9 @@ target_link_libraries(scm_builder
 add_executable(scm-build build_main.cc)
 target_link_libraries(scm-build PRIVATE scm_builder scm_cli)
 
+add_executable(scm-calibration calibration_main.cc)
+target_link_libraries(scm-calibration PRIVATE scm_builder scm_cli)
+
 scm_add_test(scm_builder_image_set_test SOURCES image_set_test.cc
              LIBS scm_builder opencv_imgcodecs)
 scm_add_test(scm_builder_colmap_database_test SOURCES colmap_database_test.cc

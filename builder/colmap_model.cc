@@ -1,7 +1,10 @@
 #include "builder/colmap_model.h"
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <map>
+#include <sstream>
 #include <stdexcept>
 
 #include "builder/colmap_database.h"
@@ -69,6 +72,50 @@ double SfmModel::MeanReprojectionError() const {
   double sum = 0;
   for (const auto& [id, p] : points) sum += p.error;
   return sum / points.size();
+}
+
+std::vector<SfmCamera> ParseColmapCamerasText(const std::string& contents,
+                                              const std::string& path) {
+  static const std::map<std::string, int> kModels = {
+      {"SIMPLE_PINHOLE", 0}, {"PINHOLE", 1}, {"SIMPLE_RADIAL", 2},
+      {"RADIAL", 3},         {"OPENCV", 4},  {"FULL_OPENCV", 6}};
+  std::vector<SfmCamera> out;
+  std::istringstream in(contents);
+  int number = 0;
+  for (std::string line; std::getline(in, line);) {
+    ++number;
+    const size_t first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#') continue;
+    const std::string where = path + ":" + std::to_string(number) + ": ";
+    std::istringstream fields(line);
+    SfmCamera c;
+    std::string model;
+    if (!(fields >> c.camera_id >> model >> c.width >> c.height) ||
+        c.width <= 0 || c.height <= 0)
+      throw std::runtime_error(where +
+                               "expected CAMERA_ID MODEL WIDTH HEIGHT PARAMS");
+    const auto it = kModels.find(model);
+    if (it == kModels.end())
+      throw std::runtime_error(where + "camera model '" + model +
+                               "' is not one of SIMPLE_PINHOLE, PINHOLE, "
+                               "SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV");
+    c.model = it->second;
+    for (double v; fields >> v;) {
+      if (!std::isfinite(v))
+        throw std::runtime_error(where + "a parameter is not finite");
+      c.params.push_back(v);
+    }
+    if (!fields.eof())
+      throw std::runtime_error(where + "a parameter is not a number");
+    const int expected = ColmapCameraModelNumParams(c.model);
+    if (static_cast<int>(c.params.size()) != expected)
+      throw std::runtime_error(where + model + " has " +
+                               std::to_string(expected) + " parameters, got " +
+                               std::to_string(c.params.size()));
+    out.push_back(c);
+  }
+  if (out.empty()) throw std::runtime_error(path + ": no cameras");
+  return out;
 }
 
 CameraIntrinsics ToIntrinsics(const SfmCamera& camera) {

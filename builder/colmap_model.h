@@ -60,6 +60,13 @@ struct SfmModel {
 // with k4..k6 = 0). Throws std::runtime_error for other models.
 CameraIntrinsics ToIntrinsics(const SfmCamera& camera);
 
+// Parses a COLMAP text model's cameras.txt ("CAMERA_ID MODEL WIDTH HEIGHT
+// PARAMS...", '#' comments; MODEL by name: SIMPLE_PINHOLE, PINHOLE,
+// SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV). Throws std::runtime_error
+// naming `path` and the line for anything else.
+std::vector<SfmCamera> ParseColmapCamerasText(const std::string& contents,
+                                              const std::string& path);
+
 // Reads a COLMAP binary model folder. Every count and size is checked
 // against the bytes left in the file before anything is allocated; a
 // truncated or inconsistent file throws std::runtime_error naming the file.

@@ -109,5 +109,47 @@ TEST_F(ColmapModelFixture, RejectsEveryTruncation) {
   EXPECT_THROW(ReadColmapBinaryModel(dir_.File("txt")), std::runtime_error);
 }
 
+TEST(ColmapCamerasText, ParsesEveryModelAndConvertsThePixelConvention) {
+  const std::string text =
+      "# Camera list with one line of data per camera:\n"
+      "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+      "1 PINHOLE 640 480 600 610 320 240\n"
+      "\n"
+      "2 SIMPLE_RADIAL 800 600 1441.6 400 300 -0.05\n"
+      "3 OPENCV 800 600 1400 1410 400 300 -0.1 0.01 0.001 0.002\n";
+  const std::vector<SfmCamera> cams = ParseColmapCamerasText(text, "c.txt");
+  ASSERT_EQ(cams.size(), 3u);
+  const CameraIntrinsics a = ToIntrinsics(cams[0]);
+  EXPECT_EQ(a.width, 640);
+  EXPECT_EQ(a.fx, 600);
+  EXPECT_EQ(a.fy, 610);
+  EXPECT_EQ(a.cx, 319.5);  // COLMAP's origin is the pixel's corner.
+  EXPECT_EQ(a.cy, 239.5);
+  const CameraIntrinsics b = ToIntrinsics(cams[1]);
+  EXPECT_EQ(b.fy, 1441.6);
+  EXPECT_EQ(b.distortion[0], -0.05);
+  const CameraIntrinsics c = ToIntrinsics(cams[2]);
+  EXPECT_EQ(c.distortion[3], 0.002);
+}
+
+TEST(ColmapCamerasText, ErrorsNameTheLine) {
+  for (const auto& [text, fragment] :
+       std::vector<std::pair<std::string, std::string>>{
+           {"1 PINHOLE 640 480 600 600 320\n", "c.txt:1: PINHOLE has 4"},
+           {"# c\n1 FISHEYE 640 480 600 320 240\n", "c.txt:2: camera model"},
+           {"1 PINHOLE 640 -480 600 600 320 240\n", "c.txt:1: expected"},
+           {"1 PINHOLE 640 480 600 nan 320 240\n", "c.txt:1: a parameter"},
+           {"1 PINHOLE 640 480 600 600 320 x\n", "c.txt:1: a parameter"},
+           {"# nothing\n", "c.txt: no cameras"}}) {
+    try {
+      ParseColmapCamerasText(text, "c.txt");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos)
+          << e.what();
+    }
+  }
+}
+
 }  // namespace
 }  // namespace scm

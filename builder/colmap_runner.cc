@@ -7,6 +7,8 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -57,9 +59,49 @@ std::vector<std::string> ChildEnvironment(const std::string& glog_dir) {
   return env;
 }
 
+// Follows a log file from an offset: each call passes the complete lines
+// written since the last one.
+class LogFollower {
+ public:
+  LogFollower(const std::string& path, off_t offset,
+              const std::function<void(const std::string&)>* on_line)
+      : on_line_(on_line), offset_(offset) {
+    if (on_line_ && *on_line_) fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  }
+  ~LogFollower() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  LogFollower(const LogFollower&) = delete;
+  LogFollower& operator=(const LogFollower&) = delete;
+
+  void Poll() {
+    if (fd_ < 0) return;
+    char buf[8192];
+    for (;;) {
+      const ssize_t n = ::pread(fd_, buf, sizeof(buf), offset_);
+      if (n <= 0) break;
+      offset_ += n;
+      pending_.append(buf, static_cast<size_t>(n));
+    }
+    size_t start = 0;
+    for (size_t nl; (nl = pending_.find('\n', start)) != std::string::npos;
+         start = nl + 1) {
+      (*on_line_)(pending_.substr(start, nl - start));
+    }
+    pending_.erase(0, start);
+  }
+
+ private:
+  const std::function<void(const std::string&)>* on_line_;
+  int fd_ = -1;
+  off_t offset_;
+  std::string pending_;
+};
+
 // Spawns argv with stdout and stderr going to log_fd; returns the wait
-// status.
-int SpawnAndWait(const std::vector<std::string>& argv, int log_fd) {
+// status. While the child runs, `follower` (when given) is polled.
+int SpawnAndWait(const std::vector<std::string>& argv, int log_fd,
+                 LogFollower* follower = nullptr) {
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
   posix_spawn_file_actions_adddup2(&actions, log_fd, STDOUT_FILENO);
@@ -93,12 +135,18 @@ int SpawnAndWait(const std::vector<std::string>& argv, int log_fd) {
     throw std::runtime_error(argv[0] + ": cannot start: " + std::strerror(rc));
   }
   int status = 0;
-  while (::waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) {
+  for (;;) {
+    const pid_t done = ::waitpid(pid, &status, follower ? WNOHANG : 0);
+    if (done == pid) break;
+    if (done < 0) {
+      if (errno == EINTR) continue;
       throw std::runtime_error(argv[0] +
                                ": waitpid failed: " + std::strerror(errno));
     }
+    follower->Poll();
+    ::usleep(200 * 1000);
   }
+  if (follower) follower->Poll();
   return status;
 }
 
@@ -116,6 +164,70 @@ std::string LastLines(const std::string& path, int n) {
 }
 
 }  // namespace
+
+namespace {
+
+double NowSeconds() {
+  return std::chrono::duration<double>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+std::string Duration(double s) {
+  char buf[32];
+  if (s < 90) {
+    std::snprintf(buf, sizeof(buf), "%.0f s", s);
+  } else if (s < 5400) {
+    std::snprintf(buf, sizeof(buf), "%.0f min", s / 60);
+  } else {
+    std::snprintf(buf, sizeof(buf), "%.1f h", s / 3600);
+  }
+  return buf;
+}
+
+}  // namespace
+
+ColmapLogProgress::ColmapLogProgress(
+    Kind kind, int total, std::function<void(const std::string&)> say,
+    double every_s)
+    : kind_(kind),
+      total_(total),
+      say_(std::move(say)),
+      every_s_(every_s),
+      start_s_(NowSeconds()),
+      last_said_s_(start_s_) {}
+
+void ColmapLogProgress::operator()(const std::string& line) {
+  static const std::regex kPair(R"(^\S+ - \S+$)");
+  static const std::regex kRegistered(R"(^Registering image #\d+ \((\d+)\))");
+  std::smatch m;
+  if (kind_ == Kind::kVerifiedPairs) {
+    if (!std::regex_match(line, kPair)) return;
+    ++done_;
+  } else {
+    if (!std::regex_search(line, m, kRegistered)) return;
+    done_ = std::stoi(m[1].str());
+  }
+  const double now = NowSeconds();
+  if (now - last_said_s_ < every_s_ || !say_) return;
+  last_said_s_ = now;
+  say_(Message(kind_, done_, total_, now - start_s_));
+}
+
+std::string ColmapLogProgress::Message(Kind kind, int done, int total,
+                                       double elapsed_s) {
+  const bool pairs = kind == Kind::kVerifiedPairs;
+  std::string out = pairs ? "matching: COLMAP verified " : "mapping: ";
+  out += std::to_string(done) + " of " + std::to_string(total) +
+         (pairs ? " pairs (" : " images registered (") + Duration(elapsed_s);
+  // Pairs take about the same time each; registration slows down as the
+  // model grows, so its estimate is a lower bound.
+  if (done > 0 && done < total) {
+    out += std::string(pairs ? ", about " : ", at least ") +
+           Duration(elapsed_s / done * (total - done)) + " left";
+  }
+  return out + ")";
+}
 
 std::string ParseColmapVersion(const std::string& help_output) {
   std::smatch m;
@@ -159,9 +271,10 @@ ColmapRunner::ColmapRunner(const std::string& binary) {
   }
 }
 
-void ColmapRunner::Run(const std::string& command,
-                       const std::vector<std::string>& args,
-                       const std::string& log_path) const {
+void ColmapRunner::Run(
+    const std::string& command, const std::vector<std::string>& args,
+    const std::string& log_path,
+    const std::function<void(const std::string&)>& on_log_line) const {
   const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
   if (fd < 0) {
     throw std::runtime_error(log_path +
@@ -177,7 +290,8 @@ void ColmapRunner::Run(const std::string& command,
   }
   int status = 0;
   try {
-    status = SpawnAndWait(argv, fd);
+    LogFollower follower(log_path, ::lseek(fd, 0, SEEK_END), &on_log_line);
+    status = SpawnAndWait(argv, fd, on_log_line ? &follower : nullptr);
   } catch (...) {
     ::close(fd);
     throw;

@@ -28,6 +28,26 @@ double Seconds(std::chrono::steady_clock::time_point since) {
       .count();
 }
 
+// The names of the images not in `registered`, the first `max_names` of
+// them and then how many more.
+std::string UnregisteredList(const ImageSet& images,
+                             const std::set<std::string>& registered,
+                             int max_names) {
+  std::string out;
+  int listed = 0, more = 0;
+  for (const ImageEntry& e : images.images) {
+    if (registered.count(e.name)) continue;
+    if (listed < max_names) {
+      out += (listed ? ", " : "") + e.name;
+      ++listed;
+    } else {
+      ++more;
+    }
+  }
+  if (more > 0) out += " and " + std::to_string(more) + " more";
+  return out;
+}
+
 ColmapCameraRow CameraRow(const CameraIntrinsics& c) {
   ColmapCameraRow row;
   row.width = c.width;
@@ -447,7 +467,9 @@ SfmReport RunStructureFromMotion(
                    {"--database_path", db_path, "--match_list_path", pair_list,
                     "--match_type", "pairs", "--SiftMatching.use_gpu", "0",
                     "--SiftMatching.num_threads", threads},
-                   report.log_path);
+                   report.log_path,
+                   ColmapLogProgress(ColmapLogProgress::Kind::kVerifiedPairs,
+                                     static_cast<int>(pairs.size()), say));
       } else {
         // Putative matches here, as a raw match list COLMAP imports and then
         // verifies geometrically.
@@ -479,8 +501,10 @@ SfmReport RunStructureFromMotion(
         for (auto& t : pool) t.join();
         std::string raw;
         int64_t total = 0;
+        int num_raw_pairs = 0;
         for (size_t k = 0; k < pairs.size(); ++k) {
           if (matches[k].empty()) continue;
+          ++num_raw_pairs;
           const auto [i, j] = pairs[k];
           raw += images.images[i].name + " " + images.images[j].name + "\n";
           for (const auto& [a, b] : matches[k]) {
@@ -499,7 +523,9 @@ SfmReport RunStructureFromMotion(
                    {"--database_path", db_path, "--match_list_path", raw_path,
                     "--match_type", "raw", "--SiftMatching.use_gpu", "0",
                     "--SiftMatching.num_threads", threads},
-                   report.log_path);
+                   report.log_path,
+                   ColmapLogProgress(ColmapLogProgress::Kind::kVerifiedPairs,
+                                     num_raw_pairs, say));
       }
       {
         ColmapDatabase db(db_path);
@@ -544,7 +570,9 @@ SfmReport RunStructureFromMotion(
           "--Mapper.num_threads",
           std::to_string(options.num_threads)};
       args.insert(args.end(), mapper_args.begin(), mapper_args.end());
-      colmap.Run("mapper", args, report.log_path);
+      colmap.Run("mapper", args, report.log_path,
+                 ColmapLogProgress(ColmapLogProgress::Kind::kRegisteredImages,
+                                   report.num_input_images, say));
       report.map_s = Seconds(start);
       manifest.Record("mapping", map_inputs, {{"seconds", report.map_s}});
     }
@@ -564,6 +592,13 @@ SfmReport RunStructureFromMotion(
         std::to_string(report.num_input_images) + " images registered, " +
         std::to_string(report.model.points.size()) + " points (" +
         std::to_string(report.map_s) + " s)");
+    if (best < images.images.size()) {
+      std::set<std::string> registered;
+      for (const auto& [id, image] : report.model.images)
+        registered.insert(image.name);
+      say("mapping: not registered: " +
+          UnregisteredList(images, registered, 12));
+    }
     if (use_retrieval || !retrieval || attempt > 0 ||
         report.num_registered_images >= report.num_input_images)
       break;

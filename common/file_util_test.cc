@@ -1,6 +1,7 @@
 #include "common/file_util.h"
 
 #include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -138,19 +139,38 @@ TEST(WriteFileAtomic, WritesAFifoInPlace) {
   EXPECT_TRUE(S_ISFIFO(st.st_mode));  // Not replaced by a regular file.
 }
 
+// A device node to write to: a private copy of /dev/null or /dev/full in
+// `dir` where one can be made (as root), so that a regression cannot destroy
+// the system's; else the system's own when this user cannot replace it (not
+// root); else empty (the check is skipped).
+std::string DeviceToWrite(const test::TempDir& dir, const char* name,
+                          unsigned minor) {
+  const std::string own = dir.File(name);
+  if (::mknod(own.c_str(), S_IFCHR | 0666, makedev(1, minor)) == 0) return own;
+  const std::string system = std::string("/dev/") + name;
+  return ::geteuid() != 0 && ::access(system.c_str(), W_OK) == 0
+             ? system
+             : std::string();
+}
+
 TEST(WriteFileAtomic, WritesADeviceInPlaceAndReportsItsErrors) {
-  WriteFileAtomic("/dev/null", "discarded");
+  test::TempDir dir;
   struct stat st;
-  ASSERT_EQ(::stat("/dev/null", &st), 0);
-  EXPECT_TRUE(S_ISCHR(st.st_mode));
-  if (::access("/dev/full", W_OK) == 0) {
+  const std::string null = DeviceToWrite(dir, "null", 3);
+  if (!null.empty()) {
+    WriteFileAtomic(null, "discarded");
+    ASSERT_EQ(::stat(null.c_str(), &st), 0);
+    EXPECT_TRUE(S_ISCHR(st.st_mode));
+  }
+  const std::string full = DeviceToWrite(dir, "full", 7);
+  if (!full.empty()) {
     try {
-      WriteFileAtomic("/dev/full", "lost");
-      ADD_FAILURE() << "a write to /dev/full did not fail";
+      WriteFileAtomic(full, "lost");
+      ADD_FAILURE() << "a write to " << full << " did not fail";
     } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find("/dev/full"), std::string::npos);
+      EXPECT_NE(std::string(e.what()).find(full), std::string::npos);
     }
-    ASSERT_EQ(::stat("/dev/full", &st), 0);
+    ASSERT_EQ(::stat(full.c_str(), &st), 0);
     EXPECT_TRUE(S_ISCHR(st.st_mode));
   }
 }

@@ -15,6 +15,7 @@ if(SCM_BUILD_TESTS AND NOT SCM_SANITIZE)
                    $<TARGET_FILE:scm-info> $<TARGET_FILE:scm-synth>
                    $<TARGET_FILE:scm-detect> $<TARGET_FILE:scm-eval>
                    $<TARGET_FILE:scm-board> $<TARGET_FILE:scm-fuzz-seeds>
+                   $<TARGET_FILE:scm-calibration>
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   # scripts/evaluate.sh --quick: the report generation end to end.
   add_test(NAME scm_evaluate_test

@@ -2,10 +2,10 @@
 # Exit codes and messages of the command-line tools (0 ok, 1 failure with a
 # message naming the file, 2 usage error).
 #   tests/cli_test.sh SCM_BUILD SCM_INFO SCM_SYNTH SCM_DETECT SCM_EVAL SCM_BOARD \
-#                     SCM_FUZZ_SEEDS
+#                     SCM_FUZZ_SEEDS SCM_CALIBRATION
 set -u
 BUILD_TOOL="$1" INFO_TOOL="$2" SYNTH_TOOL="$3" DETECT_TOOL="$4" EVAL_TOOL="$5"
-BOARD_TOOL="$6" SEEDS_TOOL="$7"
+BOARD_TOOL="$6" SEEDS_TOOL="$7" CALIB_TOOL="$8"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 failures=0 passed=0
@@ -114,14 +114,20 @@ rc=${PIPESTATUS[0]}
 if [ "$rc" -ne 1 ] || ! grep -q "write failed" "$tmp/pipe.err"; then
   echo "FAIL: scm-detect into a closed pipe exited $rc: $(cat "$tmp/pipe.err")"; failures=$((failures + 1))
 else passed=$((passed + 1)); fi
-if [ -w /dev/full ]; then
-  expect 1 "write failed"       -- bash -c '"$0" "$1" > /dev/full' "$INFO_TOOL" "$seed_model"
-  expect 1 "write failed"       -- bash -c '"$0" --json "$1" > /dev/full' "$INFO_TOOL" "$seed_model"
-  expect 1 "write failed"       -- bash -c '"$0" --model "$1" --fx 600 --input "$2" > /dev/full' "$DETECT_TOOL" "$seed_model" "$tmp/frames"
-  expect 1 "/dev/full"          -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --jsonl /dev/full
-  "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --jsonl "$tmp/frames.jsonl" 2>/dev/null
-  expect 1 "write failed"       -- bash -c '"$0" --truth "$1" --no-align --model "$2" --detections "$3" > /dev/full' "$EVAL_TOOL" "$tmp/frames/scene.json" "$seed_model" "$tmp/frames.jsonl"
-  expect 1 "/dev/full"          -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/frames.jsonl" --per-frame /dev/full
+# A full disk: a private copy of /dev/full where one can be made (as root,
+# so that a regression cannot replace the system's), else the system's when
+# this user cannot replace it.
+full="$tmp/full"
+mknod -m 666 "$full" c 1 7 2>/dev/null || { [ "$(id -u)" -ne 0 ] && full=/dev/full || full=""; }
+"$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --jsonl "$tmp/frames.jsonl" 2>/dev/null
+if [ -n "$full" ] && [ -w "$full" ]; then
+  expect 1 "write failed"       -- bash -c '"$0" "$1" > "$2"' "$INFO_TOOL" "$seed_model" "$full"
+  expect 1 "write failed"       -- bash -c '"$0" --json "$1" > "$2"' "$INFO_TOOL" "$seed_model" "$full"
+  expect 1 "write failed"       -- bash -c '"$0" --model "$1" --fx 600 --input "$2" > "$3"' "$DETECT_TOOL" "$seed_model" "$tmp/frames" "$full"
+  expect 1 "$full"              -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --jsonl "$full"
+  expect 1 "write failed"       -- bash -c '"$0" --truth "$1" --no-align --model "$2" --detections "$3" > "$4"' "$EVAL_TOOL" "$tmp/frames/scene.json" "$seed_model" "$tmp/frames.jsonl" "$full"
+  expect 1 "$full"              -- "$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/frames.jsonl" --per-frame "$full"
+  [ -c "$full" ] || { echo "FAIL: $full was replaced"; failures=$((failures + 1)); }
 fi
 # A calibration of another aspect ratio is refused by both tools (the
 # detector per frame, naming the sizes); one of another size is rescaled with
@@ -168,6 +174,19 @@ out=$("$INFO_TOOL" "$tmp/$(printf 'c1\xc2\x9b2J.scm')" 2>&1)
 if grep -q "$(printf '\xc2\x9b')" <<<"$out" || ! grep -qF 'c1\xc2\x9b2J.scm' <<<"$out"; then
   echo "FAIL: a C1 control reached the terminal: $out"; failures=$((failures + 1))
 else passed=$((passed + 1)); fi
+
+# scm-calibration writes the file the other tools read (README's example).
+expect 0 "800x600, fx 1441.6" -- "$CALIB_TOOL" --width 800 --height 600 --fx 1441.6 --out "$tmp/c.yaml"
+expect 0 "cx 399.5 cy 299.5"  -- "$CALIB_TOOL" --show "$tmp/c.yaml"
+expect 1 "already exists"     -- "$CALIB_TOOL" --width 800 --height 600 --fx 1441.6 --out "$tmp/c.yaml"
+expect 2 "--height"           -- "$CALIB_TOOL" --fx 1441.6 --out "$tmp/c2.yaml"
+expect 2 ".yaml"              -- "$CALIB_TOOL" --width 800 --height 600 --fx 1441.6 --out "$tmp/c.txt"
+printf '# COLMAP\n1 SIMPLE_RADIAL 640 480 600 320 240 -0.02\n' > "$tmp/cameras.txt"
+expect 0 "cx 319.5 cy 239.5"  -- "$CALIB_TOOL" --from-colmap "$tmp/cameras.txt" --out "$tmp/colmap.yaml"
+expect 0 "2 frames"           -- "$DETECT_TOOL" --model "$seed_model" --camera "$tmp/colmap.yaml" --input "$tmp/odd" --jsonl "$tmp/calib.jsonl"
+printf '1 FISHEYE 640 480 600 320 240\n' > "$tmp/fisheye.txt"
+expect 1 "fisheye.txt:1"      -- "$CALIB_TOOL" --from-colmap "$tmp/fisheye.txt" --out "$tmp/f.yaml"
+[ -e "$tmp/f.yaml" ] && { echo "FAIL: a failed conversion left a file"; failures=$((failures + 1)); }
 
 echo "$passed passed, $failures failed"
 [ "$failures" -eq 0 ]
