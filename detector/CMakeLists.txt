@@ -36,7 +36,8 @@ scm_add_test(scm_detector_guided_matching_test SOURCES guided_matching_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_smoothing_test SOURCES smoothing_test.cc
              LIBS scm_detector)
-scm_add_test(scm_detector_sinks_test SOURCES sinks_test.cc LIBS scm_detector)
+scm_add_test(scm_detector_sinks_test SOURCES sinks_test.cc
+             LIBS scm_detector opencv_imgcodecs opencv_imgproc)
 if(SCM_SANITIZE AND TARGET scm_detector_frame_source_test)
   # Opening a non-video file makes OpenCV probe cameras through libgphoto2
   # and libusb, which leak from plugins they unload; only slow unwinding

@@ -383,6 +383,9 @@ int RunDetect(int argc, char** argv) {
       overlay =
           std::make_unique<scm::OverlaySink>(overlay_path, &detector->models());
     }
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
+    return 2;
   } catch (const std::exception& e) {
     std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
     return 1;

@@ -1,6 +1,8 @@
 #include "detector/sinks.h"
 
+#include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <limits>
@@ -163,10 +165,64 @@ void BopCsvSink::Write(int scene_id, int image_id,
   }
 }
 
+std::pair<Eigen::Vector3d, Eigen::Vector3d> RobustExtent(
+    const ObjectModel& model, double fraction) {
+  if (model.points.size() < 20) {
+    return {model.bbox_min.cast<double>(), model.bbox_max.cast<double>()};
+  }
+  Eigen::Vector3d lo, hi;
+  std::vector<float> v(model.points.size());
+  for (int a = 0; a < 3; ++a) {
+    for (size_t i = 0; i < v.size(); ++i) v[i] = model.points[i][a];
+    const size_t k = static_cast<size_t>(fraction * (v.size() - 1));
+    std::nth_element(v.begin(), v.begin() + k, v.end());
+    lo[a] = v[k];
+    std::nth_element(v.begin(), v.end() - 1 - k, v.end());
+    hi[a] = v[v.size() - 1 - k];
+  }
+  return {lo, hi};
+}
+
+namespace {
+
+// Text with a dark backing box, kept inside the image: legible on any
+// background. `anchor` is the wanted top-left corner.
+void DrawLabel(cv::Mat* image, const std::string& text, cv::Point anchor,
+               double scale, const cv::Scalar& colour) {
+  const int thickness = std::max(1, static_cast<int>(std::lround(scale * 2)));
+  int baseline = 0;
+  const cv::Size size = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, scale,
+                                        thickness, &baseline);
+  const int pad = std::max(2, static_cast<int>(std::lround(4 * scale)));
+  const int w = size.width + 2 * pad, h = size.height + baseline + 2 * pad;
+  const int x = std::clamp(anchor.x, 0, std::max(0, image->cols - w));
+  const int y = std::clamp(anchor.y, 0, std::max(0, image->rows - h));
+  const cv::Rect box =
+      cv::Rect(x, y, w, h) & cv::Rect(0, 0, image->cols, image->rows);
+  cv::Mat region = (*image)(box);
+  region.convertTo(region, -1, 0.35);  // Darken what is behind the text.
+  cv::putText(*image, text, cv::Point(x + pad, y + pad + size.height),
+              cv::FONT_HERSHEY_SIMPLEX, scale, colour, thickness, cv::LINE_AA);
+}
+
+}  // namespace
+
 cv::Mat DrawDetections(const cv::Mat& image, const CameraIntrinsics& camera,
                        const std::vector<Detection>& detections,
                        const std::vector<ObjectModel>& models) {
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> extents;
+  for (const ObjectModel& m : models) extents.push_back(RobustExtent(m));
+  return DrawDetections(image, camera, detections, extents);
+}
+
+cv::Mat DrawDetections(
+    const cv::Mat& image, const CameraIntrinsics& camera,
+    const std::vector<Detection>& detections,
+    const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& extents) {
   cv::Mat out = ToBgr8(image).clone();
+  // Sizes follow the image: legible at 640x480 and at 4K alike.
+  const double scale = std::max(0.6, std::min(out.cols, out.rows) / 800.0);
+  const int line = std::max(1, static_cast<int>(std::lround(2 * scale)));
   auto project = [&](const Rigid3d& pose, const Eigen::Vector3d& p,
                      cv::Point2f* px) {
     const Eigen::Vector3d c = pose * p;
@@ -175,10 +231,19 @@ cv::Mat DrawDetections(const cv::Mat& image, const CameraIntrinsics& camera,
     *px = cv::Point2f(static_cast<float>(q.x()), static_cast<float>(q.y()));
     return true;
   };
+  if (detections.empty()) {
+    DrawLabel(&out, "not found", cv::Point(0, 0), scale,
+              cv::Scalar(80, 80, 255));
+    return out;
+  }
+  int label_row = 0;
   for (const Detection& d : detections) {
-    const ObjectModel& m = models.at(d.model_index);
-    const Eigen::Vector3d lo = m.bbox_min.cast<double>(),
-                          hi = m.bbox_max.cast<double>();
+    const auto& [lo, hi] = extents.at(d.model_index);
+    // The inliers: the evidence the pose rests on.
+    for (const Eigen::Vector2f& p : d.inlier_pixels) {
+      cv::circle(out, cv::Point2f(p.x(), p.y()), std::max(2, line + 1),
+                 cv::Scalar(0, 200, 0), -1, cv::LINE_AA);
+    }
     std::vector<cv::Point2f> corners(8);
     bool ok = true;
     for (int i = 0; i < 8; ++i) {
@@ -191,8 +256,8 @@ cv::Mat DrawDetections(const cv::Mat& image, const CameraIntrinsics& camera,
                                         {4, 5}, {5, 7}, {7, 6}, {6, 4},
                                         {0, 4}, {1, 5}, {2, 6}, {3, 7}};
       for (const auto& e : kEdges) {
-        cv::line(out, corners[e[0]], corners[e[1]], cv::Scalar(0, 255, 255), 2,
-                 cv::LINE_AA);
+        cv::line(out, corners[e[0]], corners[e[1]], cv::Scalar(0, 255, 255),
+                 line, cv::LINE_AA);
       }
     }
     const double axis = 0.4 * (hi - lo).maxCoeff();
@@ -201,16 +266,30 @@ cv::Mat DrawDetections(const cv::Mat& image, const CameraIntrinsics& camera,
         project(d.cam_from_object, {axis, 0, 0}, &x) &&
         project(d.cam_from_object, {0, axis, 0}, &y) &&
         project(d.cam_from_object, {0, 0, axis}, &z)) {
-      cv::arrowedLine(out, o, x, cv::Scalar(0, 0, 255), 2, cv::LINE_AA);
-      cv::arrowedLine(out, o, y, cv::Scalar(0, 255, 0), 2, cv::LINE_AA);
-      cv::arrowedLine(out, o, z, cv::Scalar(255, 0, 0), 2, cv::LINE_AA);
+      cv::arrowedLine(out, o, x, cv::Scalar(0, 0, 255), line, cv::LINE_AA);
+      cv::arrowedLine(out, o, y, cv::Scalar(0, 255, 0), line, cv::LINE_AA);
+      cv::arrowedLine(out, o, z, cv::Scalar(255, 0, 0), line, cv::LINE_AA);
     }
-    char label[128];
-    std::snprintf(label, sizeof(label), "%s %d inliers, score %.2f",
-                  d.model_name.c_str(), d.num_inliers, d.score);
-    const cv::Point2f at = ok ? corners[0] : cv::Point2f(10, 20);
-    cv::putText(out, label, at + cv::Point2f(0, -6), cv::FONT_HERSHEY_SIMPLEX,
-                0.5, cv::Scalar(0, 255, 255), 1, cv::LINE_AA);
+    char text[192];
+    std::snprintf(text, sizeof(text), "%s: %d inliers, confidence %.2f%s",
+                  Printable(d.model_name).c_str(), d.num_inliers, d.confidence,
+                  d.flow      ? " (flow)"
+                  : d.tracked ? " (tracked)"
+                              : "");
+    // Above the box's top when it is in view, else in the corner; either
+    // way inside the image.
+    cv::Point anchor(0, label_row);
+    if (ok) {
+      float top = corners[0].y, left = corners[0].x;
+      for (const cv::Point2f& c : corners) {
+        top = std::min(top, c.y);
+        left = std::min(left, c.x);
+      }
+      anchor =
+          cv::Point(static_cast<int>(left), static_cast<int>(top - 30 * scale));
+    }
+    DrawLabel(&out, text, anchor, scale, cv::Scalar(0, 255, 255));
+    label_row += static_cast<int>(36 * scale);
   }
   return out;
 }
@@ -218,8 +297,15 @@ cv::Mat DrawDetections(const cv::Mat& image, const CameraIntrinsics& camera,
 OverlaySink::OverlaySink(const std::string& path,
                          const std::vector<ObjectModel>* models)
     : path_(path), models_(models) {
+  for (const ObjectModel& m : *models_) extents_.push_back(RobustExtent(m));
   const std::string ext = std::filesystem::path(path).extension().string();
   video_ = ext == ".mp4" || ext == ".avi";
+  if (!video_ && !ext.empty()) {
+    throw std::invalid_argument(
+        "--overlay " + path + ": '" + ext +
+        "' is not an overlay format: give a folder (PNGs) or a .mp4 or .avi "
+        "video");
+  }
   if (!video_) {
     std::error_code ec;
     std::filesystem::create_directories(path, ec);
@@ -232,7 +318,7 @@ OverlaySink::OverlaySink(const std::string& path,
 void OverlaySink::Write(const std::string& frame_name, const cv::Mat& image,
                         const CameraIntrinsics& camera,
                         const std::vector<Detection>& detections) {
-  const cv::Mat drawn = DrawDetections(image, camera, detections, *models_);
+  const cv::Mat drawn = DrawDetections(image, camera, detections, extents_);
   if (video_) {
     if (!writer_.isOpened()) {
       const int fourcc =

@@ -4,6 +4,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -63,9 +64,12 @@ class BopCsvSink {
   std::ofstream out_;
 };
 
-// Draws detections onto frames: the object's axes, its projected 3D bounding
-// box, and a label with inlier count and score. Writes PNGs into a folder,
-// or a video when the path ends in .mp4 / .avi.
+// Draws detections onto frames: the inliers, the object's axes, the box of
+// its points' robust extent, and a label (model, inliers, confidence,
+// tracked or flow) kept inside the image on a dark backing; a frame without
+// a detection is marked "not found". Writes PNGs into a folder, or a video
+// when the path ends in .mp4 / .avi; any other extension is refused
+// (std::invalid_argument) rather than taken as a folder name.
 class OverlaySink {
  public:
   OverlaySink(const std::string& path, const std::vector<ObjectModel>* models);
@@ -77,12 +81,24 @@ class OverlaySink {
   std::string path_;
   bool video_ = false;
   const std::vector<ObjectModel>* models_;
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> extents_;
   cv::VideoWriter writer_;
 };
 
-// The overlay drawing itself (also used by tests).
+// The box of a model's points without their outliers: per axis, from the
+// `fraction` quantile to the 1 - `fraction` one (the stored bounding box
+// for models of fewer than 20 points).
+std::pair<Eigen::Vector3d, Eigen::Vector3d> RobustExtent(
+    const ObjectModel& model, double fraction = 0.02);
+
+// The overlay drawing itself (also used by tests); `extents` per model
+// (RobustExtent), computed from `models` when not given.
 cv::Mat DrawDetections(const cv::Mat& image, const CameraIntrinsics& camera,
                        const std::vector<Detection>& detections,
                        const std::vector<ObjectModel>& models);
+cv::Mat DrawDetections(
+    const cv::Mat& image, const CameraIntrinsics& camera,
+    const std::vector<Detection>& detections,
+    const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& extents);
 
 }  // namespace scm

@@ -1,10 +1,13 @@
 #include "detector/sinks.h"
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "common/file_util.h"
 #include "tests/test_util.h"
@@ -68,12 +71,71 @@ TEST(Sinks, BopCsvAndOverlay) {
       drawn.at<cv::Vec3b>(cvRound(corner.y()), cvRound(corner.x()));
   EXPECT_GT(px[1], 100);
   EXPECT_GT(px[2], 100);
-  EXPECT_EQ(
-      cv::norm(DrawDetections(blank, cam, {}, models), blank, cv::NORM_INF), 0);
+  // A frame without a detection is marked (top-left), nothing else drawn.
+  const cv::Mat none = DrawDetections(blank, cam, {}, models);
+  EXPECT_GT(cv::countNonZero(none(cv::Rect(0, 0, 200, 40)).reshape(1)), 50);
+  EXPECT_EQ(cv::countNonZero(none(cv::Rect(0, 60, 640, 420)).reshape(1)), 0);
+  // The inliers are drawn (green dots).
+  Detection with_inliers = d;
+  with_inliers.inlier_pixels = {{100, 400}, {500, 420}};
+  const cv::Mat dots = DrawDetections(blank, cam, {with_inliers}, models);
+  EXPECT_GT(dots.at<cv::Vec3b>(400, 100)[1], 150);
+  EXPECT_GT(dots.at<cv::Vec3b>(420, 500)[1], 150);
+  // Tracked and flow poses are labelled as such.
+  Detection flow = d;
+  flow.flow = true;
+  EXPECT_GT(
+      cv::norm(DrawDetections(blank, cam, {flow}, models), drawn, cv::NORM_INF),
+      0);
 
   OverlaySink overlay(dir.File("ovl"), &models);
   overlay.Write("frame_0001.png", blank, cam, {d});
   EXPECT_TRUE(FileExists(dir.File("ovl/frame_0001.png")));
+  // An extension that is no overlay format is refused, not made a folder.
+  EXPECT_THROW(OverlaySink(dir.File("x.gif"), &models), std::invalid_argument);
+  EXPECT_FALSE(std::filesystem::exists(dir.File("x.gif")));
+}
+
+TEST(Sinks, LabelStaysInsideTheImage) {
+  ObjectModel model;
+  model.name = "box";
+  model.bbox_min = {-50, -50, 0};
+  model.bbox_max = {50, 50, 100};
+  Detection d;
+  d.model_name = "box";
+  // Seen from below and close: the box's top is above the image.
+  d.cam_from_object = LookAt({0, -160, 50}, {0, 0, 50}, {0, 0, 1});
+  const CameraIntrinsics cam = CameraIntrinsics::Pinhole(640, 480, 600);
+  const cv::Mat blank(480, 640, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Mat drawn = DrawDetections(blank, cam, {d}, {model});
+  // The label's dark backing lies in the image: some row near the top is
+  // mostly darkened.
+  int dark_rows = 0;
+  for (int y = 0; y < 60; ++y) {
+    cv::Mat gray;
+    cv::cvtColor(drawn.row(y), gray, cv::COLOR_BGR2GRAY);
+    dark_rows += cv::countNonZero(gray < 120) > 100;
+  }
+  EXPECT_GT(dark_rows, 5);
+  if (const char* out = std::getenv("SCM_SINKS_TEST_IMAGE"))
+    cv::imwrite(out, drawn);
+}
+
+TEST(Sinks, BoxIsTheRobustExtentOfThePoints) {
+  ObjectModel model;
+  for (int i = 0; i < 1000; ++i) {
+    model.points.emplace_back((i % 10) / 9.0f, (i / 10 % 10) / 9.0f,
+                              (i / 100) / 9.0f);
+  }
+  for (int i = 0; i < 5; ++i) model.points.emplace_back(100.0f, -80.0f, 60.0f);
+  model.bbox_min = {0, -80, 0};
+  model.bbox_max = {100, 1, 60};
+  const auto [lo, hi] = RobustExtent(model);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_GE(lo[a], -1e-6);
+    EXPECT_LE(hi[a], 1 + 1e-6);
+    EXPECT_GT(hi[a] - lo[a], 0.7);
+  }
 }
 
 TEST(Bop, ImageIdFromTheFileName) {

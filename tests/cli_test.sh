@@ -175,6 +175,10 @@ if grep -q "$(printf '\xc2\x9b')" <<<"$out" || ! grep -qF 'c1\xc2\x9b2J.scm' <<<
   echo "FAIL: a C1 control reached the terminal: $out"; failures=$((failures + 1))
 else passed=$((passed + 1)); fi
 
+# An overlay path with an extension that is no overlay format is refused,
+# not made a folder.
+expect 2 "x.gif"              -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --overlay "$tmp/x.gif"
+[ -e "$tmp/x.gif" ] && { echo "FAIL: --overlay x.gif made a folder"; failures=$((failures + 1)); }
 # scm-calibration writes the file the other tools read (README's example).
 expect 0 "800x600, fx 1441.6" -- "$CALIB_TOOL" --width 800 --height 600 --fx 1441.6 --out "$tmp/c.yaml"
 expect 0 "cx 399.5 cy 299.5"  -- "$CALIB_TOOL" --show "$tmp/c.yaml"
