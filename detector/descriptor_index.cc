@@ -3,6 +3,7 @@
 #include <stdexcept>
 
 #include "common/nearest_neighbors.h"
+#include "common/options_check.h"
 
 namespace scm {
 namespace {
@@ -54,16 +55,15 @@ class NearestNeighborDescriptorIndex : public DescriptorIndex {
 }  // namespace
 
 void DescriptorIndexOptions::Check() const {
-  if (num_trees < 1 || num_checks < 1) {
-    throw std::invalid_argument(
-        "descriptor index: num_trees and num_checks must be >= 1");
-  }
-  if (pca_dims < 1 || pca_dims > 128 || pca_candidates < 2 ||
-      auto_pca_max_rows < 0) {
-    throw std::invalid_argument(
-        "descriptor index: PCA dimensions must be in [1, 128], candidates "
-        ">= 2");
-  }
+  const char* s = "descriptor index";
+  RequireOption(num_trees >= 1, s, "num_trees", num_trees, ">= 1");
+  RequireOption(num_checks >= 1, s, "num_checks", num_checks, ">= 1");
+  RequireOption(pca_dims >= 1 && pca_dims <= 128, s, "pca_dims", pca_dims,
+                "in [1, 128]");
+  RequireOption(pca_candidates >= 2, s, "pca_candidates", pca_candidates,
+                ">= 2");
+  RequireOption(auto_pca_max_rows >= 0, s, "auto_pca_max_rows",
+                auto_pca_max_rows, ">= 0");
 }
 
 std::unique_ptr<DescriptorIndex> MakeDescriptorIndex(

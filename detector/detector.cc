@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "common/image_io.h"
+#include "common/options_check.h"
 #include "detector/confidence.h"
 #include "detector/timing.h"
 
@@ -59,9 +60,14 @@ void SetPose(const PoseReport& pose, const FeatureSet& features,
 }  // namespace
 
 void TrackingOptions::Check() const {
-  if (!(margin >= 0) || !(radius_px > 0) || min_inliers < 4 ||
-      !(max_mean_reproj_px > 0) || !(max_jump_deg > 0) || !(max_jump_ratio > 0))
-    throw std::invalid_argument("tracking: option out of range");
+  const char* s = "tracking";
+  RequireOption(margin >= 0, s, "margin", margin, ">= 0");
+  RequireOption(radius_px > 0, s, "radius_px", radius_px, "> 0");
+  RequireOption(min_inliers >= 4, s, "min_inliers", min_inliers, ">= 4");
+  RequireOption(max_mean_reproj_px > 0, s, "max_mean_reproj_px",
+                max_mean_reproj_px, "> 0");
+  RequireOption(max_jump_deg > 0, s, "max_jump_deg", max_jump_deg, "> 0");
+  RequireOption(max_jump_ratio > 0, s, "max_jump_ratio", max_jump_ratio, "> 0");
 }
 
 void CopyPoseFigures(const PoseReport& pose, Detection* det) {
@@ -90,14 +96,14 @@ void DetectorOptions::Check() const {
   gating.Check();
   hess_check.Check();
   pose.Check();
-  if (!(max_ratio > 0 && max_ratio <= 1))
-    throw std::invalid_argument("detector: bad max_ratio");
-  if (max_num_features < 0)
-    throw std::invalid_argument("detector: bad max_num_features");
-  if (max_instances < 1)
-    throw std::invalid_argument("detector: max_instances must be >= 1");
-  if (!(min_confidence >= 0 && min_confidence <= 1))
-    throw std::invalid_argument("detector: min_confidence must be in [0, 1]");
+  const char* s = "detector";
+  RequireOption(max_ratio > 0 && max_ratio <= 1, s, "max_ratio", max_ratio,
+                "in (0, 1]");
+  RequireOption(max_num_features >= 0, s, "max_num_features", max_num_features,
+                ">= 0");
+  RequireOption(max_instances >= 1, s, "max_instances", max_instances, ">= 1");
+  RequireOption(min_confidence >= 0 && min_confidence <= 1, s, "min_confidence",
+                min_confidence, "in [0, 1]");
   guided.Check();
 }
 

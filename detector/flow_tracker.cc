@@ -5,6 +5,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "common/image_io.h"
+#include "common/options_check.h"
 #include "detector/timing.h"
 
 namespace scm {
@@ -16,19 +17,15 @@ using timing::Ms;
 }  // namespace
 
 void FlowTrackingOptions::Check() const {
-  if (refresh_every < 1)
-    throw std::invalid_argument("flow tracking: refresh_every must be >= 1");
-  if (window_px < 5 || window_px % 2 == 0)
-    throw std::invalid_argument(
-        "flow tracking: window_px must be odd and >= 5");
-  if (pyramid_levels < 0 || pyramid_levels > 8)
-    throw std::invalid_argument(
-        "flow tracking: pyramid_levels must be in [0, 8]");
-  if (!(max_forward_backward_px > 0))
-    throw std::invalid_argument(
-        "flow tracking: max_forward_backward_px must be > 0");
-  if (min_points < 4)
-    throw std::invalid_argument("flow tracking: min_points must be >= 4");
+  const char* s = "flow tracking";
+  RequireOption(refresh_every >= 1, s, "refresh_every", refresh_every, ">= 1");
+  RequireOption(window_px >= 5 && window_px % 2 == 1, s, "window_px", window_px,
+                "odd and >= 5");
+  RequireOption(pyramid_levels >= 0 && pyramid_levels <= 8, s, "pyramid_levels",
+                pyramid_levels, "in [0, 8]");
+  RequireOption(max_forward_backward_px > 0, s, "max_forward_backward_px",
+                max_forward_backward_px, "> 0");
+  RequireOption(min_points >= 4, s, "min_points", min_points, ">= 4");
 }
 
 SequenceTracker::SequenceTracker(const Detector& detector,

@@ -6,12 +6,13 @@
 
 #include <Eigen/Geometry>
 
+#include "common/options_check.h"
+
 namespace scm {
 
 void GatingOptions::Check() const {
-  if (!(max_angle_deg > 0 && max_angle_deg <= 180)) {
-    throw std::invalid_argument("gating: max_angle_deg must be in (0, 180]");
-  }
+  RequireOption(max_angle_deg > 0 && max_angle_deg <= 180, "gating",
+                "max_angle_deg", max_angle_deg, "in (0, 180]");
 }
 
 std::vector<int> GateByViewVectors(const std::vector<GatingInput>& matches,

@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <unordered_map>
 
+#include "common/options_check.h"
+
 namespace scm {
 namespace {
 
@@ -21,11 +23,14 @@ float SquaredDistance(const uint8_t* a, const uint8_t* b) {
 }  // namespace
 
 void GuidedMatchingOptions::Check() const {
-  if (min_seed_inliers < 4 || !(radius_px > 0) ||
-      !(max_ratio > 0 && max_ratio <= 1) ||
-      !(max_view_angle_deg > 0 && max_view_angle_deg <= 180)) {
-    throw std::invalid_argument("guided matching: option out of range");
-  }
+  const char* s = "guided matching";
+  RequireOption(min_seed_inliers >= 4, s, "min_seed_inliers", min_seed_inliers,
+                ">= 4");
+  RequireOption(radius_px > 0, s, "radius_px", radius_px, "> 0");
+  RequireOption(max_ratio > 0 && max_ratio <= 1, s, "max_ratio", max_ratio,
+                "in (0, 1]");
+  RequireOption(max_view_angle_deg > 0 && max_view_angle_deg <= 180, s,
+                "max_view_angle_deg", max_view_angle_deg, "in (0, 180]");
 }
 
 std::vector<GuidedMatch> MatchGuidedByPose(

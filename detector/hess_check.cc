@@ -4,13 +4,15 @@
 
 #include <opencv2/calib3d.hpp>
 
+#include "common/options_check.h"
+
 namespace scm {
 
 void HessCheckOptions::Check() const {
-  if (!(max_error_px > 0) || min_matches < 4) {
-    throw std::invalid_argument(
-        "2D check: max_error_px must be > 0 and min_matches >= 4");
-  }
+  RequireOption(max_error_px > 0, "2D check", "max_error_px", max_error_px,
+                "> 0");
+  RequireOption(min_matches >= 4, "2D check", "min_matches", min_matches,
+                ">= 4");
 }
 
 std::vector<int> HessCheck(const std::vector<Eigen::Vector2d>& in_training_view,

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/calib3d.hpp>
 
+#include "common/options_check.h"
 #include "detector/p3p.h"
 #include "detector/pose_refine.h"
 #include "detector/posit.h"
@@ -393,14 +394,29 @@ bool ParsePoseRefinement(const std::string& name, PoseRefinement* refinement) {
 }
 
 void PoseOptions::Check() const {
-  if (!(ransac_reproj_px > 0) || ransac_iterations < 1 ||
-      !(ransac_confidence > 0) || !(ransac_confidence < 1) ||
-      !(inlier_reproj_px > 0) || min_inliers < 4 || !(min_inlier_ratio >= 0) ||
-      !(max_mean_reproj_px > 0) || !(max_view_angle_deg > 0) ||
-      !(robust_loss_px > 0) || !(min_ambiguity_margin >= 0) ||
-      !(min_ambiguity_rms_ratio >= 1) || !(max_rotation_std_deg > 0)) {
-    throw std::invalid_argument("pose: option out of range");
-  }
+  const char* s = "pose";
+  RequireOption(ransac_reproj_px > 0, s, "ransac_reproj_px", ransac_reproj_px,
+                "> 0");
+  RequireOption(ransac_iterations >= 1, s, "ransac_iterations",
+                ransac_iterations, ">= 1");
+  RequireOption(ransac_confidence > 0 && ransac_confidence < 1, s,
+                "ransac_confidence", ransac_confidence, "in (0, 1)");
+  RequireOption(inlier_reproj_px > 0, s, "inlier_reproj_px", inlier_reproj_px,
+                "> 0");
+  RequireOption(min_inliers >= 4, s, "min_inliers", min_inliers, ">= 4");
+  RequireOption(min_inlier_ratio >= 0, s, "min_inlier_ratio", min_inlier_ratio,
+                ">= 0");
+  RequireOption(max_mean_reproj_px > 0, s, "max_mean_reproj_px",
+                max_mean_reproj_px, "> 0");
+  RequireOption(max_view_angle_deg > 0, s, "max_view_angle_deg",
+                max_view_angle_deg, "> 0");
+  RequireOption(robust_loss_px > 0, s, "robust_loss_px", robust_loss_px, "> 0");
+  RequireOption(min_ambiguity_margin >= 0, s, "min_ambiguity_margin",
+                min_ambiguity_margin, ">= 0");
+  RequireOption(min_ambiguity_rms_ratio >= 1, s, "min_ambiguity_rms_ratio",
+                min_ambiguity_rms_ratio, ">= 1");
+  RequireOption(max_rotation_std_deg > 0, s, "max_rotation_std_deg",
+                max_rotation_std_deg, "> 0");
 }
 
 PoseReport EstimateVerifiedPose(

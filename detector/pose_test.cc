@@ -1,7 +1,12 @@
 #include "detector/pose.h"
 
+#include <cmath>
 #include <cstdio>
+#include <functional>
 #include <random>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -276,6 +281,46 @@ TEST(EstimateVerifiedPose, OutliersDoNotDecideThePlanarAmbiguity) {
       "planar face with biased outliers: accepted %d, flipped %d; without "
       "the check on the inliers: accepted %d, flipped %d (of %d)\n",
       accepted[0], flipped[0], accepted[1], flipped[1], trials);
+}
+
+TEST(PoseOptions, CheckNamesTheFieldAndItsValue) {
+  const std::vector<std::pair<std::string, std::function<void(PoseOptions*)>>>
+      cases = {
+          {"ransac_reproj_px = nan",
+           [](PoseOptions* o) { o->ransac_reproj_px = std::nan(""); }},
+          {"ransac_iterations = 0",
+           [](PoseOptions* o) { o->ransac_iterations = 0; }},
+          {"ransac_confidence = 1",
+           [](PoseOptions* o) { o->ransac_confidence = 1; }},
+          {"inlier_reproj_px = -1",
+           [](PoseOptions* o) { o->inlier_reproj_px = -1; }},
+          {"min_inliers = 3", [](PoseOptions* o) { o->min_inliers = 3; }},
+          {"min_inlier_ratio = -0.5",
+           [](PoseOptions* o) { o->min_inlier_ratio = -0.5; }},
+          {"max_mean_reproj_px = 0",
+           [](PoseOptions* o) { o->max_mean_reproj_px = 0; }},
+          {"max_view_angle_deg = 0",
+           [](PoseOptions* o) { o->max_view_angle_deg = 0; }},
+          {"robust_loss_px = 0", [](PoseOptions* o) { o->robust_loss_px = 0; }},
+          {"min_ambiguity_margin = -1",
+           [](PoseOptions* o) { o->min_ambiguity_margin = -1; }},
+          {"min_ambiguity_rms_ratio = 0.5",
+           [](PoseOptions* o) { o->min_ambiguity_rms_ratio = 0.5; }},
+          {"max_rotation_std_deg = -inf",
+           [](PoseOptions* o) { o->max_rotation_std_deg = -INFINITY; }},
+      };
+  EXPECT_NO_THROW(PoseOptions().Check());
+  for (const auto& [fragment, spoil] : cases) {
+    PoseOptions o;
+    spoil(&o);
+    try {
+      o.Check();
+      ADD_FAILURE() << "accepted: " << fragment;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos)
+          << e.what();
+    }
+  }
 }
 
 }  // namespace
