@@ -135,10 +135,21 @@ install(TARGETS scm-build scm-calibration scm-detect scm-info scm-eval
 install(TARGETS scm_common scm_detector EXPORT siftcloudTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+# The public headers, by name: the detector and tracker, models, cameras,
+# transforms, features, image loading, and what they include. Internals (the
+# SIFT extractor, P3P, POSIT, the text-tree parser, timing, the tools'
+# helpers) are not installed.
+set(SCM_PUBLIC_HEADERS_common
+  camera.h features.h image_io.h model.h nearest_neighbors.h
+  product_quantizer.h rigid3.h)
+set(SCM_PUBLIC_HEADERS_detector
+  confidence.h descriptor_index.h detector.h flow_tracker.h frame_source.h
+  gating.h guided_matching.h hess_check.h pose.h sinks.h smoothing.h)
 foreach(module common detector)
-  file(GLOB headers ${PROJECT_SOURCE_DIR}/${module}/*.h)
-  # The command-line tools' shared helpers are not part of the library.
-  list(FILTER headers EXCLUDE REGEX "/cli\\.h$")
+  set(headers)
+  foreach(h ${SCM_PUBLIC_HEADERS_${module}})
+    list(APPEND headers ${PROJECT_SOURCE_DIR}/${module}/${h})
+  endforeach()
   install(FILES ${headers}
           DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/siftcloud/${module})
 endforeach()

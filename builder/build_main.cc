@@ -12,13 +12,8 @@
 namespace {
 
 // A length in millimetres that must be positive.
-const CLI::Validator kPositiveMm(
-    [](std::string& text) -> std::string {
-      double v;
-      if (CLI::detail::lexical_cast(text, v) && v > 0 && std::isfinite(v))
-        return "";
-      return "must be a positive number of millimetres, got '" + text + "'";
-    },
+const CLI::Validator kPositiveMm = scm::NumberCheck(
+    [](double mm) { return mm > 0; }, "a positive number of millimetres",
     "MM > 0");
 
 }  // namespace

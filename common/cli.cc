@@ -6,11 +6,13 @@
 #include <iostream>
 
 #include "common/file_util.h"
+#include "common/image_io.h"
 
 namespace scm {
 
 int RunTool(const char* name, int (*body)(int, char**), int argc, char** argv) {
   std::signal(SIGPIPE, SIG_IGN);
+  SetDecoderPixelLimit();
   int rc;
   try {
     rc = body(argc, argv);

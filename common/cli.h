@@ -12,6 +12,7 @@
 namespace scm {
 
 // Runs a tool's body the same way for every tool:
+// - OpenCV's decoder limit is set to the project's (SetDecoderPixelLimit);
 // - SIGPIPE is ignored, so a closed pipe (`scm-detect ... | head`) is a
 //   write error that is reported, not a silent death;
 // - an exception that escapes the body is "NAME: error: WHAT", exit 1;
@@ -22,44 +23,40 @@ namespace scm {
 // command line (an unknown option, a value out of range).
 int RunTool(const char* name, int (*body)(int, char**), int argc, char** argv);
 
+// A check of a numeric option: the value must parse, be finite and satisfy
+// `ok`; otherwise "must be RULE, got 'TEXT'" (CLI11 names the option).
+template <typename Predicate>
+CLI::Validator NumberCheck(Predicate ok, const std::string& rule,
+                           const std::string& name) {
+  return CLI::Validator(
+      [ok, rule](std::string& text) -> std::string {
+        double x;
+        if (!CLI::detail::lexical_cast(text, x) || !std::isfinite(x) || !ok(x))
+          return "must be " + rule + ", got '" + text + "'";
+        return std::string();
+      },
+      name);
+}
+
 // Option checks that accept only finite numbers (CLI11's own range checks
 // let "inf" and "nan" through): a bad value is a usage error, exit 2, with a
 // message naming the option.
 inline const CLI::Validator& FiniteNumber() {
-  static const CLI::Validator v(
-      [](std::string& text) -> std::string {
-        double x;
-        if (!CLI::detail::lexical_cast(text, x) || !std::isfinite(x))
-          return "must be a finite number, got '" + text + "'";
-        return std::string();
-      },
-      "FINITE");
+  static const CLI::Validator v =
+      NumberCheck([](double) { return true; }, "a finite number", "FINITE");
   return v;
 }
 
 inline const CLI::Validator& PositiveFinite() {
-  static const CLI::Validator v(
-      [](std::string& text) -> std::string {
-        double x;
-        if (!CLI::detail::lexical_cast(text, x) || !std::isfinite(x) ||
-            !(x > 0))
-          return "must be a positive finite number, got '" + text + "'";
-        return std::string();
-      },
-      "POSITIVE");
+  static const CLI::Validator v = NumberCheck(
+      [](double x) { return x > 0; }, "a positive finite number", "POSITIVE");
   return v;
 }
 
 inline const CLI::Validator& NonNegativeFinite() {
-  static const CLI::Validator v(
-      [](std::string& text) -> std::string {
-        double x;
-        if (!CLI::detail::lexical_cast(text, x) || !std::isfinite(x) ||
-            !(x >= 0))
-          return "must be a finite number of 0 or more, got '" + text + "'";
-        return std::string();
-      },
-      "NONNEGATIVE");
+  static const CLI::Validator v =
+      NumberCheck([](double x) { return x >= 0; },
+                  "a finite number of 0 or more", "NONNEGATIVE");
   return v;
 }
 

@@ -7,7 +7,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <mutex>
 #include <stdexcept>
 
 #include <opencv2/imgcodecs.hpp>
@@ -71,16 +70,6 @@ bool PeekImageSize(const std::string& path, int64_t* width, int64_t* height) {
   return false;
 }
 
-// OpenCV's own decoder limit, set once to the project's (unless the user
-// set OPENCV_IO_MAX_IMAGE_PIXELS), so formats not checked above are bounded
-// too.
-void LimitDecoderPixels() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    setenv("OPENCV_IO_MAX_IMAGE_PIXELS",
-           std::to_string(kMaxImagePixels).c_str(), /*overwrite=*/0);
-  });
-}
 
 cv::Mat ReadAnyDepth(const std::string& path) {
   struct stat st;
@@ -104,7 +93,6 @@ cv::Mat ReadAnyDepth(const std::string& path) {
                                   " megapixels per image"
                             : "is not a valid image size"));
   }
-  LimitDecoderPixels();
   cv::Mat image;
   try {
     image = cv::imread(path, cv::IMREAD_UNCHANGED);
@@ -126,6 +114,11 @@ cv::Mat ReadAnyDepth(const std::string& path) {
 }
 
 }  // namespace
+
+void SetDecoderPixelLimit() {
+  setenv("OPENCV_IO_MAX_IMAGE_PIXELS", std::to_string(kMaxImagePixels).c_str(),
+         /*overwrite=*/0);
+}
 
 bool HasImageExtension(const std::string& path) {
   static const char* kExtensions[] = {"png",  "jpg",  "jpeg", "tif",

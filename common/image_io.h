@@ -14,6 +14,15 @@ namespace scm {
 // which a user may set lower). docs/RELIABILITY.md lists every limit.
 inline constexpr int64_t kMaxImagePixels = 120'000'000;
 
+// Sets OpenCV's decoder limit (the environment variable
+// OPENCV_IO_MAX_IMAGE_PIXELS, which OpenCV reads once, at its first decode)
+// to kMaxImagePixels, unless the environment already sets it. A program
+// calls it at its start, before any image is read: the project's tools do
+// (common/cli.h's RunTool), the library never changes the environment
+// itself. Without it, formats other than PNG and JPEG are bounded by
+// OpenCV's own default (2^30 pixels).
+void SetDecoderPixelLimit();
+
 // True when the file name has an image extension OpenCV reads (png, jpg,
 // jpeg, tif, tiff, bmp, pgm, ppm, pnm, webp, exr; case-insensitive).
 bool HasImageExtension(const std::string& path);

@@ -10,6 +10,14 @@ trap 'rm -rf "$tmp"' EXIT
 cmake --install "$build" --prefix "$tmp/prefix" >/dev/null
 test -f "$tmp/prefix/lib/cmake/siftcloud/siftcloudConfig.cmake"
 test -f "$tmp/prefix/include/siftcloud/detector/detector.h"
+# Only the public headers: internals stay in the source tree.
+for internal in common/sift.h common/cli.h common/text_tree.h detector/p3p.h \
+                detector/posit.h detector/timing.h; do
+  if [ -e "$tmp/prefix/include/siftcloud/$internal" ]; then
+    echo "package test: internal header $internal was installed" >&2
+    exit 1
+  fi
+done
 test -x "$tmp/prefix/bin/scm-detect"
 cmake -S "$src/examples/detect_api" -B "$tmp/example" \
   -DCMAKE_PREFIX_PATH="$tmp/prefix" -DCMAKE_BUILD_TYPE=Release >/dev/null

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "common/image_io.h"
 #include "tests/test_util.h"
 
 namespace {
@@ -21,6 +22,8 @@ class SeedEveryTest : public testing::EmptyTestEventListener {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // As the tools do at their start: OpenCV's decoder limit is the project's.
+  scm::SetDecoderPixelLimit();
   testing::InitGoogleTest(&argc, argv);
   testing::UnitTest::GetInstance()->listeners().Append(new SeedEveryTest);
   return RUN_ALL_TESTS();

@@ -15,12 +15,16 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s MODEL.scm CAMERA.yaml IMAGE\n", argv[0]);
     return 2;
   }
+  // Bound OpenCV's decoder as the project's tools do (the library leaves the
+  // process environment to the program).
+  scm::SetDecoderPixelLimit();
   try {
     std::vector<scm::ObjectModel> models = {scm::ReadModel(argv[1])};
     const scm::Detector detector(std::move(models), scm::DetectorOptions());
     const cv::Mat image = scm::ReadImageGray(argv[3]);
     const scm::CameraIntrinsics camera =
-        scm::ReadCalibration(argv[2]).Rescaled(image.cols, image.rows);
+        scm::CalibrationForImage(scm::ReadCalibration(argv[2]), image.cols,
+                                 image.rows, argv[2]);
     const scm::DetectionReport report = detector.Detect(image, camera);
     if (report.detections.empty()) std::printf("absent\n");
     for (const scm::Detection& d : report.detections) {
