@@ -12,9 +12,9 @@
 namespace {
 
 // A length in millimetres that must be positive.
-const CLI::Validator kPositiveMm = scm::NumberCheck(
-    [](double mm) { return mm > 0; }, "a positive number of millimetres",
-    "MM > 0");
+const CLI::Validator kPositiveMm =
+    scm::NumberCheck([](double mm) { return mm > 0; },
+                     "a positive number of millimetres", "MM > 0");
 
 }  // namespace
 

@@ -70,7 +70,6 @@ bool PeekImageSize(const std::string& path, int64_t* width, int64_t* height) {
   return false;
 }
 
-
 cv::Mat ReadAnyDepth(const std::string& path) {
   struct stat st;
   if (::stat(path.c_str(), &st) != 0) {

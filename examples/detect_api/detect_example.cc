@@ -22,9 +22,8 @@ int main(int argc, char** argv) {
     std::vector<scm::ObjectModel> models = {scm::ReadModel(argv[1])};
     const scm::Detector detector(std::move(models), scm::DetectorOptions());
     const cv::Mat image = scm::ReadImageGray(argv[3]);
-    const scm::CameraIntrinsics camera =
-        scm::CalibrationForImage(scm::ReadCalibration(argv[2]), image.cols,
-                                 image.rows, argv[2]);
+    const scm::CameraIntrinsics camera = scm::CalibrationForImage(
+        scm::ReadCalibration(argv[2]), image.cols, image.rows, argv[2]);
     const scm::DetectionReport report = detector.Detect(image, camera);
     if (report.detections.empty()) std::printf("absent\n");
     for (const scm::Detection& d : report.detections) {
