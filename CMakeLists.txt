@@ -101,14 +101,17 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
   set(SCM_SANITIZE_QUICK_TESTS
     scm_common_camera_test scm_common_rigid3_test scm_common_text_tree_test
     scm_common_image_io_test scm_common_file_util_test scm_common_model_test
-    scm_common_product_quantizer_test
+    scm_common_product_quantizer_test scm_common_crc32_test
+    scm_common_nearest_neighbors_test
     scm_common_ground_truth_test scm_common_board_test
+    scm_builder_ply_export_test scm_builder_stage_manifest_test
     scm_builder_board_frame_test
     scm_builder_colmap_model_test scm_builder_colmap_runner_test
     scm_builder_tracks_test scm_builder_self_detection_test
     scm_builder_object_frame_test
     scm_builder_image_set_test scm_builder_exif_test
     scm_detector_frame_source_test scm_detector_gating_test
+    scm_detector_posit_test
     scm_detector_descriptor_index_test scm_detector_pose_test
     scm_detector_pose_refine_test scm_detector_guided_matching_test
     scm_detector_smoothing_test scm_detector_sinks_test

@@ -15,6 +15,7 @@ add_library(scm_builder
   ply_export.cc
   self_detection.cc
   sfm.cc
+  stage_manifest.cc
   static_background.cc
   tracks.cc
   video_frames.cc
@@ -52,6 +53,9 @@ scm_add_test(scm_builder_feature_matching_test SOURCES feature_matching_test.cc
              LIBS scm_builder scm_synth)
 scm_add_test(scm_builder_colmap_model_test SOURCES colmap_model_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_exif_test SOURCES exif_test.cc LIBS scm_builder opencv_imgcodecs)
+scm_add_test(scm_builder_ply_export_test SOURCES ply_export_test.cc LIBS scm_builder)
+scm_add_test(scm_builder_stage_manifest_test SOURCES stage_manifest_test.cc
+             LIBS scm_builder)
 scm_add_test(scm_builder_image_retrieval_test SOURCES image_retrieval_test.cc
              LIBS scm_builder scm_synth opencv_imgproc)
 scm_add_test(scm_builder_board_frame_test SOURCES board_frame_test.cc

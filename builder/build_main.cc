@@ -53,7 +53,8 @@ int RunBuildTool(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("--workspace", o.workspace,
                  "Folder for COLMAP's database, sparse model and log "
-                 "(default: <out>_workspace next to the model)");
+                 "(default: next to the model, its name without the extension "
+                 "and _workspace: mug.scm -> mug_workspace/)");
   app.add_option("--name", o.name,
                  "Object name (default: the name of the images folder, video "
                  "or workspace)");

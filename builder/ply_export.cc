@@ -1,6 +1,7 @@
 #include "builder/ply_export.h"
 
 #include <sstream>
+#include <string>
 #include <vector>
 
 #include "common/file_util.h"
@@ -17,9 +18,17 @@ void WritePly(const std::string& path, const ObjectModel& model) {
       has[v.point_index] = true;
     }
   }
+  // The name and units go into a one-line comment: a control character
+  // (a newline in a name) would break the header.
+  const auto one_line = [](std::string text) {
+    for (char& c : text)
+      if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = ' ';
+    return text;
+  };
   std::ostringstream out;
-  out << "ply\nformat ascii 1.0\ncomment siftcloud model '" << model.name
-      << "', units " << model.units << "; normals are view vectors\n"
+  out << "ply\nformat ascii 1.0\ncomment siftcloud model '"
+      << one_line(model.name) << "', units " << one_line(model.units)
+      << "; normals are view vectors\n"
       << "element vertex " << model.points.size() << "\n"
       << "property float x\nproperty float y\nproperty float z\n"
       << "property uchar red\nproperty uchar green\nproperty uchar blue\n"

@@ -15,6 +15,7 @@
 #include "builder/colmap_database.h"
 #include "builder/colmap_runner.h"
 #include "builder/exif.h"
+#include "builder/stage_manifest.h"
 
 #include "common/crc32.h"
 #include "common/file_util.h"
@@ -129,55 +130,6 @@ std::vector<std::pair<int, int>> SelectPairs(int n, const SfmOptions& options,
 }
 
 namespace {
-
-// The workspace's record of finished stages: for each stage, the inputs it
-// ran with and what it produced. A stage is reused when its inputs are
-// unchanged and every earlier stage was reused too.
-class StageManifest {
- public:
-  explicit StageManifest(std::string path) : path_(std::move(path)) {
-    try {
-      if (FileExists(path_))
-        json_ = nlohmann::json::parse(ReadFileBytes(path_));
-    } catch (const std::exception&) {
-      json_ =
-          nlohmann::json::object();  // A damaged manifest reruns everything.
-    }
-    if (!json_.is_object()) json_ = nlohmann::json::object();
-  }
-  // The stage's recorded results if it finished with these inputs.
-  const nlohmann::json* Finished(const std::string& stage,
-                                 const nlohmann::json& inputs) const {
-    auto it = json_.find(stage);
-    if (it == json_.end() || !it->is_object() || !it->contains("inputs") ||
-        (*it)["inputs"] != inputs || !it->contains("results"))
-      return nullptr;
-    return &(*it)["results"];
-  }
-  // The stage's recorded results, whatever its inputs were (nullptr when
-  // none).
-  const nlohmann::json* Results(const std::string& stage) const {
-    auto it = json_.find(stage);
-    if (it == json_.end() || !it->is_object() || !it->contains("results"))
-      return nullptr;
-    return &(*it)["results"];
-  }
-  // Forgets a stage and everything after it (before it reruns).
-  void Invalidate(const std::vector<std::string>& stages) {
-    for (const auto& s : stages) json_.erase(s);
-    Save();
-  }
-  void Record(const std::string& stage, const nlohmann::json& inputs,
-              const nlohmann::json& results) {
-    json_[stage] = {{"inputs", inputs}, {"results", results}};
-    Save();
-  }
-
- private:
-  void Save() const { WriteFileAtomic(path_, json_.dump(1) + "\n"); }
-  std::string path_;
-  nlohmann::json json_;
-};
 
 nlohmann::json CameraJson(const std::optional<CameraIntrinsics>& c) {
   if (!c) return nullptr;

@@ -47,6 +47,9 @@ scm_add_test(scm_common_camera_test SOURCES camera_test.cc
              LIBS scm_common opencv_calib3d)
 scm_add_test(scm_common_text_tree_test SOURCES text_tree_test.cc LIBS scm_common)
 scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)
+scm_add_test(scm_common_crc32_test SOURCES crc32_test.cc LIBS scm_common)
+scm_add_test(scm_common_nearest_neighbors_test SOURCES nearest_neighbors_test.cc
+             LIBS scm_common)
 scm_add_test(scm_common_features_test SOURCES features_test.cc
              LIBS scm_common scm_synth)
 scm_add_test(scm_common_sift_test SOURCES sift_test.cc

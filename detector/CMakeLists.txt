@@ -25,6 +25,7 @@ scm_add_test(scm_detector_frame_source_test SOURCES frame_source_test.cc
 scm_add_test(scm_detector_confidence_test SOURCES confidence_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_gating_test SOURCES gating_test.cc LIBS scm_detector)
+scm_add_test(scm_detector_posit_test SOURCES posit_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_hess_check_test SOURCES hess_check_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc
              LIBS scm_detector)
