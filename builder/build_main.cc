@@ -274,6 +274,11 @@ int RunBuildTool(int argc, char** argv) {
               << "% of the raw features); units " << r.units
               << (r.scale_source.empty() ? "" : " from " + r.scale_source)
               << "\n";
+  } catch (const std::invalid_argument& e) {
+    // An option value the sub-stages check themselves (--overlap 0,
+    // --max-features -1): still a usage error.
+    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
+    return 2;
   } catch (const std::exception& e) {
     std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
     return 1;

@@ -86,7 +86,12 @@ class LogFollower {
     size_t start = 0;
     for (size_t nl; (nl = pending_.find('\n', start)) != std::string::npos;
          start = nl + 1) {
-      (*on_line_)(pending_.substr(start, nl - start));
+      // Progress is best effort: a callback that fails must not leave the
+      // child running unattended.
+      try {
+        (*on_line_)(pending_.substr(start, nl - start));
+      } catch (...) {
+      }
     }
     pending_.erase(0, start);
   }
@@ -205,7 +210,7 @@ void ColmapLogProgress::operator()(const std::string& line) {
     if (!std::regex_match(line, kPair)) return;
     ++done_;
   } else {
-    if (!std::regex_search(line, m, kRegistered)) return;
+    if (!std::regex_search(line, m, kRegistered) || m[1].length() > 6) return;
     done_ = std::stoi(m[1].str());
   }
   const double now = NowSeconds();

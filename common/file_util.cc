@@ -73,10 +73,19 @@ bool WriteAll(int fd, std::string_view data) {
 
 // The file a chain of symbolic links ends at (which may not exist yet: a
 // dangling link is followed to the name it gives, as the shell's `>` does).
+// Empty for a link into /proc or /dev/fd (/dev/stdout, a process's open
+// file): what it names is an open file, to be written through the link in
+// place, never replaced (replacing it would unlink the file under the open
+// descriptor and lose what is written to it afterwards).
 std::string FollowLinks(const std::string& path) {
   namespace fs = std::filesystem;
   fs::path p(path);
+  const auto is_magic = [](const std::string& s) {
+    return s.rfind("/proc/", 0) == 0 || s.rfind("/dev/fd/", 0) == 0 ||
+           s.find(":[") != std::string::npos;  // pipe:[N], socket:[N].
+  };
   for (int hops = 0; hops < 40; ++hops) {
+    if (is_magic(p.string())) return std::string();
     struct stat st;
     if (::lstat(p.c_str(), &st) != 0 || !S_ISLNK(st.st_mode)) return p.string();
     std::error_code ec;
@@ -84,9 +93,27 @@ std::string FollowLinks(const std::string& path) {
     if (ec)
       throw std::runtime_error(path +
                                ": cannot read the link: " + ec.message());
+    if (is_magic(link.string())) return std::string();
     p = link.is_absolute() ? link : p.parent_path() / link;
   }
   throw std::runtime_error(path + ": too many levels of symbolic links");
+}
+
+// The descriptor a name of this process's open file stands for
+// (/dev/stdout 1, /dev/stderr 2, /dev/fd/N and /proc/self/fd/N N), or -1.
+int OwnDescriptor(const std::string& path) {
+  if (path == "/dev/stdout") return STDOUT_FILENO;
+  if (path == "/dev/stderr") return STDERR_FILENO;
+  for (const char* prefix : {"/dev/fd/", "/proc/self/fd/"}) {
+    const std::string p(prefix);
+    if (path.rfind(p, 0) != 0 || path.size() == p.size() ||
+        path.size() > p.size() + 6)
+      continue;
+    const std::string digits = path.substr(p.size());
+    if (digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    return std::stoi(digits);
+  }
+  return -1;
 }
 
 // A FIFO, a terminal or another device: written in place (there is nothing
@@ -108,6 +135,19 @@ void WriteFileAtomic(const std::string& path, std::string_view data) {
   namespace fs = std::filesystem;
   // A link is followed, and the file it names is replaced (the link stays).
   const std::string file = FollowLinks(path);
+  if (file.empty()) {
+    // An open file (/dev/stdout, /dev/fd/3): this process's own descriptor
+    // is written (sharing its offset, as `>>` or a pipe expects); another
+    // process's, through the link.
+    const int fd = OwnDescriptor(path);
+    if (fd < 0) {
+      WriteInPlace(path, data);
+      return;
+    }
+    if (fd == STDOUT_FILENO) std::fflush(stdout);
+    if (!WriteAll(fd, data)) throw Errno(path, "write failed");
+    return;
+  }
   struct stat existing;
   const bool exists = ::stat(file.c_str(), &existing) == 0;
   if (exists && S_ISDIR(existing.st_mode))

@@ -1,5 +1,6 @@
 #include "common/file_util.h"
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <sys/sysmacros.h>
 #include <unistd.h>
@@ -173,6 +174,23 @@ TEST(WriteFileAtomic, WritesADeviceInPlaceAndReportsItsErrors) {
     ASSERT_EQ(::stat(full.c_str(), &st), 0);
     EXPECT_TRUE(S_ISCHR(st.st_mode));
   }
+}
+
+TEST(WriteFileAtomic, WritesThisProcesssOpenFileThroughDevFd) {
+  // `--per-frame /dev/stdout > all.txt`: the open file is written through
+  // its descriptor, not replaced (which would lose what follows on it).
+  test::TempDir dir;
+  const std::string path = dir.File("all.txt");
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  ASSERT_GE(fd, 0);
+  struct stat before, after;
+  ASSERT_EQ(::fstat(fd, &before), 0);
+  WriteFileAtomic("/dev/fd/" + std::to_string(fd), "per-frame\n");
+  ASSERT_EQ(::write(fd, "table\n", 6), 6);  // What the tool prints next.
+  ::close(fd);
+  ASSERT_EQ(::stat(path.c_str(), &after), 0);
+  EXPECT_EQ(before.st_ino, after.st_ino);
+  EXPECT_EQ(ReadFileBytes(path), "per-frame\ntable\n");
 }
 
 TEST(WriteFileAtomic, RefusesAFolder) {

@@ -89,6 +89,20 @@ std::vector<BopObject> ResolveBopObjects(
           item + "'");
     given[item.substr(0, eq)] = *id;
   }
+  // A NAME that is no model's is a typo, not something to ignore.
+  for (const auto& [name, id] : given) {
+    bool known = false;
+    for (size_t k = 0; k < models.size(); ++k) {
+      known = known || models[k].name == name ||
+              (k < model_paths.size() &&
+               std::filesystem::path(model_paths[k]).stem().string() == name);
+    }
+    if (!known) {
+      throw std::invalid_argument("--obj-id " + name + "=" +
+                                  std::to_string(id) + ": no model is named '" +
+                                  name + "' (by its name or file stem)");
+    }
+  }
   std::vector<BopObject> out;
   std::map<int, std::string> used;
   for (size_t k = 0; k < models.size(); ++k) {
@@ -285,8 +299,13 @@ cv::Mat DrawDetections(
         top = std::min(top, c.y);
         left = std::min(left, c.x);
       }
+      // Clamped before the cast: a corner just in front of the camera
+      // projects far outside the image.
+      const double limit = 4.0 * std::max(out.cols, out.rows);
       anchor =
-          cv::Point(static_cast<int>(left), static_cast<int>(top - 30 * scale));
+          cv::Point(static_cast<int>(std::clamp<double>(left, -limit, limit)),
+                    static_cast<int>(
+                        std::clamp<double>(top - 30 * scale, -limit, limit)));
     }
     DrawLabel(&out, text, anchor, scale, cv::Scalar(0, 255, 255));
     label_row += static_cast<int>(36 * scale);
@@ -298,13 +317,28 @@ OverlaySink::OverlaySink(const std::string& path,
                          const std::vector<ObjectModel>* models)
     : path_(path), models_(models) {
   for (const ObjectModel& m : *models_) extents_.push_back(RobustExtent(m));
-  const std::string ext = std::filesystem::path(path).extension().string();
-  video_ = ext == ".mp4" || ext == ".avi";
-  if (!video_ && !ext.empty()) {
-    throw std::invalid_argument(
-        "--overlay " + path + ": '" + ext +
-        "' is not an overlay format: give a folder (PNGs) or a .mp4 or .avi "
-        "video");
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(c));
+  std::error_code folder_ec;
+  const bool folder = std::filesystem::is_directory(path, folder_ec);
+  video_ = !folder && (ext == ".mp4" || ext == ".avi");
+  avi_ = ext == ".avi";
+  // A name that says image or video, but one this sink cannot write (x.gif,
+  // x.png, x.mkv), is refused rather than made a folder; other dotted names
+  // (runs/2024.05) and existing folders are folders.
+  static const char* kMediaExtensions[] = {
+      ".gif",  ".png",  ".jpg", ".jpeg", ".bmp",  ".tif",
+      ".tiff", ".webp", ".mkv", ".mov",  ".webm", ".mpg",
+      ".mpeg", ".wmv",  ".flv", ".m4v",  ".ogv",  ".3gp"};
+  if (!folder && !video_) {
+    for (const char* media : kMediaExtensions) {
+      if (ext == media) {
+        throw std::invalid_argument(
+            "--overlay " + path + ": '" + ext +
+            "' is not an overlay format: give a folder (PNGs) or a .mp4 or "
+            ".avi video");
+      }
+    }
   }
   if (!video_) {
     std::error_code ec;
@@ -321,10 +355,8 @@ void OverlaySink::Write(const std::string& frame_name, const cv::Mat& image,
   const cv::Mat drawn = DrawDetections(image, camera, detections, extents_);
   if (video_) {
     if (!writer_.isOpened()) {
-      const int fourcc =
-          path_.size() > 4 && path_.substr(path_.size() - 4) == ".avi"
-              ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
-              : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
+      const int fourcc = avi_ ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
+                              : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
       if (!writer_.open(path_, fourcc, 15, drawn.size())) {
         throw std::runtime_error(path_ +
                                  ": cannot open the overlay video for writing");

@@ -79,7 +79,7 @@ class OverlaySink {
 
  private:
   std::string path_;
-  bool video_ = false;
+  bool video_ = false, avi_ = false;
   const std::vector<ObjectModel>* models_;
   std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> extents_;
   cv::VideoWriter writer_;

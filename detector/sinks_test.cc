@@ -94,6 +94,11 @@ TEST(Sinks, BopCsvAndOverlay) {
   // An extension that is no overlay format is refused, not made a folder.
   EXPECT_THROW(OverlaySink(dir.File("x.gif"), &models), std::invalid_argument);
   EXPECT_FALSE(std::filesystem::exists(dir.File("x.gif")));
+  // Other dotted names, and existing folders, are folders.
+  OverlaySink dotted(dir.File("2024.05"), &models);
+  EXPECT_TRUE(std::filesystem::is_directory(dir.File("2024.05")));
+  std::filesystem::create_directory(dir.File("shots.png"));
+  EXPECT_NO_THROW(OverlaySink(dir.File("shots.png"), &models));
 }
 
 TEST(Sinks, LabelStaysInsideTheImage) {
@@ -193,6 +198,9 @@ TEST(Bop, ObjectIdsAndMillimetres) {
   EXPECT_THROW(ResolveBopObjects({a, b}, {"a.scm", "mug.scm"}, {"mug=5"}, 1),
                std::invalid_argument);  // Two models with id 5.
   EXPECT_THROW(ResolveBopObjects({b}, {"mug.scm"}, {"mug=x"}, 1),
+               std::invalid_argument);
+  // A NAME that matches no model (a typo) is refused, not ignored.
+  EXPECT_THROW(ResolveBopObjects({a}, {"a.scm"}, {"obj_00005=7"}, 1),
                std::invalid_argument);
 }
 

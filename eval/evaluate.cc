@@ -151,6 +151,15 @@ std::vector<FrameResult> ReadDetections(const std::string& path) {
       r.frame = j.at("frame").is_string()
                     ? j.at("frame").get<std::string>()
                     : std::to_string(j.at("frame").get<int>());
+      // A name that is not UTF-8 is exact in frame_hex.
+      if (j.contains("frame_hex") && j["frame_hex"].is_string()) {
+        const std::string hex = j["frame_hex"].get<std::string>();
+        std::string bytes;
+        for (size_t k = 0; k + 1 < hex.size(); k += 2)
+          bytes.push_back(
+              static_cast<char>(std::stoi(hex.substr(k, 2), nullptr, 16)));
+        r.frame = bytes;
+      }
       double best = -1;
       for (const auto& d : j.at("detections")) {
         ReportedDetection det;

@@ -141,6 +141,17 @@ TEST(ReadDetections, BestScoreAndErrors) {
   EXPECT_THROW(ReadSceneTruth(dir.File("d.jsonl")), std::runtime_error);
 }
 
+TEST(ReadDetections, ANameThatIsNotUtf8IsReadExactlyFromFrameHex) {
+  test::TempDir dir;
+  std::ofstream(dir.File("d.jsonl"))
+      << R"({"frame":"bad\\xff.png","frame_hex":"626164ff2e706e67",)"
+      << R"("detections":[]})"
+      << "\n";
+  const auto r = ReadDetections(dir.File("d.jsonl"));
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_EQ(r[0].frame, "bad\xff.png");
+}
+
 TEST(Evaluate, LatencyPerStageFromTheDetectionLines) {
   test::TempDir dir;
   {

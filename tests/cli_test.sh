@@ -109,7 +109,10 @@ expect 0 "2 frames"           -- "$DETECT_TOOL" --model "$seed_model" --fx 600 -
 [ "$(wc -l < "$tmp/odd.jsonl")" -eq 2 ] && iconv -f UTF-8 -t UTF-8 "$tmp/odd.jsonl" > /dev/null &&
   grep -qF '"frame_hex":"626164fffe2e706e67"' "$tmp/odd.jsonl" ||
   { echo "FAIL: a name that is not UTF-8 was not written validly and losslessly"; failures=$((failures + 1)); }
-"$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" 2>"$tmp/pipe.err" | head -c 10 > /dev/null
+# (20 frames: the pipe closes long before the last line is written.)
+mkdir -p "$tmp/many"
+for i in $(seq -w 1 20); do cp "$tmp/frames/frame_0000.png" "$tmp/many/f$i.png"; done
+"$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/many" 2>"$tmp/pipe.err" | head -c 10 > /dev/null
 rc=${PIPESTATUS[0]}
 if [ "$rc" -ne 1 ] || ! grep -q "write failed" "$tmp/pipe.err"; then
   echo "FAIL: scm-detect into a closed pipe exited $rc: $(cat "$tmp/pipe.err")"; failures=$((failures + 1))
@@ -179,6 +182,12 @@ else passed=$((passed + 1)); fi
 # not made a folder.
 expect 2 "x.gif"              -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --overlay "$tmp/x.gif"
 [ -e "$tmp/x.gif" ] && { echo "FAIL: --overlay x.gif made a folder"; failures=$((failures + 1)); }
+expect 0 "3 frames"           -- "$DETECT_TOOL" --model "$seed_model" --fx 600 --input "$tmp/frames" --overlay "$tmp/runs/2024.05" --jsonl "$tmp/dotted.jsonl"
+[ -f "$tmp/runs/2024.05/frame_0000.png" ] || { echo "FAIL: a dotted overlay folder was not written"; failures=$((failures + 1)); }
+# --per-frame /dev/stdout goes to standard output with the table, not lost.
+out=$("$EVAL_TOOL" --truth "$tmp/frames/scene.json" --no-align --model "$seed_model" --detections "$tmp/frames.jsonl" --per-frame /dev/stdout 2>&1)
+if grep -q "^frame," <<<"$out" && grep -q "| total |" <<<"$out"; then passed=$((passed + 1));
+else echo "FAIL: --per-frame /dev/stdout lost output: $out" | head -5; failures=$((failures + 1)); fi
 # scm-calibration writes the file the other tools read (README's example).
 expect 0 "800x600, fx 1441.6" -- "$CALIB_TOOL" --width 800 --height 600 --fx 1441.6 --out "$tmp/c.yaml"
 expect 0 "cx 399.5 cy 299.5"  -- "$CALIB_TOOL" --show "$tmp/c.yaml"
