@@ -8,7 +8,7 @@
 #include "common/image_io.h"
 #include "common/options_check.h"
 #include "detector/confidence.h"
-#include "detector/timing.h"
+#include "common/timing.h"
 
 namespace scm {
 namespace {

@@ -1,6 +1,6 @@
 #pragma once
 
-// Wall-clock timing of the detector's stages.
+// Wall-clock timing of stages (detector, builder, tools).
 
 #include <chrono>
 
