@@ -147,7 +147,7 @@ set(SCM_PUBLIC_HEADERS_common
   product_quantizer.h rigid3.h)
 set(SCM_PUBLIC_HEADERS_detector
   confidence.h descriptor_index.h detector.h flow_tracker.h frame_source.h
-  gating.h guided_matching.h hess_check.h pose.h sinks.h smoothing.h)
+  gating.h guided_matching.h hess_check.h pose.h ransac.h sinks.h smoothing.h)
 foreach(module common detector)
   set(headers)
   foreach(h ${SCM_PUBLIC_HEADERS_${module}})

@@ -30,14 +30,13 @@ std::vector<int> CountSelfDetections(const ObjectModel& model,
   }
   std::vector<int> found(model.points.size(), 0);
   if (model.views.size() < 2) return found;
-  // The detector's default search: exact among the first principal
-  // components up to 20,000 rows, kd-trees beyond.
-  const NearestNeighborIndex index(model.descriptors,
-                                   model.views.size() <= 20000
-                                       ? NearestNeighborIndex::Method::kPca
-                                       : NearestNeighborIndex::Method::kKdTree);
-  const float ratio2 =
-      static_cast<float>(options.max_ratio * options.max_ratio);
+  // The detector's default search and ratio test.
+  const NearestNeighborIndex index(
+      model.descriptors,
+      AutoSearchMethod(static_cast<long>(model.views.size())));
+  std::vector<int64_t> point_of_row(model.views.size());
+  for (size_t v = 0; v < model.views.size(); ++v)
+    point_of_row[v] = model.views[v].point_index;
   const double max_error2 = options.max_pixel_error * options.max_pixel_error;
   // The photo index that last counted a point: once per photo.
   std::vector<int> counted_in(model.points.size(), -1);
@@ -49,14 +48,11 @@ std::vector<int> CountSelfDetections(const ObjectModel& model,
                                   " has keypoints and descriptors apart");
     }
     const ModelCamera& camera = model.cameras[c];
-    const std::vector<NearestTwo> nn = index.Search(photo.descriptors);
-    for (size_t q = 0; q < nn.size(); ++q) {
-      const NearestTwo& r = nn[q];
-      if (r.first < 0) continue;
-      const uint32_t point = model.views[r.first].point_index;
-      const bool same_point =
-          r.second >= 0 && model.views[r.second].point_index == point;
-      if (!same_point && !(r.first_d2 < ratio2 * r.second_d2)) continue;
+    const std::vector<DescriptorMatch> matches = DistinctiveMatches(
+        index.Search(photo.descriptors), point_of_row, options.max_ratio);
+    for (const DescriptorMatch& m : matches) {
+      const size_t q = static_cast<size_t>(m.query);
+      const uint32_t point = model.views[m.row].point_index;
       if (counted_in[point] == static_cast<int>(c)) continue;
       const Eigen::Vector3d x =
           camera.cam_from_object * model.points[point].cast<double>();

@@ -368,4 +368,26 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
   return out;
 }
 
+NearestNeighborIndex::Method AutoSearchMethod(long rows, long pca_max_rows) {
+  return rows <= pca_max_rows ? NearestNeighborIndex::Method::kPca
+                              : NearestNeighborIndex::Method::kKdTree;
+}
+
+std::vector<DescriptorMatch> DistinctiveMatches(
+    const std::vector<NearestTwo>& nearest,
+    const std::vector<int64_t>& point_of_row, double max_ratio) {
+  const float ratio2 = static_cast<float>(max_ratio * max_ratio);
+  std::vector<DescriptorMatch> matches;
+  for (size_t q = 0; q < nearest.size(); ++q) {
+    const NearestTwo& r = nearest[q];
+    if (r.first < 0) continue;
+    const bool same_point =
+        r.second >= 0 && point_of_row.at(static_cast<size_t>(r.second)) ==
+                             point_of_row.at(static_cast<size_t>(r.first));
+    if (!same_point && !(r.first_d2 < ratio2 * r.second_d2)) continue;
+    matches.push_back({static_cast<int>(q), r.first});
+  }
+  return matches;
+}
+
 }  // namespace scm

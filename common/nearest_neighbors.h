@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -67,5 +68,28 @@ class NearestNeighborIndex {
   std::vector<float> pca_blocked_, pca_blocked_norms_;
   std::unique_ptr<Kd> kd_;
 };
+
+// The default search over `rows` indexed descriptors: exact among the
+// first principal components up to `pca_max_rows` rows, kd-trees beyond
+// (the detector's DescriptorIndexOptions::kAuto and the builder's
+// self-detection, measured in docs/experiments.md).
+constexpr int kAutoPcaMaxRows = 20000;
+NearestNeighborIndex::Method AutoSearchMethod(
+    long rows, long pca_max_rows = kAutoPcaMaxRows);
+
+// A query matched to an indexed row.
+struct DescriptorMatch {
+  int query = 0;
+  int row = 0;
+};
+
+// The distinctive matches of a search (one per query at most, in query
+// order): Lowe's ratio test on the two nearest rows, first_d2 < max_ratio^2
+// * second_d2, where two rows of the same point (point_of_row[row] equal)
+// are no ambiguity. The detector matches frames to its models with it, and
+// the builder predicts with it which points the detector will find.
+std::vector<DescriptorMatch> DistinctiveMatches(
+    const std::vector<NearestTwo>& nearest,
+    const std::vector<int64_t>& point_of_row, double max_ratio);
 
 }  // namespace scm

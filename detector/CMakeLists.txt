@@ -11,6 +11,7 @@ add_library(scm_detector
   pose.cc
   pose_refine.cc
   posit.cc
+  ransac.cc
   sinks.cc
   smoothing.cc
 )
@@ -31,6 +32,13 @@ scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_pose_test SOURCES pose_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_p3p_test SOURCES p3p_test.cc LIBS scm_detector)
+scm_add_test(scm_detector_ransac_test SOURCES ransac_test.cc LIBS scm_detector)
+# The detector class and the flow tracker on a flat textured card
+# (card_fixture.h): a model without structure from motion, exact poses.
+scm_add_test(scm_detector_detector_test SOURCES detector_test.cc
+             LIBS scm_detector scm_synth)
+scm_add_test(scm_detector_flow_tracker_test SOURCES flow_tracker_test.cc
+             LIBS scm_detector scm_synth)
 scm_add_test(scm_detector_pose_refine_test SOURCES pose_refine_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_guided_matching_test SOURCES guided_matching_test.cc

@@ -21,16 +21,14 @@ NearestNeighborIndex::Method ChooseMethod(const DescriptorMatrix& d,
     case Backend::kAuto:
       break;
   }
-  return d.rows() <= o.auto_pca_max_rows
-             ? NearestNeighborIndex::Method::kPca
-             : NearestNeighborIndex::Method::kKdTree;
+  return AutoSearchMethod(d.rows(), o.auto_pca_max_rows);
 }
 
 class NearestNeighborDescriptorIndex : public DescriptorIndex {
  public:
   NearestNeighborDescriptorIndex(const DescriptorMatrix& d,
                                  const DescriptorIndexOptions& o)
-      : index_(d, ChooseMethod(d, o), o.num_trees, o.num_checks, o.random_seed,
+      : index_(d, ChooseMethod(d, o), o.num_trees, o.num_checks, o.seed,
                o.pca_dims, o.pca_candidates) {}
   std::vector<NearestTwo> Search(
       const DescriptorMatrix& queries) const override {

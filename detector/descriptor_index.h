@@ -35,8 +35,8 @@ struct DescriptorIndexOptions {
   int num_checks = 128;  // Leaves visited per query (FLANN).
   int pca_dims = 32;
   int pca_candidates = 8;
-  int auto_pca_max_rows = 20000;
-  uint32_t random_seed = 0x5eed;
+  int auto_pca_max_rows = kAutoPcaMaxRows;
+  uint32_t seed = 0x5eed;  // FLANN's random tree construction.
 
   void Check() const;
 };

@@ -7,8 +7,8 @@
 
 #include "common/image_io.h"
 #include "common/options_check.h"
-#include "detector/confidence.h"
 #include "common/timing.h"
+#include "detector/confidence.h"
 
 namespace scm {
 namespace {
@@ -16,29 +16,52 @@ namespace {
 using timing::Clock;
 using timing::Ms;
 
-struct Match {
-  int keypoint = 0;
-  int view = 0;  // Row within the model's views.
+using Match = Detector::Match;
+
+// The 2D-3D correspondences of matches (Match or GuidedMatch: a keypoint
+// and a row of the model's views).
+struct Correspondences {
+  std::vector<Eigen::Vector3d> points, views;
+  std::vector<Eigen::Vector2d> pixels;
 };
 
-// The verified pose of a model from matches (Match or GuidedMatch: a
-// keypoint and a row of the model's views).
+template <typename M>
+Correspondences ToCorrespondences(const ObjectModel& model,
+                                  const FeatureSet& features,
+                                  const std::vector<M>& matches) {
+  Correspondences c;
+  for (const M& m : matches) {
+    const ModelView& view = model.views[m.view];
+    c.points.push_back(model.points[view.point_index].cast<double>());
+    c.views.push_back(view.direction.cast<double>());
+    const Keypoint& kp = features.keypoints[m.keypoint];
+    c.pixels.emplace_back(kp.x, kp.y);
+  }
+  return c;
+}
+
+// The pose of a model from matches, estimated (EstimatePose, pose.h) for
+// verifications down to `min_support` inliers.
+template <typename M>
+PoseReport EstimateModelPose(const ObjectModel& model,
+                             const FeatureSet& features,
+                             const std::vector<M>& matches,
+                             const CameraIntrinsics& camera,
+                             const PoseOptions& options, int min_support) {
+  const Correspondences c = ToCorrespondences(model, features, matches);
+  return EstimatePose(c.points, c.pixels, c.views, camera, options,
+                      min_support);
+}
+
+// The verified pose of a model from matches.
 template <typename M>
 PoseReport SolvePose(const ObjectModel& model, const FeatureSet& features,
                      const std::vector<M>& matches,
                      const CameraIntrinsics& camera,
                      const PoseOptions& options) {
-  std::vector<Eigen::Vector3d> points, views;
-  std::vector<Eigen::Vector2d> pixels;
-  for (const M& m : matches) {
-    const int view = m.view, keypoint = m.keypoint;
-    points.push_back(
-        model.points[model.views[view].point_index].cast<double>());
-    views.push_back(model.views[view].direction.cast<double>());
-    const Keypoint& kp = features.keypoints[keypoint];
-    pixels.emplace_back(kp.x, kp.y);
-  }
-  return EstimateVerifiedPose(points, pixels, views, camera, options);
+  return VerifyPose(EstimateModelPose(model, features, matches, camera, options,
+                                      options.min_inliers),
+                    options);
 }
 
 // A verified pose's figures in a detection, with its inlier keypoints and
@@ -55,6 +78,111 @@ void SetPose(const PoseReport& pose, const FeatureSet& features,
     det->inlier_views.push_back(matches[i].view);
   }
   CopyPoseFigures(pose, det);
+}
+
+// A 3D point matched by several keypoints: the first (best-ranked
+// keypoint) is kept, so RANSAC sees each point once.
+std::vector<Match> OneMatchPerPoint(const ObjectModel& model,
+                                    const std::vector<Match>& matches) {
+  std::vector<bool> seen(model.points.size(), false);
+  std::vector<Match> out;
+  for (const Match& m : matches) {
+    const uint32_t p = model.views[m.view].point_index;
+    if (seen[p]) continue;
+    seen[p] = true;
+    out.push_back(m);
+  }
+  return out;
+}
+
+// The paper's homography check (hess_check.h) against the training camera
+// most of the matches came from.
+std::vector<Match> HessChecked(const ObjectModel& model,
+                               const FeatureSet& features,
+                               const std::vector<Match>& matches,
+                               const HessCheckOptions& options) {
+  std::vector<int> votes(model.cameras.size(), 0);
+  for (const Match& m : matches) ++votes[model.views[m.view].camera_index];
+  const ModelCamera& cam =
+      model.cameras[std::max_element(votes.begin(), votes.end()) -
+                    votes.begin()];
+  std::vector<Eigen::Vector2d> projected, observed;
+  std::vector<Match> in_front;
+  for (const Match& m : matches) {
+    const Eigen::Vector3d p =
+        cam.cam_from_object *
+        model.points[model.views[m.view].point_index].cast<double>();
+    if (p.z() <= 0) continue;
+    projected.push_back(cam.intrinsics.ProjectIdeal(p));
+    observed.emplace_back(features.keypoints[m.keypoint].x,
+                          features.keypoints[m.keypoint].y);
+    in_front.push_back(m);
+  }
+  std::vector<Match> out;
+  for (int i : HessCheck(projected, observed, options))
+    out.push_back(in_front[i]);
+  return out;
+}
+
+// View-vector gating around the dominant viewing direction, then the
+// homography check when it is on.
+std::vector<Match> GateMatches(const ObjectModel& model,
+                               const FeatureSet& features,
+                               const std::vector<Match>& matches,
+                               const DetectorOptions& options) {
+  std::vector<GatingInput> gating_input;
+  for (const Match& m : matches) {
+    gating_input.push_back(
+        {model.views[m.view].direction, model.views[m.view].camera_index});
+  }
+  std::vector<Match> gated;
+  for (int i :
+       GateByViewVectors(gating_input, static_cast<int>(model.cameras.size()),
+                         options.gating)) {
+    gated.push_back(matches[i]);
+  }
+  if (options.hess_check.enabled && !gated.empty())
+    gated = HessChecked(model, features, gated, options.hess_check);
+  return gated;
+}
+
+// The loose verification of a seed pose for guided matching: a few
+// inliers, any ratio, ambiguity and uncertainty.
+PoseOptions SeedPoseOptions(const DetectorOptions& options) {
+  PoseOptions seed = options.pose;
+  seed.min_inliers = options.guided.min_seed_inliers;
+  seed.min_inlier_ratio = 0;
+  seed.min_ambiguity_margin = 0;
+  seed.max_rotation_std_deg = 180;
+  return seed;
+}
+
+// The matches of `matches` whose keypoints lie outside the box of the
+// pose's inliers among `used` (grown by 10%): what is left for the next
+// instance of the model.
+std::vector<Match> OutsideInlierBox(const std::vector<Match>& matches,
+                                    const std::vector<Match>& used,
+                                    const PoseReport& pose,
+                                    const FeatureSet& features) {
+  float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+  for (size_t i = 0; i < used.size(); ++i) {
+    if (!pose.inlier_mask[i]) continue;
+    const Keypoint& kp = features.keypoints[used[i].keypoint];
+    x0 = std::min(x0, kp.x);
+    y0 = std::min(y0, kp.y);
+    x1 = std::max(x1, kp.x);
+    y1 = std::max(y1, kp.y);
+  }
+  const float gx = 0.1f * (x1 - x0), gy = 0.1f * (y1 - y0);
+  std::vector<Match> rest;
+  for (const Match& m : matches) {
+    const Keypoint& kp = features.keypoints[m.keypoint];
+    if (kp.x >= x0 - gx && kp.x <= x1 + gx && kp.y >= y0 - gy &&
+        kp.y <= y1 + gy)
+      continue;
+    rest.push_back(m);
+  }
+  return rest;
 }
 
 }  // namespace
@@ -144,14 +272,19 @@ Detector::Detector(std::vector<ObjectModel> models,
   }
   all_descriptors_.resize(rows, 128);
   Eigen::Index at = 0;
+  int64_t total_points = 0;
   for (size_t k = 0; k < models_.size(); ++k) {
     const ObjectModel& m = models_[k];
     all_descriptors_.middleRows(at, m.descriptors.rows()) = m.descriptors;
     row_offset_.push_back(static_cast<int>(at));
     at += m.descriptors.rows();
+    // Points get ids unique over the models, for the ratio test.
+    const int64_t first_point = total_points;
     for (int v = 0; v < static_cast<int>(m.views.size()); ++v) {
       row_owner_.emplace_back(static_cast<int>(k), v);
+      row_point_.push_back(first_point + m.views[v].point_index);
     }
+    total_points += static_cast<int64_t>(m.points.size());
   }
   index_ = MakeDescriptorIndex(all_descriptors_, options_.index);
 }
@@ -283,6 +416,101 @@ DetectionReport Detector::TrackNearPrevious(
   return report;
 }
 
+std::vector<std::vector<Detector::Match>> Detector::MatchToModels(
+    const std::vector<NearestTwo>& nearest) const {
+  std::vector<std::vector<Match>> per_model(models_.size());
+  for (const DescriptorMatch& m :
+       DistinctiveMatches(nearest, row_point_, options_.max_ratio)) {
+    const auto [model, view] = row_owner_[m.row];
+    per_model[model].push_back({m.query, view});
+  }
+  return per_model;
+}
+
+int Detector::MinMatches() const {
+  return options_.guided.enabled ? std::min(options_.pose.min_inliers,
+                                            options_.guided.min_seed_inliers)
+                                 : options_.pose.min_inliers;
+}
+
+Detector::InstancePose Detector::SolveInstance(
+    int model_index, const FeatureSet& features,
+    const std::vector<NearestTwo>& nearest, const std::vector<Match>& gated,
+    const CameraIntrinsics& camera) const {
+  const ObjectModel& model = models_[model_index];
+  InstancePose out;
+  out.used = gated;
+  // One estimate for both verifications: the strict one, and the loose
+  // seed of guided matching when that fails.
+  auto t0 = Clock::now();
+  const PoseReport estimate = EstimateModelPose(model, features, gated, camera,
+                                                options_.pose, MinMatches());
+  out.pose = VerifyPose(estimate, options_.pose);
+  out.pose_ms = Ms(t0);
+  if (out.pose.success || !options_.guided.enabled) return out;
+  // Too few distinctive matches (occlusion, small object): a loose seed
+  // pose from a few inliers, then matching near the projected model
+  // points, then the full verification on those matches.
+  t0 = Clock::now();
+  const PoseReport seed = VerifyPose(estimate, SeedPoseOptions(options_));
+  if (seed.success) {
+    std::vector<Match> near;
+    for (const GuidedMatch& g :
+         MatchGuidedByPose(model, row_offset_[model_index], features, nearest,
+                           seed.cam_from_object, camera, options_.guided)) {
+      near.push_back({g.keypoint, g.view});
+    }
+    out.used = near;
+    if (static_cast<int>(near.size()) >= options_.pose.min_inliers) {
+      out.pose = SolvePose(model, features, near, camera, options_.pose);
+      out.guided = true;
+    }
+  }
+  out.guided_ms = Ms(t0);
+  return out;
+}
+
+void Detector::DetectModel(int model_index, const FeatureSet& features,
+                           const std::vector<NearestTwo>& nearest,
+                           std::vector<Match> remaining,
+                           const CameraIntrinsics& camera,
+                           DetectionReport* report) const {
+  const ObjectModel& model = models_[model_index];
+  const int min_matches = MinMatches();
+  for (int instance = 0; instance < options_.max_instances; ++instance) {
+    if (static_cast<int>(remaining.size()) < min_matches) break;
+    const std::vector<Match> matches = OneMatchPerPoint(model, remaining);
+    Detection det;
+    det.model_index = model_index;
+    det.model_name = model.name;
+    det.num_matches = static_cast<int>(matches.size());
+    auto tg = Clock::now();
+    const std::vector<Match> gated =
+        GateMatches(model, features, matches, options_);
+    det.num_gated = static_cast<int>(gated.size());
+    report->timing_ms["gate"] += Ms(tg);
+    if (det.num_gated < min_matches) break;
+
+    const InstancePose found =
+        SolveInstance(model_index, features, nearest, gated, camera);
+    report->timing_ms["pose"] += found.pose_ms;
+    report->timing_ms["guided"] += found.guided_ms;
+    if (!found.pose.success) break;
+    if (found.guided) {
+      det.guided = true;
+      det.num_matches = det.num_gated = static_cast<int>(found.used.size());
+    }
+    SetPose(found.pose, features, found.used, &det);
+    det.confidence = Confidence(det);
+    // Below min_confidence: not reported, but its matches are set aside
+    // like a reported instance's.
+    if (det.confidence >= options_.min_confidence)
+      report->detections.push_back(det);
+    if (instance + 1 == options_.max_instances) break;
+    remaining = OutsideInlierBox(remaining, found.used, found.pose, features);
+  }
+}
+
 DetectionReport Detector::DetectImpl(const cv::Mat& image,
                                      const CameraIntrinsics& camera) const {
   DetectionReport report;
@@ -291,168 +519,15 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
   if (features.size() < 4) return report;
 
   auto t0 = Clock::now();
-  const std::vector<NearestTwo> nn = index_->Search(features.descriptors);
-  const float ratio2 =
-      static_cast<float>(options_.max_ratio * options_.max_ratio);
-  std::vector<std::vector<Match>> per_model(models_.size());
-  for (size_t q = 0; q < nn.size(); ++q) {
-    const NearestTwo& r = nn[q];
-    if (r.first < 0) continue;
-    const auto [model, view] = row_owner_[r.first];
-    // Two representatives of the same point are no ambiguity.
-    bool same_point = false;
-    if (r.second >= 0) {
-      const auto [m2, v2] = row_owner_[r.second];
-      same_point = m2 == model && models_[model].views[v2].point_index ==
-                                      models_[model].views[view].point_index;
-    }
-    if (!same_point && r.first_d2 >= ratio2 * r.second_d2) continue;
-    per_model[model].push_back({static_cast<int>(q), view});
-  }
+  const std::vector<NearestTwo> nearest = index_->Search(features.descriptors);
+  const std::vector<std::vector<Match>> per_model = MatchToModels(nearest);
   report.timing_ms["match"] = Ms(t0);
-
-  double gate_ms = 0, pose_ms = 0, guided_ms = 0;
-  const int min_matches = options_.guided.enabled
-                              ? std::min(options_.pose.min_inliers,
-                                         options_.guided.min_seed_inliers)
-                              : options_.pose.min_inliers;
+  for (const char* stage : {"gate", "pose", "guided"})
+    report.timing_ms[stage] = 0;
   for (size_t k = 0; k < models_.size(); ++k) {
-    const ObjectModel& model = models_[k];
-    std::vector<Match> remaining = per_model[k];
-    for (int instance = 0; instance < options_.max_instances; ++instance) {
-      if (static_cast<int>(remaining.size()) < min_matches) break;
-      // A 3D point matched by several keypoints: keep the first (best-ranked
-      // keypoint), so RANSAC sees each point once.
-      std::vector<Match> matches;
-      {
-        std::vector<bool> seen(model.points.size(), false);
-        for (const Match& m : remaining) {
-          const uint32_t p = model.views[m.view].point_index;
-          if (seen[p]) continue;
-          seen[p] = true;
-          matches.push_back(m);
-        }
-      }
-      Detection det;
-      det.model_index = static_cast<int>(k);
-      det.model_name = model.name;
-      det.num_matches = static_cast<int>(matches.size());
-
-      // View-vector gating around the dominant viewing direction.
-      auto tg = Clock::now();
-      std::vector<GatingInput> gating_input;
-      for (const Match& m : matches) {
-        gating_input.push_back(
-            {model.views[m.view].direction, model.views[m.view].camera_index});
-      }
-      std::vector<Match> gated;
-      for (int i : GateByViewVectors(gating_input,
-                                     static_cast<int>(model.cameras.size()),
-                                     options_.gating)) {
-        gated.push_back(matches[i]);
-      }
-      if (options_.hess_check.enabled && !gated.empty()) {
-        // The training camera most gated matches came from.
-        std::vector<int> votes(model.cameras.size(), 0);
-        for (const Match& m : gated) ++votes[model.views[m.view].camera_index];
-        const ModelCamera& cam =
-            model.cameras[std::max_element(votes.begin(), votes.end()) -
-                          votes.begin()];
-        std::vector<Eigen::Vector2d> projected, observed;
-        std::vector<Match> in_front;
-        for (const Match& m : gated) {
-          const Eigen::Vector3d p =
-              cam.cam_from_object *
-              model.points[model.views[m.view].point_index].cast<double>();
-          if (p.z() <= 0) continue;
-          projected.push_back(cam.intrinsics.ProjectIdeal(p));
-          observed.emplace_back(features.keypoints[m.keypoint].x,
-                                features.keypoints[m.keypoint].y);
-          in_front.push_back(m);
-        }
-        gated.clear();
-        for (int i : HessCheck(projected, observed, options_.hess_check))
-          gated.push_back(in_front[i]);
-      }
-      det.num_gated = static_cast<int>(gated.size());
-      gate_ms += Ms(tg);
-      if (det.num_gated < min_matches) break;
-
-      auto tp = Clock::now();
-      auto solve = [&](const std::vector<Match>& use, const PoseOptions& po) {
-        return SolvePose(model, features, use, camera, po);
-      };
-      PoseReport pose;
-      std::vector<Match> used = gated;
-      if (det.num_gated >= options_.pose.min_inliers)
-        pose = solve(gated, options_.pose);
-      pose_ms += Ms(tp);
-      // Matching near the points a pose projects, then the full
-      // verification on those matches.
-      auto solve_guided = [&](const Rigid3d& near_pose,
-                              const GuidedMatchingOptions& guided_options) {
-        used.clear();
-        for (const GuidedMatch& g :
-             MatchGuidedByPose(model, row_offset_[k], features, nn, near_pose,
-                               camera, guided_options)) {
-          used.push_back({g.keypoint, g.view});
-        }
-        if (static_cast<int>(used.size()) >= options_.pose.min_inliers) {
-          pose = solve(used, options_.pose);
-          det.guided = true;
-          det.num_matches = det.num_gated = static_cast<int>(used.size());
-        }
-      };
-      if (!pose.success && options_.guided.enabled) {
-        // Too few distinctive matches (occlusion, small object): a loose
-        // seed pose from a few inliers, then matching near the projected
-        // model points, then the full verification on those matches.
-        auto tq = Clock::now();
-        PoseOptions seed_options = options_.pose;
-        seed_options.min_inliers = options_.guided.min_seed_inliers;
-        seed_options.min_inlier_ratio = 0;
-        seed_options.min_ambiguity_margin = 0;
-        seed_options.max_rotation_std_deg = 180;
-        const PoseReport seed = static_cast<int>(gated.size()) >= 4
-                                    ? solve(gated, seed_options)
-                                    : PoseReport();
-        if (seed.success) solve_guided(seed.cam_from_object, options_.guided);
-        guided_ms += Ms(tq);
-      }
-      if (!pose.success) break;
-      SetPose(pose, features, used, &det);
-      det.confidence = Confidence(det);
-      // Below min_confidence: not reported, but its matches are set aside
-      // like a reported instance's.
-      if (det.confidence >= options_.min_confidence)
-        report.detections.push_back(det);
-      if (instance + 1 == options_.max_instances) break;
-      // The next instance: drop the matches of keypoints inside this one's
-      // inlier box (grown by 10%).
-      float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
-      for (size_t i = 0; i < used.size(); ++i) {
-        if (!pose.inlier_mask[i]) continue;
-        const Keypoint& kp = features.keypoints[used[i].keypoint];
-        x0 = std::min(x0, kp.x);
-        y0 = std::min(y0, kp.y);
-        x1 = std::max(x1, kp.x);
-        y1 = std::max(y1, kp.y);
-      }
-      const float gx = 0.1f * (x1 - x0), gy = 0.1f * (y1 - y0);
-      std::vector<Match> rest;
-      for (const Match& m : remaining) {
-        const Keypoint& kp = features.keypoints[m.keypoint];
-        if (kp.x >= x0 - gx && kp.x <= x1 + gx && kp.y >= y0 - gy &&
-            kp.y <= y1 + gy)
-          continue;
-        rest.push_back(m);
-      }
-      remaining.swap(rest);
-    }
+    DetectModel(static_cast<int>(k), features, nearest, per_model[k], camera,
+                &report);
   }
-  report.timing_ms["gate"] = gate_ms;
-  report.timing_ms["pose"] = pose_ms;
-  report.timing_ms["guided"] = guided_ms;
   std::sort(
       report.detections.begin(), report.detections.end(),
       [](const Detection& a, const Detection& b) { return a.score > b.score; });

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <map>
 #include <memory>
 #include <optional>
@@ -154,9 +155,38 @@ class Detector {
   // The calibrated confidence of a detection of one of the models.
   double Confidence(const Detection& detection) const;
 
+  // A frame keypoint matched to a row of a model's views.
+  struct Match {
+    int keypoint = 0;
+    int view = 0;  // Row within the model's views.
+  };
+
  private:
+  // A model's pose from its gated matches, and the matches it was verified
+  // on (the gated ones, or those guided matching found).
+  struct InstancePose {
+    PoseReport pose;
+    std::vector<Match> used;
+    bool guided = false;
+    double pose_ms = 0, guided_ms = 0;
+  };
+
   DetectionReport DetectImpl(const cv::Mat& image,
                              const CameraIntrinsics& camera) const;
+  // The distinctive matches of a frame's search, per model.
+  std::vector<std::vector<Match>> MatchToModels(
+      const std::vector<NearestTwo>& nearest) const;
+  // Every instance of one model among its matches, into `report`.
+  void DetectModel(int model_index, const FeatureSet& features,
+                   const std::vector<NearestTwo>& nearest,
+                   std::vector<Match> remaining, const CameraIntrinsics& camera,
+                   DetectionReport* report) const;
+  InstancePose SolveInstance(int model_index, const FeatureSet& features,
+                             const std::vector<NearestTwo>& nearest,
+                             const std::vector<Match>& gated,
+                             const CameraIntrinsics& camera) const;
+  // The fewest gated matches worth a pose (a guided seed needs fewer).
+  int MinMatches() const;
   // The frame's features in `region`, their count and time in `report`;
   // none for an image layout that cannot be read.
   FeatureSet FrameFeatures(const cv::Mat& image, const ExtractionRegion& region,
@@ -177,7 +207,8 @@ class Detector {
   std::vector<double> model_noise_px_;  // ModelNoisePx, per model.
   DescriptorMatrix all_descriptors_;
   std::vector<std::pair<int, int>> row_owner_;  // Index row -> (model, view).
-  std::vector<int> row_offset_;                 // Model -> its first row.
+  std::vector<int64_t> row_point_;  // Index row -> point id over all models.
+  std::vector<int> row_offset_;     // Model -> its first row.
   std::unique_ptr<DescriptorIndex> index_;
 };
 

@@ -8,6 +8,7 @@
 
 #include "common/camera.h"
 #include "common/rigid3.h"
+#include "detector/ransac.h"
 
 namespace scm {
 
@@ -52,10 +53,10 @@ struct PoseOptions {
   // not decide): the alternative's RMS reprojection error over them at
   // most this many times the chosen pose's is ambiguous too.
   double min_ambiguity_rms_ratio = 1.15;
-  unsigned seed = 1;              // The POSIT RANSAC's sampler.
-  double ransac_reproj_px = 4.0;  // RANSAC inlier threshold, pixels.
-  int ransac_iterations = 2000;
-  double ransac_confidence = 0.999;
+  // The consensus search: OpenCV's loop for ap3p, p3p and epnp (its
+  // sampler's seed is fixed), the project's (ransac.h) for grunert and
+  // posit.
+  RansacOptions ransac;
   double inlier_reproj_px = 3.0;  // Inliers after refinement, pixels.
   // Verification.
   int min_inliers = 12;
@@ -75,6 +76,10 @@ struct PoseOptions {
 struct PoseReport {
   bool success = false;
   std::string reason;  // Why verification failed (for diagnostics).
+  int num_correspondences = 0;
+  int num_ransac_inliers = 0;  // RANSAC's consensus, before refinement.
+  // Every inlier of the final pose lies in front of the camera.
+  bool inliers_in_front = true;
   Rigid3d cam_from_object;
   std::vector<bool> inlier_mask;  // Per correspondence, under the final pose.
   int num_inliers = 0;
@@ -100,16 +105,39 @@ struct PoseReport {
   double translation_std_ratio = 0;  // Of the camera-object distance.
 };
 
-// PnP-RANSAC with the chosen minimal solver (OpenCV's RANSAC, whose state is
-// fixed, or the project's seeded one for POSIT; both adapt the iteration
-// count to the inlier ratio), candidate poses (the RANSAC pose and, for
-// nearly planar inlier sets, its mirror pose), each refined (Ceres with a
-// robust loss by default), the lowest-cost one kept, then verification:
-// enough inliers, inlier ratio, mean reprojection error, every inlier in
-// front of the camera, and - when view_directions are given - the camera on
-// the side of the surfaces the inliers were seen from. `pixels` are
-// distorted pixel coordinates; `camera` supplies K and distortion (pixels
-// are undistorted first).
+// The pose of an object from 2D-3D correspondences, in two stages that can
+// run apart: EstimatePose finds and measures the pose, VerifyPose decides
+// whether it is a detection. A caller that verifies the same
+// correspondences under several thresholds (the detector: a strict pose,
+// else a loose seed for guided matching) estimates once.
+//
+// EstimatePose: PnP-RANSAC with the chosen minimal solver (OpenCV's RANSAC,
+// whose state is fixed, or the project's seeded loop, ransac.h; both adapt
+// the iteration count to what a pose with `min_support` inliers needs),
+// candidate poses (the RANSAC pose and, for nearly planar inlier sets, its
+// mirror pose and both exact planar solutions), each refined (Ceres with a
+// robust loss by default), the lowest-cost one kept, then its inliers,
+// errors, view angles, uncertainty and the planar alternative's error
+// ratio. It stops early (reason set, success false) with fewer than
+// `min_support` correspondences or RANSAC inliers. `pixels` are distorted
+// pixel coordinates; `camera` supplies K and distortion (pixels are
+// undistorted first). The report's success is always false.
+PoseReport EstimatePose(const std::vector<Eigen::Vector3d>& points,
+                        const std::vector<Eigen::Vector2d>& pixels,
+                        const std::vector<Eigen::Vector3d>& view_directions,
+                        const CameraIntrinsics& camera,
+                        const PoseOptions& options, int min_support);
+
+// VerifyPose: enough correspondences, RANSAC inliers and final inliers
+// (options.min_inliers), every inlier in front of the camera, no planar
+// ambiguity, a certain enough rotation, the inlier ratio, the mean
+// reprojection error, and - when view directions were given - the camera
+// on the side of the surfaces the inliers were seen from. Sets success,
+// reason and score; the estimate must have been made with min_support at
+// most options.min_inliers.
+PoseReport VerifyPose(PoseReport estimate, const PoseOptions& options);
+
+// EstimatePose with min_support = options.min_inliers, then VerifyPose.
 PoseReport EstimateVerifiedPose(
     const std::vector<Eigen::Vector3d>& points,
     const std::vector<Eigen::Vector2d>& pixels,

@@ -286,12 +286,12 @@ TEST(EstimateVerifiedPose, OutliersDoNotDecideThePlanarAmbiguity) {
 TEST(PoseOptions, CheckNamesTheFieldAndItsValue) {
   const std::vector<std::pair<std::string, std::function<void(PoseOptions*)>>>
       cases = {
-          {"ransac_reproj_px = nan",
-           [](PoseOptions* o) { o->ransac_reproj_px = std::nan(""); }},
-          {"ransac_iterations = 0",
-           [](PoseOptions* o) { o->ransac_iterations = 0; }},
-          {"ransac_confidence = 1",
-           [](PoseOptions* o) { o->ransac_confidence = 1; }},
+          {"ransac: max_error_px = nan",
+           [](PoseOptions* o) { o->ransac.max_error_px = std::nan(""); }},
+          {"ransac: max_iterations = 0",
+           [](PoseOptions* o) { o->ransac.max_iterations = 0; }},
+          {"ransac: confidence = 1",
+           [](PoseOptions* o) { o->ransac.confidence = 1; }},
           {"inlier_reproj_px = -1",
            [](PoseOptions* o) { o->inlier_reproj_px = -1; }},
           {"min_inliers = 3", [](PoseOptions* o) { o->min_inliers = 3; }},

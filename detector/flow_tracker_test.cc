@@ -1,0 +1,130 @@
+#include "detector/flow_tracker.h"
+
+#include <stdexcept>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "detector/card_fixture.h"
+#include "tests/test_util.h"
+
+namespace scm {
+namespace {
+
+using test::CardCamera;
+using test::CardPose;
+using test::RenderCard;
+
+class SequenceTrackerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    texture_ = new cv::Mat(test::CardTexture());
+    model_ = new ObjectModel(test::CardModel(
+        *texture_, {CardPose(-15), CardPose(15, 0, 400, 10, -5)}));
+  }
+  static void TearDownTestSuite() {
+    delete model_;
+    delete texture_;
+  }
+  static cv::Mat* texture_;
+  static ObjectModel* model_;
+};
+
+cv::Mat* SequenceTrackerTest::texture_ = nullptr;
+ObjectModel* SequenceTrackerTest::model_ = nullptr;
+
+TEST_F(SequenceTrackerTest, FollowsASmoothSequenceByFlow) {
+  const CameraIntrinsics camera = CardCamera();
+  const Detector detector({*model_}, DetectorOptions());
+  FlowTrackingOptions options;
+  options.refresh_every = 100;  // Flow alone after the first frame.
+  SequenceTracker tracker(detector, options);
+  const int frames = 8;
+  for (int i = 0; i < frames; ++i) {
+    const Rigid3d truth = CardPose(5 + 1.5 * i, i, 440 - 3 * i, 2 * i, 0);
+    const DetectionReport r =
+        tracker.Next(RenderCard(*texture_, truth, camera), camera);
+    ASSERT_EQ(r.detections.size(), 1u) << "frame " << i;
+    const Detection& d = r.detections[0];
+    EXPECT_THAT(d.cam_from_object, test::PoseNear(truth, 1.0, 5.0))
+        << "frame " << i;
+    EXPECT_EQ(d.flow, i > 0) << "frame " << i;
+    if (i > 0) {
+      EXPECT_EQ(r.timing_ms.count("flow"), 1u);
+    }
+  }
+  EXPECT_EQ(tracker.detector_frames(), 1);
+  EXPECT_EQ(tracker.flow_frames(), frames - 1);
+}
+
+TEST_F(SequenceTrackerTest, RefreshesEveryNFrames) {
+  const CameraIntrinsics camera = CardCamera();
+  const Detector detector({*model_}, DetectorOptions());
+  FlowTrackingOptions options;
+  options.refresh_every = 3;
+  SequenceTracker tracker(detector, options);
+  for (int i = 0; i < 7; ++i) {
+    const Rigid3d truth = CardPose(10 + i, 0, 440);
+    ASSERT_EQ(tracker.Next(RenderCard(*texture_, truth, camera), camera)
+                  .detections.size(),
+              1u);
+  }
+  // A Detector::Track at least every third frame: frames 0, 3 and 6; flow
+  // answers the others.
+  EXPECT_EQ(tracker.detector_frames(), 3);
+  EXPECT_EQ(tracker.flow_frames(), 4);
+}
+
+TEST_F(SequenceTrackerTest, AJumpOrALostCardGoesToTheDetector) {
+  const CameraIntrinsics camera = CardCamera();
+  const Detector detector({*model_}, DetectorOptions());
+  SequenceTracker tracker(detector, FlowTrackingOptions());
+  const Rigid3d a = CardPose(10, 0, 440);
+  ASSERT_EQ(
+      tracker.Next(RenderCard(*texture_, a, camera), camera).detections.size(),
+      1u);
+  // A 45 degree jump: flow cannot follow it; the detector's answer is the
+  // right pose (never a weak local fit near the old one).
+  const Rigid3d jump = CardPose(-25, 35, 420, -10, 5);
+  const DetectionReport r =
+      tracker.Next(RenderCard(*texture_, jump, camera), camera);
+  ASSERT_EQ(r.detections.size(), 1u);
+  EXPECT_FALSE(r.detections[0].flow);
+  EXPECT_THAT(r.detections[0].cam_from_object, test::PoseNear(jump, 1.0, 5.0));
+  // The card gone: absent, and the next frame starts afresh.
+  const cv::Mat empty(480, 640, CV_8UC3, cv::Scalar::all(110));
+  EXPECT_TRUE(tracker.Next(empty, camera).detections.empty());
+  const DetectionReport back =
+      tracker.Next(RenderCard(*texture_, a, camera), camera);
+  ASSERT_EQ(back.detections.size(), 1u);
+  EXPECT_FALSE(back.detections[0].flow);
+  EXPECT_THAT(back.detections[0].cam_from_object, test::PoseNear(a, 1.0, 5.0));
+}
+
+TEST_F(SequenceTrackerTest, ResetForgetsTheSequence) {
+  const CameraIntrinsics camera = CardCamera();
+  const Detector detector({*model_}, DetectorOptions());
+  SequenceTracker tracker(detector, FlowTrackingOptions());
+  const cv::Mat frame = RenderCard(*texture_, CardPose(10, 0, 440), camera);
+  ASSERT_EQ(tracker.Next(frame, camera).detections.size(), 1u);
+  tracker.Reset();
+  const DetectionReport r = tracker.Next(frame, camera);
+  ASSERT_EQ(r.detections.size(), 1u);
+  EXPECT_FALSE(r.detections[0].flow);
+  EXPECT_EQ(tracker.detector_frames(), 2);
+  // Undecodable content never throws: an empty frame is absent.
+  EXPECT_TRUE(tracker.Next(cv::Mat(), camera).detections.empty());
+}
+
+TEST(FlowTrackingOptions, CheckRefusesBadValues) {
+  FlowTrackingOptions o;
+  EXPECT_NO_THROW(o.Check());
+  o.window_px = 20;  // Must be odd.
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+  o = FlowTrackingOptions();
+  o.refresh_every = 0;
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace scm
