@@ -1,12 +1,17 @@
 #include "common/sift.h"
 
 #include <cmath>
+#include <cstdio>
 #include <random>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "common/crc32.h"
 #include "common/image_io.h"
 #include "tests/synth/texture.h"
 
@@ -217,6 +222,94 @@ TEST(NativeSift, MaskAndTinyImages) {
   EXPECT_TRUE(ExtractNativeSift(cv::Mat(64, 64, CV_8U, cv::Scalar(128)),
                                 cv::Mat(), options, 100)
                   .keypoints.empty());
+}
+
+// CRC-32 of every keypoint's fields and descriptor values, in order.
+uint32_t Fingerprint(const NativeSiftResult& r) {
+  uint32_t crc = 0;
+  for (size_t i = 0; i < r.keypoints.size(); ++i) {
+    const Keypoint& k = r.keypoints[i];
+    const float fields[5] = {k.x, k.y, k.scale, k.orientation, k.response};
+    crc = Crc32(fields, sizeof(fields), crc);
+    crc = Crc32(r.descriptors[i].data(), sizeof(r.descriptors[i]), crc);
+  }
+  return crc;
+}
+
+// What the fingerprints below depend on besides the code: the compiler
+// (floating-point contraction), the instruction sets it may use, OpenCV's
+// version and the instruction sets its blur and resize dispatch to.
+std::string FloatingPointConfiguration() {
+  std::string c;
+#if defined(__clang__)
+  c += "clang" + std::to_string(__clang_major__);
+#elif defined(__GNUC__)
+  c += "gcc" + std::to_string(__GNUC__);
+#endif
+#if defined(__x86_64__)
+  c += " x86_64";
+#endif
+#if defined(__AVX__)
+  c += " avx";
+#endif
+#if defined(__FMA__)
+  c += " fma";
+#endif
+  c += " opencv" CV_VERSION;
+  if (cv::checkHardwareSupport(CV_CPU_AVX2)) c += " cv-avx2";
+  if (cv::checkHardwareSupport(CV_CPU_AVX512_SKX)) c += " cv-avx512";
+  return c;
+}
+
+// The extractor's whole output on fixed images, against fingerprints
+// recorded from it (2026-12-17, before ExtractNativeSift was split into
+// stages): a change of any keypoint or descriptor bit fails here. The
+// arithmetic is only reproducible bit for bit with the same compiler, flags
+// and OpenCV, so on another configuration the test prints its fingerprints
+// (to record them) and is skipped.
+TEST(NativeSift, OutputMatchesRecordedFingerprint) {
+  const std::string kRecordedOn = "gcc12 x86_64 opencv4.6.0 cv-avx2 cv-avx512";
+  struct Case {
+    const char* what;
+    uint32_t crc;
+  };
+  const cv::Mat gray = Gray(TexturedImage());
+  const cv::Mat odd =
+      Gray(TexturedImage(/*seed=*/11))(cv::Rect(13, 7, 333, 251)).clone();
+  cv::Mat mask = cv::Mat::zeros(gray.size(), CV_8U);
+  mask(cv::Rect(100, 100, 200, 150)).setTo(255);
+  FeatureOptions down;
+  down.first_octave = 1;
+  down.num_octave_layers = 4;
+  FeatureOptions full;
+  full.first_octave = 0;
+  full.contrast_threshold = 0.02;
+  full.edge_threshold = 6;
+  const std::vector<std::pair<Case, NativeSiftResult>> got = {
+      {{"upsampled, 3000 kept", 0xD3086CAF},
+       ExtractNativeSift(gray, cv::Mat(), FeatureOptions(), 3000)},
+      {{"masked", 0xBBBA4A66},
+       ExtractNativeSift(gray, mask, FeatureOptions(), 100000)},
+      {{"input resolution, low thresholds", 0x70030497},
+       ExtractNativeSift(gray, cv::Mat(), full, 100000)},
+      {{"odd size, downsampled, 4 layers", 0x3461E1EE},
+       ExtractNativeSift(odd, cv::Mat(), down, 100000)},
+  };
+  const std::string config = FloatingPointConfiguration();
+  std::string printed;
+  for (const auto& [c, r] : got) {
+    EXPECT_GT(r.keypoints.size(), 20u) << c.what;
+    char line[128];
+    std::snprintf(line, sizeof(line), "  %s: %zu keypoints, 0x%08X\n", c.what,
+                  r.keypoints.size(), Fingerprint(r));
+    printed += line;
+  }
+  if (config != kRecordedOn) {
+    GTEST_SKIP() << "fingerprints recorded on '" << kRecordedOn
+                 << "', this is '" << config << "':\n"
+                 << printed;
+  }
+  for (const auto& [c, r] : got) EXPECT_EQ(Fingerprint(r), c.crc) << c.what;
 }
 
 }  // namespace
