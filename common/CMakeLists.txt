@@ -6,6 +6,7 @@ add_library(scm_common
   ground_truth.cc
   image_io.cc
   model.cc
+  model_sections.cc
   nearest_neighbors.cc
   product_quantizer.cc
   rigid3.cc
@@ -58,7 +59,8 @@ scm_add_test(scm_common_image_io_test SOURCES image_io_test.cc
              LIBS scm_common opencv_imgcodecs)
 scm_add_test(scm_common_file_util_test SOURCES file_util_test.cc
              LIBS scm_common)
-scm_add_test(scm_common_model_test SOURCES model_test.cc LIBS scm_common)
+scm_add_test(scm_common_model_test SOURCES model_test.cc
+             LIBS scm_common scm_legacy_model)
 scm_add_test(scm_common_product_quantizer_test SOURCES product_quantizer_test.cc
   LIBS scm_common)
 scm_add_test(scm_common_ground_truth_test SOURCES ground_truth_test.cc LIBS scm_common)

@@ -15,13 +15,14 @@
 
 namespace scm {
 
-// The version this code writes by default; the reader accepts
-// 1..kModelFormatVersion. Version 2 stores the per-point statistics and the
-// view records in fewer bytes (docs/model_format.md) and may store the
-// descriptors product-quantized. Version 3 stores a view as its camera
-// alone: views follow their points in order, and the view vector is the
-// direction from the point to that camera's centre. Version 4 may also
-// store the descriptors with a rotated product quantizer ("opq").
+// The version this code writes, the only one it writes; the reader accepts
+// 1..kModelFormatVersion (docs/model_format.md, version history). Version 2
+// stored the per-point statistics and the view records in fewer bytes than
+// version 1 and could store the descriptors product-quantized. Version 3
+// stores a view as its camera alone: views follow their points in order,
+// and the view vector is the direction from the point to that camera's
+// centre. Version 4 may also store the descriptors with a rotated product
+// quantizer ("opq").
 constexpr uint32_t kModelFormatVersion = 4;
 
 // The largest model file written or read (docs/RELIABILITY.md): about 8
@@ -102,24 +103,24 @@ void QuantizeDescriptors(ObjectModel* model,
 // "opq<subspaces>" for a rotated quantizer.
 std::string DescriptorCodeName(const ObjectModel& model);
 
-// Serializes a model (see docs/model_format.md). Version 1 (for readers
-// older than 2026-12-15) cannot hold product-quantized descriptors. Version
-// 2 rounds view directions (octahedral, 2 x int16: under 0.005 degrees) and
-// reprojection errors (to 0.001 px) and holds at most 65535 cameras.
-// Version 3 also needs the views grouped by point in point order, at most
-// 255 per point, each direction within 0.01 degrees of the direction to its
-// camera (as the builder makes them); it throws std::invalid_argument
-// otherwise. Only version 4 holds a rotated quantizer.
-std::string SerializeModel(const ObjectModel& model,
-                           uint32_t version = kModelFormatVersion);
+// Serializes a model in format kModelFormatVersion (docs/model_format.md):
+// reprojection errors are rounded to 0.001 px and track lengths saturate
+// at 65535. The format stores a view as its camera index, so the views must
+// be grouped by point in point order, at most 255 per point, each direction
+// within 0.01 degrees of the direction to its camera (as the builder makes
+// them), with at most 65535 cameras; throws std::invalid_argument otherwise
+// or when the model is inconsistent (ObjectModel::Check), and
+// std::runtime_error when the file would exceed kMaxModelBytes.
+std::string SerializeModel(const ObjectModel& model);
 // Writes atomically; throws std::runtime_error naming the file.
-void WriteModel(const std::string& path, const ObjectModel& model,
-                uint32_t version = kModelFormatVersion);
+void WriteModel(const std::string& path, const ObjectModel& model);
 
-// Parses and validates a model: magic, version, section table and its CRC,
-// each section's bounds and CRC, every size against the header's counts,
-// every index. Throws std::runtime_error starting with `name` for a bad
-// file (truncated, wrong magic, newer version, bad checksum, inconsistent).
+// Parses and validates a model of any format version 1..kModelFormatVersion:
+// magic, version, section table and its CRC, each section's bounds and CRC,
+// every size against the header's counts, every index. Throws
+// std::runtime_error starting with `name` for a bad file (truncated, wrong
+// magic, newer version, bad checksum, inconsistent; the full list is in
+// docs/model_format.md, "What a reader must reject").
 ObjectModel ParseModel(const std::string& bytes, const std::string& name);
 ObjectModel ReadModel(const std::string& path);
 

@@ -12,6 +12,8 @@
 
 #include "common/crc32.h"
 #include "common/file_util.h"
+#include "common/model_sections.h"
+#include "tests/legacy_model.h"
 #include "tests/test_util.h"
 
 namespace scm {
@@ -118,9 +120,11 @@ TEST(Model, RoundTrip) {
   EXPECT_EQ(SerializeModel(m), SerializeModel(r));
 }
 
-TEST(Model, Version1StillReadAndWritten) {
+// The library writes only the current version; files of the older ones
+// come from the test fixture (tests/legacy_model.h).
+TEST(Model, Version1StillRead) {
   const ObjectModel m = SampleModel();
-  const std::string v1 = SerializeModel(m, 1);
+  const std::string v1 = test::SerializeLegacyModel(m, 1);
   uint32_t version;
   std::memcpy(&version, &v1[8], 4);
   EXPECT_EQ(version, 1u);
@@ -129,21 +133,21 @@ TEST(Model, Version1StillReadAndWritten) {
   for (size_t i = 0; i < 70; ++i)  // Format 1 keeps the floats as they are.
     EXPECT_EQ(r.views[i].direction, m.views[i].direction);
   EXPECT_TRUE(r.descriptors == m.descriptors);
-  EXPECT_EQ(SerializeModel(r, 1), v1);
-  // Format 3 stores 18 bytes fewer per view and 4 per point (the sections'
-  // padding to 8 bytes differs).
+  EXPECT_EQ(test::SerializeLegacyModel(r, 1), v1);
+  // Read back, it is written in the current format like any model.
+  EXPECT_EQ(SerializeModel(r), SerializeModel(m));
+  // Format 3 and later store 18 bytes fewer per view and 4 per point (the
+  // sections' padding to 8 bytes differs).
   EXPECT_NEAR(static_cast<double>(v1.size() - SerializeModel(m).size()),
               70 * 18 + 50 * 4, 16);
-  EXPECT_THROW(SerializeModel(m, kModelFormatVersion + 1),
-               std::invalid_argument);
 }
 
-// The default writer (format 3 and later) refuses `m` with a message
-// containing `fragment`.
-void ExpectFormat3Refuses(const ObjectModel& m, const std::string& fragment) {
+// The writer (which stores a view as its camera alone) refuses `m` with a
+// message containing `fragment`.
+void ExpectWriterRefuses(const ObjectModel& m, const std::string& fragment) {
   try {
     SerializeModel(m);
-    ADD_FAILURE() << "format 3 wrote a model it cannot store (" << fragment
+    ADD_FAILURE() << "wrote a model the format cannot store (" << fragment
                   << ")";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos)
@@ -151,12 +155,12 @@ void ExpectFormat3Refuses(const ObjectModel& m, const std::string& fragment) {
   }
 }
 
-TEST(Model, Version2StillReadAndWritten) {
+TEST(Model, Version2StillRead) {
   ObjectModel m = SampleModel();
   // Format 2 stores the direction itself (octahedral), so it holds one
   // that does not point at the camera.
   m.views[5].direction = Eigen::Vector3f(0.6f, 0, -0.8f);
-  const std::string v2 = SerializeModel(m, 2);
+  const std::string v2 = test::SerializeLegacyModel(m, 2);
   const ObjectModel r = ParseModel(v2, "v2.scm");
   EXPECT_EQ(r.format_version, 2u);
   ASSERT_EQ(r.views.size(), m.views.size());
@@ -170,16 +174,35 @@ TEST(Model, Version2StillReadAndWritten) {
                          std::atan2(a.cross(b).norm(), a.dot(b)) * 180 / M_PI);
   }
   EXPECT_LT(worst_deg, 0.005);  // Octahedral int16 directions.
-  EXPECT_EQ(SerializeModel(r, 2), v2);
-  // Format 3 cannot store that direction, and says so.
-  ExpectFormat3Refuses(m, "direction to its camera");
+  EXPECT_EQ(test::SerializeLegacyModel(r, 2), v2);
+  // The current format cannot store that direction, and says so.
+  ExpectWriterRefuses(m, "direction to its camera");
 }
 
-TEST(Model, Version3NeedsViewsGroupedByPoint) {
+TEST(Model, Version3StillRead) {
+  const ObjectModel m = SampleModel();
+  const std::string v3 = test::SerializeLegacyModel(m, 3);
+  const ObjectModel r = ParseModel(v3, "v3.scm");
+  EXPECT_EQ(r.format_version, 3u);
+  // Version 4 only added the rotated quantizer: the same model reads the
+  // same from both.
+  const ObjectModel r4 = ParseModel(SerializeModel(m), "v4.scm");
+  ASSERT_EQ(r.views.size(), r4.views.size());
+  for (size_t i = 0; i < r.views.size(); ++i) {
+    EXPECT_EQ(r.views[i].point_index, r4.views[i].point_index);
+    EXPECT_EQ(r.views[i].camera_index, r4.views[i].camera_index);
+    EXPECT_EQ(r.views[i].direction, r4.views[i].direction);
+  }
+  EXPECT_EQ(SerializeModel(r), SerializeModel(r4));
+}
+
+TEST(Model, WriterNeedsViewsGroupedByPoint) {
   ObjectModel m = SampleModel();
   std::swap(m.views[0], m.views[40]);  // Point 0's view after point 20's.
-  EXPECT_NO_THROW(SerializeModel(m, 2));
-  ExpectFormat3Refuses(m, "grouped by point");
+  // Format 2 stored each view's point; the current format cannot.
+  const ObjectModel r = ParseModel(test::SerializeLegacyModel(m, 2), "v2.scm");
+  EXPECT_EQ(r.views[0].point_index, m.views[0].point_index);
+  ExpectWriterRefuses(m, "grouped by point");
 }
 
 void ExpectRejected(const std::string& bytes, const std::string& fragment) {
@@ -289,8 +312,7 @@ TEST(Model, QuantizedRoundTrip) {
   ASSERT_EQ(m.descriptor_codes.size(), 70u * 32);
   EXPECT_FALSE(m.descriptors == u8.descriptors);  // 16 centroids: lossy.
   const std::string bytes = SerializeModel(m);
-  // Codes need format 2; they are a quarter of the descriptors' bytes.
-  EXPECT_THROW(SerializeModel(m, 1), std::invalid_argument);
+  // The codes are a quarter of the descriptors' bytes.
   const double saved = static_cast<double>(SerializeModel(u8).size()) -
                        static_cast<double>(bytes.size());
   EXPECT_NEAR(saved, 70 * 96 - 16 * 128 - 8, 80);  // Less header, padding.
@@ -302,6 +324,14 @@ TEST(Model, QuantizedRoundTrip) {
   EXPECT_EQ(r.descriptor_codes, m.descriptor_codes);
   EXPECT_TRUE(r.descriptors == m.descriptors);
   EXPECT_EQ(SerializeModel(r), bytes);
+  // Versions 2 and 3 stored the same codes.
+  for (uint32_t version : {2u, 3u}) {
+    const ObjectModel old =
+        ParseModel(test::SerializeLegacyModel(m, version), "old.scm");
+    EXPECT_EQ(old.format_version, version);
+    EXPECT_EQ(old.descriptor_codes, m.descriptor_codes);
+    EXPECT_TRUE(old.descriptors == m.descriptors);
+  }
 }
 
 TEST(Model, QuantizedRejectsTruncationAndFlips) {
@@ -372,14 +402,6 @@ TEST(Model, RotatedQuantizerRoundTrip) {
   EXPECT_EQ(r.descriptor_codes, m.descriptor_codes);
   EXPECT_TRUE(r.descriptors == m.descriptors);
   EXPECT_EQ(SerializeModel(r), bytes);
-  // Format 3 cannot hold the rotation and names the format that can.
-  try {
-    SerializeModel(m, 3);
-    ADD_FAILURE() << "format 3 wrote a rotated quantizer";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("write format 4"), std::string::npos)
-        << e.what();
-  }
   // Every truncation is a clean error.
   for (size_t n = 0; n < bytes.size(); n += (n < 400 ? 1 : 11))
     ExpectRejected(bytes.substr(0, n), "");
@@ -451,6 +473,75 @@ TEST(Model, ReadErrorsNameTheFile) {
   ObjectModel bad = SampleModel();
   bad.views[0].camera_index = 99;
   EXPECT_THROW(SerializeModel(bad), std::invalid_argument);
+}
+
+// The reader's and writer's stages alone (common/model_sections.h).
+namespace ms = model_sections;
+
+TEST(ModelSections, FixedHeader) {
+  const std::string good = SerializeModel(SampleModel());
+  EXPECT_EQ(ms::ReadFixedHeader(good), kModelFormatVersion);
+  EXPECT_THROW(ms::ReadFixedHeader(good.substr(0, 15)), ms::FormatError);
+  std::string v0 = good;
+  std::memset(&v0[8], 0, 4);
+  EXPECT_THROW(ms::ReadFixedHeader(v0), ms::FormatError);
+}
+
+TEST(ModelSections, SectionTable) {
+  const ObjectModel m = SampleModel();
+  const std::string good = SerializeModel(m);
+  const ms::SectionTable table(good);
+  EXPECT_EQ(table.Payload("PNTS"), ms::EncodePoints(m));
+  EXPECT_EQ(table.Payload("VIEW"), ms::EncodeViews(m));
+  EXPECT_THROW(table.Payload("PQCB"), ms::FormatError);  // Missing.
+  std::string cut = good;
+  cut.resize(40);
+  EXPECT_THROW(ms::SectionTable{cut}, ms::FormatError);
+}
+
+TEST(ModelSections, LayoutOfEachVersion) {
+  const std::vector<std::pair<size_t, size_t>> want = {
+      {12, 20}, {8, 10}, {8, 2}, {8, 2}};
+  for (uint32_t v = 1; v <= kModelFormatVersion; ++v) {
+    const ms::RecordLayout layout = ms::LayoutOfVersion(v);
+    EXPECT_EQ(layout.stat_bytes, want[v - 1].first) << v;
+    EXPECT_EQ(layout.view_bytes, want[v - 1].second) << v;
+    EXPECT_EQ(layout.implicit_views, v >= 3) << v;
+  }
+}
+
+TEST(ModelSections, HeadRoundTrip) {
+  const ObjectModel m = QuantizedSampleModel();
+  ObjectModel r;
+  const ms::HeadCounts counts = ms::ParseHead(ms::EncodeHead(m), &r);
+  EXPECT_EQ(counts.num_points, 50u);
+  EXPECT_EQ(counts.num_views, 70u);
+  EXPECT_EQ(counts.num_cameras, 3u);
+  EXPECT_EQ(counts.descriptor_code, "pq32");
+  EXPECT_EQ(r.name, m.name);
+  EXPECT_EQ(r.feature_options, m.feature_options);
+  EXPECT_EQ(r.source, m.source);
+  EXPECT_THROW(ms::ParseHead("{}", &r), ms::FormatError);
+  EXPECT_THROW(ms::ParseHead("{", &r), ms::FormatError);
+}
+
+TEST(ModelSections, ImplicitViewsRoundTrip) {
+  const ObjectModel m = SampleModel();
+  const ms::RecordLayout layout = ms::LayoutOfVersion(kModelFormatVersion);
+  const std::string stat = ms::EncodeStats(m), view = ms::EncodeViews(m);
+  ASSERT_EQ(view.size(), m.views.size() * layout.view_bytes);
+  const std::vector<ModelView> got = ms::DecodeImplicitViews(
+      view, stat, layout, m.views.size(), m.points, m.cameras);
+  ASSERT_EQ(got.size(), m.views.size());
+  for (size_t i = 0; i < got.size(); ++i) {
+    EXPECT_EQ(got[i].point_index, m.views[i].point_index);
+    EXPECT_EQ(got[i].camera_index, m.views[i].camera_index);
+    EXPECT_LT((got[i].direction - m.views[i].direction).norm(), 1e-6);
+  }
+  // STAT counts 70 views: a header that says 71 is refused.
+  EXPECT_THROW(ms::DecodeImplicitViews(view + "xx", stat, layout,
+                                       m.views.size() + 1, m.points, m.cameras),
+               ms::FormatError);
 }
 
 }  // namespace

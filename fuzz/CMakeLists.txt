@@ -2,7 +2,8 @@
 # seed corpus, and a regression test run in every build. The libFuzzer
 # targets themselves are built with SCM_FUZZ (clang); scripts/fuzz.sh.
 add_library(scm_fuzz_support STATIC fuzz_inputs.cc seeds.cc)
-target_link_libraries(scm_fuzz_support PUBLIC scm_builder scm_common)
+target_link_libraries(scm_fuzz_support PUBLIC scm_builder scm_common
+                      PRIVATE scm_legacy_model)
 
 add_executable(scm-fuzz-seeds make_seeds_main.cc)
 target_link_libraries(scm-fuzz-seeds PRIVATE scm_fuzz_support)

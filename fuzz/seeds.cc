@@ -9,6 +9,7 @@
 #include "common/file_util.h"
 #include "common/model.h"
 #include "fuzz/fuzz_inputs.h"
+#include "tests/legacy_model.h"
 
 namespace scm::fuzz {
 namespace {
@@ -75,10 +76,11 @@ int WriteSeedCorpus(const std::string& dir) {
                SerializeModel(SeedModel(n)));
     ++count;
   }
-  // The older formats the reader still accepts.
+  // The older formats the reader still accepts (the library no longer
+  // writes them; the test fixture does).
   for (uint32_t version : {1u, 2u, 3u}) {
     WriteBytes(dir + "/model/points_5_v" + std::to_string(version) + ".scm",
-               SerializeModel(SeedModel(5), version));
+               test::SerializeLegacyModel(SeedModel(5), version));
     ++count;
   }
   // Product-quantized descriptors (codebook and code sections).

@@ -6,6 +6,11 @@ if(SCM_BUILD_TESTS)
                         GTest::gmock opencv_core)
 endif()
 
+# Writers of the model formats the library reads but no longer writes: a
+# fixture of the model tests and the fuzz seed corpus, never of a library.
+add_library(scm_legacy_model STATIC legacy_model.cc)
+target_link_libraries(scm_legacy_model PUBLIC scm_common)
+
 add_subdirectory(synth)
 add_subdirectory(baseline)
 
