@@ -416,33 +416,26 @@ const SampleGrid& Grid() {
   return grid;
 }
 
-// The 4x4x8 descriptor (Lowe section 6): gradient magnitudes weighted by a
-// Gaussian of half the descriptor width, distributed by trilinear
-// interpolation over cells and orientation bins relative to the keypoint's
-// orientation, clipped at 0.2 and renormalized. The gradients are read at
-// a fixed grid of kGrid^2 points rotated and scaled with the keypoint (the
-// nearest pixel of each) instead of at every pixel of the window: the same
-// descriptor for a fraction of the work at every scale.
-void Describe(const Octave& oct, const Extremum& e, float scale, float angle,
-              float* out) {
-  const cv::Mat& g = oct.gauss[e.layer];
-  const float cell = kCellWidth * scale;
+// Descriptor samples: kGrid x kGrid points of the keypoint's window.
+constexpr int kSamples = kGrid * kGrid;
+// The padded histogram: (kCells + 2)^2 cells of kBins, the outer ring
+// catching the trilinear spill-over.
+constexpr int kPaddedSide = kCells + 2;
+constexpr int kPaddedBins = kPaddedSide * kPaddedSide * kBins;
+
+// The gradient at every sample of the grid rotated by `angle` and scaled
+// to `cell` pixels a cell around (px, py) in Gaussian image g, read at the
+// sample's nearest pixel: its magnitude (0 where the sample falls outside
+// the image) and its orientation bin relative to `angle`, in [0, kBins).
+void SampleGradients(const cv::Mat& g, float px, float py, float cell,
+                     float angle, float* mags, float* bins) {
   const float cos_t = std::cos(angle) * cell, sin_t = std::sin(angle) * cell;
-  const float px = e.col + e.dx, py = e.row + e.dy;
-  constexpr int kSide = kCells + 2;
-  float hist[kSide * kSide * kBins] = {};
   const SampleGrid& grid = Grid();
   const float to_bin = kBins / kTwoPi;
   const int cols = g.cols, rows = g.rows;
-  const size_t step = g.step1();
   const float cos_a = std::cos(angle), sin_a = std::sin(angle);
-  // First the gradient at every sample (magnitude 0 where the sample
-  // falls outside the image), then its trilinear distribution.
-  constexpr int kN = kGrid * kGrid;
-  alignas(16) float mags[kN];
-  alignas(16) float bins[kN];
   const float* data = g.ptr<float>(0);
-  const ptrdiff_t stride = static_cast<ptrdiff_t>(step);
+  const ptrdiff_t stride = static_cast<ptrdiff_t>(g.step1());
   int k = 0;
 #if defined(__SSE2__)
   {
@@ -452,7 +445,7 @@ void Describe(const Octave& oct, const Extremum& e, float scale, float angle,
     const __m128 lo = _mm_set1_ps(0.5f), one = _mm_set1_ps(1.0f);
     const __m128 hx = _mm_set1_ps(cols - 1.5f), hy = _mm_set1_ps(rows - 1.5f);
     const __m128 vbin = _mm_set1_ps(to_bin);
-    for (; k + 4 <= kN; k += 4) {
+    for (; k + 4 <= kSamples; k += 4) {
       const __m128 x = _mm_loadu_ps(grid.x + k), y = _mm_loadu_ps(grid.y + k);
       const __m128 ix =
           _mm_add_ps(vpx, _mm_sub_ps(_mm_mul_ps(vc, x), _mm_mul_ps(vs, y)));
@@ -489,7 +482,7 @@ void Describe(const Octave& oct, const Extremum& e, float scale, float angle,
     }
   }
 #endif
-  for (; k < kN; ++k) {
+  for (; k < kSamples; ++k) {
     // Keypoint frame to image: rotate by the orientation, scale by a cell.
     const float ix = px + cos_t * grid.x[k] - sin_t * grid.y[k];
     const float iy = py + sin_t * grid.x[k] + cos_t * grid.y[k];
@@ -504,7 +497,13 @@ void Describe(const Octave& oct, const Extremum& e, float scale, float angle,
     mags[k] = std::sqrt(gx * gx + gy * gy);
     bins[k] = Atan2(cos_a * gy - sin_a * gx, cos_a * gx + sin_a * gy) * to_bin;
   }
-  for (k = 0; k < kN; ++k) {
+}
+
+// Distributes each sample's magnitude over its four spatial cells and two
+// orientation bins (trilinear interpolation) into the padded histogram.
+void AccumulateHistogram(const float* mags, const float* bins, float* hist) {
+  const SampleGrid& grid = Grid();
+  for (int k = 0; k < kSamples; ++k) {
     const float m = mags[k];
     if (!(m > 0)) continue;
     const float ob = bins[k];
@@ -520,9 +519,15 @@ void Describe(const Octave& oct, const Extremum& e, float scale, float angle,
       h[o1] += w * w1;
     }
   }
+}
+
+// The inner kCells x kCells cells of the padded histogram into `out`,
+// clipped at kDescriptorClip of the norm, renormalized to
+// kDescriptorScale, rounded and clamped to [0, 255].
+void NormalizeDescriptor(const float* hist, float* out) {
   for (int i = 0; i < kCells; ++i) {
     for (int j = 0; j < kCells; ++j) {
-      const float* h = hist + ((i + 1) * kSide + (j + 1)) * kBins;
+      const float* h = hist + ((i + 1) * kPaddedSide + (j + 1)) * kBins;
       std::copy(h, h + kBins, out + (i * kCells + j) * kBins);
     }
   }
@@ -540,6 +545,25 @@ void Describe(const Octave& oct, const Extremum& e, float scale, float angle,
     out[i] = std::min(
         255.0f, static_cast<float>(static_cast<int>(out[i] * scale512 + 0.5f)));
   }
+}
+
+// The 4x4x8 descriptor (Lowe section 6): gradient magnitudes weighted by a
+// Gaussian of half the descriptor width, distributed by trilinear
+// interpolation over cells and orientation bins relative to the keypoint's
+// orientation, clipped at 0.2 and renormalized. The gradients are read at
+// a fixed grid of kGrid^2 points rotated and scaled with the keypoint (the
+// nearest pixel of each) instead of at every pixel of the window: the same
+// descriptor for a fraction of the work at every scale.
+void Describe(const Octave& oct, const Extremum& e, float scale, float angle,
+              float* out) {
+  // First the gradient at every sample, then its trilinear distribution.
+  alignas(16) float mags[kSamples];
+  alignas(16) float bins[kSamples];
+  SampleGradients(oct.gauss[e.layer], e.col + e.dx, e.row + e.dy,
+                  kCellWidth * scale, angle, mags, bins);
+  float hist[kPaddedBins] = {};
+  AccumulateHistogram(mags, bins, hist);
+  NormalizeDescriptor(hist, out);
 }
 
 // Asks for the cache lines of an extremum's descriptor window.
@@ -589,212 +613,291 @@ void ParallelGaussianBlur(const cv::Mat& src, cv::Mat& dst, double sigma) {
 
 }  // namespace sift_internal
 
-NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
-                                   const FeatureOptions& options,
-                                   size_t max_keep) {
-  CV_Assert(gray.type() == CV_8UC1);
-  CV_Assert(mask.empty() ||
-            (mask.type() == CV_8UC1 && mask.size() == gray.size()));
-  NativeSiftResult result;
-  const int layers = options.num_octave_layers;
+namespace {
 
-  // The base image: input pixel u maps to base pixel (u + 0.5) / f - 0.5.
+// The pyramid's base image and how it maps to the input.
+struct BaseGeometry {
+  double fx = 1, fy = 1;  // Input pixels per base pixel, in x and in y.
+  double first_blur = 0;  // The blur that takes the base to options.sigma.
+};
+
+// The first octave's size: twice the input for first_octave < 0, else the
+// input divided by 2^first_octave.
+cv::Size BaseSize(const cv::Mat& gray, const FeatureOptions& options) {
   const double f = std::pow(2.0, options.first_octave);
-  const cv::Size base_size =
-      options.first_octave < 0 ? cv::Size(2 * gray.cols, 2 * gray.rows)
-                               : cv::Size(std::max(1, cvRound(gray.cols / f)),
-                                          std::max(1, cvRound(gray.rows / f)));
-  if (std::min(base_size.width, base_size.height) < kMinOctaveSide) {
-    return result;
-  }
-  thread_local Workspace kept;
-  Workspace local;
-  const bool keep = int64_t(base_size.area()) <= kKeepWorkspacePixels;
-  Workspace& ws = keep ? kept : local;
-  gray.convertTo(ws.input, CV_32F, 1.0 / 255.0);
-  if (options.first_octave < 0) {
-    cv::resize(ws.input, ws.base, base_size, 0, 0, cv::INTER_LINEAR);
-  } else if (options.first_octave > 0) {
-    cv::resize(ws.input, ws.base, base_size, 0, 0, cv::INTER_AREA);
-  } else {
-    ws.input.copyTo(ws.base);
-  }
-  const cv::Mat& base = ws.base;
-  const double input_blur = kInputBlur / f;
-  const double first_blur = std::sqrt(
-      std::max(options.sigma * options.sigma - input_blur * input_blur, 0.01));
-  const double fx = static_cast<double>(gray.cols) / base.cols;
-  const double fy = static_cast<double>(gray.rows) / base.rows;
+  return options.first_octave < 0
+             ? cv::Size(2 * gray.cols, 2 * gray.rows)
+             : cv::Size(std::max(1, cvRound(gray.cols / f)),
+                        std::max(1, cvRound(gray.rows / f)));
+}
 
-  const int levels = layers + 3;
-  ws.dog.resize(levels - 1);
-  for (cv::Mat& m : ws.dog) Allocate(&m, base.rows, base.cols);
-  // Incremental blurs from one Gaussian image to the next.
+// The input as float in [0, 1], resampled to the base size in ws->base:
+// input pixel u maps to base pixel (u + 0.5) / f - 0.5.
+BaseGeometry MakeBase(const cv::Mat& gray, const FeatureOptions& options,
+                      const cv::Size& base_size, Workspace* ws) {
+  const double f = std::pow(2.0, options.first_octave);
+  gray.convertTo(ws->input, CV_32F, 1.0 / 255.0);
+  if (options.first_octave < 0) {
+    cv::resize(ws->input, ws->base, base_size, 0, 0, cv::INTER_LINEAR);
+  } else if (options.first_octave > 0) {
+    cv::resize(ws->input, ws->base, base_size, 0, 0, cv::INTER_AREA);
+  } else {
+    ws->input.copyTo(ws->base);
+  }
+  BaseGeometry geometry;
+  const double input_blur = kInputBlur / f;
+  geometry.first_blur = std::sqrt(
+      std::max(options.sigma * options.sigma - input_blur * input_blur, 0.01));
+  geometry.fx = static_cast<double>(gray.cols) / ws->base.cols;
+  geometry.fy = static_cast<double>(gray.rows) / ws->base.rows;
+  return geometry;
+}
+
+// Incremental blurs from one Gaussian image of an octave to the next
+// (entry 0 unused).
+std::vector<double> BlurSteps(const FeatureOptions& options) {
+  const int levels = options.num_octave_layers + 3;
   std::vector<double> step(levels, 0.0);
-  const double k = std::pow(2.0, 1.0 / layers);
+  const double k = std::pow(2.0, 1.0 / options.num_octave_layers);
   for (int i = 1; i < levels; ++i) {
     const double prev = options.sigma * std::pow(k, i - 1);
     step[i] = std::sqrt(prev * k * prev * k - prev * prev);
   }
-  int total_octaves = 0;
-  for (int rows = base.rows, cols = base.cols;
-       std::min(rows, cols) >= kMinOctaveSide;
-       rows = (rows + 1) / 2, cols = (cols + 1) / 2) {
-    ++total_octaves;
-  }
-  if (static_cast<int>(ws.octaves.size()) < total_octaves) {
-    ws.octaves.resize(total_octaves);
-  }
-  {
-    Octave& first = ws.octaves[0];
-    first.gauss.resize(levels);
-    Allocate(&first.gauss[0], base.rows, base.cols);
-    sift_internal::ParallelGaussianBlur(base, first.gauss[0], first_blur);
-  }
+  return step;
+}
 
-  // Octave by octave: Gaussian images, DoG, refined extrema (found per row
-  // stripe so the order does not depend on the threads), gradient maps,
-  // and the next octave's base (twice the blur, every second pixel).
+// Octaves of a base of this size: halved (rounding up) while the smaller
+// side is at least kMinOctaveSide.
+int CountOctaves(int rows, int cols) {
+  int count = 0;
+  for (; std::min(rows, cols) >= kMinOctaveSide;
+       rows = (rows + 1) / 2, cols = (cols + 1) / 2) {
+    ++count;
+  }
+  return count;
+}
+
+// Gaussian images 1.. of an octave from its image 0.
+void BlurOctave(const std::vector<double>& steps, int rows, int cols,
+                Octave* oct) {
+  std::vector<cv::Mat>& g = oct->gauss;
+  for (size_t i = 1; i < steps.size(); ++i) {
+    Allocate(&g[i], rows, cols);
+    sift_internal::ParallelGaussianBlur(g[i - 1], g[i], steps[i]);
+  }
+}
+
+// The octave's differences of Gaussians, as views of the workspace's
+// full-size DoG buffers.
+std::vector<cv::Mat> DifferenceOfGaussians(const Octave& oct, int rows,
+                                           int cols, Workspace* ws) {
+  const std::vector<cv::Mat>& g = oct.gauss;
+  const int num_dog = static_cast<int>(g.size()) - 1;
+  std::vector<cv::Mat> dog(num_dog);
+  for (int i = 0; i < num_dog; ++i) {
+    dog[i] = cv::Mat(rows, cols, CV_32F, ws->dog[i].data);
+  }
+  ForRows(rows, Threads() * 2, [&](int r0, int r1) {
+    for (int i = 0; i < num_dog; ++i) {
+      cv::Mat d = dog[i].rowRange(r0, r1);
+      cv::subtract(g[i + 1].rowRange(r0, r1), g[i].rowRange(r0, r1), d);
+    }
+  });
+  return dog;
+}
+
+// The refined extrema of one row of one DoG layer, appended to `found` in
+// column order. Candidates are the samples above the threshold; with SSE2,
+// four at a time, those also not below (above) their four nearest
+// neighbours in the layer, which IsExtremum would reject anyway.
+void ScanRow(const std::vector<cv::Mat>& dog, const FeatureOptions& options,
+             int octave, int layer, int r, float threshold,
+             std::vector<Extremum>* found) {
+  const int cols = dog[layer].cols;
+  const float* row = dog[layer].ptr<float>(r);
+  auto consider = [&](int c) {
+    if (!IsExtremum(dog, layer, r, c, threshold)) return;
+    Extremum e;
+    e.octave = octave;
+    e.layer = layer;
+    e.row = r;
+    e.col = c;
+    if (Refine(dog, options, &e)) found->push_back(e);
+  };
+  int c = kBorder;
+  const int end = cols - kBorder;
+#if defined(__SSE2__)
+  const float* up = dog[layer].ptr<float>(r - 1);
+  const float* down = dog[layer].ptr<float>(r + 1);
+  const __m128 thr = _mm_set1_ps(threshold);
+  const __m128 neg_thr = _mm_set1_ps(-threshold);
+  for (; c + 4 <= end; c += 4) {
+    const __m128 v = _mm_loadu_ps(row + c);
+    const __m128 l = _mm_loadu_ps(row + c - 1);
+    const __m128 rt = _mm_loadu_ps(row + c + 1);
+    const __m128 u = _mm_loadu_ps(up + c);
+    const __m128 d = _mm_loadu_ps(down + c);
+    const __m128 hi = _mm_and_ps(
+        _mm_and_ps(_mm_cmpgt_ps(v, thr), _mm_cmpge_ps(v, l)),
+        _mm_and_ps(_mm_and_ps(_mm_cmpge_ps(v, rt), _mm_cmpge_ps(v, u)),
+                   _mm_cmpge_ps(v, d)));
+    const __m128 lo = _mm_and_ps(
+        _mm_and_ps(_mm_cmplt_ps(v, neg_thr), _mm_cmple_ps(v, l)),
+        _mm_and_ps(_mm_and_ps(_mm_cmple_ps(v, rt), _mm_cmple_ps(v, u)),
+                   _mm_cmple_ps(v, d)));
+    int bits = _mm_movemask_ps(_mm_or_ps(hi, lo));
+    while (bits != 0) {
+      const int lane = __builtin_ctz(static_cast<unsigned>(bits));
+      consider(c + lane);
+      bits &= bits - 1;
+    }
+  }
+#endif
+  for (; c < end; ++c) {
+    if (std::abs(row[c]) > threshold) consider(c);
+  }
+}
+
+// The refined extrema of one octave (Lowe section 4), found per row stripe
+// on the worker threads and concatenated in stripe order, so that the
+// order does not depend on the threads.
+std::vector<Extremum> FindExtrema(const std::vector<cv::Mat>& dog,
+                                  const FeatureOptions& options, int octave) {
+  const int layers = options.num_octave_layers;
   const float threshold =
       static_cast<float>(0.5 * options.contrast_threshold / layers);
-  std::vector<Extremum> extrema;
-  int num_octaves = 0;
-  for (int rows = base.rows, cols = base.cols;
-       std::min(rows, cols) >= kMinOctaveSide;
-       rows = (rows + 1) / 2, cols = (cols + 1) / 2, ++num_octaves) {
-    Octave& oct = ws.octaves[num_octaves];
-    oct.level = num_octaves;
-    std::vector<cv::Mat>& g = oct.gauss;
-    std::vector<cv::Mat> dog(levels - 1);
-    for (int i = 0; i < levels - 1; ++i) {
-      dog[i] = cv::Mat(rows, cols, CV_32F, ws.dog[i].data);
-    }
-    for (int i = 1; i < levels; ++i) {
-      Allocate(&g[i], rows, cols);
-      sift_internal::ParallelGaussianBlur(g[i - 1], g[i], step[i]);
-    }
-    ForRows(rows, Threads() * 2, [&](int r0, int r1) {
-      for (int i = 0; i < levels - 1; ++i) {
-        cv::Mat d = dog[i].rowRange(r0, r1);
-        cv::subtract(g[i + 1].rowRange(r0, r1), g[i].rowRange(r0, r1), d);
-      }
-    });
-    const int inner = rows - 2 * kBorder;
-    const int chunks = std::min(inner, Threads() * 8);
-    std::vector<std::vector<Extremum>> found(chunks);
-    cv::parallel_for_(cv::Range(0, chunks), [&](const cv::Range& range) {
-      for (int n = range.start; n < range.end; ++n) {
-        const int r0 = kBorder + static_cast<int>(int64_t(inner) * n / chunks);
-        const int r1 =
-            kBorder + static_cast<int>(int64_t(inner) * (n + 1) / chunks);
-        for (int layer = 1; layer <= layers; ++layer) {
-          for (int r = r0; r < r1; ++r) {
-            const float* row = dog[layer].ptr<float>(r);
-            auto consider = [&](int c) {
-              if (!IsExtremum(dog, layer, r, c, threshold)) return;
-              Extremum e;
-              e.octave = num_octaves;
-              e.layer = layer;
-              e.row = r;
-              e.col = c;
-              if (Refine(dog, options, &e)) found[n].push_back(e);
-            };
-            int c = kBorder;
-            const int end = cols - kBorder;
-#if defined(__SSE2__)
-            // Four at a time: above the threshold and not below (above)
-            // its four nearest neighbours in the layer.
-            const float* up = dog[layer].ptr<float>(r - 1);
-            const float* down = dog[layer].ptr<float>(r + 1);
-            const __m128 thr = _mm_set1_ps(threshold);
-            const __m128 neg_thr = _mm_set1_ps(-threshold);
-            for (; c + 4 <= end; c += 4) {
-              const __m128 v = _mm_loadu_ps(row + c);
-              const __m128 l = _mm_loadu_ps(row + c - 1);
-              const __m128 rt = _mm_loadu_ps(row + c + 1);
-              const __m128 u = _mm_loadu_ps(up + c);
-              const __m128 d = _mm_loadu_ps(down + c);
-              const __m128 hi = _mm_and_ps(
-                  _mm_and_ps(_mm_cmpgt_ps(v, thr), _mm_cmpge_ps(v, l)),
-                  _mm_and_ps(
-                      _mm_and_ps(_mm_cmpge_ps(v, rt), _mm_cmpge_ps(v, u)),
-                      _mm_cmpge_ps(v, d)));
-              const __m128 lo = _mm_and_ps(
-                  _mm_and_ps(_mm_cmplt_ps(v, neg_thr), _mm_cmple_ps(v, l)),
-                  _mm_and_ps(
-                      _mm_and_ps(_mm_cmple_ps(v, rt), _mm_cmple_ps(v, u)),
-                      _mm_cmple_ps(v, d)));
-              int bits = _mm_movemask_ps(_mm_or_ps(hi, lo));
-              while (bits != 0) {
-                const int lane = __builtin_ctz(static_cast<unsigned>(bits));
-                consider(c + lane);
-                bits &= bits - 1;
-              }
-            }
-#endif
-            for (; c < end; ++c) {
-              if (std::abs(row[c]) > threshold) consider(c);
-            }
-          }
+  const int inner = dog[0].rows - 2 * kBorder;
+  const int chunks = std::min(inner, Threads() * 8);
+  std::vector<std::vector<Extremum>> found(chunks);
+  cv::parallel_for_(cv::Range(0, chunks), [&](const cv::Range& range) {
+    for (int n = range.start; n < range.end; ++n) {
+      const int r0 = kBorder + static_cast<int>(int64_t(inner) * n / chunks);
+      const int r1 =
+          kBorder + static_cast<int>(int64_t(inner) * (n + 1) / chunks);
+      for (int layer = 1; layer <= layers; ++layer) {
+        for (int r = r0; r < r1; ++r) {
+          ScanRow(dog, options, octave, layer, r, threshold, &found[n]);
         }
       }
-    });
-    for (auto& f_n : found) {
-      extrema.insert(extrema.end(), f_n.begin(), f_n.end());
     }
-    if (num_octaves + 1 < total_octaves) {
-      const cv::Mat& src = g[layers];
-      std::vector<cv::Mat>& next_g = ws.octaves[num_octaves + 1].gauss;
+  });
+  std::vector<Extremum> extrema;
+  for (auto& f_n : found) extrema.insert(extrema.end(), f_n.begin(), f_n.end());
+  return extrema;
+}
+
+// The next octave's image 0: every second pixel of `src` (the image with
+// twice the octave's base blur).
+void Downsample(const cv::Mat& src, cv::Mat* next) {
+  Allocate(next, (src.rows + 1) / 2, (src.cols + 1) / 2);
+  for (int r = 0; r < next->rows; ++r) {
+    const float* s_row = src.ptr<float>(2 * r);
+    float* d = next->ptr<float>(r);
+    for (int c = 0; c < next->cols; ++c) d[c] = s_row[2 * c];
+  }
+}
+
+// The whole pyramid in ws->octaves (from ws->base) and the refined extrema
+// of every octave, in octave order.
+std::vector<Extremum> BuildPyramidAndFindExtrema(const FeatureOptions& options,
+                                                 double first_blur,
+                                                 Workspace* ws) {
+  const int layers = options.num_octave_layers;
+  const int levels = layers + 3;
+  const cv::Mat& base = ws->base;
+  ws->dog.resize(levels - 1);
+  for (cv::Mat& m : ws->dog) Allocate(&m, base.rows, base.cols);
+  const std::vector<double> steps = BlurSteps(options);
+  const int total_octaves = CountOctaves(base.rows, base.cols);
+  if (static_cast<int>(ws->octaves.size()) < total_octaves) {
+    ws->octaves.resize(total_octaves);
+  }
+  Octave& first = ws->octaves[0];
+  first.gauss.resize(levels);
+  Allocate(&first.gauss[0], base.rows, base.cols);
+  sift_internal::ParallelGaussianBlur(base, first.gauss[0], first_blur);
+
+  std::vector<Extremum> extrema;
+  int octave = 0;
+  for (int rows = base.rows, cols = base.cols;
+       std::min(rows, cols) >= kMinOctaveSide;
+       rows = (rows + 1) / 2, cols = (cols + 1) / 2, ++octave) {
+    Octave& oct = ws->octaves[octave];
+    oct.level = octave;
+    BlurOctave(steps, rows, cols, &oct);
+    const std::vector<cv::Mat> dog = DifferenceOfGaussians(oct, rows, cols, ws);
+    const std::vector<Extremum> found = FindExtrema(dog, options, octave);
+    extrema.insert(extrema.end(), found.begin(), found.end());
+    if (octave + 1 < total_octaves) {
+      std::vector<cv::Mat>& next_g = ws->octaves[octave + 1].gauss;
       next_g.resize(levels);
-      cv::Mat& next = next_g[0];
-      Allocate(&next, (rows + 1) / 2, (cols + 1) / 2);
-      for (int r = 0; r < next.rows; ++r) {
-        const float* s_row = src.ptr<float>(2 * r);
-        float* d = next.ptr<float>(r);
-        for (int c = 0; c < next.cols; ++c) d[c] = s_row[2 * c];
-      }
+      Downsample(oct.gauss[layers], &next_g[0]);
     }
   }
-  const std::vector<Octave>& pyramid = ws.octaves;
-  // Several samples can converge to one extremum.
+  return extrema;
+}
+
+// Sorts the extrema by octave, layer and position and drops duplicates:
+// several samples can converge to one extremum.
+void SortAndDeduplicate(std::vector<Extremum>* extrema) {
   auto same = [](const Extremum& a, const Extremum& b) {
     return std::tie(a.octave, a.layer, a.row, a.col) ==
            std::tie(b.octave, b.layer, b.row, b.col);
   };
-  std::sort(extrema.begin(), extrema.end(),
+  std::sort(extrema->begin(), extrema->end(),
             [](const Extremum& a, const Extremum& b) {
               return std::tie(a.octave, a.layer, a.row, a.col) <
                      std::tie(b.octave, b.layer, b.row, b.col);
             });
-  extrema.erase(std::unique(extrema.begin(), extrema.end(), same),
-                extrema.end());
+  extrema->erase(std::unique(extrema->begin(), extrema->end(), same),
+                 extrema->end());
+}
 
-  // Input coordinates and the mask.
-  auto to_input = [&](const Extremum& e, Keypoint* k) {
-    const double step = std::pow(2.0, e.octave);
-    k->x = static_cast<float>(((e.col + e.dx) * step + 0.5) * fx - 0.5);
-    k->y = static_cast<float>(((e.row + e.dy) * step + 0.5) * fy - 0.5);
-    k->scale = static_cast<float>(options.sigma *
-                                  std::pow(2.0, (e.layer + e.ds) / layers) *
-                                  step * 0.5 * (fx + fy));
-    k->response = e.response;
-  };
-  if (!mask.empty()) {
-    std::vector<Extremum> kept;
-    for (const Extremum& e : extrema) {
-      Keypoint k;
-      to_input(e, &k);
-      const int x = static_cast<int>(std::lround(k.x));
-      const int y = static_cast<int>(std::lround(k.y));
-      if (x >= 0 && y >= 0 && x < mask.cols && y < mask.rows &&
-          mask.at<uint8_t>(y, x) != 0) {
-        kept.push_back(e);
-      }
+// The extremum's Gaussian sigma in its octave's pixels.
+float OctaveScale(const Extremum& e, const FeatureOptions& options) {
+  const int layers = options.num_octave_layers;
+  return static_cast<float>(options.sigma *
+                            std::pow(2.0, (e.layer + e.ds) / layers));
+}
+
+// The extremum in input-image coordinates (no orientation yet).
+Keypoint ToInput(const Extremum& e, const FeatureOptions& options,
+                 const BaseGeometry& geometry) {
+  const int layers = options.num_octave_layers;
+  const double fx = geometry.fx, fy = geometry.fy;
+  const double step = std::pow(2.0, e.octave);
+  Keypoint k;
+  k.x = static_cast<float>(((e.col + e.dx) * step + 0.5) * fx - 0.5);
+  k.y = static_cast<float>(((e.row + e.dy) * step + 0.5) * fy - 0.5);
+  k.scale = static_cast<float>(options.sigma *
+                               std::pow(2.0, (e.layer + e.ds) / layers) * step *
+                               0.5 * (fx + fy));
+  k.response = e.response;
+  return k;
+}
+
+// Keeps the extrema whose nearest input pixel is inside the mask.
+void ApplyMask(const cv::Mat& mask, const FeatureOptions& options,
+               const BaseGeometry& geometry, std::vector<Extremum>* extrema) {
+  std::vector<Extremum> kept;
+  for (const Extremum& e : *extrema) {
+    const Keypoint k = ToInput(e, options, geometry);
+    const int x = static_cast<int>(std::lround(k.x));
+    const int y = static_cast<int>(std::lround(k.y));
+    if (x >= 0 && y >= 0 && x < mask.cols && y < mask.rows &&
+        mask.at<uint8_t>(y, x) != 0) {
+      kept.push_back(e);
     }
-    extrema.swap(kept);
   }
+  extrema->swap(kept);
+}
 
-  // Orientations (one keypoint per peak).
+// One keypoint per orientation peak of each extremum (Lowe section 5), in
+// the extrema's order.
+std::vector<Oriented> OrientAll(const std::vector<Extremum>& extrema,
+                                const std::vector<Octave>& pyramid,
+                                const FeatureOptions& options,
+                                const BaseGeometry& geometry) {
   const int n = static_cast<int>(extrema.size());
   std::vector<std::vector<Oriented>> per(n);
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
@@ -802,15 +905,13 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
     OrientationScratch scratch;
     for (int i = range.start; i < range.end; ++i) {
       const Extremum& e = extrema[i];
-      const Octave& oct = pyramid[e.octave];
-      const float scale = static_cast<float>(
-          options.sigma * std::pow(2.0, (e.layer + e.ds) / layers));
-      Orientations(oct, e, scale, &scratch, &angles);
+      Orientations(pyramid[e.octave], e, OctaveScale(e, options), &scratch,
+                   &angles);
       for (float a : angles) {
         Oriented o;
         o.e = e;
         o.angle = a;
-        to_input(e, &o.out);
+        o.out = ToInput(e, options, geometry);
         o.out.orientation = a;
         per[i].push_back(o);
       }
@@ -818,6 +919,13 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
   });
   std::vector<Oriented> all;
   for (auto& p : per) all.insert(all.end(), p.begin(), p.end());
+  return all;
+}
+
+// Indices into `all` of at most max_keep keypoints, by decreasing response,
+// ties broken by position, scale and orientation.
+std::vector<int> StrongestFirst(const std::vector<Oriented>& all,
+                                size_t max_keep) {
   std::vector<int> order(all.size());
   std::iota(order.begin(), order.end(), 0);
   auto key = [&](int i) {
@@ -827,9 +935,16 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
   std::sort(order.begin(), order.end(),
             [&](int a, int b) { return key(a) < key(b); });
   if (order.size() > max_keep) order.resize(max_keep);
+  return order;
+}
 
-  result.keypoints.resize(order.size());
-  result.descriptors.resize(order.size());
+// The keypoints all[order[i]] and their descriptors, into result entry i.
+void DescribeKept(const std::vector<Oriented>& all,
+                  const std::vector<int>& order,
+                  const std::vector<Octave>& pyramid,
+                  const FeatureOptions& options, NativeSiftResult* result) {
+  result->keypoints.resize(order.size());
+  result->descriptors.resize(order.size());
   // Described in scale-space order, so that neighbours share the cache.
   std::vector<int> walk(order.size());
   std::iota(walk.begin(), walk.end(), 0);
@@ -839,6 +954,7 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
     return std::tie(x.octave, x.layer, x.row, x.col, a) <
            std::tie(y.octave, y.layer, y.row, y.col, b);
   });
+  const int layers = options.num_octave_layers;
   cv::parallel_for_(
       cv::Range(0, static_cast<int>(order.size())),
       [&](const cv::Range& range) {
@@ -849,13 +965,40 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
           }
           const int i = walk[w];
           const Oriented& o = all[order[i]];
-          result.keypoints[i] = o.out;
-          const float scale = static_cast<float>(
-              options.sigma * std::pow(2.0, (o.e.layer + o.e.ds) / layers));
-          Describe(pyramid[o.e.octave], o.e, scale, o.angle,
-                   result.descriptors[i].data());
+          result->keypoints[i] = o.out;
+          Describe(pyramid[o.e.octave], o.e, OctaveScale(o.e, options), o.angle,
+                   result->descriptors[i].data());
         }
       });
+}
+
+}  // namespace
+
+NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
+                                   const FeatureOptions& options,
+                                   size_t max_keep) {
+  CV_Assert(gray.type() == CV_8UC1);
+  CV_Assert(mask.empty() ||
+            (mask.type() == CV_8UC1 && mask.size() == gray.size()));
+  NativeSiftResult result;
+  const cv::Size base_size = BaseSize(gray, options);
+  if (std::min(base_size.width, base_size.height) < kMinOctaveSide) {
+    return result;
+  }
+  thread_local Workspace kept;
+  Workspace local;
+  const bool keep = int64_t(base_size.area()) <= kKeepWorkspacePixels;
+  Workspace& ws = keep ? kept : local;
+  const BaseGeometry geometry = MakeBase(gray, options, base_size, &ws);
+
+  std::vector<Extremum> extrema =
+      BuildPyramidAndFindExtrema(options, geometry.first_blur, &ws);
+  SortAndDeduplicate(&extrema);
+  if (!mask.empty()) ApplyMask(mask, options, geometry, &extrema);
+  const std::vector<Oriented> all =
+      OrientAll(extrema, ws.octaves, options, geometry);
+  DescribeKept(all, StrongestFirst(all, max_keep), ws.octaves, options,
+               &result);
   return result;
 }
 
