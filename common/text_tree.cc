@@ -194,21 +194,31 @@ class XmlParser {
     budget_.Enter(depth);
     ++i_;  // '<'
     *name = ParseName();
+    if (SkipAttributes(*name)) return TextNode();  // <name ... />
+    std::string text;
+    std::vector<std::pair<std::string, TextNode>> children;
+    ParseContent(*name, depth, &text, &children);
+    return ElementNode(*name, text, std::move(children));
+  }
+
+  // After the element's name: its attributes up to and including '>' or
+  // "/>"; returns true for "/>" (an empty element).
+  bool SkipAttributes(const std::string& name) {
     for (;;) {
       SkipSpace();
-      if (i_ >= s_.size()) Fail(Where() + ": unterminated tag <" + *name);
+      if (i_ >= s_.size()) Fail(Where() + ": unterminated tag <" + name);
       if (Starts("/>")) {
         i_ += 2;
-        return TextNode();
+        return true;
       }
       if (s_[i_] == '>') {
         ++i_;
-        break;
+        return false;
       }
       ParseName();
       SkipSpace();
       if (i_ >= s_.size() || s_[i_] != '=')
-        Fail(Where() + ": expected '=' in an attribute of <" + *name + ">");
+        Fail(Where() + ": expected '=' in an attribute of <" + name + ">");
       ++i_;
       SkipSpace();
       if (i_ >= s_.size() || (s_[i_] != '"' && s_[i_] != '\''))
@@ -219,22 +229,26 @@ class XmlParser {
         Fail(Where() + ": unterminated attribute value");
       i_ = end + 1;
     }
-    TextNode node;
-    std::string text;
-    std::vector<std::pair<std::string, TextNode>> children;
+  }
+
+  // The element's content up to and including its closing tag: text
+  // (entities and CDATA resolved) and child elements, in order; comments
+  // and processing instructions skipped.
+  void ParseContent(const std::string& name, int depth, std::string* text,
+                    std::vector<std::pair<std::string, TextNode>>* children) {
     for (;;) {
-      if (i_ >= s_.size()) Fail(Where() + ": <" + *name + "> is not closed");
+      if (i_ >= s_.size()) Fail(Where() + ": <" + name + "> is not closed");
       if (Starts("</")) {
         i_ += 2;
         const std::string closing = ParseName();
-        if (closing != *name) {
-          Fail(Where() + ": </" + closing + "> closes <" + *name + ">");
+        if (closing != name) {
+          Fail(Where() + ": </" + closing + "> closes <" + name + ">");
         }
         SkipSpace();
         if (i_ >= s_.size() || s_[i_] != '>')
           Fail(Where() + ": expected '>' after </" + closing);
         ++i_;
-        break;
+        return;
       }
       if (Starts("<!--")) {
         SkipTo("-->", "comment");
@@ -242,18 +256,26 @@ class XmlParser {
         i_ += 9;
         const size_t end = s_.find("]]>", i_);
         if (end == std::string::npos) Fail(Where() + ": unterminated CDATA");
-        text.append(s_, i_, end - i_);
+        text->append(s_, i_, end - i_);
         i_ = end + 3;
       } else if (Starts("<?")) {
         SkipTo("?>", "processing instruction");
       } else if (s_[i_] == '<') {
         std::string child_name;
         TextNode child = ParseElement(&child_name, depth + 1);
-        children.emplace_back(std::move(child_name), std::move(child));
+        children->emplace_back(std::move(child_name), std::move(child));
       } else {
-        AppendText(&text);
+        AppendText(text);
       }
     }
+  }
+
+  // The node of element `name` from its content: a scalar without
+  // children, a sequence when every child is "_", else a map.
+  static TextNode ElementNode(
+      const std::string& name, const std::string& text,
+      std::vector<std::pair<std::string, TextNode>> children) {
+    TextNode node;
     if (children.empty()) {
       node.scalar = Trim(text);
       // OpenCV quotes strings that need it: "a b".
@@ -272,7 +294,7 @@ class XmlParser {
       node.kind = TextNode::Kind::kMap;
       for (auto& c : children) {
         AddToMap(&node, std::move(c.first), std::move(c.second),
-                 " in <" + *name + ">");
+                 " in <" + name + ">");
       }
     }
     return node;
