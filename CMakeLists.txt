@@ -102,7 +102,7 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
     scm_common_camera_test scm_common_rigid3_test scm_common_text_tree_test
     scm_common_image_io_test scm_common_file_util_test scm_common_model_test
     scm_common_product_quantizer_test scm_common_crc32_test
-    scm_common_nearest_neighbors_test
+    scm_common_nearest_neighbors_test scm_common_detection_record_test
     scm_common_ground_truth_test scm_common_board_test
     scm_builder_ply_export_test scm_builder_stage_manifest_test
     scm_builder_board_frame_test
@@ -116,6 +116,7 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
     scm_detector_pose_refine_test scm_detector_guided_matching_test
     scm_detector_smoothing_test scm_detector_sinks_test
     scm_detector_hess_check_test scm_detector_confidence_test
+    scm_detector_detection_stream_test
     scm_eval_calibration_test scm_fuzz_regression_test)
   add_custom_target(scm_sanitize_quick)
   add_dependencies(scm_sanitize_quick ${SCM_SANITIZE_QUICK_TESTS})
@@ -143,11 +144,12 @@ install(TARGETS scm_common scm_detector EXPORT siftcloudTargets
 # SIFT extractor, P3P, POSIT, the text-tree parser, timing, the tools'
 # helpers) are not installed.
 set(SCM_PUBLIC_HEADERS_common
-  camera.h features.h image_io.h model.h nearest_neighbors.h
-  product_quantizer.h rigid3.h)
+  camera.h detection_record.h features.h image_io.h model.h
+  nearest_neighbors.h product_quantizer.h rigid3.h)
 set(SCM_PUBLIC_HEADERS_detector
-  confidence.h descriptor_index.h detector.h flow_tracker.h frame_source.h
-  gating.h guided_matching.h hess_check.h pose.h sinks.h smoothing.h)
+  confidence.h descriptor_index.h detection_stream.h detector.h
+  flow_tracker.h frame_source.h gating.h guided_matching.h hess_check.h
+  pose.h sinks.h smoothing.h)
 foreach(module common detector)
   set(headers)
   foreach(h ${SCM_PUBLIC_HEADERS_${module}})

@@ -1,6 +1,7 @@
 add_library(scm_common
   camera.cc
   crc32.cc
+  detection_record.cc
   features.cc
   file_util.cc
   ground_truth.cc
@@ -48,6 +49,8 @@ scm_add_test(scm_common_camera_test SOURCES camera_test.cc
 scm_add_test(scm_common_text_tree_test SOURCES text_tree_test.cc LIBS scm_common)
 scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)
 scm_add_test(scm_common_crc32_test SOURCES crc32_test.cc LIBS scm_common)
+scm_add_test(scm_common_detection_record_test SOURCES detection_record_test.cc
+             LIBS scm_common)
 scm_add_test(scm_common_nearest_neighbors_test SOURCES nearest_neighbors_test.cc
              LIBS scm_common)
 scm_add_test(scm_common_features_test SOURCES features_test.cc

@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -58,6 +60,32 @@ inline const CLI::Validator& NonNegativeFinite() {
       NumberCheck([](double x) { return x >= 0; },
                   "a finite number of 0 or more", "NONNEGATIVE");
   return v;
+}
+
+// An option that names one value of an enumeration: `names` pairs each
+// accepted name with its value, in the order --help lists them. Any other
+// text (the enumeration's numbers too) is a usage error listing the names;
+// the default shown is the name of *value as it is.
+template <typename Enum>
+CLI::Option* AddEnumOption(
+    CLI::App& app, const std::string& flag, Enum* value,
+    const std::vector<std::pair<std::string, Enum>>& names,
+    const std::string& description) {
+  std::string initial;
+  for (const auto& [name, v] : names) {
+    if (v == *value) {
+      initial = name;
+      break;
+    }
+  }
+  // Transforms run in the reverse order of adding: the name is checked
+  // first, then turned into the value (CLI11's CheckedTransformer alone
+  // would also accept the numbers).
+  return app.add_option(flag, *value, description)
+      ->transform(CLI::Transformer(names).description(""))
+      ->transform(CLI::IsMember(names))
+      ->type_name("TEXT")
+      ->default_str(initial);
 }
 
 }  // namespace scm

@@ -1,6 +1,7 @@
 add_library(scm_detector
   confidence.cc
   descriptor_index.cc
+  detection_stream.cc
   detector.cc
   flow_tracker.cc
   frame_source.cc
@@ -37,6 +38,8 @@ scm_add_test(scm_detector_guided_matching_test SOURCES guided_matching_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_smoothing_test SOURCES smoothing_test.cc
              LIBS scm_detector)
+scm_add_test(scm_detector_detection_stream_test SOURCES detection_stream_test.cc
+             LIBS scm_detector opencv_imgcodecs opencv_imgproc)
 scm_add_test(scm_detector_sinks_test SOURCES sinks_test.cc
              LIBS scm_detector opencv_imgcodecs opencv_imgproc)
 if(SCM_SANITIZE AND TARGET scm_detector_frame_source_test)

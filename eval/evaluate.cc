@@ -17,15 +17,6 @@
 #include "eval/calibration.h"
 
 namespace scm {
-Rigid3d PoseFromJson(const nlohmann::json& r, const nlohmann::json& t) {
-  if (r.size() != 9 || t.size() != 3)
-    throw std::runtime_error("pose needs R[9] and t[3]");
-  Eigen::Matrix3d m;
-  for (int i = 0; i < 9; ++i) m(i / 3, i % 3) = r.at(i).get<double>();
-  return Rigid3d(m, Eigen::Vector3d(t[0].get<double>(), t[1].get<double>(),
-                                    t[2].get<double>()));
-}
-
 double Median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
@@ -136,6 +127,24 @@ std::vector<FrameTruth> ReadTruth(const std::string& path,
   return ReadCamsTxtTruth(path);
 }
 
+FrameResult FrameResultOf(const FrameRecord& record) {
+  FrameResult r;
+  r.frame = record.frame;
+  r.timing_ms = record.timing_ms;
+  r.num_features = record.num_features;
+  r.detections = record.detections;
+  double best = -1;
+  for (const ReportedDetection& det : r.detections) {
+    if (det.score > best) {
+      best = det.score;
+      r.cam_from_object = det.cam_from_object;
+      r.confidence = det.confidence;
+      r.confidence_features = det.confidence_features;
+    }
+  }
+  return r;
+}
+
 std::vector<FrameResult> ReadDetections(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path + ": cannot open");
@@ -146,56 +155,7 @@ std::vector<FrameResult> ReadDetections(const std::string& path) {
     ++n;
     if (line.empty()) continue;
     try {
-      const nlohmann::json j = nlohmann::json::parse(line);
-      FrameResult r;
-      r.frame = j.at("frame").is_string()
-                    ? j.at("frame").get<std::string>()
-                    : std::to_string(j.at("frame").get<int>());
-      // A name that is not UTF-8 is exact in frame_hex.
-      if (j.contains("frame_hex") && j["frame_hex"].is_string()) {
-        const std::string hex = j["frame_hex"].get<std::string>();
-        std::string bytes;
-        for (size_t k = 0; k + 1 < hex.size(); k += 2)
-          bytes.push_back(
-              static_cast<char>(std::stoi(hex.substr(k, 2), nullptr, 16)));
-        r.frame = bytes;
-      }
-      double best = -1;
-      for (const auto& d : j.at("detections")) {
-        ReportedDetection det;
-        det.model = d.value("model", std::string());
-        det.score = d.value("score", 0.0);
-        // Both optional (older lines have neither); a non-finite value is
-        // written as null and read as absent.
-        if (d.contains("confidence") && d["confidence"].is_number())
-          det.confidence = d["confidence"].get<double>();
-        if (d.contains("confidence_features") &&
-            d["confidence_features"].is_array()) {
-          for (const auto& v : d["confidence_features"]) {
-            if (!v.is_number()) {
-              det.confidence_features.clear();
-              break;
-            }
-            det.confidence_features.push_back(v.get<double>());
-          }
-        }
-        det.cam_from_object = PoseFromJson(d.at("R"), d.at("t"));
-        if (det.score > best) {
-          best = det.score;
-          r.cam_from_object = det.cam_from_object;
-          r.confidence = det.confidence;
-          r.confidence_features = det.confidence_features;
-        }
-        r.detections.push_back(det);
-      }
-      if (j.contains("num_features") && j["num_features"].is_number())
-        r.num_features = j["num_features"].get<int>();
-      if (j.contains("timing_ms") && j["timing_ms"].is_object()) {
-        for (const auto& [stage, ms] : j["timing_ms"].items()) {
-          if (ms.is_number()) r.timing_ms[stage] = ms.get<double>();
-        }
-      }
-      out.push_back(r);
+      out.push_back(FrameResultOf(ParseJsonLine(line)));
     } catch (const std::exception& e) {
       throw std::runtime_error(path + ":" + std::to_string(n) +
                                ": bad detection line: " + e.what());
@@ -275,6 +235,137 @@ void RequireMatchingFrames(const std::vector<FrameResult>& results,
       "--in-truth-order");
 }
 
+namespace {
+
+// The ADD / ADD-S points (evenly chosen, at most max_add_points) and their
+// diameter (0 without points).
+std::vector<Eigen::Vector3d> AddPoints(const EvaluationOptions& options,
+                                       double* diameter) {
+  std::vector<Eigen::Vector3d> pts;
+  if (options.object_points.empty()) return pts;
+  const size_t n = options.object_points.size();
+  const size_t step =
+      std::max<size_t>(1, n / std::max(1, options.max_add_points));
+  for (size_t i = 0; i < n; i += step) pts.push_back(options.object_points[i]);
+  for (size_t i = 0; i < pts.size(); ++i)
+    for (size_t j = i + 1; j < pts.size(); ++j)
+      *diameter = std::max(*diameter, (pts[i] - pts[j]).norm());
+  return pts;
+}
+
+// A frame's truth and what was reported, before the pose is scored: errors
+// NaN, the distance and the true viewing direction.
+FrameEvaluation FrameOf(const FrameTruth& t, const FrameResult& r,
+                        const EvaluationOptions& options) {
+  FrameEvaluation f;
+  f.file = t.file;
+  f.object_present = t.object_present;
+  f.requested_occlusion = t.requested_occlusion;
+  f.occluded_fraction = t.occluded_fraction;
+  f.detected = r.cam_from_object.has_value();
+  f.rotation_deg = f.translation = f.translation_ratio =
+      std::numeric_limits<double>::quiet_NaN();
+  f.add = f.add_s = f.projection_px = std::numeric_limits<double>::quiet_NaN();
+  f.distance = options.object_centre
+                   ? (t.cam_from_object * *options.object_centre).norm()
+                   : t.cam_from_object.translation.norm();
+  f.num_features = r.num_features;
+  if (f.detected) {
+    f.confidence = r.confidence;
+    f.confidence_features = r.confidence_features;
+  }
+  const Eigen::Vector3d v =
+      t.cam_from_object.SourceCentreOfTarget() -
+      options.object_centre.value_or(Eigen::Vector3d::Zero());
+  f.view_elevation_deg =
+      v.norm() > 0
+          ? std::asin(std::clamp(v.z() / v.norm(), -1.0, 1.0)) * 180 / M_PI
+          : 0;
+  f.view_azimuth_deg = std::atan2(v.y(), v.x()) * 180 / M_PI;
+  return f;
+}
+
+// ADD, ADD-S and (with the frame's intrinsics) the 2D projection error of
+// the estimate `est` (truth frame) over the points; true when the
+// projection error was computed.
+bool ScorePoints(const FrameTruth& t, const Rigid3d& est,
+                 const std::vector<Eigen::Vector3d>& pts, FrameEvaluation* f) {
+  double add = 0, add_s = 0;
+  std::vector<Eigen::Vector3d> gt_pts;
+  for (const auto& p : pts) gt_pts.push_back(t.cam_from_object * p);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const Eigen::Vector3d q = est * pts[i];
+    add += (q - gt_pts[i]).norm();
+    double best = std::numeric_limits<double>::max();
+    for (const auto& g : gt_pts) best = std::min(best, (q - g).norm());
+    add_s += best;
+  }
+  f->add = add / pts.size();
+  f->add_s = add_s / pts.size();
+  if (!(t.fx > 0 && t.fy > 0)) return false;
+  // Points behind either camera count as far off (1e6 px).
+  auto project = [&](const Eigen::Vector3d& q) {
+    return q.z() > 1e-9 ? Eigen::Vector2d(t.fx * q.x() / q.z() + t.cx,
+                                          t.fy * q.y() / q.z() + t.cy)
+                        : Eigen::Vector2d(1e6, 1e6);
+  };
+  double sum = 0;
+  for (size_t i = 0; i < pts.size(); ++i)
+    sum += (project(est * pts[i]) - project(gt_pts[i])).norm();
+  f->projection_px = sum / pts.size();
+  return true;
+}
+
+// The detected pose's errors and whether it is correct; ADD and the
+// projection error when there are points.
+void ScorePose(const FrameTruth& t, const Rigid3d& cam_from_model,
+               const Alignment& alignment, const EvaluationOptions& options,
+               const std::vector<Eigen::Vector3d>& pts, Evaluation* e,
+               FrameEvaluation* f) {
+  const Rigid3d est =
+      alignment.gt_from_model.TransformCamFromSource(cam_from_model);
+  const PoseError pe =
+      ComparePose(cam_from_model, t.cam_from_object, alignment,
+                  options.object_centre.value_or(Eigen::Vector3d::Zero()));
+  f->rotation_deg = pe.rotation_deg;
+  f->translation = pe.translation;
+  f->translation_ratio = f->translation / f->distance;
+  f->correct = f->rotation_deg <= options.max_rotation_deg &&
+               f->translation_ratio <= options.max_translation_ratio;
+  if (e->has_add && ScorePoints(t, est, pts, f)) e->has_projection = true;
+}
+
+// Counts a frame with the object into its occlusion level's bin and the
+// overall one.
+void AddToBins(const FrameEvaluation& f, const EvaluationOptions& options,
+               Evaluation* e) {
+  // Translation in centimetres: of the camera position, as the BOP
+  // toolkit's n cm n degree metric uses the translation vector.
+  const double cm = e->has_cm_deg ? f.translation / options.units_per_cm : 0;
+  for (BinStats* bin : {&e->by_occlusion[f.requested_occlusion], &e->all}) {
+    ++bin->frames;
+    bin->detected += f.detected;
+    if (f.detected && e->has_add) {
+      bin->add_pass += f.add < options.add_fraction * e->diameter;
+      bin->add_s_pass += f.add_s < options.add_fraction * e->diameter;
+      bin->proj_pass += f.projection_px < options.max_projection_px;
+    }
+    if (f.detected && e->has_cm_deg) {
+      for (int k = 0; k < 3; ++k) {
+        const double lim = 2 * k + 1;
+        bin->cm_deg_pass[k] += cm < lim && f.rotation_deg < lim;
+      }
+    }
+    if (f.correct) {
+      ++bin->correct;
+      bin->rotation_deg.push_back(f.rotation_deg);
+      bin->translation_ratio.push_back(f.translation_ratio);
+    }
+  }
+}
+
+}  // namespace
+
 Evaluation Evaluate(const std::vector<FrameTruth>& truth,
                     const std::vector<FrameResult>& results,
                     const Alignment& alignment,
@@ -282,19 +373,8 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
   std::map<std::string, const FrameResult*> by_name;
   for (const FrameResult& r : results) by_name[r.frame] = &r;
   Evaluation e;
-  // ADD / ADD-S points: evenly chosen, and the diameter.
-  std::vector<Eigen::Vector3d> pts;
-  if (!options.object_points.empty()) {
-    const size_t n = options.object_points.size();
-    const size_t step =
-        std::max<size_t>(1, n / std::max(1, options.max_add_points));
-    for (size_t i = 0; i < n; i += step)
-      pts.push_back(options.object_points[i]);
-    for (size_t i = 0; i < pts.size(); ++i)
-      for (size_t j = i + 1; j < pts.size(); ++j)
-        e.diameter = std::max(e.diameter, (pts[i] - pts[j]).norm());
-    e.has_add = e.diameter > 0;
-  }
+  const std::vector<Eigen::Vector3d> pts = AddPoints(options, &e.diameter);
+  e.has_add = e.diameter > 0;
   e.has_cm_deg = options.units_per_cm > 0;
   for (const FrameTruth& t : truth) {
     auto it = by_name.find(t.file);
@@ -305,102 +385,16 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
     const FrameResult& r = *it->second;
     for (const auto& [stage, ms] : r.timing_ms)
       e.timing_ms[stage].push_back(ms);
-    FrameEvaluation f;
-    f.file = t.file;
-    f.object_present = t.object_present;
-    f.requested_occlusion = t.requested_occlusion;
-    f.occluded_fraction = t.occluded_fraction;
-    f.detected = r.cam_from_object.has_value();
-    f.rotation_deg = f.translation = f.translation_ratio =
-        std::numeric_limits<double>::quiet_NaN();
-    f.add = f.add_s = f.projection_px =
-        std::numeric_limits<double>::quiet_NaN();
-    f.distance = options.object_centre
-                     ? (t.cam_from_object * *options.object_centre).norm()
-                     : t.cam_from_object.translation.norm();
-    f.num_features = r.num_features;
-    if (f.detected) {
-      f.confidence = r.confidence;
-      f.confidence_features = r.confidence_features;
-    }
-    {
-      const Eigen::Vector3d v =
-          t.cam_from_object.SourceCentreOfTarget() -
-          options.object_centre.value_or(Eigen::Vector3d::Zero());
-      f.view_elevation_deg =
-          v.norm() > 0
-              ? std::asin(std::clamp(v.z() / v.norm(), -1.0, 1.0)) * 180 / M_PI
-              : 0;
-      f.view_azimuth_deg = std::atan2(v.y(), v.x()) * 180 / M_PI;
-    }
+    FrameEvaluation f = FrameOf(t, r, options);
     if (!t.object_present) {
       ++e.negatives;
       e.false_positives += f.detected;
       e.frames.push_back(f);
       continue;
     }
-    if (f.detected) {
-      const Rigid3d est =
-          alignment.gt_from_model.TransformCamFromSource(*r.cam_from_object);
-      const PoseError pe =
-          ComparePose(*r.cam_from_object, t.cam_from_object, alignment,
-                      options.object_centre.value_or(Eigen::Vector3d::Zero()));
-      f.rotation_deg = pe.rotation_deg;
-      f.translation = pe.translation;
-      f.translation_ratio = f.translation / f.distance;
-      f.correct = f.rotation_deg <= options.max_rotation_deg &&
-                  f.translation_ratio <= options.max_translation_ratio;
-      if (e.has_add) {
-        double add = 0, add_s = 0;
-        std::vector<Eigen::Vector3d> gt_pts;
-        for (const auto& p : pts) gt_pts.push_back(t.cam_from_object * p);
-        for (size_t i = 0; i < pts.size(); ++i) {
-          const Eigen::Vector3d q = est * pts[i];
-          add += (q - gt_pts[i]).norm();
-          double best = std::numeric_limits<double>::max();
-          for (const auto& g : gt_pts) best = std::min(best, (q - g).norm());
-          add_s += best;
-        }
-        f.add = add / pts.size();
-        f.add_s = add_s / pts.size();
-        if (t.fx > 0 && t.fy > 0) {
-          // Points behind either camera count as far off (1e6 px).
-          auto project = [&](const Eigen::Vector3d& q) {
-            return q.z() > 1e-9 ? Eigen::Vector2d(t.fx * q.x() / q.z() + t.cx,
-                                                  t.fy * q.y() / q.z() + t.cy)
-                                : Eigen::Vector2d(1e6, 1e6);
-          };
-          double sum = 0;
-          for (size_t i = 0; i < pts.size(); ++i)
-            sum += (project(est * pts[i]) - project(gt_pts[i])).norm();
-          f.projection_px = sum / pts.size();
-          e.has_projection = true;
-        }
-      }
-    }
-    // Translation in centimetres: of the camera position, as the BOP
-    // toolkit's n cm n degree metric uses the translation vector.
-    const double cm = e.has_cm_deg ? f.translation / options.units_per_cm : 0;
-    for (BinStats* bin : {&e.by_occlusion[t.requested_occlusion], &e.all}) {
-      ++bin->frames;
-      bin->detected += f.detected;
-      if (f.detected && e.has_add) {
-        bin->add_pass += f.add < options.add_fraction * e.diameter;
-        bin->add_s_pass += f.add_s < options.add_fraction * e.diameter;
-        bin->proj_pass += f.projection_px < options.max_projection_px;
-      }
-      if (f.detected && e.has_cm_deg) {
-        for (int k = 0; k < 3; ++k) {
-          const double lim = 2 * k + 1;
-          bin->cm_deg_pass[k] += cm < lim && f.rotation_deg < lim;
-        }
-      }
-      if (f.correct) {
-        ++bin->correct;
-        bin->rotation_deg.push_back(f.rotation_deg);
-        bin->translation_ratio.push_back(f.translation_ratio);
-      }
-    }
+    if (f.detected)
+      ScorePose(t, *r.cam_from_object, alignment, options, pts, &e, &f);
+    AddToBins(f, options, &e);
     e.frames.push_back(f);
   }
   return e;
@@ -435,6 +429,82 @@ std::string PerFrameCsv(const Evaluation& e) {
   return s.str();
 }
 
+namespace {
+
+// Detection and success rates by occlusion level.
+std::string SuccessTable(const Evaluation& e) {
+  std::ostringstream s;
+  char buf[256];
+  s << "| occlusion | frames | detected | correct | success | median rot (deg) "
+       "| median trans (%) | wrong pose |\n";
+  s << "|-----------|--------|----------|---------|---------|------------------"
+       "|------------------|------------|\n";
+  auto row = [&](const std::string& label, const BinStats& b) {
+    std::snprintf(
+        buf, sizeof(buf),
+        "| %-9s | %6d | %8d | %7d | %6.1f%% | %16.3f | %16.3f | %10d |\n",
+        label.c_str(), b.frames, b.detected, b.correct,
+        b.frames ? 100.0 * b.correct / b.frames : 0.0, Median(b.rotation_deg),
+        100 * Median(b.translation_ratio), b.detected - b.correct);
+    s << buf;
+  };
+  for (const auto& [occ, b] : e.by_occlusion) {
+    std::snprintf(buf, sizeof(buf), "%.0f%%", 100 * occ);
+    row(buf, b);
+  }
+  row("all", e.all);
+  return s.str();
+}
+
+// ADD, ADD-S, n cm n degrees and the 2D projection by occlusion level.
+std::string PoseMetricsTable(const Evaluation& e,
+                             const EvaluationOptions& options) {
+  std::ostringstream s;
+  char buf[256];
+  std::snprintf(
+      buf, sizeof(buf),
+      "\npose metrics (fraction of frames with the object): ADD and "
+      "ADD-S below %.2f x the diameter (%.4g)%s%s\n\n",
+      options.add_fraction, e.diameter, e.has_cm_deg ? "; n cm n degrees" : "",
+      e.has_projection ? "; 2D projection: mean point reprojection below "
+                         "the pixel limit"
+                       : "");
+  s << buf;
+  std::snprintf(buf, sizeof(buf), "%.0f px", options.max_projection_px);
+  const std::string proj_label = buf;
+  s << "| occlusion | ADD     | ADD-S   | 1cm 1deg | 3cm 3deg | 5cm 5deg | "
+       "2D proj "
+    << proj_label << " |\n";
+  s << "|-----------|---------|---------|----------|----------|----------|"
+       "----------|\n";
+  auto pct = [](int n, int d) { return d ? 100.0 * n / d : 0.0; };
+  auto cell = [&](int n, int d, bool known) {
+    char c[32];
+    if (known)
+      std::snprintf(c, sizeof(c), " %7.1f%% |", pct(n, d));
+    else
+      std::snprintf(c, sizeof(c), "        - |");
+    return std::string(c);
+  };
+  auto metric_row = [&](const std::string& label, const BinStats& b) {
+    std::snprintf(buf, sizeof(buf), "| %-9s | %6.1f%% | %6.1f%% |",
+                  label.c_str(), pct(b.add_pass, b.frames),
+                  pct(b.add_s_pass, b.frames));
+    s << buf;
+    for (int k = 0; k < 3; ++k)
+      s << cell(b.cm_deg_pass[k], b.frames, e.has_cm_deg);
+    s << cell(b.proj_pass, b.frames, e.has_projection) << "\n";
+  };
+  for (const auto& [occ, b] : e.by_occlusion) {
+    std::snprintf(buf, sizeof(buf), "%.0f%%", 100 * occ);
+    metric_row(buf, b);
+  }
+  metric_row("overall", e.all);
+  return s.str();
+}
+
+}  // namespace
+
 std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
                                const EvaluationOptions& options) {
   std::ostringstream s;
@@ -455,72 +525,14 @@ std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
                 "the distance\n\n",
                 options.max_rotation_deg, 100 * options.max_translation_ratio);
   s << buf;
-  s << "| occlusion | frames | detected | correct | success | median rot (deg) "
-       "| median trans (%) | wrong pose |\n";
-  s << "|-----------|--------|----------|---------|---------|------------------"
-       "|------------------|------------|\n";
-  auto row = [&](const std::string& label, const BinStats& b) {
-    std::snprintf(
-        buf, sizeof(buf),
-        "| %-9s | %6d | %8d | %7d | %6.1f%% | %16.3f | %16.3f | %10d |\n",
-        label.c_str(), b.frames, b.detected, b.correct,
-        b.frames ? 100.0 * b.correct / b.frames : 0.0, Median(b.rotation_deg),
-        100 * Median(b.translation_ratio), b.detected - b.correct);
-    s << buf;
-  };
-  for (const auto& [occ, b] : e.by_occlusion) {
-    std::snprintf(buf, sizeof(buf), "%.0f%%", 100 * occ);
-    row(buf, b);
-  }
-  row("all", e.all);
+  s << SuccessTable(e);
   std::snprintf(buf, sizeof(buf),
                 "\nobject-free frames: %d, false detections: %d\n", e.negatives,
                 e.false_positives);
   s << buf;
   if (e.missing_frames > 0)
     s << "frames without a detection line: " << e.missing_frames << "\n";
-  if (e.has_add || e.has_cm_deg) {
-    std::snprintf(
-        buf, sizeof(buf),
-        "\npose metrics (fraction of frames with the object): ADD and "
-        "ADD-S below %.2f x the diameter (%.4g)%s%s\n\n",
-        options.add_fraction, e.diameter,
-        e.has_cm_deg ? "; n cm n degrees" : "",
-        e.has_projection ? "; 2D projection: mean point reprojection below "
-                           "the pixel limit"
-                         : "");
-    s << buf;
-    std::snprintf(buf, sizeof(buf), "%.0f px", options.max_projection_px);
-    const std::string proj_label = buf;
-    s << "| occlusion | ADD     | ADD-S   | 1cm 1deg | 3cm 3deg | 5cm 5deg | "
-         "2D proj "
-      << proj_label << " |\n";
-    s << "|-----------|---------|---------|----------|----------|----------|"
-         "----------|\n";
-    auto pct = [](int n, int d) { return d ? 100.0 * n / d : 0.0; };
-    auto cell = [&](int n, int d, bool known) {
-      char c[32];
-      if (known)
-        std::snprintf(c, sizeof(c), " %7.1f%% |", pct(n, d));
-      else
-        std::snprintf(c, sizeof(c), "        - |");
-      return std::string(c);
-    };
-    auto metric_row = [&](const std::string& label, const BinStats& b) {
-      std::snprintf(buf, sizeof(buf), "| %-9s | %6.1f%% | %6.1f%% |",
-                    label.c_str(), pct(b.add_pass, b.frames),
-                    pct(b.add_s_pass, b.frames));
-      s << buf;
-      for (int k = 0; k < 3; ++k)
-        s << cell(b.cm_deg_pass[k], b.frames, e.has_cm_deg);
-      s << cell(b.proj_pass, b.frames, e.has_projection) << "\n";
-    };
-    for (const auto& [occ, b] : e.by_occlusion) {
-      std::snprintf(buf, sizeof(buf), "%.0f%%", 100 * occ);
-      metric_row(buf, b);
-    }
-    metric_row("overall", e.all);
-  }
+  if (e.has_add || e.has_cm_deg) s << PoseMetricsTable(e, options);
   const CalibrationReport calibration = CalibrationOf(e);
   if (calibration.detections > 0) {
     s << "\nconfidence (the JSON line's `confidence`: the probability of a "

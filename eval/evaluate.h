@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <nlohmann/json_fwd.hpp>
 
+#include "common/detection_record.h"
 #include "common/rigid3.h"
 #include "eval/calibration.h"
 
@@ -25,15 +26,8 @@ struct FrameTruth {
   double fx = 0, fy = 0, cx = 0, cy = 0;
 };
 
-// One detection of a frame's JSON line.
-struct ReportedDetection {
-  std::string model;  // The model's name.
-  double score = 0;
-  double confidence = -1;  // The line's `confidence`; -1 when absent.
-  // The line's `confidence_features` (detector/confidence.h); may be empty.
-  std::vector<double> confidence_features;
-  Rigid3d cam_from_object;  // Model units and frame.
-};
+// One detection of a frame's JSON line (common/detection_record.h).
+using ReportedDetection = DetectionRecord;
 
 // What the detector reported for a frame: its best detection (none:
 // absent) and all of them.
@@ -66,6 +60,9 @@ std::vector<FrameTruth> ReadTruth(const std::string& path,
 // Reads scm-detect's JSON Lines: each frame's detections and the
 // highest-scoring one. Throws std::runtime_error naming the file and line.
 std::vector<FrameResult> ReadDetections(const std::string& path);
+// One line's frame result (ParseJsonLine's record, the best detection
+// picked).
+FrameResult FrameResultOf(const FrameRecord& record);
 
 // Names detection lines after truth frames, for inputs whose frames are
 // numbered (a video: "0", "1", ...) while the truth names files: the k-th
@@ -205,10 +202,6 @@ PoseError ComparePose(const Rigid3d& estimated_cam_from_model,
                       const Rigid3d& truth_cam_from_object,
                       const Alignment& alignment,
                       const Eigen::Vector3d& object_centre);
-
-// A pose from JSON's row-major R[9] and t[3]. Throws std::runtime_error
-// for other sizes.
-Rigid3d PoseFromJson(const nlohmann::json& r, const nlohmann::json& t);
 
 // The middle element (0 for none).
 double Median(std::vector<double> v);

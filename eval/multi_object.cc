@@ -133,6 +133,134 @@ std::string MultiObjectCsvHeader() {
          "distance";
 }
 
+namespace {
+
+// One --per-frame row (MultiObjectCsvHeader).
+void AddRow(const std::string& frame, const std::string& model,
+            const char* kind, double hidden, double rot, double ratio,
+            double distance, MultiEvaluation* e) {
+  char buf[512];
+  std::snprintf(buf, sizeof(buf), "%s,%s,%s,%.4f,%.6g,%.6g,%.6g", frame.c_str(),
+                model.c_str(), kind, hidden, rot, ratio, distance);
+  e->rows.push_back(buf);
+}
+
+// A one-to-one matching of a model's detections to its object's copies.
+struct Matching {
+  std::vector<std::vector<PoseError>> errors;  // [detection][copy].
+  std::vector<int> det_copy, copy_det;         // -1: unmatched.
+};
+
+// Every pair within the limits, closest rotation first.
+Matching MatchOneToOne(const std::vector<const ReportedDetection*>& dets,
+                       const std::vector<const CopyTruth*>& copies,
+                       const ModelUnderTest& m,
+                       const EvaluationOptions& options) {
+  Matching out;
+  std::vector<std::tuple<double, size_t, size_t>> pairs;
+  out.errors.resize(dets.size());
+  for (size_t i = 0; i < dets.size(); ++i) {
+    for (size_t k = 0; k < copies.size(); ++k) {
+      out.errors[i].push_back(ComparePose(dets[i]->cam_from_object,
+                                          copies[k]->cam_from_object,
+                                          m.alignment, m.object_centre));
+      const PoseError& pe = out.errors[i].back();
+      if (pe.rotation_deg <= options.max_rotation_deg &&
+          pe.translation_ratio <= options.max_translation_ratio)
+        pairs.emplace_back(pe.rotation_deg, i, k);
+    }
+  }
+  std::sort(pairs.begin(), pairs.end());
+  out.det_copy.assign(dets.size(), -1);
+  out.copy_det.assign(copies.size(), -1);
+  for (const auto& [rot, i, k] : pairs) {
+    if (out.det_copy[i] >= 0 || out.copy_det[k] >= 0) continue;
+    out.det_copy[i] = static_cast<int>(k);
+    out.copy_det[k] = static_cast<int>(i);
+  }
+  return out;
+}
+
+// Scores one model in one frame: its counts, errors and rows. True when
+// every copy was found and no detection was false.
+bool ScoreModelInFrame(const MultiFrameTruth& f, const FrameResult& r,
+                       const ModelUnderTest& m,
+                       const EvaluationOptions& options, MultiEvaluation* e) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  DetectionCounts& c = e->per_model[m.name];
+  std::vector<const CopyTruth*> copies;
+  for (const CopyTruth& t : f.copies)
+    if (t.object_id == m.object_id) copies.push_back(&t);
+  std::vector<const ReportedDetection*> dets;
+  for (const ReportedDetection& d : r.detections)
+    if (d.model == m.name) dets.push_back(&d);
+  const Matching match = MatchOneToOne(dets, copies, m, options);
+  const auto& errors = match.errors;
+  bool exact = true;
+  c.copies += static_cast<int>(copies.size());
+  c.detections += static_cast<int>(dets.size());
+  for (size_t k = 0; k < copies.size(); ++k) {
+    const int bin = std::clamp(
+        static_cast<int>(std::floor(copies[k]->occluded_fraction * 10)), 0, 9);
+    auto& b = c.by_hidden[bin];
+    ++b.first;
+    if (match.copy_det[k] < 0) {
+      exact = false;
+      AddRow(f.file, m.name, "miss", copies[k]->occluded_fraction, nan, nan,
+             nan, e);
+      continue;
+    }
+    ++b.second;
+    ++c.true_positives;
+    const PoseError& pe = errors[match.copy_det[k]][k];
+    c.rotation_deg.push_back(pe.rotation_deg);
+    c.translation_ratio.push_back(pe.translation_ratio);
+    AddRow(f.file, m.name, "found", copies[k]->occluded_fraction,
+           pe.rotation_deg, pe.translation_ratio, pe.distance, e);
+  }
+  for (size_t i = 0; i < dets.size(); ++i) {
+    if (match.det_copy[i] >= 0) continue;
+    exact = false;
+    if (copies.empty()) {
+      ++c.object_absent;
+      AddRow(f.file, m.name, "false_absent", nan, nan, nan, nan, e);
+    } else {
+      ++c.wrong_pose;
+      // The errors against the nearest copy (by rotation).
+      size_t best = 0;
+      for (size_t k = 1; k < copies.size(); ++k)
+        if (errors[i][k].rotation_deg < errors[i][best].rotation_deg) best = k;
+      AddRow(f.file, m.name, "false_wrong_pose", nan,
+             errors[i][best].rotation_deg, errors[i][best].translation_ratio,
+             errors[i][best].distance, e);
+    }
+  }
+  return exact;
+}
+
+// e->all: the sum over the models.
+void SumOverModels(MultiEvaluation* e) {
+  for (const auto& [name, c] : e->per_model) {
+    DetectionCounts& a = e->all;
+    a.copies += c.copies;
+    a.detections += c.detections;
+    a.true_positives += c.true_positives;
+    a.wrong_pose += c.wrong_pose;
+    a.object_absent += c.object_absent;
+    a.rotation_deg.insert(a.rotation_deg.end(), c.rotation_deg.begin(),
+                          c.rotation_deg.end());
+    a.translation_ratio.insert(a.translation_ratio.end(),
+                               c.translation_ratio.begin(),
+                               c.translation_ratio.end());
+    for (const auto& [bin, n] : c.by_hidden) {
+      a.by_hidden[bin].first += n.first;
+      a.by_hidden[bin].second += n.second;
+    }
+  }
+}
+
+}  // namespace
+
 MultiEvaluation EvaluateMultiObject(const MultiSceneTruth& truth,
                                     const std::vector<FrameResult>& results,
                                     const std::vector<ModelUnderTest>& models,
@@ -147,16 +275,6 @@ MultiEvaluation EvaluateMultiObject(const MultiSceneTruth& truth,
   for (const FrameResult& r : results) by_frame[r.frame] = &r;
   MultiEvaluation e;
   for (const ModelUnderTest& m : models) e.per_model[m.name];
-  auto row = [&](const std::string& frame, const std::string& model,
-                 const char* kind, double hidden, double rot, double ratio,
-                 double distance) {
-    char buf[512];
-    std::snprintf(buf, sizeof(buf), "%s,%s,%s,%.4f,%.6g,%.6g,%.6g",
-                  frame.c_str(), model.c_str(), kind, hidden, rot, ratio,
-                  distance);
-    e.rows.push_back(buf);
-  };
-  const double nan = std::numeric_limits<double>::quiet_NaN();
   for (const MultiFrameTruth& f : truth.frames) {
     const auto it = by_frame.find(f.file);
     if (it == by_frame.end()) {
@@ -174,95 +292,11 @@ MultiEvaluation EvaluateMultiObject(const MultiSceneTruth& truth,
             "', which no --model is (the models' names: scm-info)");
     }
     bool exact = true;
-    for (const ModelUnderTest& m : models) {
-      DetectionCounts& c = e.per_model[m.name];
-      std::vector<const CopyTruth*> copies;
-      for (const CopyTruth& t : f.copies)
-        if (t.object_id == m.object_id) copies.push_back(&t);
-      std::vector<const ReportedDetection*> dets;
-      for (const ReportedDetection& d : r.detections)
-        if (d.model == m.name) dets.push_back(&d);
-      // Every pair within the limits, closest rotation first.
-      std::vector<std::tuple<double, size_t, size_t>> pairs;
-      std::vector<std::vector<PoseError>> errors(dets.size());
-      for (size_t i = 0; i < dets.size(); ++i) {
-        for (size_t k = 0; k < copies.size(); ++k) {
-          errors[i].push_back(ComparePose(dets[i]->cam_from_object,
-                                          copies[k]->cam_from_object,
-                                          m.alignment, m.object_centre));
-          const PoseError& pe = errors[i].back();
-          if (pe.rotation_deg <= options.max_rotation_deg &&
-              pe.translation_ratio <= options.max_translation_ratio)
-            pairs.emplace_back(pe.rotation_deg, i, k);
-        }
-      }
-      std::sort(pairs.begin(), pairs.end());
-      std::vector<int> det_copy(dets.size(), -1), copy_det(copies.size(), -1);
-      for (const auto& [rot, i, k] : pairs) {
-        if (det_copy[i] >= 0 || copy_det[k] >= 0) continue;
-        det_copy[i] = static_cast<int>(k);
-        copy_det[k] = static_cast<int>(i);
-      }
-      c.copies += static_cast<int>(copies.size());
-      c.detections += static_cast<int>(dets.size());
-      for (size_t k = 0; k < copies.size(); ++k) {
-        const int bin = std::clamp(
-            static_cast<int>(std::floor(copies[k]->occluded_fraction * 10)), 0,
-            9);
-        auto& b = c.by_hidden[bin];
-        ++b.first;
-        if (copy_det[k] < 0) {
-          exact = false;
-          row(f.file, m.name, "miss", copies[k]->occluded_fraction, nan, nan,
-              nan);
-          continue;
-        }
-        ++b.second;
-        ++c.true_positives;
-        const PoseError& pe = errors[copy_det[k]][k];
-        c.rotation_deg.push_back(pe.rotation_deg);
-        c.translation_ratio.push_back(pe.translation_ratio);
-        row(f.file, m.name, "found", copies[k]->occluded_fraction,
-            pe.rotation_deg, pe.translation_ratio, pe.distance);
-      }
-      for (size_t i = 0; i < dets.size(); ++i) {
-        if (det_copy[i] >= 0) continue;
-        exact = false;
-        if (copies.empty()) {
-          ++c.object_absent;
-          row(f.file, m.name, "false_absent", nan, nan, nan, nan);
-        } else {
-          ++c.wrong_pose;
-          // The errors against the nearest copy (by rotation).
-          size_t best = 0;
-          for (size_t k = 1; k < copies.size(); ++k)
-            if (errors[i][k].rotation_deg < errors[i][best].rotation_deg)
-              best = k;
-          row(f.file, m.name, "false_wrong_pose", nan,
-              errors[i][best].rotation_deg, errors[i][best].translation_ratio,
-              errors[i][best].distance);
-        }
-      }
-    }
+    for (const ModelUnderTest& m : models)
+      exact = ScoreModelInFrame(f, r, m, options, &e) && exact;
     e.frames_exact += exact;
   }
-  for (const auto& [name, c] : e.per_model) {
-    DetectionCounts& a = e.all;
-    a.copies += c.copies;
-    a.detections += c.detections;
-    a.true_positives += c.true_positives;
-    a.wrong_pose += c.wrong_pose;
-    a.object_absent += c.object_absent;
-    a.rotation_deg.insert(a.rotation_deg.end(), c.rotation_deg.begin(),
-                          c.rotation_deg.end());
-    a.translation_ratio.insert(a.translation_ratio.end(),
-                               c.translation_ratio.begin(),
-                               c.translation_ratio.end());
-    for (const auto& [bin, n] : c.by_hidden) {
-      a.by_hidden[bin].first += n.first;
-      a.by_hidden[bin].second += n.second;
-    }
-  }
+  SumOverModels(&e);
   return e;
 }
 

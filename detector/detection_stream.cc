@@ -1,0 +1,254 @@
+#include "detector/detection_stream.h"
+
+#include <chrono>
+#include <fstream>
+#include <stdexcept>
+
+#include "common/file_util.h"
+#include "detector/confidence.h"
+
+namespace scm {
+
+namespace {
+
+// The process's resident memory (VmRSS), in MiB; -1 where /proc is absent.
+double ResidentMegabytes() {
+  std::ifstream status("/proc/self/status");
+  std::string key;
+  while (status >> key) {
+    if (key == "VmRSS:") {
+      double kb = 0;
+      status >> kb;
+      return kb / 1024.0;
+    }
+    status.ignore(1 << 16, '\n');
+  }
+  return -1;
+}
+
+}  // namespace
+
+void FrameCameraOptions::Check() const {
+  if (!calibration && !(fx > 0))
+    throw std::invalid_argument(
+        "frame camera: give a calibration or a focal length fx > 0");
+}
+
+CameraIntrinsics FrameCameraOptions::ForFrame(int width, int height,
+                                              std::string* note) const {
+  if (calibration) {
+    return CalibrationForImage(*calibration, width, height, calibration_path,
+                               note);
+  }
+  CameraIntrinsics camera = CameraIntrinsics::Pinhole(width, height, fx);
+  camera.fy = fy > 0 ? fy : fx;
+  if (cx >= 0) camera.cx = cx;
+  if (cy >= 0) camera.cy = cy;
+  return camera;
+}
+
+void DetectionStreamOptions::Check() const {
+  if (every < 1)
+    throw std::invalid_argument("detection stream: every must be 1 or more");
+  if (max_frames < 0)
+    throw std::invalid_argument(
+        "detection stream: max_frames must be 0 or more");
+  if (!(smooth > 0 && smooth <= 1))
+    throw std::invalid_argument("detection stream: smooth must be in (0, 1]");
+  flow.Check();
+  camera.Check();
+}
+
+DetectionStream::DetectionStream(const Detector& detector,
+                                 const DetectionStreamOptions& options,
+                                 const DetectionStreamSinks& sinks)
+    : detector_(detector), options_(options), sinks_(sinks) {
+  options_.Check();
+  for (const ObjectModel& m : detector_.models())
+    noise_px_.push_back(ModelNoisePx(m));
+  summary_.found.assign(detector_.models().size(), 0);
+  if (options_.track) {
+    tracker_ = std::make_unique<SequenceTracker>(detector_, options_.flow);
+    if (options_.smooth < 1.0)
+      smoother_ = std::make_unique<PoseSmoother>(options_.smooth);
+  }
+}
+
+DetectionStream::~DetectionStream() = default;
+
+bool DetectionStream::Run(FrameSource* source) {
+  Frame frame;
+  for (int n = 0; source->Next(&frame); ++n) {
+    if (n % options_.every != 0) continue;
+    if (options_.max_frames > 0 && summary_.processed >= options_.max_frames)
+      break;
+    if (!Process(frame)) return false;
+  }
+  return true;
+}
+
+DetectionStreamSummary DetectionStream::summary() const {
+  DetectionStreamSummary s = summary_;
+  if (tracker_) {
+    s.flow_frames = tracker_->flow_frames();
+    s.detector_frames = tracker_->detector_frames();
+  }
+  return s;
+}
+
+bool DetectionStream::Process(const Frame& frame) {
+  ++summary_.processed;
+  FrameRecord record;
+  record.frame = frame.name;
+  if (!frame.error.empty() || frame.image.empty())
+    return Fail(frame.error.empty() ? "empty frame" : frame.error, &record);
+  bool ok = true;
+  const std::optional<CameraIntrinsics> camera = CameraOf(frame, &record, &ok);
+  if (!camera) return ok;
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::optional<DetectionReport> report =
+      Detect(frame, *camera, &record, &ok);
+  if (!report) return ok;
+  std::vector<Detection> shown = report->detections;
+  Smooth(&shown);
+  const double total_ms = std::chrono::duration<double, std::milli>(
+                              std::chrono::steady_clock::now() - t0)
+                              .count();
+  for (const Detection& d : shown) {
+    record.detections.push_back(RecordOf(d));
+    ++summary_.found[d.model_index];
+  }
+  record.timing_ms = report->timing_ms;
+  record.timing_ms["total"] = total_ms;
+  record.num_features = report->num_features;
+  if (!WriteLine(&record)) return false;
+  return WriteBopAndOverlay(frame, *camera, shown, total_ms);
+}
+
+std::optional<CameraIntrinsics> DetectionStream::CameraOf(const Frame& frame,
+                                                          FrameRecord* record,
+                                                          bool* ok) {
+  const int width = frame.image.cols, height = frame.image.rows;
+  if (!options_.camera.calibration)
+    return options_.camera.ForFrame(width, height, nullptr);
+  // Another size is rescaled (warned once); another aspect ratio is an
+  // error of this frame (a folder may mix sizes).
+  std::string note;
+  CameraIntrinsics camera;
+  try {
+    camera = options_.camera.ForFrame(width, height, &note);
+  } catch (const std::exception& e) {
+    if (!warned_aspect_) {
+      Log("error", Printable(e.what()));
+      warned_aspect_ = true;
+    }
+    *ok = Fail(e.what(), record);
+    return std::nullopt;
+  }
+  if (!note.empty() && !warned_size_) {
+    Log("warning", Printable(note));
+    warned_size_ = true;
+  }
+  return camera;
+}
+
+std::optional<DetectionReport> DetectionStream::Detect(
+    const Frame& frame, const CameraIntrinsics& camera, FrameRecord* record,
+    bool* ok) {
+  try {
+    return tracker_ ? tracker_->Next(frame.image, camera)
+                    : detector_.Detect(frame.image, camera);
+  } catch (const std::exception& e) {
+    // Never a crash on a frame: the frame is reported, the run goes on.
+    *ok = Fail(std::string("detection failed: ") + e.what(), record);
+    return std::nullopt;
+  }
+}
+
+void DetectionStream::Smooth(std::vector<Detection>* detections) {
+  if (!smoother_) return;
+  std::vector<bool> seen(detector_.models().size(), false);
+  for (Detection& d : *detections) {
+    if (seen[d.model_index]) continue;  // First instance only.
+    seen[d.model_index] = true;
+    d.cam_from_object = smoother_->Update(d.model_index, d.cam_from_object);
+  }
+  for (size_t k = 0; k < seen.size(); ++k)
+    if (!seen[k]) smoother_->Reset(static_cast<int>(k));
+}
+
+bool DetectionStream::Fail(const std::string& error, FrameRecord* record) {
+  record->error = error;
+  ++summary_.errors;
+  if (tracker_) tracker_->Reset();
+  return WriteLine(record);
+}
+
+bool DetectionStream::WriteLine(FrameRecord* record) {
+  if (options_.log_memory) record->rss_mb = ResidentMegabytes();
+  if (!sinks_.jsonl) return true;
+  std::ostream& out = *sinks_.jsonl;
+  out << WriteJsonLine(*record) << "\n" << std::flush;
+  if (out) return true;
+  // No result is lost silently: a full disk or a closed pipe stops the run.
+  Log("error", (sinks_.jsonl_path.empty() ? std::string("standard output")
+                                          : sinks_.jsonl_path) +
+                   ": write failed (disk full or output closed); stopping");
+  return false;
+}
+
+bool DetectionStream::WriteBopAndOverlay(const Frame& frame,
+                                         const CameraIntrinsics& camera,
+                                         const std::vector<Detection>& shown,
+                                         double total_ms) {
+  try {
+    if (sinks_.bop) {
+      const std::optional<int> image_id = BopImageId(frame.name);
+      if (!image_id && !warned_image_id_) {
+        Log("warning", "--bop: " + Printable(frame.name) +
+                           " has no number in its name; frames without one "
+                           "get their position in the input as im_id");
+        warned_image_id_ = true;
+      }
+      sinks_.bop->Write(sinks_.bop_scene_id, image_id.value_or(frame.index),
+                        shown, total_ms / 1000.0);
+    }
+    if (sinks_.overlay)
+      sinks_.overlay->Write(frame.name, frame.image, camera, shown);
+  } catch (const std::exception& e) {
+    Log("error", Printable(e.what()));
+    return false;
+  }
+  return true;
+}
+
+void DetectionStream::Log(const std::string& kind, const std::string& message) {
+  if (sinks_.log)
+    *sinks_.log << sinks_.tool << ": " << kind << ": " << message << "\n";
+}
+
+DetectionRecord DetectionStream::RecordOf(const Detection& d) const {
+  DetectionRecord r;
+  r.model = d.model_name;
+  r.score = d.score;
+  r.confidence = d.confidence;
+  const ConfidenceFeatures features =
+      ConfidenceFeaturesOf(d, noise_px_[d.model_index]);
+  r.confidence_features.assign(features.begin(), features.end());
+  r.cam_from_object = d.cam_from_object;
+  r.units = detector_.models()[d.model_index].units;
+  r.num_inliers = d.num_inliers;
+  r.num_matches = d.num_matches;
+  r.num_gated = d.num_gated;
+  r.mean_reproj_px = d.mean_reproj_px;
+  r.mean_view_angle_deg = d.mean_view_angle_deg;
+  r.alternative_rms_ratio = d.alternative_rms_ratio;
+  r.guided = d.guided;
+  r.tracked = d.tracked;
+  r.flow = d.flow;
+  r.rotation_std_deg = d.rotation_std_deg;
+  r.translation_std_ratio = d.translation_std_ratio;
+  return r;
+}
+
+}  // namespace scm

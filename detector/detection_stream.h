@@ -1,0 +1,133 @@
+#pragma once
+
+// scm-detect's frame loop as a library: each frame of a FrameSource gets its
+// camera (a calibration rescaled to the frame's size, or a pinhole), is
+// detected (or tracked through the sequence, with optional pose smoothing)
+// and goes to the sinks: a JSON Lines line (common/detection_record.h), BOP
+// CSV rows and an overlay. A frame that cannot be read or detected is a line
+// with an error, and the stream goes on; only a failed write stops it.
+
+#include <memory>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "common/camera.h"
+#include "common/detection_record.h"
+#include "detector/detector.h"
+#include "detector/flow_tracker.h"
+#include "detector/frame_source.h"
+#include "detector/sinks.h"
+#include "detector/smoothing.h"
+
+namespace scm {
+
+// How each frame's camera is found.
+struct FrameCameraOptions {
+  // A calibration (ReadCalibration), applied to each frame by
+  // CalibrationForImage: another size is rescaled, another aspect ratio is
+  // an error of that frame. None: a pinhole from the numbers below.
+  std::optional<CameraIntrinsics> calibration;
+  std::string calibration_path;  // Names the calibration in messages.
+  double fx = 0;            // Focal length, pixels (without a calibration).
+  double fy = 0;            // Pixels; 0: fx.
+  double cx = -1, cy = -1;  // Principal point, pixels; < 0: image centre.
+
+  // Throws std::invalid_argument without a calibration and fx > 0.
+  void Check() const;
+  // The camera of a width x height frame. Throws std::runtime_error for a
+  // calibration of another aspect ratio; *note (when given) receives the
+  // rescaling warning when the calibration was made at another size.
+  CameraIntrinsics ForFrame(int width, int height, std::string* note) const;
+};
+
+struct DetectionStreamOptions {
+  int every = 1;       // Process every N-th frame of the source (>= 1).
+  int max_frames = 0;  // Stop after N processed frames; 0: all.
+  // Tracking through the sequence (SequenceTracker) instead of detecting
+  // each frame on its own.
+  bool track = false;
+  FlowTrackingOptions flow;  // With track.
+  // With track: exponential SE(3) smoothing of each model's first instance,
+  // the weight of each new pose in (0, 1]; 1: none (PoseSmoother).
+  double smooth = 1.0;
+  bool log_memory = false;  // Add the resident memory (rss_mb) to each line.
+  FrameCameraOptions camera;
+
+  // Throws std::invalid_argument naming the field that is out of range.
+  void Check() const;
+};
+
+// Where the results go. None is owned; each may be null (not written).
+struct DetectionStreamSinks {
+  std::ostream* jsonl = nullptr;  // One line per processed frame, flushed.
+  std::string jsonl_path;         // For messages; empty: standard output.
+  BopCsvSink* bop = nullptr;
+  int bop_scene_id = 0;
+  OverlaySink* overlay = nullptr;
+  // Warnings (once each) and errors, each line "<tool>: ...".
+  std::ostream* log = nullptr;
+  std::string tool = "scm-detect";
+};
+
+// What a run did, for the closing message.
+struct DetectionStreamSummary {
+  int processed = 0;
+  int errors = 0;          // Frames unreadable or failed.
+  std::vector<int> found;  // Detections reported per model.
+  // With tracking: frames tracked by optical flow and by SIFT.
+  int flow_frames = 0, detector_frames = 0;
+};
+
+// Not thread-safe; one per sequence.
+class DetectionStream {
+ public:
+  // `detector` and the sinks must outlive the stream. Calls options.Check().
+  DetectionStream(const Detector& detector,
+                  const DetectionStreamOptions& options,
+                  const DetectionStreamSinks& sinks);
+  ~DetectionStream();
+
+  // Processes the source's frames (every `every`-th, at most max_frames) to
+  // its end. Returns false when a write to a sink failed (logged); the
+  // frames before it are written.
+  bool Run(FrameSource* source);
+  // Processes one frame: false when a write failed (logged).
+  bool Process(const Frame& frame);
+
+  // The counts so far.
+  DetectionStreamSummary summary() const;
+  bool tracking() const { return tracker_ != nullptr; }
+
+ private:
+  // The frame's camera, or none after writing its error line (*ok: whether
+  // that write succeeded).
+  std::optional<CameraIntrinsics> CameraOf(const Frame& frame,
+                                           FrameRecord* record, bool* ok);
+  // Runs the detector (or the tracker); none after writing the error line.
+  std::optional<DetectionReport> Detect(const Frame& frame,
+                                        const CameraIntrinsics& camera,
+                                        FrameRecord* record, bool* ok);
+  // Smooths each model's first instance; resets the models not seen.
+  void Smooth(std::vector<Detection>* detections);
+  // The line of a frame that gave no result: tracking restarts.
+  bool Fail(const std::string& error, FrameRecord* record);
+  bool WriteLine(FrameRecord* record);
+  bool WriteBopAndOverlay(const Frame& frame, const CameraIntrinsics& camera,
+                          const std::vector<Detection>& shown, double total_ms);
+  void Log(const std::string& kind, const std::string& message);
+  DetectionRecord RecordOf(const Detection& d) const;
+
+  const Detector& detector_;
+  DetectionStreamOptions options_;
+  DetectionStreamSinks sinks_;
+  std::vector<double> noise_px_;  // Per model, for the confidence figures.
+  std::unique_ptr<SequenceTracker> tracker_;
+  std::unique_ptr<PoseSmoother> smoother_;
+  DetectionStreamSummary summary_;
+  bool warned_size_ = false, warned_aspect_ = false;
+  bool warned_image_id_ = false;
+};
+
+}  // namespace scm
