@@ -51,6 +51,7 @@ scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)
 scm_add_test(scm_common_crc32_test SOURCES crc32_test.cc LIBS scm_common)
 scm_add_test(scm_common_detection_record_test SOURCES detection_record_test.cc
              LIBS scm_common)
+scm_add_test(scm_common_cli_test SOURCES cli_test.cc LIBS scm_cli)
 scm_add_test(scm_common_nearest_neighbors_test SOURCES nearest_neighbors_test.cc
              LIBS scm_common)
 scm_add_test(scm_common_features_test SOURCES features_test.cc
