@@ -1,5 +1,6 @@
 #include "detector/detection_stream.h"
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -228,6 +229,31 @@ TEST_F(DetectionStreamTest, TrackingWithSmoothing) {
   EXPECT_NEAR(t.x(), 3 / kCamera.fx * kDistance, 1.0);
   EXPECT_NEAR(t.y(), -2 / kCamera.fy * kDistance, 1.0);
   EXPECT_EQ(summary.flow_frames + summary.detector_frames, 3);
+}
+
+TEST_F(DetectionStreamTest, BopRowsAndOverlaysOfTheReadableFrames) {
+  const Detector detector({model_}, DetectorOptions());
+  test::TempDir out;
+  BopCsvSink bop(out.File("bop.csv"), {BopObject{/*obj_id=*/5}});
+  OverlaySink overlay(out.File("overlay"), &detector.models());
+  DetectionStreamSinks sinks;
+  sinks.bop = &bop;
+  sinks.bop_scene_id = 2;
+  sinks.overlay = &overlay;
+  sinks.log = &log_;
+  DetectionStream stream(detector, WithCalibration(kCamera), sinks);
+  const std::unique_ptr<FrameSource> source =
+      OpenFrameSource(dir_.path().string());
+  EXPECT_TRUE(stream.Run(source.get()));
+  std::ifstream csv(out.File("bop.csv"));
+  std::vector<std::string> rows;
+  for (std::string line; std::getline(csv, line);) rows.push_back(line);
+  ASSERT_EQ(rows.size(), 3u);  // The header, f0 and f1.
+  EXPECT_EQ(rows[1].rfind("2,0,5,", 0), 0u) << rows[1];
+  EXPECT_EQ(rows[2].rfind("2,1,5,", 0), 0u) << rows[2];
+  for (const char* name : {"f0.png", "f1.png", "f2.png"})
+    EXPECT_TRUE(std::filesystem::exists(out.path() / "overlay" / name)) << name;
+  EXPECT_FALSE(std::filesystem::exists(out.path() / "overlay/f3.png"));
 }
 
 TEST_F(DetectionStreamTest, AFailedWriteStopsTheRun) {
