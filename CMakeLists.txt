@@ -102,6 +102,7 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
     scm_common_camera_test scm_common_rigid3_test scm_common_text_tree_test
     scm_common_image_io_test scm_common_file_util_test scm_common_model_test
     scm_common_product_quantizer_test scm_common_crc32_test
+    scm_common_box_test
     scm_common_nearest_neighbors_test scm_common_detection_record_test
     scm_common_ground_truth_test scm_common_board_test
     scm_builder_ply_export_test scm_builder_stage_manifest_test
@@ -116,7 +117,8 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
     scm_detector_pose_refine_test scm_detector_guided_matching_test
     scm_detector_smoothing_test scm_detector_sinks_test
     scm_detector_hess_check_test scm_detector_confidence_test
-    scm_detector_detection_stream_test
+    scm_detector_detection_stream_test scm_detector_ransac_test
+    scm_detector_detector_test scm_detector_flow_tracker_test
     scm_eval_calibration_test scm_fuzz_regression_test)
   add_custom_target(scm_sanitize_quick)
   add_dependencies(scm_sanitize_quick ${SCM_SANITIZE_QUICK_TESTS})

@@ -50,6 +50,7 @@ scm_add_test(scm_common_camera_test SOURCES camera_test.cc
 scm_add_test(scm_common_text_tree_test SOURCES text_tree_test.cc LIBS scm_common)
 scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)
 scm_add_test(scm_common_crc32_test SOURCES crc32_test.cc LIBS scm_common)
+scm_add_test(scm_common_box_test SOURCES box_test.cc LIBS scm_common)
 scm_add_test(scm_common_detection_record_test SOURCES detection_record_test.cc
              LIBS scm_common)
 scm_add_test(scm_common_cli_test SOURCES cli_test.cc LIBS scm_cli)

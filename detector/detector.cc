@@ -5,6 +5,7 @@
 #include <numeric>
 #include <stdexcept>
 
+#include "common/box.h"
 #include "common/image_io.h"
 #include "common/options_check.h"
 #include "common/timing.h"
@@ -164,23 +165,17 @@ std::vector<Match> OutsideInlierBox(const std::vector<Match>& matches,
                                     const std::vector<Match>& used,
                                     const PoseReport& pose,
                                     const FeatureSet& features) {
-  float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+  Box2<float> box;
   for (size_t i = 0; i < used.size(); ++i) {
     if (!pose.inlier_mask[i]) continue;
     const Keypoint& kp = features.keypoints[used[i].keypoint];
-    x0 = std::min(x0, kp.x);
-    y0 = std::min(y0, kp.y);
-    x1 = std::max(x1, kp.x);
-    y1 = std::max(y1, kp.y);
+    box.Extend(kp.x, kp.y);
   }
-  const float gx = 0.1f * (x1 - x0), gy = 0.1f * (y1 - y0);
+  const Box2<float> grown = box.Grown(0.1f);
   std::vector<Match> rest;
   for (const Match& m : matches) {
     const Keypoint& kp = features.keypoints[m.keypoint];
-    if (kp.x >= x0 - gx && kp.x <= x1 + gx && kp.y >= y0 - gy &&
-        kp.y <= y1 + gy)
-      continue;
-    rest.push_back(m);
+    if (!grown.Contains(kp.x, kp.y)) rest.push_back(m);
   }
   return rest;
 }
@@ -330,28 +325,23 @@ DetectionReport Detector::Track(const cv::Mat& image,
 cv::Rect Detector::TrackingRegion(const std::vector<Detection>& previous,
                                   const CameraIntrinsics& camera, int width,
                                   int height) const {
-  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  Box2<double> box;
   for (const Detection& d : previous) {
     const ObjectModel& m = models_.at(d.model_index);
-    for (int c = 0; c < 8; ++c) {
-      const Eigen::Vector3d corner((c & 1) ? m.bbox_max.x() : m.bbox_min.x(),
-                                   (c & 2) ? m.bbox_max.y() : m.bbox_min.y(),
-                                   (c & 4) ? m.bbox_max.z() : m.bbox_min.z());
+    for (const Eigen::Vector3d& corner :
+         BoxCorners(m.bbox_min.cast<double>(), m.bbox_max.cast<double>())) {
       const Eigen::Vector3d in_cam = d.cam_from_object * corner;
       if (!(in_cam.z() > 0)) return cv::Rect(0, 0, width, height);
       const Eigen::Vector2d px = camera.Project(in_cam);
-      x0 = std::min(x0, px.x());
-      y0 = std::min(y0, px.y());
-      x1 = std::max(x1, px.x());
-      y1 = std::max(y1, px.y());
+      box.Extend(px.x(), px.y());
     }
   }
-  const double gx = options_.tracking.margin * (x1 - x0) + 16;
-  const double gy = options_.tracking.margin * (y1 - y0) + 16;
-  const cv::Rect grown(cv::Point(static_cast<int>(std::floor(x0 - gx)),
-                                 static_cast<int>(std::floor(y0 - gy))),
-                       cv::Point(static_cast<int>(std::ceil(x1 + gx)),
-                                 static_cast<int>(std::ceil(y1 + gy))));
+  if (box.empty()) return cv::Rect();
+  const Box2<double> g = box.Grown(options_.tracking.margin, 16);
+  const cv::Rect grown(cv::Point(static_cast<int>(std::floor(g.x0)),
+                                 static_cast<int>(std::floor(g.y0))),
+                       cv::Point(static_cast<int>(std::ceil(g.x1)),
+                                 static_cast<int>(std::ceil(g.y1))));
   return grown & cv::Rect(0, 0, width, height);
 }
 

@@ -1,6 +1,7 @@
 #include "detector/sinks.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -12,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "common/box.h"
 #include "common/file_util.h"
 #include "common/image_io.h"
 
@@ -260,11 +262,9 @@ cv::Mat DrawDetections(
     }
     std::vector<cv::Point2f> corners(8);
     bool ok = true;
-    for (int i = 0; i < 8; ++i) {
-      const Eigen::Vector3d p(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(),
-                              i & 4 ? hi.z() : lo.z());
-      ok = project(d.cam_from_object, p, &corners[i]) && ok;
-    }
+    const std::array<Eigen::Vector3d, 8> box = BoxCorners(lo, hi);
+    for (int i = 0; i < 8; ++i)
+      ok = project(d.cam_from_object, box[i], &corners[i]) && ok;
     if (ok) {
       static const int kEdges[12][2] = {{0, 1}, {1, 3}, {3, 2}, {2, 0},
                                         {4, 5}, {5, 7}, {7, 6}, {6, 4},
