@@ -15,6 +15,7 @@ add_library(scm_builder
   ply_export.cc
   self_detection.cc
   sfm.cc
+  sfm_stages.cc
   stage_manifest.cc
   static_background.cc
   tracks.cc
@@ -38,6 +39,8 @@ scm_add_test(scm_builder_colmap_database_test SOURCES colmap_database_test.cc
 scm_add_test(scm_builder_colmap_runner_test SOURCES colmap_runner_test.cc
              LIBS scm_builder)
 scm_add_test(scm_builder_sfm_test SLOW SOURCES sfm_test.cc LIBS scm_builder scm_synth)
+scm_add_test(scm_builder_sfm_stages_test SOURCES sfm_stages_test.cc
+             LIBS scm_builder opencv_imgcodecs opencv_imgproc)
 scm_add_test(scm_builder_build_test SLOW SOURCES build_test.cc LIBS scm_builder scm_eval scm_synth)
 scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_self_detection_test SOURCES self_detection_test.cc

@@ -1,7 +1,6 @@
 #include "builder/build.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -16,9 +15,19 @@
 #include "common/camera.h"
 #include "common/file_util.h"
 #include "common/image_io.h"
+#include "common/timing.h"
 
 namespace scm {
+namespace fs = std::filesystem;
 namespace {
+
+void Say(const ProgressFn& say, const std::string& line) {
+  if (say) say(line);
+}
+
+double Seconds(timing::Clock::time_point since) {
+  return timing::Ms(since) / 1000;
+}
 
 std::string UtcNow() {
   const std::time_t t = std::time(nullptr);
@@ -27,16 +36,10 @@ std::string UtcNow() {
   return buf;
 }
 
-// Detects the board in every registered photo, fits it to the
-// reconstruction and derives the object frame from it; drops the collapsed
-// points on or below the board.
-ObjectFrame BoardObjectFrame(
-    const BuildOptions& options, const BoardSpec& spec,
-    const std::string& images_dir, const SfmModel& sfm,
-    const std::vector<Eigen::Vector3d>& points, TrackCollapseReport* tracks,
-    BuildReport* report, const std::function<void(const std::string&)>& say) {
-  namespace fs = std::filesystem;
-  const auto start = std::chrono::steady_clock::now();
+// The board seen in every registered photo (and the time it took).
+std::vector<BoardView> DetectBoardViews(const BoardSpec& spec,
+                                        const std::string& images_dir,
+                                        const SfmModel& sfm) {
   std::vector<BoardView> views;
   for (const auto& [id, im] : sfm.images) {
     BoardView v;
@@ -47,10 +50,11 @@ ObjectFrame BoardObjectFrame(
         ReadImageGray((fs::path(images_dir) / im.name).string()), spec);
     views.push_back(std::move(v));
   }
-  const BoardFit fit = FitBoard(views, spec, options.board);
-  const double detect_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
-          .count();
+  return views;
+}
+
+void SayBoardFit(const BoardFit& fit, size_t num_views, double detect_s,
+                 const BoardFrameOptions& options, const ProgressFn& say) {
   char line[400];
   std::snprintf(line, sizeof(line),
                 "board: found in %d of %zu registered images (%.1f s); %d "
@@ -58,29 +62,46 @@ ObjectFrame BoardObjectFrame(
                 "scale %.4g mm per reconstruction unit; rotations from the "
                 "board alone agree with the reconstruction's to %.3f deg "
                 "(median), %.3f deg (worst)",
-                fit.num_views, views.size(), detect_s, fit.num_points,
+                fit.num_views, num_views, detect_s, fit.num_points,
                 fit.num_observations, fit.rms_residual_mm,
                 1.0 / fit.world_from_board.scale, fit.rotation_median_deg,
                 fit.rotation_max_deg);
-  say(line);
+  Say(say, line);
   if (!fit.disagreeing_views.empty()) {
     std::string names;
     for (size_t i = 0; i < fit.disagreeing_views.size() && i < 5; ++i)
       names += (i ? ", " : "") + fit.disagreeing_views[i];
-    say("warning: " + std::to_string(fit.disagreeing_views.size()) +
-        " views disagree with the board by more than " +
-        std::to_string(options.board.max_rotation_disagreement_deg) + " deg (" +
-        names + (fit.disagreeing_views.size() > 5 ? ", ..." : "") +
-        "); their reconstructed poses may be wrong");
+    Say(say, "warning: " + std::to_string(fit.disagreeing_views.size()) +
+                 " views disagree with the board by more than " +
+                 std::to_string(options.max_rotation_disagreement_deg) +
+                 " deg (" + names +
+                 (fit.disagreeing_views.size() > 5 ? ", ..." : "") +
+                 "); their reconstructed poses may be wrong");
   }
+}
+
+// Detects the board in every registered photo, fits it to the
+// reconstruction and derives the object frame from it; drops the collapsed
+// points on or below the board.
+FrameStageResult BoardObjectFrame(const BoardFrameOptions& options,
+                                  const BoardSpec& spec,
+                                  const std::string& images_dir,
+                                  const SfmModel& sfm,
+                                  const std::vector<Eigen::Vector3d>& points,
+                                  TrackCollapseReport* tracks,
+                                  const ProgressFn& say) {
+  const auto start = timing::Clock::now();
+  const std::vector<BoardView> views = DetectBoardViews(spec, images_dir, sfm);
+  const BoardFit fit = FitBoard(views, spec, options);
+  SayBoardFit(fit, views.size(), Seconds(start), options, say);
   std::vector<bool> keep;
-  const ObjectFrame frame =
-      ObjectFrameFromBoard(fit, points, views, spec, options.board, &keep);
+  FrameStageResult result;
+  result.frame = ObjectFrameFromBoard(fit, points, views, spec, options, &keep);
   std::vector<CollapsedPoint> kept;
   for (size_t i = 0; i < keep.size(); ++i) {
     if (keep[i]) kept.push_back(std::move(tracks->points[i]));
   }
-  report->num_dropped_below_board =
+  result.num_dropped_below_board =
       static_cast<int>(tracks->points.size() - kept.size());
   tracks->points = std::move(kept);
   char kept_line[200];
@@ -88,11 +109,11 @@ ObjectFrame BoardObjectFrame(
                 "board: %d points of the board, what it lies on or the "
                 "surroundings (lower than %.1f mm above it, or away from the "
                 "object) left out of the model, %zu kept",
-                report->num_dropped_below_board, options.board.clearance_mm,
+                result.num_dropped_below_board, options.clearance_mm,
                 tracks->points.size());
-  say(kept_line);
-  report->board = fit;
-  return frame;
+  Say(say, kept_line);
+  result.board = fit;
+  return result;
 }
 
 }  // namespace
@@ -190,17 +211,333 @@ ObjectModel AssembleModel(const SfmModel& sfm,
   return model;
 }
 
-BuildReport RunBuild(const BuildOptions& options,
-                     const std::function<void(const std::string&)>& progress) {
-  namespace fs = std::filesystem;
-  options.Check();
-  // A bad board file fails before hours of structure-from-motion.
-  std::optional<BoardSpec> board;
-  if (!options.board_path.empty()) board = ReadBoard(options.board_path);
-  const auto start = std::chrono::steady_clock::now();
-  auto say = [&](const std::string& s) {
-    if (progress) progress(s);
-  };
+SparseReconstruction ReadColmapWorkspace(const std::string& dir,
+                                         const FeatureOptions& features,
+                                         const ProgressFn& say) {
+  const fs::path ws(dir);
+  SparseReconstruction sparse;
+  sparse.database = (ws / "database.db").string();
+  if (!FileExists(sparse.database)) {
+    throw std::runtime_error(dir + ": no database.db in this COLMAP workspace");
+  }
+  std::vector<fs::path> candidates = {ws, ws / "sparse"};
+  if (fs::is_directory(ws / "sparse")) {
+    for (const auto& e : fs::directory_iterator(ws / "sparse")) {
+      if (e.is_directory()) candidates.push_back(e.path());
+    }
+  }
+  std::sort(candidates.begin(), candidates.end());
+  for (const fs::path& c : candidates) {
+    if (!FileExists((c / "points3D.bin").string())) continue;
+    SfmModel m = ReadColmapBinaryModel(c.string());
+    if (m.images.size() > sparse.model.images.size())
+      sparse.model = std::move(m);
+  }
+  if (sparse.model.images.empty()) {
+    throw std::runtime_error(
+        dir +
+        ": no binary sparse model (sparse/N/points3D.bin); convert a "
+        "text model with `colmap model_converter --output_type BIN`");
+  }
+  sparse.num_images =
+      static_cast<int>(ColmapDatabase(sparse.database).ReadImages().size());
+  sparse.num_registered = static_cast<int>(sparse.model.images.size());
+  sparse.colmap_version = "external workspace";
+  sparse.log_path = sparse.database;
+  sparse.descriptor_kind = DescriptorKind::kColmapSiftU8;
+  sparse.features = features;
+  Say(say, "from COLMAP workspace " + dir + ": " +
+               std::to_string(sparse.num_registered) + " of " +
+               std::to_string(sparse.num_images) + " images registered, " +
+               std::to_string(sparse.model.points.size()) + " points");
+  return sparse;
+}
+
+ImageSet LoadTrainingImages(const std::string& images_dir,
+                            const BuildOptions& options,
+                            const ProgressFn& say) {
+  ImageSetOptions set_options;
+  set_options.images_dir = images_dir;
+  set_options.masks_dir = options.masks_dir;
+  set_options.max_images = options.max_images;
+  ImageSet set = LoadImageSet(set_options);
+  for (const std::string& s : set.skipped)
+    Say(say, "warning: skipping non-image file " + s);
+  for (const std::string& s : set.unreadable)
+    Say(say, "warning: skipping unreadable image " + s);
+  if (!options.masks_dir.empty() && !set.missing_masks.empty()) {
+    Say(say, "warning: " + std::to_string(set.missing_masks.size()) +
+                 " images have no mask (first: " + set.missing_masks.front() +
+                 ")");
+  }
+  // Named by the folder given (empty for a video), as before the frames.
+  if (set.images.empty()) {
+    throw std::runtime_error(options.images_dir + ": no readable images");
+  }
+  Say(say, "images: " + std::to_string(set.images.size()) + " in " +
+               options.images_dir);
+  return set;
+}
+
+FeatureOptions AdaptContrastThreshold(const ImageSet& images,
+                                      const FeatureOptions& features,
+                                      int min_features_per_photo,
+                                      const ProgressFn& say) {
+  if (min_features_per_photo <= 0) return features;
+  const auto start = timing::Clock::now();
+  const ContrastChoice c =
+      ChooseContrastThreshold(images, features, min_features_per_photo);
+  if (c.threshold == features.contrast_threshold) return features;
+  std::ostringstream line;
+  line << "features: weak texture: median " << c.initial_median
+       << " features per photo at contrast threshold "
+       << features.contrast_threshold << " (" << c.sample_size
+       << " photos sampled); using " << c.threshold << " (median " << c.median
+       << "; " << Seconds(start) << " s)";
+  Say(say, line.str());
+  FeatureOptions adapted = features;
+  adapted.contrast_threshold = c.threshold;
+  return adapted;
+}
+
+CameraIntrinsics ReadTrainingCalibration(const std::string& path,
+                                         const ImageSet& images,
+                                         const ProgressFn& say) {
+  const CameraIntrinsics camera = ReadCalibration(path);
+  Say(say, "camera: " + path + ": " + DescribeIntrinsics(camera) +
+               ", fixed in mapping");
+  std::set<std::pair<int, int>> sizes;
+  for (const ImageEntry& e : images.images) {
+    if (!sizes.insert({e.width, e.height}).second) continue;
+    std::string note;
+    CalibrationForImage(camera, e.width, e.height, path, &note);
+    if (!note.empty()) Say(say, "warning: " + note);
+  }
+  return camera;
+}
+
+namespace {
+
+// The video's frames, sampled by motion and sharpness into
+// <workspace>/frames (replaced).
+std::string SampleVideoIntoWorkspace(const BuildOptions& options,
+                                     const std::string& workspace,
+                                     const ProgressFn& say) {
+  const std::string frames = (fs::path(workspace) / "frames").string();
+  std::error_code ec;
+  fs::remove_all(frames, ec);
+  const VideoSamplingReport v =
+      SampleVideoFrames(options.video_path, frames, options.video);
+  Say(say, "video: kept " + std::to_string(v.files.size()) + " of " +
+               std::to_string(v.num_frames_read) + " frames (" +
+               std::to_string(v.num_blurred) + " judged blurred) into " +
+               frames);
+  return frames;
+}
+
+}  // namespace
+
+SparseReconstruction ReconstructFromPhotos(const BuildOptions& options,
+                                           const std::string& workspace,
+                                           const ProgressFn& say) {
+  SparseReconstruction sparse;
+  sparse.images_dir = options.video_path.empty()
+                          ? options.images_dir
+                          : SampleVideoIntoWorkspace(options, workspace, say);
+  const ImageSet set = LoadTrainingImages(sparse.images_dir, options, say);
+  sparse.num_images = static_cast<int>(set.images.size());
+  sparse.features = AdaptContrastThreshold(set, options.sfm.features,
+                                           options.min_features_per_photo, say);
+  SfmOptions sfm_options = options.sfm;
+  sfm_options.features = sparse.features;
+  sfm_options.workspace = workspace;
+  if (!options.camera_path.empty())
+    sfm_options.camera = ReadTrainingCalibration(options.camera_path, set, say);
+  SfmReport sfm = RunStructureFromMotion(set, sfm_options, say);
+  sparse.num_features = sfm.num_features;
+  sparse.num_registered = sfm.num_registered_images;
+  sparse.model = std::move(sfm.model);
+  sparse.colmap_version = sfm.colmap_version;
+  sparse.log_path = sfm.log_path;
+  sparse.database = (fs::path(workspace) / "database.db").string();
+  return sparse;
+}
+
+RegisteredFeatures ReadRegisteredFeatures(const SparseReconstruction& sparse,
+                                          bool with_keypoints) {
+  RegisteredFeatures features;
+  ColmapDatabase db(sparse.database);
+  std::map<std::string, int64_t> db_ids;
+  for (const ColmapImageRow& r : db.ReadImages()) db_ids[r.name] = r.image_id;
+  for (const auto& [id, im] : sparse.model.images) {
+    auto it = db_ids.find(im.name);
+    if (it == db_ids.end()) {
+      throw std::runtime_error(sparse.database + ": image " + im.name +
+                               " of the sparse model is missing");
+    }
+    features.descriptors[id] = db.ReadDescriptors(it->second);
+    if (with_keypoints) features.keypoints[id] = db.ReadKeypoints(it->second);
+  }
+  return features;
+}
+
+TrackCollapseReport CollapseRegisteredTracks(
+    const SparseReconstruction& sparse, const RegisteredFeatures& features,
+    const TrackCollapseOptions& options, const ProgressFn& say) {
+  TrackCollapseReport tracks = CollapseTracks(
+      sparse.model,
+      [&](int64_t id) -> const DescriptorMatrix& {
+        return features.descriptors.at(id);
+      },
+      options);
+  Say(say, "tracks: " + std::to_string(tracks.points.size()) +
+               " points kept of " + std::to_string(sparse.model.points.size()) +
+               " (dropped: " + std::to_string(tracks.dropped_short) +
+               " short, " + std::to_string(tracks.dropped_error) +
+               " high error, " + std::to_string(tracks.dropped_off_object) +
+               " off object; " + std::to_string(tracks.split) + " split)");
+  if (tracks.points.empty()) {
+    throw std::runtime_error("no 3D point survived the track filters; see " +
+                             sparse.log_path);
+  }
+  return tracks;
+}
+
+FrameStageResult EstimateModelFrame(const BuildOptions& options,
+                                    const std::optional<BoardSpec>& board,
+                                    const SparseReconstruction& sparse,
+                                    TrackCollapseReport* tracks,
+                                    const ProgressFn& say) {
+  std::vector<Eigen::Vector3d> points;
+  for (const CollapsedPoint& p : tracks->points) points.push_back(p.xyz);
+  if (board) {
+    return BoardObjectFrame(options.board, *board, sparse.images_dir,
+                            sparse.model, points, tracks, say);
+  }
+  std::vector<Rigid3d> cams;
+  std::vector<std::string> names;
+  for (const auto& [id, im] : sparse.model.images) {
+    cams.push_back(im.cam_from_world);
+    names.push_back(im.name);
+  }
+  FrameStageResult result;
+  result.frame = EstimateObjectFrame(points, cams, names, options.frame);
+  return result;
+}
+
+std::string ModelName(const BuildOptions& options) {
+  const std::string name =
+      !options.name.empty() ? options.name
+      : options.from_colmap.empty()
+          ? fs::path(options.images_dir).lexically_normal().filename().string()
+          : fs::path(options.from_colmap)
+                .lexically_normal()
+                .filename()
+                .string();
+  return name.empty() ? "object" : name;
+}
+
+nlohmann::json ModelSource(const BuildOptions& options,
+                           const SparseReconstruction& sparse,
+                           const FrameStageResult& frame,
+                           const std::optional<BoardSpec>& board) {
+  nlohmann::json source = {
+      {"images_dir", options.images_dir},
+      {"from_colmap", options.from_colmap},
+      {"video", options.video_path},
+      {"num_images", sparse.num_images},
+      {"num_registered", sparse.num_registered},
+      {"colmap_version", sparse.colmap_version},
+      {"builder", "siftcloud scm-build"},
+      {"created_utc", UtcNow()},
+      {"up_axis", frame.frame.up_source},
+      {"min_photos_found", options.self_detection.min_photos},
+      {"points_dropped_unfound", 0}};
+  if (frame.board && board) {
+    const BoardSpec& spec = *board;
+    const BoardFit& fit = *frame.board;
+    source["board"] = {
+        {"squares_x", spec.squares_x},
+        {"squares_y", spec.squares_y},
+        {"square_mm", spec.square_mm},
+        {"marker_mm", spec.marker_mm},
+        {"dictionary", spec.dictionary},
+        {"views", fit.num_views},
+        {"points", fit.num_points},
+        {"residual_mm", fit.rms_residual_mm},
+        {"rotation_median_deg", fit.rotation_median_deg},
+        {"rotation_max_deg", fit.rotation_max_deg},
+        {"points_below_board_dropped", frame.num_dropped_below_board}};
+  }
+  return source;
+}
+
+int DropUnfoundPoints(const SparseReconstruction& sparse,
+                      RegisteredFeatures features,
+                      const SelfDetectionOptions& options, ObjectModel* model,
+                      const ProgressFn& say) {
+  const auto start = timing::Clock::now();
+  // The photos in the order of model->cameras (sparse.model.images').
+  std::vector<FeatureSet> photos;
+  for (const auto& [id, im] : sparse.model.images) {
+    FeatureSet f;
+    f.keypoints = std::move(features.keypoints.at(id));
+    f.descriptors = std::move(features.descriptors.at(id));
+    if (static_cast<size_t>(f.descriptors.rows()) != f.keypoints.size()) {
+      throw std::runtime_error(
+          sparse.database + ": image " + im.name + " has " +
+          std::to_string(f.keypoints.size()) + " keypoints but " +
+          std::to_string(f.descriptors.rows()) + " descriptors");
+    }
+    photos.push_back(std::move(f));
+  }
+  const std::vector<int> found = CountSelfDetections(*model, photos, options);
+  std::vector<bool> keep(found.size());
+  for (size_t i = 0; i < found.size(); ++i)
+    keep[i] = found[i] >= options.min_photos;
+  const int kept = static_cast<int>(std::count(keep.begin(), keep.end(), true));
+  const int total = static_cast<int>(model->points.size());
+  int dropped = 0;
+  std::ostringstream line;
+  line << "self-detection: ";
+  if (kept == 0) {
+    line << "no point is found in " << options.min_photos << " of the "
+         << photos.size() << " photos; all " << total << " kept";
+  } else {
+    KeepPoints(model, keep);
+    dropped = total - kept;
+    line << dropped << " of " << total
+         << " points dropped (found in fewer than " << options.min_photos
+         << " of the " << photos.size()
+         << " photos by the detector's matching)";
+  }
+  line << "; " << Seconds(start) << " s";
+  Say(say, line.str());
+  return dropped;
+}
+
+void QuantizeModel(const ProductQuantizerOptions& options, ObjectModel* model,
+                   const ProgressFn& say) {
+  const auto start = timing::Clock::now();
+  QuantizeDescriptors(model, options);
+  Say(say, "descriptors: " + std::to_string(model->views.size()) +
+               " product-quantized to " +
+               std::to_string(model->quantizer.subspaces) + " bytes each (" +
+               DescriptorCodeName(*model) + ", " +
+               std::to_string(model->quantizer.centroids) +
+               " centroids per subspace" +
+               (model->quantizer.rotated()
+                    ? " over " + std::to_string(model->quantizer.dims) +
+                          " principal components"
+                    : std::string()) +
+               "; " + std::to_string(Seconds(start)) + " s)");
+}
+
+namespace {
+
+// Refuses, before any work, to overwrite a model without force or to write
+// into a folder that does not exist.
+void CheckOutput(const BuildOptions& options) {
   if (fs::exists(options.out) && !options.force) {
     throw std::runtime_error(options.out +
                              ": already exists; pass --force to overwrite it");
@@ -210,311 +547,84 @@ BuildReport RunBuild(const BuildOptions& options,
     throw std::runtime_error(options.out + ": output folder " +
                              out_dir.string() + " does not exist");
   }
-  BuildReport report;
-  report.workspace =
-      options.workspace.empty()
-          ? (fs::path(options.out).replace_extension("").string() +
-             "_workspace")
-          : options.workspace;
+}
 
-  SfmModel sfm_model;
-  std::string colmap_version, log_path, db_path;
-  std::string images_dir;  // Where the photos are (frames of a video).
-  DescriptorKind descriptor_kind = DescriptorKind::kRootSiftU8;
-  FeatureOptions feature_options = options.sfm.features;
-  if (!options.from_colmap.empty()) {
-    // A workspace made elsewhere: database.db and the largest sparse model.
-    const fs::path ws(options.from_colmap);
-    db_path = (ws / "database.db").string();
-    if (!FileExists(db_path)) {
-      throw std::runtime_error(options.from_colmap +
-                               ": no database.db in this COLMAP workspace");
-    }
-    std::vector<fs::path> candidates = {ws, ws / "sparse"};
-    if (fs::is_directory(ws / "sparse")) {
-      for (const auto& e : fs::directory_iterator(ws / "sparse")) {
-        if (e.is_directory()) candidates.push_back(e.path());
-      }
-    }
-    std::sort(candidates.begin(), candidates.end());
-    for (const fs::path& c : candidates) {
-      if (!FileExists((c / "points3D.bin").string())) continue;
-      SfmModel m = ReadColmapBinaryModel(c.string());
-      if (m.images.size() > sfm_model.images.size()) sfm_model = std::move(m);
-    }
-    if (sfm_model.images.empty()) {
-      throw std::runtime_error(
-          options.from_colmap +
-          ": no binary sparse model (sparse/N/points3D.bin); convert a "
-          "text model with `colmap model_converter --output_type BIN`");
-    }
-    {
-      ColmapDatabase db(db_path);
-      report.num_images = static_cast<int>(db.ReadImages().size());
-    }
-    report.num_registered = static_cast<int>(sfm_model.images.size());
-    colmap_version = "external workspace";
-    log_path = db_path;
-    descriptor_kind = DescriptorKind::kColmapSiftU8;
-    say("from COLMAP workspace " + options.from_colmap + ": " +
-        std::to_string(report.num_registered) + " of " +
-        std::to_string(report.num_images) + " images registered, " +
-        std::to_string(sfm_model.points.size()) + " points");
-  } else {
-    images_dir = options.images_dir;
-    if (!options.video_path.empty()) {
-      images_dir = (fs::path(report.workspace) / "frames").string();
-      std::error_code ec;
-      fs::remove_all(images_dir, ec);
-      const VideoSamplingReport v =
-          SampleVideoFrames(options.video_path, images_dir, options.video);
-      say("video: kept " + std::to_string(v.files.size()) + " of " +
-          std::to_string(v.num_frames_read) + " frames (" +
-          std::to_string(v.num_blurred) + " judged blurred) into " +
-          images_dir);
-    }
-    ImageSetOptions set_options;
-    set_options.images_dir = images_dir;
-    set_options.masks_dir = options.masks_dir;
-    set_options.max_images = options.max_images;
-    const ImageSet set = LoadImageSet(set_options);
-    for (const std::string& s : set.skipped)
-      say("warning: skipping non-image file " + s);
-    for (const std::string& s : set.unreadable)
-      say("warning: skipping unreadable image " + s);
-    if (!options.masks_dir.empty() && !set.missing_masks.empty()) {
-      say("warning: " + std::to_string(set.missing_masks.size()) +
-          " images have no mask (first: " + set.missing_masks.front() + ")");
-    }
-    if (set.images.empty()) {
-      throw std::runtime_error(options.images_dir + ": no readable images");
-    }
-    report.num_images = static_cast<int>(set.images.size());
-    say("images: " + std::to_string(report.num_images) + " in " +
-        options.images_dir);
+std::string WorkspaceFor(const BuildOptions& options) {
+  if (!options.workspace.empty()) return options.workspace;
+  return fs::path(options.out).replace_extension("").string() + "_workspace";
+}
 
-    if (options.min_features_per_photo > 0) {
-      const auto choose_start = std::chrono::steady_clock::now();
-      const ContrastChoice c = ChooseContrastThreshold(
-          set, feature_options, options.min_features_per_photo);
-      if (c.threshold != feature_options.contrast_threshold) {
-        std::ostringstream line;
-        line << "features: weak texture: median " << c.initial_median
-             << " features per photo at contrast threshold "
-             << feature_options.contrast_threshold << " (" << c.sample_size
-             << " photos sampled); using " << c.threshold << " (median "
-             << c.median << "; "
-             << std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                              choose_start)
-                    .count()
-             << " s)";
-        say(line.str());
-        feature_options.contrast_threshold = c.threshold;
-      }
-    }
-    SfmOptions sfm_options = options.sfm;
-    sfm_options.features = feature_options;
-    sfm_options.workspace = report.workspace;
-    if (!options.camera_path.empty()) {
-      sfm_options.camera = ReadCalibration(options.camera_path);
-      say("camera: " + options.camera_path + ": " +
-          DescribeIntrinsics(*sfm_options.camera) + ", fixed in mapping");
-      // Photos of another size get the calibration rescaled, with a warning;
-      // another aspect ratio is refused (CalibrationForImage), before any
-      // work is done.
-      std::set<std::pair<int, int>> sizes;
-      for (const ImageEntry& e : set.images) {
-        if (!sizes.insert({e.width, e.height}).second) continue;
-        std::string note;
-        CalibrationForImage(*sfm_options.camera, e.width, e.height,
-                            options.camera_path, &note);
-        if (!note.empty()) say("warning: " + note);
-      }
-    }
-    SfmReport sfm = RunStructureFromMotion(set, sfm_options, say);
-    report.num_features = sfm.num_features;
-    report.raw_feature_bytes = sfm.num_features * (128 + 4 * 4);
-    report.num_registered = sfm.num_registered_images;
-    sfm_model = std::move(sfm.model);
-    colmap_version = sfm.colmap_version;
-    log_path = sfm.log_path;
-    db_path = (fs::path(report.workspace) / "database.db").string();
-  }
-
-  // Features of the registered images, from the database, matched by
-  // image name (ids in an external workspace need not follow ours).
-  std::map<int64_t, DescriptorMatrix> descriptors;
-  std::map<int64_t, std::vector<Keypoint>> keypoints;
-  {
-    ColmapDatabase db(db_path);
-    std::map<std::string, int64_t> db_ids;
-    for (const ColmapImageRow& r : db.ReadImages()) db_ids[r.name] = r.image_id;
-    for (const auto& [id, im] : sfm_model.images) {
-      auto it = db_ids.find(im.name);
-      if (it == db_ids.end()) {
-        throw std::runtime_error(db_path + ": image " + im.name +
-                                 " of the sparse model is missing");
-      }
-      descriptors[id] = db.ReadDescriptors(it->second);
-      if (options.self_detection.min_photos > 0)
-        keypoints[id] = db.ReadKeypoints(it->second);
-    }
-  }
-  TrackCollapseReport tracks = CollapseTracks(
-      sfm_model,
-      [&](int64_t id) -> const DescriptorMatrix& { return descriptors.at(id); },
-      options.tracks);
-  say("tracks: " + std::to_string(tracks.points.size()) + " points kept of " +
-      std::to_string(sfm_model.points.size()) +
-      " (dropped: " + std::to_string(tracks.dropped_short) + " short, " +
-      std::to_string(tracks.dropped_error) + " high error, " +
-      std::to_string(tracks.dropped_off_object) + " off object; " +
-      std::to_string(tracks.split) + " split)");
-  if (tracks.points.empty()) {
-    throw std::runtime_error("no 3D point survived the track filters; see " +
-                             log_path);
-  }
-
-  std::vector<Eigen::Vector3d> points;
-  for (const CollapsedPoint& p : tracks.points) points.push_back(p.xyz);
-  ObjectFrame frame;
-  if (!options.board_path.empty()) {
-    frame = BoardObjectFrame(options, *board, images_dir, sfm_model, points,
-                             &tracks, &report, say);
-  } else {
-    std::vector<Rigid3d> cams;
-    std::vector<std::string> names;
-    for (const auto& [id, im] : sfm_model.images) {
-      cams.push_back(im.cam_from_world);
-      names.push_back(im.name);
-    }
-    frame = EstimateObjectFrame(points, cams, names, options.frame);
-  }
-  report.up_source = frame.up_source;
-  report.units = frame.units;
-  report.scale_source = frame.scale_source;
-
-  const std::string name =
-      !options.name.empty() ? options.name
-      : options.from_colmap.empty()
-          ? fs::path(options.images_dir).lexically_normal().filename().string()
-          : fs::path(options.from_colmap)
-                .lexically_normal()
-                .filename()
-                .string();
-  ObjectModel model = AssembleModel(sfm_model, tracks, frame, feature_options,
-                                    name.empty() ? "object" : name);
-  model.descriptor_kind = descriptor_kind;
-  model.source = {{"images_dir", options.images_dir},
-                  {"from_colmap", options.from_colmap},
-                  {"video", options.video_path},
-                  {"num_images", report.num_images},
-                  {"num_registered", report.num_registered},
-                  {"colmap_version", colmap_version},
-                  {"builder", "siftcloud scm-build"},
-                  {"created_utc", UtcNow()},
-                  {"up_axis", frame.up_source},
-                  {"min_photos_found", options.self_detection.min_photos},
-                  {"points_dropped_unfound", 0}};
-  if (report.board) {
-    const BoardSpec& spec = *board;
-    model.source["board"] = {
-        {"squares_x", spec.squares_x},
-        {"squares_y", spec.squares_y},
-        {"square_mm", spec.square_mm},
-        {"marker_mm", spec.marker_mm},
-        {"dictionary", spec.dictionary},
-        {"views", report.board->num_views},
-        {"points", report.board->num_points},
-        {"residual_mm", report.board->rms_residual_mm},
-        {"rotation_median_deg", report.board->rotation_median_deg},
-        {"rotation_max_deg", report.board->rotation_max_deg},
-        {"points_below_board_dropped", report.num_dropped_below_board}};
-  }
-  if (options.self_detection.min_photos > 0 && !model.views.empty()) {
-    const auto self_start = std::chrono::steady_clock::now();
-    // The photos in the order of model.cameras (sfm_model.images').
-    std::vector<FeatureSet> photos;
-    for (const auto& [id, im] : sfm_model.images) {
-      FeatureSet f;
-      f.keypoints = std::move(keypoints.at(id));
-      f.descriptors = std::move(descriptors.at(id));
-      if (static_cast<size_t>(f.descriptors.rows()) != f.keypoints.size()) {
-        throw std::runtime_error(
-            db_path + ": image " + im.name + " has " +
-            std::to_string(f.keypoints.size()) + " keypoints but " +
-            std::to_string(f.descriptors.rows()) + " descriptors");
-      }
-      photos.push_back(std::move(f));
-    }
-    const std::vector<int> found =
-        CountSelfDetections(model, photos, options.self_detection);
-    std::vector<bool> keep(found.size());
-    for (size_t i = 0; i < found.size(); ++i)
-      keep[i] = found[i] >= options.self_detection.min_photos;
-    const int kept =
-        static_cast<int>(std::count(keep.begin(), keep.end(), true));
-    const int total = static_cast<int>(model.points.size());
-    std::ostringstream line;
-    line << "self-detection: ";
-    if (kept == 0) {
-      line << "no point is found in " << options.self_detection.min_photos
-           << " of the " << photos.size() << " photos; all " << total
-           << " kept";
-    } else {
-      KeepPoints(&model, keep);
-      report.num_dropped_unfound = total - kept;
-      model.source["points_dropped_unfound"] = report.num_dropped_unfound;
-      line << report.num_dropped_unfound << " of " << total
-           << " points dropped (found in fewer than "
-           << options.self_detection.min_photos << " of the " << photos.size()
-           << " photos by the detector's matching)";
-    }
-    line << "; "
-         << std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                          self_start)
-                .count()
-         << " s";
-    say(line.str());
-  }
-  report.num_points = static_cast<int>(model.points.size());
-  report.num_views = static_cast<int>(model.views.size());
+// The report's figures of the finished model.
+void SummarizeModel(const ObjectModel& model, BuildReport* report) {
+  report->num_points = static_cast<int>(model.points.size());
+  report->num_views = static_cast<int>(model.views.size());
   double track_sum = 0, err_sum = 0;
   for (const PointStats& s : model.stats) {
     track_sum += s.track_length;
     err_sum += s.reproj_error_px;
   }
-  report.mean_track_length = track_sum / model.stats.size();
-  report.mean_reproj_error_px = err_sum / model.stats.size();
+  report->mean_track_length = track_sum / model.stats.size();
+  report->mean_reproj_error_px = err_sum / model.stats.size();
+}
 
-  if (options.quantize && !model.views.empty()) {
-    const auto quantize_start = std::chrono::steady_clock::now();
-    QuantizeDescriptors(&model, options.quantizer);
-    say("descriptors: " + std::to_string(model.views.size()) +
-        " product-quantized to " + std::to_string(model.quantizer.subspaces) +
-        " bytes each (" + DescriptorCodeName(model) + ", " +
-        std::to_string(model.quantizer.centroids) + " centroids per subspace" +
-        (model.quantizer.rotated()
-             ? " over " + std::to_string(model.quantizer.dims) +
-                   " principal components"
-             : std::string()) +
-        "; " +
-        std::to_string(std::chrono::duration<double>(
-                           std::chrono::steady_clock::now() - quantize_start)
-                           .count()) +
-        " s)");
+}  // namespace
+
+BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
+  options.Check();
+  // A bad board file fails before hours of structure-from-motion.
+  std::optional<BoardSpec> board;
+  if (!options.board_path.empty()) board = ReadBoard(options.board_path);
+  const auto start = timing::Clock::now();
+  CheckOutput(options);
+  BuildReport report;
+  report.workspace = WorkspaceFor(options);
+
+  const SparseReconstruction sparse =
+      options.from_colmap.empty()
+          ? ReconstructFromPhotos(options, report.workspace, progress)
+          : ReadColmapWorkspace(options.from_colmap, options.sfm.features,
+                                progress);
+  report.num_images = sparse.num_images;
+  report.num_registered = sparse.num_registered;
+  report.num_features = sparse.num_features;
+  report.raw_feature_bytes = sparse.num_features * (128 + 4 * 4);
+
+  RegisteredFeatures features = ReadRegisteredFeatures(
+      sparse, /*with_keypoints=*/options.self_detection.min_photos > 0);
+  TrackCollapseReport tracks =
+      CollapseRegisteredTracks(sparse, features, options.tracks, progress);
+  const FrameStageResult frame =
+      EstimateModelFrame(options, board, sparse, &tracks, progress);
+  report.up_source = frame.frame.up_source;
+  report.units = frame.frame.units;
+  report.scale_source = frame.frame.scale_source;
+  report.board = frame.board;
+  report.num_dropped_below_board = frame.num_dropped_below_board;
+
+  ObjectModel model = AssembleModel(sparse.model, tracks, frame.frame,
+                                    sparse.features, ModelName(options));
+  model.descriptor_kind = sparse.descriptor_kind;
+  model.source = ModelSource(options, sparse, frame, board);
+  if (options.self_detection.min_photos > 0 && !model.views.empty()) {
+    report.num_dropped_unfound = DropUnfoundPoints(
+        sparse, std::move(features), options.self_detection, &model, progress);
+    if (report.num_dropped_unfound > 0)
+      model.source["points_dropped_unfound"] = report.num_dropped_unfound;
   }
+  SummarizeModel(model, &report);
+  if (options.quantize && !model.views.empty())
+    QuantizeModel(options.quantizer, &model, progress);
+
   const std::string bytes = SerializeModel(model);
   WriteFileAtomic(options.out, bytes);
   report.model_bytes = static_cast<int64_t>(bytes.size());
   if (!options.ply_path.empty()) WritePly(options.ply_path, model);
-  report.total_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
-          .count();
-  say("model: " + options.out + " (" + std::to_string(report.num_points) +
-      " points, " + std::to_string(report.num_views) + " descriptors, " +
-      std::to_string(report.model_bytes) + " bytes; " +
-      std::to_string(report.total_s) + " s total)");
+  report.total_s = Seconds(start);
+  Say(progress, "model: " + options.out + " (" +
+                    std::to_string(report.num_points) + " points, " +
+                    std::to_string(report.num_views) + " descriptors, " +
+                    std::to_string(report.model_bytes) + " bytes; " +
+                    std::to_string(report.total_s) + " s total)");
   return report;
 }
 

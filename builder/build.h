@@ -1,8 +1,10 @@
 #pragma once
 
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "builder/board_frame.h"
 #include "builder/object_frame.h"
@@ -84,11 +86,116 @@ struct BuildReport {
 BuildReport RunBuild(const BuildOptions& options,
                      const std::function<void(const std::string&)>& progress);
 
-// Assembles the model from the stages' results (exposed for tests).
+// The stages RunBuild runs, in order (exposed for tests). `say` receives
+// progress lines and may be null.
+using ProgressFn = std::function<void(const std::string&)>;
+
+// 1. The sparse reconstruction a model is made from, and where its
+// features are.
+struct SparseReconstruction {
+  SfmModel model;
+  std::string database;        // database.db holding the features.
+  std::string log_path;        // Named when a later stage fails.
+  std::string colmap_version;  // "external workspace" for --from-colmap.
+  std::string images_dir;      // The photos (video frames); empty for
+                               // --from-colmap.
+  DescriptorKind descriptor_kind = DescriptorKind::kRootSiftU8;
+  FeatureOptions features;  // As extracted (the contrast threshold adapted).
+  int num_images = 0;
+  int num_registered = 0;
+  int64_t num_features = 0;  // Extracted; 0 for --from-colmap.
+};
+
+// A COLMAP workspace made elsewhere: database.db and the largest binary
+// sparse model (in the folder, sparse/ or sparse/N). Throws
+// std::runtime_error naming the folder when either is missing.
+SparseReconstruction ReadColmapWorkspace(const std::string& dir,
+                                         const FeatureOptions& features,
+                                         const ProgressFn& say);
+
+// Photos (or a video's sampled frames, into <workspace>/frames) -> contrast
+// threshold for weak texture -> calibration -> RunStructureFromMotion in
+// `workspace`.
+SparseReconstruction ReconstructFromPhotos(const BuildOptions& options,
+                                           const std::string& workspace,
+                                           const ProgressFn& say);
+
+// The training set in `images_dir` (options' masks and image limit), its
+// skipped files and missing masks said as warnings. Throws
+// std::runtime_error when no image is readable.
+ImageSet LoadTrainingImages(const std::string& images_dir,
+                            const BuildOptions& options, const ProgressFn& say);
+
+// `features` with the contrast threshold ChooseContrastThreshold picks for
+// min_features_per_photo (unchanged when 0 or the texture is strong).
+FeatureOptions AdaptContrastThreshold(const ImageSet& images,
+                                      const FeatureOptions& features,
+                                      int min_features_per_photo,
+                                      const ProgressFn& say);
+
+// The calibration file for these photos: read, and checked against each
+// photo size (another size is rescaled with a warning, another aspect ratio
+// refused) before any work is done.
+CameraIntrinsics ReadTrainingCalibration(const std::string& path,
+                                         const ImageSet& images,
+                                         const ProgressFn& say);
+
+// 2. The registered images' features, from the database, by image id of
+// the sparse model (matched by name: ids in an external workspace need not
+// follow ours).
+struct RegisteredFeatures {
+  std::map<int64_t, DescriptorMatrix> descriptors;
+  std::map<int64_t, std::vector<Keypoint>> keypoints;  // with_keypoints.
+};
+RegisteredFeatures ReadRegisteredFeatures(const SparseReconstruction& sparse,
+                                          bool with_keypoints);
+
+// 3. Track collapse. Throws std::runtime_error when no point survives.
+TrackCollapseReport CollapseRegisteredTracks(
+    const SparseReconstruction& sparse, const RegisteredFeatures& features,
+    const TrackCollapseOptions& options, const ProgressFn& say);
+
+// 4. The object frame: from the board (which also drops the tracks' points
+// of the board and below it) or estimated (object_frame.h).
+struct FrameStageResult {
+  ObjectFrame frame;
+  std::optional<BoardFit> board;  // With a board.
+  int num_dropped_below_board = 0;
+};
+FrameStageResult EstimateModelFrame(const BuildOptions& options,
+                                    const std::optional<BoardSpec>& board,
+                                    const SparseReconstruction& sparse,
+                                    TrackCollapseReport* tracks,
+                                    const ProgressFn& say);
+
+// 5. Assembles the model from the stages' results.
 ObjectModel AssembleModel(const SfmModel& sfm,
                           const TrackCollapseReport& tracks,
                           const ObjectFrame& frame,
                           const FeatureOptions& features,
                           const std::string& name);
+
+// The model's name: options.name, else the images' (or COLMAP workspace's)
+// folder name, else "object".
+std::string ModelName(const BuildOptions& options);
+
+// The model's record of its source (the "source" JSON of the .scm header).
+nlohmann::json ModelSource(const BuildOptions& options,
+                           const SparseReconstruction& sparse,
+                           const FrameStageResult& frame,
+                           const std::optional<BoardSpec>& board);
+
+// 6. Drops the points the detector's matching finds in fewer than
+// options.min_photos of the training photos (self_detection.h), unless that
+// would drop them all. Consumes `features` (with keypoints). Returns how
+// many were dropped.
+int DropUnfoundPoints(const SparseReconstruction& sparse,
+                      RegisteredFeatures features,
+                      const SelfDetectionOptions& options, ObjectModel* model,
+                      const ProgressFn& say);
+
+// 7. Product-quantizes the model's descriptors.
+void QuantizeModel(const ProductQuantizerOptions& options, ObjectModel* model,
+                   const ProgressFn& say);
 
 }  // namespace scm

@@ -2,6 +2,7 @@
 #include <cmath>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -16,139 +17,157 @@ const CLI::Validator kPositiveMm =
     scm::NumberCheck([](double mm) { return mm > 0; },
                      "a positive number of millimetres", "MM > 0");
 
-}  // namespace
+// The options parsed as text (or into locals) before they become
+// BuildOptions fields: ApplyChoices converts them.
+struct Choices {
+  std::vector<std::string> known_distance;  // IMAGE_A IMAGE_B MM.
+  double object_size = 0, ring_radius = 0;
+  CLI::Option* contrast = nullptr;  // Given: no --min-features adaptation.
+  std::string extractor = "native";
+  std::string pairs = "auto";
+  std::string matcher = "project";
+  std::string retrieval = "auto";
+  bool keep_static = false;
+  std::string representative = "medoid";
+  std::string descriptor_code = "opq16";
+};
 
-int RunBuildTool(int argc, char** argv) {
-  CLI::App app{
-      "scm-build: build a SIFT-Cloud-Model (.scm) of an object from photos, "
-      "using "
-      "COLMAP 3.8 structure-from-motion"};
-  scm::BuildOptions o;
+// The helps below are listed in this order by --help; keep it.
+
+// Where the photos come from, where the model goes.
+void AddInputOptions(CLI::App& app, scm::BuildOptions* o) {
   auto* images =
-      app.add_option("--images", o.images_dir, "Folder of training photos")
+      app.add_option("--images", o->images_dir, "Folder of training photos")
           ->check(CLI::ExistingDirectory);
   auto* from_colmap =
-      app.add_option("--from-colmap", o.from_colmap,
+      app.add_option("--from-colmap", o->from_colmap,
                      "Build from an existing COLMAP workspace (database.db + "
                      "sparse/N) instead "
                      "of photos; its descriptors are recorded as COLMAP SIFT")
           ->check(CLI::ExistingDirectory)
           ->excludes(images);
-  app.add_option("--video", o.video_path,
+  app.add_option("--video", o->video_path,
                  "Build from a walk-around video instead of photos: frames are "
                  "sampled by "
                  "motion and sharpness (blurred frames dropped)")
       ->check(CLI::ExistingFile)
       ->excludes(images)
       ->excludes(from_colmap);
-  app.add_option("--out", o.out, "Model file to write (.scm)")->required();
+  app.add_option("--out", o->out, "Model file to write (.scm)")->required();
   app.add_option(
-         "--masks", o.masks_dir,
+         "--masks", o->masks_dir,
          "Masks folder: <image name>.png, 0 = ignore (COLMAP's convention)")
       ->check(CLI::ExistingDirectory);
   app.add_option(
-         "--camera", o.camera_path,
+         "--camera", o->camera_path,
          "OpenCV calibration file (YAML/XML); without it COLMAP estimates one "
          "shared camera")
       ->check(CLI::ExistingFile);
-  app.add_option("--workspace", o.workspace,
+  app.add_option("--workspace", o->workspace,
                  "Folder for COLMAP's database, sparse model and log "
                  "(default: next to the model, its name without the extension "
                  "and _workspace: mug.scm -> mug_workspace/)");
-  app.add_option("--name", o.name,
+  app.add_option("--name", o->name,
                  "Object name (default: the name of the images folder, video "
                  "or workspace)");
-  app.add_flag("--force", o.force,
+  app.add_flag("--force", o->force,
                "Overwrite an existing model file (the workspace's finished "
                "stages are still reused when their inputs are unchanged)");
-  app.add_flag("--redo", o.sfm.rerun_all,
+  app.add_flag("--redo", o->sfm.rerun_all,
                "Redo every stage instead of reusing the workspace's");
-  app.add_option("--ply", o.ply_path,
+  app.add_option("--ply", o->ply_path,
                  "Also export the points as PLY (colours, view vectors)");
-  std::vector<std::string> known;
+}
+
+// The object frame: scale, board.
+void AddFrameOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
   app.add_option(
-         "--known-distance", known,
+         "--known-distance", c->known_distance,
          "IMAGE_A IMAGE_B MM: distance between two training cameras' centres, "
          "for a model in millimetres")
       ->expected(3);
-  double object_size = 0, ring_radius = 0;
-  app.add_option("--object-size", object_size,
+  app.add_option("--object-size", c->object_size,
                  "MM: the object's size along its longest axis (the largest "
                  "of its height and its footprint's length and width), for a "
                  "model in millimetres")
       ->check(kPositiveMm);
-  app.add_option("--ring-radius", ring_radius,
+  app.add_option("--ring-radius", c->ring_radius,
                  "MM: for a fixed camera over a turntable, the camera's "
                  "distance from the turntable axis, for a model in "
                  "millimetres")
       ->check(kPositiveMm);
-  app.add_option("--board", o.board_path,
+  app.add_option("--board", o->board_path,
                  "ChArUco board under the object (scm-board's YAML): model in "
                  "millimetres, origin on the board under the object, z up "
                  "out of the board, x along the board's x axis; the board's "
                  "own points are left out of the model")
       ->check(CLI::ExistingFile);
-  app.add_option("--board-clearance", o.board.clearance_mm,
+  app.add_option("--board-clearance", o->board.clearance_mm,
                  "With --board: points lower than this above the board are "
                  "not the object's, mm")
       ->check(scm::NonNegativeFinite())
       ->capture_default_str();
-  app.add_option("--board-min-views", o.board.min_views,
+  app.add_option("--board-min-views", o->board.min_views,
                  "With --board: photos that must show the board")
       ->capture_default_str();
-  app.add_option("--max-images", o.max_images,
+}
+
+// The image limit and SIFT extraction.
+void AddFeatureOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
+  app.add_option("--max-images", o->max_images,
                  "Refuse folders with more images")
       ->capture_default_str();
-  app.add_option("--max-features", o.sfm.features.max_num_features,
+  app.add_option("--max-features", o->sfm.features.max_num_features,
                  "SIFT features per image (0 = all)")
       ->capture_default_str();
-  auto* contrast = app.add_option(
-      "--contrast-threshold", o.sfm.features.contrast_threshold,
+  c->contrast = app.add_option(
+      "--contrast-threshold", o->sfm.features.contrast_threshold,
       "SIFT DoG contrast threshold (OpenCV's convention), recorded in the "
       "model for the detector; given, it is used as it is (no "
       "--min-features adaptation)");
-  contrast->check(scm::PositiveFinite())->capture_default_str();
-  app.add_option("--min-features", o.min_features_per_photo,
+  c->contrast->check(scm::PositiveFinite())->capture_default_str();
+  app.add_option("--min-features", o->min_features_per_photo,
                  "Weak texture: while the median photo (8 sampled) has fewer "
                  "features, the contrast threshold is halved (down to 0.005); "
                  "0 disables")
       ->capture_default_str();
-  app.add_option("--first-octave", o.sfm.features.first_octave,
+  app.add_option("--first-octave", o->sfm.features.first_octave,
                  "SIFT first octave (-1 upsampled, 0 native, 1 half, ...)")
       ->capture_default_str();
-  std::string extractor = "native";
-  app.add_option("--extractor", extractor,
+  app.add_option("--extractor", c->extractor,
                  "SIFT implementation: native (the project's, 2-3x faster "
                  "detection) or opencv (OpenCV's cv::SIFT); recorded in the "
                  "model for the detector")
       ->check(CLI::IsMember({"native", "opencv"}))
       ->capture_default_str();
-  std::string pairs = "auto";
+}
+
+// Pair selection, matching and static-background suppression.
+void AddSfmOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
   app.add_option(
-         "--pairs", pairs,
+         "--pairs", c->pairs,
          "Pairs to match: auto (exhaustive up to 40 images, else "
          "sequential), exhaustive, sequential (a window of --overlap "
          "neighbours in name order, plus --retrieval-pairs per image from "
          "image retrieval)")
       ->check(CLI::IsMember({"auto", "exhaustive", "sequential"}))
       ->capture_default_str();
-  std::string matcher = "project";
   app.add_option(
-         "--matcher", matcher,
+         "--matcher", c->matcher,
          "Putative matching: project (kd-trees, imported as raw matches) or "
          "colmap "
          "(COLMAP's SIFT matcher); COLMAP verifies the geometry either way")
       ->check(CLI::IsMember({"project", "colmap"}))
       ->capture_default_str();
-  app.add_option("--overlap", o.sfm.sequential_overlap,
+  app.add_option("--overlap", o->sfm.sequential_overlap,
                  "Sequential matching: each image with the next N (ring wraps)")
       ->capture_default_str();
-  app.add_option("--retrieval-pairs", o.sfm.retrieval_neighbours,
+  app.add_option("--retrieval-pairs", o->sfm.retrieval_neighbours,
                  "Sequential matching's loop closure: each image also with "
                  "its N most similar images outside the window (0 = none)")
       ->check(CLI::Range(0, 100))
       ->capture_default_str();
-  app.add_option("--retrieval-match-max", o.sfm.retrieval.max_matching_images,
+  app.add_option("--retrieval-match-max", o->sfm.retrieval.max_matching_images,
                  "Similar images found by matching samples of "
                  "--retrieval-descriptors descriptors of every pair up to N "
                  "photos; above, by a visual vocabulary (0 = always the "
@@ -156,12 +175,11 @@ int RunBuildTool(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   app.add_option("--retrieval-descriptors",
-                 o.sfm.retrieval.matching_descriptors,
+                 o->sfm.retrieval.matching_descriptors,
                  "Descriptors sampled per photo for retrieval by matching")
       ->check(CLI::Range(2, 100000))
       ->capture_default_str();
-  std::string retrieval = "auto";
-  app.add_option("--retrieval", retrieval,
+  app.add_option("--retrieval", c->retrieval,
                  "When sequential matching adds the retrieval pairs: auto "
                  "(only when the window alone leaves photos unregistered; "
                  "matching and mapping then run again), always (from the "
@@ -169,31 +187,32 @@ int RunBuildTool(int argc, char** argv) {
                  "link the wrong photos), never")
       ->check(CLI::IsMember({"auto", "always", "never"}))
       ->capture_default_str();
-  bool keep_static = false;
-  app.add_flag("--keep-static", keep_static,
+  app.add_flag("--keep-static", c->keep_static,
                "Keep features that stay at the same pixel in many photos (by "
                "default they "
                "are dropped when a fixed-camera turntable is detected)");
-  app.add_option("--min-track-length", o.tracks.min_track_length,
+}
+
+// Which points and descriptors the model keeps, and how they are stored.
+void AddModelOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
+  app.add_option("--min-track-length", o->tracks.min_track_length,
                  "Drop 3D points seen in fewer images")
       ->capture_default_str();
-  app.add_option("--max-reproj-error", o.tracks.max_reproj_error_px,
+  app.add_option("--max-reproj-error", o->tracks.max_reproj_error_px,
                  "Drop 3D points with a larger mean reprojection error, pixels")
       ->check(scm::PositiveFinite())
       ->capture_default_str();
-  app.add_option("--min-photos-found", o.self_detection.min_photos,
+  app.add_option("--min-photos-found", o->self_detection.min_photos,
                  "Drop 3D points that the detector's matching finds in fewer "
                  "of the training photos (ratio test, within 4 px of the "
                  "point's projection); 0 keeps them all")
       ->capture_default_str();
-  std::string representative = "medoid";
-  app.add_option("--representative", representative,
+  app.add_option("--representative", c->representative,
                  "Each track's descriptor: medoid (an observation, the "
                  "SIFT-Cloud-Model choice) or mean (for comparison)")
       ->check(CLI::IsMember({"medoid", "mean"}))
       ->capture_default_str();
-  std::string descriptor_code = "opq16";
-  app.add_option("--descriptor-code", descriptor_code,
+  app.add_option("--descriptor-code", c->descriptor_code,
                  "How descriptors are stored: opqN, rotated onto principal "
                  "components and product-quantized to N bytes (8, 16, 24, "
                  "32); pqN, product-quantized without the rotation (8, 16, "
@@ -204,61 +223,63 @@ int RunBuildTool(int argc, char** argv) {
       ->check(CLI::IsMember({"u8", "pq8", "pq16", "pq32", "pq64", "opq8",
                              "opq16", "opq24", "opq32"}))
       ->capture_default_str();
-  app.add_option("--colmap", o.sfm.colmap_binary, "The colmap program")
+}
+
+// The colmap program and its threads.
+void AddColmapOptions(CLI::App& app, scm::BuildOptions* o) {
+  app.add_option("--colmap", o->sfm.colmap_binary, "The colmap program")
       ->capture_default_str();
-  app.add_option("--threads", o.sfm.num_threads,
+  app.add_option("--threads", o->sfm.num_threads,
                  "Threads for COLMAP (-1 = all cores)")
       ->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
+}
+
+// The parsed choices into `o`. Returns false, with the message said, for a
+// bad --known-distance.
+bool ApplyChoices(const Choices& c, scm::BuildOptions* o) {
+  o->sfm.static_background.enabled = !c.keep_static;
+  if (c.contrast->count() > 0) o->min_features_per_photo = 0;
+  o->quantize = c.descriptor_code != "u8";
+  if (o->quantize) {
+    o->quantizer.rotate = c.descriptor_code.rfind("opq", 0) == 0;
+    o->quantizer.subspaces =
+        std::stoi(c.descriptor_code.substr(o->quantizer.rotate ? 3 : 2));
   }
-  o.sfm.static_background.enabled = !keep_static;
-  if (contrast->count() > 0) o.min_features_per_photo = 0;
-  o.quantize = descriptor_code != "u8";
-  if (o.quantize) {
-    o.quantizer.rotate = descriptor_code.rfind("opq", 0) == 0;
-    o.quantizer.subspaces =
-        std::stoi(descriptor_code.substr(o.quantizer.rotate ? 3 : 2));
-  }
-  o.tracks.representation =
-      representative == "mean"
+  o->tracks.representation =
+      c.representative == "mean"
           ? scm::TrackCollapseOptions::Representation::kMean
           : scm::TrackCollapseOptions::Representation::kMedoid;
-  o.sfm.matcher = matcher == "colmap" ? scm::SfmOptions::Matcher::kColmap
-                                      : scm::SfmOptions::Matcher::kProject;
-  o.sfm.features.extractor = scm::ParseSiftImplementation(extractor);
-  o.sfm.retrieval_mode = retrieval == "always"  ? scm::RetrievalMode::kAlways
-                         : retrieval == "never" ? scm::RetrievalMode::kNever
-                                                : scm::RetrievalMode::kAuto;
-  o.sfm.pairs = pairs == "exhaustive"   ? scm::PairSelection::kExhaustive
-                : pairs == "sequential" ? scm::PairSelection::kSequential
-                                        : scm::PairSelection::kAuto;
-  if (object_size > 0) o.frame.object_size = object_size;
-  if (ring_radius > 0) o.frame.ring_radius = ring_radius;
-  if (!known.empty()) {
+  o->sfm.matcher = c.matcher == "colmap" ? scm::SfmOptions::Matcher::kColmap
+                                         : scm::SfmOptions::Matcher::kProject;
+  o->sfm.features.extractor = scm::ParseSiftImplementation(c.extractor);
+  o->sfm.retrieval_mode = c.retrieval == "always"  ? scm::RetrievalMode::kAlways
+                          : c.retrieval == "never" ? scm::RetrievalMode::kNever
+                                                   : scm::RetrievalMode::kAuto;
+  o->sfm.pairs = c.pairs == "exhaustive"   ? scm::PairSelection::kExhaustive
+                 : c.pairs == "sequential" ? scm::PairSelection::kSequential
+                                           : scm::PairSelection::kAuto;
+  if (c.object_size > 0) o->frame.object_size = c.object_size;
+  if (c.ring_radius > 0) o->frame.ring_radius = c.ring_radius;
+  if (!c.known_distance.empty()) {
     scm::KnownDistance kd;
-    kd.image_a = known[0];
-    kd.image_b = known[1];
-    std::string mm = known[2];
+    kd.image_a = c.known_distance[0];
+    kd.image_b = c.known_distance[1];
+    std::string mm = c.known_distance[2];
     const std::string bad = kPositiveMm(mm);
     if (!bad.empty()) {
       std::cerr << "scm-build: error: --known-distance: " << scm::Printable(bad)
                 << "\n";
-      return 2;
+      return false;
     }
-    kd.distance = std::stod(known[2]);
-    o.frame.known_distance = kd;
+    kd.distance = std::stod(c.known_distance[2]);
+    o->frame.known_distance = kd;
   }
-  // One rule for every option: a value out of range is a usage error,
-  // found before any work; what goes wrong later is a failure (exit 1).
-  try {
-    o.Check();
-  } catch (const std::invalid_argument& e) {
-    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
-    return 2;
-  }
+  return true;
+}
+
+// Runs the build; the exit code (0 done, 1 failed, 2 a bad option value
+// the stages found).
+int Build(const scm::BuildOptions& o) {
   try {
     const scm::BuildReport r = scm::RunBuild(o, [](const std::string& line) {
       std::cerr << "scm-build: " << scm::Printable(line) << "\n";
@@ -284,6 +305,38 @@ int RunBuildTool(int argc, char** argv) {
     return 1;
   }
   return 0;
+}
+
+}  // namespace
+
+int RunBuildTool(int argc, char** argv) {
+  CLI::App app{
+      "scm-build: build a SIFT-Cloud-Model (.scm) of an object from photos, "
+      "using "
+      "COLMAP 3.8 structure-from-motion"};
+  scm::BuildOptions o;
+  Choices choices;
+  AddInputOptions(app, &o);
+  AddFrameOptions(app, &o, &choices);
+  AddFeatureOptions(app, &o, &choices);
+  AddSfmOptions(app, &o, &choices);
+  AddModelOptions(app, &o, &choices);
+  AddColmapOptions(app, &o);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  if (!ApplyChoices(choices, &o)) return 2;
+  // One rule for every option: a value out of range is a usage error,
+  // found before any work; what goes wrong later is a failure (exit 1).
+  try {
+    o.Check();
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
+    return 2;
+  }
+  return Build(o);
 }
 
 int main(int argc, char** argv) {

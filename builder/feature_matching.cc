@@ -14,6 +14,15 @@ void PairMatchingOptions::Check() const {
   }
 }
 
+nlohmann::json PairMatchingOptions::Fingerprint() const {
+  // The binding lists every field: a field added to the struct stops this
+  // compiling until it is written here too.
+  const auto& [max_ratio, max_distance, cross_check, num_trees, num_checks,
+               max_brute_force_products] = *this;
+  return {max_ratio, max_distance, cross_check,
+          num_trees, num_checks,   max_brute_force_products};
+}
+
 struct ImageDescriptorIndex::Impl {
   std::unique_ptr<NearestNeighborIndex> kd;  // Built only for large images.
 };

@@ -3,6 +3,8 @@
 #include <memory>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "builder/colmap_database.h"
 #include "common/features.h"
 
@@ -24,6 +26,9 @@ struct PairMatchingOptions {
   double max_brute_force_products = 4e6;
 
   void Check() const;
+  // Every field, in declaration order: the matching stage's record of these
+  // options (stage_manifest.h), so a change to any of them reruns it.
+  nlohmann::json Fingerprint() const;
 };
 
 // An approximate nearest-neighbour index over one image's descriptors.

@@ -56,6 +56,22 @@ void StaticSuppressionOptions::Check() const {
   }
 }
 
+nlohmann::json StaticSuppressionOptions::Fingerprint() const {
+  // The binding lists every field: a field added to the struct stops this
+  // compiling until it is written here too.
+  const auto& [enabled, radius_px, max_scale_ratio, max_orientation_diff_deg,
+               max_descriptor_distance, min_image_fraction, min_images,
+               min_static_fraction] = *this;
+  return {enabled,
+          radius_px,
+          max_scale_ratio,
+          max_orientation_diff_deg,
+          max_descriptor_distance,
+          min_image_fraction,
+          min_images,
+          min_static_fraction};
+}
+
 StaticSuppressionReport FindStaticFeatures(
     const std::vector<FeatureSet>& features, const std::vector<cv::Size>& sizes,
     const StaticSuppressionOptions& options) {

@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include "common/features.h"
@@ -32,6 +33,9 @@ struct StaticSuppressionOptions {
   double min_static_fraction = 0.02;
 
   void Check() const;
+  // Every field, in declaration order: the features stage's record of these
+  // options (stage_manifest.h), so a change to any of them reruns it.
+  nlohmann::json Fingerprint() const;
 };
 
 struct StaticSuppressionReport {
