@@ -7,7 +7,6 @@
 #include <unistd.h>
 
 #include <cerrno>
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -18,6 +17,7 @@
 #include <stdexcept>
 
 #include "common/file_util.h"
+#include "common/timing.h"
 
 extern char** environ;
 
@@ -172,11 +172,9 @@ std::string LastLines(const std::string& path, int n) {
 
 namespace {
 
-double NowSeconds() {
-  return std::chrono::duration<double>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
+// Seconds on the steady clock (since its epoch): differences are elapsed
+// times.
+double NowSeconds() { return timing::Ms(timing::Clock::time_point{}) / 1000; }
 
 std::string Duration(double s) {
   char buf[32];

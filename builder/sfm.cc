@@ -36,6 +36,19 @@ std::string UnregisteredList(const ImageSet& images,
   return out;
 }
 
+// The median number of features over the sampled photos.
+int MedianFeatureCount(const std::vector<cv::Mat>& grays,
+                       const std::vector<ExtractionRegion>& regions,
+                       const FeatureOptions& features) {
+  std::vector<int> counts;
+  for (size_t s = 0; s < grays.size(); ++s)
+    counts.push_back(static_cast<int>(
+        ExtractFeatures(grays[s], features, regions[s]).size()));
+  const size_t mid = counts.size() / 2;
+  std::nth_element(counts.begin(), counts.begin() + mid, counts.end());
+  return counts[mid];
+}
+
 }  // namespace
 
 void SfmOptions::Check() const {
@@ -111,19 +124,12 @@ ContrastChoice ChooseContrastThreshold(const ImageSet& images,
   }
   choice.sample_size = k;
   FeatureOptions trial = features;
-  auto median_count = [&]() {
-    std::vector<int> counts;
-    for (int s = 0; s < k; ++s)
-      counts.push_back(static_cast<int>(
-          ExtractFeatures(grays[s], trial, regions[s]).size()));
-    std::nth_element(counts.begin(), counts.begin() + k / 2, counts.end());
-    return counts[k / 2];
-  };
-  choice.initial_median = choice.median = median_count();
+  choice.initial_median = choice.median =
+      MedianFeatureCount(grays, regions, trial);
   while (choice.median < min_features && trial.contrast_threshold > floor) {
     trial.contrast_threshold = std::max(floor, trial.contrast_threshold / 2);
     choice.threshold = trial.contrast_threshold;
-    choice.median = median_count();
+    choice.median = MedianFeatureCount(grays, regions, trial);
   }
   return choice;
 }

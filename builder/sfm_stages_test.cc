@@ -236,8 +236,10 @@ TEST(RunFeatureStage, RerunsWhenAnyOptionChanges) {
   const FeatureStageResult again = RunFeatureStage(images, base, context);
   EXPECT_TRUE(again.reused);
   EXPECT_EQ(again.num_features, first.num_features);
+  // From a record of `base`: `changed` runs, then is reused.
   auto run_changed = [&](const FeatureStageOptions& changed,
                          const std::string& what) {
+    RunFeatureStage(images, base, context);
     EXPECT_FALSE(RunFeatureStage(images, changed, context).reused) << what;
     EXPECT_TRUE(RunFeatureStage(images, changed, context).reused) << what;
   };
