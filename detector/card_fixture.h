@@ -138,4 +138,22 @@ inline ObjectModel CardModel(const cv::Mat& texture,
   return model;
 }
 
+// The card's texture and its model from two training views (15 degrees to
+// either side), made once per test program.
+struct Card {
+  cv::Mat texture;
+  ObjectModel model;
+};
+
+inline const Card& SharedCard() {
+  static const Card card = [] {
+    Card c;
+    c.texture = CardTexture();
+    c.model =
+        CardModel(c.texture, {CardPose(-15), CardPose(15, 0, 400, 10, -5)});
+    return c;
+  }();
+  return card;
+}
+
 }  // namespace scm::test

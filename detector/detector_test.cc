@@ -18,30 +18,18 @@ using test::RenderCard;
 
 class DetectorTest : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
-    texture_ = new cv::Mat(test::CardTexture());
-    model_ = new ObjectModel(
-        CardModel(*texture_, {CardPose(-15), CardPose(15, 0, 400, 10, -5)}));
-  }
-  static void TearDownTestSuite() {
-    delete model_;
-    delete texture_;
-  }
-  static cv::Mat* texture_;
-  static ObjectModel* model_;
+  const cv::Mat& texture_ = test::SharedCard().texture;
+  const ObjectModel& model_ = test::SharedCard().model;
 };
-
-cv::Mat* DetectorTest::texture_ = nullptr;
-ObjectModel* DetectorTest::model_ = nullptr;
 
 TEST_F(DetectorTest, FindsTheCardAtANewPose) {
   const CameraIntrinsics camera = CardCamera();
-  const Detector detector({*model_}, DetectorOptions());
+  const Detector detector({model_}, DetectorOptions());
   for (const Rigid3d& truth :
        {CardPose(25, 10, 450, -20, 10), CardPose(-30, -20, 380, 15, -10),
         CardPose(5, 90, 500)}) {
     const DetectionReport r =
-        detector.Detect(RenderCard(*texture_, truth, camera), camera);
+        detector.Detect(RenderCard(texture_, truth, camera), camera);
     ASSERT_EQ(r.detections.size(), 1u);
     const Detection& d = r.detections[0];
     EXPECT_THAT(d.cam_from_object, test::PoseNear(truth, 1.0, 5.0));
@@ -62,7 +50,7 @@ TEST_F(DetectorTest, FindsTheCardAtANewPose) {
 
 TEST_F(DetectorTest, AnswersAbsentWithoutTheCard) {
   const CameraIntrinsics camera = CardCamera();
-  const Detector detector({*model_}, DetectorOptions());
+  const Detector detector({model_}, DetectorOptions());
   // Another texture of the same kind, and an empty and a flat frame.
   const cv::Mat other = test::CardTexture(99);
   EXPECT_TRUE(
@@ -80,12 +68,12 @@ TEST_F(DetectorTest, FindsTwoInstancesWhenAsked) {
   const Rigid3d left = CardPose(10, 0, 900, -120, 0);
   const Rigid3d right = CardPose(-10, 0, 900, 120, 0);
   const cv::Mat frame =
-      RenderCard(*texture_, right, camera, RenderCard(*texture_, left, camera));
+      RenderCard(texture_, right, camera, RenderCard(texture_, left, camera));
   DetectorOptions options;
-  const Detector one({*model_}, options);
+  const Detector one({model_}, options);
   EXPECT_EQ(one.Detect(frame, camera).detections.size(), 1u);
   options.max_instances = 2;
-  const Detector two({*model_}, options);
+  const Detector two({model_}, options);
   const DetectionReport r = two.Detect(frame, camera);
   ASSERT_EQ(r.detections.size(), 2u);
   int found_left = 0, found_right = 0;
@@ -104,25 +92,25 @@ TEST_F(DetectorTest, FindsTwoInstancesWhenAsked) {
 
 TEST_F(DetectorTest, MinConfidenceWithholdsWeakPoses) {
   const CameraIntrinsics camera = CardCamera();
-  const cv::Mat frame = RenderCard(*texture_, CardPose(20, 5, 450), camera);
+  const cv::Mat frame = RenderCard(texture_, CardPose(20, 5, 450), camera);
   DetectorOptions options;
   options.min_confidence = 1.0;  // Nothing is that certain.
   EXPECT_TRUE(
-      Detector({*model_}, options).Detect(frame, camera).detections.empty());
+      Detector({model_}, options).Detect(frame, camera).detections.empty());
 }
 
 TEST_F(DetectorTest, TracksSmallMovesLocallyAndFallsBackOnAJump) {
   const CameraIntrinsics camera = CardCamera();
-  const Detector detector({*model_}, DetectorOptions());
+  const Detector detector({model_}, DetectorOptions());
   const Rigid3d first = CardPose(10, 0, 450);
   const DetectionReport start =
-      detector.Detect(RenderCard(*texture_, first, camera), camera);
+      detector.Detect(RenderCard(texture_, first, camera), camera);
   ASSERT_EQ(start.detections.size(), 1u);
 
   // A small move: found near the previous pose, without a full detection.
   const Rigid3d near = CardPose(13, 2, 445, 5, 0);
   const DetectionReport tracked = detector.Track(
-      RenderCard(*texture_, near, camera), camera, start.detections);
+      RenderCard(texture_, near, camera), camera, start.detections);
   ASSERT_EQ(tracked.detections.size(), 1u);
   EXPECT_TRUE(tracked.detections[0].tracked);
   EXPECT_EQ(tracked.timing_ms.count("fallback"), 0u);
@@ -132,7 +120,7 @@ TEST_F(DetectorTest, TracksSmallMovesLocallyAndFallsBackOnAJump) {
   // A jump beyond max_jump_deg: full detection answers, and is right.
   const Rigid3d jump = CardPose(-30, 40, 420);
   const DetectionReport jumped = detector.Track(
-      RenderCard(*texture_, jump, camera), camera, start.detections);
+      RenderCard(texture_, jump, camera), camera, start.detections);
   ASSERT_EQ(jumped.detections.size(), 1u);
   EXPECT_FALSE(jumped.detections[0].tracked);
   EXPECT_EQ(jumped.timing_ms.count("fallback"), 1u);
@@ -156,15 +144,15 @@ TEST(WithinTrackingJump, BoundsRotationAndTranslation) {
 }
 
 TEST_F(DetectorTest, RefusesModelsWithDifferentFeatureOptions) {
-  ObjectModel other = *model_;
+  ObjectModel other = model_;
   other.name = "other";
   other.feature_options.num_octave_layers += 1;
-  EXPECT_THROW(Detector({*model_, other}, DetectorOptions()),
+  EXPECT_THROW(Detector({model_, other}, DetectorOptions()),
                std::invalid_argument);
   EXPECT_THROW(Detector({}, DetectorOptions()), std::invalid_argument);
   DetectorOptions bad;
   bad.max_ratio = 0;
-  EXPECT_THROW(Detector({*model_}, bad), std::invalid_argument);
+  EXPECT_THROW(Detector({model_}, bad), std::invalid_argument);
 }
 
 TEST_F(DetectorTest, MatchesEachModelOfSeveral) {
@@ -174,10 +162,10 @@ TEST_F(DetectorTest, MatchesEachModelOfSeveral) {
   const cv::Mat texture2 = test::CardTexture(23);
   ObjectModel second = CardModel(texture2, {CardPose(-15), CardPose(15)});
   second.name = "second";
-  const Detector detector({*model_, second}, DetectorOptions());
+  const Detector detector({model_, second}, DetectorOptions());
   const Rigid3d pose = CardPose(20, -10, 430);
   const DetectionReport r1 =
-      detector.Detect(RenderCard(*texture_, pose, camera), camera);
+      detector.Detect(RenderCard(texture_, pose, camera), camera);
   const DetectionReport r2 =
       detector.Detect(RenderCard(texture2, pose, camera), camera);
   ASSERT_EQ(r1.detections.size(), 1u);

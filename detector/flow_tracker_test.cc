@@ -17,25 +17,13 @@ using test::RenderCard;
 
 class SequenceTrackerTest : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
-    texture_ = new cv::Mat(test::CardTexture());
-    model_ = new ObjectModel(test::CardModel(
-        *texture_, {CardPose(-15), CardPose(15, 0, 400, 10, -5)}));
-  }
-  static void TearDownTestSuite() {
-    delete model_;
-    delete texture_;
-  }
-  static cv::Mat* texture_;
-  static ObjectModel* model_;
+  const cv::Mat& texture_ = test::SharedCard().texture;
+  const ObjectModel& model_ = test::SharedCard().model;
 };
-
-cv::Mat* SequenceTrackerTest::texture_ = nullptr;
-ObjectModel* SequenceTrackerTest::model_ = nullptr;
 
 TEST_F(SequenceTrackerTest, FollowsASmoothSequenceByFlow) {
   const CameraIntrinsics camera = CardCamera();
-  const Detector detector({*model_}, DetectorOptions());
+  const Detector detector({model_}, DetectorOptions());
   FlowTrackingOptions options;
   options.refresh_every = 100;  // Flow alone after the first frame.
   SequenceTracker tracker(detector, options);
@@ -43,7 +31,7 @@ TEST_F(SequenceTrackerTest, FollowsASmoothSequenceByFlow) {
   for (int i = 0; i < frames; ++i) {
     const Rigid3d truth = CardPose(5 + 1.5 * i, i, 440 - 3 * i, 2 * i, 0);
     const DetectionReport r =
-        tracker.Next(RenderCard(*texture_, truth, camera), camera);
+        tracker.Next(RenderCard(texture_, truth, camera), camera);
     ASSERT_EQ(r.detections.size(), 1u) << "frame " << i;
     const Detection& d = r.detections[0];
     EXPECT_THAT(d.cam_from_object, test::PoseNear(truth, 1.0, 5.0))
@@ -59,13 +47,13 @@ TEST_F(SequenceTrackerTest, FollowsASmoothSequenceByFlow) {
 
 TEST_F(SequenceTrackerTest, RefreshesEveryNFrames) {
   const CameraIntrinsics camera = CardCamera();
-  const Detector detector({*model_}, DetectorOptions());
+  const Detector detector({model_}, DetectorOptions());
   FlowTrackingOptions options;
   options.refresh_every = 3;
   SequenceTracker tracker(detector, options);
   for (int i = 0; i < 7; ++i) {
     const Rigid3d truth = CardPose(10 + i, 0, 440);
-    ASSERT_EQ(tracker.Next(RenderCard(*texture_, truth, camera), camera)
+    ASSERT_EQ(tracker.Next(RenderCard(texture_, truth, camera), camera)
                   .detections.size(),
               1u);
   }
@@ -77,17 +65,17 @@ TEST_F(SequenceTrackerTest, RefreshesEveryNFrames) {
 
 TEST_F(SequenceTrackerTest, AJumpOrALostCardGoesToTheDetector) {
   const CameraIntrinsics camera = CardCamera();
-  const Detector detector({*model_}, DetectorOptions());
+  const Detector detector({model_}, DetectorOptions());
   SequenceTracker tracker(detector, FlowTrackingOptions());
   const Rigid3d a = CardPose(10, 0, 440);
   ASSERT_EQ(
-      tracker.Next(RenderCard(*texture_, a, camera), camera).detections.size(),
+      tracker.Next(RenderCard(texture_, a, camera), camera).detections.size(),
       1u);
   // A 45 degree jump: flow cannot follow it; the detector's answer is the
   // right pose (never a weak local fit near the old one).
   const Rigid3d jump = CardPose(-25, 35, 420, -10, 5);
   const DetectionReport r =
-      tracker.Next(RenderCard(*texture_, jump, camera), camera);
+      tracker.Next(RenderCard(texture_, jump, camera), camera);
   ASSERT_EQ(r.detections.size(), 1u);
   EXPECT_FALSE(r.detections[0].flow);
   EXPECT_THAT(r.detections[0].cam_from_object, test::PoseNear(jump, 1.0, 5.0));
@@ -95,7 +83,7 @@ TEST_F(SequenceTrackerTest, AJumpOrALostCardGoesToTheDetector) {
   const cv::Mat empty(480, 640, CV_8UC3, cv::Scalar::all(110));
   EXPECT_TRUE(tracker.Next(empty, camera).detections.empty());
   const DetectionReport back =
-      tracker.Next(RenderCard(*texture_, a, camera), camera);
+      tracker.Next(RenderCard(texture_, a, camera), camera);
   ASSERT_EQ(back.detections.size(), 1u);
   EXPECT_FALSE(back.detections[0].flow);
   EXPECT_THAT(back.detections[0].cam_from_object, test::PoseNear(a, 1.0, 5.0));
@@ -103,9 +91,9 @@ TEST_F(SequenceTrackerTest, AJumpOrALostCardGoesToTheDetector) {
 
 TEST_F(SequenceTrackerTest, ResetForgetsTheSequence) {
   const CameraIntrinsics camera = CardCamera();
-  const Detector detector({*model_}, DetectorOptions());
+  const Detector detector({model_}, DetectorOptions());
   SequenceTracker tracker(detector, FlowTrackingOptions());
-  const cv::Mat frame = RenderCard(*texture_, CardPose(10, 0, 440), camera);
+  const cv::Mat frame = RenderCard(texture_, CardPose(10, 0, 440), camera);
   ASSERT_EQ(tracker.Next(frame, camera).detections.size(), 1u);
   tracker.Reset();
   const DetectionReport r = tracker.Next(frame, camera);
