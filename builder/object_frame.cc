@@ -106,6 +106,199 @@ std::optional<Eigen::Vector3d> SupportingPlane(
   return normal;
 }
 
+// The centre of the camera named `name`; throws std::runtime_error (for
+// --known-distance) when no registered image has that name.
+const Eigen::Vector3d& CentreOfImage(
+    const std::string& name, const std::vector<Eigen::Vector3d>& centres,
+    const std::vector<std::string>& camera_names) {
+  const auto it = std::find(camera_names.begin(), camera_names.end(), name);
+  if (it == camera_names.end()) {
+    throw std::runtime_error("--known-distance: image '" + name +
+                             "' is not among the registered images");
+  }
+  return centres[it - camera_names.begin()];
+}
+
+// The coordinate-wise median of the points: a centre that the background
+// points left in a model do not drag about.
+Eigen::Vector3d MedianPoint(const std::vector<Eigen::Vector3d>& points) {
+  Eigen::Vector3d origin;
+  for (int k = 0; k < 3; ++k) {
+    std::vector<double> c;
+    for (const auto& p : points) c.push_back(p[k]);
+    origin[k] = Median(c);
+  }
+  return origin;
+}
+
+struct CameraLayout {
+  std::vector<Eigen::Vector3d> centres;  // Camera centres in the world.
+  Eigen::Vector3d mean_up;               // Unit mean of the images' up.
+};
+
+CameraLayout LayoutOfCameras(const std::vector<Rigid3d>& cams_from_world) {
+  CameraLayout layout;
+  layout.mean_up = Eigen::Vector3d::Zero();
+  for (const Rigid3d& cam : cams_from_world) {
+    layout.centres.push_back(cam.SourceCentreOfTarget());
+    // Image up (-y) expressed in the world.
+    layout.mean_up += cam.rotation.inverse() * Eigen::Vector3d(0, -1, 0);
+  }
+  layout.mean_up.normalize();
+  return layout;
+}
+
+struct UpAxis {
+  Eigen::Vector3d z;         // Unit, in the world.
+  std::string source;        // "ring", "plane" or "camera-up".
+  double ring_flatness = 0;  // Of the camera centres; 0 when under 3.
+};
+
+// The object's up: the axis of a ring of cameras, else the normal of a
+// supporting plane, else the cameras' mean up.
+UpAxis ChooseUpAxis(const std::vector<Eigen::Vector3d>& points,
+                    const Eigen::Vector3d& origin, const CameraLayout& layout,
+                    const ObjectFrameOptions& options) {
+  const std::vector<Eigen::Vector3d>& centres = layout.centres;
+  UpAxis up;
+  up.z = layout.mean_up;
+  up.source = "camera-up";
+  if (centres.size() >= 3) {
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const auto& c : centres) mean += c;
+    mean /= centres.size();
+    Eigen::MatrixXd a(centres.size(), 3);
+    for (size_t i = 0; i < centres.size(); ++i)
+      a.row(i) = (centres[i] - mean).transpose();
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeThinV);
+    const Eigen::Vector3d sv = svd.singularValues();
+    up.ring_flatness = sv(0) > 0 ? sv(2) / sv(0) : 1.0;
+    // A ring: flat, and spread in two directions (not a line of cameras).
+    if (up.ring_flatness <= options.max_ring_flatness && sv(1) > 0.3 * sv(0)) {
+      up.z = svd.matrixV().col(2);
+      if (up.z.dot(layout.mean_up) < 0) up.z = -up.z;
+      up.source = "ring";
+    }
+  }
+  if (up.source != "ring") {
+    if (const auto plane =
+            SupportingPlane(points, origin, layout.mean_up, options)) {
+      up.z = *plane;
+      up.source = "plane";
+    }
+  }
+  return up;
+}
+
+// The rotation whose rows are the object axes: z up, x towards
+// `first_centre` projected into the ground plane, y = z x x.
+Eigen::Matrix3d WorldToObjectAxes(const Eigen::Vector3d& z,
+                                  const Eigen::Vector3d& first_centre,
+                                  const Eigen::Vector3d& origin) {
+  Eigen::Vector3d x = first_centre - origin;
+  x -= x.dot(z) * z;
+  if (x.norm() < 1e-12) x = z.unitOrthogonal();
+  x.normalize();
+  const Eigen::Vector3d y = z.cross(x);
+  Eigen::Matrix3d world_to_object;
+  world_to_object.row(0) = x.transpose();
+  world_to_object.row(1) = y.transpose();
+  world_to_object.row(2) = z.transpose();
+  return world_to_object;
+}
+
+// Extents in SfM units, largest first: height along z, length and width of
+// the footprint along the directions of its smallest bounding rectangle
+// (searched in half-degree steps; principal axes of a few thousand points
+// wander by a degree or two, which lengthens a box's sides by up to 3%).
+Eigen::Vector3d ObjectExtents(const std::vector<Eigen::Vector3d>& points,
+                              const Eigen::Vector3d& origin,
+                              const Eigen::Matrix3d& world_to_object) {
+  std::vector<double> h;
+  std::vector<Eigen::Vector2d> xy;
+  for (const auto& p : points) {
+    const Eigen::Vector3d q = world_to_object * (p - origin);
+    h.push_back(q.z());
+    xy.push_back(q.head<2>());
+  }
+  double best_area = std::numeric_limits<double>::infinity();
+  double length = 0, width = 0;
+  std::vector<double> u(xy.size()), v(xy.size());
+  for (int step = 0; step < 180; ++step) {
+    const double a = step * 0.5 * M_PI / 180;
+    const Eigen::Vector2d du(std::cos(a), std::sin(a)), dv(-du.y(), du.x());
+    for (size_t i = 0; i < xy.size(); ++i) {
+      u[i] = du.dot(xy[i]);
+      v[i] = dv.dot(xy[i]);
+    }
+    const double eu = Extent(u), ev = Extent(v);
+    if (eu * ev < best_area) {
+      best_area = eu * ev;
+      length = std::max(eu, ev);
+      width = std::min(eu, ev);
+    }
+  }
+  Eigen::Vector3d e(Extent(h), length, width);
+  std::sort(e.data(), e.data() + 3, std::greater<double>());
+  return e;
+}
+
+struct FrameScale {
+  double scale = 1.0;  // Frame units per SfM unit.
+  std::string units;
+  std::string source;
+};
+
+// The scale the options ask for (at most one of them, per Check()), from the
+// frame's SfM-unit extents and ring radius; the frame's own units and source
+// when none is given. Throws std::runtime_error when the model cannot give it.
+FrameScale ChooseScale(const ObjectFrame& frame,
+                       const std::vector<Eigen::Vector3d>& centres,
+                       const std::vector<std::string>& camera_names,
+                       const ObjectFrameOptions& options) {
+  FrameScale s{1.0, frame.units, frame.scale_source};
+  if (options.object_size) {
+    if (!(frame.extents(0) > 0)) {
+      throw std::runtime_error(
+          "--object-size: the model's points have no extent");
+    }
+    s.scale = *options.object_size / frame.extents(0);
+    s.units = "mm";
+    char buf[96];
+    std::snprintf(buf, sizeof(buf), "object-size %.6g mm",
+                  *options.object_size);
+    s.source = buf;
+  }
+  if (options.ring_radius) {
+    if (frame.up_source != "ring" || !(frame.ring_radius > 0)) {
+      throw std::runtime_error(
+          "--ring-radius: the cameras do not form a ring (flatness " +
+          std::to_string(frame.ring_flatness) +
+          "); it needs a turntable or a circle of photos around the object");
+    }
+    s.scale = *options.ring_radius / frame.ring_radius;
+    s.units = "mm";
+    char buf[96];
+    std::snprintf(buf, sizeof(buf), "ring-radius %.6g mm",
+                  *options.ring_radius);
+    s.source = buf;
+  }
+  if (options.known_distance) {
+    const KnownDistance& kd = *options.known_distance;
+    const double d = (CentreOfImage(kd.image_a, centres, camera_names) -
+                      CentreOfImage(kd.image_b, centres, camera_names))
+                         .norm();
+    if (!(d > 1e-12)) {
+      throw std::runtime_error(
+          "--known-distance: the two cameras coincide in the reconstruction");
+    }
+    s.scale = kd.distance / d;
+    s.units = kd.units;
+    s.source = "known-distance " + kd.image_a + " " + kd.image_b;
+  }
+  return s;
+}
+
 }  // namespace
 
 void ObjectFrameOptions::Check() const {
@@ -142,150 +335,33 @@ ObjectFrame EstimateObjectFrame(const std::vector<Eigen::Vector3d>& points,
     throw std::invalid_argument(
         "EstimateObjectFrame: needs points and named cameras");
   }
+  const Eigen::Vector3d origin = MedianPoint(points);
+  const CameraLayout layout = LayoutOfCameras(cams_from_world);
+  const UpAxis up = ChooseUpAxis(points, origin, layout, options);
+  const Eigen::Matrix3d world_to_object =
+      WorldToObjectAxes(up.z, layout.centres[0], origin);
+
   ObjectFrame frame;
-  Eigen::Vector3d origin;
-  for (int k = 0; k < 3; ++k) {
-    std::vector<double> c;
-    for (const auto& p : points) c.push_back(p[k]);
-    origin[k] = Median(c);
-  }
-  std::vector<Eigen::Vector3d> centres;
-  Eigen::Vector3d mean_up = Eigen::Vector3d::Zero();
-  for (const Rigid3d& cam : cams_from_world) {
-    centres.push_back(cam.SourceCentreOfTarget());
-    // Image up (-y) expressed in the world.
-    mean_up += cam.rotation.inverse() * Eigen::Vector3d(0, -1, 0);
-  }
-  mean_up.normalize();
-
-  Eigen::Vector3d z = mean_up;
-  frame.up_source = "camera-up";
-  if (centres.size() >= 3) {
-    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    for (const auto& c : centres) mean += c;
-    mean /= centres.size();
-    Eigen::MatrixXd a(centres.size(), 3);
-    for (size_t i = 0; i < centres.size(); ++i)
-      a.row(i) = (centres[i] - mean).transpose();
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeThinV);
-    const Eigen::Vector3d sv = svd.singularValues();
-    frame.ring_flatness = sv(0) > 0 ? sv(2) / sv(0) : 1.0;
-    // A ring: flat, and spread in two directions (not a line of cameras).
-    if (frame.ring_flatness <= options.max_ring_flatness &&
-        sv(1) > 0.3 * sv(0)) {
-      z = svd.matrixV().col(2);
-      if (z.dot(mean_up) < 0) z = -z;
-      frame.up_source = "ring";
-    }
-  }
-  if (frame.up_source != "ring") {
-    if (const auto plane = SupportingPlane(points, origin, mean_up, options)) {
-      z = *plane;
-      frame.up_source = "plane";
-    }
-  }
-  Eigen::Vector3d x = centres[0] - origin;
-  x -= x.dot(z) * z;
-  if (x.norm() < 1e-12) x = z.unitOrthogonal();
-  x.normalize();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Matrix3d world_to_object;
-  world_to_object.row(0) = x.transpose();
-  world_to_object.row(1) = y.transpose();
-  world_to_object.row(2) = z.transpose();
-
-  // Extents in SfM units: height along z, length and width of the
-  // footprint along the directions of its smallest bounding rectangle
-  // (searched in half-degree steps; principal axes of a few thousand points
-  // wander by a degree or two, which lengthens a box's sides by up to 3%).
-  {
-    std::vector<double> h;
-    std::vector<Eigen::Vector2d> xy;
-    for (const auto& p : points) {
-      const Eigen::Vector3d q = world_to_object * (p - origin);
-      h.push_back(q.z());
-      xy.push_back(q.head<2>());
-    }
-    double best_area = std::numeric_limits<double>::infinity();
-    double length = 0, width = 0;
-    std::vector<double> u(xy.size()), v(xy.size());
-    for (int step = 0; step < 180; ++step) {
-      const double a = step * 0.5 * M_PI / 180;
-      const Eigen::Vector2d du(std::cos(a), std::sin(a)), dv(-du.y(), du.x());
-      for (size_t i = 0; i < xy.size(); ++i) {
-        u[i] = du.dot(xy[i]);
-        v[i] = dv.dot(xy[i]);
-      }
-      const double eu = Extent(u), ev = Extent(v);
-      if (eu * ev < best_area) {
-        best_area = eu * ev;
-        length = std::max(eu, ev);
-        width = std::min(eu, ev);
-      }
-    }
-    Eigen::Vector3d e(Extent(h), length, width);
-    std::sort(e.data(), e.data() + 3, std::greater<double>());
-    frame.extents = e;
-  }
+  frame.up_source = up.source;
+  frame.ring_flatness = up.ring_flatness;
+  frame.extents = ObjectExtents(points, origin, world_to_object);
   if (frame.up_source == "ring") {
     std::vector<Eigen::Vector2d> ring;
-    for (const auto& c : centres)
+    for (const auto& c : layout.centres)
       ring.push_back((world_to_object * (c - origin)).head<2>());
     frame.ring_radius = CircleRadius(ring);
   }
 
-  double scale = 1.0;
-  if (options.object_size) {
-    if (!(frame.extents(0) > 0)) {
-      throw std::runtime_error(
-          "--object-size: the model's points have no extent");
-    }
-    scale = *options.object_size / frame.extents(0);
-    frame.units = "mm";
-    char buf[96];
-    std::snprintf(buf, sizeof(buf), "object-size %.6g mm",
-                  *options.object_size);
-    frame.scale_source = buf;
-  }
-  if (options.ring_radius) {
-    if (frame.up_source != "ring" || !(frame.ring_radius > 0)) {
-      throw std::runtime_error(
-          "--ring-radius: the cameras do not form a ring (flatness " +
-          std::to_string(frame.ring_flatness) +
-          "); it needs a turntable or a circle of photos around the object");
-    }
-    scale = *options.ring_radius / frame.ring_radius;
-    frame.units = "mm";
-    char buf[96];
-    std::snprintf(buf, sizeof(buf), "ring-radius %.6g mm",
-                  *options.ring_radius);
-    frame.scale_source = buf;
-  }
-  if (options.known_distance) {
-    const KnownDistance& kd = *options.known_distance;
-    auto find = [&](const std::string& name) {
-      const auto it = std::find(camera_names.begin(), camera_names.end(), name);
-      if (it == camera_names.end()) {
-        throw std::runtime_error("--known-distance: image '" + name +
-                                 "' is not among the registered images");
-      }
-      return centres[it - camera_names.begin()];
-    };
-    const double d = (find(kd.image_a) - find(kd.image_b)).norm();
-    if (!(d > 1e-12)) {
-      throw std::runtime_error(
-          "--known-distance: the two cameras coincide in the reconstruction");
-    }
-    scale = kd.distance / d;
-    frame.units = kd.units;
-    frame.scale_source = "known-distance " + kd.image_a + " " + kd.image_b;
-  }
-  frame.extents *= scale;
-  frame.ring_radius *= scale;
-  frame.object_from_world.scale = scale;
+  const FrameScale s =
+      ChooseScale(frame, layout.centres, camera_names, options);
+  frame.units = s.units;
+  frame.scale_source = s.source;
+  frame.extents *= s.scale;
+  frame.ring_radius *= s.scale;
+  frame.object_from_world.scale = s.scale;
   frame.object_from_world.rotation =
       Eigen::Quaterniond(world_to_object).normalized();
-  frame.object_from_world.translation = -scale * (world_to_object * origin);
+  frame.object_from_world.translation = -s.scale * (world_to_object * origin);
   return frame;
 }
 
