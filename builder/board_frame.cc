@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <map>
 #include <stdexcept>
+#include <utility>
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
@@ -85,57 +86,45 @@ std::string BoardName(const BoardSpec& spec) {
   return buf;
 }
 
-}  // namespace
+// The board's corners in the registered images with enough of them.
+struct BoardObservations {
+  std::map<int, std::vector<Observation>> by_point;  // Corner id -> rays.
+  std::map<int, Eigen::Vector3d> board_point;        // Corner id -> board mm.
+  std::vector<int> board_views;  // Indices of the views that count.
+};
 
-void BoardFrameOptions::Check() const {
-  if (min_points_per_view < 4 || min_views < 2 || min_board_points < 4) {
-    throw std::invalid_argument(
-        "board: needs at least 4 points per view, 2 views and 4 points");
-  }
-  if (!(max_reproj_px > 0) || !(min_triangulation_deg >= 0) ||
-      !(clearance_mm >= 0) || !(max_rotation_disagreement_deg > 0) ||
-      !(region_margin >= 0) || !(footprint_height_mm >= clearance_mm) ||
-      !(footprint_margin >= 0) || !(max_residual_squares > 0) ||
-      !(max_median_disagreement_deg > 0)) {
-    throw std::invalid_argument("board: thresholds must be positive");
-  }
-}
-
-BoardFit FitBoard(const std::vector<BoardView>& views, const BoardSpec& spec,
-                  const BoardFrameOptions& options) {
-  options.Check();
-  BoardFit fit;
-  std::map<int, std::vector<Observation>> by_point;
-  std::map<int, Eigen::Vector3d> board_point;
-  std::vector<int> board_views;
+BoardObservations GatherBoardObservations(const std::vector<BoardView>& views,
+                                          const BoardFrameOptions& options) {
+  BoardObservations o;
   for (size_t v = 0; v < views.size(); ++v) {
     const BoardDetection& d = views[v].detection;
     if (static_cast<int>(d.corners.size()) < options.min_points_per_view)
       continue;
-    board_views.push_back(static_cast<int>(v));
+    o.board_views.push_back(static_cast<int>(v));
     for (const BoardCorner& c : d.corners) {
       const Eigen::Vector3d ray = views[v].camera.Unproject(c.pixel);
-      by_point[c.id].push_back({static_cast<int>(v), ray.head<2>()});
-      board_point[c.id] = c.board;
+      o.by_point[c.id].push_back({static_cast<int>(v), ray.head<2>()});
+      o.board_point[c.id] = c.board;
     }
   }
-  fit.num_views = static_cast<int>(board_views.size());
-  if (fit.num_views < options.min_views) {
-    throw std::runtime_error(
-        "--board: the board (" + BoardName(spec) + ") was found in " +
-        std::to_string(fit.num_views) + " of " + std::to_string(views.size()) +
-        " registered images, fewer than the " +
-        std::to_string(options.min_views) +
-        " needed; check that it lies in view under the object, that the "
-        "photos show it sharply, and that the board file describes the "
-        "printed board (squares, dictionary)");
-  }
+  return o;
+}
 
-  // Triangulate every board point seen in two or more views, dropping the
-  // worst observation while any is beyond max_reproj_px.
-  std::vector<int> ids;
-  std::vector<Eigen::Vector3d> src, dst;
-  std::vector<int> obs_count;
+// Board points with their triangulation in the reconstruction.
+struct BoardCorrespondences {
+  std::vector<Eigen::Vector3d> src;  // On the board, mm.
+  std::vector<Eigen::Vector3d> dst;  // Triangulated, SfM units.
+  std::vector<int> obs_count;        // Observations kept for each.
+};
+
+// Triangulates every board point seen in two or more views, dropping the
+// worst observation while any is beyond max_reproj_px; keeps those whose
+// rays are at least min_triangulation_deg apart.
+BoardCorrespondences TriangulateBoardPoints(
+    std::map<int, std::vector<Observation>> by_point,
+    const std::map<int, Eigen::Vector3d>& board_point,
+    const std::vector<BoardView>& views, const BoardFrameOptions& options) {
+  BoardCorrespondences c;
   for (auto& [id, obs] : by_point) {
     Eigen::Vector3d x;
     bool ok = false;
@@ -158,17 +147,29 @@ BoardFit FitBoard(const std::vector<BoardView>& views, const BoardSpec& spec,
     }
     if (!ok || MaxRayAngleDeg(obs, views, x) < options.min_triangulation_deg)
       continue;
-    ids.push_back(id);
-    src.push_back(board_point.at(id));
-    dst.push_back(x);
-    obs_count.push_back(static_cast<int>(obs.size()));
+    c.src.push_back(board_point.at(id));
+    c.dst.push_back(x);
+    c.obs_count.push_back(static_cast<int>(obs.size()));
   }
+  return c;
+}
 
-  // The similarity board -> reconstruction, refitted without the points
-  // beyond 3 robust standard deviations (points next to the object's edge,
-  // where corners are found on the object's outline, are the usual ones).
-  std::vector<bool> inlier(src.size(), true);
-  std::optional<Sim3d> sim;
+struct RobustSimilarity {
+  std::optional<Sim3d> dst_from_src;  // nullopt: too few points, or none.
+  std::vector<bool> inlier;           // Per correspondence.
+};
+
+// The similarity board -> reconstruction, refitted without the points
+// beyond 3 robust standard deviations (points next to the object's edge,
+// where corners are found on the object's outline, are the usual ones).
+RobustSimilarity FitBoardSimilarity(const BoardCorrespondences& c,
+                                    const BoardFrameOptions& options) {
+  const std::vector<Eigen::Vector3d>& src = c.src;
+  const std::vector<Eigen::Vector3d>& dst = c.dst;
+  RobustSimilarity fit;
+  std::vector<bool>& inlier = fit.inlier;
+  std::optional<Sim3d>& sim = fit.dst_from_src;
+  inlier.assign(src.size(), true);
   for (int round = 0; round < 4; ++round) {
     std::vector<Eigen::Vector3d> s, d;
     for (size_t i = 0; i < src.size(); ++i) {
@@ -195,43 +196,102 @@ BoardFit FitBoard(const std::vector<BoardView>& views, const BoardSpec& spec,
     }
     if (!changed) break;
   }
-  if (!sim) {
-    throw std::runtime_error(
-        "--board: only " + std::to_string(src.size()) +
-        " of the board's points could be triangulated consistently in " +
-        std::to_string(fit.num_views) + " views (" +
-        std::to_string(options.min_board_points) +
-        " needed, not all on one line); more of the board must be visible "
-        "in several photos");
-  }
-  fit.world_from_board = *sim;
-  double sum2 = 0;
-  for (size_t i = 0; i < src.size(); ++i) {
-    if (!inlier[i]) continue;
-    ++fit.num_points;
-    fit.num_observations += obs_count[i];
-    sum2 += (*sim * src[i] - dst[i]).squaredNorm();
-  }
-  fit.rms_residual_mm = std::sqrt(sum2 / fit.num_points) / sim->scale;
+  return fit;
+}
 
-  // Each view's rotation from the board alone against the reconstruction's.
+struct RotationAgreement {
+  double median_deg = 0, max_deg = 0;
+  std::vector<std::string> disagreeing_views;
+};
+
+// Each board view's rotation from the board alone against the
+// reconstruction's.
+RotationAgreement CompareBoardRotations(const std::vector<BoardView>& views,
+                                        const std::vector<int>& board_views,
+                                        const Sim3d& world_from_board,
+                                        const BoardFrameOptions& options) {
+  RotationAgreement r;
   std::vector<double> disagreement;
   for (int v : board_views) {
     const std::optional<Rigid3d> pose = EstimateBoardPose(
         views[v].detection, views[v].camera, options.min_points_per_view);
     if (!pose) continue;
     const Eigen::Quaterniond sfm =
-        views[v].cam_from_world.rotation * fit.world_from_board.rotation;
+        views[v].cam_from_world.rotation * world_from_board.rotation;
     const double deg = RotationAngleDeg(pose->rotation, sfm);
     disagreement.push_back(deg);
     if (deg > options.max_rotation_disagreement_deg)
-      fit.disagreeing_views.push_back(views[v].name);
+      r.disagreeing_views.push_back(views[v].name);
   }
   if (!disagreement.empty()) {
-    fit.rotation_median_deg = Median(disagreement);
-    fit.rotation_max_deg =
-        *std::max_element(disagreement.begin(), disagreement.end());
+    r.median_deg = Median(disagreement);
+    r.max_deg = *std::max_element(disagreement.begin(), disagreement.end());
   }
+  return r;
+}
+
+}  // namespace
+
+void BoardFrameOptions::Check() const {
+  if (min_points_per_view < 4 || min_views < 2 || min_board_points < 4) {
+    throw std::invalid_argument(
+        "board: needs at least 4 points per view, 2 views and 4 points");
+  }
+  if (!(max_reproj_px > 0) || !(min_triangulation_deg >= 0) ||
+      !(clearance_mm >= 0) || !(max_rotation_disagreement_deg > 0) ||
+      !(region_margin >= 0) || !(footprint_height_mm >= clearance_mm) ||
+      !(footprint_margin >= 0) || !(max_residual_squares > 0) ||
+      !(max_median_disagreement_deg > 0)) {
+    throw std::invalid_argument("board: thresholds must be positive");
+  }
+}
+
+BoardFit FitBoard(const std::vector<BoardView>& views, const BoardSpec& spec,
+                  const BoardFrameOptions& options) {
+  options.Check();
+  BoardFit fit;
+  const BoardObservations observations =
+      GatherBoardObservations(views, options);
+  fit.num_views = static_cast<int>(observations.board_views.size());
+  if (fit.num_views < options.min_views) {
+    throw std::runtime_error(
+        "--board: the board (" + BoardName(spec) + ") was found in " +
+        std::to_string(fit.num_views) + " of " + std::to_string(views.size()) +
+        " registered images, fewer than the " +
+        std::to_string(options.min_views) +
+        " needed; check that it lies in view under the object, that the "
+        "photos show it sharply, and that the board file describes the "
+        "printed board (squares, dictionary)");
+  }
+
+  const BoardCorrespondences c = TriangulateBoardPoints(
+      observations.by_point, observations.board_point, views, options);
+  const RobustSimilarity similarity = FitBoardSimilarity(c, options);
+  if (!similarity.dst_from_src) {
+    throw std::runtime_error(
+        "--board: only " + std::to_string(c.src.size()) +
+        " of the board's points could be triangulated consistently in " +
+        std::to_string(fit.num_views) + " views (" +
+        std::to_string(options.min_board_points) +
+        " needed, not all on one line); more of the board must be visible "
+        "in several photos");
+  }
+  const Sim3d& sim = *similarity.dst_from_src;
+  fit.world_from_board = sim;
+  double sum2 = 0;
+  for (size_t i = 0; i < c.src.size(); ++i) {
+    if (!similarity.inlier[i]) continue;
+    ++fit.num_points;
+    fit.num_observations += c.obs_count[i];
+    sum2 += (sim * c.src[i] - c.dst[i]).squaredNorm();
+  }
+  fit.rms_residual_mm = std::sqrt(sum2 / fit.num_points) / sim.scale;
+
+  RotationAgreement rotations = CompareBoardRotations(
+      views, observations.board_views, fit.world_from_board, options);
+  fit.rotation_median_deg = rotations.median_deg;
+  fit.rotation_max_deg = rotations.max_deg;
+  fit.disagreeing_views = std::move(rotations.disagreeing_views);
   if (fit.rms_residual_mm > options.max_residual_squares * spec.square_mm ||
       fit.rotation_median_deg > options.max_median_disagreement_deg) {
     char buf[512];
