@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -56,6 +58,121 @@ double MedianMotion(const cv::Mat& a, const cv::Mat& b) {
   return d[d.size() / 2];
 }
 
+// Pass 1: sharpness and frame-to-frame motion at low resolution.
+struct FrameMeasures {
+  std::vector<double> sharpness;   // Per frame, variance of the Laplacian.
+  std::vector<double> cumulative;  // Motion since frame 0, image widths.
+};
+
+FrameMeasures MeasureFrames(const std::string& video_path,
+                            const VideoSamplingOptions& options) {
+  cv::VideoCapture capture;
+  if (!capture.open(video_path)) {
+    throw std::runtime_error(video_path + ": cannot open as a video");
+  }
+  FrameMeasures m;
+  cv::Mat previous;
+  double total = 0;
+  cv::Mat frame;
+  while (capture.read(frame) && !frame.empty()) {
+    const cv::Mat small = Small(frame, options.analysis_width);
+    if (!previous.empty())
+      total += MedianMotion(previous, small) / options.analysis_width;
+    previous = small;
+    m.sharpness.push_back(Sharpness(small));
+    m.cumulative.push_back(total);
+  }
+  return m;
+}
+
+// A frame is blurred when sharper frames surround it: below
+// min_sharpness_ratio of the median over the 31 frames centred on it.
+std::vector<bool> MarkBlurred(const std::vector<double>& sharpness,
+                              const VideoSamplingOptions& options) {
+  const int n = static_cast<int>(sharpness.size());
+  std::vector<bool> blurred(n, false);
+  for (int i = 0; i < n; ++i) {
+    std::vector<double> local;
+    for (int j = std::max(0, i - 15); j <= std::min(n - 1, i + 15); ++j)
+      local.push_back(sharpness[j]);
+    std::nth_element(local.begin(), local.begin() + local.size() / 2,
+                     local.end());
+    blurred[i] =
+        sharpness[i] < options.min_sharpness_ratio * local[local.size() / 2];
+  }
+  return blurred;
+}
+
+// Greedy: from the last kept frame, the sharpest unblurred frame whose
+// motion lies in [min, max]; if every frame there is blurred, the
+// sharpest of them. Starts at the first unblurred frame.
+std::vector<int> SelectFrames(const FrameMeasures& m,
+                              const std::vector<bool>& blurred,
+                              const VideoSamplingOptions& options) {
+  const std::vector<double>& sharpness = m.sharpness;
+  const std::vector<double>& cumulative = m.cumulative;
+  const int n = static_cast<int>(sharpness.size());
+  std::vector<int> kept;
+  int last = 0;
+  while (last < n && blurred[last]) ++last;
+  if (last == n) last = 0;
+  kept.push_back(last);
+  while (static_cast<int>(kept.size()) < options.max_frames) {
+    int best = -1;
+    bool best_blurred = true;
+    for (int i = last + 1; i < n; ++i) {
+      const double motion = cumulative[i] - cumulative[last];
+      if (motion < options.min_motion) continue;
+      if (motion > options.max_motion && best >= 0) break;
+      const bool better =
+          best < 0 || (best_blurred && !blurred[i]) ||
+          (best_blurred == blurred[i] && sharpness[i] > sharpness[best]);
+      if (better) {
+        best = i;
+        best_blurred = blurred[i];
+      }
+      if (motion > options.max_motion) break;
+    }
+    if (best < 0) break;
+    kept.push_back(best);
+    last = best;
+  }
+  return kept;
+}
+
+// Pass 2: writes the kept frames (ascending indices) at full resolution to
+// out_dir; returns their paths.
+std::vector<std::string> WriteKeptFrames(const std::string& video_path,
+                                         const std::string& out_dir,
+                                         const std::vector<int>& kept) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec)
+    throw std::runtime_error(out_dir +
+                             ": cannot create folder: " + ec.message());
+  cv::VideoCapture capture;
+  if (!capture.open(video_path))
+    throw std::runtime_error(video_path + ": cannot reopen");
+  std::vector<std::string> files;
+  cv::Mat frame;
+  size_t next = 0;
+  for (int i = 0; next < kept.size() && capture.read(frame); ++i) {
+    if (i != kept[next]) continue;
+    char name[32];
+    std::snprintf(name, sizeof(name), "frame_%06d.png", i);
+    std::vector<uchar> png;
+    cv::imencode(".png", ToBgr8(frame), png);
+    const std::string path = (fs::path(out_dir) / name).string();
+    WriteFileAtomic(path,
+                    std::string_view(reinterpret_cast<const char*>(png.data()),
+                                     png.size()));
+    files.push_back(path);
+    ++next;
+  }
+  return files;
+}
+
 }  // namespace
 
 void VideoSamplingOptions::Check() const {
@@ -79,93 +196,17 @@ VideoSamplingReport SampleVideoFrames(const std::string& video_path,
   options.Check();
   if (!FileExists(video_path))
     throw std::runtime_error(video_path + ": video file not found");
-  // Pass 1: sharpness and frame-to-frame motion at low resolution.
-  cv::VideoCapture capture;
-  if (!capture.open(video_path)) {
-    throw std::runtime_error(video_path + ": cannot open as a video");
-  }
-  std::vector<double> sharpness, cumulative;
-  cv::Mat previous;
-  double total = 0;
-  cv::Mat frame;
-  while (capture.read(frame) && !frame.empty()) {
-    const cv::Mat small = Small(frame, options.analysis_width);
-    if (!previous.empty())
-      total += MedianMotion(previous, small) / options.analysis_width;
-    previous = small;
-    sharpness.push_back(Sharpness(small));
-    cumulative.push_back(total);
-  }
+  const FrameMeasures measures = MeasureFrames(video_path, options);
   VideoSamplingReport report;
-  report.num_frames_read = static_cast<int>(sharpness.size());
+  report.num_frames_read = static_cast<int>(measures.sharpness.size());
   if (report.num_frames_read < 2) {
     throw std::runtime_error(video_path + ": fewer than two decodable frames");
   }
-  const int n = report.num_frames_read;
-  std::vector<bool> blurred(n, false);
-  for (int i = 0; i < n; ++i) {
-    std::vector<double> local;
-    for (int j = std::max(0, i - 15); j <= std::min(n - 1, i + 15); ++j)
-      local.push_back(sharpness[j]);
-    std::nth_element(local.begin(), local.begin() + local.size() / 2,
-                     local.end());
-    blurred[i] =
-        sharpness[i] < options.min_sharpness_ratio * local[local.size() / 2];
-    report.num_blurred += blurred[i];
-  }
-  // Greedy: from the last kept frame, the sharpest unblurred frame whose
-  // motion lies in [min, max]; if every frame there is blurred, the
-  // sharpest of them.
-  int last = 0;
-  while (last < n && blurred[last]) ++last;
-  if (last == n) last = 0;
-  report.kept_indices.push_back(last);
-  while (static_cast<int>(report.kept_indices.size()) < options.max_frames) {
-    int best = -1;
-    bool best_blurred = true;
-    for (int i = last + 1; i < n; ++i) {
-      const double motion = cumulative[i] - cumulative[last];
-      if (motion < options.min_motion) continue;
-      if (motion > options.max_motion && best >= 0) break;
-      const bool better =
-          best < 0 || (best_blurred && !blurred[i]) ||
-          (best_blurred == blurred[i] && sharpness[i] > sharpness[best]);
-      if (better) {
-        best = i;
-        best_blurred = blurred[i];
-      }
-      if (motion > options.max_motion) break;
-    }
-    if (best < 0) break;
-    report.kept_indices.push_back(best);
-    last = best;
-  }
-
-  // Pass 2: write the kept frames at full resolution.
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec)
-    throw std::runtime_error(out_dir +
-                             ": cannot create folder: " + ec.message());
-  capture.release();
-  if (!capture.open(video_path))
-    throw std::runtime_error(video_path + ": cannot reopen");
-  size_t next = 0;
-  for (int i = 0; next < report.kept_indices.size() && capture.read(frame);
-       ++i) {
-    if (i != report.kept_indices[next]) continue;
-    char name[32];
-    std::snprintf(name, sizeof(name), "frame_%06d.png", i);
-    std::vector<uchar> png;
-    cv::imencode(".png", ToBgr8(frame), png);
-    const std::string path = (fs::path(out_dir) / name).string();
-    WriteFileAtomic(path,
-                    std::string_view(reinterpret_cast<const char*>(png.data()),
-                                     png.size()));
-    report.files.push_back(path);
-    ++next;
-  }
+  const std::vector<bool> blurred = MarkBlurred(measures.sharpness, options);
+  report.num_blurred =
+      static_cast<int>(std::count(blurred.begin(), blurred.end(), true));
+  report.kept_indices = SelectFrames(measures, blurred, options);
+  report.files = WriteKeptFrames(video_path, out_dir, report.kept_indices);
   if (report.files.size() != report.kept_indices.size()) {
     throw std::runtime_error(video_path +
                              ": the video ended early on the second read");
