@@ -99,6 +99,95 @@ void RankByMatching(const std::vector<DescriptorMatrix>& images,
   RankBy(s, out);
 }
 
+// Each image's sampled descriptors, as floats.
+std::vector<Eigen::MatrixXf> SampleDescriptors(
+    const std::vector<DescriptorMatrix>& images,
+    const RetrievalOptions& options) {
+  std::vector<Eigen::MatrixXf> sampled(images.size());
+  for (size_t i = 0; i < images.size(); ++i) {
+    const std::vector<int> rows = EvenRows(static_cast<int>(images[i].rows()),
+                                           options.descriptors_per_image);
+    sampled[i].resize(static_cast<Eigen::Index>(rows.size()), 128);
+    for (size_t r = 0; r < rows.size(); ++r)
+      sampled[i].row(r) = images[i].row(rows[r]).cast<float>();
+  }
+  return sampled;
+}
+
+// A seeded, shuffled sample of at most train_descriptors of the sampled
+// rows, to train the vocabulary on.
+Eigen::MatrixXf TrainingRows(const std::vector<Eigen::MatrixXf>& sampled,
+                             const RetrievalOptions& options,
+                             std::mt19937* rng) {
+  Eigen::Index total = 0;
+  for (const Eigen::MatrixXf& m : sampled) total += m.rows();
+  std::vector<std::pair<int, int>> all;
+  all.reserve(total);
+  for (size_t i = 0; i < sampled.size(); ++i)
+    for (Eigen::Index r = 0; r < sampled[i].rows(); ++r)
+      all.emplace_back(static_cast<int>(i), static_cast<int>(r));
+  std::shuffle(all.begin(), all.end(), *rng);
+  all.resize(std::min<size_t>(all.size(), options.train_descriptors));
+  Eigen::MatrixXf train(static_cast<Eigen::Index>(all.size()), 128);
+  for (size_t k = 0; k < all.size(); ++k)
+    train.row(k) = sampled[all[k].first].row(all[k].second);
+  return train;
+}
+
+// The vocabulary: `words` centres by k-means (Lloyd, `iterations` rounds)
+// over the training rows, starting from their first rows (distinct, as the
+// sample is shuffled); an empty word takes a random training row.
+Eigen::MatrixXf KMeansVocabulary(const Eigen::MatrixXf& train, int words,
+                                 int iterations, std::mt19937* rng) {
+  Eigen::MatrixXf centres = train.topRows(words);
+  std::vector<int> assignment;
+  for (int it = 0; it < iterations; ++it) {
+    const Eigen::VectorXf norms = centres.rowwise().squaredNorm();
+    assignment = Assign(train, centres, norms);
+    Eigen::MatrixXf sum = Eigen::MatrixXf::Zero(words, 128);
+    std::vector<int> count(words, 0);
+    for (Eigen::Index r = 0; r < train.rows(); ++r) {
+      sum.row(assignment[r]) += train.row(r);
+      ++count[assignment[r]];
+    }
+    for (int w = 0; w < words; ++w) {
+      if (count[w] > 0) {
+        centres.row(w) = sum.row(w) / static_cast<float>(count[w]);
+      } else {
+        centres.row(w) = train.row(std::uniform_int_distribution<Eigen::Index>(
+            0, train.rows() - 1)(*rng));
+      }
+    }
+  }
+  return centres;
+}
+
+// Each image's tf-idf histogram over the vocabulary, L2-normalized (a row
+// per image; zero for an image without descriptors).
+Eigen::MatrixXf WordVectors(const std::vector<Eigen::MatrixXf>& sampled,
+                            const Eigen::MatrixXf& centres) {
+  const int n = static_cast<int>(sampled.size());
+  const int words = static_cast<int>(centres.rows());
+  const Eigen::VectorXf norms = centres.rowwise().squaredNorm();
+  Eigen::MatrixXf tf = Eigen::MatrixXf::Zero(n, words);
+  for (int i = 0; i < n; ++i) {
+    if (sampled[i].rows() == 0) continue;
+    for (int w : Assign(sampled[i], centres, norms)) tf(i, w) += 1;
+    tf.row(i) /= static_cast<float>(sampled[i].rows());
+  }
+  Eigen::VectorXf idf(words);
+  for (int w = 0; w < words; ++w) {
+    const int containing = static_cast<int>((tf.col(w).array() > 0).count());
+    idf[w] = containing > 0 ? std::log(static_cast<float>(n) / containing) : 0;
+  }
+  Eigen::MatrixXf v = tf * idf.asDiagonal();
+  for (int i = 0; i < n; ++i) {
+    const float norm = v.row(i).norm();
+    if (norm > 0) v.row(i) /= norm;
+  }
+  return v;
+}
+
 }  // namespace
 
 void RetrievalOptions::Check() const {
@@ -128,33 +217,11 @@ SimilarImages RankSimilarImages(const std::vector<DescriptorMatrix>& images,
     return out;
   }
 
-  // Each image's sampled descriptors, as floats.
-  std::vector<Eigen::MatrixXf> sampled(n);
-  Eigen::Index total = 0;
-  for (int i = 0; i < n; ++i) {
-    const std::vector<int> rows = EvenRows(static_cast<int>(images[i].rows()),
-                                           options.descriptors_per_image);
-    sampled[i].resize(static_cast<Eigen::Index>(rows.size()), 128);
-    for (size_t r = 0; r < rows.size(); ++r)
-      sampled[i].row(r) = images[i].row(rows[r]).cast<float>();
-    total += sampled[i].rows();
-  }
-
-  // The vocabulary: k-means (Lloyd) over a seeded sample of them.
+  const std::vector<Eigen::MatrixXf> sampled =
+      SampleDescriptors(images, options);
+  // One generator for the sample and the k-means, in that order.
   std::mt19937 rng(options.seed);
-  Eigen::MatrixXf train;
-  {
-    std::vector<std::pair<int, int>> all;
-    all.reserve(total);
-    for (int i = 0; i < n; ++i)
-      for (Eigen::Index r = 0; r < sampled[i].rows(); ++r)
-        all.emplace_back(i, static_cast<int>(r));
-    std::shuffle(all.begin(), all.end(), rng);
-    all.resize(std::min<size_t>(all.size(), options.train_descriptors));
-    train.resize(static_cast<Eigen::Index>(all.size()), 128);
-    for (size_t k = 0; k < all.size(); ++k)
-      train.row(k) = sampled[all[k].first].row(all[k].second);
-  }
+  const Eigen::MatrixXf train = TrainingRows(sampled, options, &rng);
   const int words =
       std::min<int>(options.num_words, static_cast<int>(train.rows()));
   out.num_words = words;
@@ -168,47 +235,10 @@ SimilarImages RankSimilarImages(const std::vector<DescriptorMatrix>& images,
     }
     return out;
   }
-  // Initial centres: distinct training rows (the sample is shuffled).
-  Eigen::MatrixXf centres = train.topRows(words);
-  std::vector<int> assignment;
-  for (int it = 0; it < options.iterations; ++it) {
-    const Eigen::VectorXf norms = centres.rowwise().squaredNorm();
-    assignment = Assign(train, centres, norms);
-    Eigen::MatrixXf sum = Eigen::MatrixXf::Zero(words, 128);
-    std::vector<int> count(words, 0);
-    for (Eigen::Index r = 0; r < train.rows(); ++r) {
-      sum.row(assignment[r]) += train.row(r);
-      ++count[assignment[r]];
-    }
-    for (int w = 0; w < words; ++w) {
-      if (count[w] > 0) {
-        centres.row(w) = sum.row(w) / static_cast<float>(count[w]);
-      } else {
-        // An empty word takes a random training row.
-        centres.row(w) = train.row(std::uniform_int_distribution<Eigen::Index>(
-            0, train.rows() - 1)(rng));
-      }
-    }
-  }
-
-  // tf-idf histograms, L2-normalized; similarity = their dot product.
-  const Eigen::VectorXf norms = centres.rowwise().squaredNorm();
-  Eigen::MatrixXf tf = Eigen::MatrixXf::Zero(n, words);
-  for (int i = 0; i < n; ++i) {
-    if (sampled[i].rows() == 0) continue;
-    for (int w : Assign(sampled[i], centres, norms)) tf(i, w) += 1;
-    tf.row(i) /= static_cast<float>(sampled[i].rows());
-  }
-  Eigen::VectorXf idf(words);
-  for (int w = 0; w < words; ++w) {
-    const int containing = static_cast<int>((tf.col(w).array() > 0).count());
-    idf[w] = containing > 0 ? std::log(static_cast<float>(n) / containing) : 0;
-  }
-  Eigen::MatrixXf v = tf * idf.asDiagonal();
-  for (int i = 0; i < n; ++i) {
-    const float norm = v.row(i).norm();
-    if (norm > 0) v.row(i) /= norm;
-  }
+  const Eigen::MatrixXf centres =
+      KMeansVocabulary(train, words, options.iterations, &rng);
+  // Similarity = the dot product of the word vectors.
+  const Eigen::MatrixXf v = WordVectors(sampled, centres);
   RankBy(v * v.transpose(), &out);
   return out;
 }
