@@ -27,6 +27,90 @@ double Median(std::vector<double> v) {
   return v[mid];
 }
 
+// Squared distances between every pair of rows, row-major n x n.
+std::vector<int64_t> PairwiseSquaredDistances(
+    const std::vector<const uint8_t*>& rows) {
+  const int n = static_cast<int>(rows.size());
+  std::vector<int64_t> dist(static_cast<size_t>(n) * n);
+  for (int i = 0; i < n; ++i)
+    for (int j = i; j < n; ++j)
+      dist[i * n + j] = dist[j * n + i] =
+          i == j ? 0 : SquaredDistance(rows[i], rows[j]);
+  return dist;
+}
+
+// Whether every cluster's mean squared distance to its medoid is within
+// limit2.
+bool WithinSplitLimit(const std::vector<int64_t>& dist, int n,
+                      const std::vector<int>& meds,
+                      const std::vector<int>& assign, double limit2) {
+  for (size_t c = 0; c < meds.size(); ++c) {
+    double sum = 0;
+    int count = 0;
+    for (int i = 0; i < n; ++i) {
+      if (assign[i] == static_cast<int>(c)) {
+        sum += dist[i * n + meds[c]];
+        ++count;
+      }
+    }
+    if (count > 0 && sum / count > limit2) return false;
+  }
+  return true;
+}
+
+// The row farthest from its nearest medoid (the first such), to seed a new
+// cluster.
+int FarthestFromMedoids(const std::vector<int64_t>& dist, int n,
+                        const std::vector<int>& meds) {
+  int far = 0;
+  int64_t far_d = -1;
+  for (int i = 0; i < n; ++i) {
+    int64_t d = std::numeric_limits<int64_t>::max();
+    for (int m : meds) d = std::min(d, dist[i * n + m]);
+    if (d > far_d) {
+      far_d = d;
+      far = i;
+    }
+  }
+  return far;
+}
+
+// Alternates assignment to the nearest medoid and each cluster's medoid
+// (at most 20 rounds, until no medoid changes); updates *meds and returns
+// the assignment.
+std::vector<int> RefineKMedoids(const std::vector<int64_t>& dist, int n,
+                                std::vector<int>* meds) {
+  const int k = static_cast<int>(meds->size());
+  std::vector<int> assign(n, 0);
+  for (int iter = 0; iter < 20; ++iter) {
+    for (int i = 0; i < n; ++i) {
+      int best = 0;
+      for (int c = 1; c < k; ++c)
+        if (dist[i * n + (*meds)[c]] < dist[i * n + (*meds)[best]]) best = c;
+      assign[i] = best;
+    }
+    bool changed = false;
+    for (int c = 0; c < k; ++c) {
+      int best = (*meds)[c];
+      int64_t best_sum = std::numeric_limits<int64_t>::max();
+      for (int i = 0; i < n; ++i) {
+        if (assign[i] != c) continue;
+        int64_t sum = 0;
+        for (int j = 0; j < n; ++j)
+          if (assign[j] == c) sum += dist[i * n + j];
+        if (sum < best_sum) {
+          best_sum = sum;
+          best = i;
+        }
+      }
+      changed = changed || best != (*meds)[c];
+      (*meds)[c] = best;
+    }
+    if (!changed) break;
+  }
+  return assign;
+}
+
 }  // namespace
 
 void TrackCollapseOptions::Check() const {
@@ -67,73 +151,17 @@ std::vector<int> DescriptorKMedoids(const std::vector<const uint8_t*>& rows,
   const int n = static_cast<int>(rows.size());
   const double limit2 =
       options.split_rms_distance * options.split_rms_distance * kQuantScale2;
-  std::vector<int64_t> dist(static_cast<size_t>(n) * n);
-  for (int i = 0; i < n; ++i)
-    for (int j = i; j < n; ++j)
-      dist[i * n + j] = dist[j * n + i] =
-          i == j ? 0 : SquaredDistance(rows[i], rows[j]);
+  const std::vector<int64_t> dist = PairwiseSquaredDistances(rows);
 
   std::vector<int> medoids = {DescriptorMedoid(rows)};
   assignment->assign(n, 0);
-  auto within_limit = [&](const std::vector<int>& meds,
-                          const std::vector<int>& assign) {
-    for (size_t c = 0; c < meds.size(); ++c) {
-      double sum = 0;
-      int count = 0;
-      for (int i = 0; i < n; ++i) {
-        if (assign[i] == static_cast<int>(c)) {
-          sum += dist[i * n + meds[c]];
-          ++count;
-        }
-      }
-      if (count > 0 && sum / count > limit2) return false;
-    }
-    return true;
-  };
-  if (within_limit(medoids, *assignment)) return medoids;
+  if (WithinSplitLimit(dist, n, medoids, *assignment, limit2)) return medoids;
   const int max_k = std::min(options.max_representatives,
                              n / std::max(1, options.min_cluster_size));
   for (int k = 2; k <= max_k; ++k) {
     std::vector<int> meds = medoids;
-    // Farthest-point seeding for the new cluster.
-    int far = 0;
-    int64_t far_d = -1;
-    for (int i = 0; i < n; ++i) {
-      int64_t d = std::numeric_limits<int64_t>::max();
-      for (int m : meds) d = std::min(d, dist[i * n + m]);
-      if (d > far_d) {
-        far_d = d;
-        far = i;
-      }
-    }
-    meds.push_back(far);
-    std::vector<int> assign(n, 0);
-    for (int iter = 0; iter < 20; ++iter) {
-      for (int i = 0; i < n; ++i) {
-        int best = 0;
-        for (int c = 1; c < k; ++c)
-          if (dist[i * n + meds[c]] < dist[i * n + meds[best]]) best = c;
-        assign[i] = best;
-      }
-      bool changed = false;
-      for (int c = 0; c < k; ++c) {
-        int best = meds[c];
-        int64_t best_sum = std::numeric_limits<int64_t>::max();
-        for (int i = 0; i < n; ++i) {
-          if (assign[i] != c) continue;
-          int64_t sum = 0;
-          for (int j = 0; j < n; ++j)
-            if (assign[j] == c) sum += dist[i * n + j];
-          if (sum < best_sum) {
-            best_sum = sum;
-            best = i;
-          }
-        }
-        changed = changed || best != meds[c];
-        meds[c] = best;
-      }
-      if (!changed) break;
-    }
+    meds.push_back(FarthestFromMedoids(dist, n, meds));
+    const std::vector<int> assign = RefineKMedoids(dist, n, &meds);
     // Clusters too small to trust stop the split.
     std::vector<int> sizes(k, 0);
     for (int a : assign) ++sizes[a];
@@ -142,7 +170,7 @@ std::vector<int> DescriptorKMedoids(const std::vector<const uint8_t*>& rows,
       break;
     medoids = meds;
     *assignment = assign;
-    if (within_limit(meds, assign)) break;
+    if (WithinSplitLimit(dist, n, meds, assign, limit2)) break;
   }
   return medoids;
 }
