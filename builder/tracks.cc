@@ -1,9 +1,14 @@
 #include "builder/tracks.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace scm {
 namespace {
@@ -175,25 +180,111 @@ std::vector<int> DescriptorKMedoids(const std::vector<const uint8_t*>& rows,
   return medoids;
 }
 
+namespace {
+
+// The points within max_centre_distance_ratio of the median distance from
+// the robust centre (coordinate-wise median); everything when the ratio is
+// 0 or there are no points.
+struct ObjectRegion {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  double max_distance = std::numeric_limits<double>::infinity();
+};
+
+ObjectRegion RobustObjectRegion(const SfmModel& model,
+                                const TrackCollapseOptions& options) {
+  ObjectRegion region;
+  if (options.max_centre_distance_ratio > 0 && !model.points.empty()) {
+    std::vector<double> coords[3];
+    for (const auto& [id, p] : model.points)
+      for (int k = 0; k < 3; ++k) coords[k].push_back(p.xyz[k]);
+    for (int k = 0; k < 3; ++k) region.centre[k] = Median(coords[k]);
+    std::vector<double> d;
+    for (const auto& [id, p] : model.points)
+      d.push_back((p.xyz - region.centre).norm());
+    region.max_distance = options.max_centre_distance_ratio * Median(d);
+  }
+  return region;
+}
+
+// A track's descriptor rows (pointing into descriptors_of's matrices) and
+// their images, in track order.
+struct TrackRows {
+  std::vector<const uint8_t*> rows;
+  std::vector<int64_t> images;
+};
+
+TrackRows RowsOfTrack(
+    int64_t point3D_id, const SfmPoint& p,
+    const std::function<const DescriptorMatrix&(int64_t)>& descriptors_of) {
+  TrackRows t;
+  for (const SfmTrackElement& e : p.track) {
+    const DescriptorMatrix& d = descriptors_of(e.image_id);
+    if (e.point2D_idx >= static_cast<uint32_t>(d.rows())) {
+      throw std::runtime_error(
+          "track of point " + std::to_string(point3D_id) +
+          " refers to a feature missing from the database");
+    }
+    t.rows.push_back(d.row(e.point2D_idx).data());
+    t.images.push_back(e.image_id);
+  }
+  return t;
+}
+
+// The mean of cluster c's rows, rescaled to the norm of its medoid, rounded
+// to bytes.
+std::array<uint8_t, 128> RescaledClusterMean(
+    const std::vector<const uint8_t*>& rows, const std::vector<int>& assignment,
+    int c, int medoid) {
+  Eigen::Matrix<double, 128, 1> mean = Eigen::Matrix<double, 128, 1>::Zero();
+  Eigen::Matrix<double, 128, 1> m;
+  for (int k = 0; k < 128; ++k) m(k) = rows[medoid][k];
+  for (size_t i = 0; i < rows.size(); ++i) {
+    if (assignment[i] != c) continue;
+    for (int k = 0; k < 128; ++k) mean(k) += rows[i][k];
+  }
+  if (mean.norm() > 0) mean *= m.norm() / mean.norm();
+  std::array<uint8_t, 128> out;
+  for (int k = 0; k < 128; ++k) {
+    out[k] = static_cast<uint8_t>(std::clamp(std::lround(mean(k)), 0L, 255L));
+  }
+  return out;
+}
+
+// A point's representatives: one per k-medoids cluster of its track.
+std::vector<Representative> Representatives(
+    const Eigen::Vector3d& xyz, const TrackRows& track,
+    const std::map<int64_t, Eigen::Vector3d>& camera_centres,
+    const TrackCollapseOptions& options) {
+  const std::vector<const uint8_t*>& rows = track.rows;
+  std::vector<int> assignment;
+  const std::vector<int> medoids =
+      DescriptorKMedoids(rows, options, &assignment);
+  std::vector<Representative> out;
+  for (size_t c = 0; c < medoids.size(); ++c) {
+    Representative r;
+    std::copy(rows[medoids[c]], rows[medoids[c]] + 128, r.descriptor.begin());
+    if (options.representation == TrackCollapseOptions::Representation::kMean) {
+      r.descriptor = RescaledClusterMean(rows, assignment, static_cast<int>(c),
+                                         medoids[c]);
+    }
+    r.image_id = track.images[medoids[c]];
+    r.direction = (camera_centres.at(r.image_id) - xyz).normalized();
+    r.cluster_size =
+        static_cast<int>(std::count(assignment.begin(), assignment.end(), c));
+    out.push_back(r);
+  }
+  return out;
+}
+
+}  // namespace
+
 TrackCollapseReport CollapseTracks(
     const SfmModel& model,
     const std::function<const DescriptorMatrix&(int64_t)>& descriptors_of,
     const TrackCollapseOptions& options) {
   options.Check();
   TrackCollapseReport report;
-  // Robust centre (coordinate-wise median) and median distance from it.
-  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
-  double max_distance = std::numeric_limits<double>::infinity();
-  if (options.max_centre_distance_ratio > 0 && !model.points.empty()) {
-    std::vector<double> coords[3];
-    for (const auto& [id, p] : model.points)
-      for (int k = 0; k < 3; ++k) coords[k].push_back(p.xyz[k]);
-    for (int k = 0; k < 3; ++k) centre[k] = Median(coords[k]);
-    std::vector<double> d;
-    for (const auto& [id, p] : model.points)
-      d.push_back((p.xyz - centre).norm());
-    max_distance = options.max_centre_distance_ratio * Median(d);
-  }
+  const ObjectRegion region = RobustObjectRegion(model, options);
   std::map<int64_t, Eigen::Vector3d> centres;
   for (const auto& [id, im] : model.images)
     centres[id] = im.cam_from_world.SourceCentreOfTarget();
@@ -207,56 +298,18 @@ TrackCollapseReport CollapseTracks(
       ++report.dropped_error;
       continue;
     }
-    if ((p.xyz - centre).norm() > max_distance) {
+    if ((p.xyz - region.centre).norm() > region.max_distance) {
       ++report.dropped_off_object;
       continue;
     }
-    std::vector<const uint8_t*> rows;
-    std::vector<int64_t> images;
-    for (const SfmTrackElement& e : p.track) {
-      const DescriptorMatrix& d = descriptors_of(e.image_id);
-      if (e.point2D_idx >= static_cast<uint32_t>(d.rows())) {
-        throw std::runtime_error(
-            "track of point " + std::to_string(id) +
-            " refers to a feature missing from the database");
-      }
-      rows.push_back(d.row(e.point2D_idx).data());
-      images.push_back(e.image_id);
-    }
-    std::vector<int> assignment;
-    const std::vector<int> medoids =
-        DescriptorKMedoids(rows, options, &assignment);
+    const TrackRows track = RowsOfTrack(id, p, descriptors_of);
     CollapsedPoint out;
     out.point3D_id = id;
     out.xyz = p.xyz;
     out.track_length = static_cast<uint32_t>(p.track.size());
     out.reproj_error_px = static_cast<float>(p.error);
     out.rgb = p.rgb;
-    for (size_t c = 0; c < medoids.size(); ++c) {
-      Representative r;
-      std::copy(rows[medoids[c]], rows[medoids[c]] + 128, r.descriptor.begin());
-      if (options.representation ==
-          TrackCollapseOptions::Representation::kMean) {
-        Eigen::Matrix<double, 128, 1> mean =
-            Eigen::Matrix<double, 128, 1>::Zero();
-        Eigen::Matrix<double, 128, 1> medoid;
-        for (int k = 0; k < 128; ++k) medoid(k) = rows[medoids[c]][k];
-        for (size_t i = 0; i < rows.size(); ++i) {
-          if (assignment[i] != static_cast<int>(c)) continue;
-          for (int k = 0; k < 128; ++k) mean(k) += rows[i][k];
-        }
-        if (mean.norm() > 0) mean *= medoid.norm() / mean.norm();
-        for (int k = 0; k < 128; ++k) {
-          r.descriptor[k] =
-              static_cast<uint8_t>(std::clamp(std::lround(mean(k)), 0L, 255L));
-        }
-      }
-      r.image_id = images[medoids[c]];
-      r.direction = (centres.at(r.image_id) - p.xyz).normalized();
-      r.cluster_size =
-          static_cast<int>(std::count(assignment.begin(), assignment.end(), c));
-      out.representatives.push_back(r);
-    }
+    out.representatives = Representatives(p.xyz, track, centres, options);
     if (out.representatives.size() > 1) ++report.split;
     report.points.push_back(std::move(out));
   }
