@@ -118,7 +118,7 @@ struct BoardCorrespondences {
 };
 
 // Triangulates every board point seen in two or more views, dropping the
-// worst observation while any is beyond max_reproj_px; keeps those whose
+// worst observation while any is beyond max_reproj_error_px; keeps those whose
 // rays are at least min_triangulation_deg apart.
 BoardCorrespondences TriangulateBoardPoints(
     std::map<int, std::vector<Observation>> by_point,
@@ -139,7 +139,7 @@ BoardCorrespondences TriangulateBoardPoints(
           worst = i;
         }
       }
-      if (worst_px <= options.max_reproj_px) {
+      if (worst_px <= options.max_reproj_error_px) {
         ok = true;
         break;
       }
@@ -237,7 +237,7 @@ void BoardFrameOptions::Check() const {
     throw std::invalid_argument(
         "board: needs at least 4 points per view, 2 views and 4 points");
   }
-  if (!(max_reproj_px > 0) || !(min_triangulation_deg >= 0) ||
+  if (!(max_reproj_error_px > 0) || !(min_triangulation_deg >= 0) ||
       !(clearance_mm >= 0) || !(max_rotation_disagreement_deg > 0) ||
       !(region_margin >= 0) || !(footprint_height_mm >= clearance_mm) ||
       !(footprint_margin >= 0) || !(max_residual_squares > 0) ||

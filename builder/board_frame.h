@@ -21,7 +21,7 @@ struct BoardFrameOptions {
   int min_board_points = 8;
   // An observation further than this from its triangulated point is
   // dropped, pixels.
-  double max_reproj_px = 2.0;
+  double max_reproj_error_px = 2.0;
   // A board point needs rays at least this far apart, degrees.
   double min_triangulation_deg = 2.0;
   // Model points lower than this above the board's surface (the board, the

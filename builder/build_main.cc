@@ -198,7 +198,7 @@ void AddModelOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
   app.add_option("--min-track-length", o->tracks.min_track_length,
                  "Drop 3D points seen in fewer images")
       ->capture_default_str();
-  app.add_option("--max-reproj-error", o->tracks.max_reproj_px,
+  app.add_option("--max-reproj-error", o->tracks.max_reproj_error_px,
                  "Drop 3D points with a larger mean reprojection error, pixels")
       ->check(scm::PositiveFinite())
       ->capture_default_str();

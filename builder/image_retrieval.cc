@@ -220,7 +220,7 @@ SimilarImages RankSimilarImages(const std::vector<DescriptorMatrix>& images,
   const std::vector<Eigen::MatrixXf> sampled =
       SampleDescriptors(images, options);
   // One generator for the sample and the k-means, in that order.
-  std::mt19937 rng(options.seed);
+  std::mt19937 rng(options.random_seed);
   const Eigen::MatrixXf train = TrainingRows(sampled, options, &rng);
   const int words =
       std::min<int>(options.num_words, static_cast<int>(train.rows()));

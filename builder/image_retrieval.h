@@ -25,7 +25,7 @@ struct RetrievalOptions {
   int train_descriptors = 16000;    // Sampled over the set for k-means.
   int descriptors_per_image = 800;  // Sampled per image for its histogram.
   int iterations = 8;               // Lloyd iterations.
-  uint32_t seed = 0x5eed;           // Sampling and initial centres.
+  uint32_t random_seed = 0x5eed;    // Sampling and initial centres.
 
   void Check() const;
 };

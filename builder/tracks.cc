@@ -121,8 +121,8 @@ std::vector<int> RefineKMedoids(const std::vector<int64_t>& dist, int n,
 void TrackCollapseOptions::Check() const {
   if (min_track_length < 2)
     throw std::invalid_argument("tracks: min_track_length < 2");
-  if (!(max_reproj_px > 0))
-    throw std::invalid_argument("tracks: max_reproj_px <= 0");
+  if (!(max_reproj_error_px > 0))
+    throw std::invalid_argument("tracks: max_reproj_error_px <= 0");
   if (!(split_rms_distance > 0))
     throw std::invalid_argument("tracks: split_rms_distance <= 0");
   if (max_representatives < 1)
@@ -294,7 +294,7 @@ TrackCollapseReport CollapseTracks(
       ++report.dropped_short;
       continue;
     }
-    if (p.error > options.max_reproj_px) {
+    if (p.error > options.max_reproj_error_px) {
       ++report.dropped_error;
       continue;
     }

@@ -16,7 +16,7 @@ struct TrackCollapseOptions {
   // Points seen in fewer images are dropped.
   int min_track_length = 3;
   // Points with a larger mean reprojection error (pixels) are dropped.
-  double max_reproj_px = 2.0;
+  double max_reproj_error_px = 2.0;
   // A track whose descriptors spread more than this around its medoid (RMS
   // Euclidean distance of unit-norm RootSIFT vectors) is split into several
   // representatives (k-medoids).

@@ -353,7 +353,8 @@ ProductQuantizer TrainProductQuantizer(const DescriptorMatrix& rows,
       if (k == n) {
         for (int j = 0; j < k; ++j) kmeans.SetCentroid(j, j);
       } else {
-        std::mt19937 rng(options.seed + 7919u * static_cast<uint32_t>(s));
+        std::mt19937 rng(options.random_seed +
+                         7919u * static_cast<uint32_t>(s));
         kmeans.Seed(&rng);
         kmeans.Iterate(options.iterations);
       }

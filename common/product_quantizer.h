@@ -69,7 +69,7 @@ struct ProductQuantizerOptions {
   // every row is encoded.
   int max_training_rows = 16384;
   int iterations = 12;  // Lloyd iterations after k-means++ seeding.
-  uint32_t seed = 0x5eed;
+  uint32_t random_seed = 0x5eed;
 
   void Check() const;
 };

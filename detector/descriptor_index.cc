@@ -28,7 +28,7 @@ class NearestNeighborDescriptorIndex : public DescriptorIndex {
  public:
   NearestNeighborDescriptorIndex(const DescriptorMatrix& d,
                                  const DescriptorIndexOptions& o)
-      : index_(d, ChooseMethod(d, o), o.num_trees, o.num_checks, o.seed,
+      : index_(d, ChooseMethod(d, o), o.num_trees, o.num_checks, o.random_seed,
                o.pca_dims, o.pca_candidates) {}
   std::vector<NearestTwo> Search(
       const DescriptorMatrix& queries) const override {

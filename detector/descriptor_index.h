@@ -36,7 +36,7 @@ struct DescriptorIndexOptions {
   int pca_dims = 32;
   int pca_candidates = 8;
   int auto_pca_max_rows = kAutoPcaMaxRows;
-  uint32_t seed = 0x5eed;  // FLANN's random tree construction.
+  uint32_t random_seed = 0x5eed;  // FLANN's random tree construction.
 
   void Check() const;
 };

@@ -187,8 +187,8 @@ void TrackingOptions::Check() const {
   RequireOption(margin >= 0, s, "margin", margin, ">= 0");
   RequireOption(radius_px > 0, s, "radius_px", radius_px, "> 0");
   RequireOption(min_inliers >= 4, s, "min_inliers", min_inliers, ">= 4");
-  RequireOption(max_mean_reproj_px > 0, s, "max_mean_reproj_px",
-                max_mean_reproj_px, "> 0");
+  RequireOption(max_mean_reproj_error_px > 0, s, "max_mean_reproj_error_px",
+                max_mean_reproj_error_px, "> 0");
   RequireOption(max_jump_deg > 0, s, "max_jump_deg", max_jump_deg, "> 0");
   RequireOption(max_jump_ratio > 0, s, "max_jump_ratio", max_jump_ratio, "> 0");
 }
@@ -393,7 +393,7 @@ DetectionReport Detector::TrackNearPrevious(
       det.confidence = Confidence(det);
     }
     if (!pose.success || pose.num_inliers < tracking.min_inliers ||
-        pose.mean_reproj_px > tracking.max_mean_reproj_px ||
+        pose.mean_reproj_px > tracking.max_mean_reproj_error_px ||
         det.confidence < options_.min_confidence ||
         !WithinTrackingJump(prior.cam_from_object, pose.cam_from_object,
                             tracking)) {

@@ -34,7 +34,7 @@ struct TrackingOptions {
   // views in order: 13-21 inliers at 1.3-1.8 px mean error, 9-35 degrees
   // off, against 30+ inliers at under 1 px for the right local fits).
   int min_inliers = 24;
-  double max_mean_reproj_px = 1.0;
+  double max_mean_reproj_error_px = 1.0;
   // The most a tracked pose (local search or optical flow) may move from
   // the previous frame's: rotation, degrees, and translation, as a fraction
   // of the previous camera-object distance. A larger move is confirmed by a

@@ -400,7 +400,7 @@ void ChooseCandidate(const Candidates& candidates,
   }
 }
 
-// The chosen pose's inliers (within options.inlier_reproj_px), their mean
+// The chosen pose's inliers (within options.inlier_reproj_error_px), their mean
 // error and view angle, whether all are in front, the first-order
 // uncertainty, and the alternative's RMS error ratio over them.
 void MeasurePose(const std::vector<Eigen::Vector3d>& points,
@@ -415,7 +415,7 @@ void MeasurePose(const std::vector<Eigen::Vector3d>& points,
   std::vector<Eigen::Vector2d> ix;
   for (size_t i = 0; i < points.size(); ++i) {
     const double e = ReprojErrorPx(points[i], ideal[i], k, pose);
-    if (!(e <= options.inlier_reproj_px)) continue;
+    if (!(e <= options.inlier_reproj_error_px)) continue;
     if ((pose * points[i]).z() <= 0) report->inliers_in_front = false;
     report->inlier_mask[i] = true;
     ++report->num_inliers;
@@ -500,13 +500,13 @@ bool ParsePoseRefinement(const std::string& name, PoseRefinement* refinement) {
 void PoseOptions::Check() const {
   const char* s = "pose";
   ransac.Check();
-  RequireOption(inlier_reproj_px > 0, s, "inlier_reproj_px", inlier_reproj_px,
-                "> 0");
+  RequireOption(inlier_reproj_error_px > 0, s, "inlier_reproj_error_px",
+                inlier_reproj_error_px, "> 0");
   RequireOption(min_inliers >= 4, s, "min_inliers", min_inliers, ">= 4");
   RequireOption(min_inlier_ratio >= 0, s, "min_inlier_ratio", min_inlier_ratio,
                 ">= 0");
-  RequireOption(max_mean_reproj_px > 0, s, "max_mean_reproj_px",
-                max_mean_reproj_px, "> 0");
+  RequireOption(max_mean_reproj_error_px > 0, s, "max_mean_reproj_error_px",
+                max_mean_reproj_error_px, "> 0");
   RequireOption(max_view_angle_deg > 0, s, "max_view_angle_deg",
                 max_view_angle_deg, "> 0");
   RequireOption(robust_loss_px > 0, s, "robust_loss_px", robust_loss_px, "> 0");
@@ -587,7 +587,7 @@ PoseReport VerifyPose(PoseReport report, const PoseOptions& options) {
     report.reason = "pose too uncertain";
   } else if (ratio < options.min_inlier_ratio) {
     report.reason = "inlier ratio too low";
-  } else if (report.mean_reproj_px > options.max_mean_reproj_px) {
+  } else if (report.mean_reproj_px > options.max_mean_reproj_error_px) {
     report.reason = "reprojection error too high";
   } else if (report.mean_view_angle_deg > options.max_view_angle_deg) {
     // Without view directions the mean angle is 0.
@@ -598,7 +598,7 @@ PoseReport VerifyPose(PoseReport report, const PoseOptions& options) {
     // error score 0.5.
     report.score =
         (report.num_inliers / (report.num_inliers + 30.0)) *
-        (1.0 - report.mean_reproj_px / (2 * options.max_mean_reproj_px));
+        (1.0 - report.mean_reproj_px / (2 * options.max_mean_reproj_error_px));
   }
   return report;
 }

@@ -57,11 +57,11 @@ struct PoseOptions {
   // sampler's seed is fixed), the project's (ransac.h) for grunert and
   // posit.
   RansacOptions ransac;
-  double inlier_reproj_px = 3.0;  // Inliers after refinement, pixels.
+  double inlier_reproj_error_px = 3.0;  // Inliers after refinement, pixels.
   // Verification.
   int min_inliers = 12;
   double min_inlier_ratio = 0.1;  // Inliers / gated matches.
-  double max_mean_reproj_px = 2.0;
+  double max_mean_reproj_error_px = 2.0;
   // The estimated viewing direction must agree with the inliers' view
   // vectors: their mean angle to it at most this (the surfaces face us).
   double max_view_angle_deg = 75;

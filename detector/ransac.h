@@ -16,7 +16,7 @@ struct RansacOptions {
   double max_error_px = 4.0;  // Inlier threshold, pixels.
   int max_iterations = 2000;
   double confidence = 0.999;  // Of drawing one all-inlier sample.
-  unsigned seed = 1;          // The sampler's.
+  unsigned random_seed = 1;   // The sampler's.
 
   void Check() const;
 };
@@ -84,7 +84,7 @@ std::optional<RansacResult<typename Estimator::Model>> Ransac(
   RansacStats stats;
   stats.max_iterations = RequiredIterations(
       n, min_inliers, kSample, options.confidence, options.max_iterations);
-  std::mt19937 rng(options.seed);
+  std::mt19937 rng(options.random_seed);
   std::uniform_int_distribution<int> pick(0, n - 1);
   int best_count = 0;
   std::optional<Model> best;
