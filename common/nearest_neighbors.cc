@@ -75,15 +75,81 @@ float SquaredDistance(const uint8_t* a, const uint8_t* b) {
 #endif
 }
 
-// Inserts (d, j) into the k best (ascending) when d beats the k-th.
-inline void Insert(std::pair<float, int>* cand, int k, float d, int j) {
-  if (!(d < cand[k - 1].first)) return;
+// Inserts (d, j) into the k best (ascending) unless d is no better than
+// the k-th; returns the k-th best after it (the bar the next row must pass).
+inline float Insert(std::pair<float, int>* cand, int k, float d, int j) {
+  if (d >= cand[k - 1].first) return cand[k - 1].first;
   int a = k - 1;
   while (a > 0 && cand[a - 1].first > d) {
     cand[a] = cand[a - 1];
     --a;
   }
   cand[a] = {d, j};
+  return cand[k - 1].first;
+}
+
+void FillNone(std::pair<float, int>* cand, int k) {
+  std::fill(cand, cand + k,
+            std::make_pair(std::numeric_limits<float>::max(), -1));
+}
+
+// The k nearest rows in the principal subspace for one query, without
+// AVX2. row: the query's products with the rows' components; norms: the
+// rows' squared norms. cand: k entries, filled.
+void PcaCandidates(const float* row, const float* norms, int rows, int k,
+                   std::pair<float, int>* cand) {
+  FillNone(cand, k);
+  // |q - x|^2 minus |q|^2, which is the same for every row.
+  float worst = std::numeric_limits<float>::max();
+  int col = 0;
+#if defined(__SSE2__)
+  // Four at a time; only those below the current k-th best go on to
+  // Insert(), which repeats the test exactly.
+  const __m128 twos = _mm_set1_ps(2.0f);
+  for (; col + 4 <= rows; col += 4) {
+    const __m128 d = _mm_sub_ps(_mm_loadu_ps(norms + col),
+                                _mm_mul_ps(twos, _mm_loadu_ps(row + col)));
+    int bits = _mm_movemask_ps(_mm_cmplt_ps(d, _mm_set1_ps(worst)));
+    while (bits != 0) {
+      const int j = col + __builtin_ctz(static_cast<unsigned>(bits));
+      worst = Insert(cand, k, norms[j] - 2 * row[j], j);
+      bits &= bits - 1;
+    }
+  }
+#endif
+  for (; col < rows; ++col) {
+    worst = Insert(cand, k, norms[col] - 2 * row[col], col);
+  }
+}
+
+// The two nearest of k candidates (j < 0: none) by their exact distance
+// to the query.
+NearestTwo RerankCandidates(const uint8_t* query,
+                            const std::pair<float, int>* cand, int k,
+                            const DescriptorMatrix& rows) {
+  NearestTwo two = NoneYet();
+  for (int c = 0; c < k; ++c) {
+    const int j = cand[c].second;
+    if (j < 0) continue;
+    Offer(&two, SquaredDistance(query, rows.row(j).data()), j);
+  }
+  return two;
+}
+
+// Each indexed row's nearest query over the exact method's blocks (-1 for
+// none), merged in block order so that ties do not depend on the threads.
+void MergeNearestQueries(
+    const std::vector<std::vector<std::pair<float, int>>>& block_best, int rows,
+    std::vector<int>* nearest_query) {
+  std::vector<float> best_d(rows, std::numeric_limits<float>::max());
+  for (const auto& block : block_best) {
+    for (int j = 0; j < rows; ++j) {
+      if (block[j].first < best_d[j]) {
+        best_d[j] = block[j].first;
+        (*nearest_query)[j] = block[j].second;
+      }
+    }
+  }
 }
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
@@ -103,8 +169,7 @@ __attribute__((target("avx2,fma"))) void PcaCandidatesAvx2(
     std::pair<float, int> scratch[4][64];
     for (int t = 0; t < 4; ++t) {
       c[t] = i0 + t < n ? cand + (i0 + t) * k : scratch[t];
-      std::fill(c[t], c[t] + k,
-                std::make_pair(std::numeric_limits<float>::max(), -1));
+      FillNone(c[t], k);
     }
     const __m256 two = _mm256_set1_ps(2.0f);
     for (int b = 0; b < num_blocks; ++b) {
@@ -233,139 +298,96 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
     for (int b = range.start; b < range.end; ++b) {
       const Eigen::Index start = b * kBlock;
       const Eigen::Index n = std::min(kBlock, queries.rows() - start);
-      if (method_ == Method::kPca) {
-        // Candidates: the pca_candidates nearest in the principal subspace
-        // (one dense product per block), then exact distances among them.
-        const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
-        const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
-                            Eigen::RowMajor>
-            pq = (q.rowwise() - pca_mean_) * pca_basis_;
-        const int k = pca_candidates_;
-#if defined(SCM_PCA_AVX2)
-        if (HaveAvx2() && k <= 64) {
-          std::vector<std::pair<float, int>> cands(static_cast<size_t>(n) * k);
-          PcaCandidatesAvx2(pq.data(), static_cast<int>(n),
-                            static_cast<int>(pq.cols()), pca_blocked_.data(),
-                            pca_blocked_norms_.data(), (rows_ + 7) / 8, k,
-                            cands.data());
-          for (Eigen::Index i = 0; i < n; ++i) {
-            NearestTwo& two = out[static_cast<size_t>(start + i)];
-            two = NoneYet();
-            for (int c = 0; c < k; ++c) {
-              const int j = cands[static_cast<size_t>(i) * k + c].second;
-              if (j < 0) continue;
-              Offer(&two,
-                    SquaredDistance(queries.row(start + i).data(),
-                                    pca_rows_.row(j).data()),
-                    j);
-            }
-          }
-          continue;
-        }
-#endif
-        // n x rows_, row-major: each query's products are contiguous.
-        const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
-                            Eigen::RowMajor>
-            dot = pq * pca_data_.transpose();
-        std::vector<std::pair<float, int>> cand(static_cast<size_t>(k));
-        for (Eigen::Index i = 0; i < n; ++i) {
-          std::fill(cand.begin(), cand.end(),
-                    std::make_pair(std::numeric_limits<float>::max(), -1));
-          const float* row = dot.row(i).data();
-          const float* norms = pca_norms_.data();
-          float worst = std::numeric_limits<float>::max();
-          auto offer = [&](int j) {
-            // |q - x|^2 minus |q|^2, which is the same for every j.
-            const float d = norms[j] - 2 * row[j];
-            if (d >= worst) return;
-            int a = k - 1;
-            while (a > 0 && cand[a - 1].first > d) {
-              cand[a] = cand[a - 1];
-              --a;
-            }
-            cand[a] = {d, j};
-            worst = cand[k - 1].first;
-          };
-          int col = 0;
-#if defined(__SSE2__)
-          // Four at a time; only those below the current k-th best go on
-          // to offer(), which repeats the test exactly.
-          const __m128 twos = _mm_set1_ps(2.0f);
-          for (; col + 4 <= rows_; col += 4) {
-            const __m128 d =
-                _mm_sub_ps(_mm_loadu_ps(norms + col),
-                           _mm_mul_ps(twos, _mm_loadu_ps(row + col)));
-            int bits = _mm_movemask_ps(_mm_cmplt_ps(d, _mm_set1_ps(worst)));
-            while (bits != 0) {
-              offer(col + __builtin_ctz(static_cast<unsigned>(bits)));
-              bits &= bits - 1;
-            }
-          }
-#endif
-          for (; col < rows_; ++col) offer(col);
-          NearestTwo& two = out[static_cast<size_t>(start + i)];
-          two = NoneYet();
-          for (const auto& [approx, j] : cand) {
-            if (j >= 0) {
-              Offer(&two,
-                    SquaredDistance(queries.row(start + i).data(),
-                                    pca_rows_.row(j).data()),
-                    j);
-            }
-          }
-        }
-        continue;
-      }
-      if (method_ == Method::kKdTree) {
-        cv::Mat q;
-        const DescriptorMatrix block = queries.middleRows(start, n);
-        cv::Mat(static_cast<int>(n), 128, CV_8U,
-                const_cast<uint8_t*>(block.data()))
-            .convertTo(q, CV_32F);
-        cv::Mat idx(static_cast<int>(n), 2, CV_32S);
-        cv::Mat dist(static_cast<int>(n), 2, CV_32F);
-        kd_->index->knnSearch(q, idx, dist, 2,
-                              cv::flann::SearchParams(num_checks_));
-        for (int i = 0; i < idx.rows; ++i) {
-          out[static_cast<size_t>(start + i)] = {
-              idx.at<int>(i, 0), idx.at<int>(i, 1), dist.at<float>(i, 0),
-              dist.at<float>(i, 1)};
-        }
-        continue;
-      }
-      // Exact: d^2 = |q|^2 + |x|^2 - 2 q.x, one dense product per block.
-      std::vector<std::pair<float, int>>* best =
-          nearest_query ? &block_best[b] : nullptr;
-      if (best) best->assign(rows_, {std::numeric_limits<float>::max(), -1});
-      const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
-      const Eigen::VectorXf qn = q.rowwise().squaredNorm();
-      const Eigen::MatrixXf dot = data_ * q.transpose();  // rows_ x n.
-      for (Eigen::Index i = 0; i < n; ++i) {
-        NearestTwo& two = out[static_cast<size_t>(start + i)];
-        two = NoneYet();
-        const float* col = dot.col(i).data();
-        for (int j = 0; j < rows_; ++j) {
-          const float d = std::max(0.0f, qn[i] + norms_[j] - 2 * col[j]);
-          Offer(&two, d, j);
-          if (best && d < (*best)[j].first) {
-            (*best)[j] = {d, static_cast<int>(start + i)};
-          }
-        }
+      NearestTwo* block_out = out.data() + start;
+      switch (method_) {
+        case Method::kPca:
+          SearchPcaBlock(queries, start, n, block_out);
+          break;
+        case Method::kKdTree:
+          SearchKdTreeBlock(queries, start, n, block_out);
+          break;
+        case Method::kExact:
+          SearchExactBlock(queries, start, n, block_out,
+                           nearest_query ? &block_best[b] : nullptr);
+          break;
       }
     }
   });
-  if (nearest_query) {
-    std::vector<float> best_d(rows_, std::numeric_limits<float>::max());
-    for (const auto& block : block_best) {
-      for (int j = 0; j < rows_; ++j) {
-        if (block[j].first < best_d[j]) {
-          best_d[j] = block[j].first;
-          (*nearest_query)[j] = block[j].second;
-        }
+  if (nearest_query) MergeNearestQueries(block_best, rows_, nearest_query);
+  return out;
+}
+
+void NearestNeighborIndex::SearchPcaBlock(const DescriptorMatrix& queries,
+                                          Eigen::Index start, Eigen::Index n,
+                                          NearestTwo* out) const {
+  // Candidates: the pca_candidates nearest in the principal subspace (one
+  // dense product per block), then exact distances among them.
+  const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
+  const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>
+      pq = (q.rowwise() - pca_mean_) * pca_basis_;
+  const int k = pca_candidates_;
+#if defined(SCM_PCA_AVX2)
+  if (HaveAvx2() && k <= 64) {
+    std::vector<std::pair<float, int>> cands(static_cast<size_t>(n) * k);
+    PcaCandidatesAvx2(pq.data(), static_cast<int>(n),
+                      static_cast<int>(pq.cols()), pca_blocked_.data(),
+                      pca_blocked_norms_.data(), (rows_ + 7) / 8, k,
+                      cands.data());
+    for (Eigen::Index i = 0; i < n; ++i) {
+      out[i] = RerankCandidates(queries.row(start + i).data(),
+                                cands.data() + static_cast<size_t>(i) * k, k,
+                                pca_rows_);
+    }
+    return;
+  }
+#endif
+  // n x rows_, row-major: each query's products are contiguous.
+  const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>
+      dot = pq * pca_data_.transpose();
+  std::vector<std::pair<float, int>> cand(static_cast<size_t>(k));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    PcaCandidates(dot.row(i).data(), pca_norms_.data(), rows_, k, cand.data());
+    out[i] = RerankCandidates(queries.row(start + i).data(), cand.data(), k,
+                              pca_rows_);
+  }
+}
+
+void NearestNeighborIndex::SearchKdTreeBlock(const DescriptorMatrix& queries,
+                                             Eigen::Index start, Eigen::Index n,
+                                             NearestTwo* out) const {
+  cv::Mat q;
+  const DescriptorMatrix block = queries.middleRows(start, n);
+  cv::Mat(static_cast<int>(n), 128, CV_8U, const_cast<uint8_t*>(block.data()))
+      .convertTo(q, CV_32F);
+  cv::Mat idx(static_cast<int>(n), 2, CV_32S);
+  cv::Mat dist(static_cast<int>(n), 2, CV_32F);
+  kd_->index->knnSearch(q, idx, dist, 2, cv::flann::SearchParams(num_checks_));
+  for (int i = 0; i < idx.rows; ++i) {
+    out[i] = {idx.at<int>(i, 0), idx.at<int>(i, 1), dist.at<float>(i, 0),
+              dist.at<float>(i, 1)};
+  }
+}
+
+void NearestNeighborIndex::SearchExactBlock(
+    const DescriptorMatrix& queries, Eigen::Index start, Eigen::Index n,
+    NearestTwo* out, std::vector<std::pair<float, int>>* best) const {
+  // d^2 = |q|^2 + |x|^2 - 2 q.x, one dense product per block.
+  if (best) best->assign(rows_, {std::numeric_limits<float>::max(), -1});
+  const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
+  const Eigen::VectorXf qn = q.rowwise().squaredNorm();
+  const Eigen::MatrixXf dot = data_ * q.transpose();  // rows_ x n.
+  for (Eigen::Index i = 0; i < n; ++i) {
+    NearestTwo& two = out[i];
+    two = NoneYet();
+    const float* col = dot.col(i).data();
+    for (int j = 0; j < rows_; ++j) {
+      const float d = std::max(0.0f, qn[i] + norms_[j] - 2 * col[j]);
+      Offer(&two, d, j);
+      if (best && d < (*best)[j].first) {
+        (*best)[j] = {d, static_cast<int>(start + i)};
       }
     }
   }
-  return out;
 }
 
 NearestNeighborIndex::Method AutoSearchMethod(long rows, long pca_max_rows) {

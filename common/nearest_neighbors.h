@@ -2,6 +2,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -52,6 +53,17 @@ class NearestNeighborIndex {
 
  private:
   struct Kd;
+  // Search's stages, one block of n queries from row `start` each; `out`
+  // holds the block's n results. SearchExactBlock also fills `best` (when
+  // given) with each indexed row's nearest query in the block.
+  void SearchPcaBlock(const DescriptorMatrix& queries, Eigen::Index start,
+                      Eigen::Index n, NearestTwo* out) const;
+  void SearchKdTreeBlock(const DescriptorMatrix& queries, Eigen::Index start,
+                         Eigen::Index n, NearestTwo* out) const;
+  void SearchExactBlock(const DescriptorMatrix& queries, Eigen::Index start,
+                        Eigen::Index n, NearestTwo* out,
+                        std::vector<std::pair<float, int>>* best) const;
+
   int rows_ = 0;
   Method method_;
   int num_checks_;
