@@ -143,73 +143,77 @@ void RootSiftQuantize(const float* sift, uint8_t* out) {
   }
 }
 
-FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
-                           const ExtractionRegion& region) {
-  options.Check();
-  cv::Mat gray = ToGray8(image);
-  cv::Rect roi = region.roi.area() > 0
-                     ? (region.roi & cv::Rect(0, 0, gray.cols, gray.rows))
-                     : cv::Rect(0, 0, gray.cols, gray.rows);
-  FeatureSet result;
-  if (roi.area() == 0) return result;
-  if (!region.mask.empty() &&
-      (region.mask.size() != gray.size() || region.mask.type() != CV_8UC1)) {
+namespace {
+
+// The part of the image to search: the region's roi clipped to the image,
+// or the whole image without one (empty when the roi lies outside).
+cv::Rect ClippedRoi(const cv::Size& size, const ExtractionRegion& region) {
+  const cv::Rect all(0, 0, size.width, size.height);
+  return region.roi.area() > 0 ? (region.roi & all) : all;
+}
+
+void CheckMask(const cv::Mat& mask, const cv::Size& size) {
+  if (!mask.empty() && (mask.size() != size || mask.type() != CV_8UC1)) {
     throw std::invalid_argument(
         "ExtractFeatures: mask must be 8-bit, one channel, image-sized");
   }
-  cv::Mat crop = gray(roi);
-  cv::Mat mask_crop = region.mask.empty() ? cv::Mat() : region.mask(roi);
-  const size_t keep = options.max_num_features > 0
-                          ? static_cast<size_t>(options.max_num_features)
-                          : static_cast<size_t>(kMaxFeaturesPerImage);
+}
 
-  if (options.extractor == SiftImplementation::kNative) {
-    const NativeSiftResult sift =
-        ExtractNativeSift(crop, mask_crop, options, keep);
-    result.keypoints = sift.keypoints;
-    result.descriptors.resize(static_cast<Eigen::Index>(sift.keypoints.size()),
-                              128);
-    for (size_t n = 0; n < sift.keypoints.size(); ++n) {
-      result.keypoints[n].x += static_cast<float>(roi.x);
-      result.keypoints[n].y += static_cast<float>(roi.y);
-      const float* d = sift.descriptors[n].data();
-      uint8_t* q = result.descriptors.row(static_cast<Eigen::Index>(n)).data();
-      if (options.root_sift) {
-        RootSiftQuantize(d, q);
-      } else {
-        for (int i = 0; i < 128; ++i) {
-          q[i] = static_cast<uint8_t>(std::min(255.0f, std::max(0.0f, d[i])));
-        }
+// The project's SIFT (common/sift.h) on the crop; keypoints moved back by
+// the roi's offset. Descriptors are truncated to uint8 without RootSIFT.
+FeatureSet NativeFeatures(const cv::Mat& crop, const cv::Mat& mask_crop,
+                          const FeatureOptions& options, size_t keep,
+                          const cv::Rect& roi) {
+  const NativeSiftResult sift =
+      ExtractNativeSift(crop, mask_crop, options, keep);
+  FeatureSet result;
+  result.keypoints = sift.keypoints;
+  result.descriptors.resize(static_cast<Eigen::Index>(sift.keypoints.size()),
+                            128);
+  for (size_t n = 0; n < sift.keypoints.size(); ++n) {
+    result.keypoints[n].x += static_cast<float>(roi.x);
+    result.keypoints[n].y += static_cast<float>(roi.y);
+    const float* d = sift.descriptors[n].data();
+    uint8_t* q = result.descriptors.row(static_cast<Eigen::Index>(n)).data();
+    if (options.root_sift) {
+      RootSiftQuantize(d, q);
+    } else {
+      for (int i = 0; i < 128; ++i) {
+        q[i] = static_cast<uint8_t>(std::min(255.0f, std::max(0.0f, d[i])));
       }
     }
-    return result;
   }
+  return result;
+}
 
-  // first_octave >= 0: shrink so OpenCV's fixed octave -1 lands on octave
-  // first_octave of the input.
+// The image (and mask) OpenCV's SIFT runs on: for first_octave >= 0 shrunk
+// by 2^(first_octave + 1), so that OpenCV's fixed octave -1 lands on octave
+// first_octave of the input.
+struct OpenCvInput {
+  cv::Mat image;
+  cv::Mat mask;
+};
+
+OpenCvInput ShrinkForFirstOctave(const cv::Mat& crop, const cv::Mat& mask_crop,
+                                 int first_octave) {
   const double shrink =
-      options.first_octave < 0 ? 1.0 : std::pow(2.0, options.first_octave + 1);
-  cv::Mat work = crop, work_mask = mask_crop;
+      first_octave < 0 ? 1.0 : std::pow(2.0, first_octave + 1);
+  OpenCvInput work{crop, mask_crop};
   if (shrink > 1.0) {
     const cv::Size size(std::max(1, cvRound(crop.cols / shrink)),
                         std::max(1, cvRound(crop.rows / shrink)));
-    cv::resize(crop, work, size, 0, 0, cv::INTER_AREA);
+    cv::resize(crop, work.image, size, 0, 0, cv::INTER_AREA);
     if (!mask_crop.empty()) {
-      cv::resize(mask_crop, work_mask, size, 0, 0, cv::INTER_NEAREST);
+      cv::resize(mask_crop, work.mask, size, 0, 0, cv::INTER_NEAREST);
     }
   }
-  if (work.cols < 8 || work.rows < 8) return result;
+  return work;
+}
 
-  // nfeatures = 0: OpenCV's own truncation breaks response ties in an
-  // unspecified order; truncate here after a total ordering instead.
-  cv::Ptr<cv::SIFT> sift = cv::SIFT::create(
-      /*nfeatures=*/0, options.num_octave_layers, options.contrast_threshold,
-      options.edge_threshold, options.sigma);
-  std::vector<cv::KeyPoint> kps;
-  cv::Mat desc;
-  sift->detectAndCompute(work, work_mask, kps, desc);
-  if (kps.empty()) return result;
-
+// The first `keep` keypoints in a total order: strongest response first,
+// ties broken by position, size and angle.
+std::vector<int> StrongestFirst(const std::vector<cv::KeyPoint>& kps,
+                                size_t keep) {
   std::vector<int> order(kps.size());
   std::iota(order.begin(), order.end(), 0);
   auto key = [&](int i) {
@@ -219,9 +223,19 @@ FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
   std::sort(order.begin(), order.end(),
             [&](int a, int b) { return key(a) < key(b); });
   if (order.size() > keep) order.resize(keep);
+  return order;
+}
 
-  const double sx = static_cast<double>(crop.cols) / work.cols;
-  const double sy = static_cast<double>(crop.rows) / work.rows;
+// OpenCV's keypoints `order` (found in a work image of `work_size`) in the
+// input image's pixels, with their descriptors rounded to uint8 or RootSIFT.
+FeatureSet FromOpenCvKeypoints(const std::vector<cv::KeyPoint>& kps,
+                               const cv::Mat& desc,
+                               const std::vector<int>& order,
+                               const cv::Size& work_size, const cv::Rect& roi,
+                               bool root_sift) {
+  const double sx = static_cast<double>(roi.width) / work_size.width;
+  const double sy = static_cast<double>(roi.height) / work_size.height;
+  FeatureSet result;
   result.keypoints.resize(order.size());
   result.descriptors.resize(static_cast<Eigen::Index>(order.size()), 128);
   for (size_t n = 0; n < order.size(); ++n) {
@@ -235,7 +249,7 @@ FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
     out.response = k.response;
     const float* d = desc.ptr<float>(order[n]);
     uint8_t* q = result.descriptors.row(static_cast<Eigen::Index>(n)).data();
-    if (options.root_sift) {
+    if (root_sift) {
       RootSiftQuantize(d, q);
     } else {
       for (int i = 0; i < 128; ++i) {
@@ -245,6 +259,45 @@ FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
     }
   }
   return result;
+}
+
+// OpenCV's SIFT on the crop, keeping the `keep` strongest.
+FeatureSet OpenCvFeatures(const cv::Mat& crop, const cv::Mat& mask_crop,
+                          const FeatureOptions& options, size_t keep,
+                          const cv::Rect& roi) {
+  const OpenCvInput work =
+      ShrinkForFirstOctave(crop, mask_crop, options.first_octave);
+  if (work.image.cols < 8 || work.image.rows < 8) return {};
+  // nfeatures = 0: OpenCV's own truncation breaks response ties in an
+  // unspecified order; truncate here after a total ordering instead.
+  cv::Ptr<cv::SIFT> sift = cv::SIFT::create(
+      /*nfeatures=*/0, options.num_octave_layers, options.contrast_threshold,
+      options.edge_threshold, options.sigma);
+  std::vector<cv::KeyPoint> kps;
+  cv::Mat desc;
+  sift->detectAndCompute(work.image, work.mask, kps, desc);
+  if (kps.empty()) return {};
+  return FromOpenCvKeypoints(kps, desc, StrongestFirst(kps, keep),
+                             work.image.size(), roi, options.root_sift);
+}
+
+}  // namespace
+
+FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
+                           const ExtractionRegion& region) {
+  options.Check();
+  const cv::Mat gray = ToGray8(image);
+  const cv::Rect roi = ClippedRoi(gray.size(), region);
+  if (roi.area() == 0) return {};
+  CheckMask(region.mask, gray.size());
+  const cv::Mat crop = gray(roi);
+  const cv::Mat mask_crop = region.mask.empty() ? cv::Mat() : region.mask(roi);
+  const size_t keep = options.max_num_features > 0
+                          ? static_cast<size_t>(options.max_num_features)
+                          : static_cast<size_t>(kMaxFeaturesPerImage);
+  return options.extractor == SiftImplementation::kNative
+             ? NativeFeatures(crop, mask_crop, options, keep, roi)
+             : OpenCvFeatures(crop, mask_crop, options, keep, roi);
 }
 
 }  // namespace scm
