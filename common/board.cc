@@ -319,85 +319,137 @@ BoardDetection DetectBoard(const cv::Mat& image, const BoardSpec& spec) {
   return result;
 }
 
-std::optional<Rigid3d> EstimateBoardPose(const BoardDetection& detection,
-                                         const CameraIntrinsics& camera,
-                                         int min_points, double max_error_px) {
-  const size_t n = detection.corners.size();
-  if (static_cast<int>(n) < std::max(4, min_points)) return std::nullopt;
+namespace {
+
+// The detected points as OpenCV's PnP takes them.
+struct BoardCorrespondences {
   std::vector<cv::Point3d> object;
   std::vector<cv::Point2d> image;
+};
+
+BoardCorrespondences Correspondences(const BoardDetection& detection) {
+  BoardCorrespondences c;
+  for (const BoardCorner& corner : detection.corners) {
+    c.object.emplace_back(corner.board.x(), corner.board.y(), corner.board.z());
+    c.image.emplace_back(corner.pixel.x(), corner.pixel.y());
+  }
+  return c;
+}
+
+// Whether the points span the board's plane: collinear points leave the
+// rotation about their line free.
+bool SpansPlane(const BoardDetection& detection) {
+  const size_t n = detection.corners.size();
   Eigen::Matrix2d scatter = Eigen::Matrix2d::Zero();
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();
   for (const BoardCorner& c : detection.corners) mean += c.board.head<2>() / n;
   for (const BoardCorner& c : detection.corners) {
-    object.emplace_back(c.board.x(), c.board.y(), c.board.z());
-    image.emplace_back(c.pixel.x(), c.pixel.y());
     const Eigen::Vector2d d = c.board.head<2>() - mean;
     scatter += d * d.transpose();
   }
-  // Collinear points leave the rotation about their line free.
   const Eigen::Vector2d spread =
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(scatter).eigenvalues();
-  if (!(spread(0) > 1e-4 * spread(1))) return std::nullopt;
-  cv::Mat k, dist;
-  cv::eigen2cv(camera.K(), k);
-  dist = cv::Mat(1, 5, CV_64F);
-  for (int i = 0; i < 5; ++i) dist.at<double>(i) = camera.distortion[i];
-  // Corners found on an occluding object's outline are outliers: RANSAC
-  // over four-point planar PnP (IPPE) samples, seeded so the result is
-  // repeatable, then IPPE and Levenberg-Marquardt on the inliers.
-  cv::Mat rvec, tvec;
-  auto inliers_of = [&](const cv::Mat& r, const cv::Mat& t) {
-    std::vector<cv::Point2d> projected;
-    cv::projectPoints(object, r, t, k, dist, projected);
-    std::vector<int> in;
-    for (size_t i = 0; i < n; ++i) {
-      const cv::Point2d d = projected[i] - image[i];
-      if (d.dot(d) <= max_error_px * max_error_px)
-        in.push_back(static_cast<int>(i));
+  return spread(0) > 1e-4 * spread(1);
+}
+
+// The camera matrix and distortion as OpenCV takes them.
+struct OpenCvCamera {
+  cv::Mat k;
+  cv::Mat dist;
+};
+
+OpenCvCamera ToOpenCv(const CameraIntrinsics& camera) {
+  OpenCvCamera cv_camera;
+  cv::eigen2cv(camera.K(), cv_camera.k);
+  cv_camera.dist = cv::Mat(1, 5, CV_64F);
+  for (int i = 0; i < 5; ++i)
+    cv_camera.dist.at<double>(i) = camera.distortion[i];
+  return cv_camera;
+}
+
+// The points that pose (r, t) projects within max_error_px of their pixels.
+std::vector<int> ReprojectionInliers(const BoardCorrespondences& points,
+                                     const OpenCvCamera& camera,
+                                     const cv::Mat& r, const cv::Mat& t,
+                                     double max_error_px) {
+  std::vector<cv::Point2d> projected;
+  cv::projectPoints(points.object, r, t, camera.k, camera.dist, projected);
+  std::vector<int> in;
+  for (size_t i = 0; i < points.image.size(); ++i) {
+    const cv::Point2d d = projected[i] - points.image[i];
+    if (d.dot(d) <= max_error_px * max_error_px)
+      in.push_back(static_cast<int>(i));
+  }
+  return in;
+}
+
+// The largest inlier set of 200 RANSAC samples of four points, each solved
+// by planar PnP (IPPE); seeded by the point count, so repeatable. May throw
+// cv::Exception.
+std::vector<int> RansacInliers(const BoardCorrespondences& points,
+                               const OpenCvCamera& camera,
+                               double max_error_px) {
+  const size_t n = points.object.size();
+  std::mt19937 rng(static_cast<uint32_t>(n) * 7919u + 1u);
+  std::uniform_int_distribution<size_t> pick(0, n - 1);
+  std::vector<int> best;
+  for (int iteration = 0; iteration < 200; ++iteration) {
+    std::vector<size_t> sample;
+    while (sample.size() < 4) {
+      const size_t i = pick(rng);
+      if (std::find(sample.begin(), sample.end(), i) == sample.end())
+        sample.push_back(i);
     }
-    return in;
-  };
-  try {
-    std::mt19937 rng(static_cast<uint32_t>(n) * 7919u + 1u);
-    std::uniform_int_distribution<size_t> pick(0, n - 1);
-    std::vector<int> best;
-    for (int iteration = 0; iteration < 200; ++iteration) {
-      std::vector<size_t> sample;
-      while (sample.size() < 4) {
-        const size_t i = pick(rng);
-        if (std::find(sample.begin(), sample.end(), i) == sample.end())
-          sample.push_back(i);
-      }
-      std::vector<cv::Point3d> o;
-      std::vector<cv::Point2d> q;
-      for (size_t i : sample) {
-        o.push_back(object[i]);
-        q.push_back(image[i]);
-      }
-      cv::Mat r, t;
-      if (!cv::solvePnP(o, q, k, dist, r, t, false, cv::SOLVEPNP_IPPE))
-        continue;
-      std::vector<int> in = inliers_of(r, t);
-      if (in.size() > best.size()) best = std::move(in);
-      if (best.size() == n) break;
+    std::vector<cv::Point3d> o;
+    std::vector<cv::Point2d> q;
+    for (size_t i : sample) {
+      o.push_back(points.object[i]);
+      q.push_back(points.image[i]);
     }
-    if (static_cast<int>(best.size()) < std::max(4, min_points))
-      return std::nullopt;
-    std::vector<cv::Point3d> object_in;
-    std::vector<cv::Point2d> image_in;
-    for (int i : best) {
-      object_in.push_back(object[i]);
-      image_in.push_back(image[i]);
-    }
-    if (!cv::solvePnP(object_in, image_in, k, dist, rvec, tvec, false,
-                      cv::SOLVEPNP_IPPE)) {
-      return std::nullopt;
-    }
-    cv::solvePnPRefineLM(object_in, image_in, k, dist, rvec, tvec);
-  } catch (const cv::Exception&) {
+    cv::Mat r, t;
+    if (!cv::solvePnP(o, q, camera.k, camera.dist, r, t, false,
+                      cv::SOLVEPNP_IPPE))
+      continue;
+    std::vector<int> in =
+        ReprojectionInliers(points, camera, r, t, max_error_px);
+    if (in.size() > best.size()) best = std::move(in);
+    if (best.size() == n) break;
+  }
+  return best;
+}
+
+// OpenCV's pose (rotation vector, translation).
+struct OpenCvPose {
+  cv::Mat rvec;
+  cv::Mat tvec;
+};
+
+// IPPE, then Levenberg-Marquardt, on the inliers; nullopt when IPPE fails.
+// May throw cv::Exception.
+std::optional<OpenCvPose> RefineOnInliers(const BoardCorrespondences& points,
+                                          const OpenCvCamera& camera,
+                                          const std::vector<int>& inliers) {
+  std::vector<cv::Point3d> object_in;
+  std::vector<cv::Point2d> image_in;
+  for (int i : inliers) {
+    object_in.push_back(points.object[i]);
+    image_in.push_back(points.image[i]);
+  }
+  OpenCvPose pose;
+  if (!cv::solvePnP(object_in, image_in, camera.k, camera.dist, pose.rvec,
+                    pose.tvec, false, cv::SOLVEPNP_IPPE)) {
     return std::nullopt;
   }
+  cv::solvePnPRefineLM(object_in, image_in, camera.k, camera.dist, pose.rvec,
+                       pose.tvec);
+  return pose;
+}
+
+// The pose as cam_from_board; nullopt unless the board lies in front of
+// the camera.
+std::optional<Rigid3d> ToRigid3d(const OpenCvPose& cv_pose) {
+  const cv::Mat& rvec = cv_pose.rvec;
+  const cv::Mat& tvec = cv_pose.tvec;
   const Eigen::Vector3d r(rvec.at<double>(0), rvec.at<double>(1),
                           rvec.at<double>(2));
   Rigid3d pose;
@@ -410,6 +462,32 @@ std::optional<Rigid3d> EstimateBoardPose(const BoardDetection& detection,
   if (!pose.translation.allFinite() || pose.translation.z() <= 0)
     return std::nullopt;
   return pose;
+}
+
+}  // namespace
+
+std::optional<Rigid3d> EstimateBoardPose(const BoardDetection& detection,
+                                         const CameraIntrinsics& camera,
+                                         int min_points, double max_error_px) {
+  const int enough = std::max(4, min_points);
+  if (static_cast<int>(detection.corners.size()) < enough) return std::nullopt;
+  if (!SpansPlane(detection)) return std::nullopt;
+  const BoardCorrespondences points = Correspondences(detection);
+  const OpenCvCamera cv_camera = ToOpenCv(camera);
+  // Corners found on an occluding object's outline are outliers: RANSAC
+  // over four-point planar PnP (IPPE) samples, then IPPE and
+  // Levenberg-Marquardt on the inliers.
+  std::optional<OpenCvPose> pose;
+  try {
+    const std::vector<int> inliers =
+        RansacInliers(points, cv_camera, max_error_px);
+    if (static_cast<int>(inliers.size()) < enough) return std::nullopt;
+    pose = RefineOnInliers(points, cv_camera, inliers);
+  } catch (const cv::Exception&) {
+    return std::nullopt;
+  }
+  if (!pose) return std::nullopt;
+  return ToRigid3d(*pose);
 }
 
 }  // namespace scm
