@@ -63,44 +63,45 @@ void WriteBytes(const std::string& path, const std::string& bytes) {
   if (!out) throw std::runtime_error(path + ": cannot write seed");
 }
 
-}  // namespace
-
-int WriteSeedCorpus(const std::string& dir) {
+// Models of 0, 1 and 5 points in the current format, and of 5 points in
+// the older formats the reader still accepts (the library no longer writes
+// them; the test fixture does). Returns the number of files.
+int WriteModelSeeds(const std::string& dir) {
   int count = 0;
-  for (const char* t : kTargets) fs::create_directories(fs::path(dir) / t);
-  const std::string scratch = (fs::path(dir) / "scratch").string();
-  fs::create_directories(scratch);
-
   for (int n : {0, 1, 5}) {
     WriteBytes(dir + "/model/points_" + std::to_string(n) + ".scm",
                SerializeModel(SeedModel(n)));
     ++count;
   }
-  // The older formats the reader still accepts (the library no longer
-  // writes them; the test fixture does).
   for (uint32_t version : {1u, 2u, 3u}) {
     WriteBytes(dir + "/model/points_5_v" + std::to_string(version) + ".scm",
                test::SerializeLegacyModel(SeedModel(5), version));
     ++count;
   }
-  // Product-quantized descriptors (codebook and code sections).
-  {
-    ObjectModel m = SeedModel(5);
-    ProductQuantizerOptions options;
-    options.subspaces = 16;
-    options.centroids = 4;
-    QuantizeDescriptors(&m, options);
-    WriteBytes(dir + "/model/points_5_pq16.scm", SerializeModel(m));
-    ++count;
-    // And with the rotation (its own section).
-    m = SeedModel(5);
-    options.rotate = true;
-    options.subspaces = 4;
-    QuantizeDescriptors(&m, options);
-    WriteBytes(dir + "/model/points_5_opq4.scm", SerializeModel(m));
-    ++count;
-  }
+  return count;
+}
 
+// Product-quantized descriptors (codebook and code sections), without and
+// with the rotation (its own section). Returns the number of files.
+int WriteQuantizedModelSeeds(const std::string& dir) {
+  ObjectModel m = SeedModel(5);
+  ProductQuantizerOptions options;
+  options.subspaces = 16;
+  options.centroids = 4;
+  QuantizeDescriptors(&m, options);
+  WriteBytes(dir + "/model/points_5_pq16.scm", SerializeModel(m));
+  m = SeedModel(5);
+  options.rotate = true;
+  options.subspaces = 4;
+  QuantizeDescriptors(&m, options);
+  WriteBytes(dir + "/model/points_5_opq4.scm", SerializeModel(m));
+  return 2;
+}
+
+// Plain and distorted calibrations in YAML, XML and JSON, written by
+// WriteCalibration through `scratch`. Returns the number of files.
+int WriteCalibrationSeeds(const std::string& dir, const std::string& scratch) {
+  int count = 0;
   CameraIntrinsics k = CameraIntrinsics::Pinhole(640, 480, 610);
   for (const char* ext : {"yaml", "xml", "json"}) {
     for (bool distorted : {false, true}) {
@@ -115,11 +116,12 @@ int WriteSeedCorpus(const std::string& dir) {
       ++count;
     }
   }
+  return count;
+}
 
-  // A text model converted by the pinned COLMAP into its binary format.
-  const std::string txt = scratch + "/txt", bin = scratch + "/bin";
+// A three-camera, three-image, two-point COLMAP text model in `txt`.
+void WriteColmapTextModel(const std::string& txt) {
   fs::create_directories(txt);
-  fs::create_directories(bin);
   std::ofstream(txt + "/cameras.txt")
       << "1 PINHOLE 640 480 600 601 320.5 240.5\n"
       << "2 SIMPLE_RADIAL 800 600 700 400 300 -0.05\n"
@@ -134,6 +136,14 @@ int WriteSeedCorpus(const std::string& dir) {
   std::ofstream(txt + "/points3D.txt")
       << "7 0.5 -0.25 2.0 10 20 30 0.75 1 0 2 0\n"
       << "8 -0.5 0.25 1.5 40 50 60 0.5 2 1 3 0\n";
+}
+
+// A text model converted by the pinned COLMAP into its binary format, and
+// an empty binary model. Returns the number of files.
+int WriteColmapModelSeeds(const std::string& dir, const std::string& scratch) {
+  const std::string txt = scratch + "/txt", bin = scratch + "/bin";
+  WriteColmapTextModel(txt);
+  fs::create_directories(bin);
   const ColmapRunner colmap;
   colmap.Run(
       "model_converter",
@@ -146,10 +156,34 @@ int WriteSeedCorpus(const std::string& dir) {
   WriteBytes(dir + "/colmap_model/empty.bin",
              PackColmapModel(std::string(8, '\0'), std::string(8, '\0'),
                              std::string(8, '\0')));
-  count += 2;
+  return 2;
+}
 
-  // A database as the builder writes it: cameras, images, keypoints,
-  // descriptors and raw matches.
+// Writes image i (of three) of the seed database: 4 + i keypoints and
+// their descriptors. Returns its id.
+int64_t AddSeedImage(ColmapDatabase* db, int64_t camera_id, int i) {
+  const int64_t id =
+      db->AddImage("img" + std::to_string(i) + ".png", camera_id);
+  std::vector<Keypoint> kps(4 + i);
+  DescriptorMatrix desc(static_cast<Eigen::Index>(kps.size()), 128);
+  for (size_t j = 0; j < kps.size(); ++j) {
+    kps[j].x = 10.0f * j;
+    kps[j].y = 5.0f * j + i;
+    kps[j].scale = 2.0f;
+    kps[j].orientation = 0.1f * j;
+    for (int c = 0; c < 128; ++c)
+      desc(static_cast<Eigen::Index>(j), c) =
+          static_cast<uint8_t>((j * 31 + c + i) % 256);
+  }
+  db->WriteKeypoints(id, kps);
+  db->WriteDescriptors(id, desc);
+  return id;
+}
+
+// A database as the builder writes it: cameras, images, keypoints,
+// descriptors and raw matches, built in `scratch`. Returns the number of
+// files.
+int WriteDatabaseSeeds(const std::string& dir, const std::string& scratch) {
   const std::string db_path = scratch + "/seed.db";
   {
     ColmapDatabase db(db_path);
@@ -160,30 +194,26 @@ int WriteSeedCorpus(const std::string& dir) {
     cam.height = 480;
     const int64_t camera_id = db.AddCamera(cam);
     std::vector<int64_t> ids;
-    for (int i = 0; i < 3; ++i) {
-      const int64_t id =
-          db.AddImage("img" + std::to_string(i) + ".png", camera_id);
-      ids.push_back(id);
-      std::vector<Keypoint> kps(4 + i);
-      DescriptorMatrix desc(static_cast<Eigen::Index>(kps.size()), 128);
-      for (size_t j = 0; j < kps.size(); ++j) {
-        kps[j].x = 10.0f * j;
-        kps[j].y = 5.0f * j + i;
-        kps[j].scale = 2.0f;
-        kps[j].orientation = 0.1f * j;
-        for (int c = 0; c < 128; ++c)
-          desc(static_cast<Eigen::Index>(j), c) =
-              static_cast<uint8_t>((j * 31 + c + i) % 256);
-      }
-      db.WriteKeypoints(id, kps);
-      db.WriteDescriptors(id, desc);
-    }
+    for (int i = 0; i < 3; ++i) ids.push_back(AddSeedImage(&db, camera_id, i));
     db.WriteMatches(ids[0], ids[1], {{0, 1}, {2, 3}, {3, 0}});
     db.WriteMatches(ids[1], ids[2], {{1, 1}, {4, 2}});
     db.Commit();
   }
   WriteBytes(dir + "/colmap_database/builder.db", ReadFileBytes(db_path));
-  ++count;
+  return 1;
+}
+
+}  // namespace
+
+int WriteSeedCorpus(const std::string& dir) {
+  for (const char* t : kTargets) fs::create_directories(fs::path(dir) / t);
+  const std::string scratch = (fs::path(dir) / "scratch").string();
+  fs::create_directories(scratch);
+  int count = WriteModelSeeds(dir);
+  count += WriteQuantizedModelSeeds(dir);
+  count += WriteCalibrationSeeds(dir, scratch);
+  count += WriteColmapModelSeeds(dir, scratch);
+  count += WriteDatabaseSeeds(dir, scratch);
   fs::remove_all(scratch);
   return count;
 }
