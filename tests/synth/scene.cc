@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <stdexcept>
 
@@ -562,6 +563,72 @@ Scene RenderWalkaround(const WalkaroundOptions& options,
   return scene;
 }
 
+namespace {
+
+// Clears the buffer to a clutter texture of `texture_seed`, or to plain
+// grey without clutter.
+void ClearBackground(bool clutter, uint32_t texture_seed,
+                     const CameraIntrinsics& camera, FrameBuffer* buffer) {
+  if (clutter) {
+    buffer->Clear(MakeTexture(TextureStyle::kClutter, camera.width,
+                              camera.height, texture_seed));
+  } else {
+    buffer->Clear(cv::Vec3f(0.5f, 0.5f, 0.5f));
+  }
+}
+
+// A test frame's viewpoint and the object's projected box in it.
+struct FrameView {
+  Rigid3d cam_from_object;
+  cv::Rect2d object_box;
+  double azimuth_deg = 0;
+  double elevation_deg = 0;
+  double distance = 0;
+  double roll_deg = 0;
+};
+
+// A random viewpoint (of up to 200 tries) that keeps the whole object,
+// `margin` pixels in, inside the frame; nullopt when none does.
+std::optional<FrameView> RandomView(const TestFramesOptions& options,
+                                    const Scene& scene,
+                                    const Eigen::Vector3d& centre,
+                                    double margin, Rng& rng) {
+  const CameraIntrinsics& camera = scene.camera;
+  for (int attempt = 0; attempt < 200; ++attempt) {
+    const double azimuth = Uniform(rng, 0, 360);
+    const double elevation =
+        Uniform(rng, options.min_elevation_deg, options.max_elevation_deg);
+    const double distance =
+        Uniform(rng, options.min_distance, options.max_distance);
+    const double roll =
+        Uniform(rng, -options.max_roll_deg, options.max_roll_deg);
+    const double a = azimuth * M_PI / 180, e = elevation * M_PI / 180;
+    const Eigen::Vector3d eye =
+        centre + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
+                                            std::cos(e) * std::sin(a),
+                                            std::sin(e));
+    // Aim near, not at, the centre so the object is not always centred.
+    const double spread = 0.25 * distance * camera.width / (2 * camera.fx);
+    const Eigen::Vector3d look =
+        centre + Eigen::Vector3d(Uniform(rng, -spread, spread),
+                                 Uniform(rng, -spread, spread),
+                                 Uniform(rng, -spread, spread) * 0.5);
+    const Rigid3d cam =
+        Rigid3d(AngleAxisDeg(roll, {0, 0, 1}), Eigen::Vector3d::Zero()) *
+        LookAt(eye, look, {0, 0, 1});
+    cv::Rect2d box;
+    if (!ProjectedBounds(scene.object_corners, cam, camera, &box)) continue;
+    if (box.x < margin || box.y < margin ||
+        box.br().x > camera.width - 1 - margin ||
+        box.br().y > camera.height - 1 - margin)
+      continue;
+    return FrameView{cam, box, azimuth, elevation, distance, roll};
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
 Scene RenderTestFrames(const TestFramesOptions& options,
                        std::vector<cv::Mat>* images) {
   options.Check();
@@ -585,72 +652,36 @@ Scene RenderTestFrames(const TestFramesOptions& options,
     std::snprintf(name, sizeof(name), "frame_%04d.png", i);
     truth.file = name;
     truth.object_present = present;
+    ClearBackground(options.clutter_background, options.seed * 100003u + i,
+                    camera, &buffer);
 
-    if (options.clutter_background) {
-      buffer.Clear(MakeTexture(TextureStyle::kClutter, camera.width,
-                               camera.height, options.seed * 100003u + i));
-    } else {
-      buffer.Clear(cv::Vec3f(0.5f, 0.5f, 0.5f));
-    }
-
-    // A random viewpoint that keeps the whole object inside the frame.
-    Rigid3d cam_from_object;
-    cv::Rect2d object_box;
-    bool placed = false;
-    for (int attempt = 0; attempt < 200 && !placed; ++attempt) {
-      const double azimuth = Uniform(rng, 0, 360);
-      const double elevation =
-          Uniform(rng, options.min_elevation_deg, options.max_elevation_deg);
-      const double distance =
-          Uniform(rng, options.min_distance, options.max_distance);
-      const double roll =
-          Uniform(rng, -options.max_roll_deg, options.max_roll_deg);
-      const double a = azimuth * M_PI / 180, e = elevation * M_PI / 180;
-      const Eigen::Vector3d eye =
-          centre + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
-                                              std::cos(e) * std::sin(a),
-                                              std::sin(e));
-      // Aim near, not at, the centre so the object is not always centred.
-      const double spread = 0.25 * distance * camera.width / (2 * camera.fx);
-      const Eigen::Vector3d look =
-          centre + Eigen::Vector3d(Uniform(rng, -spread, spread),
-                                   Uniform(rng, -spread, spread),
-                                   Uniform(rng, -spread, spread) * 0.5);
-      const Rigid3d cam =
-          Rigid3d(AngleAxisDeg(roll, {0, 0, 1}), Eigen::Vector3d::Zero()) *
-          LookAt(eye, look, {0, 0, 1});
-      cv::Rect2d box;
-      if (!ProjectedBounds(scene.object_corners, cam, camera, &box)) continue;
-      if (box.x < margin || box.y < margin ||
-          box.br().x > camera.width - 1 - margin ||
-          box.br().y > camera.height - 1 - margin)
-        continue;
-      cam_from_object = cam;
-      object_box = box;
-      truth.azimuth_deg = azimuth;
-      truth.elevation_deg = elevation;
-      truth.distance = distance;
-      truth.roll_deg = roll;
-      placed = true;
-    }
-    if (!placed && present) {
+    const std::optional<FrameView> view =
+        RandomView(options, scene, centre, margin, rng);
+    if (!view && present) {
       throw std::runtime_error(
           "frames: cannot fit the object inside the frame; reduce the object "
           "size or increase the distance range");
     }
-    truth.cam_from_object = cam_from_object;
+    if (view) {
+      truth.azimuth_deg = view->azimuth_deg;
+      truth.elevation_deg = view->elevation_deg;
+      truth.distance = view->distance;
+      truth.roll_deg = view->roll_deg;
+    }
+    const FrameView placed = view.value_or(FrameView{});
+    truth.cam_from_object = placed.cam_from_object;
     const Lighting light = MakeLighting({0.2, -0.7, -1.0}, options.render, rng);
 
     // Distractors: other textured objects that never overlap the object's
     // projected box (so the measured occlusion is the occluder's alone).
     std::vector<cv::Rect2d> keep_out;
-    if (present) keep_out.push_back(object_box);
+    if (present) keep_out.push_back(placed.object_box);
     truth.num_distractors = AddDistractors(
         distractor_pool, options.max_distractors, options.min_distance * 0.8,
         options.max_distance * 1.2, keep_out, camera, light, rng, &buffer);
 
     if (present) {
-      RenderMesh(object, cam_from_object, camera, light, 1, &buffer);
+      RenderMesh(object, placed.cam_from_object, camera, light, 1, &buffer);
       const int silhouette = cv::countNonZero(IdMask(buffer, 1));
       truth.requested_occlusion =
           options.occlusions[i % options.occlusions.size()];
@@ -696,6 +727,171 @@ void MultiFramesOptions::Check() const {
     throw std::invalid_argument("multi: distractors must be in [0, 20]");
 }
 
+namespace {
+
+// The object index of each copy in multi frame i: the digits, base
+// max_instances + 1, of the frame's number among all combinations of copy
+// counts.
+std::vector<int> CopiesOfFrame(int i, int num_objects, int max_instances) {
+  int combinations = 1;
+  for (int k = 0; k < num_objects; ++k) combinations *= max_instances + 1;
+  std::vector<int> copies;
+  for (int k = 0, c = i % combinations; k < num_objects;
+       ++k, c /= max_instances + 1)
+    for (int m = 0; m < c % (max_instances + 1); ++m) copies.push_back(k);
+  return copies;
+}
+
+// One try at footprints on the table (world z = 0) for the copies, apart
+// by the gap (up to 200 tries per copy): world_from_copy, or nullopt when a
+// copy finds no room.
+std::optional<std::vector<Rigid3d>> PlaceFootprints(
+    const MultiFramesOptions& options, const std::vector<int>& copies,
+    Rng& rng) {
+  std::vector<Rigid3d> world_from_copy(copies.size());
+  std::vector<Eigen::Vector3d> centres;  // x, y, footprint radius.
+  for (size_t c = 0; c < copies.size(); ++c) {
+    const Eigen::Vector3d& d = options.objects[copies[c]].dimensions;
+    const double radius = 0.5 * std::hypot(d.x(), d.y());
+    bool fits = false;
+    for (int attempt = 0; attempt < 200 && !fits; ++attempt) {
+      const double r = options.table_radius * std::sqrt(Uniform(rng, 0, 1));
+      const double a = Uniform(rng, 0, 2 * M_PI);
+      const Eigen::Vector3d p(r * std::cos(a), r * std::sin(a), radius);
+      fits = std::all_of(centres.begin(), centres.end(), [&](auto& q) {
+        return std::hypot(p.x() - q.x(), p.y() - q.y()) >=
+               p.z() + q.z() + options.min_gap;
+      });
+      if (fits) centres.push_back(p);
+    }
+    if (!fits) return std::nullopt;
+    world_from_copy[c] =
+        Rigid3d(AngleAxisDeg(Uniform(rng, 0, 360), {0, 0, 1}),
+                Eigen::Vector3d(centres.back().x(), centres.back().y(), 0));
+  }
+  return world_from_copy;
+}
+
+// The copies' poses in the camera and their projected boxes.
+struct CopyViews {
+  std::vector<Rigid3d> cam_from_copy;
+  std::vector<cv::Rect2d> boxes;
+};
+
+// A viewpoint (of up to 100 tries) aimed at the middle of the copies that
+// keeps every copy `margin` pixels inside the frame; nullopt when none does.
+std::optional<CopyViews> ViewOfCopies(
+    const MultiFramesOptions& options, const Scene& scene,
+    const std::vector<int>& copies, const std::vector<Rigid3d>& world_from_copy,
+    double margin, Rng& rng) {
+  const CameraIntrinsics& camera = scene.camera;
+  Eigen::Vector3d group = Eigen::Vector3d::Zero();
+  double height = 0;
+  for (size_t c = 0; c < copies.size(); ++c) {
+    group += world_from_copy[c].translation;
+    height = std::max(height, options.objects[copies[c]].dimensions.z());
+  }
+  group = group / copies.size() + Eigen::Vector3d(0, 0, height / 2);
+  CopyViews views{std::vector<Rigid3d>(copies.size()),
+                  std::vector<cv::Rect2d>(copies.size())};
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const double a = Uniform(rng, 0, 2 * M_PI);
+    const double e =
+        Uniform(rng, options.min_elevation_deg, options.max_elevation_deg) *
+        M_PI / 180;
+    const double distance =
+        Uniform(rng, options.min_distance, options.max_distance);
+    const Eigen::Vector3d eye =
+        group + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
+                                           std::cos(e) * std::sin(a),
+                                           std::sin(e));
+    const Rigid3d cam_from_world =
+        Rigid3d(AngleAxisDeg(
+                    Uniform(rng, -options.max_roll_deg, options.max_roll_deg),
+                    {0, 0, 1}),
+                Eigen::Vector3d::Zero()) *
+        LookAt(eye, group, {0, 0, 1});
+    bool placed = true;
+    for (size_t c = 0; c < copies.size() && placed; ++c) {
+      views.cam_from_copy[c] = cam_from_world * world_from_copy[c];
+      const cv::Rect2d& b = views.boxes[c];
+      placed =
+          ProjectedBounds(scene.objects[copies[c]].corners,
+                          views.cam_from_copy[c], camera, &views.boxes[c]) &&
+          b.x >= margin && b.y >= margin &&
+          b.br().x <= camera.width - 1 - margin &&
+          b.br().y <= camera.height - 1 - margin;
+    }
+    if (placed) return views;
+  }
+  return std::nullopt;
+}
+
+// Footprints and a viewpoint for the copies (up to 50 footprint layouts);
+// throws when they do not fit.
+CopyViews PlaceCopies(const MultiFramesOptions& options, const Scene& scene,
+                      const std::vector<int>& copies, double margin, Rng& rng) {
+  if (copies.empty()) return {};
+  for (int layout = 0; layout < 50; ++layout) {
+    const std::optional<std::vector<Rigid3d>> world_from_copy =
+        PlaceFootprints(options, copies, rng);
+    if (!world_from_copy) continue;
+    std::optional<CopyViews> views =
+        ViewOfCopies(options, scene, copies, *world_from_copy, margin, rng);
+    if (views) return *std::move(views);
+  }
+  throw std::runtime_error(
+      "multi: cannot fit " + std::to_string(copies.size()) +
+      " copies inside the frame; increase the distance range or reduce "
+      "the table radius");
+}
+
+// Draws copy c with buffer id 100 + c into `buffer`, and alone into
+// `alone` for its silhouette; returns its truth but for visibility.
+InstanceTruth RenderCopy(const MultiFramesOptions& options,
+                         const TexturedMesh& mesh, int object_index, size_t c,
+                         const Rigid3d& cam_from_copy,
+                         const CameraIntrinsics& camera, const Lighting& light,
+                         FrameBuffer* buffer, FrameBuffer* alone) {
+  const uint16_t id = static_cast<uint16_t>(100 + c);
+  RenderMesh(mesh, cam_from_copy, camera, light, id, buffer);
+  alone->Clear(cv::Vec3f(0, 0, 0));
+  RenderMesh(mesh, cam_from_copy, camera, light, id, alone);
+  const ObjectSpec& spec = options.objects[object_index];
+  InstanceTruth copy;
+  copy.object_id = spec.id;
+  copy.object_name = spec.name;
+  copy.cam_from_object = cam_from_copy;
+  copy.silhouette_pixels = cv::countNonZero(IdMask(*alone, id));
+  const Eigen::Vector3d v = cam_from_copy.SourceCentreOfTarget() -
+                            Eigen::Vector3d(0, 0, spec.dimensions.z() / 2);
+  copy.distance = v.norm();
+  copy.elevation_deg = std::asin(v.z() / v.norm()) * 180 / M_PI;
+  copy.azimuth_deg = std::atan2(v.y(), v.x()) * 180 / M_PI;
+  return copy;
+}
+
+// Visible pixels once every copy is drawn (later copies may hide earlier
+// ones, and the other way round): the frame's object mask (copy c + 1) and
+// each copy's visible pixels and occluded fraction.
+void FillVisibility(const FrameBuffer& buffer, const CameraIntrinsics& camera,
+                    ImageTruth* truth) {
+  truth->object_mask = cv::Mat::zeros(camera.height, camera.width, CV_8UC1);
+  for (size_t c = 0; c < truth->instances.size(); ++c) {
+    InstanceTruth& copy = truth->instances[c];
+    const cv::Mat visible = IdMask(buffer, static_cast<uint16_t>(100 + c));
+    truth->object_mask.setTo(cv::Scalar(static_cast<double>(c + 1)), visible);
+    copy.visible_pixels = cv::countNonZero(visible);
+    copy.occluded_fraction =
+        copy.silhouette_pixels > 0
+            ? 1.0 - static_cast<double>(copy.visible_pixels) /
+                        copy.silhouette_pixels
+            : 1.0;
+  }
+}
+
+}  // namespace
+
 Scene RenderMultiFrames(const MultiFramesOptions& options,
                         std::vector<cv::Mat>* images) {
   options.Check();
@@ -715,8 +911,6 @@ Scene RenderMultiFrames(const MultiFramesOptions& options,
   const std::vector<TexturedMesh> distractor_pool =
       MakeDistractorPool(options.max_distractors, options.seed, texture_seeds);
   const int n = static_cast<int>(meshes.size());
-  int combinations = 1;
-  for (int k = 0; k < n; ++k) combinations *= options.max_instances + 1;
   const double margin = 8;  // Pixels between any copy and the frame edge.
   FrameBuffer buffer(camera.width, camera.height);
   FrameBuffer alone(camera.width, camera.height);
@@ -726,131 +920,21 @@ Scene RenderMultiFrames(const MultiFramesOptions& options,
     char name[32];
     std::snprintf(name, sizeof(name), "frame_%04d.png", i);
     truth.file = name;
-    // Copies per object: the digits of the frame's combination number.
-    std::vector<int> copies;  // Object index of each copy.
-    for (int k = 0, c = i % combinations; k < n;
-         ++k, c /= options.max_instances + 1)
-      for (int m = 0; m < c % (options.max_instances + 1); ++m)
-        copies.push_back(k);
+    const std::vector<int> copies = CopiesOfFrame(i, n, options.max_instances);
     truth.object_present = !copies.empty();
-
-    // Footprints on the table (world z = 0), apart by the gap, then a
-    // viewpoint that keeps every copy inside the frame.
-    std::vector<Rigid3d> world_from_copy(copies.size());
-    std::vector<Rigid3d> cam_from_copy(copies.size());
-    std::vector<cv::Rect2d> boxes(copies.size());
-    Rigid3d cam_from_world;
-    bool placed = copies.empty();
-    for (int layout = 0; layout < 50 && !placed; ++layout) {
-      std::vector<Eigen::Vector3d> centres;  // x, y, footprint radius.
-      bool fits = true;
-      for (size_t c = 0; c < copies.size() && fits; ++c) {
-        const Eigen::Vector3d& d = options.objects[copies[c]].dimensions;
-        const double radius = 0.5 * std::hypot(d.x(), d.y());
-        fits = false;
-        for (int attempt = 0; attempt < 200 && !fits; ++attempt) {
-          const double r = options.table_radius * std::sqrt(Uniform(rng, 0, 1));
-          const double a = Uniform(rng, 0, 2 * M_PI);
-          const Eigen::Vector3d p(r * std::cos(a), r * std::sin(a), radius);
-          fits = std::all_of(centres.begin(), centres.end(), [&](auto& q) {
-            return std::hypot(p.x() - q.x(), p.y() - q.y()) >=
-                   p.z() + q.z() + options.min_gap;
-          });
-          if (fits) centres.push_back(p);
-        }
-        if (fits) {
-          world_from_copy[c] = Rigid3d(
-              AngleAxisDeg(Uniform(rng, 0, 360), {0, 0, 1}),
-              Eigen::Vector3d(centres.back().x(), centres.back().y(), 0));
-        }
-      }
-      if (!fits) continue;
-      Eigen::Vector3d group = Eigen::Vector3d::Zero();
-      double height = 0;
-      for (size_t c = 0; c < copies.size(); ++c) {
-        group += world_from_copy[c].translation;
-        height = std::max(height, options.objects[copies[c]].dimensions.z());
-      }
-      group = group / copies.size() + Eigen::Vector3d(0, 0, height / 2);
-      for (int attempt = 0; attempt < 100 && !placed; ++attempt) {
-        const double a = Uniform(rng, 0, 2 * M_PI);
-        const double e =
-            Uniform(rng, options.min_elevation_deg, options.max_elevation_deg) *
-            M_PI / 180;
-        const double distance =
-            Uniform(rng, options.min_distance, options.max_distance);
-        const Eigen::Vector3d eye =
-            group + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
-                                               std::cos(e) * std::sin(a),
-                                               std::sin(e));
-        cam_from_world =
-            Rigid3d(AngleAxisDeg(Uniform(rng, -options.max_roll_deg,
-                                         options.max_roll_deg),
-                                 {0, 0, 1}),
-                    Eigen::Vector3d::Zero()) *
-            LookAt(eye, group, {0, 0, 1});
-        placed = true;
-        for (size_t c = 0; c < copies.size() && placed; ++c) {
-          cam_from_copy[c] = cam_from_world * world_from_copy[c];
-          const cv::Rect2d& b = boxes[c];
-          placed = ProjectedBounds(scene.objects[copies[c]].corners,
-                                   cam_from_copy[c], camera, &boxes[c]) &&
-                   b.x >= margin && b.y >= margin &&
-                   b.br().x <= camera.width - 1 - margin &&
-                   b.br().y <= camera.height - 1 - margin;
-        }
-      }
-    }
-    if (!placed) {
-      throw std::runtime_error(
-          "multi: cannot fit " + std::to_string(copies.size()) +
-          " copies inside the frame; increase the distance range or reduce "
-          "the table radius");
-    }
+    const CopyViews views = PlaceCopies(options, scene, copies, margin, rng);
     const Lighting light = MakeLighting({0.2, -0.7, -1.0}, options.render, rng);
-    if (options.clutter_background) {
-      buffer.Clear(MakeTexture(TextureStyle::kClutter, camera.width,
-                               camera.height, options.seed * 100019u + i));
-    } else {
-      buffer.Clear(cv::Vec3f(0.5f, 0.5f, 0.5f));
-    }
+    ClearBackground(options.clutter_background, options.seed * 100019u + i,
+                    camera, &buffer);
     truth.num_distractors = AddDistractors(
         distractor_pool, options.max_distractors, options.min_distance * 0.8,
-        options.max_distance * 1.2, boxes, camera, light, rng, &buffer);
+        options.max_distance * 1.2, views.boxes, camera, light, rng, &buffer);
     for (size_t c = 0; c < copies.size(); ++c) {
-      const uint16_t id = static_cast<uint16_t>(100 + c);
-      RenderMesh(meshes[copies[c]], cam_from_copy[c], camera, light, id,
-                 &buffer);
-      alone.Clear(cv::Vec3f(0, 0, 0));
-      RenderMesh(meshes[copies[c]], cam_from_copy[c], camera, light, id,
-                 &alone);
-      InstanceTruth copy;
-      copy.object_id = options.objects[copies[c]].id;
-      copy.object_name = options.objects[copies[c]].name;
-      copy.cam_from_object = cam_from_copy[c];
-      copy.silhouette_pixels = cv::countNonZero(IdMask(alone, id));
-      const Eigen::Vector3d v =
-          cam_from_copy[c].SourceCentreOfTarget() -
-          Eigen::Vector3d(0, 0, options.objects[copies[c]].dimensions.z() / 2);
-      copy.distance = v.norm();
-      copy.elevation_deg = std::asin(v.z() / v.norm()) * 180 / M_PI;
-      copy.azimuth_deg = std::atan2(v.y(), v.x()) * 180 / M_PI;
-      truth.instances.push_back(copy);
+      truth.instances.push_back(RenderCopy(options, meshes[copies[c]],
+                                           copies[c], c, views.cam_from_copy[c],
+                                           camera, light, &buffer, &alone));
     }
-    // Visible pixels once every copy is drawn (later copies may hide
-    // earlier ones, and the other way round).
-    truth.object_mask = cv::Mat::zeros(camera.height, camera.width, CV_8UC1);
-    for (size_t c = 0; c < truth.instances.size(); ++c) {
-      InstanceTruth& copy = truth.instances[c];
-      const cv::Mat visible = IdMask(buffer, static_cast<uint16_t>(100 + c));
-      truth.object_mask.setTo(cv::Scalar(static_cast<double>(c + 1)), visible);
-      copy.visible_pixels = cv::countNonZero(visible);
-      copy.occluded_fraction =
-          copy.silhouette_pixels > 0
-              ? 1.0 - static_cast<double>(copy.visible_pixels) /
-                          copy.silhouette_pixels
-              : 1.0;
-    }
+    FillVisibility(buffer, camera, &truth);
     scene.images.push_back(truth);
     images->push_back(Finish(buffer, options.render, rng));
   }
