@@ -117,6 +117,241 @@ ObjectSpec MakeSpec(const CommonArgs& a) {
   return spec;
 }
 
+// Where a subcommand's images go and whether their masks go too.
+struct Output {
+  std::string folder;
+  bool masks = false;
+};
+
+struct TurntableCommand {
+  CLI::App* app = nullptr;
+  CommonArgs common;
+  scm::synth::TurntableOptions options;
+  bool plain_background = false;
+  bool plain_turntable = false;
+  BoardArgs board;
+};
+
+void AddTurntable(CLI::App* parent, TurntableCommand* c) {
+  CLI::App* app = c->app = parent->add_subcommand(
+      "turntable", "Fixed camera, object rotating on a visible turntable");
+  scm::synth::TurntableOptions& tt = c->options;
+  AddCommon(app, &c->common);
+  app->add_option("--views", tt.num_views, "Views per elevation")
+      ->capture_default_str();
+  app->add_option("--elevations", tt.elevations_deg,
+                  "Camera elevations, degrees")
+      ->delimiter(',')
+      ->capture_default_str();
+  app->add_option("--distance", tt.distance, "Camera distance, mm")
+      ->capture_default_str();
+  app->add_flag("--plain-background", c->plain_background,
+                "Dark plain background instead of a textured room");
+  app->add_flag("--plain-turntable", c->plain_turntable,
+                "Untextured turntable top");
+  AddBoard(app, &c->board, "on the turntable under the object");
+}
+
+scm::synth::Scene RunTurntable(const TurntableCommand& c,
+                               std::vector<cv::Mat>* images) {
+  scm::synth::TurntableOptions tt = c.options;
+  tt.object = MakeSpec(c.common);
+  tt.render = c.common.render;
+  tt.seed = c.common.seed;
+  tt.textured_background = !c.plain_background;
+  tt.textured_turntable = !c.plain_turntable;
+  tt.board = MakeBoard(c.board);
+  return scm::synth::RenderTurntable(tt, images);
+}
+
+struct WalkaroundCommand {
+  CLI::App* app = nullptr;
+  CommonArgs common;
+  scm::synth::WalkaroundOptions options;
+  BoardArgs board;
+};
+
+void AddWalkaround(CLI::App* parent, WalkaroundCommand* c) {
+  CLI::App* app = c->app = parent->add_subcommand(
+      "walkaround", "Static object on a textured table, camera on a ring");
+  scm::synth::WalkaroundOptions& wa = c->options;
+  AddCommon(app, &c->common);
+  app->add_option("--views", wa.num_views, "Views per elevation")
+      ->capture_default_str();
+  app->add_option("--elevations", wa.elevations_deg,
+                  "Camera elevations, degrees")
+      ->delimiter(',')
+      ->capture_default_str();
+  app->add_option("--distance", wa.distance, "Camera distance, mm")
+      ->capture_default_str();
+  AddBoard(app, &c->board, "on the table under the object");
+}
+
+scm::synth::Scene RunWalkaround(const WalkaroundCommand& c,
+                                std::vector<cv::Mat>* images) {
+  scm::synth::WalkaroundOptions wa = c.options;
+  wa.object = MakeSpec(c.common);
+  wa.render = c.common.render;
+  wa.seed = c.common.seed;
+  wa.board = MakeBoard(c.board);
+  return scm::synth::RenderWalkaround(wa, images);
+}
+
+struct FramesCommand {
+  CLI::App* app = nullptr;
+  CommonArgs common;
+  scm::synth::TestFramesOptions options;
+  bool no_clutter = false;
+};
+
+void AddFrames(CLI::App* parent, FramesCommand* c) {
+  CLI::App* app = c->app = parent->add_subcommand(
+      "frames", "Random test frames with clutter, distractors, occluders");
+  scm::synth::TestFramesOptions& fr = c->options;
+  AddCommon(app, &c->common);
+  app->add_option("--count", fr.num_frames, "Frames with the object")
+      ->capture_default_str();
+  app->add_option("--negatives", fr.num_negatives, "Frames without the object")
+      ->capture_default_str();
+  app->add_option("--occlusions", fr.occlusions,
+                  "Occluded fractions of the silhouette, cycled over frames")
+      ->delimiter(',')
+      ->capture_default_str();
+  app->add_option("--min-distance", fr.min_distance, "mm")
+      ->capture_default_str();
+  app->add_option("--max-distance", fr.max_distance, "mm")
+      ->capture_default_str();
+  app->add_option("--min-elevation", fr.min_elevation_deg, "degrees")
+      ->capture_default_str();
+  app->add_option("--max-elevation", fr.max_elevation_deg, "degrees")
+      ->capture_default_str();
+  app->add_option("--max-roll", fr.max_roll_deg,
+                  "In-plane roll spread, degrees")
+      ->capture_default_str();
+  app->add_option("--max-distractors", fr.max_distractors,
+                  "Distractor objects per frame")
+      ->capture_default_str();
+  app->add_flag("--no-clutter", c->no_clutter, "Plain grey background");
+}
+
+scm::synth::Scene RunFrames(const FramesCommand& c,
+                            std::vector<cv::Mat>* images) {
+  scm::synth::TestFramesOptions fr = c.options;
+  fr.object = MakeSpec(c.common);
+  fr.render = c.common.render;
+  fr.seed = c.common.seed;
+  fr.clutter_background = !c.no_clutter;
+  return scm::synth::RenderTestFrames(fr, images);
+}
+
+struct MultiCommand {
+  CLI::App* app = nullptr;
+  scm::synth::MultiFramesOptions options;
+  std::string out;
+  std::vector<std::string> object_scenes;
+};
+
+void AddMulti(CLI::App* parent, MultiCommand* c) {
+  CLI::App* app = c->app = parent->add_subcommand(
+      "multi",
+      "Frames with several modelled objects (and copies of each) side by "
+      "side, for precision and recall with several models");
+  scm::synth::MultiFramesOptions& mu = c->options;
+  app->add_option("--out", c->out, "Output folder (created if needed)")
+      ->required();
+  app->add_option("--objects-from", c->object_scenes,
+                  "The objects to show: the scene.json of each one's "
+                  "training set (scm-synth turntable or walkaround); ids "
+                  "1, 2, ... in this order")
+      ->delimiter(',')
+      ->required()
+      ->check(CLI::ExistingFile);
+  app->add_option("--count", mu.num_frames, "Frames")->capture_default_str();
+  app->add_option("--max-instances", mu.max_instances,
+                  "Copies of one object per frame: the frames cycle through "
+                  "every count from 0 to this for every object")
+      ->capture_default_str();
+  app->add_option("--min-distance", mu.min_distance, "mm")
+      ->capture_default_str();
+  app->add_option("--max-distance", mu.max_distance, "mm")
+      ->capture_default_str();
+  app->add_option("--min-elevation", mu.min_elevation_deg, "degrees")
+      ->capture_default_str();
+  app->add_option("--max-elevation", mu.max_elevation_deg, "degrees")
+      ->capture_default_str();
+  app->add_option("--table-radius", mu.table_radius,
+                  "The objects stand within this disc, mm")
+      ->capture_default_str();
+  app->add_option("--max-distractors", mu.max_distractors,
+                  "Distractor objects per frame")
+      ->capture_default_str();
+  app->add_option("--seed", mu.seed, "Scene seed (poses, light, noise)")
+      ->capture_default_str();
+  app->add_option("--width", mu.render.width, "Image width, pixels")
+      ->capture_default_str();
+  app->add_option("--height", mu.render.height, "Image height, pixels")
+      ->capture_default_str();
+  app->add_option("--focal", mu.render.focal_px, "Focal length, pixels")
+      ->capture_default_str();
+}
+
+scm::synth::Scene RunMulti(const MultiCommand& c,
+                           std::vector<cv::Mat>* images) {
+  scm::synth::MultiFramesOptions mu = c.options;
+  for (size_t k = 0; k < c.object_scenes.size(); ++k) {
+    ObjectSpec spec = scm::synth::ReadSceneObject(c.object_scenes[k]);
+    spec.id = static_cast<int>(k) + 1;
+    // Names stay apart (two boxes of different textures, say).
+    for (const ObjectSpec& o : mu.objects)
+      if (o.name == spec.name) spec.name += "_" + std::to_string(spec.id);
+    mu.objects.push_back(spec);
+  }
+  return scm::synth::RenderMultiFrames(mu, images);
+}
+
+// The frames' requested against measured occlusion, per level.
+void PrintOcclusionLevels(const scm::synth::Scene& scene) {
+  std::map<double, std::pair<int, double>> levels;
+  int negatives = 0;
+  for (const auto& t : scene.images) {
+    if (!t.object_present) {
+      ++negatives;
+      continue;
+    }
+    auto& level = levels[t.requested_occlusion];
+    ++level.first;
+    level.second += t.occluded_fraction;
+  }
+  std::fprintf(stderr, "  requested occlusion | frames | mean measured\n");
+  for (const auto& [requested, level] : levels) {
+    std::fprintf(stderr, "  %19.2f | %6d | %13.3f\n", requested, level.first,
+                 level.second / level.first);
+  }
+  std::fprintf(stderr, "  object-free frames: %d\n", negatives);
+}
+
+// The multi frames' copies per object and their mean hidden fraction.
+void PrintCopies(const scm::synth::Scene& scene) {
+  std::vector<int> copies(scene.objects.size(), 0);
+  int empty = 0;
+  double hidden = 0;
+  int total = 0;
+  for (const auto& t : scene.images) {
+    empty += t.instances.empty();
+    for (const auto& c : t.instances) {
+      ++copies[c.object_id - 1];
+      hidden += c.occluded_fraction;
+      ++total;
+    }
+  }
+  for (size_t k = 0; k < scene.objects.size(); ++k)
+    std::fprintf(stderr, "  %s (id %d): %d copies\n",
+                 scene.objects[k].spec.name.c_str(), scene.objects[k].spec.id,
+                 copies[k]);
+  std::fprintf(stderr, "  frames without any: %d; mean hidden fraction %.3f\n",
+               empty, total ? hidden / total : 0.0);
+}
+
 }  // namespace
 
 int RunSynth(int argc, char** argv) {
@@ -124,126 +359,14 @@ int RunSynth(int argc, char** argv) {
       "scm-synth: render synthetic photo sets with exact ground truth "
       "(images, scene.json, camera.yaml)"};
   app.require_subcommand(1);
-
-  CommonArgs tt_args, wa_args, fr_args;
-  scm::synth::TurntableOptions tt;
-  scm::synth::WalkaroundOptions wa;
-  scm::synth::TestFramesOptions fr;
-
-  CLI::App* turntable = app.add_subcommand(
-      "turntable", "Fixed camera, object rotating on a visible turntable");
-  AddCommon(turntable, &tt_args);
-  turntable->add_option("--views", tt.num_views, "Views per elevation")
-      ->capture_default_str();
-  turntable
-      ->add_option("--elevations", tt.elevations_deg,
-                   "Camera elevations, degrees")
-      ->delimiter(',')
-      ->capture_default_str();
-  turntable->add_option("--distance", tt.distance, "Camera distance, mm")
-      ->capture_default_str();
-  bool plain_background = false, plain_turntable = false;
-  turntable->add_flag("--plain-background", plain_background,
-                      "Dark plain background instead of a textured room");
-  turntable->add_flag("--plain-turntable", plain_turntable,
-                      "Untextured turntable top");
-  BoardArgs tt_board, wa_board;
-  AddBoard(turntable, &tt_board, "on the turntable under the object");
-
-  CLI::App* walkaround = app.add_subcommand(
-      "walkaround", "Static object on a textured table, camera on a ring");
-  AddCommon(walkaround, &wa_args);
-  walkaround->add_option("--views", wa.num_views, "Views per elevation")
-      ->capture_default_str();
-  walkaround
-      ->add_option("--elevations", wa.elevations_deg,
-                   "Camera elevations, degrees")
-      ->delimiter(',')
-      ->capture_default_str();
-  walkaround->add_option("--distance", wa.distance, "Camera distance, mm")
-      ->capture_default_str();
-  AddBoard(walkaround, &wa_board, "on the table under the object");
-
-  CLI::App* frames = app.add_subcommand(
-      "frames", "Random test frames with clutter, distractors, occluders");
-  AddCommon(frames, &fr_args);
-  frames->add_option("--count", fr.num_frames, "Frames with the object")
-      ->capture_default_str();
-  frames
-      ->add_option("--negatives", fr.num_negatives, "Frames without the object")
-      ->capture_default_str();
-  frames
-      ->add_option("--occlusions", fr.occlusions,
-                   "Occluded fractions of the silhouette, cycled over frames")
-      ->delimiter(',')
-      ->capture_default_str();
-  frames->add_option("--min-distance", fr.min_distance, "mm")
-      ->capture_default_str();
-  frames->add_option("--max-distance", fr.max_distance, "mm")
-      ->capture_default_str();
-  frames->add_option("--min-elevation", fr.min_elevation_deg, "degrees")
-      ->capture_default_str();
-  frames->add_option("--max-elevation", fr.max_elevation_deg, "degrees")
-      ->capture_default_str();
-  frames
-      ->add_option("--max-roll", fr.max_roll_deg,
-                   "In-plane roll spread, degrees")
-      ->capture_default_str();
-  frames
-      ->add_option("--max-distractors", fr.max_distractors,
-                   "Distractor objects per frame")
-      ->capture_default_str();
-  bool no_clutter = false;
-  frames->add_flag("--no-clutter", no_clutter, "Plain grey background");
-
-  CLI::App* multi = app.add_subcommand(
-      "multi",
-      "Frames with several modelled objects (and copies of each) side by "
-      "side, for precision and recall with several models");
-  scm::synth::MultiFramesOptions mu;
-  std::string mu_out;
-  std::vector<std::string> object_scenes;
-  multi->add_option("--out", mu_out, "Output folder (created if needed)")
-      ->required();
-  multi
-      ->add_option("--objects-from", object_scenes,
-                   "The objects to show: the scene.json of each one's "
-                   "training set (scm-synth turntable or walkaround); ids "
-                   "1, 2, ... in this order")
-      ->delimiter(',')
-      ->required()
-      ->check(CLI::ExistingFile);
-  multi->add_option("--count", mu.num_frames, "Frames")->capture_default_str();
-  multi
-      ->add_option("--max-instances", mu.max_instances,
-                   "Copies of one object per frame: the frames cycle through "
-                   "every count from 0 to this for every object")
-      ->capture_default_str();
-  multi->add_option("--min-distance", mu.min_distance, "mm")
-      ->capture_default_str();
-  multi->add_option("--max-distance", mu.max_distance, "mm")
-      ->capture_default_str();
-  multi->add_option("--min-elevation", mu.min_elevation_deg, "degrees")
-      ->capture_default_str();
-  multi->add_option("--max-elevation", mu.max_elevation_deg, "degrees")
-      ->capture_default_str();
-  multi
-      ->add_option("--table-radius", mu.table_radius,
-                   "The objects stand within this disc, mm")
-      ->capture_default_str();
-  multi
-      ->add_option("--max-distractors", mu.max_distractors,
-                   "Distractor objects per frame")
-      ->capture_default_str();
-  multi->add_option("--seed", mu.seed, "Scene seed (poses, light, noise)")
-      ->capture_default_str();
-  multi->add_option("--width", mu.render.width, "Image width, pixels")
-      ->capture_default_str();
-  multi->add_option("--height", mu.render.height, "Image height, pixels")
-      ->capture_default_str();
-  multi->add_option("--focal", mu.render.focal_px, "Focal length, pixels")
-      ->capture_default_str();
-
+  TurntableCommand turntable;
+  WalkaroundCommand walkaround;
+  FramesCommand frames;
+  MultiCommand multi;
+  AddTurntable(&app, &turntable);
+  AddWalkaround(&app, &walkaround);
+  AddFrames(&app, &frames);
+  AddMulti(&app, &multi);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -254,93 +377,30 @@ int RunSynth(int argc, char** argv) {
     const auto start = std::chrono::steady_clock::now();
     std::vector<cv::Mat> images;
     scm::synth::Scene scene;
-    const CommonArgs* args = nullptr;
-    std::string out;
-    if (multi->parsed()) {
-      for (size_t k = 0; k < object_scenes.size(); ++k) {
-        ObjectSpec spec = scm::synth::ReadSceneObject(object_scenes[k]);
-        spec.id = static_cast<int>(k) + 1;
-        // Names stay apart (two boxes of different textures, say).
-        for (const ObjectSpec& o : mu.objects)
-          if (o.name == spec.name) spec.name += "_" + std::to_string(spec.id);
-        mu.objects.push_back(spec);
-      }
-      out = mu_out;
-      scene = scm::synth::RenderMultiFrames(mu, &images);
-    } else if (turntable->parsed()) {
-      args = &tt_args;
-      tt.object = MakeSpec(tt_args);
-      tt.render = tt_args.render;
-      tt.seed = tt_args.seed;
-      tt.textured_background = !plain_background;
-      tt.textured_turntable = !plain_turntable;
-      tt.board = MakeBoard(tt_board);
-      scene = scm::synth::RenderTurntable(tt, &images);
-    } else if (walkaround->parsed()) {
-      args = &wa_args;
-      wa.object = MakeSpec(wa_args);
-      wa.render = wa_args.render;
-      wa.seed = wa_args.seed;
-      wa.board = MakeBoard(wa_board);
-      scene = scm::synth::RenderWalkaround(wa, &images);
+    Output out;
+    if (multi.app->parsed()) {
+      out = {multi.out, false};
+      scene = RunMulti(multi, &images);
+    } else if (turntable.app->parsed()) {
+      out = {turntable.common.out, turntable.common.masks};
+      scene = RunTurntable(turntable, &images);
+    } else if (walkaround.app->parsed()) {
+      out = {walkaround.common.out, walkaround.common.masks};
+      scene = RunWalkaround(walkaround, &images);
     } else {
-      args = &fr_args;
-      fr.object = MakeSpec(fr_args);
-      fr.render = fr_args.render;
-      fr.seed = fr_args.seed;
-      fr.clutter_background = !no_clutter;
-      scene = scm::synth::RenderTestFrames(fr, &images);
+      out = {frames.common.out, frames.common.masks};
+      scene = RunFrames(frames, &images);
     }
     const double render_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
             .count();
-    if (args) out = args->out;
-    scm::synth::WriteScene(out, scene, images, args && args->masks);
+    scm::synth::WriteScene(out.folder, scene, images, out.masks);
     std::cerr << "scm-synth: " << scene.layout << ": " << images.size()
               << " images rendered in " << render_s << " s ("
               << (images.empty() ? 0.0 : 1000.0 * render_s / images.size())
-              << " ms each), written to " << out << "\n";
-    if (scene.layout == "frames") {
-      // Requested against measured occlusion, per level.
-      std::map<double, std::pair<int, double>> levels;
-      int negatives = 0;
-      for (const auto& t : scene.images) {
-        if (!t.object_present) {
-          ++negatives;
-          continue;
-        }
-        auto& level = levels[t.requested_occlusion];
-        ++level.first;
-        level.second += t.occluded_fraction;
-      }
-      std::fprintf(stderr, "  requested occlusion | frames | mean measured\n");
-      for (const auto& [requested, level] : levels) {
-        std::fprintf(stderr, "  %19.2f | %6d | %13.3f\n", requested,
-                     level.first, level.second / level.first);
-      }
-      std::fprintf(stderr, "  object-free frames: %d\n", negatives);
-    }
-    if (scene.layout == "multi") {
-      std::vector<int> copies(scene.objects.size(), 0);
-      int empty = 0;
-      double hidden = 0;
-      int total = 0;
-      for (const auto& t : scene.images) {
-        empty += t.instances.empty();
-        for (const auto& c : t.instances) {
-          ++copies[c.object_id - 1];
-          hidden += c.occluded_fraction;
-          ++total;
-        }
-      }
-      for (size_t k = 0; k < scene.objects.size(); ++k)
-        std::fprintf(stderr, "  %s (id %d): %d copies\n",
-                     scene.objects[k].spec.name.c_str(),
-                     scene.objects[k].spec.id, copies[k]);
-      std::fprintf(stderr,
-                   "  frames without any: %d; mean hidden fraction %.3f\n",
-                   empty, total ? hidden / total : 0.0);
-    }
+              << " ms each), written to " << out.folder << "\n";
+    if (scene.layout == "frames") PrintOcclusionLevels(scene);
+    if (scene.layout == "multi") PrintCopies(scene);
   } catch (const std::invalid_argument& e) {
     std::cerr << "scm-synth: error: " << e.what() << "\n";
     return 2;
