@@ -422,6 +422,48 @@ void TestFramesOptions::Check() const {
     throw std::invalid_argument("frames: distractors must be in [0, 20]");
 }
 
+namespace {
+
+// The turntable's disc (moves with the object), checkered or plain, its top
+// at z = 0; with a board on it, lowered by the paper's thickness so that
+// the board's surface stays at z = 0.
+TexturedMesh MakeTurntable(const TurntableOptions& options,
+                           double disk_height) {
+  TexturedMesh turntable = MakeCylinder(
+      options.turntable_radius, disk_height, 64, options.seed * 7919u + 11u,
+      options.textured_turntable ? TextureStyle::kChecker
+                                 : TextureStyle::kPlain,
+      512);
+  const double top = options.board ? -kBoardThickness : 0.0;
+  turntable.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
+                              Eigen::Vector3d(0, 0, top - disk_height)));
+  if (options.board) turntable.Append(MakeBoardMesh(*options.board));
+  return turntable;
+}
+
+// The room (does not move): a clutter-textured wall behind the turntable
+// and a noise-textured floor level with the disc's bottom.
+TexturedMesh MakeRoom(uint32_t seed, double disk_height) {
+  TexturedMesh room;
+  room.closed = false;
+  auto wall_texture = std::make_shared<Texture>(Texture::FromImage(
+      MakeTexture(TextureStyle::kClutter, 1024, 1024, seed * 31u + 5u)));
+  auto floor_texture = std::make_shared<Texture>(Texture::FromImage(
+      MakeTexture(TextureStyle::kNoise, 1024, 1024, seed * 31u + 6u)));
+  TexturedMesh wall = MakePlane(4000, 3000, 12, wall_texture, 3.0);
+  // Stand the wall up behind the turntable, facing the camera (-y).
+  wall.Transform(
+      Rigid3d(AngleAxisDeg(90, {1, 0, 0}), Eigen::Vector3d(0, 900, 1000)));
+  TexturedMesh floor = MakePlane(4000, 4000, 16, floor_texture, 4.0);
+  floor.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
+                          Eigen::Vector3d(0, 0, -disk_height)));
+  room.Append(wall);
+  room.Append(floor);
+  return room;
+}
+
+}  // namespace
+
 Scene RenderTurntable(const TurntableOptions& options,
                       std::vector<cv::Mat>* images) {
   options.Check();
@@ -431,42 +473,12 @@ Scene RenderTurntable(const TurntableOptions& options,
   const CameraIntrinsics& camera = scene.camera;
   const double height = object.Max().z();
   const Eigen::Vector3d target(0, 0, height / 2);
-
-  // The turntable (moves with the object) and the room (does not).
   const double disk_height = 20;
-  TexturedMesh turntable = MakeCylinder(
-      options.turntable_radius, disk_height, 64, options.seed * 7919u + 11u,
-      options.textured_turntable ? TextureStyle::kChecker
-                                 : TextureStyle::kPlain,
-      512);
-  // A board lies on the turntable top, which is then lowered by the paper's
-  // thickness so the board's surface stays at z = 0.
-  const double top = options.board ? -kBoardThickness : 0.0;
-  turntable.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
-                              Eigen::Vector3d(0, 0, top - disk_height)));
-  if (options.board) {
-    turntable.Append(MakeBoardMesh(*options.board));
-    scene.board = options.board;
-  }
-  TexturedMesh room;
-  room.closed = false;
-  if (options.textured_background) {
-    auto wall_texture =
-        std::make_shared<Texture>(Texture::FromImage(MakeTexture(
-            TextureStyle::kClutter, 1024, 1024, options.seed * 31u + 5u)));
-    auto floor_texture =
-        std::make_shared<Texture>(Texture::FromImage(MakeTexture(
-            TextureStyle::kNoise, 1024, 1024, options.seed * 31u + 6u)));
-    TexturedMesh wall = MakePlane(4000, 3000, 12, wall_texture, 3.0);
-    // Stand the wall up behind the turntable, facing the camera (-y).
-    wall.Transform(
-        Rigid3d(AngleAxisDeg(90, {1, 0, 0}), Eigen::Vector3d(0, 900, 1000)));
-    TexturedMesh floor = MakePlane(4000, 4000, 16, floor_texture, 4.0);
-    floor.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
-                            Eigen::Vector3d(0, 0, -disk_height)));
-    room.Append(wall);
-    room.Append(floor);
-  }
+  const TexturedMesh turntable = MakeTurntable(options, disk_height);
+  scene.board = options.board;
+  const TexturedMesh room = options.textured_background
+                                ? MakeRoom(options.seed, disk_height)
+                                : TexturedMesh();
   const cv::Vec3f plain_color(0.08f, 0.08f, 0.09f);
   const Eigen::Vector3d light_in_world(-0.4, -0.8, 1.0);
 
@@ -966,7 +978,87 @@ ObjectSpec ReadSceneObject(const std::string& scene_json_path) {
   }
 }
 
+namespace {
+
+nlohmann::json CameraJson(const CameraIntrinsics& camera) {
+  return {{"width", camera.width},
+          {"height", camera.height},
+          {"fx", camera.fx},
+          {"fy", camera.fy},
+          {"cx", camera.cx},
+          {"cy", camera.cy},
+          {"distortion", camera.distortion}};
+}
+
+// An object's description with its diameter and bounding-box corners.
+nlohmann::json SceneObjectJson(const ObjectSpec& spec, double diameter,
+                               const std::vector<Eigen::Vector3d>& corners) {
+  nlohmann::json corner_list = nlohmann::json::array();
+  for (const auto& c : corners) corner_list.push_back({c.x(), c.y(), c.z()});
+  nlohmann::json j = ObjectJson(spec);
+  j["diameter"] = diameter;
+  j["bounds_corners"] = corner_list;
+  return j;
+}
+
+nlohmann::json BoardJson(const BoardPlacement& board) {
+  const BoardSpec& b = board.spec;
+  return {{"type", "charuco"},
+          {"squares_x", b.squares_x},
+          {"squares_y", b.squares_y},
+          {"square_mm", b.square_mm},
+          {"marker_mm", b.marker_mm},
+          {"dictionary", b.dictionary},
+          {"margin_mm", b.margin_mm},
+          {"offset_mm", {board.offset_mm.x(), board.offset_mm.y()}},
+          {"yaw_deg", board.yaw_deg},
+          {"object_from_board", PoseJson(board.ObjectFromBoard())}};
+}
+
+nlohmann::json InstancesJson(const std::vector<InstanceTruth>& instances) {
+  nlohmann::json copies = nlohmann::json::array();
+  for (const InstanceTruth& c : instances) {
+    copies.push_back({{"object_id", c.object_id},
+                      {"object_name", c.object_name},
+                      {"cam_from_object", PoseJson(c.cam_from_object)},
+                      {"occluded_fraction", c.occluded_fraction},
+                      {"silhouette_pixels", c.silhouette_pixels},
+                      {"visible_pixels", c.visible_pixels},
+                      {"elevation_deg", c.elevation_deg},
+                      {"azimuth_deg", c.azimuth_deg},
+                      {"distance", c.distance}});
+  }
+  return copies;
+}
+
+// One image's truth: the one object's pose and visibility (`object_id`),
+// or for the multi layout every copy's.
+nlohmann::json ImageJson(const ImageTruth& t, bool multi, int object_id) {
+  nlohmann::json e;
+  e["file"] = t.file;
+  e["object_present"] = t.object_present;
+  if (t.object_present && !multi) {
+    e["object_id"] = object_id;
+    e["cam_from_object"] = PoseJson(t.cam_from_object);
+    e["requested_occlusion"] = t.requested_occlusion;
+    e["occluded_fraction"] = t.occluded_fraction;
+    e["visible_fraction"] = t.visible_fraction;
+    e["silhouette_pixels"] = t.silhouette_pixels;
+    e["visible_pixels"] = t.visible_pixels;
+    e["azimuth_deg"] = t.azimuth_deg;
+    e["elevation_deg"] = t.elevation_deg;
+    e["distance"] = t.distance;
+    e["roll_deg"] = t.roll_deg;
+  }
+  if (multi) e["instances"] = InstancesJson(t.instances);
+  e["num_distractors"] = t.num_distractors;
+  return e;
+}
+
+}  // namespace
+
 nlohmann::json Scene::ToJson() const {
+  const bool multi = layout == "multi";
   nlohmann::json j;
   j["format"] = "siftcloud-synthetic-scene";
   j["version"] = 1;
@@ -975,80 +1067,19 @@ nlohmann::json Scene::ToJson() const {
   j["units"] = "mm";
   j["pose_convention"] = "x_cam = R * X_object + t; R row-major";
   j["pixel_convention"] = "centre of the top-left pixel is (0, 0)";
-  j["camera"] = {{"width", camera.width},
-                 {"height", camera.height},
-                 {"fx", camera.fx},
-                 {"fy", camera.fy},
-                 {"cx", camera.cx},
-                 {"cy", camera.cy},
-                 {"distortion", camera.distortion}};
-  nlohmann::json corners = nlohmann::json::array();
-  for (const auto& c : object_corners) corners.push_back({c.x(), c.y(), c.z()});
-  j["object"] = ObjectJson(object);
-  j["object"]["diameter"] = object_diameter;
-  j["object"]["bounds_corners"] = corners;
-  if (layout == "multi") {
-    j.erase("object");
+  j["camera"] = CameraJson(camera);
+  if (multi) {
     nlohmann::json objs = nlohmann::json::array();
-    for (const SceneObject& o : objects) {
-      nlohmann::json oc = nlohmann::json::array();
-      for (const auto& c : o.corners) oc.push_back({c.x(), c.y(), c.z()});
-      nlohmann::json e = ObjectJson(o.spec);
-      e["diameter"] = o.diameter;
-      e["bounds_corners"] = oc;
-      objs.push_back(e);
-    }
+    for (const SceneObject& o : objects)
+      objs.push_back(SceneObjectJson(o.spec, o.diameter, o.corners));
     j["objects"] = objs;
+  } else {
+    j["object"] = SceneObjectJson(object, object_diameter, object_corners);
   }
-  if (board) {
-    const BoardSpec& b = board->spec;
-    j["board"] = {{"type", "charuco"},
-                  {"squares_x", b.squares_x},
-                  {"squares_y", b.squares_y},
-                  {"square_mm", b.square_mm},
-                  {"marker_mm", b.marker_mm},
-                  {"dictionary", b.dictionary},
-                  {"margin_mm", b.margin_mm},
-                  {"offset_mm", {board->offset_mm.x(), board->offset_mm.y()}},
-                  {"yaw_deg", board->yaw_deg},
-                  {"object_from_board", PoseJson(board->ObjectFromBoard())}};
-  }
+  if (board) j["board"] = BoardJson(*board);
   nlohmann::json list = nlohmann::json::array();
-  for (const ImageTruth& t : images) {
-    nlohmann::json e;
-    e["file"] = t.file;
-    e["object_present"] = t.object_present;
-    if (t.object_present && layout != "multi") {
-      e["object_id"] = object.id;
-      e["cam_from_object"] = PoseJson(t.cam_from_object);
-      e["requested_occlusion"] = t.requested_occlusion;
-      e["occluded_fraction"] = t.occluded_fraction;
-      e["visible_fraction"] = t.visible_fraction;
-      e["silhouette_pixels"] = t.silhouette_pixels;
-      e["visible_pixels"] = t.visible_pixels;
-      e["azimuth_deg"] = t.azimuth_deg;
-      e["elevation_deg"] = t.elevation_deg;
-      e["distance"] = t.distance;
-      e["roll_deg"] = t.roll_deg;
-    }
-    if (layout == "multi") {
-      nlohmann::json copies = nlohmann::json::array();
-      for (const InstanceTruth& c : t.instances) {
-        copies.push_back({{"object_id", c.object_id},
-                          {"object_name", c.object_name},
-                          {"cam_from_object", PoseJson(c.cam_from_object)},
-                          {"occluded_fraction", c.occluded_fraction},
-                          {"silhouette_pixels", c.silhouette_pixels},
-                          {"visible_pixels", c.visible_pixels},
-                          {"elevation_deg", c.elevation_deg},
-                          {"azimuth_deg", c.azimuth_deg},
-                          {"distance", c.distance}});
-      }
-      e["instances"] = copies;
-    }
-    e["num_distractors"] = t.num_distractors;
-    list.push_back(e);
-  }
+  for (const ImageTruth& t : images)
+    list.push_back(ImageJson(t, multi, object.id));
   j["images"] = list;
   return j;
 }
