@@ -184,22 +184,65 @@ TexturedMesh MakePlane(double size_x, double size_y, int cells,
   return m;
 }
 
-TexturedMesh LoadObj(const std::string& path, uint32_t texture_seed,
-                     TextureStyle style, int texture_px) {
+namespace {
+
+// One face corner of an OBJ file: 0-based vertex and texture-coordinate
+// indices (vt -1: none).
+struct ObjCorner {
+  int v = 0;
+  int vt = 0;
+};
+
+// An OBJ file's vertices, texture coordinates (v pointing down, as the
+// textures' rows do) and faces.
+struct ObjFile {
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<Eigen::Vector2f> uvs;
+  std::vector<std::vector<ObjCorner>> faces;
+};
+
+[[noreturn]] void ObjError(const std::string& path, int line_no,
+                           const std::string& what) {
+  throw std::runtime_error(path + ":" + std::to_string(line_no) + ": " + what);
+}
+
+// A face corner "v", "v/vt", "v//vn" or "v/vt/vn" (1-based, negative from
+// the end) among nv vertices and nt texture coordinates.
+ObjCorner ParseObjCorner(const std::string& token, int nv, int nt,
+                         const std::string& path, int line_no) {
+  ObjCorner c{0, 0};
+  const size_t s1 = token.find('/');
+  try {
+    c.v = std::stoi(token.substr(0, s1));
+    if (s1 != std::string::npos) {
+      const size_t s2 = token.find('/', s1 + 1);
+      const std::string vt = token.substr(
+          s1 + 1, s2 == std::string::npos ? std::string::npos : s2 - s1 - 1);
+      if (!vt.empty()) c.vt = std::stoi(vt);
+    }
+  } catch (const std::exception&) {
+    ObjError(path, line_no, "malformed face index '" + token + "'");
+  }
+  c.v = c.v < 0 ? nv + c.v : c.v - 1;
+  if (c.vt != 0)
+    c.vt = c.vt < 0 ? nt + c.vt : c.vt - 1;
+  else
+    c.vt = -1;
+  if (c.v < 0 || c.v >= nv)
+    ObjError(path, line_no, "vertex index out of range");
+  if (c.vt >= nt || c.vt < -1)
+    ObjError(path, line_no, "texture index out of range");
+  return c;
+}
+
+// Reads the v, vt and f records (others are ignored); throws
+// std::runtime_error naming the file and line of a malformed one.
+ObjFile ReadObjFile(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path + ": cannot open OBJ file");
-  TexturedMesh m;
-  std::vector<Eigen::Vector2f> uvs;
-  struct Corner {
-    int v, vt;
-  };
-  std::vector<std::vector<Corner>> faces;
+  ObjFile obj;
   std::string line;
   int line_no = 0;
-  auto fail = [&](const std::string& what) {
-    throw std::runtime_error(path + ":" + std::to_string(line_no) + ": " +
-                             what);
-  };
   while (std::getline(in, line)) {
     ++line_no;
     std::istringstream ss(line);
@@ -207,80 +250,78 @@ TexturedMesh LoadObj(const std::string& path, uint32_t texture_seed,
     if (!(ss >> tag) || tag[0] == '#') continue;
     if (tag == "v") {
       double x, y, z;
-      if (!(ss >> x >> y >> z)) fail("malformed vertex");
-      m.vertices.emplace_back(x, y, z);
+      if (!(ss >> x >> y >> z)) ObjError(path, line_no, "malformed vertex");
+      obj.vertices.emplace_back(x, y, z);
     } else if (tag == "vt") {
       float u, v;
-      if (!(ss >> u >> v)) fail("malformed texture coordinate");
-      uvs.emplace_back(u, 1.0f - v);  // OBJ's v points up.
+      if (!(ss >> u >> v))
+        ObjError(path, line_no, "malformed texture coordinate");
+      obj.uvs.emplace_back(u, 1.0f - v);  // OBJ's v points up.
     } else if (tag == "f") {
-      std::vector<Corner> face;
+      std::vector<ObjCorner> face;
       std::string token;
       while (ss >> token) {
-        Corner c{0, 0};
-        const size_t s1 = token.find('/');
-        try {
-          c.v = std::stoi(token.substr(0, s1));
-          if (s1 != std::string::npos) {
-            const size_t s2 = token.find('/', s1 + 1);
-            const std::string vt =
-                token.substr(s1 + 1, s2 == std::string::npos ? std::string::npos
-                                                             : s2 - s1 - 1);
-            if (!vt.empty()) c.vt = std::stoi(vt);
-          }
-        } catch (const std::exception&) {
-          fail("malformed face index '" + token + "'");
-        }
-        const int nv = static_cast<int>(m.vertices.size());
-        const int nt = static_cast<int>(uvs.size());
-        c.v = c.v < 0 ? nv + c.v : c.v - 1;
-        if (c.vt != 0)
-          c.vt = c.vt < 0 ? nt + c.vt : c.vt - 1;
-        else
-          c.vt = -1;
-        if (c.v < 0 || c.v >= nv) fail("vertex index out of range");
-        if (c.vt >= nt || c.vt < -1) fail("texture index out of range");
-        face.push_back(c);
+        face.push_back(
+            ParseObjCorner(token, static_cast<int>(obj.vertices.size()),
+                           static_cast<int>(obj.uvs.size()), path, line_no));
       }
-      if (face.size() < 3) fail("face with fewer than 3 corners");
-      faces.push_back(face);
+      if (face.size() < 3)
+        ObjError(path, line_no, "face with fewer than 3 corners");
+      obj.faces.push_back(face);
     }
   }
-  if (faces.empty()) throw std::runtime_error(path + ": OBJ file has no faces");
+  return obj;
+}
+
+// A face fanned into triangles, with the file's texture coordinates or,
+// for corners without, a box mapping: the vertices (relative to the mesh's
+// lower corner `lo`, over its largest extent) projected along the face's
+// dominant normal axis.
+void AddObjFace(const std::vector<ObjCorner>& face,
+                const std::vector<Eigen::Vector2f>& uvs,
+                const Eigen::Vector3d& lo, double extent, TexturedMesh* m) {
+  const std::vector<Eigen::Vector3d>& vertices = m->vertices;
+  const Eigen::Vector3d n =
+      (vertices[face[1].v] - vertices[face[0].v])
+          .cross(vertices[face[2].v] - vertices[face[0].v]);
+  int axis = 0;
+  n.cwiseAbs().maxCoeff(&axis);
+  const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+  auto uv_of = [&](const ObjCorner& c) {
+    if (c.vt >= 0) return uvs[c.vt];
+    const Eigen::Vector3d p = (vertices[c.v] - lo) / extent;
+    return Eigen::Vector2f(static_cast<float>(p[a]),
+                           static_cast<float>(1.0 - p[b]));
+  };
+  for (size_t k = 1; k + 1 < face.size(); ++k) {
+    Triangle t;
+    t.v[0] = face[0].v;
+    t.v[1] = face[k].v;
+    t.v[2] = face[k + 1].v;
+    t.uv[0] = uv_of(face[0]);
+    t.uv[1] = uv_of(face[k]);
+    t.uv[2] = uv_of(face[k + 1]);
+    t.material = 0;
+    m->triangles.push_back(t);
+  }
+}
+
+}  // namespace
+
+TexturedMesh LoadObj(const std::string& path, uint32_t texture_seed,
+                     TextureStyle style, int texture_px) {
+  const ObjFile obj = ReadObjFile(path);
+  if (obj.faces.empty())
+    throw std::runtime_error(path + ": OBJ file has no faces");
+  TexturedMesh m;
+  m.vertices = obj.vertices;
   const Eigen::Vector3d lo = m.Min(), hi = m.Max();
   const double extent = (hi - lo).maxCoeff();
   if (!(extent > 0))
     throw std::runtime_error(path + ": OBJ mesh is degenerate");
   m.materials.push_back(
       MakeMaterial(style, texture_px, texture_px, texture_seed * 16));
-  for (const auto& face : faces) {
-    // Box mapping for faces without vt: project along the dominant normal.
-    const Eigen::Vector3d n =
-        (m.vertices[face[1].v] - m.vertices[face[0].v])
-            .cross(m.vertices[face[2].v] - m.vertices[face[0].v]);
-    int axis = 0;
-    n.cwiseAbs().maxCoeff(&axis);
-    auto box_uv = [&](int v) {
-      const Eigen::Vector3d p = (m.vertices[v] - lo) / extent;
-      const int a = (axis + 1) % 3, b = (axis + 2) % 3;
-      return Eigen::Vector2f(static_cast<float>(p[a]),
-                             static_cast<float>(1.0 - p[b]));
-    };
-    auto uv_of = [&](const Corner& c) {
-      return c.vt >= 0 ? uvs[c.vt] : box_uv(c.v);
-    };
-    for (size_t k = 1; k + 1 < face.size(); ++k) {
-      Triangle t;
-      t.v[0] = face[0].v;
-      t.v[1] = face[k].v;
-      t.v[2] = face[k + 1].v;
-      t.uv[0] = uv_of(face[0]);
-      t.uv[1] = uv_of(face[k]);
-      t.uv[2] = uv_of(face[k + 1]);
-      t.material = 0;
-      m.triangles.push_back(t);
-    }
-  }
+  for (const auto& face : obj.faces) AddObjFace(face, obj.uvs, lo, extent, &m);
   return m;
 }
 
