@@ -94,13 +94,13 @@ void FillNone(std::pair<float, int>* cand, int k) {
 }
 
 // The k nearest rows in the principal subspace for one query, without
-// AVX2. row: the query's products with the rows' components; norms: the
-// rows' squared norms. cand: k entries, filled.
+// AVX2, by |q - x|^2 minus |q|^2 (the same for every row). row: the query's
+// products with the rows' components; norms: the rows' squared norms.
+// cand: k entries, filled.
 void PcaCandidates(const float* row, const float* norms, int rows, int k,
                    std::pair<float, int>* cand) {
   FillNone(cand, k);
-  // |q - x|^2 minus |q|^2, which is the same for every row.
-  float worst = std::numeric_limits<float>::max();
+  float worst = std::numeric_limits<float>::max();  // The k-th best so far.
   int col = 0;
 #if defined(__SSE2__)
   // Four at a time; only those below the current k-th best go on to
