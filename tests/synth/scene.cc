@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <stdexcept>
 
@@ -421,6 +422,48 @@ void TestFramesOptions::Check() const {
     throw std::invalid_argument("frames: distractors must be in [0, 20]");
 }
 
+namespace {
+
+// The turntable's disc (moves with the object), checkered or plain, its top
+// at z = 0; with a board on it, lowered by the paper's thickness so that
+// the board's surface stays at z = 0.
+TexturedMesh MakeTurntable(const TurntableOptions& options,
+                           double disk_height) {
+  TexturedMesh turntable = MakeCylinder(
+      options.turntable_radius, disk_height, 64, options.seed * 7919u + 11u,
+      options.textured_turntable ? TextureStyle::kChecker
+                                 : TextureStyle::kPlain,
+      512);
+  const double top = options.board ? -kBoardThickness : 0.0;
+  turntable.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
+                              Eigen::Vector3d(0, 0, top - disk_height)));
+  if (options.board) turntable.Append(MakeBoardMesh(*options.board));
+  return turntable;
+}
+
+// The room (does not move): a clutter-textured wall behind the turntable
+// and a noise-textured floor level with the disc's bottom.
+TexturedMesh MakeRoom(uint32_t seed, double disk_height) {
+  TexturedMesh room;
+  room.closed = false;
+  auto wall_texture = std::make_shared<Texture>(Texture::FromImage(
+      MakeTexture(TextureStyle::kClutter, 1024, 1024, seed * 31u + 5u)));
+  auto floor_texture = std::make_shared<Texture>(Texture::FromImage(
+      MakeTexture(TextureStyle::kNoise, 1024, 1024, seed * 31u + 6u)));
+  TexturedMesh wall = MakePlane(4000, 3000, 12, wall_texture, 3.0);
+  // Stand the wall up behind the turntable, facing the camera (-y).
+  wall.Transform(
+      Rigid3d(AngleAxisDeg(90, {1, 0, 0}), Eigen::Vector3d(0, 900, 1000)));
+  TexturedMesh floor = MakePlane(4000, 4000, 16, floor_texture, 4.0);
+  floor.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
+                          Eigen::Vector3d(0, 0, -disk_height)));
+  room.Append(wall);
+  room.Append(floor);
+  return room;
+}
+
+}  // namespace
+
 Scene RenderTurntable(const TurntableOptions& options,
                       std::vector<cv::Mat>* images) {
   options.Check();
@@ -430,42 +473,12 @@ Scene RenderTurntable(const TurntableOptions& options,
   const CameraIntrinsics& camera = scene.camera;
   const double height = object.Max().z();
   const Eigen::Vector3d target(0, 0, height / 2);
-
-  // The turntable (moves with the object) and the room (does not).
   const double disk_height = 20;
-  TexturedMesh turntable = MakeCylinder(
-      options.turntable_radius, disk_height, 64, options.seed * 7919u + 11u,
-      options.textured_turntable ? TextureStyle::kChecker
-                                 : TextureStyle::kPlain,
-      512);
-  // A board lies on the turntable top, which is then lowered by the paper's
-  // thickness so the board's surface stays at z = 0.
-  const double top = options.board ? -kBoardThickness : 0.0;
-  turntable.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
-                              Eigen::Vector3d(0, 0, top - disk_height)));
-  if (options.board) {
-    turntable.Append(MakeBoardMesh(*options.board));
-    scene.board = options.board;
-  }
-  TexturedMesh room;
-  room.closed = false;
-  if (options.textured_background) {
-    auto wall_texture =
-        std::make_shared<Texture>(Texture::FromImage(MakeTexture(
-            TextureStyle::kClutter, 1024, 1024, options.seed * 31u + 5u)));
-    auto floor_texture =
-        std::make_shared<Texture>(Texture::FromImage(MakeTexture(
-            TextureStyle::kNoise, 1024, 1024, options.seed * 31u + 6u)));
-    TexturedMesh wall = MakePlane(4000, 3000, 12, wall_texture, 3.0);
-    // Stand the wall up behind the turntable, facing the camera (-y).
-    wall.Transform(
-        Rigid3d(AngleAxisDeg(90, {1, 0, 0}), Eigen::Vector3d(0, 900, 1000)));
-    TexturedMesh floor = MakePlane(4000, 4000, 16, floor_texture, 4.0);
-    floor.Transform(Rigid3d(Eigen::Quaterniond::Identity(),
-                            Eigen::Vector3d(0, 0, -disk_height)));
-    room.Append(wall);
-    room.Append(floor);
-  }
+  const TexturedMesh turntable = MakeTurntable(options, disk_height);
+  scene.board = options.board;
+  const TexturedMesh room = options.textured_background
+                                ? MakeRoom(options.seed, disk_height)
+                                : TexturedMesh();
   const cv::Vec3f plain_color(0.08f, 0.08f, 0.09f);
   const Eigen::Vector3d light_in_world(-0.4, -0.8, 1.0);
 
@@ -562,6 +575,72 @@ Scene RenderWalkaround(const WalkaroundOptions& options,
   return scene;
 }
 
+namespace {
+
+// Clears the buffer to a clutter texture of `texture_seed`, or to plain
+// grey without clutter.
+void ClearBackground(bool clutter, uint32_t texture_seed,
+                     const CameraIntrinsics& camera, FrameBuffer* buffer) {
+  if (clutter) {
+    buffer->Clear(MakeTexture(TextureStyle::kClutter, camera.width,
+                              camera.height, texture_seed));
+  } else {
+    buffer->Clear(cv::Vec3f(0.5f, 0.5f, 0.5f));
+  }
+}
+
+// A test frame's viewpoint and the object's projected box in it.
+struct FrameView {
+  Rigid3d cam_from_object;
+  cv::Rect2d object_box;
+  double azimuth_deg = 0;
+  double elevation_deg = 0;
+  double distance = 0;
+  double roll_deg = 0;
+};
+
+// A random viewpoint (of up to 200 tries) that keeps the whole object,
+// `margin` pixels in, inside the frame; nullopt when none does.
+std::optional<FrameView> RandomView(const TestFramesOptions& options,
+                                    const Scene& scene,
+                                    const Eigen::Vector3d& centre,
+                                    double margin, Rng& rng) {
+  const CameraIntrinsics& camera = scene.camera;
+  for (int attempt = 0; attempt < 200; ++attempt) {
+    const double azimuth = Uniform(rng, 0, 360);
+    const double elevation =
+        Uniform(rng, options.min_elevation_deg, options.max_elevation_deg);
+    const double distance =
+        Uniform(rng, options.min_distance, options.max_distance);
+    const double roll =
+        Uniform(rng, -options.max_roll_deg, options.max_roll_deg);
+    const double a = azimuth * M_PI / 180, e = elevation * M_PI / 180;
+    const Eigen::Vector3d eye =
+        centre + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
+                                            std::cos(e) * std::sin(a),
+                                            std::sin(e));
+    // Aim near, not at, the centre so the object is not always centred.
+    const double spread = 0.25 * distance * camera.width / (2 * camera.fx);
+    const Eigen::Vector3d look =
+        centre + Eigen::Vector3d(Uniform(rng, -spread, spread),
+                                 Uniform(rng, -spread, spread),
+                                 Uniform(rng, -spread, spread) * 0.5);
+    const Rigid3d cam =
+        Rigid3d(AngleAxisDeg(roll, {0, 0, 1}), Eigen::Vector3d::Zero()) *
+        LookAt(eye, look, {0, 0, 1});
+    cv::Rect2d box;
+    if (!ProjectedBounds(scene.object_corners, cam, camera, &box)) continue;
+    if (box.x < margin || box.y < margin ||
+        box.br().x > camera.width - 1 - margin ||
+        box.br().y > camera.height - 1 - margin)
+      continue;
+    return FrameView{cam, box, azimuth, elevation, distance, roll};
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
 Scene RenderTestFrames(const TestFramesOptions& options,
                        std::vector<cv::Mat>* images) {
   options.Check();
@@ -585,72 +664,36 @@ Scene RenderTestFrames(const TestFramesOptions& options,
     std::snprintf(name, sizeof(name), "frame_%04d.png", i);
     truth.file = name;
     truth.object_present = present;
+    ClearBackground(options.clutter_background, options.seed * 100003u + i,
+                    camera, &buffer);
 
-    if (options.clutter_background) {
-      buffer.Clear(MakeTexture(TextureStyle::kClutter, camera.width,
-                               camera.height, options.seed * 100003u + i));
-    } else {
-      buffer.Clear(cv::Vec3f(0.5f, 0.5f, 0.5f));
-    }
-
-    // A random viewpoint that keeps the whole object inside the frame.
-    Rigid3d cam_from_object;
-    cv::Rect2d object_box;
-    bool placed = false;
-    for (int attempt = 0; attempt < 200 && !placed; ++attempt) {
-      const double azimuth = Uniform(rng, 0, 360);
-      const double elevation =
-          Uniform(rng, options.min_elevation_deg, options.max_elevation_deg);
-      const double distance =
-          Uniform(rng, options.min_distance, options.max_distance);
-      const double roll =
-          Uniform(rng, -options.max_roll_deg, options.max_roll_deg);
-      const double a = azimuth * M_PI / 180, e = elevation * M_PI / 180;
-      const Eigen::Vector3d eye =
-          centre + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
-                                              std::cos(e) * std::sin(a),
-                                              std::sin(e));
-      // Aim near, not at, the centre so the object is not always centred.
-      const double spread = 0.25 * distance * camera.width / (2 * camera.fx);
-      const Eigen::Vector3d look =
-          centre + Eigen::Vector3d(Uniform(rng, -spread, spread),
-                                   Uniform(rng, -spread, spread),
-                                   Uniform(rng, -spread, spread) * 0.5);
-      const Rigid3d cam =
-          Rigid3d(AngleAxisDeg(roll, {0, 0, 1}), Eigen::Vector3d::Zero()) *
-          LookAt(eye, look, {0, 0, 1});
-      cv::Rect2d box;
-      if (!ProjectedBounds(scene.object_corners, cam, camera, &box)) continue;
-      if (box.x < margin || box.y < margin ||
-          box.br().x > camera.width - 1 - margin ||
-          box.br().y > camera.height - 1 - margin)
-        continue;
-      cam_from_object = cam;
-      object_box = box;
-      truth.azimuth_deg = azimuth;
-      truth.elevation_deg = elevation;
-      truth.distance = distance;
-      truth.roll_deg = roll;
-      placed = true;
-    }
-    if (!placed && present) {
+    const std::optional<FrameView> view =
+        RandomView(options, scene, centre, margin, rng);
+    if (!view && present) {
       throw std::runtime_error(
           "frames: cannot fit the object inside the frame; reduce the object "
           "size or increase the distance range");
     }
-    truth.cam_from_object = cam_from_object;
+    if (view) {
+      truth.azimuth_deg = view->azimuth_deg;
+      truth.elevation_deg = view->elevation_deg;
+      truth.distance = view->distance;
+      truth.roll_deg = view->roll_deg;
+    }
+    const FrameView placed = view.value_or(FrameView{});
+    truth.cam_from_object = placed.cam_from_object;
     const Lighting light = MakeLighting({0.2, -0.7, -1.0}, options.render, rng);
 
     // Distractors: other textured objects that never overlap the object's
     // projected box (so the measured occlusion is the occluder's alone).
     std::vector<cv::Rect2d> keep_out;
-    if (present) keep_out.push_back(object_box);
+    if (present) keep_out.push_back(placed.object_box);
     truth.num_distractors = AddDistractors(
         distractor_pool, options.max_distractors, options.min_distance * 0.8,
         options.max_distance * 1.2, keep_out, camera, light, rng, &buffer);
 
     if (present) {
-      RenderMesh(object, cam_from_object, camera, light, 1, &buffer);
+      RenderMesh(object, placed.cam_from_object, camera, light, 1, &buffer);
       const int silhouette = cv::countNonZero(IdMask(buffer, 1));
       truth.requested_occlusion =
           options.occlusions[i % options.occlusions.size()];
@@ -696,6 +739,171 @@ void MultiFramesOptions::Check() const {
     throw std::invalid_argument("multi: distractors must be in [0, 20]");
 }
 
+namespace {
+
+// The object index of each copy in multi frame i: the digits, base
+// max_instances + 1, of the frame's number among all combinations of copy
+// counts.
+std::vector<int> CopiesOfFrame(int i, int num_objects, int max_instances) {
+  int combinations = 1;
+  for (int k = 0; k < num_objects; ++k) combinations *= max_instances + 1;
+  std::vector<int> copies;
+  for (int k = 0, c = i % combinations; k < num_objects;
+       ++k, c /= max_instances + 1)
+    for (int m = 0; m < c % (max_instances + 1); ++m) copies.push_back(k);
+  return copies;
+}
+
+// One try at footprints on the table (world z = 0) for the copies, apart
+// by the gap (up to 200 tries per copy): world_from_copy, or nullopt when a
+// copy finds no room.
+std::optional<std::vector<Rigid3d>> PlaceFootprints(
+    const MultiFramesOptions& options, const std::vector<int>& copies,
+    Rng& rng) {
+  std::vector<Rigid3d> world_from_copy(copies.size());
+  std::vector<Eigen::Vector3d> centres;  // x, y, footprint radius.
+  for (size_t c = 0; c < copies.size(); ++c) {
+    const Eigen::Vector3d& d = options.objects[copies[c]].dimensions;
+    const double radius = 0.5 * std::hypot(d.x(), d.y());
+    bool fits = false;
+    for (int attempt = 0; attempt < 200 && !fits; ++attempt) {
+      const double r = options.table_radius * std::sqrt(Uniform(rng, 0, 1));
+      const double a = Uniform(rng, 0, 2 * M_PI);
+      const Eigen::Vector3d p(r * std::cos(a), r * std::sin(a), radius);
+      fits = std::all_of(centres.begin(), centres.end(), [&](auto& q) {
+        return std::hypot(p.x() - q.x(), p.y() - q.y()) >=
+               p.z() + q.z() + options.min_gap;
+      });
+      if (fits) centres.push_back(p);
+    }
+    if (!fits) return std::nullopt;
+    world_from_copy[c] =
+        Rigid3d(AngleAxisDeg(Uniform(rng, 0, 360), {0, 0, 1}),
+                Eigen::Vector3d(centres.back().x(), centres.back().y(), 0));
+  }
+  return world_from_copy;
+}
+
+// The copies' poses in the camera and their projected boxes.
+struct CopyViews {
+  std::vector<Rigid3d> cam_from_copy;
+  std::vector<cv::Rect2d> boxes;
+};
+
+// A viewpoint (of up to 100 tries) aimed at the middle of the copies that
+// keeps every copy `margin` pixels inside the frame; nullopt when none does.
+std::optional<CopyViews> ViewOfCopies(
+    const MultiFramesOptions& options, const Scene& scene,
+    const std::vector<int>& copies, const std::vector<Rigid3d>& world_from_copy,
+    double margin, Rng& rng) {
+  const CameraIntrinsics& camera = scene.camera;
+  Eigen::Vector3d group = Eigen::Vector3d::Zero();
+  double height = 0;
+  for (size_t c = 0; c < copies.size(); ++c) {
+    group += world_from_copy[c].translation;
+    height = std::max(height, options.objects[copies[c]].dimensions.z());
+  }
+  group = group / copies.size() + Eigen::Vector3d(0, 0, height / 2);
+  CopyViews views{std::vector<Rigid3d>(copies.size()),
+                  std::vector<cv::Rect2d>(copies.size())};
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const double a = Uniform(rng, 0, 2 * M_PI);
+    const double e =
+        Uniform(rng, options.min_elevation_deg, options.max_elevation_deg) *
+        M_PI / 180;
+    const double distance =
+        Uniform(rng, options.min_distance, options.max_distance);
+    const Eigen::Vector3d eye =
+        group + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
+                                           std::cos(e) * std::sin(a),
+                                           std::sin(e));
+    const Rigid3d cam_from_world =
+        Rigid3d(AngleAxisDeg(
+                    Uniform(rng, -options.max_roll_deg, options.max_roll_deg),
+                    {0, 0, 1}),
+                Eigen::Vector3d::Zero()) *
+        LookAt(eye, group, {0, 0, 1});
+    bool placed = true;
+    for (size_t c = 0; c < copies.size() && placed; ++c) {
+      views.cam_from_copy[c] = cam_from_world * world_from_copy[c];
+      const cv::Rect2d& b = views.boxes[c];
+      placed =
+          ProjectedBounds(scene.objects[copies[c]].corners,
+                          views.cam_from_copy[c], camera, &views.boxes[c]) &&
+          b.x >= margin && b.y >= margin &&
+          b.br().x <= camera.width - 1 - margin &&
+          b.br().y <= camera.height - 1 - margin;
+    }
+    if (placed) return views;
+  }
+  return std::nullopt;
+}
+
+// Footprints and a viewpoint for the copies (up to 50 footprint layouts);
+// throws when they do not fit.
+CopyViews PlaceCopies(const MultiFramesOptions& options, const Scene& scene,
+                      const std::vector<int>& copies, double margin, Rng& rng) {
+  if (copies.empty()) return {};
+  for (int layout = 0; layout < 50; ++layout) {
+    const std::optional<std::vector<Rigid3d>> world_from_copy =
+        PlaceFootprints(options, copies, rng);
+    if (!world_from_copy) continue;
+    std::optional<CopyViews> views =
+        ViewOfCopies(options, scene, copies, *world_from_copy, margin, rng);
+    if (views) return *std::move(views);
+  }
+  throw std::runtime_error(
+      "multi: cannot fit " + std::to_string(copies.size()) +
+      " copies inside the frame; increase the distance range or reduce "
+      "the table radius");
+}
+
+// Draws copy c with buffer id 100 + c into `buffer`, and alone into
+// `alone` for its silhouette; returns its truth but for visibility.
+InstanceTruth RenderCopy(const MultiFramesOptions& options,
+                         const TexturedMesh& mesh, int object_index, size_t c,
+                         const Rigid3d& cam_from_copy,
+                         const CameraIntrinsics& camera, const Lighting& light,
+                         FrameBuffer* buffer, FrameBuffer* alone) {
+  const uint16_t id = static_cast<uint16_t>(100 + c);
+  RenderMesh(mesh, cam_from_copy, camera, light, id, buffer);
+  alone->Clear(cv::Vec3f(0, 0, 0));
+  RenderMesh(mesh, cam_from_copy, camera, light, id, alone);
+  const ObjectSpec& spec = options.objects[object_index];
+  InstanceTruth copy;
+  copy.object_id = spec.id;
+  copy.object_name = spec.name;
+  copy.cam_from_object = cam_from_copy;
+  copy.silhouette_pixels = cv::countNonZero(IdMask(*alone, id));
+  const Eigen::Vector3d v = cam_from_copy.SourceCentreOfTarget() -
+                            Eigen::Vector3d(0, 0, spec.dimensions.z() / 2);
+  copy.distance = v.norm();
+  copy.elevation_deg = std::asin(v.z() / v.norm()) * 180 / M_PI;
+  copy.azimuth_deg = std::atan2(v.y(), v.x()) * 180 / M_PI;
+  return copy;
+}
+
+// Visible pixels once every copy is drawn (later copies may hide earlier
+// ones, and the other way round): the frame's object mask (copy c + 1) and
+// each copy's visible pixels and occluded fraction.
+void FillVisibility(const FrameBuffer& buffer, const CameraIntrinsics& camera,
+                    ImageTruth* truth) {
+  truth->object_mask = cv::Mat::zeros(camera.height, camera.width, CV_8UC1);
+  for (size_t c = 0; c < truth->instances.size(); ++c) {
+    InstanceTruth& copy = truth->instances[c];
+    const cv::Mat visible = IdMask(buffer, static_cast<uint16_t>(100 + c));
+    truth->object_mask.setTo(cv::Scalar(static_cast<double>(c + 1)), visible);
+    copy.visible_pixels = cv::countNonZero(visible);
+    copy.occluded_fraction =
+        copy.silhouette_pixels > 0
+            ? 1.0 - static_cast<double>(copy.visible_pixels) /
+                        copy.silhouette_pixels
+            : 1.0;
+  }
+}
+
+}  // namespace
+
 Scene RenderMultiFrames(const MultiFramesOptions& options,
                         std::vector<cv::Mat>* images) {
   options.Check();
@@ -715,8 +923,6 @@ Scene RenderMultiFrames(const MultiFramesOptions& options,
   const std::vector<TexturedMesh> distractor_pool =
       MakeDistractorPool(options.max_distractors, options.seed, texture_seeds);
   const int n = static_cast<int>(meshes.size());
-  int combinations = 1;
-  for (int k = 0; k < n; ++k) combinations *= options.max_instances + 1;
   const double margin = 8;  // Pixels between any copy and the frame edge.
   FrameBuffer buffer(camera.width, camera.height);
   FrameBuffer alone(camera.width, camera.height);
@@ -726,131 +932,21 @@ Scene RenderMultiFrames(const MultiFramesOptions& options,
     char name[32];
     std::snprintf(name, sizeof(name), "frame_%04d.png", i);
     truth.file = name;
-    // Copies per object: the digits of the frame's combination number.
-    std::vector<int> copies;  // Object index of each copy.
-    for (int k = 0, c = i % combinations; k < n;
-         ++k, c /= options.max_instances + 1)
-      for (int m = 0; m < c % (options.max_instances + 1); ++m)
-        copies.push_back(k);
+    const std::vector<int> copies = CopiesOfFrame(i, n, options.max_instances);
     truth.object_present = !copies.empty();
-
-    // Footprints on the table (world z = 0), apart by the gap, then a
-    // viewpoint that keeps every copy inside the frame.
-    std::vector<Rigid3d> world_from_copy(copies.size());
-    std::vector<Rigid3d> cam_from_copy(copies.size());
-    std::vector<cv::Rect2d> boxes(copies.size());
-    Rigid3d cam_from_world;
-    bool placed = copies.empty();
-    for (int layout = 0; layout < 50 && !placed; ++layout) {
-      std::vector<Eigen::Vector3d> centres;  // x, y, footprint radius.
-      bool fits = true;
-      for (size_t c = 0; c < copies.size() && fits; ++c) {
-        const Eigen::Vector3d& d = options.objects[copies[c]].dimensions;
-        const double radius = 0.5 * std::hypot(d.x(), d.y());
-        fits = false;
-        for (int attempt = 0; attempt < 200 && !fits; ++attempt) {
-          const double r = options.table_radius * std::sqrt(Uniform(rng, 0, 1));
-          const double a = Uniform(rng, 0, 2 * M_PI);
-          const Eigen::Vector3d p(r * std::cos(a), r * std::sin(a), radius);
-          fits = std::all_of(centres.begin(), centres.end(), [&](auto& q) {
-            return std::hypot(p.x() - q.x(), p.y() - q.y()) >=
-                   p.z() + q.z() + options.min_gap;
-          });
-          if (fits) centres.push_back(p);
-        }
-        if (fits) {
-          world_from_copy[c] = Rigid3d(
-              AngleAxisDeg(Uniform(rng, 0, 360), {0, 0, 1}),
-              Eigen::Vector3d(centres.back().x(), centres.back().y(), 0));
-        }
-      }
-      if (!fits) continue;
-      Eigen::Vector3d group = Eigen::Vector3d::Zero();
-      double height = 0;
-      for (size_t c = 0; c < copies.size(); ++c) {
-        group += world_from_copy[c].translation;
-        height = std::max(height, options.objects[copies[c]].dimensions.z());
-      }
-      group = group / copies.size() + Eigen::Vector3d(0, 0, height / 2);
-      for (int attempt = 0; attempt < 100 && !placed; ++attempt) {
-        const double a = Uniform(rng, 0, 2 * M_PI);
-        const double e =
-            Uniform(rng, options.min_elevation_deg, options.max_elevation_deg) *
-            M_PI / 180;
-        const double distance =
-            Uniform(rng, options.min_distance, options.max_distance);
-        const Eigen::Vector3d eye =
-            group + distance * Eigen::Vector3d(std::cos(e) * std::cos(a),
-                                               std::cos(e) * std::sin(a),
-                                               std::sin(e));
-        cam_from_world =
-            Rigid3d(AngleAxisDeg(Uniform(rng, -options.max_roll_deg,
-                                         options.max_roll_deg),
-                                 {0, 0, 1}),
-                    Eigen::Vector3d::Zero()) *
-            LookAt(eye, group, {0, 0, 1});
-        placed = true;
-        for (size_t c = 0; c < copies.size() && placed; ++c) {
-          cam_from_copy[c] = cam_from_world * world_from_copy[c];
-          const cv::Rect2d& b = boxes[c];
-          placed = ProjectedBounds(scene.objects[copies[c]].corners,
-                                   cam_from_copy[c], camera, &boxes[c]) &&
-                   b.x >= margin && b.y >= margin &&
-                   b.br().x <= camera.width - 1 - margin &&
-                   b.br().y <= camera.height - 1 - margin;
-        }
-      }
-    }
-    if (!placed) {
-      throw std::runtime_error(
-          "multi: cannot fit " + std::to_string(copies.size()) +
-          " copies inside the frame; increase the distance range or reduce "
-          "the table radius");
-    }
+    const CopyViews views = PlaceCopies(options, scene, copies, margin, rng);
     const Lighting light = MakeLighting({0.2, -0.7, -1.0}, options.render, rng);
-    if (options.clutter_background) {
-      buffer.Clear(MakeTexture(TextureStyle::kClutter, camera.width,
-                               camera.height, options.seed * 100019u + i));
-    } else {
-      buffer.Clear(cv::Vec3f(0.5f, 0.5f, 0.5f));
-    }
+    ClearBackground(options.clutter_background, options.seed * 100019u + i,
+                    camera, &buffer);
     truth.num_distractors = AddDistractors(
         distractor_pool, options.max_distractors, options.min_distance * 0.8,
-        options.max_distance * 1.2, boxes, camera, light, rng, &buffer);
+        options.max_distance * 1.2, views.boxes, camera, light, rng, &buffer);
     for (size_t c = 0; c < copies.size(); ++c) {
-      const uint16_t id = static_cast<uint16_t>(100 + c);
-      RenderMesh(meshes[copies[c]], cam_from_copy[c], camera, light, id,
-                 &buffer);
-      alone.Clear(cv::Vec3f(0, 0, 0));
-      RenderMesh(meshes[copies[c]], cam_from_copy[c], camera, light, id,
-                 &alone);
-      InstanceTruth copy;
-      copy.object_id = options.objects[copies[c]].id;
-      copy.object_name = options.objects[copies[c]].name;
-      copy.cam_from_object = cam_from_copy[c];
-      copy.silhouette_pixels = cv::countNonZero(IdMask(alone, id));
-      const Eigen::Vector3d v =
-          cam_from_copy[c].SourceCentreOfTarget() -
-          Eigen::Vector3d(0, 0, options.objects[copies[c]].dimensions.z() / 2);
-      copy.distance = v.norm();
-      copy.elevation_deg = std::asin(v.z() / v.norm()) * 180 / M_PI;
-      copy.azimuth_deg = std::atan2(v.y(), v.x()) * 180 / M_PI;
-      truth.instances.push_back(copy);
+      truth.instances.push_back(RenderCopy(options, meshes[copies[c]],
+                                           copies[c], c, views.cam_from_copy[c],
+                                           camera, light, &buffer, &alone));
     }
-    // Visible pixels once every copy is drawn (later copies may hide
-    // earlier ones, and the other way round).
-    truth.object_mask = cv::Mat::zeros(camera.height, camera.width, CV_8UC1);
-    for (size_t c = 0; c < truth.instances.size(); ++c) {
-      InstanceTruth& copy = truth.instances[c];
-      const cv::Mat visible = IdMask(buffer, static_cast<uint16_t>(100 + c));
-      truth.object_mask.setTo(cv::Scalar(static_cast<double>(c + 1)), visible);
-      copy.visible_pixels = cv::countNonZero(visible);
-      copy.occluded_fraction =
-          copy.silhouette_pixels > 0
-              ? 1.0 - static_cast<double>(copy.visible_pixels) /
-                          copy.silhouette_pixels
-              : 1.0;
-    }
+    FillVisibility(buffer, camera, &truth);
     scene.images.push_back(truth);
     images->push_back(Finish(buffer, options.render, rng));
   }
@@ -882,7 +978,87 @@ ObjectSpec ReadSceneObject(const std::string& scene_json_path) {
   }
 }
 
+namespace {
+
+nlohmann::json CameraJson(const CameraIntrinsics& camera) {
+  return {{"width", camera.width},
+          {"height", camera.height},
+          {"fx", camera.fx},
+          {"fy", camera.fy},
+          {"cx", camera.cx},
+          {"cy", camera.cy},
+          {"distortion", camera.distortion}};
+}
+
+// An object's description with its diameter and bounding-box corners.
+nlohmann::json SceneObjectJson(const ObjectSpec& spec, double diameter,
+                               const std::vector<Eigen::Vector3d>& corners) {
+  nlohmann::json corner_list = nlohmann::json::array();
+  for (const auto& c : corners) corner_list.push_back({c.x(), c.y(), c.z()});
+  nlohmann::json j = ObjectJson(spec);
+  j["diameter"] = diameter;
+  j["bounds_corners"] = corner_list;
+  return j;
+}
+
+nlohmann::json BoardJson(const BoardPlacement& board) {
+  const BoardSpec& b = board.spec;
+  return {{"type", "charuco"},
+          {"squares_x", b.squares_x},
+          {"squares_y", b.squares_y},
+          {"square_mm", b.square_mm},
+          {"marker_mm", b.marker_mm},
+          {"dictionary", b.dictionary},
+          {"margin_mm", b.margin_mm},
+          {"offset_mm", {board.offset_mm.x(), board.offset_mm.y()}},
+          {"yaw_deg", board.yaw_deg},
+          {"object_from_board", PoseJson(board.ObjectFromBoard())}};
+}
+
+nlohmann::json InstancesJson(const std::vector<InstanceTruth>& instances) {
+  nlohmann::json copies = nlohmann::json::array();
+  for (const InstanceTruth& c : instances) {
+    copies.push_back({{"object_id", c.object_id},
+                      {"object_name", c.object_name},
+                      {"cam_from_object", PoseJson(c.cam_from_object)},
+                      {"occluded_fraction", c.occluded_fraction},
+                      {"silhouette_pixels", c.silhouette_pixels},
+                      {"visible_pixels", c.visible_pixels},
+                      {"elevation_deg", c.elevation_deg},
+                      {"azimuth_deg", c.azimuth_deg},
+                      {"distance", c.distance}});
+  }
+  return copies;
+}
+
+// One image's truth: the one object's pose and visibility (`object_id`),
+// or for the multi layout every copy's.
+nlohmann::json ImageJson(const ImageTruth& t, bool multi, int object_id) {
+  nlohmann::json e;
+  e["file"] = t.file;
+  e["object_present"] = t.object_present;
+  if (t.object_present && !multi) {
+    e["object_id"] = object_id;
+    e["cam_from_object"] = PoseJson(t.cam_from_object);
+    e["requested_occlusion"] = t.requested_occlusion;
+    e["occluded_fraction"] = t.occluded_fraction;
+    e["visible_fraction"] = t.visible_fraction;
+    e["silhouette_pixels"] = t.silhouette_pixels;
+    e["visible_pixels"] = t.visible_pixels;
+    e["azimuth_deg"] = t.azimuth_deg;
+    e["elevation_deg"] = t.elevation_deg;
+    e["distance"] = t.distance;
+    e["roll_deg"] = t.roll_deg;
+  }
+  if (multi) e["instances"] = InstancesJson(t.instances);
+  e["num_distractors"] = t.num_distractors;
+  return e;
+}
+
+}  // namespace
+
 nlohmann::json Scene::ToJson() const {
+  const bool multi = layout == "multi";
   nlohmann::json j;
   j["format"] = "siftcloud-synthetic-scene";
   j["version"] = 1;
@@ -891,80 +1067,19 @@ nlohmann::json Scene::ToJson() const {
   j["units"] = "mm";
   j["pose_convention"] = "x_cam = R * X_object + t; R row-major";
   j["pixel_convention"] = "centre of the top-left pixel is (0, 0)";
-  j["camera"] = {{"width", camera.width},
-                 {"height", camera.height},
-                 {"fx", camera.fx},
-                 {"fy", camera.fy},
-                 {"cx", camera.cx},
-                 {"cy", camera.cy},
-                 {"distortion", camera.distortion}};
-  nlohmann::json corners = nlohmann::json::array();
-  for (const auto& c : object_corners) corners.push_back({c.x(), c.y(), c.z()});
-  j["object"] = ObjectJson(object);
-  j["object"]["diameter"] = object_diameter;
-  j["object"]["bounds_corners"] = corners;
-  if (layout == "multi") {
-    j.erase("object");
+  j["camera"] = CameraJson(camera);
+  if (multi) {
     nlohmann::json objs = nlohmann::json::array();
-    for (const SceneObject& o : objects) {
-      nlohmann::json oc = nlohmann::json::array();
-      for (const auto& c : o.corners) oc.push_back({c.x(), c.y(), c.z()});
-      nlohmann::json e = ObjectJson(o.spec);
-      e["diameter"] = o.diameter;
-      e["bounds_corners"] = oc;
-      objs.push_back(e);
-    }
+    for (const SceneObject& o : objects)
+      objs.push_back(SceneObjectJson(o.spec, o.diameter, o.corners));
     j["objects"] = objs;
+  } else {
+    j["object"] = SceneObjectJson(object, object_diameter, object_corners);
   }
-  if (board) {
-    const BoardSpec& b = board->spec;
-    j["board"] = {{"type", "charuco"},
-                  {"squares_x", b.squares_x},
-                  {"squares_y", b.squares_y},
-                  {"square_mm", b.square_mm},
-                  {"marker_mm", b.marker_mm},
-                  {"dictionary", b.dictionary},
-                  {"margin_mm", b.margin_mm},
-                  {"offset_mm", {board->offset_mm.x(), board->offset_mm.y()}},
-                  {"yaw_deg", board->yaw_deg},
-                  {"object_from_board", PoseJson(board->ObjectFromBoard())}};
-  }
+  if (board) j["board"] = BoardJson(*board);
   nlohmann::json list = nlohmann::json::array();
-  for (const ImageTruth& t : images) {
-    nlohmann::json e;
-    e["file"] = t.file;
-    e["object_present"] = t.object_present;
-    if (t.object_present && layout != "multi") {
-      e["object_id"] = object.id;
-      e["cam_from_object"] = PoseJson(t.cam_from_object);
-      e["requested_occlusion"] = t.requested_occlusion;
-      e["occluded_fraction"] = t.occluded_fraction;
-      e["visible_fraction"] = t.visible_fraction;
-      e["silhouette_pixels"] = t.silhouette_pixels;
-      e["visible_pixels"] = t.visible_pixels;
-      e["azimuth_deg"] = t.azimuth_deg;
-      e["elevation_deg"] = t.elevation_deg;
-      e["distance"] = t.distance;
-      e["roll_deg"] = t.roll_deg;
-    }
-    if (layout == "multi") {
-      nlohmann::json copies = nlohmann::json::array();
-      for (const InstanceTruth& c : t.instances) {
-        copies.push_back({{"object_id", c.object_id},
-                          {"object_name", c.object_name},
-                          {"cam_from_object", PoseJson(c.cam_from_object)},
-                          {"occluded_fraction", c.occluded_fraction},
-                          {"silhouette_pixels", c.silhouette_pixels},
-                          {"visible_pixels", c.visible_pixels},
-                          {"elevation_deg", c.elevation_deg},
-                          {"azimuth_deg", c.azimuth_deg},
-                          {"distance", c.distance}});
-      }
-      e["instances"] = copies;
-    }
-    e["num_distractors"] = t.num_distractors;
-    list.push_back(e);
-  }
+  for (const ImageTruth& t : images)
+    list.push_back(ImageJson(t, multi, object.id));
   j["images"] = list;
   return j;
 }
