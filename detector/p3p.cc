@@ -105,6 +105,9 @@ bool AlignTriangles(const Eigen::Vector3d x[3], const Eigen::Vector3d y[3],
 
 }  // namespace
 
+// One function of ~80 lines on purpose: it is Grunert's derivation read
+// top to bottom (the quartic's coefficients, its roots, each root's
+// distances and pose), and its intermediate values are shared by all four.
 std::vector<Rigid3d> SolveP3P(const Eigen::Vector3d points[3],
                               const Eigen::Vector3d bearings[3]) {
   std::vector<Rigid3d> poses;
