@@ -10,6 +10,8 @@
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 
+#include "common/strings.h"
+
 namespace scm {
 namespace {
 
@@ -79,11 +81,8 @@ double Percentile(std::vector<double> v, double q) {
 }
 
 std::string BoardName(const BoardSpec& spec) {
-  char buf[96];
-  std::snprintf(buf, sizeof(buf), "%dx%d squares of %.2f mm, %s",
-                spec.squares_x, spec.squares_y, spec.square_mm,
-                spec.dictionary.c_str());
-  return buf;
+  return Format("%dx%d squares of %.2f mm, %s", spec.squares_x, spec.squares_y,
+                spec.square_mm, spec.dictionary.c_str());
 }
 
 // The board's corners in the registered images with enough of them.
@@ -294,17 +293,14 @@ BoardFit FitBoard(const std::vector<BoardView>& views, const BoardSpec& spec,
   fit.disagreeing_views = std::move(rotations.disagreeing_views);
   if (fit.rms_residual_mm > options.max_residual_squares * spec.square_mm ||
       fit.rotation_median_deg > options.max_median_disagreement_deg) {
-    char buf[512];
-    std::snprintf(
-        buf, sizeof(buf),
+    throw std::runtime_error(Format(
         "--board: the reconstruction disagrees with the board: its points "
         "fit with %.1f mm RMS residual (squares of %.1f mm), and the photos' "
         "rotations from the board alone differ from the reconstruction's by "
         "%.1f degrees (median); the structure from motion went wrong "
         "(repetitive texture, or photos too far apart); check the photos, "
         "or match every pair (--pairs exhaustive)",
-        fit.rms_residual_mm, spec.square_mm, fit.rotation_median_deg);
-    throw std::runtime_error(buf);
+        fit.rms_residual_mm, spec.square_mm, fit.rotation_median_deg));
   }
   return fit;
 }
@@ -375,12 +371,10 @@ ObjectFrame ObjectFrameFromBoard(const BoardFit& fit,
       object_from_board * (board_from_world.translation - origin);
   frame.up_source = "board";
   frame.units = "mm";
-  char buf[160];
-  std::snprintf(buf, sizeof(buf),
-                "charuco board (%s; %d views, %d points, residual %.3f mm)",
-                BoardName(spec).c_str(), fit.num_views, fit.num_points,
-                fit.rms_residual_mm);
-  frame.scale_source = buf;
+  frame.scale_source =
+      Format("charuco board (%s; %d views, %d points, residual %.3f mm)",
+             BoardName(spec).c_str(), fit.num_views, fit.num_points,
+             fit.rms_residual_mm);
   return frame;
 }
 

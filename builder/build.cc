@@ -15,6 +15,7 @@
 #include "common/camera.h"
 #include "common/file_util.h"
 #include "common/image_io.h"
+#include "common/strings.h"
 #include "common/timing.h"
 
 namespace scm {
@@ -55,17 +56,15 @@ std::vector<BoardView> DetectBoardViews(const BoardSpec& spec,
 
 void SayBoardFit(const BoardFit& fit, size_t num_views, double detect_s,
                  const BoardFrameOptions& options, const ProgressFn& say) {
-  char line[400];
-  std::snprintf(line, sizeof(line),
-                "board: found in %d of %zu registered images (%.1f s); %d "
-                "board points (%d observations) fit with %.3f mm residual; "
-                "scale %.4g mm per reconstruction unit; rotations from the "
-                "board alone agree with the reconstruction's to %.3f deg "
-                "(median), %.3f deg (worst)",
-                fit.num_views, num_views, detect_s, fit.num_points,
-                fit.num_observations, fit.rms_residual_mm,
-                1.0 / fit.world_from_board.scale, fit.rotation_median_deg,
-                fit.rotation_max_deg);
+  const std::string line = Format(
+      "board: found in %d of %zu registered images (%.1f s); %d "
+      "board points (%d observations) fit with %.3f mm residual; "
+      "scale %.4g mm per reconstruction unit; rotations from the "
+      "board alone agree with the reconstruction's to %.3f deg "
+      "(median), %.3f deg (worst)",
+      fit.num_views, num_views, detect_s, fit.num_points, fit.num_observations,
+      fit.rms_residual_mm, 1.0 / fit.world_from_board.scale,
+      fit.rotation_median_deg, fit.rotation_max_deg);
   Say(say, line);
   if (!fit.disagreeing_views.empty()) {
     std::string names;
@@ -104,13 +103,12 @@ FrameStageResult BoardObjectFrame(const BoardFrameOptions& options,
   result.num_dropped_below_board =
       static_cast<int>(tracks->points.size() - kept.size());
   tracks->points = std::move(kept);
-  char kept_line[200];
-  std::snprintf(kept_line, sizeof(kept_line),
-                "board: %d points of the board, what it lies on or the "
-                "surroundings (lower than %.1f mm above it, or away from the "
-                "object) left out of the model, %zu kept",
-                result.num_dropped_below_board, options.clearance_mm,
-                tracks->points.size());
+  const std::string kept_line = Format(
+      "board: %d points of the board, what it lies on or the "
+      "surroundings (lower than %.1f mm above it, or away from the "
+      "object) left out of the model, %zu kept",
+      result.num_dropped_below_board, options.clearance_mm,
+      tracks->points.size());
   Say(say, kept_line);
   result.board = fit;
   return result;

@@ -17,6 +17,7 @@
 #include <stdexcept>
 
 #include "common/file_util.h"
+#include "common/strings.h"
 #include "common/timing.h"
 
 extern char** environ;
@@ -177,15 +178,9 @@ namespace {
 double NowSeconds() { return timing::Ms(timing::Clock::time_point{}) / 1000; }
 
 std::string Duration(double s) {
-  char buf[32];
-  if (s < 90) {
-    std::snprintf(buf, sizeof(buf), "%.0f s", s);
-  } else if (s < 5400) {
-    std::snprintf(buf, sizeof(buf), "%.0f min", s / 60);
-  } else {
-    std::snprintf(buf, sizeof(buf), "%.1f h", s / 3600);
-  }
-  return buf;
+  if (s < 90) return Format("%.0f s", s);
+  if (s < 5400) return Format("%.0f min", s / 60);
+  return Format("%.1f h", s / 3600);
 }
 
 }  // namespace

@@ -12,6 +12,8 @@
 #include <Eigen/QR>
 #include <Eigen/SVD>
 
+#include "common/strings.h"
+
 namespace scm {
 namespace {
 
@@ -264,10 +266,7 @@ FrameScale ChooseScale(const ObjectFrame& frame,
     }
     s.scale = *options.object_size / frame.extents(0);
     s.units = "mm";
-    char buf[96];
-    std::snprintf(buf, sizeof(buf), "object-size %.6g mm",
-                  *options.object_size);
-    s.source = buf;
+    s.source = Format("object-size %.6g mm", *options.object_size);
   }
   if (options.ring_radius) {
     if (frame.up_source != "ring" || !(frame.ring_radius > 0)) {
@@ -278,10 +277,7 @@ FrameScale ChooseScale(const ObjectFrame& frame,
     }
     s.scale = *options.ring_radius / frame.ring_radius;
     s.units = "mm";
-    char buf[96];
-    std::snprintf(buf, sizeof(buf), "ring-radius %.6g mm",
-                  *options.ring_radius);
-    s.source = buf;
+    s.source = Format("ring-radius %.6g mm", *options.ring_radius);
   }
   if (options.known_distance) {
     const KnownDistance& kd = *options.known_distance;

@@ -15,6 +15,7 @@
 
 #include "common/file_util.h"
 #include "common/image_io.h"
+#include "common/strings.h"
 
 namespace scm {
 namespace {
@@ -159,8 +160,7 @@ std::vector<std::string> WriteKeptFrames(const std::string& video_path,
   size_t next = 0;
   for (int i = 0; next < kept.size() && capture.read(frame); ++i) {
     if (i != kept[next]) continue;
-    char name[32];
-    std::snprintf(name, sizeof(name), "frame_%06d.png", i);
+    const std::string name = Format("frame_%06d.png", i);
     std::vector<uchar> png;
     cv::imencode(".png", ToBgr8(frame), png);
     const std::string path = (fs::path(out_dir) / name).string();

@@ -12,6 +12,7 @@ add_library(scm_common
   product_quantizer.cc
   rigid3.cc
   sift.cc
+  strings.cc
   text_tree.cc
 )
 target_include_directories(scm_common PUBLIC
@@ -50,6 +51,7 @@ scm_add_test(scm_common_camera_test SOURCES camera_test.cc
 scm_add_test(scm_common_text_tree_test SOURCES text_tree_test.cc LIBS scm_common)
 scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)
 scm_add_test(scm_common_crc32_test SOURCES crc32_test.cc LIBS scm_common)
+scm_add_test(scm_common_strings_test SOURCES strings_test.cc LIBS scm_common)
 scm_add_test(scm_common_box_test SOURCES box_test.cc LIBS scm_common)
 scm_add_test(scm_common_detection_record_test SOURCES detection_record_test.cc
              LIBS scm_common)

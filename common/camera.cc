@@ -11,6 +11,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/file_util.h"
+#include "common/strings.h"
 #include "common/text_tree.h"
 
 namespace scm {
@@ -133,9 +134,8 @@ CameraIntrinsics CalibrationForImage(const CameraIntrinsics& calibration,
   const double calibrated =
       static_cast<double>(calibration.width) / calibration.height;
   if (std::abs(aspect / calibrated - 1) > 0.01) {
-    char ratios[96];
-    std::snprintf(ratios, sizeof(ratios), " (aspect %.3f against %.3f)", aspect,
-                  calibrated);
+    const std::string ratios =
+        Format(" (aspect %.3f against %.3f)", aspect, calibrated);
     throw std::runtime_error(
         source + ": the calibration is for " +
         size(calibration.width, calibration.height) + " images but these are " +
@@ -145,12 +145,11 @@ CameraIntrinsics CalibrationForImage(const CameraIntrinsics& calibration,
   }
   const CameraIntrinsics out = calibration.Rescaled(width, height);
   if (note) {
-    char buf[160];
-    std::snprintf(buf, sizeof(buf),
-                  "; intrinsics rescaled by %.4g (fx %.1f -> %.1f, fy %.1f "
-                  "-> %.1f)",
-                  static_cast<double>(width) / calibration.width,
-                  calibration.fx, out.fx, calibration.fy, out.fy);
+    const std::string buf = Format(
+        "; intrinsics rescaled by %.4g (fx %.1f -> %.1f, fy %.1f "
+        "-> %.1f)",
+        static_cast<double>(width) / calibration.width, calibration.fx, out.fx,
+        calibration.fy, out.fy);
     *note = "images are " + size(width, height) + " but " + source +
             " is a calibration for " +
             size(calibration.width, calibration.height) + buf;
@@ -159,17 +158,14 @@ CameraIntrinsics CalibrationForImage(const CameraIntrinsics& calibration,
 }
 
 std::string DescribeIntrinsics(const CameraIntrinsics& c) {
-  char buf[160];
-  std::snprintf(buf, sizeof(buf), "%dx%d, fx %.1f fy %.1f, cx %.1f cy %.1f",
-                c.width, c.height, c.fx, c.fy, c.cx, c.cy);
-  std::string out = buf;
+  std::string out = Format("%dx%d, fx %.1f fy %.1f, cx %.1f cy %.1f", c.width,
+                           c.height, c.fx, c.fy, c.cx, c.cy);
   bool distorted = false;
   for (const double k : c.distortion) distorted = distorted || k != 0;
   if (!distorted) return out + ", no distortion";
   out += ", distortion";
   for (const double k : c.distortion) {
-    std::snprintf(buf, sizeof(buf), " %.4g", k);
-    out += buf;
+    out += Format(" %.4g", k);
   }
   return out;
 }

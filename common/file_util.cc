@@ -15,6 +15,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "common/strings.h"
+
 namespace scm {
 namespace {
 
@@ -238,9 +240,7 @@ size_t Utf8Sequence(std::string_view text, size_t i, uint32_t* code) {
 }
 
 void AppendHexByte(unsigned char c, std::string* out) {
-  char buf[8];
-  std::snprintf(buf, sizeof(buf), "\\x%02x", c);
-  *out += buf;
+  *out += Format("\\x%02x", c);
 }
 
 }  // namespace

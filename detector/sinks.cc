@@ -16,6 +16,7 @@
 #include "common/box.h"
 #include "common/file_util.h"
 #include "common/image_io.h"
+#include "common/strings.h"
 
 namespace scm {
 
@@ -165,14 +166,12 @@ void BopCsvSink::Write(int scene_id, int image_id,
     const BopObject& o = objects_.at(d.model_index);
     const Eigen::Matrix3d r = d.cam_from_object.RotationMatrix();
     const Eigen::Vector3d t = d.cam_from_object.translation * o.mm_per_unit;
-    char buf[512];
-    std::snprintf(buf, sizeof(buf),
-                  "%d,%d,%d,%.6f,%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f "
-                  "%.9f,%.6f %.6f %.6f,%.6f\n",
-                  scene_id, image_id, o.obj_id, d.confidence, r(0, 0), r(0, 1),
-                  r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2),
-                  t.x(), t.y(), t.z(), seconds);
-    out_ << buf;
+    out_ << Format(
+        "%d,%d,%d,%.6f,%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f "
+        "%.9f,%.6f %.6f %.6f,%.6f\n",
+        scene_id, image_id, o.obj_id, d.confidence, r(0, 0), r(0, 1), r(0, 2),
+        r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2), t.x(), t.y(),
+        t.z(), seconds);
   }
   out_.flush();
   if (!out_) {
@@ -284,12 +283,12 @@ cv::Mat DrawDetections(
       cv::arrowedLine(out, o, y, cv::Scalar(0, 255, 0), line, cv::LINE_AA);
       cv::arrowedLine(out, o, z, cv::Scalar(255, 0, 0), line, cv::LINE_AA);
     }
-    char text[192];
-    std::snprintf(text, sizeof(text), "%s: %d inliers, confidence %.2f%s",
-                  Printable(d.model_name).c_str(), d.num_inliers, d.confidence,
-                  d.flow      ? " (flow)"
-                  : d.tracked ? " (tracked)"
-                              : "");
+    const std::string text =
+        Format("%s: %d inliers, confidence %.2f%s",
+               Printable(d.model_name).c_str(), d.num_inliers, d.confidence,
+               d.flow      ? " (flow)"
+               : d.tracked ? " (tracked)"
+                           : "");
     // Above the box's top when it is in view, else in the corner; either
     // way inside the image.
     cv::Point anchor(0, label_row);

@@ -9,6 +9,8 @@
 
 #include <Eigen/Dense>
 
+#include "common/strings.h"
+
 namespace scm {
 
 std::vector<double> FitLogistic(const std::vector<std::vector<double>>& x,
@@ -102,25 +104,22 @@ CalibrationReport Calibrate(const std::vector<double>& confidence,
 
 std::string CalibrationMarkdown(const CalibrationReport& r) {
   std::ostringstream s;
-  char buf[256];
   s << "| confidence | poses | right | fraction right | mean confidence |\n";
   s << "|------------|-------|-------|----------------|-----------------|\n";
   for (const ReliabilityBin& b : r.bins) {
     if (b.detections == 0) continue;
-    std::snprintf(
-        buf, sizeof(buf), "| %.1f-%.1f    | %5d | %5d | %14.3f | %15.3f |\n",
-        b.low, b.high, b.detections, b.correct,
-        static_cast<double>(b.correct) / b.detections, b.mean_confidence);
-    s << buf;
+    s << Format("| %.1f-%.1f    | %5d | %5d | %14.3f | %15.3f |\n", b.low,
+                b.high, b.detections, b.correct,
+                static_cast<double>(b.correct) / b.detections,
+                b.mean_confidence);
   }
-  std::snprintf(buf, sizeof(buf),
-                "\nposes with a confidence: %d (%d right, %d wrong); expected "
-                "calibration error %.3f; area under the precision-recall "
-                "curve (average precision over %d frames with the object) "
-                "%.3f\n",
-                r.detections, r.correct, r.detections - r.correct,
-                r.expected_calibration_error, r.positives, r.average_precision);
-  s << buf;
+  s << Format(
+      "\nposes with a confidence: %d (%d right, %d wrong); expected "
+      "calibration error %.3f; area under the precision-recall "
+      "curve (average precision over %d frames with the object) "
+      "%.3f\n",
+      r.detections, r.correct, r.detections - r.correct,
+      r.expected_calibration_error, r.positives, r.average_precision);
   return s.str();
 }
 

@@ -14,6 +14,7 @@
 
 #include "common/file_util.h"
 #include "common/ground_truth.h"
+#include "common/strings.h"
 #include "eval/calibration.h"
 
 namespace scm {
@@ -406,10 +407,8 @@ std::string PerFrameCsv(const Evaluation& e) {
        "correct,rotation_deg,translation,translation_ratio,distance,add,"
        "add_s,view_elevation_deg,view_azimuth_deg,num_features,"
        "projection_px,confidence,confidence_features\n";
-  char buf[640];
   for (const FrameEvaluation& f : e.frames) {
-    std::snprintf(
-        buf, sizeof(buf),
+    s << Format(
         "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.2f,%.2f,%d,"
         "%.6g,%.4f,",
         f.file.c_str(), f.object_present, f.requested_occlusion,
@@ -417,12 +416,9 @@ std::string PerFrameCsv(const Evaluation& e) {
         f.translation, f.translation_ratio, f.distance, f.add, f.add_s,
         f.view_elevation_deg, f.view_azimuth_deg, f.num_features,
         f.projection_px, f.confidence);
-    s << buf;
     // The confidence's figures, space-separated in one field.
     for (size_t i = 0; i < f.confidence_features.size(); ++i) {
-      std::snprintf(buf, sizeof(buf), "%s%.6g", i ? " " : "",
-                    f.confidence_features[i]);
-      s << buf;
+      s << Format("%s%.6g", i ? " " : "", f.confidence_features[i]);
     }
     s << "\n";
   }
@@ -434,23 +430,19 @@ namespace {
 // Detection and success rates by occlusion level.
 std::string SuccessTable(const Evaluation& e) {
   std::ostringstream s;
-  char buf[256];
   s << "| occlusion | frames | detected | correct | success | median rot (deg) "
        "| median trans (%) | wrong pose |\n";
   s << "|-----------|--------|----------|---------|---------|------------------"
        "|------------------|------------|\n";
   auto row = [&](const std::string& label, const BinStats& b) {
-    std::snprintf(
-        buf, sizeof(buf),
+    s << Format(
         "| %-9s | %6d | %8d | %7d | %6.1f%% | %16.3f | %16.3f | %10d |\n",
         label.c_str(), b.frames, b.detected, b.correct,
         b.frames ? 100.0 * b.correct / b.frames : 0.0, Median(b.rotation_deg),
         100 * Median(b.translation_ratio), b.detected - b.correct);
-    s << buf;
   };
   for (const auto& [occ, b] : e.by_occlusion) {
-    std::snprintf(buf, sizeof(buf), "%.0f%%", 100 * occ);
-    row(buf, b);
+    row(Format("%.0f%%", 100 * occ), b);
   }
   row("all", e.all);
   return s.str();
@@ -460,18 +452,14 @@ std::string SuccessTable(const Evaluation& e) {
 std::string PoseMetricsTable(const Evaluation& e,
                              const EvaluationOptions& options) {
   std::ostringstream s;
-  char buf[256];
-  std::snprintf(
-      buf, sizeof(buf),
+  s << Format(
       "\npose metrics (fraction of frames with the object): ADD and "
       "ADD-S below %.2f x the diameter (%.4g)%s%s\n\n",
       options.add_fraction, e.diameter, e.has_cm_deg ? "; n cm n degrees" : "",
       e.has_projection ? "; 2D projection: mean point reprojection below "
                          "the pixel limit"
                        : "");
-  s << buf;
-  std::snprintf(buf, sizeof(buf), "%.0f px", options.max_projection_px);
-  const std::string proj_label = buf;
+  const std::string proj_label = Format("%.0f px", options.max_projection_px);
   s << "| occlusion | ADD     | ADD-S   | 1cm 1deg | 3cm 3deg | 5cm 5deg | "
        "2D proj "
     << proj_label << " |\n";
@@ -479,25 +467,18 @@ std::string PoseMetricsTable(const Evaluation& e,
        "----------|\n";
   auto pct = [](int n, int d) { return d ? 100.0 * n / d : 0.0; };
   auto cell = [&](int n, int d, bool known) {
-    char c[32];
-    if (known)
-      std::snprintf(c, sizeof(c), " %7.1f%% |", pct(n, d));
-    else
-      std::snprintf(c, sizeof(c), "        - |");
-    return std::string(c);
+    if (known) return Format(" %7.1f%% |", pct(n, d));
+    return Format("        - |");
   };
   auto metric_row = [&](const std::string& label, const BinStats& b) {
-    std::snprintf(buf, sizeof(buf), "| %-9s | %6.1f%% | %6.1f%% |",
-                  label.c_str(), pct(b.add_pass, b.frames),
-                  pct(b.add_s_pass, b.frames));
-    s << buf;
+    s << Format("| %-9s | %6.1f%% | %6.1f%% |", label.c_str(),
+                pct(b.add_pass, b.frames), pct(b.add_s_pass, b.frames));
     for (int k = 0; k < 3; ++k)
       s << cell(b.cm_deg_pass[k], b.frames, e.has_cm_deg);
     s << cell(b.proj_pass, b.frames, e.has_projection) << "\n";
   };
   for (const auto& [occ, b] : e.by_occlusion) {
-    std::snprintf(buf, sizeof(buf), "%.0f%%", 100 * occ);
-    metric_row(buf, b);
+    metric_row(Format("%.0f%%", 100 * occ), b);
   }
   metric_row("overall", e.all);
   return s.str();
@@ -508,28 +489,23 @@ std::string PoseMetricsTable(const Evaluation& e,
 std::string EvaluationMarkdown(const Evaluation& e, const Alignment& alignment,
                                const EvaluationOptions& options) {
   std::ostringstream s;
-  char buf[256];
   if (alignment.num_cameras > 0) {
-    std::snprintf(buf, sizeof(buf),
-                  "alignment: %d training cameras, RMS residual %.4g "
-                  "(ground-truth units)\n",
-                  alignment.num_cameras, alignment.rms_residual);
+    s << Format(
+        "alignment: %d training cameras, RMS residual %.4g "
+        "(ground-truth units)\n",
+        alignment.num_cameras, alignment.rms_residual);
   } else {
-    std::snprintf(buf, sizeof(buf),
-                  "alignment: none (the model's frame and units are taken as "
-                  "the ground truth's)\n");
+    s << Format(
+        "alignment: none (the model's frame and units are taken as "
+        "the ground truth's)\n");
   }
-  s << buf;
-  std::snprintf(buf, sizeof(buf),
-                "correct: rotation <= %.1f deg and translation <= %.1f%% of "
-                "the distance\n\n",
-                options.max_rotation_deg, 100 * options.max_translation_ratio);
-  s << buf;
+  s << Format(
+      "correct: rotation <= %.1f deg and translation <= %.1f%% of "
+      "the distance\n\n",
+      options.max_rotation_deg, 100 * options.max_translation_ratio);
   s << SuccessTable(e);
-  std::snprintf(buf, sizeof(buf),
-                "\nobject-free frames: %d, false detections: %d\n", e.negatives,
-                e.false_positives);
-  s << buf;
+  s << Format("\nobject-free frames: %d, false detections: %d\n", e.negatives,
+              e.false_positives);
   if (e.missing_frames > 0)
     s << "frames without a detection line: " << e.missing_frames << "\n";
   if (e.has_add || e.has_cm_deg) s << PoseMetricsTable(e, options);
@@ -561,7 +537,6 @@ std::string TimingMarkdown(
     const std::map<std::string, std::vector<double>>& timing_ms) {
   if (timing_ms.empty()) return "";
   std::ostringstream s;
-  char buf[256];
   auto percentile = [](std::vector<double> v, double q) {
     std::sort(v.begin(), v.end());
     return v[static_cast<size_t>(std::lround(q * (v.size() - 1)))];
@@ -571,19 +546,15 @@ std::string TimingMarkdown(
   for (const auto& [stage, v] : timing_ms) {
     double mean = 0;
     for (double x : v) mean += x / v.size();
-    std::snprintf(buf, sizeof(buf), "| %s | %zu | %.1f | %.1f | %.1f |\n",
-                  stage.c_str(), v.size(), percentile(v, 0.5),
-                  percentile(v, 0.95), mean);
-    s << buf;
+    s << Format("| %s | %zu | %.1f | %.1f | %.1f |\n", stage.c_str(), v.size(),
+                percentile(v, 0.5), percentile(v, 0.95), mean);
   }
   const auto total = timing_ms.find("total");
   if (total != timing_ms.end()) {
     double sum = 0;
     for (double x : total->second) sum += x;
-    std::snprintf(buf, sizeof(buf),
-                  "\nthroughput: %.2f frames/s (from the mean total)\n",
-                  sum > 0 ? 1000.0 * total->second.size() / sum : 0.0);
-    s << buf;
+    s << Format("\nthroughput: %.2f frames/s (from the mean total)\n",
+                sum > 0 ? 1000.0 * total->second.size() / sum : 0.0);
   }
   return s.str();
 }

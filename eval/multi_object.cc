@@ -11,6 +11,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/strings.h"
+
 namespace scm {
 namespace {
 
@@ -37,12 +39,6 @@ SceneObjectTruth ObjectFromJson(const nlohmann::json& o) {
   t.obj_path = o.value("obj_path", std::string());
   t.diameter = o.value("diameter", 0.0);
   return t;
-}
-
-std::string Format(const char* format, double a, double b = 0, double c = 0) {
-  char buf[128];
-  std::snprintf(buf, sizeof(buf), format, a, b, c);
-  return buf;
 }
 
 }  // namespace
@@ -139,10 +135,8 @@ namespace {
 void AddRow(const std::string& frame, const std::string& model,
             const char* kind, double hidden, double rot, double ratio,
             double distance, MultiEvaluation* e) {
-  char buf[512];
-  std::snprintf(buf, sizeof(buf), "%s,%s,%s,%.4f,%.6g,%.6g,%.6g", frame.c_str(),
-                model.c_str(), kind, hidden, rot, ratio, distance);
-  e->rows.push_back(buf);
+  e->rows.push_back(Format("%s,%s,%s,%.4f,%.6g,%.6g,%.6g", frame.c_str(),
+                           model.c_str(), kind, hidden, rot, ratio, distance));
 }
 
 // A one-to-one matching of a model's detections to its object's copies.
@@ -326,15 +320,13 @@ std::string MultiEvaluationMarkdown(const MultiEvaluation& e,
        "-----------------|--------|-----------|--------|------------------|-"
        "-----------------|\n";
   auto line = [&](const std::string& name, const DetectionCounts& c) {
-    char buf[512];
-    std::snprintf(buf, sizeof(buf),
-                  "| %s | %d | %d | %d | %d | %d | %d | %.1f%% | %.1f%% | "
-                  "%.3f | %.3f |\n",
-                  name.c_str(), c.copies, c.detections, c.true_positives,
-                  c.wrong_pose, c.object_absent, c.copies - c.true_positives,
-                  100 * c.Precision(), 100 * c.Recall(), Median(c.rotation_deg),
-                  100 * Median(c.translation_ratio));
-    s << buf;
+    s << Format(
+        "| %s | %d | %d | %d | %d | %d | %d | %.1f%% | %.1f%% | "
+        "%.3f | %.3f |\n",
+        name.c_str(), c.copies, c.detections, c.true_positives, c.wrong_pose,
+        c.object_absent, c.copies - c.true_positives, 100 * c.Precision(),
+        100 * c.Recall(), Median(c.rotation_deg),
+        100 * Median(c.translation_ratio));
   };
   for (const ModelUnderTest& m : models) line(m.name, e.per_model.at(m.name));
   line("all", e.all);
@@ -347,11 +339,8 @@ std::string MultiEvaluationMarkdown(const MultiEvaluation& e,
        "| hidden | copies | found | recall |\n"
        "|--------|--------|-------|--------|\n";
   for (const auto& [bin, n] : e.all.by_hidden) {
-    char buf[128];
-    std::snprintf(buf, sizeof(buf), "| %d-%d%% | %d | %d | %.1f%% |\n",
-                  10 * bin, 10 * bin + 10, n.first, n.second,
-                  n.first ? 100.0 * n.second / n.first : 0.0);
-    s << buf;
+    s << Format("| %d-%d%% | %d | %d | %.1f%% |\n", 10 * bin, 10 * bin + 10,
+                n.first, n.second, n.first ? 100.0 * n.second / n.first : 0.0);
   }
   s << TimingMarkdown(e.timing_ms);
   return s.str();
