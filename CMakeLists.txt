@@ -102,7 +102,7 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
     scm_common_camera_test scm_common_rigid3_test scm_common_text_tree_test
     scm_common_image_io_test scm_common_file_util_test scm_common_model_test
     scm_common_product_quantizer_test scm_common_crc32_test
-    scm_common_box_test
+    scm_common_box_test scm_common_strings_test
     scm_common_nearest_neighbors_test scm_common_detection_record_test
     scm_common_ground_truth_test scm_common_board_test
     scm_builder_ply_export_test scm_builder_stage_manifest_test
