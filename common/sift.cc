@@ -797,10 +797,12 @@ void Downsample(const cv::Mat& src, cv::Mat* next) {
   }
 }
 
-// The whole pyramid in ws->octaves (from ws->base) and the refined extrema
-// of every octave, in octave order.
+// The pyramid's first `num_octaves` octaves (all when larger) in
+// ws->octaves, from ws->base, and the refined extrema of each, in octave
+// order.
 std::vector<Extremum> BuildPyramidAndFindExtrema(const FeatureOptions& options,
                                                  double first_blur,
+                                                 int num_octaves,
                                                  Workspace* ws) {
   const int layers = options.num_octave_layers;
   const int levels = layers + 3;
@@ -808,7 +810,8 @@ std::vector<Extremum> BuildPyramidAndFindExtrema(const FeatureOptions& options,
   ws->dog.resize(levels - 1);
   for (cv::Mat& m : ws->dog) Allocate(&m, base.rows, base.cols);
   const std::vector<double> steps = BlurSteps(options);
-  const int total_octaves = CountOctaves(base.rows, base.cols);
+  const int total_octaves =
+      std::min(num_octaves, CountOctaves(base.rows, base.cols));
   if (static_cast<int>(ws->octaves.size()) < total_octaves) {
     ws->octaves.resize(total_octaves);
   }
@@ -819,8 +822,7 @@ std::vector<Extremum> BuildPyramidAndFindExtrema(const FeatureOptions& options,
 
   std::vector<Extremum> extrema;
   int octave = 0;
-  for (int rows = base.rows, cols = base.cols;
-       std::min(rows, cols) >= kMinOctaveSide;
+  for (int rows = base.rows, cols = base.cols; octave < total_octaves;
        rows = (rows + 1) / 2, cols = (cols + 1) / 2, ++octave) {
     Octave& oct = ws->octaves[octave];
     oct.level = octave;
@@ -976,13 +978,14 @@ void DescribeKept(const std::vector<Oriented>& all,
 
 NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
                                    const FeatureOptions& options,
-                                   size_t max_keep) {
+                                   size_t max_keep, int last_octave) {
   CV_Assert(gray.type() == CV_8UC1);
   CV_Assert(mask.empty() ||
             (mask.type() == CV_8UC1 && mask.size() == gray.size()));
   NativeSiftResult result;
   const cv::Size base_size = BaseSize(gray, options);
-  if (std::min(base_size.width, base_size.height) < kMinOctaveSide) {
+  if (last_octave < options.first_octave ||
+      std::min(base_size.width, base_size.height) < kMinOctaveSide) {
     return result;
   }
   thread_local Workspace kept;
@@ -991,8 +994,12 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
   Workspace& ws = keep ? kept : local;
   const BaseGeometry geometry = MakeBase(gray, options, base_size, &ws);
 
+  const int num_octaves =
+      last_octave == std::numeric_limits<int>::max()
+          ? last_octave
+          : last_octave - options.first_octave + 1;
   std::vector<Extremum> extrema =
-      BuildPyramidAndFindExtrema(options, geometry.first_blur, &ws);
+      BuildPyramidAndFindExtrema(options, geometry.first_blur, num_octaves, &ws);
   SortAndDeduplicate(&extrema);
   if (!mask.empty()) ApplyMask(mask, options, geometry, &extrema);
   const std::vector<Oriented> all =

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cstddef>
+#include <limits>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -35,9 +36,13 @@ struct NativeSiftResult {
 
 // gray: 8-bit, one channel. mask: empty or 8-bit of gray's size (keypoints
 // kept where non-zero). Keypoints are in gray's pixel coordinates.
-NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
-                                   const FeatureOptions& options,
-                                   size_t max_keep);
+// last_octave (Lowe's numbering): the octaves after it are neither built
+// nor searched; with last_octave == options.first_octave, one octave alone
+// (the upsampled one, say, whose extrema a search from the next octave
+// lacks). Below options.first_octave: no keypoints.
+NativeSiftResult ExtractNativeSift(
+    const cv::Mat& gray, const cv::Mat& mask, const FeatureOptions& options,
+    size_t max_keep, int last_octave = std::numeric_limits<int>::max());
 
 // Exposed for tests.
 namespace sift_internal {

@@ -205,6 +205,50 @@ TEST(NativeSift, ScaleInvariance) {
   EXPECT_GE(right, 0.7 * tested);
 }
 
+// The first octave alone (last_octave) is exactly the full extraction's
+// keypoints of that octave: the same base, blurs and descriptors, and
+// nothing of the octaves after it.
+TEST(NativeSift, LastOctaveKeepsExactlyTheFirstOctaves) {
+  const cv::Mat gray = Gray(TexturedImage(5));
+  FeatureOptions options;  // first_octave -1
+  const NativeSiftResult full =
+      ExtractNativeSift(gray, cv::Mat(), options, 100000);
+  const NativeSiftResult alone =
+      ExtractNativeSift(gray, cv::Mat(), options, 100000, -1);
+  // Octave -1 spans scales sigma / 2 * 2^([0.5, 3.5] / 3) input pixels.
+  const float top = static_cast<float>(0.5 * options.sigma *
+                                       std::pow(2.0, 3.5 / 3));
+  auto same = [](const Keypoint& a, const Keypoint& b) {
+    return a.x == b.x && a.y == b.y && a.scale == b.scale &&
+           a.orientation == b.orientation && a.response == b.response;
+  };
+  size_t fine_in_full = 0, found = 0;
+  for (size_t i = 0; i < full.keypoints.size(); ++i) {
+    if (full.keypoints[i].scale >= top * 0.999f) continue;
+    ++fine_in_full;
+    for (size_t j = 0; j < alone.keypoints.size(); ++j) {
+      if (!same(full.keypoints[i], alone.keypoints[j])) continue;
+      EXPECT_EQ(full.descriptors[i], alone.descriptors[j]);
+      ++found;
+      break;
+    }
+  }
+  ASSERT_GT(fine_in_full, 300u);
+  EXPECT_EQ(found, fine_in_full);
+  for (const Keypoint& k : alone.keypoints) {
+    EXPECT_LT(k.scale, top * 1.001f);
+    bool in_full = false;
+    for (const Keypoint& f : full.keypoints) in_full = in_full || same(k, f);
+    EXPECT_TRUE(in_full) << k.x << " " << k.y << " " << k.scale;
+  }
+  // Two octaves from -1 hold more; a last octave before the first, none.
+  EXPECT_GT(ExtractNativeSift(gray, cv::Mat(), options, 100000, 0)
+                .keypoints.size(),
+            alone.keypoints.size());
+  EXPECT_TRUE(
+      ExtractNativeSift(gray, cv::Mat(), options, 100000, -2).keypoints.empty());
+}
+
 TEST(NativeSift, MaskAndTinyImages) {
   const cv::Mat gray = Gray(TexturedImage());
   cv::Mat mask = cv::Mat::zeros(gray.size(), CV_8U);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <stdexcept>
 
 #include "common/box.h"
@@ -346,18 +347,50 @@ cv::Rect Detector::TrackingRegion(const std::vector<Detection>& previous,
 }
 
 FeatureSet Detector::FrameFeatures(const cv::Mat& image,
+                                   const FeatureOptions& options,
                                    const ExtractionRegion& region,
-                                   DetectionReport* report) const {
+                                   DetectionReport* report,
+                                   const char* stage) const {
   const auto t0 = Clock::now();
   FeatureSet features;
   try {
-    features = ExtractFeatures(image, FrameFeatureOptions(image.cols), region);
+    features = ExtractFeatures(image, options, region);
   } catch (const std::invalid_argument&) {
-    return FeatureSet();  // An unusable layout is an empty frame.
+    features = FeatureSet();  // An unusable layout is an empty frame.
   }
-  report->num_features = static_cast<int>(features.size());
-  report->timing_ms["features"] = Ms(t0);
+  report->timing_ms[stage] = Ms(t0);
   return features;
+}
+
+std::optional<int> Detector::CoarseOctave(int frame_width) const {
+  if (!options_.coarse_first || options_.first_octave ||
+      feature_options_.extractor != SiftImplementation::kNative) {
+    return std::nullopt;
+  }
+  return FrameFeatureOptions(frame_width).first_octave + 1;
+}
+
+Detector::FrameSearch Detector::AddFinestOctave(const cv::Mat& image,
+                                                FrameSearch coarse,
+                                                DetectionReport* report) const {
+  const FeatureOptions finest = FrameFeatureOptions(image.cols);
+  ExtractionRegion alone;
+  alone.last_octave = finest.first_octave;
+  const FeatureSet fine =
+      FrameFeatures(image, finest, alone, report, "fine_features");
+  if (fine.size() == 0) return coarse;
+  const auto t0 = Clock::now();
+  const std::vector<NearestTwo> fine_nearest =
+      index_->Search(fine.descriptors);
+  std::vector<std::pair<int, int>> source;
+  FrameSearch merged;
+  merged.features = MergeStrongestFirst(coarse.features, fine,
+                                        FeatureLimit(finest), &source);
+  for (const auto& [from, row] : source)
+    merged.nearest.push_back(from == 0 ? coarse.nearest[row] : fine_nearest[row]);
+  merged.per_model = MatchToModels(merged.nearest);
+  report->timing_ms["fine_match"] = Ms(t0);
+  return merged;
 }
 
 DetectionReport Detector::TrackNearPrevious(
@@ -367,15 +400,37 @@ DetectionReport Detector::TrackNearPrevious(
   ExtractionRegion region;
   region.roi = TrackingRegion(previous, camera, image.cols, image.rows);
   if (region.roi.area() <= 0) return report;
-  const FeatureSet features = FrameFeatures(image, region, &report);
-  if (features.size() < 4) return report;
+  // The region from the coarse octave first, as Detect; then with the
+  // finest octave's features in it added.
+  const FeatureOptions finest = FrameFeatureOptions(image.cols);
+  const std::optional<int> coarse = CoarseOctave(image.cols);
+  FeatureOptions first = finest;
+  if (coarse) first.first_octave = *coarse;
+  FeatureSet features = FrameFeatures(image, first, region, &report);
+  report.detections = MatchNearPrevious(features, camera, previous, &report);
+  if (coarse && report.detections.empty()) {
+    ExtractionRegion alone = region;
+    alone.last_octave = finest.first_octave;
+    features = MergeStrongestFirst(
+        features, FrameFeatures(image, finest, alone, &report, "fine_features"),
+        FeatureLimit(finest), nullptr);
+    report.detections = MatchNearPrevious(features, camera, previous, &report);
+  }
+  report.num_features = static_cast<int>(features.size());
+  return report;
+}
 
+std::vector<Detection> Detector::MatchNearPrevious(
+    const FeatureSet& features, const CameraIntrinsics& camera,
+    const std::vector<Detection>& previous, DetectionReport* report) const {
+  if (features.size() < 4) return {};
   // Matching near the previous poses' projections alone, without the index
   // search; every model must be found so, strongly and near where it was.
   const auto t0 = Clock::now();
   GuidedMatchingOptions near = options_.guided;
   near.radius_px = options_.tracking.radius_px;
   const TrackingOptions& tracking = options_.tracking;
+  std::vector<Detection> found;
   for (const Detection& prior : previous) {
     const ObjectModel& model = models_.at(prior.model_index);
     const std::vector<GuidedMatch> matches =
@@ -397,13 +452,13 @@ DetectionReport Detector::TrackNearPrevious(
         det.confidence < options_.min_confidence ||
         !WithinTrackingJump(prior.cam_from_object, pose.cam_from_object,
                             tracking)) {
-      report.detections.clear();
+      found.clear();
       break;
     }
-    report.detections.push_back(det);
+    found.push_back(det);
   }
-  report.timing_ms["track"] = Ms(t0);
-  return report;
+  report->timing_ms["track"] += Ms(t0);
+  return found;
 }
 
 std::vector<std::vector<Detector::Match>> Detector::MatchToModels(
@@ -505,19 +560,39 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
                                      const CameraIntrinsics& camera) const {
   DetectionReport report;
   if (image.empty()) return report;
-  const FeatureSet features = FrameFeatures(image, ExtractionRegion(), &report);
-  if (features.size() < 4) return report;
+  const std::optional<int> coarse = CoarseOctave(image.cols);
+  FeatureOptions first = FrameFeatureOptions(image.cols);
+  if (coarse) first.first_octave = *coarse;
+  FrameSearch search;
+  search.features = FrameFeatures(image, first, ExtractionRegion(), &report);
+  if (!coarse && search.features.size() < 4) return report;
 
   auto t0 = Clock::now();
-  const std::vector<NearestTwo> nearest = index_->Search(features.descriptors);
-  const std::vector<std::vector<Match>> per_model = MatchToModels(nearest);
+  if (search.features.size() > 0)
+    search.nearest = index_->Search(search.features.descriptors);
+  search.per_model = MatchToModels(search.nearest);
   report.timing_ms["match"] = Ms(t0);
   for (const char* stage : {"gate", "pose", "guided"})
     report.timing_ms[stage] = 0;
   for (size_t k = 0; k < models_.size(); ++k) {
-    DetectModel(static_cast<int>(k), features, nearest, per_model[k], camera,
-                &report);
+    DetectModel(static_cast<int>(k), search.features, search.nearest,
+                search.per_model[k], camera, &report);
   }
+  if (coarse) {
+    // The models the coarse search did not find, again with the finest
+    // octave's features added.
+    std::vector<bool> found(models_.size(), false);
+    for (const Detection& d : report.detections) found[d.model_index] = true;
+    if (std::find(found.begin(), found.end(), false) != found.end()) {
+      search = AddFinestOctave(image, std::move(search), &report);
+      for (size_t k = 0; k < models_.size(); ++k) {
+        if (found[k]) continue;
+        DetectModel(static_cast<int>(k), search.features, search.nearest,
+                    search.per_model[k], camera, &report);
+      }
+    }
+  }
+  report.num_features = static_cast<int>(search.features.size());
   std::sort(
       report.detections.begin(), report.detections.end(),
       [](const Detection& a, const Detection& b) { return a.score > b.score; });

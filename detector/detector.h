@@ -62,6 +62,13 @@ struct DetectorOptions {
   // 1024x768 against 640x480 photos: 2x faster extraction, the same
   // detections).
   bool auto_first_octave = true;
+  // Without first_octave, for the project's SIFT: search each frame from
+  // the octave after the one above first (a quarter of the pixels, about
+  // 3x faster), and add the finest octave, then search again, only for
+  // the models that this finds absent (small, far or heavily occluded
+  // objects). Tracking's search near the previous poses does the same in
+  // its region. Off: every frame from the finest octave.
+  bool coarse_first = true;
   // Keep at most this many frame features (strongest first) instead of the
   // model's limit; 0 keeps the model's.
   int max_num_features = 0;
@@ -187,15 +194,36 @@ class Detector {
                              const CameraIntrinsics& camera) const;
   // The fewest gated matches worth a pose (a guided seed needs fewer).
   int MinMatches() const;
-  // The frame's features in `region`, their count and time in `report`;
-  // none for an image layout that cannot be read.
-  FeatureSet FrameFeatures(const cv::Mat& image, const ExtractionRegion& region,
-                           DetectionReport* report) const;
-  // Track's local search; no detections unless every previous model is
-  // found again, strongly.
+  // The frame's features in `region` with `options`, their count and time
+  // in `report` (under `stage`); none for an image layout that cannot be
+  // read.
+  FeatureSet FrameFeatures(const cv::Mat& image, const FeatureOptions& options,
+                           const ExtractionRegion& region,
+                           DetectionReport* report,
+                           const char* stage = "features") const;
+  // Whether frames of this width are searched coarse first (coarse_first),
+  // and the octave they start from then.
+  std::optional<int> CoarseOctave(int frame_width) const;
+  // The coarse search's features completed by the finest octave (that
+  // octave alone, added and truncated to the strongest as one extraction
+  // would), their nearest neighbours, and the models' matches.
+  struct FrameSearch {
+    FeatureSet features;
+    std::vector<NearestTwo> nearest;
+    std::vector<std::vector<Match>> per_model;
+  };
+  FrameSearch AddFinestOctave(const cv::Mat& image, FrameSearch coarse,
+                              DetectionReport* report) const;
+  // Track's local search (from the coarse octave first, as Detect); no
+  // detections unless every previous model is found again, strongly.
   DetectionReport TrackNearPrevious(
       const cv::Mat& image, const CameraIntrinsics& camera,
       const std::vector<Detection>& previous) const;
+  // Track's matching near the previous poses among `features`: every
+  // previous model, strongly and near where it was, or nothing.
+  std::vector<Detection> MatchNearPrevious(
+      const FeatureSet& features, const CameraIntrinsics& camera,
+      const std::vector<Detection>& previous, DetectionReport* report) const;
   cv::Rect TrackingRegion(const std::vector<Detection>& previous,
                           const CameraIntrinsics& camera, int width,
                           int height) const;

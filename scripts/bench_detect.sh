@@ -11,7 +11,10 @@
 # frames), with --track --track-refresh 1 (SIFT near the previous pose every
 # frame), and with the baseline.
 #   scripts/bench_detect.sh [WORK_DIR]
-# SCM_BENCH_SETS="640x480 sequence" runs only those sets (default: all four).
+# 'real': frames from ../shared/data (SCM_DATA_DIR) at their native and other
+# sizes, the default settings against the finest octave on every frame and
+# OpenCV's SIFT extraction alone.
+# SCM_BENCH_SETS="640x480 sequence" runs only those sets (default: all five).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh >/dev/null 2>&1 || { echo "bench_detect: scripts/setup.sh failed" >&2; exit 1; }
@@ -57,8 +60,8 @@ score() {
 echo "| size      | pipeline             | fps  | p50 ms | p95 ms | p50 features | p50 match | p50 pose | peak MB | correct | false det. |"
 echo "|-----------|----------------------|------|--------|--------|--------------|-----------|----------|---------|---------|------------|"
 declare -A P50 CORRECT
-SETS="${SCM_BENCH_SETS:-640x480 1024x768 clean sequence}"
-for size in $SETS; do
+SETS="${SCM_BENCH_SETS:-640x480 1024x768 clean sequence real}"
+for size in ${SETS/real/}; do
   d="$WORK/frames_$size"
   pipelines="siftcloud orb-baseline"
   if [ "$size" = sequence ]; then
@@ -98,7 +101,7 @@ done
 echo
 echo "| size      | p50 time ratio (siftcloud / ORB) | correct (siftcloud vs ORB) |"
 echo "|-----------|----------------------------------|----------------------------|"
-for size in $SETS; do
+for size in ${SETS/real/}; do
   ratio=$(awk -v a="${P50[siftcloud,$size]}" -v b="${P50[orb-baseline,$size]}" 'BEGIN { printf "%.2f", (b > 0 ? a / b : 0) }')
   printf '| %-9s | %32s | %26s |\n' "$size" "$ratio" "${CORRECT[siftcloud,$size]} vs ${CORRECT[orb-baseline,$size]}"
 done
@@ -107,6 +110,71 @@ if [[ " $SETS " == *" sequence "* ]]; then
     ratio=$(awk -v a="${P50[$t,sequence]}" -v b="${P50[orb-baseline,sequence]}" 'BEGIN { printf "%.2f", (b > 0 ? a / b : 0) }')
     printf '| %-9s | %32s | %26s |\n' "seq ${t#siftcloud-}" "$ratio" "${CORRECT[$t,sequence]} vs ${CORRECT[orb-baseline,sequence]}"
   done
+fi
+
+# Real frames (../shared/data): each model from a dataset's even views at
+# their native size, its odd views at several sizes, and every view in
+# order as a sequence; the default settings against --no-coarse-first
+# (every frame from the finest octave, the behaviour before coarse-first
+# search) and OpenCV's SIFT extraction alone on the same frames.
+DATA="${SCM_DATA_DIR:-../shared/data}"
+REAL="$BUILD/tests/scm-real-frames"
+if [[ " $SETS " == *" real "* ]] && [ -d "$DATA/squirrel_turntable" ] && [ -d "$DATA/dtu_scan37" ]; then
+  echo
+  echo "Real frames: model from the even views at native size; odd views (or every view in order, 'seq') at each size."
+  echo "p50/p95 of the detector's own per-frame total (decoding excluded); 'finest' = --no-coarse-first;"
+  echo "OpenCV = cv::SIFT detectAndCompute alone (default parameters) on the same frames; ratio = default p50 / OpenCV p50."
+  echo
+  echo "| frames | mode | default p50 / p95 ms | fps | finest p50 ms | default / finest | OpenCV SIFT p50 ms | ratio to OpenCV | correct default | correct finest | wrong default | wrong finest |"
+  echo "|---|---|---|---|---|---|---|---|---|---|---|---|"
+  for ds in squirrel_turntable dtu_scan37; do
+    src="$DATA/$ds"
+    r="$WORK/real_$ds"
+    native=$(file -L "$src/images/$(ls "$src/images" | sort | head -1)" | grep -oE '[0-9]+ ?x ?[0-9]+' | tail -1 | tr -d ' ')
+    if [ ! -f "$r/model.scm" ]; then
+      "$REAL" resize --input "$src/images" --out "$r/train" --size "$native" --cams "$src/cams.txt" --every 2 >/dev/null 2>&1
+      masks=()
+      if [ -d "$src/masks" ]; then
+        mkdir -p "$r/train/masks"
+        for img in "$r/train"/*.*; do
+          b=$(basename "$img"); [ -f "$src/masks/$b.png" ] && ln -sf "$(realpath "$src/masks/$b.png")" "$r/train/masks/$b.png"
+        done
+        masks=(--masks "$r/train/masks")
+      fi
+      mv "$r/train/camera.yaml" "$r/camera.yaml"
+      "$BUILD/builder/scm-build" --images "$r/train" "${masks[@]}" --camera "$r/camera.yaml" \
+        --out "$r/model.scm" --force 2> "$r/build.log" || { echo "bench_detect: building $ds failed (see $r/build.log)" >&2; continue; }
+    fi
+    if [ "$ds" = squirrel_turntable ]; then sizes="640x480 1024x768 1280x960 seq640x480"; else sizes="800x600 seq800x600"; fi
+    for size in $sizes; do
+      d="$r/frames_$size"
+      track=() offset=(--every 2 --offset 1) mode="full"
+      if [[ "$size" == seq* ]]; then track=(--track) offset=() mode="--track"; fi
+      [ -d "$d" ] || "$REAL" resize --input "$src/images" --out "$d" --size "${size#seq}" --cams "$src/cams.txt" "${offset[@]}" >/dev/null 2>&1
+      declare -A RP50 RP95 RC RW
+      for setting in default finest; do
+        extra=()
+        [ "$setting" = finest ] && extra=(--no-coarse-first)
+        out="$r/det_${size}_$setting.jsonl"
+        "$BUILD/detector/scm-detect" --model "$r/model.scm" --camera "$d/camera.yaml" --input "$d" \
+          --jsonl "$out" "${track[@]}" "${extra[@]}" 2> "$r/det_${size}_$setting.log"
+        read -r _ p50 p95 _ _ _ <<<"$(stats "$out")"
+        "$BUILD/eval/scm-eval" --truth "$src/cams.txt" --train-truth "$src/cams.txt" --model "$r/model.scm" \
+          --detections "$out" > "$out.eval.md"
+        RP50[$setting]=$p50 RP95[$setting]=$p95
+        RC[$setting]=$(grep -m1 '^| all' "$out.eval.md" | awk -F'|' '{ gsub(/ /, ""); print $5 "/" $3 }')
+        RW[$setting]=$(grep -m1 '^| all' "$out.eval.md" | awk -F'|' '{ gsub(/ /, ""); print $9 }')
+      done
+      read -r _ cv50 _ <<<"$("$REAL" opencv-sift --input "$d")"
+      awk -v ds="${ds%%_*} ${size#seq}" -v m="$mode" -v a="${RP50[default]}" -v a95="${RP95[default]}" -v f="${RP50[finest]}" -v cv="$cv50" \
+        -v c1="${RC[default]}" -v c2="${RC[finest]}" -v w1="${RW[default]}" -v w2="${RW[finest]}" 'BEGIN {
+        printf "| %s | %s | %.1f / %.1f | %.1f | %.1f | %.2f | %.1f | %.2f | %s | %s | %s | %s |\n",
+          ds, m, a, a95, (a > 0 ? 1000 / a : 0), f, (f > 0 ? a / f : 0), cv, (cv > 0 ? a / cv : 0), c1, c2, w1, w2 }'
+    done
+  done
+  echo
+  echo "targets (issue on real-frame speed): >= 40 fps at 640x480, >= 20 fps at 1024x768, >= 12 fps at 1280x960,"
+  echo "ratio to OpenCV SIFT alone <= 0.3, tracking >= 100 fps at 640x480; success and wrong poses no worse than finest"
 fi
 echo
 echo "fps = frames / sum of per-frame processing time (decoding excluded); work folder: $WORK"

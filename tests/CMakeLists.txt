@@ -65,3 +65,9 @@ endif()
 add_executable(scm-soak-frames soak/soak_frames.cc)
 target_link_libraries(scm-soak-frames PRIVATE scm_common opencv_imgcodecs
                       opencv_imgproc opencv_videoio)
+
+# Real photos resized for the detector benchmark, and OpenCV's SIFT timed
+# alone on them (scripts/bench_detect.sh).
+add_executable(scm-real-frames bench/real_frames.cc)
+target_link_libraries(scm-real-frames PRIVATE scm_common CLI11::CLI11
+                      opencv_features2d opencv_imgcodecs opencv_imgproc)
