@@ -108,45 +108,51 @@ struct Octave {
   // layer would cost more to compute and, being larger, more cache misses
   // to read.
   std::vector<cv::Mat> gauss;
+  std::vector<cv::Mat> gauss_storage;  // Their buffers (Allocate).
 };
 
 // Buffers kept between calls on one thread, so that a video's frames do not
 // allocate (and page-fault) a new pyramid each.
 struct Workspace {
   // Full-size buffers that each octave's DoG images view.
-  std::vector<cv::Mat> dog;
+  std::vector<cv::Mat> dog, dog_storage;
   std::vector<Octave> octaves;
-  cv::Mat input, base;
+  cv::Mat input, base, input_storage, base_storage;
 };
 
-// (Re)allocates a CV_32F workspace image; new memory is offered to the
-// kernel for transparent huge pages before it is first touched (where the
-// system has them in "madvise" mode): the first frame faults in ~100 MB,
-// in 4 KiB pages 25,000 faults, and the descriptors' scattered reads miss
-// the TLB less.
-void Allocate(cv::Mat* m, int rows, int cols) {
-  const uchar* before = m->data;
-  m->create(rows, cols, CV_32F);
+// Makes *view a continuous rows x cols CV_32F workspace image in
+// *storage, a buffer that is kept (and owns the memory *view uses): smaller images (a smaller frame, region
+// or octave after a larger one) reuse it, a larger one replaces it. A new
+// buffer is offered to the kernel for transparent huge pages before it is
+// first touched (where the system has them in "madvise" mode): the first
+// frame faults in ~100 MB, in 4 KiB pages 25,000 faults, and the
+// descriptors' scattered reads miss the TLB less.
+void Allocate(cv::Mat* storage, cv::Mat* view, int rows, int cols) {
+  const int need = rows * cols;
+  if (storage->empty() || storage->cols < need) {
+    view->release();
+    storage->release();
+    storage->create(1, need, CV_32F);
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
-  if (m->data != before) {
     const uintptr_t page = 4096;
     const uintptr_t start =
-        (reinterpret_cast<uintptr_t>(m->data) + page - 1) & ~(page - 1);
-    const uintptr_t end =
-        reinterpret_cast<uintptr_t>(m->data) + m->total() * m->elemSize();
+        (reinterpret_cast<uintptr_t>(storage->data) + page - 1) & ~(page - 1);
+    const uintptr_t end = reinterpret_cast<uintptr_t>(storage->data) +
+                          storage->total() * storage->elemSize();
     if (end > start + page) {
       madvise(reinterpret_cast<void*>(start), (end - start) & ~(page - 1),
               MADV_HUGEPAGE);
     }
-  }
-#else
-  (void)before;
 #endif
+  }
+  // A header of exactly the image (not a region of the buffer): filters
+  // that read around a region of interest stop at its border.
+  *view = cv::Mat(rows, cols, CV_32F, storage->data);
 }
 
-// Bases up to this many pixels keep their workspace (640x480 upsampled
-// is 1.2 M); larger ones free it after the call.
-constexpr int64_t kKeepWorkspacePixels = 1600000;
+// Bases up to this many pixels keep their workspace (800x600 upsampled
+// is 1.92 M, about 110 MB of buffers); larger ones free it after the call.
+constexpr int64_t kKeepWorkspacePixels = 2000000;
 
 // A refined scale-space extremum.
 struct Extremum {
@@ -636,6 +642,8 @@ cv::Size BaseSize(const cv::Mat& gray, const FeatureOptions& options) {
 BaseGeometry MakeBase(const cv::Mat& gray, const FeatureOptions& options,
                       const cv::Size& base_size, Workspace* ws) {
   const double f = std::pow(2.0, options.first_octave);
+  Allocate(&ws->input_storage, &ws->input, gray.rows, gray.cols);
+  Allocate(&ws->base_storage, &ws->base, base_size.height, base_size.width);
   gray.convertTo(ws->input, CV_32F, 1.0 / 255.0);
   if (options.first_octave < 0) {
     cv::resize(ws->input, ws->base, base_size, 0, 0, cv::INTER_LINEAR);
@@ -682,7 +690,7 @@ void BlurOctave(const std::vector<double>& steps, int rows, int cols,
                 Octave* oct) {
   std::vector<cv::Mat>& g = oct->gauss;
   for (size_t i = 1; i < steps.size(); ++i) {
-    Allocate(&g[i], rows, cols);
+    Allocate(&oct->gauss_storage[i], &g[i], rows, cols);
     sift_internal::ParallelGaussianBlur(g[i - 1], g[i], steps[i]);
   }
 }
@@ -788,8 +796,8 @@ std::vector<Extremum> FindExtrema(const std::vector<cv::Mat>& dog,
 
 // The next octave's image 0: every second pixel of `src` (the image with
 // twice the octave's base blur).
-void Downsample(const cv::Mat& src, cv::Mat* next) {
-  Allocate(next, (src.rows + 1) / 2, (src.cols + 1) / 2);
+void Downsample(const cv::Mat& src, cv::Mat* storage, cv::Mat* next) {
+  Allocate(storage, next, (src.rows + 1) / 2, (src.cols + 1) / 2);
   for (int r = 0; r < next->rows; ++r) {
     const float* s_row = src.ptr<float>(2 * r);
     float* d = next->ptr<float>(r);
@@ -808,7 +816,9 @@ std::vector<Extremum> BuildPyramidAndFindExtrema(const FeatureOptions& options,
   const int levels = layers + 3;
   const cv::Mat& base = ws->base;
   ws->dog.resize(levels - 1);
-  for (cv::Mat& m : ws->dog) Allocate(&m, base.rows, base.cols);
+  ws->dog_storage.resize(levels - 1);
+  for (int i = 0; i < levels - 1; ++i)
+    Allocate(&ws->dog_storage[i], &ws->dog[i], base.rows, base.cols);
   const std::vector<double> steps = BlurSteps(options);
   const int total_octaves =
       std::min(num_octaves, CountOctaves(base.rows, base.cols));
@@ -817,7 +827,8 @@ std::vector<Extremum> BuildPyramidAndFindExtrema(const FeatureOptions& options,
   }
   Octave& first = ws->octaves[0];
   first.gauss.resize(levels);
-  Allocate(&first.gauss[0], base.rows, base.cols);
+  first.gauss_storage.resize(levels);
+  Allocate(&first.gauss_storage[0], &first.gauss[0], base.rows, base.cols);
   sift_internal::ParallelGaussianBlur(base, first.gauss[0], first_blur);
 
   std::vector<Extremum> extrema;
@@ -831,9 +842,10 @@ std::vector<Extremum> BuildPyramidAndFindExtrema(const FeatureOptions& options,
     const std::vector<Extremum> found = FindExtrema(dog, options, octave);
     extrema.insert(extrema.end(), found.begin(), found.end());
     if (octave + 1 < total_octaves) {
-      std::vector<cv::Mat>& next_g = ws->octaves[octave + 1].gauss;
-      next_g.resize(levels);
-      Downsample(oct.gauss[layers], &next_g[0]);
+      Octave& next = ws->octaves[octave + 1];
+      next.gauss.resize(levels);
+      next.gauss_storage.resize(levels);
+      Downsample(oct.gauss[layers], &next.gauss_storage[0], &next.gauss[0]);
     }
   }
   return extrema;

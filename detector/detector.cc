@@ -400,15 +400,21 @@ DetectionReport Detector::TrackNearPrevious(
   ExtractionRegion region;
   region.roi = TrackingRegion(previous, camera, image.cols, image.rows);
   if (region.roi.area() <= 0) return report;
-  // The region from the coarse octave first, as Detect; then with the
-  // finest octave's features in it added.
+  // The region from the coarse octave first, as Detect; then, for a region
+  // of at most a quarter of the frame (where the finest octave costs no
+  // more than the coarse one over the frame), with the finest octave's
+  // features in it added. A larger object is found from the coarse octave
+  // when it can be found near where it was; if not, Track's full
+  // detection searches the finest octave too.
   const FeatureOptions finest = FrameFeatureOptions(image.cols);
   const std::optional<int> coarse = CoarseOctave(image.cols);
   FeatureOptions first = finest;
   if (coarse) first.first_octave = *coarse;
   FeatureSet features = FrameFeatures(image, first, region, &report);
   report.detections = MatchNearPrevious(features, camera, previous, &report);
-  if (coarse && report.detections.empty()) {
+  const bool small = 4 * static_cast<int64_t>(region.roi.area()) <=
+                     static_cast<int64_t>(image.cols) * image.rows;
+  if (coarse && small && report.detections.empty()) {
     ExtractionRegion alone = region;
     alone.last_octave = finest.first_octave;
     features = MergeStrongestFirst(
@@ -436,8 +442,12 @@ std::vector<Detection> Detector::MatchNearPrevious(
     const std::vector<GuidedMatch> matches =
         MatchGuidedByPose(model, row_offset_[prior.model_index], features, {},
                           prior.cam_from_object, camera, near);
-    const PoseReport pose =
-        SolvePose(model, features, matches, camera, options_.pose);
+    // RANSAC needs to look only for poses the tracking bar would keep.
+    const PoseReport pose = VerifyPose(
+        EstimateModelPose(model, features, matches, camera, options_.pose,
+                          std::max(options_.pose.min_inliers,
+                                   tracking.min_inliers)),
+        options_.pose);
     Detection det;
     det.model_index = prior.model_index;
     det.model_name = model.name;

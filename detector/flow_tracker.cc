@@ -26,6 +26,8 @@ void FlowTrackingOptions::Check() const {
   RequireOption(max_forward_backward_px > 0, s, "max_forward_backward_px",
                 max_forward_backward_px, "> 0");
   RequireOption(min_points >= 4, s, "min_points", min_points, ">= 4");
+  RequireOption(min_kept_fraction >= 0 && min_kept_fraction <= 1, s,
+                "min_kept_fraction", min_kept_fraction, "in [0, 1]");
 }
 
 SequenceTracker::SequenceTracker(const Detector& detector,
@@ -37,6 +39,7 @@ SequenceTracker::SequenceTracker(const Detector& detector,
 void SequenceTracker::Reset() {
   previous_gray_.release();
   previous_.clear();
+  detected_inliers_.clear();
   since_refresh_ = 0;
 }
 
@@ -48,7 +51,8 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
   const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
                               30, 0.01);
   double flow_ms = 0, pose_ms = 0;
-  for (const Detection& prev : previous_) {
+  for (size_t k = 0; k < previous_.size(); ++k) {
+    const Detection& prev = previous_[k];
     if (static_cast<int>(prev.inlier_pixels.size()) < options_.min_points)
       return false;
     auto t0 = Clock::now();
@@ -85,13 +89,22 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
     const PoseReport pose =
         EstimateVerifiedPose(points, pixels, views, camera, pose_options);
     pose_ms += Ms(t0);
-    // A pose that jumps from the previous one (TrackingOptions), or below
-    // the detector's min_confidence, goes to the detector. The local
-    // search's inlier and error bars are not applied: these points are the
-    // previous frame's verified inliers, followed, not fresh matches.
+    // A pose that jumps from the previous one (TrackingOptions), fits its
+    // points worse than the local search's error bar, or is below the
+    // detector's min_confidence, goes to the detector. The error bar stops
+    // drift: followed points that slid along the object over a few frames
+    // still agree with a pose, a wrong one, but no longer to a pixel
+    // (measured on the squirrel turntable's views in order: every flow
+    // pose more than 2 degrees off had a mean error above 1 px). The local
+    // search's inlier bar is not applied: these points are the previous
+    // frame's verified inliers, followed, not fresh matches.
+    const TrackingOptions& tracking = detector_.options().tracking;
     if (!pose.success ||
+        pose.num_inliers <
+            options_.min_kept_fraction * detected_inliers_.at(k) ||
+        pose.mean_reproj_px > tracking.max_mean_reproj_error_px ||
         !WithinTrackingJump(prev.cam_from_object, pose.cam_from_object,
-                            detector_.options().tracking))
+                            tracking))
       return false;
     Detection det;
     det.model_index = prev.model_index;
@@ -133,6 +146,9 @@ DetectionReport SequenceTracker::Next(const cv::Mat& image,
     report = detector_.Track(image, camera, previous_);
     since_refresh_ = 0;
     ++detector_frames_;
+    detected_inliers_.clear();
+    for (const Detection& d : report.detections)
+      detected_inliers_.push_back(d.num_inliers);
   }
   previous_ = report.detections;
   previous_gray_ = gray;

@@ -25,6 +25,12 @@ struct FlowTrackingOptions {
   double max_forward_backward_px = 1.0;
   // An object followed by fewer points goes to Detector::Track.
   int min_points = 20;
+  // So does one whose pose keeps fewer inliers than this fraction of those
+  // its last Detector::Track frame found: points lost to the changing view
+  // leave a pose on a few, which drifts (measured on the squirrel
+  // turntable's views in order: two flow poses 7-8 degrees off, on 26-29 of
+  // 110 inliers, at a mean error under 1 px).
+  double min_kept_fraction = 0.5;
 
   void Check() const;
 };
@@ -57,6 +63,8 @@ class SequenceTracker {
   FlowTrackingOptions options_;
   cv::Mat previous_gray_;
   std::vector<Detection> previous_;
+  // For each of previous_, the inliers of its last Detector::Track frame.
+  std::vector<int> detected_inliers_;
   int since_refresh_ = 0;
   int flow_frames_ = 0, detector_frames_ = 0;
 };
