@@ -163,9 +163,9 @@ void CheckMask(const cv::Mat& mask, const cv::Size& size) {
 // the roi's offset. Descriptors are truncated to uint8 without RootSIFT.
 FeatureSet NativeFeatures(const cv::Mat& crop, const cv::Mat& mask_crop,
                           const FeatureOptions& options, size_t keep,
-                          const cv::Rect& roi, int last_octave) {
+                          const cv::Rect& roi) {
   const NativeSiftResult sift =
-      ExtractNativeSift(crop, mask_crop, options, keep, last_octave);
+      ExtractNativeSift(crop, mask_crop, options, keep);
   FeatureSet result;
   result.keypoints = sift.keypoints;
   result.descriptors.resize(static_cast<Eigen::Index>(sift.keypoints.size()),
@@ -286,56 +286,18 @@ FeatureSet OpenCvFeatures(const cv::Mat& crop, const cv::Mat& mask_crop,
 FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
                            const ExtractionRegion& region) {
   options.Check();
-  const bool all_octaves =
-      region.last_octave == std::numeric_limits<int>::max();
-  if (!all_octaves && options.extractor != SiftImplementation::kNative) {
-    throw std::invalid_argument(
-        "ExtractFeatures: a last octave needs the project's SIFT "
-        "(extractor \"native\")");
-  }
   const cv::Mat gray = ToGray8(image);
   const cv::Rect roi = ClippedRoi(gray.size(), region);
   if (roi.area() == 0) return {};
   CheckMask(region.mask, gray.size());
   const cv::Mat crop = gray(roi);
   const cv::Mat mask_crop = region.mask.empty() ? cv::Mat() : region.mask(roi);
-  const size_t keep = FeatureLimit(options);
+  const size_t keep = options.max_num_features > 0
+                          ? static_cast<size_t>(options.max_num_features)
+                          : static_cast<size_t>(kMaxFeaturesPerImage);
   return options.extractor == SiftImplementation::kNative
-             ? NativeFeatures(crop, mask_crop, options, keep, roi,
-                              region.last_octave)
+             ? NativeFeatures(crop, mask_crop, options, keep, roi)
              : OpenCvFeatures(crop, mask_crop, options, keep, roi);
-}
-
-size_t FeatureLimit(const FeatureOptions& options) {
-  return options.max_num_features > 0
-             ? static_cast<size_t>(options.max_num_features)
-             : static_cast<size_t>(kMaxFeaturesPerImage);
-}
-
-FeatureSet MergeStrongestFirst(const FeatureSet& a, const FeatureSet& b,
-                               size_t limit,
-                               std::vector<std::pair<int, int>>* source) {
-  auto key = [](const Keypoint& k) {
-    return std::make_tuple(-k.response, k.y, k.x, k.scale, k.orientation);
-  };
-  const size_t total = std::min(limit, a.size() + b.size());
-  FeatureSet merged;
-  merged.keypoints.reserve(total);
-  merged.descriptors.resize(static_cast<Eigen::Index>(total), 128);
-  if (source) source->clear();
-  size_t i = 0, j = 0;
-  while (i + j < total) {
-    const bool from_a = j == b.size() ||
-                        (i < a.size() && !(key(b.keypoints[j]) <
-                                           key(a.keypoints[i])));
-    const FeatureSet& from = from_a ? a : b;
-    const size_t row = from_a ? i++ : j++;
-    merged.descriptors.row(static_cast<Eigen::Index>(merged.size())) =
-        from.descriptors.row(static_cast<Eigen::Index>(row));
-    merged.keypoints.push_back(from.keypoints[row]);
-    if (source) source->emplace_back(from_a ? 0 : 1, static_cast<int>(row));
-  }
-  return merged;
 }
 
 }  // namespace scm

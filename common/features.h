@@ -1,9 +1,7 @@
 #pragma once
 
 #include <cstdint>
-#include <limits>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -95,7 +93,7 @@ struct FeatureSet {
   size_t size() const { return keypoints.size(); }
 };
 
-// Where in an image, and in its scale space, to extract.
+// Where in an image to extract.
 struct ExtractionRegion {
   // Optional 8-bit mask of the image's size; features are kept only where
   // it is non-zero.
@@ -103,11 +101,6 @@ struct ExtractionRegion {
   // Optional region of interest; empty means the whole image. Keypoint
   // coordinates are always in the full image.
   cv::Rect roi;
-  // The last SIFT octave searched (Lowe's numbering; the first is the
-  // options'); the default searches them all. The project's SIFT only:
-  // ExtractFeatures throws std::invalid_argument when it is set for
-  // OpenCV's.
-  int last_octave = std::numeric_limits<int>::max();
 };
 
 // Extracts SIFT features from an image (any layout To8Bit accepts; colour is
@@ -124,18 +117,6 @@ struct ExtractionRegion {
 // Hellinger kernel distance. A descriptor of all zeros stays zero.
 FeatureSet ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
                            const ExtractionRegion& region = {});
-
-// The most keypoints ExtractFeatures keeps with these options.
-size_t FeatureLimit(const FeatureOptions& options);
-
-// Two feature sets of one image, each in ExtractFeatures' order (the
-// coarse octaves and the finest one alone, say), merged in that order and
-// truncated to the `limit` strongest, as one extraction would keep them.
-// `source`, when given, gets for each merged row {0 for a or 1 for b, its
-// row there}.
-FeatureSet MergeStrongestFirst(const FeatureSet& a, const FeatureSet& b,
-                               size_t limit,
-                               std::vector<std::pair<int, int>>* source);
 
 // "native" / "opencv"; ParseSiftImplementation throws
 // std::invalid_argument on anything else.

@@ -370,27 +370,20 @@ std::optional<int> Detector::CoarseOctave(int frame_width) const {
   return FrameFeatureOptions(frame_width).first_octave + 1;
 }
 
-Detector::FrameSearch Detector::AddFinestOctave(const cv::Mat& image,
-                                                FrameSearch coarse,
-                                                DetectionReport* report) const {
-  const FeatureOptions finest = FrameFeatureOptions(image.cols);
-  ExtractionRegion alone;
-  alone.last_octave = finest.first_octave;
-  const FeatureSet fine =
-      FrameFeatures(image, finest, alone, report, "fine_features");
-  if (fine.size() == 0) return coarse;
+Detector::FrameSearch Detector::Search(const cv::Mat& image,
+                                       const FeatureOptions& options,
+                                       DetectionReport* report,
+                                       const char* stage) const {
+  FrameSearch search;
+  search.features =
+      FrameFeatures(image, options, ExtractionRegion(), report, stage);
   const auto t0 = Clock::now();
-  const std::vector<NearestTwo> fine_nearest =
-      index_->Search(fine.descriptors);
-  std::vector<std::pair<int, int>> source;
-  FrameSearch merged;
-  merged.features = MergeStrongestFirst(coarse.features, fine,
-                                        FeatureLimit(finest), &source);
-  for (const auto& [from, row] : source)
-    merged.nearest.push_back(from == 0 ? coarse.nearest[row] : fine_nearest[row]);
-  merged.per_model = MatchToModels(merged.nearest);
-  report->timing_ms["fine_match"] = Ms(t0);
-  return merged;
+  if (search.features.size() > 0)
+    search.nearest = index_->Search(search.features.descriptors);
+  search.per_model = MatchToModels(search.nearest);
+  report->timing_ms[std::string(stage) == "features" ? "match"
+                                                     : "fine_match"] = Ms(t0);
+  return search;
 }
 
 DetectionReport Detector::TrackNearPrevious(
@@ -415,11 +408,7 @@ DetectionReport Detector::TrackNearPrevious(
   const bool small = 4 * static_cast<int64_t>(region.roi.area()) <=
                      static_cast<int64_t>(image.cols) * image.rows;
   if (coarse && small && report.detections.empty()) {
-    ExtractionRegion alone = region;
-    alone.last_octave = finest.first_octave;
-    features = MergeStrongestFirst(
-        features, FrameFeatures(image, finest, alone, &report, "fine_features"),
-        FeatureLimit(finest), nullptr);
+    features = FrameFeatures(image, finest, region, &report, "fine_features");
     report.detections = MatchNearPrevious(features, camera, previous, &report);
   }
   report.num_features = static_cast<int>(features.size());
@@ -573,30 +562,29 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
   const std::optional<int> coarse = CoarseOctave(image.cols);
   FeatureOptions first = FrameFeatureOptions(image.cols);
   if (coarse) first.first_octave = *coarse;
-  FrameSearch search;
-  search.features = FrameFeatures(image, first, ExtractionRegion(), &report);
-  if (!coarse && search.features.size() < 4) return report;
-
-  auto t0 = Clock::now();
-  if (search.features.size() > 0)
-    search.nearest = index_->Search(search.features.descriptors);
-  search.per_model = MatchToModels(search.nearest);
-  report.timing_ms["match"] = Ms(t0);
   for (const char* stage : {"gate", "pose", "guided"})
     report.timing_ms[stage] = 0;
+  FrameSearch search = Search(image, first, &report, "features");
   for (size_t k = 0; k < models_.size(); ++k) {
     DetectModel(static_cast<int>(k), search.features, search.nearest,
                 search.per_model[k], camera, &report);
   }
   if (coarse) {
-    // The models the coarse search did not find, again with the finest
-    // octave's features added.
-    std::vector<bool> found(models_.size(), false);
-    for (const Detection& d : report.detections) found[d.model_index] = true;
-    if (std::find(found.begin(), found.end(), false) != found.end()) {
-      search = AddFinestOctave(image, std::move(search), &report);
+    // The models the coarse search did not find, or found only by guided
+    // matching (weak evidence: a seed pose on a few inliers), again from
+    // the finest octave, as without coarse_first.
+    std::vector<bool> again(models_.size(), true);
+    for (const Detection& d : report.detections)
+      if (!d.guided) again[d.model_index] = false;
+    if (std::find(again.begin(), again.end(), true) != again.end()) {
+      std::vector<Detection> kept;
+      for (const Detection& d : report.detections)
+        if (!again[d.model_index]) kept.push_back(d);
+      report.detections = kept;
+      search = Search(image, FrameFeatureOptions(image.cols), &report,
+                      "fine_features");
       for (size_t k = 0; k < models_.size(); ++k) {
-        if (found[k]) continue;
+        if (!again[k]) continue;
         DetectModel(static_cast<int>(k), search.features, search.nearest,
                     search.per_model[k], camera, &report);
       }

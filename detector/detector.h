@@ -64,10 +64,11 @@ struct DetectorOptions {
   bool auto_first_octave = true;
   // Without first_octave, for the project's SIFT: search each frame from
   // the octave after the one above first (a quarter of the pixels, about
-  // 3x faster), and add the finest octave, then search again, only for
-  // the models that this finds absent (small, far or heavily occluded
-  // objects). Tracking's search near the previous poses does the same in
-  // its region. Off: every frame from the finest octave.
+  // 3x faster), and again from the finest octave only for the models that
+  // this finds absent or finds only by guided matching (small, far or
+  // heavily occluded objects). Tracking's search near the previous poses
+  // does the same in its region when that is small. Off: every frame from
+  // the finest octave.
   bool coarse_first = true;
   // Keep at most this many frame features (strongest first) instead of the
   // model's limit; 0 keeps the model's.
@@ -204,16 +205,15 @@ class Detector {
   // Whether frames of this width are searched coarse first (coarse_first),
   // and the octave they start from then.
   std::optional<int> CoarseOctave(int frame_width) const;
-  // The coarse search's features completed by the finest octave (that
-  // octave alone, added and truncated to the strongest as one extraction
-  // would), their nearest neighbours, and the models' matches.
+  // A frame's features with `options` (their time under `stage`), their
+  // nearest neighbours in the index, and the models' matches.
   struct FrameSearch {
     FeatureSet features;
     std::vector<NearestTwo> nearest;
     std::vector<std::vector<Match>> per_model;
   };
-  FrameSearch AddFinestOctave(const cv::Mat& image, FrameSearch coarse,
-                              DetectionReport* report) const;
+  FrameSearch Search(const cv::Mat& image, const FeatureOptions& options,
+                     DetectionReport* report, const char* stage) const;
   // Track's local search (from the coarse octave first, as Detect); no
   // detections unless every previous model is found again, strongly.
   DetectionReport TrackNearPrevious(

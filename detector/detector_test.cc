@@ -63,6 +63,54 @@ TEST_F(DetectorTest, AnswersAbsentWithoutTheCard) {
   EXPECT_EQ(r.num_features, 0);
 }
 
+// Coarse first: a card at a usual distance is found from the coarse octave
+// alone; a frame without it gets the finest octave too, and so does a card
+// too small for the coarse octave, which is then found exactly as a search
+// from the finest octave finds it.
+TEST_F(DetectorTest, SearchesTheFinestOctaveOnlyWhenTheCoarseFindsNothing) {
+  const CameraIntrinsics camera = CardCamera();
+  const Detector detector({model_}, DetectorOptions());
+  DetectorOptions finest_options;
+  finest_options.coarse_first = false;
+  const Detector finest({model_}, finest_options);
+  DetectorOptions coarse_options;
+  coarse_options.first_octave = 0;  // The coarse octave alone.
+  const Detector coarse({model_}, coarse_options);
+
+  const Rigid3d near = CardPose(10, 5, 420);
+  DetectionReport r =
+      detector.Detect(RenderCard(texture_, near, camera), camera);
+  ASSERT_EQ(r.detections.size(), 1u);
+  EXPECT_THAT(r.detections[0].cam_from_object, test::PoseNear(near, 1.0, 5.0));
+  EXPECT_EQ(r.timing_ms.count("fine_features"), 0u);
+
+  r = detector.Detect(RenderCard(test::CardTexture(99), near, camera), camera);
+  EXPECT_TRUE(r.detections.empty());
+  EXPECT_EQ(r.timing_ms.count("fine_features"), 1u);
+
+  // Cards the coarse octave misses and the finest finds: the default
+  // searches the finest octave too, and finds each as that search does.
+  int small_cards = 0;
+  for (double distance = 800; distance <= 2000; distance += 100) {
+    const Rigid3d far = CardPose(10, 5, distance);
+    const cv::Mat frame = RenderCard(texture_, far, camera);
+    if (!coarse.Detect(frame, camera).detections.empty()) continue;
+    const DetectionReport want = finest.Detect(frame, camera);
+    if (want.detections.empty()) continue;
+    ++small_cards;
+    r = detector.Detect(frame, camera);
+    EXPECT_EQ(r.timing_ms.count("fine_features"), 1u) << distance;
+    ASSERT_EQ(r.detections.size(), 1u) << distance;
+    EXPECT_THAT(r.detections[0].cam_from_object,
+                test::PoseNear(want.detections[0].cam_from_object, 1e-9, 1e-9))
+        << distance;
+    EXPECT_THAT(r.detections[0].cam_from_object,
+                test::PoseNear(far, 3.0, 0.03 * distance))
+        << distance;
+  }
+  EXPECT_GE(small_cards, 2);
+}
+
 TEST_F(DetectorTest, FindsTwoInstancesWhenAsked) {
   const CameraIntrinsics camera = CardCamera();
   const Rigid3d left = CardPose(10, 0, 900, -120, 0);

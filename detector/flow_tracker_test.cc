@@ -63,6 +63,29 @@ TEST_F(SequenceTrackerTest, RefreshesEveryNFrames) {
   EXPECT_EQ(tracker.flow_frames(), 4);
 }
 
+// When most of the card is covered, flow keeps under half of the points its
+// detector frame found: the frame goes to the detector, unless the kept
+// fraction is not asked for.
+TEST_F(SequenceTrackerTest, LosingHalfThePointsGoesToTheDetector) {
+  const CameraIntrinsics camera = CardCamera();
+  const Detector detector({model_}, DetectorOptions());
+  const Rigid3d pose = CardPose(10, 0, 440);
+  const cv::Mat whole = RenderCard(texture_, pose, camera);
+  cv::Mat covered = whole.clone();
+  covered(cv::Rect(150, 0, 215, 480)).setTo(cv::Scalar::all(110));
+  for (double fraction : {0.5, 0.0}) {
+    FlowTrackingOptions options;
+    options.min_kept_fraction = fraction;
+    SequenceTracker tracker(detector, options);
+    ASSERT_EQ(tracker.Next(whole, camera).detections.size(), 1u);
+    const DetectionReport r = tracker.Next(covered, camera);
+    ASSERT_EQ(r.detections.size(), 1u) << fraction;
+    EXPECT_THAT(r.detections[0].cam_from_object,
+                test::PoseNear(pose, 1.0, 5.0));
+    EXPECT_EQ(r.detections[0].flow, fraction == 0.0) << fraction;
+  }
+}
+
 TEST_F(SequenceTrackerTest, AJumpOrALostCardGoesToTheDetector) {
   const CameraIntrinsics camera = CardCamera();
   const Detector detector({model_}, DetectorOptions());
