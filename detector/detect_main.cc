@@ -311,6 +311,10 @@ std::optional<int> OpenInputs(DetectArgs* a, Inputs* in) {
     camera.cx = a->cx;
     camera.cy = a->cy;
     in->source = scm::OpenFrameSource(a->input);
+    // Files and folders are decoded a frame ahead while the detector works;
+    // a live camera is read as it delivers.
+    if (!in->source->IsLive())
+      in->source = scm::ReadAhead(std::move(in->source), 2);
   } catch (const std::exception& e) {
     std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
     return 1;

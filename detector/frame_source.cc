@@ -2,7 +2,10 @@
 
 #include <cctype>
 #include <chrono>
+#include <condition_variable>
+#include <deque>
 #include <filesystem>
+#include <mutex>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -95,6 +98,7 @@ class VideoSource : public FrameSource {
 
   std::string Describe() const override { return description_; }
   std::string EndNote() const override { return end_note_; }
+  bool IsLive() const override { return live_; }
 
  private:
   static constexpr int kCameraRetries = 50;
@@ -105,6 +109,82 @@ class VideoSource : public FrameSource {
   int index_ = 0;
   bool ended_ = false;
   std::string end_note_;
+};
+
+class ReadAheadSource : public FrameSource {
+ public:
+  ReadAheadSource(std::unique_ptr<FrameSource> source, int depth)
+      : source_(std::move(source)),
+        depth_(static_cast<size_t>(depth)),
+        description_(source_->Describe()),
+        live_(source_->IsLive()),
+        reader_([this] { Read(); }) {}
+
+  ~ReadAheadSource() override {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    changed_.notify_all();
+    reader_.join();
+  }
+
+  bool Next(Frame* frame) override {
+    std::unique_lock<std::mutex> lock(mutex_);
+    changed_.wait(lock, [this] { return !ready_.empty() || ended_; });
+    if (ready_.empty()) return false;
+    *frame = std::move(ready_.front());
+    ready_.pop_front();
+    changed_.notify_all();
+    return true;
+  }
+
+  std::string Describe() const override { return description_; }
+  std::string EndNote() const override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return ended_ ? end_note_ : std::string();
+  }
+  bool IsLive() const override { return live_; }
+
+ private:
+  // The reader thread: the only user of source_.
+  void Read() {
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        changed_.wait(lock, [this] { return stop_ || ready_.size() < depth_; });
+        if (stop_) break;
+      }
+      Frame frame;
+      bool more = false;
+      try {
+        more = source_->Next(&frame);
+      } catch (const std::exception& e) {
+        more = false;
+        std::lock_guard<std::mutex> lock(mutex_);
+        end_note_ = description_ + ": " + e.what();
+      }
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!more) break;
+      ready_.push_back(std::move(frame));
+      changed_.notify_all();
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (end_note_.empty()) end_note_ = source_->EndNote();
+    ended_ = true;
+    changed_.notify_all();
+  }
+
+  std::unique_ptr<FrameSource> source_;
+  const size_t depth_;
+  const std::string description_;
+  const bool live_;
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  std::deque<Frame> ready_;
+  bool stop_ = false, ended_ = false;
+  std::string end_note_;
+  std::thread reader_;  // Last: started once the rest is constructed.
 };
 
 bool IsCameraIndex(const std::string& s) {
@@ -164,6 +244,13 @@ std::unique_ptr<FrameSource> OpenFrameSource(const std::string& input) {
                                          /*live=*/true);
   }
   throw std::runtime_error(input + ": no such file or folder");
+}
+
+std::unique_ptr<FrameSource> ReadAhead(std::unique_ptr<FrameSource> source,
+                                       int depth) {
+  if (!source) throw std::invalid_argument("ReadAhead: no source");
+  if (depth < 1) throw std::invalid_argument("ReadAhead: depth must be >= 1");
+  return std::make_unique<ReadAheadSource>(std::move(source), depth);
 }
 
 }  // namespace scm

@@ -31,11 +31,21 @@ class FrameSource {
   // cut before the frame count its header gives, a camera that stopped
   // delivering); empty otherwise.
   virtual std::string EndNote() const { return ""; }
+  // A live camera (frames come at its pace, and waiting loses them).
+  virtual bool IsLive() const { return false; }
 };
 
 // Opens `input`: an image file, a folder, a video file, or a camera index
 // (a non-negative integer). Throws std::runtime_error naming the input when
 // it does not exist, holds no images, or cannot be opened.
 std::unique_ptr<FrameSource> OpenFrameSource(const std::string& input);
+
+// `source` decoded ahead on a reader thread, up to `depth` frames (>= 1),
+// in order, so that decoding overlaps the caller's work on the previous
+// frame; the reader waits while `depth` frames wait for the caller, so
+// memory stays bounded. Describe, EndNote and IsLive are the source's.
+// Destroying it stops the reader (after the frame it is decoding).
+std::unique_ptr<FrameSource> ReadAhead(std::unique_ptr<FrameSource> source,
+                                       int depth);
 
 }  // namespace scm

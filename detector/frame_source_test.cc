@@ -1,6 +1,10 @@
 #include "detector/frame_source.h"
 
+#include <atomic>
+#include <chrono>
 #include <fstream>
+#include <memory>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
@@ -95,6 +99,61 @@ TEST(FrameSource, VideoCutMidFile) {
   EXPECT_NE(clip->EndNote().find("file cut or corrupt"), std::string::npos)
       << clip->EndNote();
   EXPECT_FALSE(clip->Next(&frame));
+}
+
+// Reading ahead changes nothing the caller sees: the same frames in the
+// same order, the bad one reported, the same end note, and at most `depth`
+// frames decoded before the caller asks.
+class CountingSource : public FrameSource {
+ public:
+  explicit CountingSource(int n) : n_(n) {}
+  bool Next(Frame* frame) override {
+    if (read_ == n_) return false;
+    frame->index = read_;
+    frame->name = std::to_string(read_);
+    frame->image = cv::Mat(4, 4, CV_8UC3, cv::Scalar::all(read_));
+    frame->error = read_ == 2 ? "bad" : "";
+    ++read_;
+    return true;
+  }
+  std::string Describe() const override { return "counting"; }
+  std::string EndNote() const override { return read_ == n_ ? "ended" : ""; }
+  std::atomic<int> read_{0};
+
+ private:
+  const int n_;
+};
+
+TEST(FrameSource, ReadAheadKeepsOrderAndBoundsMemory) {
+  auto owned = std::make_unique<CountingSource>(7);
+  CountingSource* counting = owned.get();
+  auto source = ReadAhead(std::move(owned), 2);
+  EXPECT_EQ(source->Describe(), "counting");
+  EXPECT_FALSE(source->IsLive());
+  // The reader fills its two places, then waits.
+  for (int i = 0; i < 200 && counting->read_ < 2; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_EQ(counting->read_, 2);
+  Frame frame;
+  for (int i = 0; i < 7; ++i) {
+    ASSERT_TRUE(source->Next(&frame)) << i;
+    EXPECT_EQ(frame.index, i);
+    EXPECT_EQ(frame.name, std::to_string(i));
+    EXPECT_EQ(frame.image.at<cv::Vec3b>(0, 0)[0], i);
+    EXPECT_EQ(frame.error, i == 2 ? "bad" : "");
+    EXPECT_LE(counting->read_, i + 3);
+  }
+  EXPECT_FALSE(source->Next(&frame));
+  EXPECT_FALSE(source->Next(&frame));
+  EXPECT_EQ(source->EndNote(), "ended");
+  EXPECT_THROW(ReadAhead(nullptr, 2), std::invalid_argument);
+  EXPECT_THROW(ReadAhead(std::make_unique<CountingSource>(1), 0),
+               std::invalid_argument);
+  // Destroyed before the end: the reader stops.
+  auto unfinished = ReadAhead(std::make_unique<CountingSource>(100), 3);
+  ASSERT_TRUE(unfinished->Next(&frame));
+  unfinished.reset();
 }
 
 TEST(FrameSource, Errors) {
