@@ -190,6 +190,8 @@ void TrackingOptions::Check() const {
   RequireOption(min_inliers >= 4, s, "min_inliers", min_inliers, ">= 4");
   RequireOption(max_mean_reproj_error_px > 0, s, "max_mean_reproj_error_px",
                 max_mean_reproj_error_px, "> 0");
+  RequireOption(min_inlier_ratio >= 0 && min_inlier_ratio <= 1, s,
+                "min_inlier_ratio", min_inlier_ratio, "in [0, 1]");
   RequireOption(max_jump_deg > 0, s, "max_jump_deg", max_jump_deg, "> 0");
   RequireOption(max_jump_ratio > 0, s, "max_jump_ratio", max_jump_ratio, "> 0");
 }
@@ -306,17 +308,20 @@ double Detector::Confidence(const Detection& detection) const {
 
 DetectionReport Detector::Detect(const cv::Mat& image,
                                  const CameraIntrinsics& camera) const {
-  return DetectImpl(image, camera);
+  return DetectImpl(image, camera, /*coarse_allowed=*/true);
 }
 
 DetectionReport Detector::Track(const cv::Mat& image,
                                 const CameraIntrinsics& camera,
                                 const std::vector<Detection>& previous) const {
-  if (previous.empty() || image.empty()) return Detect(image, camera);
+  if (previous.empty() || image.empty())
+    return DetectImpl(image, camera, /*coarse_allowed=*/false);
   DetectionReport report = TrackNearPrevious(image, camera, previous);
   if (!report.detections.empty()) return report;
   const auto t0 = Clock::now();
-  DetectionReport full = Detect(image, camera);
+  // From the finest octave: this frame's inliers are what the next frames'
+  // flow follows, and the coarse octave's are fewer.
+  DetectionReport full = DetectImpl(image, camera, /*coarse_allowed=*/false);
   for (const auto& [stage, ms] : report.timing_ms)
     full.timing_ms["track_" + stage] = ms;
   full.timing_ms["fallback"] = Ms(t0);
@@ -432,10 +437,13 @@ std::vector<Detection> Detector::MatchNearPrevious(
         MatchGuidedByPose(model, row_offset_[prior.model_index], features, {},
                           prior.cam_from_object, camera, near);
     // RANSAC needs to look only for poses the tracking bar would keep.
+    const int min_support = std::max(
+        {options_.pose.min_inliers, tracking.min_inliers,
+         static_cast<int>(std::ceil(tracking.min_inlier_ratio *
+                                    static_cast<double>(matches.size())))});
     const PoseReport pose = VerifyPose(
         EstimateModelPose(model, features, matches, camera, options_.pose,
-                          std::max(options_.pose.min_inliers,
-                                   tracking.min_inliers)),
+                          min_support),
         options_.pose);
     Detection det;
     det.model_index = prior.model_index;
@@ -556,10 +564,12 @@ void Detector::DetectModel(int model_index, const FeatureSet& features,
 }
 
 DetectionReport Detector::DetectImpl(const cv::Mat& image,
-                                     const CameraIntrinsics& camera) const {
+                                     const CameraIntrinsics& camera,
+                                     bool coarse_allowed) const {
   DetectionReport report;
   if (image.empty()) return report;
-  const std::optional<int> coarse = CoarseOctave(image.cols);
+  const std::optional<int> coarse =
+      coarse_allowed ? CoarseOctave(image.cols) : std::nullopt;
   FeatureOptions first = FrameFeatureOptions(image.cols);
   if (coarse) first.first_octave = *coarse;
   for (const char* stage : {"gate", "pose", "guided"})

@@ -35,6 +35,12 @@ struct TrackingOptions {
   // off, against 30+ inliers at under 1 px for the right local fits).
   int min_inliers = 24;
   double max_mean_reproj_error_px = 1.0;
+  // And with at least this fraction of the local matches as inliers: near
+  // a right prediction most matches within radius_px are right (the
+  // squirrel turntable's views in order: 0.39-0.49 for the poses kept),
+  // near a wrong one few are, and RANSAC need not look for a pose on fewer
+  // (it then stops within a few hundred samples instead of 2000).
+  double min_inlier_ratio = 0.25;
   // The most a tracked pose (local search or optical flow) may move from
   // the previous frame's: rotation, degrees, and translation, as a fraction
   // of the previous camera-object distance. A larger move is confirmed by a
@@ -179,8 +185,11 @@ class Detector {
     double pose_ms = 0, guided_ms = 0;
   };
 
+  // coarse_allowed: coarse_first applies (Track's full detection does not
+  // use it).
   DetectionReport DetectImpl(const cv::Mat& image,
-                             const CameraIntrinsics& camera) const;
+                             const CameraIntrinsics& camera,
+                             bool coarse_allowed) const;
   // The distinctive matches of a frame's search, per model.
   std::vector<std::vector<Match>> MatchToModels(
       const std::vector<NearestTwo>& nearest) const;
