@@ -13,11 +13,15 @@ namespace {
 // rendered evaluation frames of scripts/evaluate.sh (scm-synth frames
 // --seed 5 and --seed 6, 300 each, 0-80% occlusion) detected with a
 // relaxed verification (--min-inliers 6, and --min-inliers 5 --ratio 0.9)
-// so that wrong poses are among the samples: 1076 poses, 33 wrong
-// (docs/RESULTS.md, "calibrated confidence"). Intercept, then the weights
-// of ConfidenceFeaturesOf's figures in order.
+// so that wrong poses are among the samples. Refitted on 2026-12-18 for
+// the coarse-first search (DetectorOptions::coarse_first), whose poses from
+// the coarse octave the earlier weights (0.940165, 1.95745, -2.30591,
+// -0.25515, 0.615528, -0.939008) underrated: 1079 poses, 55 wrong; in
+// sample, expected calibration error 0.020 against 0.077 with the earlier
+// weights (docs/experiments.md). Intercept, then the weights of
+// ConfidenceFeaturesOf's figures in order.
 constexpr std::array<double, kNumConfidenceFeatures + 1> kWeights = {
-    0.940165, 1.95745, -2.30591, -0.25515, 0.615528, -0.939008};
+    0.677958, 2.14665, -1.64743, 0.230674, 1.27364, -2.76886};
 
 }  // namespace
 
