@@ -308,20 +308,17 @@ double Detector::Confidence(const Detection& detection) const {
 
 DetectionReport Detector::Detect(const cv::Mat& image,
                                  const CameraIntrinsics& camera) const {
-  return DetectImpl(image, camera, /*coarse_allowed=*/true);
+  return DetectImpl(image, camera);
 }
 
 DetectionReport Detector::Track(const cv::Mat& image,
                                 const CameraIntrinsics& camera,
                                 const std::vector<Detection>& previous) const {
-  if (previous.empty() || image.empty())
-    return DetectImpl(image, camera, /*coarse_allowed=*/false);
+  if (previous.empty() || image.empty()) return Detect(image, camera);
   DetectionReport report = TrackNearPrevious(image, camera, previous);
   if (!report.detections.empty()) return report;
   const auto t0 = Clock::now();
-  // From the finest octave: this frame's inliers are what the next frames'
-  // flow follows, and the coarse octave's are fewer.
-  DetectionReport full = DetectImpl(image, camera, /*coarse_allowed=*/false);
+  DetectionReport full = Detect(image, camera);
   for (const auto& [stage, ms] : report.timing_ms)
     full.timing_ms["track_" + stage] = ms;
   full.timing_ms["fallback"] = Ms(t0);
@@ -564,12 +561,10 @@ void Detector::DetectModel(int model_index, const FeatureSet& features,
 }
 
 DetectionReport Detector::DetectImpl(const cv::Mat& image,
-                                     const CameraIntrinsics& camera,
-                                     bool coarse_allowed) const {
+                                     const CameraIntrinsics& camera) const {
   DetectionReport report;
   if (image.empty()) return report;
-  const std::optional<int> coarse =
-      coarse_allowed ? CoarseOctave(image.cols) : std::nullopt;
+  const std::optional<int> coarse = CoarseOctave(image.cols);
   FeatureOptions first = FrameFeatureOptions(image.cols);
   if (coarse) first.first_octave = *coarse;
   for (const char* stage : {"gate", "pose", "guided"})

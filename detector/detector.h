@@ -185,11 +185,8 @@ class Detector {
     double pose_ms = 0, guided_ms = 0;
   };
 
-  // coarse_allowed: coarse_first applies (Track's full detection does not
-  // use it).
   DetectionReport DetectImpl(const cv::Mat& image,
-                             const CameraIntrinsics& camera,
-                             bool coarse_allowed) const;
+                             const CameraIntrinsics& camera) const;
   // The distinctive matches of a frame's search, per model.
   std::vector<std::vector<Match>> MatchToModels(
       const std::vector<NearestTwo>& nearest) const;
