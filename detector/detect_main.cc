@@ -187,9 +187,10 @@ void AddTrackingOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
                "inliers followed by optical flow and the pose verified "
                "again; every --track-refresh frames, or when that fails, "
                "SIFT near the previous poses; full detection when an object "
-               "is lost, found weakly (under 24 inliers or over 1 px mean "
-               "error) or moved more than 15 degrees or 15% of its distance "
-               "from the previous frame");
+               "is lost, found weakly (under 24 inliers or a quarter of "
+               "its local matches, or over 1 px mean error; by flow, under "
+               "half the inliers of its last SIFT frame) or moved more than "
+               "15 degrees or 15% of its distance from the previous frame");
   app.add_option("--track-refresh", stream->flow.refresh_every,
                  "With --track: SIFT near the previous poses at least every "
                  "N frames, optical flow in between (1 = SIFT every frame)")
