@@ -117,7 +117,7 @@ struct Workspace {
   // Full-size buffers that each octave's DoG images view.
   std::vector<cv::Mat> dog, dog_storage;
   std::vector<Octave> octaves;
-  cv::Mat input, base, input_storage, base_storage;
+  cv::Mat input, base;
 };
 
 // Makes *view a continuous rows x cols CV_32F workspace image in
@@ -642,8 +642,9 @@ cv::Size BaseSize(const cv::Mat& gray, const FeatureOptions& options) {
 BaseGeometry MakeBase(const cv::Mat& gray, const FeatureOptions& options,
                       const cv::Size& base_size, Workspace* ws) {
   const double f = std::pow(2.0, options.first_octave);
-  Allocate(&ws->input_storage, &ws->input, gray.rows, gray.cols);
-  Allocate(&ws->base_storage, &ws->base, base_size.height, base_size.width);
+  // The input and the base are allocated by OpenCV at their size: a kept
+  // buffer of the largest input seen (a huge photo whose base is small)
+  // would be held for good.
   gray.convertTo(ws->input, CV_32F, 1.0 / 255.0);
   if (options.first_octave < 0) {
     cv::resize(ws->input, ws->base, base_size, 0, 0, cv::INTER_LINEAR);

@@ -42,6 +42,10 @@ Correspondences ToCorrespondences(const ObjectModel& model,
   return c;
 }
 
+// Tracking searches its region from the finest octave up to this many base
+// pixels (800x600 upsampled: 1.92 M).
+constexpr int64_t kMaxFinestRegionPixels = 2000000;
+
 // The pose of a model from matches, estimated (EstimatePose, pose.h) for
 // verifications down to `min_support` inliers.
 template <typename M>
@@ -395,24 +399,20 @@ DetectionReport Detector::TrackNearPrevious(
   ExtractionRegion region;
   region.roi = TrackingRegion(previous, camera, image.cols, image.rows);
   if (region.roi.area() <= 0) return report;
-  // The region from the coarse octave first, as Detect; then, for a region
-  // of at most a quarter of the frame (where the finest octave costs no
-  // more than the coarse one over the frame), with the finest octave's
-  // features in it added. A larger object is found from the coarse octave
-  // when it can be found near where it was; if not, Track's full
-  // detection searches the finest octave too.
-  const FeatureOptions finest = FrameFeatureOptions(image.cols);
+  // From the finest octave while its base for the region stays within
+  // what an 800x600 frame's does (the coarse octave finds fewer of the
+  // points the next frames' flow follows: on the rendered turntable one
+  // frame in 23 more went to full detection); a larger region from the
+  // coarse octave, as Detect (the squirrel's 1280x960 views in order: mean
+  // 91 ms a frame from the finest octave against 40 ms).
+  FeatureOptions options = FrameFeatureOptions(image.cols);
   const std::optional<int> coarse = CoarseOctave(image.cols);
-  FeatureOptions first = finest;
-  if (coarse) first.first_octave = *coarse;
-  FeatureSet features = FrameFeatures(image, first, region, &report);
+  const int64_t base_pixels = static_cast<int64_t>(region.roi.area()) *
+                              (options.first_octave < 0 ? 4 : 1);
+  if (coarse && base_pixels > kMaxFinestRegionPixels)
+    options.first_octave = *coarse;
+  const FeatureSet features = FrameFeatures(image, options, region, &report);
   report.detections = MatchNearPrevious(features, camera, previous, &report);
-  const bool small = 4 * static_cast<int64_t>(region.roi.area()) <=
-                     static_cast<int64_t>(image.cols) * image.rows;
-  if (coarse && small && report.detections.empty()) {
-    features = FrameFeatures(image, finest, region, &report, "fine_features");
-    report.detections = MatchNearPrevious(features, camera, previous, &report);
-  }
   report.num_features = static_cast<int>(features.size());
   return report;
 }

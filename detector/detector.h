@@ -73,8 +73,8 @@ struct DetectorOptions {
   // 3x faster), and again from the finest octave only for the models that
   // this finds absent or finds only by guided matching (small, far or
   // heavily occluded objects). Tracking's search near the previous poses
-  // does the same in its region when that is small. Off: every frame from
-  // the finest octave.
+  // is from the finest octave in its region, unless that region is larger
+  // than an 800x600 frame. Off: every frame from the finest octave.
   bool coarse_first = true;
   // Keep at most this many frame features (strongest first) instead of the
   // model's limit; 0 keeps the model's.
@@ -220,7 +220,8 @@ class Detector {
   };
   FrameSearch Search(const cv::Mat& image, const FeatureOptions& options,
                      DetectionReport* report, const char* stage) const;
-  // Track's local search (from the coarse octave first, as Detect); no
+  // Track's local search (from the finest octave in the region, or the
+  // coarse one for a large region); no
   // detections unless every previous model is found again, strongly.
   DetectionReport TrackNearPrevious(
       const cv::Mat& image, const CameraIntrinsics& camera,

@@ -89,20 +89,19 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
     const PoseReport pose =
         EstimateVerifiedPose(points, pixels, views, camera, pose_options);
     pose_ms += Ms(t0);
-    // A pose that jumps from the previous one (TrackingOptions), fits its
-    // points worse than the local search's error bar, or is below the
-    // detector's min_confidence, goes to the detector. The error bar stops
-    // drift: followed points that slid along the object over a few frames
-    // still agree with a pose, a wrong one, but no longer to a pixel
-    // (measured on the squirrel turntable's views in order: every flow
-    // pose more than 2 degrees off had a mean error above 1 px). The local
-    // search's inlier bar is not applied: these points are the previous
-    // frame's verified inliers, followed, not fresh matches.
+    // A pose that jumps from the previous one (TrackingOptions), keeps
+    // under min_kept_fraction of its last SIFT frame's inliers, or is below
+    // the detector's min_confidence, goes to the detector. The local
+    // search's inlier and error bars are not applied: these points are the
+    // previous frame's verified inliers, followed, not fresh matches (an
+    // error bar of 1 px also stopped the drift on the squirrel's views in
+    // order, but sent half the frames of a smooth rendered turntable to
+    // SIFT; the kept fraction alone stops the poses that drifted past 5
+    // degrees there).
     const TrackingOptions& tracking = detector_.options().tracking;
     if (!pose.success ||
         pose.num_inliers <
             options_.min_kept_fraction * detected_inliers_.at(k) ||
-        pose.mean_reproj_px > tracking.max_mean_reproj_error_px ||
         !WithinTrackingJump(prev.cam_from_object, pose.cam_from_object,
                             tracking))
       return false;
