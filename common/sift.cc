@@ -121,12 +121,12 @@ struct Workspace {
 };
 
 // Makes *view a continuous rows x cols CV_32F workspace image in
-// *storage, a buffer that is kept (and owns the memory *view uses): smaller images (a smaller frame, region
-// or octave after a larger one) reuse it, a larger one replaces it. A new
-// buffer is offered to the kernel for transparent huge pages before it is
-// first touched (where the system has them in "madvise" mode): the first
-// frame faults in ~100 MB, in 4 KiB pages 25,000 faults, and the
-// descriptors' scattered reads miss the TLB less.
+// *storage, a buffer that is kept (and owns the memory *view uses): smaller
+// images (a smaller frame, region or octave after a larger one) reuse it, a
+// larger one replaces it. A new buffer is offered to the kernel for transparent
+// huge pages before it is first touched (where the system has them in "madvise"
+// mode): the first frame faults in ~100 MB, in 4 KiB pages 25,000 faults, and
+// the descriptors' scattered reads miss the TLB less.
 void Allocate(cv::Mat* storage, cv::Mat* view, int rows, int cols) {
   const int need = rows * cols;
   if (storage->empty() || storage->cols < need) {
@@ -1007,12 +1007,11 @@ NativeSiftResult ExtractNativeSift(const cv::Mat& gray, const cv::Mat& mask,
   Workspace& ws = keep ? kept : local;
   const BaseGeometry geometry = MakeBase(gray, options, base_size, &ws);
 
-  const int num_octaves =
-      last_octave == std::numeric_limits<int>::max()
-          ? last_octave
-          : last_octave - options.first_octave + 1;
-  std::vector<Extremum> extrema =
-      BuildPyramidAndFindExtrema(options, geometry.first_blur, num_octaves, &ws);
+  const int num_octaves = last_octave == std::numeric_limits<int>::max()
+                              ? last_octave
+                              : last_octave - options.first_octave + 1;
+  std::vector<Extremum> extrema = BuildPyramidAndFindExtrema(
+      options, geometry.first_blur, num_octaves, &ws);
   SortAndDeduplicate(&extrema);
   if (!mask.empty()) ApplyMask(mask, options, geometry, &extrema);
   const std::vector<Oriented> all =

@@ -216,8 +216,8 @@ TEST(NativeSift, LastOctaveKeepsExactlyTheFirstOctaves) {
   const NativeSiftResult alone =
       ExtractNativeSift(gray, cv::Mat(), options, 100000, -1);
   // Octave -1 spans scales sigma / 2 * 2^([0.5, 3.5] / 3) input pixels.
-  const float top = static_cast<float>(0.5 * options.sigma *
-                                       std::pow(2.0, 3.5 / 3));
+  const float top =
+      static_cast<float>(0.5 * options.sigma * std::pow(2.0, 3.5 / 3));
   auto same = [](const Keypoint& a, const Keypoint& b) {
     return a.x == b.x && a.y == b.y && a.scale == b.scale &&
            a.orientation == b.orientation && a.response == b.response;
@@ -242,11 +242,11 @@ TEST(NativeSift, LastOctaveKeepsExactlyTheFirstOctaves) {
     EXPECT_TRUE(in_full) << k.x << " " << k.y << " " << k.scale;
   }
   // Two octaves from -1 hold more; a last octave before the first, none.
-  EXPECT_GT(ExtractNativeSift(gray, cv::Mat(), options, 100000, 0)
-                .keypoints.size(),
-            alone.keypoints.size());
-  EXPECT_TRUE(
-      ExtractNativeSift(gray, cv::Mat(), options, 100000, -2).keypoints.empty());
+  EXPECT_GT(
+      ExtractNativeSift(gray, cv::Mat(), options, 100000, 0).keypoints.size(),
+      alone.keypoints.size());
+  EXPECT_TRUE(ExtractNativeSift(gray, cv::Mat(), options, 100000, -2)
+                  .keypoints.empty());
 }
 
 TEST(NativeSift, MaskAndTinyImages) {

@@ -387,8 +387,8 @@ Detector::FrameSearch Detector::Search(const cv::Mat& image,
   if (search.features.size() > 0)
     search.nearest = index_->Search(search.features.descriptors);
   search.per_model = MatchToModels(search.nearest);
-  report->timing_ms[std::string(stage) == "features" ? "match"
-                                                     : "fine_match"] = Ms(t0);
+  report->timing_ms[std::string(stage) == "features" ? "match" : "fine_match"] =
+      Ms(t0);
   return search;
 }
 
@@ -438,10 +438,10 @@ std::vector<Detection> Detector::MatchNearPrevious(
         {options_.pose.min_inliers, tracking.min_inliers,
          static_cast<int>(std::ceil(tracking.min_inlier_ratio *
                                     static_cast<double>(matches.size())))});
-    const PoseReport pose = VerifyPose(
-        EstimateModelPose(model, features, matches, camera, options_.pose,
-                          min_support),
-        options_.pose);
+    const PoseReport pose =
+        VerifyPose(EstimateModelPose(model, features, matches, camera,
+                                     options_.pose, min_support),
+                   options_.pose);
     Detection det;
     det.model_index = prior.model_index;
     det.model_name = model.name;

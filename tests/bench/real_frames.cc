@@ -4,8 +4,8 @@
 //   scm-real-frames resize --input DIR --out DIR --size WxH
 //                          [--cams cams.txt] [--every N --offset K]
 //     The photos (every N-th from the K-th, by name) resampled to WxH
-//     (copied when already that size), under their own names; with --cams, camera.yaml of the first camera
-//     scaled to that size.
+//     (copied when already that size), under their own names; with --cams,
+//     camera.yaml of the first camera scaled to that size.
 //   scm-real-frames opencv-sift --input DIR
 //     OpenCV's SIFT (default parameters: upsampled first octave, all
 //     keypoints) on every photo: "frames p50_ms p95_ms" of the extraction
@@ -83,9 +83,9 @@ int RunResize(const ResizeArgs& a) {
       continue;
     }
     cv::Mat resized;
-    cv::resize(image, resized, size, 0, 0,
-               size.area() < image.size().area() ? cv::INTER_AREA
-                                                 : cv::INTER_LINEAR);
+    cv::resize(
+        image, resized, size, 0, 0,
+        size.area() < image.size().area() ? cv::INTER_AREA : cv::INTER_LINEAR);
     if (!cv::imwrite(target.string(), resized,
                      {cv::IMWRITE_JPEG_QUALITY, 95})) {
       throw std::runtime_error(target.string() + ": cannot write");
