@@ -379,16 +379,16 @@ std::optional<int> Detector::CoarseOctave(int frame_width) const {
 Detector::FrameSearch Detector::Search(const cv::Mat& image,
                                        const FeatureOptions& options,
                                        DetectionReport* report,
-                                       const char* stage) const {
+                                       const char* features_stage,
+                                       const char* match_stage) const {
   FrameSearch search;
   search.features =
-      FrameFeatures(image, options, ExtractionRegion(), report, stage);
+      FrameFeatures(image, options, ExtractionRegion(), report, features_stage);
   const auto t0 = Clock::now();
   if (search.features.size() > 0)
     search.nearest = index_->Search(search.features.descriptors);
   search.per_model = MatchToModels(search.nearest);
-  report->timing_ms[std::string(stage) == "features" ? "match" : "fine_match"] =
-      Ms(t0);
+  report->timing_ms[match_stage] = Ms(t0);
   return search;
 }
 
@@ -569,7 +569,7 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
   if (coarse) first.first_octave = *coarse;
   for (const char* stage : {"gate", "pose", "guided"})
     report.timing_ms[stage] = 0;
-  FrameSearch search = Search(image, first, &report, "features");
+  FrameSearch search = Search(image, first, &report, "features", "match");
   for (size_t k = 0; k < models_.size(); ++k) {
     DetectModel(static_cast<int>(k), search.features, search.nearest,
                 search.per_model[k], camera, &report);
@@ -587,7 +587,7 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
         if (!again[d.model_index]) kept.push_back(d);
       report.detections = kept;
       search = Search(image, FrameFeatureOptions(image.cols), &report,
-                      "fine_features");
+                      "fine_features", "fine_match");
       for (size_t k = 0; k < models_.size(); ++k) {
         if (!again[k]) continue;
         DetectModel(static_cast<int>(k), search.features, search.nearest,

@@ -211,15 +211,16 @@ class Detector {
   // Whether frames of this width are searched coarse first (coarse_first),
   // and the octave they start from then.
   std::optional<int> CoarseOctave(int frame_width) const;
-  // A frame's features with `options` (their time under `stage`), their
-  // nearest neighbours in the index, and the models' matches.
+  // A frame's features with `options`, their nearest neighbours in the
+  // index, and the models' matches; the times under the two stage names.
   struct FrameSearch {
     FeatureSet features;
     std::vector<NearestTwo> nearest;
     std::vector<std::vector<Match>> per_model;
   };
   FrameSearch Search(const cv::Mat& image, const FeatureOptions& options,
-                     DetectionReport* report, const char* stage) const;
+                     DetectionReport* report, const char* features_stage,
+                     const char* match_stage) const;
   // Track's local search (from the finest octave in the region, or the
   // coarse one for a large region); no
   // detections unless every previous model is found again, strongly.
