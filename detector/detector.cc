@@ -152,13 +152,17 @@ std::vector<Match> GateMatches(const ObjectModel& model,
   return gated;
 }
 
+// Two guided poses from the two planar seeds are one answer when this
+// close (degrees).
+constexpr double kSameGuidedPoseDeg = 2;
+
 // The loose verification of a seed pose for guided matching: a few
 // inliers, any ratio, ambiguity and uncertainty.
 PoseOptions SeedPoseOptions(const DetectorOptions& options) {
   PoseOptions seed = options.pose;
   seed.min_inliers = options.guided.min_seed_inliers;
   seed.min_inlier_ratio = 0;
-  seed.min_ambiguity_margin = 0;
+  seed.reject_ambiguous = false;
   seed.max_rotation_std_deg = 180;
   return seed;
 }
@@ -503,15 +507,40 @@ Detector::InstancePose Detector::SolveInstance(
   t0 = Clock::now();
   const PoseReport seed = VerifyPose(estimate, SeedPoseOptions(options_));
   if (seed.success) {
-    std::vector<Match> near;
-    for (const GuidedMatch& g :
-         MatchGuidedByPose(model, row_offset_[model_index], features, nearest,
-                           seed.cam_from_object, camera, options_.guided)) {
-      near.push_back({g.keypoint, g.view});
+    // A seed on a planar patch may be either of its two poses (the seed's
+    // verification does not decide): match near each, and let the full
+    // verification of the matches found decide. Both verified and apart
+    // is still ambiguous: no detection.
+    std::vector<Rigid3d> seeds = {seed.cam_from_object};
+    if (seed.alternative_pose) seeds.push_back(*seed.alternative_pose);
+    std::vector<InstancePose> verified;
+    for (const Rigid3d& seed_pose : seeds) {
+      std::vector<Match> near;
+      for (const GuidedMatch& g :
+           MatchGuidedByPose(model, row_offset_[model_index], features,
+                             nearest, seed_pose, camera, options_.guided)) {
+        near.push_back({g.keypoint, g.view});
+      }
+      if (static_cast<int>(near.size()) < options_.pose.min_inliers) continue;
+      InstancePose candidate;
+      candidate.pose = SolvePose(model, features, near, camera, options_.pose);
+      candidate.used = std::move(near);
+      candidate.guided = true;
+      if (candidate.pose.success) verified.push_back(std::move(candidate));
     }
-    out.used = near;
-    if (static_cast<int>(near.size()) >= options_.pose.min_inliers) {
-      out.pose = SolvePose(model, features, near, camera, options_.pose);
+    if (verified.size() == 2 &&
+        RotationAngleDeg(verified[0].pose.cam_from_object.rotation,
+                         verified[1].pose.cam_from_object.rotation) >
+            kSameGuidedPoseDeg) {
+      out.pose.reason = "ambiguous: both planar seeds verified";
+    } else if (!verified.empty()) {
+      const InstancePose& best = *std::max_element(
+          verified.begin(), verified.end(),
+          [](const InstancePose& a, const InstancePose& b) {
+            return a.pose.num_inliers < b.pose.num_inliers;
+          });
+      out.pose = best.pose;
+      out.used = best.used;
       out.guided = true;
     }
   }

@@ -92,9 +92,12 @@ struct DetectorOptions {
   TrackingOptions tracking;
   // Detections whose calibrated confidence (confidence.h: the probability
   // that the pose is within 5 degrees / 5%) is below this are not reported;
-  // tracked poses below it go to full detection. 0 reports every verified
-  // pose.
-  double min_confidence = 0;
+  // tracked poses below it go to full detection, and a model whose coarse
+  // search found it only so is searched again from the finest octave. The
+  // default reports a pose only when it is more likely right than wrong (a
+  // wrong pose is worse than "absent"; docs/experiments.md, 2026-12-18,
+  // has what it costs). 0 reports every verified pose.
+  double min_confidence = 0.5;
 
   void Check() const;
 };
@@ -112,8 +115,9 @@ struct Detection {
   // Mean angle between the inliers' view vectors and the direction to the
   // estimated camera, degrees (pose.h).
   double mean_view_angle_deg = 0;
-  // The planar alternative's RMS error over the inliers over the pose's
-  // (pose.h; 0 when the inliers were not planar).
+  // The planar alternative's RMS error over the inliers over the pose's,
+  // less the keypoint that favours the pose most (pose.h; 0 when the
+  // inliers were not planar).
   double alternative_rms_ratio = 0;
   double score = 0;  // In [0, 1], for ranking.
   // Calibrated: the probability that the pose is within 5 degrees and 5%

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <numeric>
 #include <optional>
 #include <stdexcept>
@@ -216,14 +217,17 @@ std::optional<PoseRansacResult> FindConsensus(
 
 // The best-fitting plane of points that lie close to one (thickness below
 // kMaxPlaneThickness of their extent), allowing a few points off it (at
-// most kMaxOffPlane of them: RANSAC lets in a stray match or two);
+// most kMaxOffPlane of them: RANSAC lets in a stray match or two, and one
+// such match beside a small patch is what picks a wrong pose);
 // nullopt otherwise.
 constexpr double kMaxPlaneThickness = 0.2;
 constexpr double kMaxOffPlane = 0.15;
 
 struct Plane {
   Eigen::Vector3d centroid;
-  Eigen::Vector3d normal;
+  // Columns: the two in-plane axes (major first), then the normal.
+  Eigen::Matrix3d axes;
+  Eigen::Vector3d normal() const { return axes.col(2); }
   std::vector<int> members;  // The points on it (indices of the input).
 };
 
@@ -244,17 +248,33 @@ std::optional<Plane> FitPlaneIfNearlyPlanar(
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
     const Eigen::Vector3d ev = eig.eigenvalues().cwiseMax(0);  // Ascending.
     const Eigen::Vector3d normal = eig.eigenvectors().col(0);
-    if (std::sqrt(ev[0]) < kMaxPlaneThickness * std::sqrt(ev[2]))
-      return Plane{mean, normal, members};
-    // Drop the point farthest from the plane, while few enough are gone.
+    if (std::sqrt(ev[0]) < kMaxPlaneThickness * std::sqrt(ev[2])) {
+      Eigen::Matrix3d axes;
+      axes.col(0) = eig.eigenvectors().col(2);
+      axes.col(1) = normal.cross(axes.col(0)).normalized();
+      axes.col(2) = normal;
+      return Plane{mean, axes, members};
+    }
+    // Drop the point whose removal thins the set most (not simply the one
+    // farthest from this plane: one far point tilts the fit, and the
+    // farthest from the tilted plane can be on the true one), while few
+    // enough are gone.
     if (points.size() <= std::max<size_t>(4, keep_at_least))
       return std::nullopt;
+    // Scatter without point i: cov - n / (n - 1) (p_i - mean)(p_i - mean)^T.
+    const double n = static_cast<double>(points.size());
     size_t worst = 0;
-    double worst_d = -1;
+    double best_thinness = std::numeric_limits<double>::infinity();
     for (size_t i = 0; i < points.size(); ++i) {
-      const double d = std::abs((points[i] - mean).dot(normal));
-      if (d > worst_d) {
-        worst_d = d;
+      const Eigen::Vector3d d = points[i] - mean;
+      const Eigen::Vector3d e =
+          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(
+              cov - n / (n - 1) * d * d.transpose(), Eigen::EigenvaluesOnly)
+              .eigenvalues()
+              .cwiseMax(0);
+      const double thinness = e[0] / std::max(e[2], 1e-300);
+      if (thinness < best_thinness) {
+        best_thinness = thinness;
         worst = i;
       }
     }
@@ -292,24 +312,28 @@ Candidates PoseCandidates(const PoseRansacResult& ransac,
   const Rigid3d& p1 = ransac.model;
   const Eigen::Vector3d c = p1 * plane->centroid;
   const Eigen::Vector3d v = c.normalized();
-  const Eigen::Vector3d n = p1.rotation * plane->normal;
+  const Eigen::Vector3d n = p1.rotation * plane->normal();
   const Eigen::Vector3d n2 = 2 * n.dot(v) * v - n;
   const Eigen::Quaterniond flip = Eigen::Quaterniond::FromTwoVectors(n, n2);
   out.poses.push_back(
       Rigid3d(flip * p1.rotation, c - flip * (p1.rotation * plane->centroid)));
+  // Both planar solutions exactly (IPPE, Collins & Bartoli, IJCV 2014),
+  // besides the reflection above: it is exact only under weak perspective,
+  // and its refinement can miss the other basin. IPPE wants exactly
+  // coplanar points (OpenCV returns no solution for reconstructed ones,
+  // which are only nearly so), so it gets the members' coordinates in the
+  // plane's frame, flattened: X_plane = axes^T (X - centroid), z = 0.
   std::vector<cv::Point3d> plane_obj;
   std::vector<cv::Point2d> plane_img;
   for (int m : plane->members) {
     const Eigen::Vector2d& x = ideal[ransac.inliers[m]];
     out.plane_points.push_back(in_points[m]);
     out.plane_pixels.push_back(x);
-    plane_obj.emplace_back(in_points[m].x(), in_points[m].y(),
-                           in_points[m].z());
+    const Eigen::Vector3d q =
+        plane->axes.transpose() * (in_points[m] - plane->centroid);
+    plane_obj.emplace_back(q.x(), q.y(), 0.0);
     plane_img.emplace_back(x.x(), x.y());
   }
-  // Both planar solutions exactly (IPPE, Collins & Bartoli, IJCV 2014),
-  // besides the reflection above: it is exact only under weak perspective,
-  // and its refinement can miss the other basin.
   std::vector<cv::Mat> rvecs, tvecs;
   try {
     cv::solvePnPGeneric(plane_obj, plane_img, KMat(k), cv::noArray(), rvecs,
@@ -317,8 +341,15 @@ Candidates PoseCandidates(const PoseRansacResult& ransac,
   } catch (const cv::Exception&) {
     rvecs.clear();
   }
-  for (size_t i = 0; i < rvecs.size() && i < tvecs.size(); ++i)
-    out.poses.push_back(FromRvecTvec(rvecs[i], tvecs[i]));
+  // cam_from_plane (R_p, t_p) to cam_from_object: R = R_p axes^T,
+  // t = t_p - R centroid.
+  for (size_t i = 0; i < rvecs.size() && i < tvecs.size(); ++i) {
+    const Rigid3d cam_from_plane = FromRvecTvec(rvecs[i], tvecs[i]);
+    const Eigen::Matrix3d r =
+        cam_from_plane.RotationMatrix() * plane->axes.transpose();
+    out.poses.push_back(
+        Rigid3d(r, cam_from_plane.translation - r * plane->centroid));
+  }
   return out;
 }
 
@@ -434,12 +465,30 @@ void MeasurePose(const std::vector<Eigen::Vector3d>& points,
   report->rotation_std_deg = u.valid ? u.rotation_deg : 180;
   report->translation_std_ratio = u.valid ? u.depth_ratio : 1;
   if (!report->alternative_pose) return;
-  double chosen_sq = 0, alternative_sq = 0;
+  // Per frame keypoint (a keypoint matched to several views of a point
+  // counts once), the squared errors under both poses.
+  std::map<std::pair<double, double>, std::pair<double, double>> by_keypoint;
   for (size_t i = 0; i < ip.size(); ++i) {
     const double e1 = ReprojErrorPx(ip[i], ix[i], k, pose);
     const double e2 = ReprojErrorPx(ip[i], ix[i], k, *report->alternative_pose);
-    chosen_sq += e1 * e1;
-    alternative_sq += std::isfinite(e2) ? e2 * e2 : 1e12;
+    auto& sq = by_keypoint[{ix[i].x(), ix[i].y()}];
+    sq.first += e1 * e1;
+    sq.second += std::isfinite(e2) ? e2 * e2 : 1e12;
+  }
+  // Leave out the keypoints that favour the chosen pose most: a decision
+  // that rests on them alone is no decision (one stray match far from a
+  // small planar patch can pick the wrong mirror pose).
+  std::vector<std::pair<double, double>> sq;
+  for (const auto& [pixel, errors] : by_keypoint) sq.push_back(errors);
+  std::sort(sq.begin(), sq.end(), [](const auto& a, const auto& b) {
+    return a.second - a.first > b.second - b.first;
+  });
+  const size_t skip = std::min<size_t>(
+      static_cast<size_t>(options.ambiguity_leave_out), sq.size() / 2);
+  double chosen_sq = 0, alternative_sq = 0;
+  for (size_t i = skip; i < sq.size(); ++i) {
+    chosen_sq += sq[i].first;
+    alternative_sq += sq[i].second;
   }
   report->alternative_rms_ratio =
       chosen_sq > 0 ? std::sqrt(alternative_sq / chosen_sq) : 0;
@@ -514,6 +563,8 @@ void PoseOptions::Check() const {
                 min_ambiguity_margin, ">= 0");
   RequireOption(min_ambiguity_rms_ratio >= 1, s, "min_ambiguity_rms_ratio",
                 min_ambiguity_rms_ratio, ">= 1");
+  RequireOption(ambiguity_leave_out >= 0, s, "ambiguity_leave_out",
+                ambiguity_leave_out, ">= 0");
   RequireOption(max_rotation_std_deg > 0, s, "max_rotation_std_deg",
                 max_rotation_std_deg, "> 0");
 }
@@ -573,11 +624,12 @@ PoseReport VerifyPose(PoseReport report, const PoseOptions& options) {
   const double ratio =
       static_cast<double>(report.num_inliers) / report.num_correspondences;
   const bool ambiguous =
-      (report.alternative_cost > 0 &&
+      options.reject_ambiguous &&
+      ((report.alternative_cost > 0 &&
        report.alternative_cost - report.cost <
            options.min_ambiguity_margin * report.num_inliers) ||
       (report.alternative_pose &&
-       report.alternative_rms_ratio <= options.min_ambiguity_rms_ratio);
+       report.alternative_rms_ratio <= options.min_ambiguity_rms_ratio));
   report.reason.clear();
   if (!report.inliers_in_front) {
     report.reason = "inliers behind the camera";

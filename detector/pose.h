@@ -53,6 +53,13 @@ struct PoseOptions {
   // not decide): the alternative's RMS reprojection error over them at
   // most this many times the chosen pose's is ambiguous too.
   double min_ambiguity_rms_ratio = 1.15;
+  // That ratio leaves out this many frame keypoints, those that favour the
+  // chosen pose most, so that no single stray match decides between the
+  // two planar poses.
+  int ambiguity_leave_out = 1;
+  // Off: an ambiguous pose passes verification (a seed for guided
+  // matching, which tries both poses).
+  bool reject_ambiguous = true;
   // The consensus search: OpenCV's loop for ap3p, p3p and epnp (its
   // sampler's seed is fixed), the project's (ransac.h) for grunert and
   // posit.
@@ -97,7 +104,9 @@ struct PoseReport {
   // one.
   std::optional<Rigid3d> alternative_pose;
   // The alternative's RMS reprojection error over the chosen pose's
-  // inliers, divided by the chosen pose's (0 when there was none).
+  // inliers, divided by the chosen pose's, both without the
+  // ambiguity_leave_out keypoints that favour the chosen pose most (0 when
+  // there was no alternative).
   double alternative_rms_ratio = 0;
   int refinement_iterations = 0;
   // First-order standard deviations of the chosen pose (pose_refine.h).
