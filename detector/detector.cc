@@ -517,8 +517,8 @@ Detector::InstancePose Detector::SolveInstance(
     for (const Rigid3d& seed_pose : seeds) {
       std::vector<Match> near;
       for (const GuidedMatch& g :
-           MatchGuidedByPose(model, row_offset_[model_index], features,
-                             nearest, seed_pose, camera, options_.guided)) {
+           MatchGuidedByPose(model, row_offset_[model_index], features, nearest,
+                             seed_pose, camera, options_.guided)) {
         near.push_back({g.keypoint, g.view});
       }
       if (static_cast<int>(near.size()) < options_.pose.min_inliers) continue;
@@ -534,11 +534,11 @@ Detector::InstancePose Detector::SolveInstance(
             kSameGuidedPoseDeg) {
       out.pose.reason = "ambiguous: both planar seeds verified";
     } else if (!verified.empty()) {
-      const InstancePose& best = *std::max_element(
-          verified.begin(), verified.end(),
-          [](const InstancePose& a, const InstancePose& b) {
-            return a.pose.num_inliers < b.pose.num_inliers;
-          });
+      const InstancePose& best =
+          *std::max_element(verified.begin(), verified.end(),
+                            [](const InstancePose& a, const InstancePose& b) {
+                              return a.pose.num_inliers < b.pose.num_inliers;
+                            });
       out.pose = best.pose;
       out.used = best.used;
       out.guided = true;

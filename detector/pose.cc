@@ -6,6 +6,7 @@
 #include <map>
 #include <numeric>
 #include <optional>
+#include <set>
 #include <stdexcept>
 
 #include <Eigen/Eigenvalues>
@@ -219,9 +220,17 @@ std::optional<PoseRansacResult> FindConsensus(
 // kMaxPlaneThickness of their extent), allowing a few points off it (at
 // most kMaxOffPlane of them: RANSAC lets in a stray match or two, and one
 // such match beside a small patch is what picks a wrong pose);
-// nullopt otherwise.
+// nullopt otherwise. `keypoint_of` gives each point's frame keypoint: the
+// points of one keypoint (matched to several model points) go together.
+// Points are dropped one keypoint at a time, the one whose removal thins
+// the set most (not simply the farthest from the current plane: one far
+// point tilts the fit, and the farthest from the tilted plane can be on
+// the true one), until the set is thin, and then on while a drop thins it
+// by kStrayThinning or more: a small patch and one far match form a thin
+// set too, on the wrong plane.
 constexpr double kMaxPlaneThickness = 0.2;
 constexpr double kMaxOffPlane = 0.15;
+constexpr double kStrayThinning = 0.5;
 
 struct Plane {
   Eigen::Vector3d centroid;
@@ -231,56 +240,104 @@ struct Plane {
   std::vector<int> members;  // The points on it (indices of the input).
 };
 
+// For each pixel, the index of its first occurrence: correspondences with
+// equal pixels are one frame keypoint's.
+std::vector<int> KeypointIndices(const std::vector<Eigen::Vector2d>& pixels) {
+  std::map<std::pair<double, double>, int> first;
+  std::vector<int> out;
+  out.reserve(pixels.size());
+  for (size_t i = 0; i < pixels.size(); ++i) {
+    out.push_back(
+        first.try_emplace({pixels[i].x(), pixels[i].y()}, static_cast<int>(i))
+            .first->second);
+  }
+  return out;
+}
+
+// Running sums of a point set, for its centroid and scatter with or
+// without a subset.
+struct PointSums {
+  double count = 0;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+
+  void Add(const Eigen::Vector3d& p, double sign) {
+    count += sign;
+    sum += sign * p;
+    outer += sign * p * p.transpose();
+  }
+  Eigen::Vector3d Mean() const { return sum / count; }
+  Eigen::Matrix3d Scatter() const {
+    return outer - sum * sum.transpose() / count;
+  }
+};
+
+// Smallest over largest scatter eigenvalue (0 for a plane, 1 for a ball).
+double Thinness(const Eigen::Matrix3d& scatter) {
+  const Eigen::Vector3d e = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(
+                                scatter, Eigen::EigenvaluesOnly)
+                                .eigenvalues()
+                                .cwiseMax(0);
+  return e[0] / std::max(e[2], 1e-300);
+}
+
 std::optional<Plane> FitPlaneIfNearlyPlanar(
-    const std::vector<Eigen::Vector3d>& all_points) {
-  if (all_points.size() < 4) return std::nullopt;
-  std::vector<Eigen::Vector3d> points = all_points;
-  std::vector<int> members(all_points.size());
-  std::iota(members.begin(), members.end(), 0);
-  const size_t keep_at_least = static_cast<size_t>(
-      std::ceil((1 - kMaxOffPlane) * static_cast<double>(all_points.size())));
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<int>& keypoint_of) {
+  const size_t n = points.size();
+  if (n < 4) return std::nullopt;
+  std::map<int, PointSums> groups;
+  PointSums kept;
+  for (size_t i = 0; i < n; ++i) {
+    groups[keypoint_of[i]].Add(points[i], 1);
+    kept.Add(points[i], 1);
+  }
+  const double keep_at_least =
+      std::max(4.0, std::ceil((1 - kMaxOffPlane) * static_cast<double>(n)));
+  std::set<int> dropped;
+  const double thin = kMaxPlaneThickness * kMaxPlaneThickness;
   for (;;) {
-    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    for (const auto& p : points) mean += p;
-    mean /= static_cast<double>(points.size());
-    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (const auto& p : points) cov += (p - mean) * (p - mean).transpose();
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-    const Eigen::Vector3d ev = eig.eigenvalues().cwiseMax(0);  // Ascending.
-    const Eigen::Vector3d normal = eig.eigenvectors().col(0);
-    if (std::sqrt(ev[0]) < kMaxPlaneThickness * std::sqrt(ev[2])) {
-      Eigen::Matrix3d axes;
-      axes.col(0) = eig.eigenvectors().col(2);
-      axes.col(1) = normal.cross(axes.col(0)).normalized();
-      axes.col(2) = normal;
-      return Plane{mean, axes, members};
-    }
-    // Drop the point whose removal thins the set most (not simply the one
-    // farthest from this plane: one far point tilts the fit, and the
-    // farthest from the tilted plane can be on the true one), while few
-    // enough are gone.
-    if (points.size() <= std::max<size_t>(4, keep_at_least))
-      return std::nullopt;
-    // Scatter without point i: cov - n / (n - 1) (p_i - mean)(p_i - mean)^T.
-    const double n = static_cast<double>(points.size());
-    size_t worst = 0;
+    const double thinness = Thinness(kept.Scatter());
+    // The keypoint whose removal thins the set most.
+    int best = -1;
     double best_thinness = std::numeric_limits<double>::infinity();
-    for (size_t i = 0; i < points.size(); ++i) {
-      const Eigen::Vector3d d = points[i] - mean;
-      const Eigen::Vector3d e =
-          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(
-              cov - n / (n - 1) * d * d.transpose(), Eigen::EigenvaluesOnly)
-              .eigenvalues()
-              .cwiseMax(0);
-      const double thinness = e[0] / std::max(e[2], 1e-300);
-      if (thinness < best_thinness) {
-        best_thinness = thinness;
-        worst = i;
+    for (const auto& [keypoint, g] : groups) {
+      if (dropped.count(keypoint) || kept.count - g.count < keep_at_least)
+        continue;
+      PointSums without = kept;
+      without.outer -= g.outer;
+      without.sum -= g.sum;
+      without.count -= g.count;
+      const double t = Thinness(without.Scatter());
+      if (t < best_thinness) {
+        best_thinness = t;
+        best = keypoint;
       }
     }
-    points.erase(points.begin() + static_cast<std::ptrdiff_t>(worst));
-    members.erase(members.begin() + static_cast<std::ptrdiff_t>(worst));
+    const bool is_thin = thinness < thin;
+    if (best < 0 ||
+        (is_thin &&
+         !(best_thinness < kStrayThinning * kStrayThinning * thinness))) {
+      if (!is_thin) return std::nullopt;
+      break;
+    }
+    dropped.insert(best);
+    const PointSums& g = groups[best];
+    kept.outer -= g.outer;
+    kept.sum -= g.sum;
+    kept.count -= g.count;
   }
+  Plane plane;
+  plane.centroid = kept.Mean();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(kept.Scatter());
+  const Eigen::Vector3d normal = eig.eigenvectors().col(0);
+  plane.axes.col(0) = eig.eigenvectors().col(2);
+  plane.axes.col(1) = normal.cross(plane.axes.col(0)).normalized();
+  plane.axes.col(2) = normal;
+  for (size_t i = 0; i < n; ++i)
+    if (!dropped.count(keypoint_of[i]))
+      plane.members.push_back(static_cast<int>(i));
+  return plane;
 }
 
 // The candidate poses of a RANSAC consensus: its pose and, when the
@@ -300,10 +357,15 @@ Candidates PoseCandidates(const PoseRansacResult& ransac,
   Candidates out;
   out.poses = {ransac.model};
   std::vector<Eigen::Vector3d> in_points;
-  for (int i : ransac.inliers) in_points.push_back(points[i]);
-  const std::optional<Plane> plane = options.resolve_planar_ambiguity
-                                         ? FitPlaneIfNearlyPlanar(in_points)
-                                         : std::nullopt;
+  std::vector<Eigen::Vector2d> in_pixels;
+  for (int i : ransac.inliers) {
+    in_points.push_back(points[i]);
+    in_pixels.push_back(ideal[i]);
+  }
+  const std::optional<Plane> plane =
+      options.resolve_planar_ambiguity
+          ? FitPlaneIfNearlyPlanar(in_points, KeypointIndices(in_pixels))
+          : std::nullopt;
   if (!plane) return out;
   out.planar = true;
   // The mirror pose: the plane's normal reflected about the viewing ray of
@@ -380,13 +442,19 @@ int RefineCandidate(const std::vector<Eigen::Vector3d>& p3,
   return 0;
 }
 
+// Candidates closer than this (degrees) are one pose.
+constexpr double kDistinctPoseDeg = 2.0;
+
 // Every candidate refined and costed; the lowest-cost one, the first
-// distinct alternative (more than 2 degrees away) and their costs into
-// `report`. Two planar candidates are refined and compared on the RANSAC
-// inliers that lie on the plane alone: the other matches (outliers under
-// both, or a stray one RANSAC let in) must neither pull a candidate into
-// the other's basin nor decide between them. The winner is then refined on
-// every correspondence, as a single candidate is.
+// distinct alternative (more than kDistinctPoseDeg away) and their costs
+// into `report`. Two planar candidates are refined and compared on the
+// RANSAC inliers that lie on the plane alone: the other matches (outliers
+// under both, or a stray one RANSAC let in) must neither pull a candidate
+// into the other's basin nor decide between them; nor may the
+// options.ambiguity_leave_out on-plane keypoints that favour the winner
+// most (they are left out and the candidates compared again). The winner
+// is then refined on every correspondence, as a single candidate is.
+
 void ChooseCandidate(const Candidates& candidates,
                      const PoseRansacResult& ransac,
                      const std::vector<Eigen::Vector3d>& points,
@@ -400,26 +468,81 @@ void ChooseCandidate(const Candidates& candidates,
     in_img.emplace_back(ideal[i].x(), ideal[i].y());
   }
   const bool on_inliers = candidates.poses.size() > 1;
-  const std::vector<Eigen::Vector3d>& compare_points =
+  std::vector<Eigen::Vector3d> compare_points =
       on_inliers ? candidates.plane_points : points;
-  const std::vector<Eigen::Vector2d>& compare_pixels =
+  std::vector<Eigen::Vector2d> compare_pixels =
       on_inliers ? candidates.plane_pixels : ideal;
-  std::vector<std::pair<double, Rigid3d>> refined;  // (cost, pose)
-  for (Rigid3d pose : candidates.poses) {
-    report->refinement_iterations += RefineCandidate(
-        compare_points, compare_pixels, in_obj, in_img, k, options, &pose);
-    refined.emplace_back(
-        RobustReprojectionCost(compare_points, compare_pixels, k, pose,
-                               options.robust_loss_px),
-        pose);
+  auto refine_all = [&] {
+    std::vector<std::pair<double, Rigid3d>> refined;  // (cost, pose)
+    for (Rigid3d pose : candidates.poses) {
+      report->refinement_iterations += RefineCandidate(
+          compare_points, compare_pixels, in_obj, in_img, k, options, &pose);
+      refined.emplace_back(
+          RobustReprojectionCost(compare_points, compare_pixels, k, pose,
+                                 options.robust_loss_px),
+          pose);
+    }
+    std::sort(refined.begin(), refined.end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+    return refined;
+  };
+  std::vector<std::pair<double, Rigid3d>> refined = refine_all();
+  // The planar decision must not rest on a few keypoints: leave out the
+  // ones that favour the best candidate most over the others (refined or
+  // not: a stray match can pull every candidate into one basin) and decide
+  // again without them.
+  for (int round = 0; on_inliers && round < options.ambiguity_leave_out;
+       ++round) {
+    const Rigid3d& best = refined[0].second;
+    std::vector<Rigid3d> others;
+    for (const auto& [cost, pose] : refined)
+      if (RotationAngleDeg(pose.rotation, best.rotation) > kDistinctPoseDeg)
+        others.push_back(pose);
+    for (const Rigid3d& pose : candidates.poses)
+      if (RotationAngleDeg(pose.rotation, best.rotation) > kDistinctPoseDeg)
+        others.push_back(pose);
+    if (others.empty()) break;
+    std::map<std::pair<double, double>, std::vector<double>> gain;
+    for (size_t i = 0; i < compare_points.size(); ++i) {
+      const double e =
+          ReprojErrorPx(compare_points[i], compare_pixels[i], k, best);
+      auto& g = gain[{compare_pixels[i].x(), compare_pixels[i].y()}];
+      g.resize(others.size(), 0.0);
+      for (size_t o = 0; o < others.size(); ++o) {
+        const double eo =
+            ReprojErrorPx(compare_points[i], compare_pixels[i], k, others[o]);
+        g[o] += std::min(eo * eo, 1e12) - std::min(e * e, 1e12);
+      }
+    }
+    if (gain.size() <= 4) break;
+    auto deciding = gain.end();
+    double deciding_gain = 0;
+    for (auto it = gain.begin(); it != gain.end(); ++it) {
+      const double g = *std::max_element(it->second.begin(), it->second.end());
+      if (g > deciding_gain) {
+        deciding_gain = g;
+        deciding = it;
+      }
+    }
+    if (deciding == gain.end()) break;
+    std::vector<Eigen::Vector3d> kept_points;
+    std::vector<Eigen::Vector2d> kept_pixels;
+    for (size_t i = 0; i < compare_points.size(); ++i) {
+      if (std::make_pair(compare_pixels[i].x(), compare_pixels[i].y()) ==
+          deciding->first)
+        continue;
+      kept_points.push_back(compare_points[i]);
+      kept_pixels.push_back(compare_pixels[i]);
+    }
+    compare_points = std::move(kept_points);
+    compare_pixels = std::move(kept_pixels);
+    refined = refine_all();
   }
-  std::sort(refined.begin(), refined.end(),
-            [](const auto& a, const auto& b) { return a.first < b.first; });
   report->cam_from_object = refined[0].second;
   report->cost = refined[0].first;
   for (size_t i = 1; i < refined.size(); ++i) {
     if (RotationAngleDeg(refined[i].second.rotation,
-                         report->cam_from_object.rotation) > 2.0) {
+                         report->cam_from_object.rotation) > kDistinctPoseDeg) {
       report->alternative_cost = refined[i].first;
       report->alternative_pose = refined[i].second;
       break;
@@ -626,10 +749,10 @@ PoseReport VerifyPose(PoseReport report, const PoseOptions& options) {
   const bool ambiguous =
       options.reject_ambiguous &&
       ((report.alternative_cost > 0 &&
-       report.alternative_cost - report.cost <
-           options.min_ambiguity_margin * report.num_inliers) ||
-      (report.alternative_pose &&
-       report.alternative_rms_ratio <= options.min_ambiguity_rms_ratio));
+        report.alternative_cost - report.cost <
+            options.min_ambiguity_margin * report.num_inliers) ||
+       (report.alternative_pose &&
+        report.alternative_rms_ratio <= options.min_ambiguity_rms_ratio));
   report.reason.clear();
   if (!report.inliers_in_front) {
     report.reason = "inliers behind the camera";

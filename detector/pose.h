@@ -53,9 +53,9 @@ struct PoseOptions {
   // not decide): the alternative's RMS reprojection error over them at
   // most this many times the chosen pose's is ambiguous too.
   double min_ambiguity_rms_ratio = 1.15;
-  // That ratio leaves out this many frame keypoints, those that favour the
-  // chosen pose most, so that no single stray match decides between the
-  // two planar poses.
+  // No single stray match may decide between the two planar poses: the
+  // candidates are compared again without the on-plane keypoints that
+  // favour the best most, this many, and that ratio leaves out as many.
   int ambiguity_leave_out = 1;
   // Off: an ambiguous pose passes verification (a seed for guided
   // matching, which tries both poses).

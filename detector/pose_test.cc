@@ -283,6 +283,90 @@ TEST(EstimateVerifiedPose, OutliersDoNotDecideThePlanarAmbiguity) {
       accepted[0], flipped[0], accepted[1], flipped[1], trials);
 }
 
+// The wrong poses left on the evaluation's frames at 60-80% occlusion: a
+// dozen right matches on a small patch of one face, and one stray match -
+// on the face's plane far from the patch, or off it - that happens to lie
+// where the mirror pose projects its point. Both poses fit the patch; the
+// stray match alone picks the mirror, 60-80 degrees off. It must not
+// decide: the pose is rejected as ambiguous, or the right one.
+TEST(EstimateVerifiedPose, OneStrayMatchDoesNotDecideThePlanarAmbiguity) {
+  auto& rng = test::TestRng();
+  std::uniform_real_distribution<double> patch(-20, 20), u(-1, 1), tilt(15, 35),
+      ux(0, 640), uy(0, 480);
+  std::normal_distribution<double> noise(0, 0.3);
+  const CameraIntrinsics cam = CameraIntrinsics::Pinhole(640, 480, 600);
+  // [stray on the plane, stray off it][leave out 1 (default), 0].
+  int flipped[2][2] = {{0, 0}, {0, 0}}, accepted[2][2] = {{0, 0}, {0, 0}};
+  const int trials = 20;
+  for (int trial = 0; trial < trials; ++trial) {
+    // A 40 mm patch 650-750 mm away (about 35 pixels), turned 15-35 degrees.
+    const Rigid3d truth(
+        AngleAxisDeg(180 + tilt(rng), {1, 0.3 * u(rng), 0}),
+        Eigen::Vector3d(40 * u(rng), 40 * u(rng), 650 + 5 * trial));
+    const Eigen::Vector3d centre = truth.SourceCentreOfTarget();
+    const Eigen::Vector3d v = (truth * Eigen::Vector3d::Zero()).normalized();
+    const Eigen::Vector3d n = truth.rotation * Eigen::Vector3d::UnitZ();
+    const Eigen::Quaterniond flip =
+        Eigen::Quaterniond::FromTwoVectors(n, 2 * n.dot(v) * v - n);
+    const Rigid3d mirror(flip * truth.rotation,
+                         truth * Eigen::Vector3d::Zero());
+    Correspondences base;
+    for (int i = 0; i < 12; ++i) {
+      const Eigen::Vector3d p(patch(rng), patch(rng), 0);
+      base.points.push_back(p);
+      base.views.push_back((centre - p).normalized());
+      base.pixels.push_back(cam.Project(truth * p) +
+                            Eigen::Vector2d(noise(rng), noise(rng)));
+    }
+    // Outliers under both poses: random pixels.
+    for (int i = 0; i < 14; ++i) {
+      const Eigen::Vector3d p(60 * u(rng), 60 * u(rng), 0);
+      base.points.push_back(p);
+      base.views.push_back((centre - p).normalized());
+      base.pixels.emplace_back(ux(rng), uy(rng));
+    }
+    for (int off = 0; off < 2; ++off) {
+      // The stray, where the mirror pose projects it: on the patch's plane
+      // 150 mm away (where perspective sets the two poses apart), or 90 mm
+      // away and 80 mm behind the plane.
+      const double a = 2 * M_PI * u(rng);
+      const double r = off ? 90 : 150;
+      const Eigen::Vector3d p(r * std::cos(a), r * std::sin(a),
+                              off ? -80.0 : 0.0);
+      const Eigen::Vector2d px = cam.Project(mirror * p);
+      if ((px - cam.Project(truth * p)).norm() < 6) continue;
+      Correspondences c = base;
+      c.points.push_back(p);
+      c.views.push_back((centre - p).normalized());
+      c.pixels.push_back(px);
+      for (int k = 0; k < 2; ++k) {
+        PoseOptions options;
+        options.min_inliers = 10;
+        options.ambiguity_leave_out = k == 0 ? 1 : 0;
+        const PoseReport r =
+            EstimateVerifiedPose(c.points, c.pixels, c.views, cam, options);
+        if (!r.success) continue;
+        ++accepted[off][k];
+        flipped[off][k] +=
+            RotationAngleDeg(r.cam_from_object.rotation, truth.rotation) > 12;
+      }
+    }
+  }
+  for (int off = 0; off < 2; ++off) {
+    EXPECT_EQ(flipped[off][0], 0)
+        << (off ? "stray off the plane" : "stray on the plane") << ", of "
+        << accepted[off][0] << " accepted";
+    std::printf(
+        "patch and a stray match %s: accepted %d, flipped %d; the stray "
+        "match counted: accepted %d, flipped %d (of %d)\n",
+        off ? "off its plane" : "on its plane", accepted[off][0],
+        flipped[off][0], accepted[off][1], flipped[off][1], trials);
+  }
+  // The case is the hard one it stands for: counting the stray match, the
+  // mirror pose is accepted.
+  EXPECT_GT(flipped[0][1] + flipped[1][1], 0);
+}
+
 TEST(PoseOptions, CheckNamesTheFieldAndItsValue) {
   const std::vector<std::pair<std::string, std::function<void(PoseOptions*)>>>
       cases = {
@@ -306,6 +390,8 @@ TEST(PoseOptions, CheckNamesTheFieldAndItsValue) {
            [](PoseOptions* o) { o->min_ambiguity_margin = -1; }},
           {"min_ambiguity_rms_ratio = 0.5",
            [](PoseOptions* o) { o->min_ambiguity_rms_ratio = 0.5; }},
+          {"ambiguity_leave_out = -1",
+           [](PoseOptions* o) { o->ambiguity_leave_out = -1; }},
           {"max_rotation_std_deg = -inf",
            [](PoseOptions* o) { o->max_rotation_std_deg = -INFINITY; }},
       };

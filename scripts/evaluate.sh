@@ -105,6 +105,15 @@ if [ "$QUICK" = 0 ]; then
     --jsonl "$S/detections6.jsonl" 2> "$S/detect6.log"
   "$EVAL" --truth "$S/frames6/scene.json" --train-truth "$S/train/scene.json" --model "$S/model.scm" \
     --detections "$S/detections6.jsonl" --per-frame "$S/per_frame6.csv" > "$S/eval6.md"
+  # Every verified pose (--min-confidence 0), for the confidence's reliability and what each
+  # threshold costs: the default threshold would hide the low end.
+  for seed in 5 6; do
+    frames_dir="$S/frames"; [ "$seed" = 6 ] && frames_dir="$S/frames6"
+    "$DETECT" --model "$S/model.scm" --camera "$frames_dir/camera.yaml" --input "$frames_dir" \
+      --min-confidence 0 --jsonl "$S/detections_c0_$seed.jsonl" 2> "$S/detect_c0_$seed.log"
+    "$EVAL" --truth "$frames_dir/scene.json" --train-truth "$S/train/scene.json" --model "$S/model.scm" \
+      --detections "$S/detections_c0_$seed.jsonl" --per-frame "$S/per_frame_c0_$seed.csv" > /dev/null
+  done
 fi
 fps=$(grep -oE '[0-9.]+ fps' "$S/detect.log" | head -1)
 log "synthetic: ORB baseline"
@@ -398,19 +407,22 @@ elapsed=$(( $(date +%s) - started ))
       awk -F'|' '{ printf "|%s|%s|%s|%s|%s|%s|%s|\n", $1, $2, $3, $4, $5, $6, $7 }'
     echo
     echo "The calibrated confidence (the JSON line's \`confidence\`, detector/confidence.h: fitted"
-    echo "on these rendered frames with a relaxed verification) against the outcome, both seeds:"
+    echo "on these rendered frames with a relaxed verification) against the outcome, both seeds, every"
+    echo "pose that passes verification (\`--min-confidence 0\`; the default, 0.5, reports those from"
+    echo "0.5 up):"
     echo
-    "$FIT" --check "$S/per_frame.csv" "$S/per_frame6.csv" || echo "(no detection with a confidence)"
+    "$FIT" --check "$S/per_frame_c0_5.csv" "$S/per_frame_c0_6.csv" || echo "(no detection with a confidence)"
     echo
-    echo "What \`--min-confidence\` costs on the same 2 x $FRAMES frames (the best pose of a frame is"
-    echo "dropped below the threshold, as scm-detect does):"
+    echo "What \`--min-confidence\` costs on the same 2 x $FRAMES frames, from the \`--min-confidence 0\`"
+    echo "run (the best pose of a frame dropped below the threshold; scm-detect itself then also"
+    echo "searches again from the finest octave, so its own figures at a threshold can be a little higher):"
     echo
     echo "| --min-confidence | right poses | wrong poses | right at 60% | right at 80% |"
     echo "|------------------|-------------|-------------|--------------|--------------|"
     for c in 0 0.5 0.8 0.9 0.95; do
       awk -F, -v c="$c" 'FNR > 1 && $2 == 1 && $5 == 1 && $17 >= c {
           if ($6 == 1) { r++; if ($3 + 0 == 0.6) r6++; if ($3 + 0 == 0.8) r8++ } else w++ }
-        END { printf "| %s | %d | %d | %d | %d |\n", c, r, w, r6, r8 }' "$S/per_frame.csv" "$S/per_frame6.csv"
+        END { printf "| %s | %d | %d | %d | %d |\n", c, r, w, r6, r8 }' "$S/per_frame_c0_5.csv" "$S/per_frame_c0_6.csv"
     done
     echo
     echo "Real sequences: each dataset's views in order as a video (the model from its even views),"
