@@ -4,6 +4,7 @@
 // aligning the model frame to it through the model's own training cameras.
 #include <algorithm>
 #include <cstdio>
+#include <random>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
@@ -13,6 +14,8 @@
 #include "detector/detector.h"
 #include "detector/flow_tracker.h"
 #include "eval/evaluate.h"
+#include "tests/synth/mesh.h"
+#include "tests/synth/render.h"
 #include "tests/synth/scene.h"
 #include "tests/test_util.h"
 
@@ -127,6 +130,74 @@ TEST_F(DetectEndToEnd, SyntheticTurntableModelOnTestFrames) {
   EXPECT_GE(e.by_occlusion.at(0.6).correct, 9) << "of 10 frames 60% occluded";
   EXPECT_LT(Median(e.all.rotation_deg), 0.5);
   EXPECT_LT(Median(e.all.translation_ratio), 0.005);
+}
+
+// Trust at the extremes (issue 18): frames with 80% of the object hidden
+// behind an occluder, among clutter and distractors, get right poses or
+// none.
+TEST_F(DetectEndToEnd, HeavyOcclusionGivesRightPosesOrNone) {
+  const Detector detector({*model_}, DetectorOptions());
+  synth::TestFramesOptions frames;
+  frames.num_frames = 20;
+  frames.occlusions = {0.8};
+  frames.min_distance = 350;
+  frames.max_distance = 700;
+  frames.seed = 9;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderTestFrames(frames, &images);
+  int right = 0, wrong = 0;
+  for (size_t i = 0; i < images.size(); ++i) {
+    for (const Detection& d :
+         detector.Detect(images[i], scene.camera).detections) {
+      const Rigid3d est =
+          alignment_->gt_from_model.TransformCamFromSource(d.cam_from_object);
+      const Rigid3d& truth = scene.images[i].cam_from_object;
+      const bool ok = RotationAngleDeg(est.rotation, truth.rotation) < 5 &&
+                      (est.translation - truth.translation).norm() <
+                          0.05 * truth.translation.norm();
+      (ok ? right : wrong) += 1;
+    }
+  }
+  std::fprintf(stderr, "80%% occluded: %d right, %d wrong of %d frames\n",
+               right, wrong, frames.num_frames);
+  EXPECT_EQ(wrong, 0);
+  // Measured 14 of 20 (2026-12-18).
+  EXPECT_GE(right, 10) << "of " << frames.num_frames;
+}
+
+// Not met yet (issue 18, open): look-alikes - the object's own side-face
+// textures wrapped on a 50 mm can, without the object, on a plain
+// background - must get no pose. Measured 2026-12-18: 5 poses on 12 frames
+// at the defaults (22-37 inliers, 1 px mean error, confidence 0.66-0.96),
+// 7 at --min-confidence 0. Run with --gtest_also_run_disabled_tests.
+TEST_F(DetectEndToEnd, DISABLED_LookAlikesGiveNoPose) {
+  const Detector detector({*model_}, DetectorOptions());
+  const CameraIntrinsics camera = CameraIntrinsics::Pinhole(640, 480, 600);
+  const synth::TexturedMesh object = synth::MakeObject(synth::ObjectSpec());
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int poses = 0;
+  const int num_frames = 12;
+  for (int f = 0; f < num_frames; ++f) {
+    // 50 mm across: the texture stretched by a third around it.
+    synth::TexturedMesh can = synth::MakeCylinder(25, 160, 48, 77);
+    can.materials[0] = object.materials[f % 4];
+    synth::FrameBuffer buffer(camera.width, camera.height);
+    buffer.Clear(cv::Vec3f(0.45f, 0.5f, 0.55f));
+    // Upright, turned, seen from 10-30 degrees above, its middle in the
+    // middle of the frame, 350-550 mm away.
+    const Eigen::Quaterniond r = AngleAxisDeg(-110 + 10 * u(rng), {1, 0, 0}) *
+                                 AngleAxisDeg(180 * u(rng), {0, 0, 1});
+    const Rigid3d cam_from_can(
+        r, Eigen::Vector3d(20 * u(rng), 20 * u(rng), 450 + 100 * u(rng)) -
+               (r * Eigen::Vector3d(0, 0, 80)));
+    synth::RenderMesh(can, cam_from_can, camera, synth::Lighting(), 1, &buffer);
+    const cv::Mat frame = synth::FinishImage(buffer, 0.6, 2.0, 1.0, 100 + f);
+    poses += static_cast<int>(detector.Detect(frame, camera).detections.size());
+  }
+  std::fprintf(stderr, "look-alike frames: %d poses of %d\n", poses,
+               num_frames);
+  EXPECT_EQ(poses, 0);
 }
 
 // Two copies of the object in one frame. Test frames centre the object, so
