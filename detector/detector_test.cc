@@ -1,5 +1,6 @@
 #include "detector/detector.h"
 
+#include <cstdio>
 #include <stdexcept>
 #include <vector>
 
@@ -91,7 +92,7 @@ TEST_F(DetectorTest, SearchesTheFinestOctaveOnlyWhenTheCoarseFindsNothing) {
   // Cards the coarse octave misses and the finest finds: the default
   // searches the finest octave too, and finds each as that search does.
   int small_cards = 0;
-  for (double distance = 800; distance <= 2000; distance += 100) {
+  for (double distance = 800; distance <= 2000; distance += 25) {
     const Rigid3d far = CardPose(10, 5, distance);
     const cv::Mat frame = RenderCard(texture_, far, camera);
     if (!coarse.Detect(frame, camera).detections.empty()) continue;
@@ -108,6 +109,7 @@ TEST_F(DetectorTest, SearchesTheFinestOctaveOnlyWhenTheCoarseFindsNothing) {
                 test::PoseNear(far, 3.0, 0.03 * distance))
         << distance;
   }
+  std::printf("cards only the finest octave finds: %d\n", small_cards);
   EXPECT_GE(small_cards, 2);
 }
 
