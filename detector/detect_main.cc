@@ -196,6 +196,13 @@ void AddTrackingOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
                  "N frames, optical flow in between (1 = SIFT every frame)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app.add_option("--track-skip", stream->flow.max_skipped_local_searches,
+                 "With --track: after a failed search near the previous "
+                 "poses, send the next 1, 2, 4, ... frames (for that many "
+                 "failures in a row, at most N) straight to full detection "
+                 "(0 = always search near the previous poses first)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--smooth", stream->smooth,
                  "With --track: exponential SE(3) smoothing of the reported "
                  "poses, the weight of each new pose in (0, 1] (1 = none)")

@@ -1,5 +1,6 @@
 #include "detector/flow_tracker.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include <opencv2/video/tracking.hpp>
@@ -28,6 +29,9 @@ void FlowTrackingOptions::Check() const {
   RequireOption(min_points >= 4, s, "min_points", min_points, ">= 4");
   RequireOption(min_kept_fraction >= 0 && min_kept_fraction <= 1, s,
                 "min_kept_fraction", min_kept_fraction, "in [0, 1]");
+  RequireOption(max_skipped_local_searches >= 0, s,
+                "max_skipped_local_searches", max_skipped_local_searches,
+                ">= 0");
 }
 
 SequenceTracker::SequenceTracker(const Detector& detector,
@@ -41,6 +45,7 @@ void SequenceTracker::Reset() {
   previous_.clear();
   detected_inliers_.clear();
   since_refresh_ = 0;
+  local_failures_ = skip_local_ = 0;
 }
 
 bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
@@ -142,7 +147,21 @@ DetectionReport SequenceTracker::Next(const cv::Mat& image,
     ++since_refresh_;
     ++flow_frames_;
   } else {
-    report = detector_.Track(image, camera, previous_);
+    if (skip_local_ > 0 && !previous_.empty()) {
+      --skip_local_;
+      report = detector_.Detect(image, camera);
+      report.timing_ms["local_skipped"] = 0;
+    } else {
+      const bool local = !previous_.empty() && !image.empty();
+      report = detector_.Track(image, camera, previous_);
+      if (local && report.timing_ms.count("fallback")) {
+        local_failures_ = std::min(local_failures_ + 1, 30);
+        skip_local_ = std::min(options_.max_skipped_local_searches,
+                               1 << (local_failures_ - 1));
+      } else if (local) {
+        local_failures_ = 0;
+      }
+    }
     since_refresh_ = 0;
     ++detector_frames_;
     detected_inliers_.clear();

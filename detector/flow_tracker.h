@@ -31,6 +31,14 @@ struct FlowTrackingOptions {
   // turntable's views in order: two flow poses 7-8 degrees off, on 26-29 of
   // 110 inliers, at a mean error under 1 px).
   double min_kept_fraction = 0.5;
+  // After a frame whose SIFT search near the previous poses failed (the
+  // object moved or turned further than that search follows), the next
+  // frames without flow go straight to full detection - 1, 2, 4, ... for
+  // that many failures in a row, at most this many - before the local
+  // search is tried again; a success starts the count afresh. On views
+  // 10-30 degrees apart most local searches fail, and each cost more than
+  // the full detection it ended in. 0: always try it.
+  int max_skipped_local_searches = 8;
 
   void Check() const;
 };
@@ -43,7 +51,9 @@ class SequenceTracker {
 
   // The detections in the sequence's next frame. Timing stages: "flow" and
   // "pose" for frames tracked by flow (their detections have `flow` set);
-  // Detector::Track's otherwise. Never throws for image content.
+  // Detector::Track's otherwise, or Detector::Detect's and "local_skipped"
+  // while the local search is skipped (max_skipped_local_searches). Never
+  // throws for image content.
   DetectionReport Next(const cv::Mat& image, const CameraIntrinsics& camera);
 
   // Forgets the sequence (after a frame that failed to decode, say): the
@@ -66,6 +76,8 @@ class SequenceTracker {
   // For each of previous_, the inliers of its last Detector::Track frame.
   std::vector<int> detected_inliers_;
   int since_refresh_ = 0;
+  // Local searches failed in a row, and frames left to skip it for.
+  int local_failures_ = 0, skip_local_ = 0;
   int flow_frames_ = 0, detector_frames_ = 0;
 };
 

@@ -112,6 +112,43 @@ TEST_F(SequenceTrackerTest, AJumpOrALostCardGoesToTheDetector) {
   EXPECT_THAT(back.detections[0].cam_from_object, test::PoseNear(a, 1.0, 5.0));
 }
 
+// Jumps frame after frame: after each failed local search the next frames
+// go straight to full detection, 1, then 2, then 4 of them; every answer
+// is the right pose.
+TEST_F(SequenceTrackerTest, FailedLocalSearchesAreSkippedForAWhile) {
+  const CameraIntrinsics camera = CardCamera();
+  const Detector detector({model_}, DetectorOptions());
+  FlowTrackingOptions options;
+  options.enabled = false;  // Every frame to Detector::Track.
+  SequenceTracker tracker(detector, options);
+  const Rigid3d a = CardPose(10, 0, 440), b = CardPose(-25, 35, 420, -10, 5);
+  std::vector<int> local, skipped;
+  for (int i = 0; i < 10; ++i) {
+    const Rigid3d& truth = i % 2 ? b : a;
+    const DetectionReport r =
+        tracker.Next(RenderCard(texture_, truth, camera), camera);
+    ASSERT_EQ(r.detections.size(), 1u) << "frame " << i;
+    EXPECT_THAT(r.detections[0].cam_from_object,
+                test::PoseNear(truth, 1.0, 5.0))
+        << "frame " << i;
+    if (r.timing_ms.count("fallback")) local.push_back(i);
+    if (r.timing_ms.count("local_skipped")) skipped.push_back(i);
+  }
+  EXPECT_EQ(local, (std::vector<int>{1, 3, 6}));
+  EXPECT_EQ(skipped, (std::vector<int>{2, 4, 5, 7, 8, 9}));
+
+  // Off: every frame's local search is tried (and fails).
+  options.max_skipped_local_searches = 0;
+  SequenceTracker always(detector, options);
+  int tried = 0;
+  for (int i = 0; i < 6; ++i) {
+    const DetectionReport r =
+        always.Next(RenderCard(texture_, i % 2 ? b : a, camera), camera);
+    tried += static_cast<int>(r.timing_ms.count("fallback"));
+  }
+  EXPECT_EQ(tried, 5);
+}
+
 TEST_F(SequenceTrackerTest, ResetForgetsTheSequence) {
   const CameraIntrinsics camera = CardCamera();
   const Detector detector({model_}, DetectorOptions());
@@ -134,6 +171,9 @@ TEST(FlowTrackingOptions, CheckRefusesBadValues) {
   EXPECT_THROW(o.Check(), std::invalid_argument);
   o = FlowTrackingOptions();
   o.refresh_every = 0;
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+  o = FlowTrackingOptions();
+  o.max_skipped_local_searches = -1;
   EXPECT_THROW(o.Check(), std::invalid_argument);
 }
 

@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <map>
 #include <numeric>
 #include <optional>
-#include <set>
 #include <stdexcept>
 
 #include <Eigen/Eigenvalues>
@@ -286,7 +286,8 @@ std::optional<Plane> FitPlaneIfNearlyPlanar(
     const std::vector<int>& keypoint_of) {
   const size_t n = points.size();
   if (n < 4) return std::nullopt;
-  std::map<int, PointSums> groups;
+  // Keypoint ids are indices of their first point (KeypointIndices).
+  std::vector<PointSums> groups(n);
   PointSums kept;
   for (size_t i = 0; i < n; ++i) {
     groups[keypoint_of[i]].Add(points[i], 1);
@@ -294,24 +295,47 @@ std::optional<Plane> FitPlaneIfNearlyPlanar(
   }
   const double keep_at_least =
       std::max(4.0, std::ceil((1 - kMaxOffPlane) * static_cast<double>(n)));
-  std::set<int> dropped;
+  std::vector<bool> dropped(n, false);
   const double thin = kMaxPlaneThickness * kMaxPlaneThickness;
+  // The keypoints worth trying to drop: the few farthest from the current
+  // plane and from the centroid (a stray match is one or the other), so
+  // that a drop costs a few eigen solves, not one per keypoint.
+  constexpr size_t kTried = 4;
+  std::vector<std::pair<double, int>> by_plane, by_centre;
   for (;;) {
-    const double thinness = Thinness(kept.Scatter());
-    // The keypoint whose removal thins the set most.
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(kept.Scatter());
+    const Eigen::Vector3d ev = eig.eigenvalues().cwiseMax(0);
+    const double thinness = ev[0] / std::max(ev[2], 1e-300);
+    const Eigen::Vector3d mean = kept.Mean();
+    const Eigen::Vector3d normal = eig.eigenvectors().col(0);
+    by_plane.clear();
+    by_centre.clear();
+    for (size_t i = 0; i < n; ++i) {
+      const int g = keypoint_of[i];
+      if (dropped[g] || kept.count - groups[g].count < keep_at_least) continue;
+      by_plane.emplace_back(std::abs((points[i] - mean).dot(normal)), g);
+      by_centre.emplace_back((points[i] - mean).squaredNorm(), g);
+    }
+    for (auto* list : {&by_plane, &by_centre}) {
+      const size_t k = std::min(kTried, list->size());
+      std::partial_sort(list->begin(), list->begin() + k, list->end(),
+                        std::greater<>());
+      list->resize(k);
+    }
+    // Of those, the keypoint whose removal thins the set most.
     int best = -1;
     double best_thinness = std::numeric_limits<double>::infinity();
-    for (const auto& [keypoint, g] : groups) {
-      if (dropped.count(keypoint) || kept.count - g.count < keep_at_least)
-        continue;
-      PointSums without = kept;
-      without.outer -= g.outer;
-      without.sum -= g.sum;
-      without.count -= g.count;
-      const double t = Thinness(without.Scatter());
-      if (t < best_thinness) {
-        best_thinness = t;
-        best = keypoint;
+    for (const auto* list : {&by_plane, &by_centre}) {
+      for (const auto& [distance, g] : *list) {
+        PointSums without = kept;
+        without.outer -= groups[g].outer;
+        without.sum -= groups[g].sum;
+        without.count -= groups[g].count;
+        const double t = Thinness(without.Scatter());
+        if (t < best_thinness) {
+          best_thinness = t;
+          best = g;
+        }
       }
     }
     const bool is_thin = thinness < thin;
@@ -321,11 +345,10 @@ std::optional<Plane> FitPlaneIfNearlyPlanar(
       if (!is_thin) return std::nullopt;
       break;
     }
-    dropped.insert(best);
-    const PointSums& g = groups[best];
-    kept.outer -= g.outer;
-    kept.sum -= g.sum;
-    kept.count -= g.count;
+    dropped[best] = true;
+    kept.outer -= groups[best].outer;
+    kept.sum -= groups[best].sum;
+    kept.count -= groups[best].count;
   }
   Plane plane;
   plane.centroid = kept.Mean();
@@ -335,8 +358,7 @@ std::optional<Plane> FitPlaneIfNearlyPlanar(
   plane.axes.col(1) = normal.cross(plane.axes.col(0)).normalized();
   plane.axes.col(2) = normal;
   for (size_t i = 0; i < n; ++i)
-    if (!dropped.count(keypoint_of[i]))
-      plane.members.push_back(static_cast<int>(i));
+    if (!dropped[keypoint_of[i]]) plane.members.push_back(static_cast<int>(i));
   return plane;
 }
 
@@ -444,6 +466,9 @@ int RefineCandidate(const std::vector<Eigen::Vector3d>& p3,
 
 // Candidates closer than this (degrees) are one pose.
 constexpr double kDistinctPoseDeg = 2.0;
+// A keypoint with this share of the squared-error margin between the best
+// planar candidate and another decides between them.
+constexpr double kDecidingShare = 0.5;
 
 // Every candidate refined and costed; the lowest-cost one, the first
 // distinct alternative (more than kDistinctPoseDeg away) and their costs
@@ -472,9 +497,22 @@ void ChooseCandidate(const Candidates& candidates,
       on_inliers ? candidates.plane_points : points;
   std::vector<Eigen::Vector2d> compare_pixels =
       on_inliers ? candidates.plane_pixels : ideal;
+  // Candidates that start as one pose (the RANSAC pose and one of IPPE's,
+  // typically) are refined once.
+  std::vector<Rigid3d> starts;
+  for (const Rigid3d& pose : candidates.poses) {
+    bool seen = false;
+    for (const Rigid3d& s : starts) {
+      seen = seen ||
+             (RotationAngleDeg(pose.rotation, s.rotation) < kDistinctPoseDeg &&
+              (pose.translation - s.translation).norm() <
+                  0.02 * s.translation.norm());
+    }
+    if (!seen) starts.push_back(pose);
+  }
   auto refine_all = [&] {
     std::vector<std::pair<double, Rigid3d>> refined;  // (cost, pose)
-    for (Rigid3d pose : candidates.poses) {
+    for (Rigid3d pose : starts) {
       report->refinement_iterations += RefineCandidate(
           compare_points, compare_pixels, in_obj, in_img, k, options, &pose);
       refined.emplace_back(
@@ -525,6 +563,17 @@ void ChooseCandidate(const Candidates& candidates,
       }
     }
     if (deciding == gain.end()) break;
+    // Only when the decision rests on that keypoint: half or more of the
+    // squared-error margin over some other candidate is its (so a large
+    // planar face whose mirror pose is worse everywhere is decided once).
+    bool rests_on_it = false;
+    for (size_t o = 0; o < others.size(); ++o) {
+      double total = 0;
+      for (const auto& [pixel, g] : gain) total += g[o];
+      if (total <= 0 || deciding->second[o] >= kDecidingShare * total)
+        rests_on_it = true;
+    }
+    if (!rests_on_it) break;
     std::vector<Eigen::Vector3d> kept_points;
     std::vector<Eigen::Vector2d> kept_pixels;
     for (size_t i = 0; i < compare_points.size(); ++i) {
