@@ -42,6 +42,7 @@ SequenceTracker::SequenceTracker(const Detector& detector,
 
 void SequenceTracker::Reset() {
   previous_gray_.release();
+  previous_pyramid_.clear();
   previous_.clear();
   detected_inliers_.clear();
   since_refresh_ = 0;
@@ -50,12 +51,21 @@ void SequenceTracker::Reset() {
 
 bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
                                   const CameraIntrinsics& camera,
-                                  DetectionReport* report) const {
+                                  DetectionReport* report) {
   const PoseOptions& pose_options = detector_.options().pose;
   const cv::Size window(options_.window_px, options_.window_px);
   const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
                               30, 0.01);
   double flow_ms = 0, pose_ms = 0;
+  // Both frames' pyramids once for every object and both directions; the
+  // previous frame's is kept from its own flow when it had one.
+  auto t_pyramid = Clock::now();
+  if (previous_pyramid_.empty()) {
+    cv::buildOpticalFlowPyramid(previous_gray_, previous_pyramid_, window,
+                                options_.pyramid_levels);
+  }
+  cv::buildOpticalFlowPyramid(gray, pyramid_, window, options_.pyramid_levels);
+  flow_ms += Ms(t_pyramid);
   for (size_t k = 0; k < previous_.size(); ++k) {
     const Detection& prev = previous_[k];
     if (static_cast<int>(prev.inlier_pixels.size()) < options_.min_points)
@@ -66,10 +76,10 @@ bool SequenceTracker::TrackByFlow(const cv::Mat& gray,
       from.emplace_back(p.x(), p.y());
     std::vector<uchar> ok, ok_back;
     std::vector<float> err;
-    cv::calcOpticalFlowPyrLK(previous_gray_, gray, from, to, ok, err, window,
-                             options_.pyramid_levels, stop);
-    cv::calcOpticalFlowPyrLK(gray, previous_gray_, to, back, ok_back, err,
+    cv::calcOpticalFlowPyrLK(previous_pyramid_, pyramid_, from, to, ok, err,
                              window, options_.pyramid_levels, stop);
+    cv::calcOpticalFlowPyrLK(pyramid_, previous_pyramid_, to, back, ok_back,
+                             err, window, options_.pyramid_levels, stop);
     const ObjectModel& model = detector_.models().at(prev.model_index);
     std::vector<Eigen::Vector3d> points, views;
     std::vector<Eigen::Vector2d> pixels;
@@ -143,6 +153,7 @@ DetectionReport SequenceTracker::Next(const cv::Mat& image,
   const bool flow = options_.enabled && !previous_.empty() &&
                     since_refresh_ + 1 < options_.refresh_every &&
                     !gray.empty() && gray.size() == previous_gray_.size();
+  pyramid_.clear();
   if (flow && TrackByFlow(gray, camera, &report)) {
     ++since_refresh_;
     ++flow_frames_;
@@ -170,6 +181,9 @@ DetectionReport SequenceTracker::Next(const cv::Mat& image,
   }
   previous_ = report.detections;
   previous_gray_ = gray;
+  // This frame's pyramid, when its flow built one, serves the next frame.
+  previous_pyramid_.swap(pyramid_);
+  pyramid_.clear();
   return report;
 }
 

@@ -10,6 +10,8 @@
 // Detector::Track (SIFT near the previous poses, full detection when an object
 // is lost), which also renews the points.
 
+#include <vector>
+
 #include <opencv2/core.hpp>
 
 #include "common/camera.h"
@@ -67,11 +69,14 @@ class SequenceTracker {
  private:
   // Flow for every previous detection; false when one of them fails.
   bool TrackByFlow(const cv::Mat& gray, const CameraIntrinsics& camera,
-                   DetectionReport* report) const;
+                   DetectionReport* report);
 
   const Detector& detector_;
   FlowTrackingOptions options_;
   cv::Mat previous_gray_;
+  // Lucas-Kanade image pyramids (cv::buildOpticalFlowPyramid) of the
+  // previous frame (empty until a flow needs it) and of this one.
+  std::vector<cv::Mat> previous_pyramid_, pyramid_;
   std::vector<Detection> previous_;
   // For each of previous_, the inliers of its last Detector::Track frame.
   std::vector<int> detected_inliers_;
