@@ -5,7 +5,6 @@
 #include <functional>
 #include <limits>
 #include <map>
-#include <numeric>
 #include <optional>
 #include <stdexcept>
 
@@ -479,7 +478,6 @@ constexpr double kDecidingShare = 0.5;
 // options.ambiguity_leave_out on-plane keypoints that favour the winner
 // most (they are left out and the candidates compared again). The winner
 // is then refined on every correspondence, as a single candidate is.
-
 void ChooseCandidate(const Candidates& candidates,
                      const PoseRansacResult& ransac,
                      const std::vector<Eigen::Vector3d>& points,
