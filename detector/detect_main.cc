@@ -151,8 +151,10 @@ void AddAcceptanceOptions(CLI::App& app, scm::DetectorOptions* o) {
   app.add_option("--min-confidence", o->min_confidence,
                  "Report only poses whose calibrated confidence (the "
                  "probability of being within 5 degrees / 5%, the JSON "
-                 "line's `confidence`) is at least this; higher trades "
-                 "recall for precision")
+                 "line's `confidence`) is at least this: the default reports "
+                 "a pose only when it is more likely right than wrong, higher "
+                 "trades recall for precision, 0 reports every pose that "
+                 "passes verification")
       ->check(scm::FiniteNumber() & CLI::Range(0.0, 1.0))
       ->capture_default_str();
 }

@@ -218,6 +218,17 @@ TEST(EstimateVerifiedPose, PlanarTargetsNeverGetTheFlippedPose) {
       accepted_with, trials, flipped_with, flipped_without);
 }
 
+// The mirror pose of a planar target in the z = 0 plane of `truth`, as the
+// estimator builds it: the plane's normal reflected about the viewing ray
+// of its origin, turning about the origin.
+Rigid3d MirrorPose(const Rigid3d& truth) {
+  const Eigen::Vector3d v = (truth * Eigen::Vector3d::Zero()).normalized();
+  const Eigen::Vector3d n = truth.rotation * Eigen::Vector3d::UnitZ();
+  const Eigen::Quaterniond flip =
+      Eigen::Quaterniond::FromTwoVectors(n, 2 * n.dot(v) * v - n);
+  return Rigid3d(flip * truth.rotation, truth * Eigen::Vector3d::Zero());
+}
+
 // The failure seen on synthetic frames with 60-80% of the object hidden:
 // the only matches are on one small face (nearly planar, so both planar
 // solutions fit them), and the other matches - outliers under both poses -
@@ -237,13 +248,7 @@ TEST(EstimateVerifiedPose, OutliersDoNotDecideThePlanarAmbiguity) {
     const Rigid3d truth(AngleAxisDeg(180 + tilt(rng), {1, 0, 0}),
                         Eigen::Vector3d(u(rng), u(rng), 700 + 7 * trial));
     const Eigen::Vector3d centre = truth.SourceCentreOfTarget();
-    // The mirror pose, as the estimator builds it.
-    const Eigen::Vector3d v = (truth * Eigen::Vector3d::Zero()).normalized();
-    const Eigen::Vector3d n = truth.rotation * Eigen::Vector3d::UnitZ();
-    const Eigen::Quaterniond flip =
-        Eigen::Quaterniond::FromTwoVectors(n, 2 * n.dot(v) * v - n);
-    const Rigid3d mirror(flip * truth.rotation,
-                         truth * Eigen::Vector3d::Zero());
+    const Rigid3d mirror = MirrorPose(truth);
     Correspondences c;
     for (int i = 0; i < 30; ++i) {
       const Eigen::Vector3d p(u(rng), u(rng), 0);
@@ -304,12 +309,7 @@ TEST(EstimateVerifiedPose, OneStrayMatchDoesNotDecideThePlanarAmbiguity) {
         AngleAxisDeg(180 + tilt(rng), {1, 0.3 * u(rng), 0}),
         Eigen::Vector3d(40 * u(rng), 40 * u(rng), 650 + 5 * trial));
     const Eigen::Vector3d centre = truth.SourceCentreOfTarget();
-    const Eigen::Vector3d v = (truth * Eigen::Vector3d::Zero()).normalized();
-    const Eigen::Vector3d n = truth.rotation * Eigen::Vector3d::UnitZ();
-    const Eigen::Quaterniond flip =
-        Eigen::Quaterniond::FromTwoVectors(n, 2 * n.dot(v) * v - n);
-    const Rigid3d mirror(flip * truth.rotation,
-                         truth * Eigen::Vector3d::Zero());
+    const Rigid3d mirror = MirrorPose(truth);
     Correspondences base;
     for (int i = 0; i < 12; ++i) {
       const Eigen::Vector3d p(patch(rng), patch(rng), 0);
