@@ -19,6 +19,14 @@ struct Correspondences {
   std::vector<Eigen::Vector3d> points, views;
   std::vector<Eigen::Vector2d> pixels;
   std::vector<bool> is_outlier;
+
+  // A correspondence of model point p, seen from `centre`, at `pixel`.
+  void Add(const Eigen::Vector3d& p, const Eigen::Vector3d& centre,
+           const Eigen::Vector2d& pixel) {
+    points.push_back(p);
+    views.push_back((centre - p).normalized());
+    pixels.push_back(pixel);
+  }
 };
 
 // Points on a 150 mm box seen from 500 mm, with pixel noise and a fraction
@@ -188,10 +196,8 @@ TEST(EstimateVerifiedPose, PlanarTargetsNeverGetTheFlippedPose) {
     const Eigen::Vector3d centre = truth.SourceCentreOfTarget();
     for (int i = 0; i < 40; ++i) {
       const Eigen::Vector3d p(u(rng), u(rng), 0);
-      c.points.push_back(p);
-      c.views.push_back((centre - p).normalized());
-      c.pixels.push_back(cam.Project(truth * p) +
-                         Eigen::Vector2d(noise(rng), noise(rng)));
+      c.Add(p, centre,
+            cam.Project(truth * p) + Eigen::Vector2d(noise(rng), noise(rng)));
     }
     for (bool resolve : {true, false}) {
       PoseOptions options;
@@ -252,10 +258,8 @@ TEST(EstimateVerifiedPose, OutliersDoNotDecideThePlanarAmbiguity) {
     Correspondences c;
     for (int i = 0; i < 30; ++i) {
       const Eigen::Vector3d p(u(rng), u(rng), 0);
-      c.points.push_back(p);
-      c.views.push_back((centre - p).normalized());
-      c.pixels.push_back(cam.Project(truth * p) +
-                         Eigen::Vector2d(noise(rng), noise(rng)));
+      c.Add(p, centre,
+            cam.Project(truth * p) + Eigen::Vector2d(noise(rng), noise(rng)));
     }
     // 18 outliers off the face: 15-20 pixels from their mirror-pose
     // projection (outliers under both poses, the refined mirror pose
@@ -266,9 +270,7 @@ TEST(EstimateVerifiedPose, OutliersDoNotDecideThePlanarAmbiguity) {
       const Eigen::Vector2d px = cam.Project(mirror * p) +
                                  r * Eigen::Vector2d(std::cos(a), std::sin(a));
       if ((px - cam.Project(truth * p)).norm() < 30) continue;
-      c.points.push_back(p);
-      c.views.push_back((centre - p).normalized());
-      c.pixels.push_back(px);
+      c.Add(p, centre, px);
     }
     for (int k = 0; k < 2; ++k) {
       PoseOptions options;
@@ -313,17 +315,14 @@ TEST(EstimateVerifiedPose, OneStrayMatchDoesNotDecideThePlanarAmbiguity) {
     Correspondences base;
     for (int i = 0; i < 12; ++i) {
       const Eigen::Vector3d p(patch(rng), patch(rng), 0);
-      base.points.push_back(p);
-      base.views.push_back((centre - p).normalized());
-      base.pixels.push_back(cam.Project(truth * p) +
-                            Eigen::Vector2d(noise(rng), noise(rng)));
+      base.Add(
+          p, centre,
+          cam.Project(truth * p) + Eigen::Vector2d(noise(rng), noise(rng)));
     }
     // Outliers under both poses: random pixels.
     for (int i = 0; i < 14; ++i) {
       const Eigen::Vector3d p(60 * u(rng), 60 * u(rng), 0);
-      base.points.push_back(p);
-      base.views.push_back((centre - p).normalized());
-      base.pixels.emplace_back(ux(rng), uy(rng));
+      base.Add(p, centre, Eigen::Vector2d(ux(rng), uy(rng)));
     }
     for (int off = 0; off < 2; ++off) {
       // The stray, where the mirror pose projects it: on the patch's plane
@@ -336,9 +335,7 @@ TEST(EstimateVerifiedPose, OneStrayMatchDoesNotDecideThePlanarAmbiguity) {
       const Eigen::Vector2d px = cam.Project(mirror * p);
       if ((px - cam.Project(truth * p)).norm() < 6) continue;
       Correspondences c = base;
-      c.points.push_back(p);
-      c.views.push_back((centre - p).normalized());
-      c.pixels.push_back(px);
+      c.Add(p, centre, px);
       for (int k = 0; k < 2; ++k) {
         PoseOptions options;
         options.min_inliers = 10;
