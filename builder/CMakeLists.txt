@@ -4,6 +4,7 @@ pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
 add_library(scm_builder
   board_frame.cc
   build.cc
+  catalog_build.cc
   colmap_database.cc
   colmap_model.cc
   colmap_runner.cc

@@ -1,12 +1,16 @@
 // scm-build: photos -> COLMAP structure-from-motion -> SIFT-Cloud-Model file.
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "builder/build.h"
+#include "builder/catalog_build.h"
+#include "common/catalog.h"
 #include "common/cli.h"
 #include "common/file_util.h"
 
@@ -20,6 +24,8 @@ const CLI::Validator kPositiveMm =
 // The options parsed as text (or into locals) before they become
 // BuildOptions fields: ApplyChoices converts them.
 struct Choices {
+  std::string catalog;  // --catalog: the manifest.
+  scm::CatalogBuildOptions catalog_build;
   std::vector<std::string> known_distance;  // IMAGE_A IMAGE_B MM.
   double object_size = 0, ring_radius = 0;
   CLI::Option* contrast = nullptr;  // Given: no --min-features adaptation.
@@ -53,7 +59,8 @@ void AddInputOptions(CLI::App& app, scm::BuildOptions* o) {
       ->check(CLI::ExistingFile)
       ->excludes(images)
       ->excludes(from_colmap);
-  app.add_option("--out", o->out, "Model file to write (.scm)")->required();
+  app.add_option("--out", o->out,
+                 "Model file to write (.scm); required but with --catalog");
   app.add_option(
          "--masks", o->masks_dir,
          "Masks folder: <image name>.png, 0 = ignore (COLMAP's convention)")
@@ -234,6 +241,37 @@ void AddColmapOptions(CLI::App& app, scm::BuildOptions* o) {
       ->capture_default_str();
 }
 
+// Many objects in one command.
+void AddCatalogOptions(CLI::App& app, Choices* c) {
+  auto* catalog =
+      app.add_option(
+             "--catalog", c->catalog,
+             "Build every object of a catalog manifest (JSON: each object's "
+             "name, id, photos, masks, camera and model file; docs/usage.md); "
+             "the other options apply to every object. An object whose "
+             "model exists is kept (--force builds it again); one that fails "
+             "leaves no model and the others go on")
+          ->check(CLI::ExistingFile)
+          ->excludes("--images")
+          ->excludes("--from-colmap")
+          ->excludes("--video")
+          ->excludes("--out")
+          ->excludes("--name")
+          ->excludes("--workspace")
+          ->excludes("--ply");
+  app.add_option("--jobs", c->catalog_build.jobs,
+                 "With --catalog: objects built at a time (each COLMAP run "
+                 "then gets the cores divided by this, unless --threads)")
+      ->check(CLI::Range(1, 256))
+      ->needs(catalog)
+      ->capture_default_str();
+  app.add_option("--only", c->catalog_build.only,
+                 "With --catalog: build only these objects (names, "
+                 "comma-separated): one task of a job array")
+      ->delimiter(',')
+      ->needs(catalog);
+}
+
 // The parsed choices into `o`. Returns false, with the message said, for a
 // bad --known-distance.
 bool ApplyChoices(const Choices& c, scm::BuildOptions* o) {
@@ -307,6 +345,45 @@ int Build(const scm::BuildOptions& o) {
   return 0;
 }
 
+// scm-build --catalog: every object, then the summary table on standard
+// output. Exit code 1 when an object failed.
+int BuildCatalog(scm::BuildOptions o, const Choices& c) {
+  try {
+    const scm::Catalog catalog = scm::ReadCatalog(c.catalog);
+    const int jobs = std::max(1, c.catalog_build.jobs);
+    if (o.sfm.num_threads == -1 && jobs > 1) {
+      o.sfm.num_threads = std::max(
+          1, static_cast<int>(std::thread::hardware_concurrency()) / jobs);
+    }
+    // Every object's options checked before any work (the images, an
+    // out-of-range value): one rule with the single build.
+    for (const scm::CatalogEntry& e : catalog.objects) {
+      if (!c.catalog_build.only.empty() &&
+          std::find(c.catalog_build.only.begin(), c.catalog_build.only.end(),
+                    e.name) == c.catalog_build.only.end())
+        continue;
+      scm::CatalogEntryBuildOptions(o, e, c.catalog).Check();
+    }
+    std::cerr << "scm-build: catalog " << scm::Printable(c.catalog) << ": "
+              << catalog.objects.size() << " objects, " << jobs
+              << " at a time\n";
+    const std::vector<scm::CatalogBuildRow> rows = scm::BuildCatalog(
+        o, catalog, c.catalog_build, [](const std::string& line) {
+          std::cerr << "scm-build: " << scm::Printable(line) << "\n";
+        });
+    std::cout << scm::CatalogBuildTable(rows) << std::flush;
+    for (const scm::CatalogBuildRow& r : rows)
+      if (r.status == "failed") return 1;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
+    return 1;
+  }
+  return 0;
+}
+
 }  // namespace
 
 int RunBuildTool(int argc, char** argv) {
@@ -322,12 +399,18 @@ int RunBuildTool(int argc, char** argv) {
   AddSfmOptions(app, &o, &choices);
   AddModelOptions(app, &o, &choices);
   AddColmapOptions(app, &o);
+  AddCatalogOptions(app, &choices);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  if (choices.catalog.empty() && o.out.empty()) {
+    std::cerr << "scm-build: error: --out is required (or --catalog)\n";
+    return 2;
+  }
   if (!ApplyChoices(choices, &o)) return 2;
+  if (!choices.catalog.empty()) return BuildCatalog(o, choices);
   // One rule for every option: a value out of range is a usage error,
   // found before any work; what goes wrong later is a failure (exit 1).
   try {

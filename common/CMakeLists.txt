@@ -1,5 +1,6 @@
 add_library(scm_common
   camera.cc
+  catalog.cc
   crc32.cc
   detection_record.cc
   features.cc
@@ -65,6 +66,8 @@ scm_add_test(scm_common_sift_test SOURCES sift_test.cc
 scm_add_test(scm_common_image_io_test SOURCES image_io_test.cc
              LIBS scm_common opencv_imgcodecs)
 scm_add_test(scm_common_file_util_test SOURCES file_util_test.cc
+             LIBS scm_common)
+scm_add_test(scm_common_catalog_test SOURCES catalog_test.cc
              LIBS scm_common)
 scm_add_test(scm_common_model_test SOURCES model_test.cc
              LIBS scm_common scm_legacy_model)

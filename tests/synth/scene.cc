@@ -338,6 +338,52 @@ TexturedMesh MakeObject(const ObjectSpec& spec) {
   return mesh;
 }
 
+CatalogObjects MakeCatalogObjects(int num_objects, int alike_pairs,
+                                  uint32_t seed) {
+  if (num_objects < 1)
+    throw std::invalid_argument("catalog: at least one object");
+  if (alike_pairs < 0 || 2 * alike_pairs > num_objects)
+    throw std::invalid_argument(
+        "catalog: alike pairs must be between 0 and half the objects");
+  Rng rng(seed * 7919u + 17);
+  CatalogObjects c;
+  const int first_pair = num_objects - 2 * alike_pairs;
+  for (int k = 0; k < num_objects; ++k) {
+    ObjectSpec o;
+    o.id = k + 1;
+    char name[16];
+    std::snprintf(name, sizeof(name), "obj_%03d", k + 1);
+    o.name = name;
+    // Texture seeds far from the single-object layouts' small ones.
+    o.texture_seed = 1000 + seed * 1000 + static_cast<uint32_t>(k);
+    o.shape = k % 5 == 4 && k < first_pair ? "cylinder" : "box";
+    o.dimensions = Eigen::Vector3d(Uniform(rng, 70, 180), Uniform(rng, 60, 150),
+                                   Uniform(rng, 70, 180));
+    if (o.shape == "cylinder") o.dimensions.y() = o.dimensions.x();
+    c.alike_of.push_back(-1);
+    c.alike_kind.emplace_back();
+    if (k >= first_pair && (k - first_pair) % 2 == 1) {
+      const ObjectSpec& twin = c.objects[k - 1];
+      const bool label = ((k - first_pair) / 2) % 2 == 0;
+      o.dimensions = twin.dimensions;
+      if (label) {
+        // The front and back faces (x by z) keep their size and seed,
+        // so their textures are the twin's; the depth differs by a
+        // third or more.
+        o.texture_seed = twin.texture_seed;
+        o.dimensions.y() = twin.dimensions.y() < 100
+                               ? twin.dimensions.y() * 1.6
+                               : twin.dimensions.y() * 0.6;
+      }
+      c.alike_of[k] = k - 1;
+      c.alike_of[k - 1] = k;
+      c.alike_kind[k] = c.alike_kind[k - 1] = label ? "label" : "shape";
+    }
+    c.objects.push_back(o);
+  }
+  return c;
+}
+
 std::vector<Eigen::Vector3d> BoundsCorners(const TexturedMesh& mesh) {
   const Eigen::Vector3d lo = mesh.Min(), hi = mesh.Max();
   std::vector<Eigen::Vector3d> corners;
@@ -723,9 +769,16 @@ void MultiFramesOptions::Check() const {
     throw std::invalid_argument("multi: frame count must be in [0, 100000]");
   if (max_instances < 1 || max_instances > 4)
     throw std::invalid_argument("multi: max instances must be in [1, 4]");
-  if (objects.size() * max_instances > 12)
+  if (objects_per_frame < 0 || objects_per_frame > 30 ||
+      objects_per_frame > static_cast<int>(objects.size()))
     throw std::invalid_argument(
-        "multi: at most 12 copies per frame (objects x max instances)");
+        "multi: objects per frame must be in [0, 30] and at most the "
+        "objects given");
+  if (objects_per_frame == 0 && objects.size() * max_instances > 12)
+    throw std::invalid_argument(
+        "multi: at most 12 copies per frame (objects x max instances); "
+        "with more objects, show some of them per frame (objects per "
+        "frame)");
   if (!(min_distance > 0) || max_distance < min_distance)
     throw std::invalid_argument("multi: bad distance range");
   if (max_elevation_deg < min_elevation_deg || min_elevation_deg <= 0 ||
@@ -744,7 +797,17 @@ namespace {
 // The object index of each copy in multi frame i: the digits, base
 // max_instances + 1, of the frame's number among all combinations of copy
 // counts.
-std::vector<int> CopiesOfFrame(int i, int num_objects, int max_instances) {
+std::vector<int> CopiesOfFrame(int i, int num_objects, int max_instances,
+                               int objects_per_frame) {
+  if (objects_per_frame > 0) {
+    // Objects in turn: frame i shows objects i * m, ..., i * m + m - 1
+    // (modulo their number), each once.
+    std::vector<int> copies;
+    for (int j = 0; j < objects_per_frame; ++j)
+      copies.push_back(static_cast<int>(
+          (static_cast<int64_t>(i) * objects_per_frame + j) % num_objects));
+    return copies;
+  }
   int combinations = 1;
   for (int k = 0; k < num_objects; ++k) combinations *= max_instances + 1;
   std::vector<int> copies;
@@ -932,7 +995,8 @@ Scene RenderMultiFrames(const MultiFramesOptions& options,
     char name[32];
     std::snprintf(name, sizeof(name), "frame_%04d.png", i);
     truth.file = name;
-    const std::vector<int> copies = CopiesOfFrame(i, n, options.max_instances);
+    const std::vector<int> copies =
+        CopiesOfFrame(i, n, options.max_instances, options.objects_per_frame);
     truth.object_present = !copies.empty();
     const CopyViews views = PlaceCopies(options, scene, copies, margin, rng);
     const Lighting light = MakeLighting({0.2, -0.7, -1.0}, options.render, rng);

@@ -35,6 +35,21 @@ struct ObjectSpec {
 // and z up.
 TexturedMesh MakeObject(const ObjectSpec& spec);
 
+// A catalog of distinct objects: boxes (and every fifth a cylinder) of
+// random sizes (60-180 mm) and texture seeds, named obj_001, obj_002, ...
+// with ids 1, 2, .... The last 2 * alike_pairs objects are alike pairs,
+// (obj_k, obj_k+1) each, alternately of two kinds: "label", the same
+// front and back labels (texture seed, width, height) on boxes of other
+// depths, and "shape", the same box with other labels. `alike_of[k]` is
+// the index of object k's twin, or -1.
+struct CatalogObjects {
+  std::vector<ObjectSpec> objects;
+  std::vector<int> alike_of;
+  std::vector<std::string> alike_kind;  // "label", "shape" or "".
+};
+CatalogObjects MakeCatalogObjects(int num_objects, int alike_pairs,
+                                  uint32_t seed);
+
 // The eight corners of the object's axis-aligned bounds, in object frame.
 std::vector<Eigen::Vector3d> BoundsCorners(const TexturedMesh& mesh);
 
@@ -142,7 +157,11 @@ struct MultiFramesOptions {
   std::vector<ObjectSpec> objects;  // Distinct ids.
   RenderOptions render;
   int num_frames = 60;
-  int max_instances = 2;                          // Copies of one object.
+  int max_instances = 2;  // Copies of one object.
+  // 0: the frames cycle through the combinations of copies (above); N > 0:
+  // frame i shows objects iN, ..., iN + N - 1 (modulo their number), one
+  // copy each, so every object appears equally often (catalogs).
+  int objects_per_frame = 0;
   double min_distance = 500, max_distance = 900;  // To the group's centre, mm.
   double min_elevation_deg = 15, max_elevation_deg = 60;
   double max_roll_deg = 15;   // In-plane rotation spread (+/-).

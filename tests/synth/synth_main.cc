@@ -6,14 +6,19 @@
 //                    [--occlusions 0,0.2,0.4] ...
 //   scm-synth multi --out DIR --objects-from A/scene.json,B/scene.json
 //                   [--count 60] [--max-instances 2] ...
+//   scm-synth catalog --out DIR [--objects 10] [--alike-pairs 1] ...
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <map>
 #include <optional>
+#include <set>
 
 #include <CLI/CLI.hpp>
 
+#include "common/catalog.h"
+#include "common/file_util.h"
 #include "tests/synth/scene.h"
 
 namespace {
@@ -249,6 +254,8 @@ struct MultiCommand {
   scm::synth::MultiFramesOptions options;
   std::string out;
   std::vector<std::string> object_scenes;
+  std::string catalog;
+  std::vector<std::string> only;
 };
 
 void AddMulti(CLI::App* parent, MultiCommand* c) {
@@ -259,13 +266,30 @@ void AddMulti(CLI::App* parent, MultiCommand* c) {
   scm::synth::MultiFramesOptions& mu = c->options;
   app->add_option("--out", c->out, "Output folder (created if needed)")
       ->required();
-  app->add_option("--objects-from", c->object_scenes,
-                  "The objects to show: the scene.json of each one's "
-                  "training set (scm-synth turntable or walkaround); ids "
-                  "1, 2, ... in this order")
+  auto* from = app->add_option("--objects-from", c->object_scenes,
+                               "The objects to show: the scene.json of each "
+                               "one's training set (scm-synth turntable or "
+                               "walkaround); ids 1, 2, ... in this order")
+                   ->delimiter(',')
+                   ->check(CLI::ExistingFile);
+  auto* catalog =
+      app->add_option("--catalog", c->catalog,
+                      "The objects to show: a catalog manifest's (scm-synth "
+                      "catalog), each from its training set's scene.json, "
+                      "with the catalog's names and ids")
+          ->check(CLI::ExistingFile)
+          ->excludes(from);
+  app->add_option("--only", c->only,
+                  "With --catalog: show only these objects (names, "
+                  "comma-separated)")
       ->delimiter(',')
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->needs(catalog);
+  app->add_option("--objects-per-frame", mu.objects_per_frame,
+                  "0: the frames cycle through every combination of copies "
+                  "(--max-instances); N: each frame shows N of the objects, "
+                  "one copy each, taken in turn so that each appears "
+                  "equally often")
+      ->capture_default_str();
   app->add_option("--count", mu.num_frames, "Frames")->capture_default_str();
   app->add_option("--max-instances", mu.max_instances,
                   "Copies of one object per frame: the frames cycle through "
@@ -298,6 +322,26 @@ void AddMulti(CLI::App* parent, MultiCommand* c) {
 scm::synth::Scene RunMulti(const MultiCommand& c,
                            std::vector<cv::Mat>* images) {
   scm::synth::MultiFramesOptions mu = c.options;
+  if (!c.catalog.empty()) {
+    const scm::Catalog catalog = scm::ReadCatalog(c.catalog);
+    std::set<std::string> wanted(c.only.begin(), c.only.end());
+    for (const scm::CatalogEntry& e : catalog.objects) {
+      if (!wanted.empty() && !wanted.erase(e.name)) continue;
+      if (e.images.empty())
+        throw std::runtime_error(c.catalog + ": object '" + e.name +
+                                 "' has no \"images\" (its training set)");
+      ObjectSpec spec = scm::synth::ReadSceneObject(e.images + "/scene.json");
+      spec.name = e.name;
+      spec.id = e.id > 0 ? e.id : static_cast<int>(mu.objects.size()) + 1;
+      mu.objects.push_back(spec);
+    }
+    if (!wanted.empty())
+      throw std::invalid_argument("--only: '" + *wanted.begin() +
+                                  "' is not in " + c.catalog);
+    return scm::synth::RenderMultiFrames(mu, images);
+  }
+  if (c.object_scenes.empty())
+    throw std::invalid_argument("multi: --objects-from or --catalog is needed");
   for (size_t k = 0; k < c.object_scenes.size(); ++k) {
     ObjectSpec spec = scm::synth::ReadSceneObject(c.object_scenes[k]);
     spec.id = static_cast<int>(k) + 1;
@@ -307,6 +351,87 @@ scm::synth::Scene RunMulti(const MultiCommand& c,
     mu.objects.push_back(spec);
   }
   return scm::synth::RenderMultiFrames(mu, images);
+}
+
+struct CatalogCommand {
+  CLI::App* app = nullptr;
+  std::string out;
+  int num_objects = 10;
+  int alike_pairs = 1;
+  uint32_t seed = 1;
+  scm::synth::TurntableOptions options;
+};
+
+void AddCatalog(CLI::App* parent, CatalogCommand* c) {
+  CLI::App* app = c->app = parent->add_subcommand(
+      "catalog",
+      "A catalog of distinct objects (alike pairs among them): each one's "
+      "turntable training set with masks in OUT/<name>/, and OUT/catalog.json "
+      "naming them, their ids and their models (OUT/models/<name>.scm, for "
+      "scm-build --catalog)");
+  scm::synth::TurntableOptions& tt = c->options;
+  tt.num_views = 12;
+  tt.elevations_deg = {25, 55};
+  app->add_option("--out", c->out, "Output folder (created if needed)")
+      ->required();
+  app->add_option("--objects", c->num_objects, "Objects")
+      ->check(CLI::Range(1, 10000))
+      ->capture_default_str();
+  app->add_option("--alike-pairs", c->alike_pairs,
+                  "Alike pairs among them (the last objects): alternately "
+                  "the same labels on boxes of other depths, and the same "
+                  "box with other labels")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app->add_option("--seed", c->seed,
+                  "Catalog seed (sizes, textures, poses, light, noise)")
+      ->capture_default_str();
+  app->add_option("--views", tt.num_views, "Views per elevation")
+      ->capture_default_str();
+  app->add_option("--elevations", tt.elevations_deg,
+                  "Camera elevations, degrees")
+      ->delimiter(',')
+      ->capture_default_str();
+  app->add_option("--distance", tt.distance, "Camera distance, mm")
+      ->capture_default_str();
+  app->add_option("--width", tt.render.width, "Image width, pixels")
+      ->capture_default_str();
+  app->add_option("--height", tt.render.height, "Image height, pixels")
+      ->capture_default_str();
+  app->add_option("--focal", tt.render.focal_px, "Focal length, pixels")
+      ->capture_default_str();
+}
+
+// Renders and writes every object's training set, then the manifest.
+void RunCatalog(const CatalogCommand& c) {
+  const scm::synth::CatalogObjects objects =
+      scm::synth::MakeCatalogObjects(c.num_objects, c.alike_pairs, c.seed);
+  scm::Catalog catalog;
+  const std::string out = std::filesystem::path(c.out).lexically_normal();
+  for (size_t k = 0; k < objects.objects.size(); ++k) {
+    scm::synth::TurntableOptions tt = c.options;
+    tt.object = objects.objects[k];
+    tt.seed = c.seed * 1000 + static_cast<uint32_t>(k);
+    std::vector<cv::Mat> images;
+    const scm::synth::Scene scene = scm::synth::RenderTurntable(tt, &images);
+    const std::string folder = out + "/" + tt.object.name;
+    scm::synth::WriteScene(folder, scene, images, /*write_masks=*/true);
+    catalog.objects.push_back({tt.object.name, tt.object.id,
+                               out + "/models/" + tt.object.name + ".scm",
+                               folder, folder + "/masks",
+                               folder + "/camera.yaml"});
+    std::cerr << "scm-synth: catalog: " << tt.object.name << " ("
+              << tt.object.shape << " " << tt.object.dimensions.x() << " x "
+              << tt.object.dimensions.y() << " x " << tt.object.dimensions.z()
+              << " mm, texture seed " << tt.object.texture_seed << ")";
+    if (objects.alike_of[k] >= 0)
+      std::cerr << ", alike (" << objects.alike_kind[k] << ") to "
+                << objects.objects[objects.alike_of[k]].name;
+    std::cerr << ": " << images.size() << " images\n";
+  }
+  scm::WriteFileAtomic(out + "/catalog.json", scm::CatalogJson(catalog, out));
+  std::cerr << "scm-synth: catalog of " << catalog.objects.size()
+            << " objects written to " << out << "/catalog.json\n";
 }
 
 // The frames' requested against measured occlusion, per level.
@@ -363,10 +488,12 @@ int RunSynth(int argc, char** argv) {
   WalkaroundCommand walkaround;
   FramesCommand frames;
   MultiCommand multi;
+  CatalogCommand catalog;
   AddTurntable(&app, &turntable);
   AddWalkaround(&app, &walkaround);
   AddFrames(&app, &frames);
   AddMulti(&app, &multi);
+  AddCatalog(&app, &catalog);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -374,6 +501,10 @@ int RunSynth(int argc, char** argv) {
   }
 
   try {
+    if (catalog.app->parsed()) {
+      RunCatalog(catalog);
+      return 0;
+    }
     const auto start = std::chrono::steady_clock::now();
     std::vector<cv::Mat> images;
     scm::synth::Scene scene;
