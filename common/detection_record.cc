@@ -36,28 +36,30 @@ nlohmann::json DetectionJson(const DetectionRecord& d) {
   const Eigen::Quaterniond& q = d.cam_from_object.rotation;
   // R = Rz(yaw) Ry(pitch) Rx(roll), degrees (rigid3.h).
   const Eigen::Vector3d rpy = RollPitchYawDeg(r);
-  return {{"model", EscapeInvalidUtf8(d.model)},
-          {"score", d.score},
-          {"confidence", d.confidence},
-          {"confidence_features", d.confidence_features},
-          {"R",
-           {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0),
-            r(2, 1), r(2, 2)}},
-          {"t", {t.x(), t.y(), t.z()}},
-          {"units", EscapeInvalidUtf8(d.units)},
-          {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
-          {"roll_pitch_yaw_deg", {rpy.x(), rpy.y(), rpy.z()}},
-          {"inliers", d.num_inliers},
-          {"matches", d.num_matches},
-          {"gated", d.num_gated},
-          {"reproj_px", d.mean_reproj_px},
-          {"view_angle_deg", d.mean_view_angle_deg},
-          {"alternative_rms_ratio", d.alternative_rms_ratio},
-          {"guided", d.guided},
-          {"tracked", d.tracked},
-          {"flow", d.flow},
-          {"std_rotation_deg", d.rotation_std_deg},
-          {"std_translation_ratio", d.translation_std_ratio}};
+  nlohmann::json det = {{"model", EscapeInvalidUtf8(d.model)},
+                        {"score", d.score},
+                        {"confidence", d.confidence},
+                        {"confidence_features", d.confidence_features},
+                        {"R",
+                         {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2),
+                          r(2, 0), r(2, 1), r(2, 2)}},
+                        {"t", {t.x(), t.y(), t.z()}},
+                        {"units", EscapeInvalidUtf8(d.units)},
+                        {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
+                        {"roll_pitch_yaw_deg", {rpy.x(), rpy.y(), rpy.z()}},
+                        {"inliers", d.num_inliers},
+                        {"matches", d.num_matches},
+                        {"gated", d.num_gated},
+                        {"reproj_px", d.mean_reproj_px},
+                        {"view_angle_deg", d.mean_view_angle_deg},
+                        {"alternative_rms_ratio", d.alternative_rms_ratio},
+                        {"guided", d.guided},
+                        {"tracked", d.tracked},
+                        {"flow", d.flow},
+                        {"std_rotation_deg", d.rotation_std_deg},
+                        {"std_translation_ratio", d.translation_std_ratio}};
+  if (d.exclusive_support) det["exclusive_support"] = *d.exclusive_support;
+  return det;
 }
 
 // The value of an optional field when it has the expected type; the line's
@@ -100,6 +102,9 @@ DetectionRecord ParseDetection(const nlohmann::json& d) {
   ReadIf(d, "reproj_px", &det.mean_reproj_px);
   ReadIf(d, "view_angle_deg", &det.mean_view_angle_deg);
   ReadIf(d, "alternative_rms_ratio", &det.alternative_rms_ratio);
+  if (d.contains("exclusive_support") &&
+      d["exclusive_support"].is_number_integer())
+    det.exclusive_support = d["exclusive_support"].get<int>();
   ReadIf(d, "guided", &det.guided);
   ReadIf(d, "tracked", &det.tracked);
   ReadIf(d, "flow", &det.flow);

@@ -32,6 +32,9 @@ struct DetectionRecord {
   double mean_reproj_px = 0;
   double mean_view_angle_deg = 0;
   double alternative_rms_ratio = 0;
+  // With several models, for detections that overlapped another model's:
+  // Detection::exclusive_support (detector.h); absent otherwise.
+  std::optional<int> exclusive_support;
   bool guided = false;
   bool tracked = false;
   bool flow = false;

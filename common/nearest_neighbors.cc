@@ -390,6 +390,109 @@ void NearestNeighborIndex::SearchExactBlock(
   }
 }
 
+std::vector<std::pair<float, int>> NearestNeighborIndex::SearchKnn(
+    const DescriptorMatrix& queries, int k) const {
+  if (k < 1) throw std::invalid_argument("nearest neighbours: k < 1");
+  std::vector<std::pair<float, int>> out(
+      static_cast<size_t>(queries.rows()) * k,
+      {std::numeric_limits<float>::max(), -1});
+  if (rows_ < 1 || queries.rows() == 0) return out;
+  constexpr Eigen::Index kBlock = 256;
+  const int num_blocks =
+      static_cast<int>((queries.rows() + kBlock - 1) / kBlock);
+  cv::parallel_for_(cv::Range(0, num_blocks), [&](const cv::Range& range) {
+    for (int b = range.start; b < range.end; ++b) {
+      const Eigen::Index start = b * kBlock;
+      const Eigen::Index n = std::min(kBlock, queries.rows() - start);
+      SearchKnnBlock(queries, start, n, k,
+                     out.data() + static_cast<size_t>(start) * k);
+    }
+  });
+  return out;
+}
+
+void NearestNeighborIndex::SearchKnnBlock(const DescriptorMatrix& queries,
+                                          Eigen::Index start, Eigen::Index n,
+                                          int k,
+                                          std::pair<float, int>* out) const {
+  // Each query's k best of a candidate list, by exact distance.
+  auto rerank = [&](Eigen::Index i, const std::pair<float, int>* cand,
+                    int num_cand) {
+    std::pair<float, int>* best = out + static_cast<size_t>(i) * k;
+    FillNone(best, k);
+    const uint8_t* query = queries.row(start + i).data();
+    for (int c = 0; c < num_cand; ++c) {
+      if (cand[c].second < 0) continue;
+      Insert(best, k,
+             SquaredDistance(query, pca_rows_.row(cand[c].second).data()),
+             cand[c].second);
+    }
+  };
+  switch (method_) {
+    case Method::kPca: {
+      const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
+      const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
+                          Eigen::RowMajor>
+          pq = (q.rowwise() - pca_mean_) * pca_basis_;
+      const int c = std::min(std::max(k, pca_candidates_), rows_);
+      std::vector<std::pair<float, int>> cands(static_cast<size_t>(n) * c);
+#if defined(SCM_PCA_AVX2)
+      if (HaveAvx2() && c <= 64) {
+        PcaCandidatesAvx2(pq.data(), static_cast<int>(n),
+                          static_cast<int>(pq.cols()), pca_blocked_.data(),
+                          pca_blocked_norms_.data(), (rows_ + 7) / 8, c,
+                          cands.data());
+        for (Eigen::Index i = 0; i < n; ++i)
+          rerank(i, cands.data() + static_cast<size_t>(i) * c, c);
+        return;
+      }
+#endif
+      const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
+                          Eigen::RowMajor>
+          dot = pq * pca_data_.transpose();
+      for (Eigen::Index i = 0; i < n; ++i) {
+        std::pair<float, int>* cand = cands.data() + static_cast<size_t>(i) * c;
+        PcaCandidates(dot.row(i).data(), pca_norms_.data(), rows_, c, cand);
+        rerank(i, cand, c);
+      }
+      return;
+    }
+    case Method::kKdTree: {
+      cv::Mat q;
+      const DescriptorMatrix block = queries.middleRows(start, n);
+      cv::Mat(static_cast<int>(n), 128, CV_8U,
+              const_cast<uint8_t*>(block.data()))
+          .convertTo(q, CV_32F);
+      const int kk = std::min(k, rows_);
+      cv::Mat idx(static_cast<int>(n), kk, CV_32S);
+      cv::Mat dist(static_cast<int>(n), kk, CV_32F);
+      kd_->index->knnSearch(q, idx, dist, kk,
+                            cv::flann::SearchParams(num_checks_));
+      for (int i = 0; i < idx.rows; ++i) {
+        std::pair<float, int>* best = out + static_cast<size_t>(i) * k;
+        FillNone(best, k);
+        for (int c = 0; c < kk; ++c)
+          if (idx.at<int>(i, c) >= 0)
+            Insert(best, k, dist.at<float>(i, c), idx.at<int>(i, c));
+      }
+      return;
+    }
+    case Method::kExact: {
+      const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
+      const Eigen::VectorXf qn = q.rowwise().squaredNorm();
+      const Eigen::MatrixXf dot = data_ * q.transpose();  // rows_ x n.
+      for (Eigen::Index i = 0; i < n; ++i) {
+        std::pair<float, int>* best = out + static_cast<size_t>(i) * k;
+        FillNone(best, k);
+        const float* col = dot.col(i).data();
+        for (int j = 0; j < rows_; ++j)
+          Insert(best, k, std::max(0.0f, qn[i] + norms_[j] - 2 * col[j]), j);
+      }
+      return;
+    }
+  }
+}
+
 NearestNeighborIndex::Method AutoSearchMethod(long rows, long pca_max_rows) {
   return rows <= pca_max_rows ? NearestNeighborIndex::Method::kPca
                               : NearestNeighborIndex::Method::kKdTree;
@@ -410,6 +513,62 @@ std::vector<DescriptorMatch> DistinctiveMatches(
     matches.push_back({static_cast<int>(q), r.first});
   }
   return matches;
+}
+
+std::vector<DescriptorMatch> DistinctiveMatchesPerGroup(
+    const std::vector<std::pair<float, int>>& knn, int k,
+    const std::vector<int64_t>& point_of_row,
+    const std::vector<int>& group_of_row, double max_ratio,
+    double share_ratio) {
+  if (k < 2 || knn.size() % k != 0)
+    throw std::invalid_argument("distinctive matches: bad k-nearest list");
+  const float ratio2 = static_cast<float>(max_ratio * max_ratio);
+  const float share2 = static_cast<float>(share_ratio * share_ratio);
+  std::vector<DescriptorMatch> matches;
+  std::vector<int> groups_seen;
+  for (size_t q = 0; q * k < knn.size(); ++q) {
+    const std::pair<float, int>* nn = knn.data() + q * k;
+    if (nn[0].second < 0) continue;
+    // Fewer than k valid: the index holds no more rows.
+    int valid = 0;
+    while (valid < k && nn[valid].second >= 0) ++valid;
+    const float best = nn[0].first;
+    groups_seen.clear();
+    for (int i = 0; i < valid; ++i) {
+      const int row = nn[i].second;
+      const int group = group_of_row.at(static_cast<size_t>(row));
+      if (std::find(groups_seen.begin(), groups_seen.end(), group) !=
+          groups_seen.end())
+        continue;
+      groups_seen.push_back(group);
+      if (i > 0 && !(nn[i].first * share2 <= best)) continue;
+      // The object's nearest row of another point.
+      float second = -1;
+      for (int j = i + 1; j < valid && second < 0; ++j) {
+        const size_t r = static_cast<size_t>(nn[j].second);
+        if (group_of_row.at(r) == group &&
+            point_of_row.at(r) != point_of_row.at(static_cast<size_t>(row)))
+          second = nn[j].first;
+      }
+      if (second < 0 && valid == k) second = nn[k - 1].first;
+      if (second >= 0 && !(nn[i].first < ratio2 * second)) continue;
+      matches.push_back({static_cast<int>(q), row});
+    }
+  }
+  return matches;
+}
+
+std::vector<NearestTwo> NearestTwoOfKnn(
+    const std::vector<std::pair<float, int>>& knn, int k) {
+  if (k < 2 || knn.size() % k != 0)
+    throw std::invalid_argument("nearest two: bad k-nearest list");
+  std::vector<NearestTwo> out(knn.size() / k);
+  for (size_t q = 0; q < out.size(); ++q) {
+    const std::pair<float, int>* nn = knn.data() + q * k;
+    if (nn[0].second < 0 || nn[1].second < 0) continue;
+    out[q] = {nn[0].second, nn[1].second, nn[0].first, nn[1].first};
+  }
+  return out;
 }
 
 }  // namespace scm

@@ -48,6 +48,13 @@ class NearestNeighborIndex {
       const DescriptorMatrix& queries,
       std::vector<int>* nearest_query = nullptr) const;
 
+  // For each query row, its k nearest rows (k >= 1) ascending by squared
+  // distance, as (d2, row) pairs: query q's are out[q * k, q * k + k),
+  // padded with (FLT_MAX, -1) where the index has fewer rows. kPca draws
+  // max(k, pca_candidates) candidates; kKdTree is approximate as Search.
+  std::vector<std::pair<float, int>> SearchKnn(const DescriptorMatrix& queries,
+                                               int k) const;
+
   int size() const { return rows_; }
   Method method() const { return method_; }
 
@@ -63,6 +70,9 @@ class NearestNeighborIndex {
   void SearchExactBlock(const DescriptorMatrix& queries, Eigen::Index start,
                         Eigen::Index n, NearestTwo* out,
                         std::vector<std::pair<float, int>>* best) const;
+  // SearchKnn's stage for one block (out: n * k pairs).
+  void SearchKnnBlock(const DescriptorMatrix& queries, Eigen::Index start,
+                      Eigen::Index n, int k, std::pair<float, int>* out) const;
 
   int rows_ = 0;
   Method method_;
@@ -103,5 +113,27 @@ struct DescriptorMatch {
 std::vector<DescriptorMatch> DistinctiveMatches(
     const std::vector<NearestTwo>& nearest,
     const std::vector<int64_t>& point_of_row, double max_ratio);
+
+// The distinctive matches of a k-nearest search (SearchKnn) over the
+// descriptors of several objects (group_of_row: each row's object),
+// the ratio test taken within each object, so that an alike object's
+// descriptor (the same label on another box) does not make a match
+// ambiguous for both. Per query: the object of its nearest row, and every
+// other object whose nearest row is within share_ratio of the best
+// distance (d_object * share_ratio <= d_best: alike objects, both get the
+// match and their poses decide), each at its nearest row, when that row
+// passes the ratio test against the object's nearest row of another
+// point among the k (when the k hold none, against the k-th distance, a
+// bound below it; with fewer than k rows in the index, no test). One
+// match per query and object; queries in order.
+std::vector<DescriptorMatch> DistinctiveMatchesPerGroup(
+    const std::vector<std::pair<float, int>>& knn, int k,
+    const std::vector<int64_t>& point_of_row,
+    const std::vector<int>& group_of_row, double max_ratio, double share_ratio);
+
+// The two nearest of each query of a k-nearest search (k >= 2), as Search
+// gives them.
+std::vector<NearestTwo> NearestTwoOfKnn(
+    const std::vector<std::pair<float, int>>& knn, int k);
 
 }  // namespace scm

@@ -34,6 +34,10 @@ class NearestNeighborDescriptorIndex : public DescriptorIndex {
       const DescriptorMatrix& queries) const override {
     return index_.Search(queries);
   }
+  std::vector<std::pair<float, int>> SearchKnn(const DescriptorMatrix& queries,
+                                               int k) const override {
+    return index_.SearchKnn(queries, k);
+  }
   int size() const override { return index_.size(); }
   std::string name() const override {
     switch (index_.method()) {

@@ -17,6 +17,10 @@ class DescriptorIndex {
   // For each query row, its two nearest rows of the index.
   virtual std::vector<NearestTwo> Search(
       const DescriptorMatrix& queries) const = 0;
+  // For each query row, its k nearest rows, ascending (NearestNeighborIndex
+  // ::SearchKnn's layout).
+  virtual std::vector<std::pair<float, int>> SearchKnn(
+      const DescriptorMatrix& queries, int k) const = 0;
   virtual int size() const = 0;
   virtual std::string name() const = 0;
 };

@@ -3,6 +3,7 @@
 // This file parses and checks the command line, opens the inputs and the
 // sinks, and runs a DetectionStream (detector/detection_stream.h), which
 // holds the frame loop.
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <iostream>
@@ -14,10 +15,12 @@
 #include <CLI/CLI.hpp>
 
 #include "common/camera.h"
+#include "common/catalog.h"
 #include "common/cli.h"
 #include "common/file_util.h"
 #include "common/image_io.h"
 #include "common/model.h"
+#include "common/strings.h"
 #include "detector/detection_stream.h"
 #include "detector/detector.h"
 #include "detector/frame_source.h"
@@ -29,6 +32,9 @@ namespace {
 // tool opens for them.
 struct DetectArgs {
   std::vector<std::string> model_paths;
+  std::string catalog_path;
+  // The catalog's models (after --model's in model_paths): their names.
+  std::vector<std::string> catalog_names;
   std::string camera_path, input;
   double fx = 0, fy = 0, cx = -1, cy = -1;
   std::string jsonl_path, bop_path, overlay_path;
@@ -65,8 +71,12 @@ std::vector<std::pair<std::string, Enum>> NamesOf(
 
 void AddInputOptions(CLI::App& app, DetectArgs* a) {
   app.add_option("--model", a->model_paths,
-                 "Model file (.scm); repeat for several models")
-      ->required();
+                 "Model file (.scm); repeat for several models");
+  app.add_option("--catalog", a->catalog_path,
+                 "A catalog: a folder of models (*.scm, each named by its "
+                 "file name) or a manifest (JSON) naming models, their names "
+                 "and object ids (docs/usage.md); with or without --model")
+      ->check(CLI::ExistingPath);
   auto* cam_opt = app.add_option("--camera", a->camera_path,
                                  "OpenCV calibration file (YAML/XML)")
                       ->check(CLI::ExistingFile);
@@ -127,6 +137,15 @@ void AddMatchingOptions(CLI::App& app, DetectArgs* a) {
   app.add_option("--ratio", o.max_ratio, "Lowe's ratio test, in (0, 1]")
       ->check(scm::PositiveFinite() & CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  using RatioTest = scm::DetectorOptions::RatioTest;
+  static const std::vector<std::pair<std::string, RatioTest>> ratio_tests = {
+      {"per-object", RatioTest::kPerObject}, {"global", RatioTest::kGlobal}};
+  scm::AddEnumOption(
+      app, "--ratio-test", &o.ratio_test, ratio_tests,
+      "With several models: per-object (the ratio test within each model; "
+      "a match nearly as close to several models goes to each, and of "
+      "detections on the same keypoints the one with more inliers is kept) "
+      "or global (over all models at once)");
   app.add_option("--gate-angle", o.gating.max_angle_deg,
                  "View-vector gating angle, degrees, in (0, 180]")
       ->check(scm::PositiveFinite() & CLI::Range(0.0, 180.0))
@@ -249,6 +268,11 @@ void ApplyDerivedOptions(DetectArgs* a) {
 
 // The usage errors CLI11 does not see; an exit code when there is one.
 std::optional<int> CheckUsage(const DetectArgs& a) {
+  if (a.model_paths.empty() && a.catalog_path.empty()) {
+    std::cerr << "scm-detect: error: give --model MODEL.scm (repeatable) or "
+                 "--catalog\n";
+    return 2;
+  }
   // One rule for every option: a value out of range is a usage error.
   try {
     a.options.Check();
@@ -262,6 +286,28 @@ std::optional<int> CheckUsage(const DetectArgs& a) {
                  "optionally --fy "
                  "--cx --cy)\n";
     return 2;
+  }
+  return std::nullopt;
+}
+
+// --catalog's models into model_paths, their names into catalog_names and
+// their ids into obj_ids (where --obj-id does not name them).
+std::optional<int> AddCatalog(DetectArgs* a) {
+  if (a->catalog_path.empty()) return std::nullopt;
+  try {
+    const scm::Catalog catalog = scm::ReadCatalog(a->catalog_path);
+    for (const scm::CatalogEntry& e : catalog.objects) {
+      a->model_paths.push_back(e.model);
+      a->catalog_names.push_back(e.name);
+      const bool named = std::any_of(
+          a->obj_ids.begin(), a->obj_ids.end(),
+          [&](const std::string& s) { return s.rfind(e.name + "=", 0) == 0; });
+      if (e.id > 0 && !named)
+        a->obj_ids.push_back(e.name + "=" + std::to_string(e.id));
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
+    return 1;
   }
   return std::nullopt;
 }
@@ -306,11 +352,28 @@ struct Inputs {
 
 std::optional<int> OpenInputs(DetectArgs* a, Inputs* in) {
   try {
+    const auto start = std::chrono::steady_clock::now();
     std::vector<scm::ObjectModel> models;
-    for (const std::string& p : a->model_paths)
-      models.push_back(scm::ReadModel(p));
+    const size_t first_of_catalog =
+        a->model_paths.size() - a->catalog_names.size();
+    for (size_t k = 0; k < a->model_paths.size(); ++k) {
+      models.push_back(scm::ReadModel(a->model_paths[k]));
+      // A catalog's names are its detections' names (unique in it).
+      if (k >= first_of_catalog)
+        models.back().name = a->catalog_names[k - first_of_catalog];
+    }
+    int64_t descriptors = 0;
+    for (const scm::ObjectModel& m : models)
+      descriptors += m.descriptors.rows();
     in->detector =
         std::make_unique<scm::Detector>(std::move(models), a->options);
+    std::cerr << scm::Format(
+        "scm-detect: %zu model(s), %lld descriptors, loaded and indexed in "
+        "%.2f s; resident memory %.0f MiB\n",
+        a->model_paths.size(), static_cast<long long>(descriptors),
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+            .count(),
+        scm::ResidentMegabytes());
     scm::FrameCameraOptions& camera = a->stream.camera;
     if (!a->camera_path.empty()) {
       camera.calibration = scm::ReadCalibration(a->camera_path);
@@ -441,6 +504,7 @@ int RunDetect(int argc, char** argv) {
   }
   ApplyDerivedOptions(&args);
   if (const std::optional<int> rc = CheckUsage(args)) return *rc;
+  if (const std::optional<int> rc = AddCatalog(&args)) return *rc;
   if (const std::optional<int> rc = RefuseOutputsThatAreInputs(args))
     return *rc;
   Inputs in;
@@ -448,8 +512,7 @@ int RunDetect(int argc, char** argv) {
   Outputs out;
   if (const std::optional<int> rc = OpenOutputs(&args, *in.detector, &out))
     return *rc;
-  std::cerr << "scm-detect: " << args.model_paths.size() << " model(s), input "
-            << in.source->Describe() << "\n";
+  std::cerr << "scm-detect: input " << in.source->Describe() << "\n";
 
   const auto start = std::chrono::steady_clock::now();
   scm::DetectionStreamSinks sinks;

@@ -9,9 +9,6 @@
 
 namespace scm {
 
-namespace {
-
-// The process's resident memory (VmRSS), in MiB; -1 where /proc is absent.
 double ResidentMegabytes() {
   std::ifstream status("/proc/self/status");
   std::string key;
@@ -25,8 +22,6 @@ double ResidentMegabytes() {
   }
   return -1;
 }
-
-}  // namespace
 
 void FrameCameraOptions::Check() const {
   if (!calibration && !(fx > 0))
@@ -243,6 +238,7 @@ DetectionRecord DetectionStream::RecordOf(const Detection& d) const {
   r.mean_reproj_px = d.mean_reproj_px;
   r.mean_view_angle_deg = d.mean_view_angle_deg;
   r.alternative_rms_ratio = d.alternative_rms_ratio;
+  if (d.exclusive_support >= 0) r.exclusive_support = d.exclusive_support;
   r.guided = d.guided;
   r.tracked = d.tracked;
   r.flow = d.flow;

@@ -23,6 +23,9 @@
 
 namespace scm {
 
+// The process's resident memory (VmRSS), in MiB; -1 where /proc is absent.
+double ResidentMegabytes();
+
 // How each frame's camera is found.
 struct FrameCameraOptions {
   // A calibration (ReadCalibration), applied to each frame by

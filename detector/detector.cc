@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <numeric>
 #include <optional>
 #include <stdexcept>
@@ -11,6 +12,7 @@
 #include "common/options_check.h"
 #include "common/timing.h"
 #include "detector/confidence.h"
+#include "detector/sinks.h"
 
 namespace scm {
 namespace {
@@ -236,6 +238,10 @@ void DetectorOptions::Check() const {
   RequireOption(max_num_features >= 0, s, "max_num_features", max_num_features,
                 ">= 0");
   RequireOption(max_instances >= 1, s, "max_instances", max_instances, ">= 1");
+  RequireOption(max_shared_inliers > 0 && max_shared_inliers <= 1, s,
+                "max_shared_inliers", max_shared_inliers, "in (0, 1]");
+  RequireOption(max_box_overlap > 0 && max_box_overlap <= 1, s,
+                "max_box_overlap", max_box_overlap, "in (0, 1]");
   RequireOption(min_confidence >= 0 && min_confidence <= 1, s, "min_confidence",
                 min_confidence, "in [0, 1]");
   guided.Check();
@@ -275,6 +281,7 @@ Detector::Detector(std::vector<ObjectModel> models,
     for (const ModelCamera& c : m.cameras)
       training_width_ = std::max(training_width_, c.intrinsics.width);
     model_noise_px_.push_back(ModelNoisePx(m));
+    model_extent_.push_back(RobustExtent(m));
   }
   all_descriptors_.resize(rows, 128);
   Eigen::Index at = 0;
@@ -288,6 +295,7 @@ Detector::Detector(std::vector<ObjectModel> models,
     const int64_t first_point = total_points;
     for (int v = 0; v < static_cast<int>(m.views.size()); ++v) {
       row_owner_.emplace_back(static_cast<int>(k), v);
+      row_model_.push_back(static_cast<int>(k));
       row_point_.push_back(first_point + m.views[v].point_index);
     }
     total_points += static_cast<int64_t>(m.points.size());
@@ -389,9 +397,8 @@ Detector::FrameSearch Detector::Search(const cv::Mat& image,
   search.features =
       FrameFeatures(image, options, ExtractionRegion(), report, features_stage);
   const auto t0 = Clock::now();
-  if (search.features.size() > 0)
-    search.nearest = index_->Search(search.features.descriptors);
-  search.per_model = MatchToModels(search.nearest);
+  search.per_model =
+      MatchToModels(search.features.descriptors, &search.nearest);
   report->timing_ms[match_stage] = Ms(t0);
   return search;
 }
@@ -470,14 +477,185 @@ std::vector<Detection> Detector::MatchNearPrevious(
 }
 
 std::vector<std::vector<Detector::Match>> Detector::MatchToModels(
-    const std::vector<NearestTwo>& nearest) const {
+    const DescriptorMatrix& descriptors,
+    std::vector<NearestTwo>* nearest) const {
   std::vector<std::vector<Match>> per_model(models_.size());
-  for (const DescriptorMatch& m :
-       DistinctiveMatches(nearest, row_point_, options_.max_ratio)) {
+  nearest->clear();
+  if (descriptors.rows() == 0) return per_model;
+  std::vector<DescriptorMatch> matches;
+  if (models_.size() > 1 &&
+      options_.ratio_test == DetectorOptions::RatioTest::kPerObject) {
+    // Four nearest: enough to find, for most queries, each nearby model's
+    // nearest descriptor of a second point.
+    constexpr int k = 4;
+    const std::vector<std::pair<float, int>> knn =
+        index_->SearchKnn(descriptors, k);
+    *nearest = NearestTwoOfKnn(knn, k);
+    matches = DistinctiveMatchesPerGroup(
+        knn, k, row_point_, row_model_, options_.max_ratio, options_.max_ratio);
+  } else {
+    *nearest = index_->Search(descriptors);
+    matches = DistinctiveMatches(*nearest, row_point_, options_.max_ratio);
+  }
+  for (const DescriptorMatch& m : matches) {
     const auto [model, view] = row_owner_[m.row];
     per_model[model].push_back({m.query, view});
   }
   return per_model;
+}
+
+std::vector<int> Detector::PredictedKeypoints(
+    const Detection& d, const FrameSearch& search,
+    const CameraIntrinsics& camera) const {
+  std::vector<int> keypoints;
+  for (const GuidedMatch& m : MatchGuidedByPose(
+           models_[d.model_index], row_offset_[d.model_index], search.features,
+           search.nearest, d.cam_from_object, camera, options_.guided))
+    keypoints.push_back(m.keypoint);
+  std::sort(keypoints.begin(), keypoints.end());
+  return keypoints;
+}
+
+namespace {
+
+// A model box [lo, hi] projected by a pose (empty when a corner is behind
+// the camera).
+Box2<double> ProjectedBox(
+    const std::pair<Eigen::Vector3d, Eigen::Vector3d>& extent,
+    const Rigid3d& cam_from_object, const CameraIntrinsics& camera) {
+  Box2<double> box;
+  for (const Eigen::Vector3d& c : BoxCorners(extent.first, extent.second)) {
+    const Eigen::Vector3d in_cam = cam_from_object * c;
+    if (!(in_cam.z() > 0)) return Box2<double>();
+    const Eigen::Vector2d px = camera.Project(in_cam);
+    box.Extend(px.x(), px.y());
+  }
+  return box;
+}
+
+// Intersection over union of two boxes (0 when either is empty).
+double BoxOverlap(const Box2<double>& a, const Box2<double>& b) {
+  if (a.empty() || b.empty()) return 0;
+  const double w = std::min(a.x1, b.x1) - std::max(a.x0, b.x0);
+  const double h = std::min(a.y1, b.y1) - std::max(a.y0, b.y0);
+  if (!(w > 0 && h > 0)) return 0;
+  const double inter = w * h;
+  return inter / (a.width() * a.height() + b.width() * b.height() - inter);
+}
+
+// How many of b's inlier keypoints are (within 1.5 px: the coarse and the
+// fine search extract them apart) inliers of a.
+int SharedInliers(const Detection& a, const Detection& b) {
+  int n = 0;
+  for (const Eigen::Vector2f& p : b.inlier_pixels)
+    n += std::any_of(a.inlier_pixels.begin(), a.inlier_pixels.end(),
+                     [&](const Eigen::Vector2f& q) {
+                       return (p - q).squaredNorm() <= 2.25f;
+                     });
+  return n;
+}
+
+}  // namespace
+
+std::vector<int> Detector::ResolveObjectConflicts(
+    const FrameSearch& search, const CameraIntrinsics& camera,
+    std::vector<Detection>* detections) const {
+  std::vector<Detection>& dets = *detections;
+  if (models_.size() < 2 || dets.size() < 2) return {};
+  const size_t n = dets.size();
+  std::vector<Box2<double>> boxes;
+  for (const Detection& d : dets)
+    boxes.push_back(
+        ProjectedBox(model_extent_[d.model_index], d.cam_from_object, camera));
+  // Two detections of different models are one object seen twice when
+  // their projected model boxes overlap or they share inliers.
+  auto conflict = [&](size_t i, size_t j) {
+    if (dets[i].model_index == dets[j].model_index) return false;
+    if (BoxOverlap(boxes[i], boxes[j]) >= options_.max_box_overlap) return true;
+    const size_t smaller =
+        std::min(dets[i].inlier_pixels.size(), dets[j].inlier_pixels.size());
+    return smaller > 0 && std::max(SharedInliers(dets[i], dets[j]),
+                                   SharedInliers(dets[j], dets[i])) >=
+                              options_.max_shared_inliers * smaller;
+  };
+  // Conflicting pairs, the strongest (most inliers together) first; of
+  // each pair still kept, the one with less evidence of its own is
+  // dropped: the keypoints guided matching finds for its pose and not for
+  // the other's (alike objects share a label; the right one's pose also
+  // explains its other faces).
+  std::vector<std::pair<size_t, size_t>> pairs;
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j)
+      if (conflict(i, j)) pairs.emplace_back(i, j);
+  std::stable_sort(pairs.begin(), pairs.end(), [&](auto a, auto b) {
+    return dets[a.first].num_inliers + dets[a.second].num_inliers >
+           dets[b.first].num_inliers + dets[b.second].num_inliers;
+  });
+  std::vector<std::optional<std::vector<int>>> found(n);
+  auto keypoints_of = [&](size_t i) -> const std::vector<int>& {
+    if (!found[i]) found[i] = PredictedKeypoints(dets[i], search, camera);
+    return *found[i];
+  };
+  auto exclusive = [](const std::vector<int>& a, const std::vector<int>& b) {
+    std::vector<int> out;
+    std::set_difference(a.begin(), a.end(), b.begin(), b.end(),
+                        std::back_inserter(out));
+    return static_cast<int>(out.size());
+  };
+  std::vector<bool> keep(n, true);
+  std::vector<int> losers;
+  for (const auto& [i, j] : pairs) {
+    if (!keep[i] || !keep[j]) continue;
+    const int ei = exclusive(keypoints_of(i), keypoints_of(j));
+    const int ej = exclusive(keypoints_of(j), keypoints_of(i));
+    dets[i].exclusive_support = ei;
+    dets[j].exclusive_support = ej;
+    const bool i_wins =
+        ei != ej ? ei > ej : dets[i].num_inliers >= dets[j].num_inliers;
+    const size_t loser = i_wins ? j : i;
+    keep[loser] = false;
+    losers.push_back(dets[loser].model_index);
+  }
+  std::vector<Detection> kept;
+  for (size_t i = 0; i < n; ++i)
+    if (keep[i]) kept.push_back(std::move(dets[i]));
+  dets = std::move(kept);
+  std::sort(losers.begin(), losers.end());
+  losers.erase(std::unique(losers.begin(), losers.end()), losers.end());
+  return losers;
+}
+
+void Detector::SearchAgainAfterConflicts(const FrameSearch& search,
+                                         const CameraIntrinsics& camera,
+                                         const std::vector<int>& losers,
+                                         DetectionReport* report) const {
+  // A model that lost its detection to another model's may still be
+  // elsewhere in the frame (its twin stands beside it): searched again
+  // without the matches inside the boxes of the frame's detections.
+  std::vector<Box2<double>> taken;
+  for (const Detection& d : report->detections)
+    taken.push_back(
+        ProjectedBox(model_extent_[d.model_index], d.cam_from_object, camera)
+            .Grown(0.1));
+  DetectionReport again;
+  for (const int k : losers) {
+    std::vector<Match> rest;
+    for (const Match& m : search.per_model[k]) {
+      const Keypoint& kp = search.features.keypoints[m.keypoint];
+      if (std::none_of(taken.begin(), taken.end(), [&](const Box2<double>& b) {
+            return b.Contains(kp.x, kp.y);
+          }))
+        rest.push_back(m);
+    }
+    DetectModel(k, search.features, search.nearest, rest, camera, &again);
+  }
+  for (const auto& [stage, ms] : again.timing_ms)
+    report->timing_ms[stage] += ms;
+  if (again.detections.empty()) return;
+  for (Detection& d : again.detections)
+    report->detections.push_back(std::move(d));
+  // The new ones against the kept ones, once (no third search).
+  ResolveObjectConflicts(search, camera, &report->detections);
 }
 
 int Detector::MinMatches() const {
@@ -625,6 +803,14 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
     }
   }
   report.num_features = static_cast<int>(search.features.size());
+  if (models_.size() > 1) {
+    const auto t0 = Clock::now();
+    const std::vector<int> losers =
+        ResolveObjectConflicts(search, camera, &report.detections);
+    if (!losers.empty())
+      SearchAgainAfterConflicts(search, camera, losers, &report);
+    report.timing_ms["conflicts"] = Ms(t0);
+  }
   std::sort(
       report.detections.begin(), report.detections.end(),
       [](const Detection& a, const Detection& b) { return a.score > b.score; });

@@ -59,6 +59,23 @@ bool WithinTrackingJump(const Rigid3d& previous, const Rigid3d& pose,
 struct DetectorOptions {
   DescriptorIndexOptions index;
   double max_ratio = 0.8;  // Lowe's ratio test on the two nearest points.
+  // With several models: kPerObject takes the ratio test within each
+  // model (its nearest descriptor of another point), and gives a match to
+  // every model whose nearest descriptor is within max_ratio of the best
+  // (alike objects: each gets the shared label's matches, their poses and
+  // ResolveObjectConflicts decide); kGlobal is Lowe's test over all models
+  // at once (a match nearly as close to another model is no match).
+  // Measured in docs/experiments.md (2026-12-21, catalogs).
+  enum class RatioTest { kPerObject, kGlobal };
+  RatioTest ratio_test = RatioTest::kPerObject;
+  // With several models: detections of different models whose projected
+  // model boxes overlap this much (intersection over union), or that share
+  // this fraction of the smaller one's inlier keypoints, are one object
+  // seen twice: the one whose pose's predicted points are found best
+  // (Detection::support) is kept, and the other model searched again
+  // outside the frame's detections.
+  double max_box_overlap = 0.5;
+  double max_shared_inliers = 0.3;
   // Extract frames from this SIFT octave instead of the model's (e.g. 0 for
   // a model built at -1: about 3x faster extraction, without the finest
   // scales). Descriptors are otherwise the model's.
@@ -120,6 +137,13 @@ struct Detection {
   // inliers were not planar).
   double alternative_rms_ratio = 0;
   double score = 0;  // In [0, 1], for ranking.
+  // With several models, when this detection overlapped one of another
+  // model (alike objects): of the keypoints that guided matching finds near
+  // the points its pose predicts in view, how many the other's pose does
+  // not find (its own evidence, which decided between them: a wrong
+  // object's pose predicts its other faces where they are not); -1 when
+  // not measured.
+  int exclusive_support = -1;
   // Calibrated: the probability that the pose is within 5 degrees and 5%
   // of the distance (confidence.h).
   double confidence = 0;
@@ -191,9 +215,13 @@ class Detector {
 
   DetectionReport DetectImpl(const cv::Mat& image,
                              const CameraIntrinsics& camera) const;
-  // The distinctive matches of a frame's search, per model.
+  // The distinctive matches of a frame's descriptors, per model, and
+  // their two nearest model descriptors overall (for guided matching):
+  // the ratio test as options' ratio_test says.
   std::vector<std::vector<Match>> MatchToModels(
-      const std::vector<NearestTwo>& nearest) const;
+      const DescriptorMatrix& descriptors,
+      std::vector<NearestTwo>* nearest) const;
+
   // Every instance of one model among its matches, into `report`.
   void DetectModel(int model_index, const FeatureSet& features,
                    const std::vector<NearestTwo>& nearest,
@@ -222,6 +250,21 @@ class Detector {
     std::vector<NearestTwo> nearest;
     std::vector<std::vector<Match>> per_model;
   };
+  // Detections of different models on one object (alike objects): the
+  // best supported kept (options' max_box_overlap). Returns the models
+  // that lost one.
+  std::vector<int> ResolveObjectConflicts(
+      const FrameSearch& search, const CameraIntrinsics& camera,
+      std::vector<Detection>* detections) const;
+  void SearchAgainAfterConflicts(const FrameSearch& search,
+                                 const CameraIntrinsics& camera,
+                                 const std::vector<int>& losers,
+                                 DetectionReport* report) const;
+  // The frame keypoints (sorted) that guided matching finds near the model
+  // points the detection's pose predicts in view.
+  std::vector<int> PredictedKeypoints(const Detection& d,
+                                      const FrameSearch& search,
+                                      const CameraIntrinsics& camera) const;
   FrameSearch Search(const cv::Mat& image, const FeatureOptions& options,
                      DetectionReport* report, const char* features_stage,
                      const char* match_stage) const;
@@ -245,9 +288,12 @@ class Detector {
   FeatureOptions feature_options_;
   int training_width_ = 0;              // Widest training photo of the models.
   std::vector<double> model_noise_px_;  // ModelNoisePx, per model.
+  // RobustExtent (sinks.h) per model: lowest and highest corners.
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> model_extent_;
   DescriptorMatrix all_descriptors_;
   std::vector<std::pair<int, int>> row_owner_;  // Index row -> (model, view).
   std::vector<int64_t> row_point_;  // Index row -> point id over all models.
+  std::vector<int> row_model_;      // Index row -> model.
   std::vector<int> row_offset_;     // Model -> its first row.
   std::unique_ptr<DescriptorIndex> index_;
 };

@@ -142,10 +142,14 @@ void GuidedMatchingOptions::Check() const {
 std::vector<GuidedMatch> MatchGuidedByPose(
     const ObjectModel& model, int model_row_offset, const FeatureSet& features,
     const std::vector<NearestTwo>& nearest, const Rigid3d& cam_from_object,
-    const CameraIntrinsics& camera, const GuidedMatchingOptions& options) {
+    const CameraIntrinsics& camera, const GuidedMatchingOptions& options,
+    int* predicted_points) {
+  if (predicted_points) *predicted_points = 0;
   if (features.size() == 0 ||
       (!nearest.empty() && nearest.size() != features.size()))
     return {};
+  std::vector<bool> predicted;
+  if (predicted_points) predicted.assign(model.points.size(), false);
   const KeypointGrid grid(features, options.radius_px);
   const Eigen::Vector3d centre = cam_from_object.SourceCentreOfTarget();
   const double cos_view = std::cos(options.max_view_angle_deg * M_PI / 180.0);
@@ -159,6 +163,10 @@ std::vector<GuidedMatch> MatchGuidedByPose(
         PredictedPixel(model, model.views[v], cam_from_object, centre, camera,
                        cos_view, options);
     if (!px) continue;
+    if (predicted_points && !predicted[model.views[v].point_index]) {
+      predicted[model.views[v].point_index] = true;
+      ++*predicted_points;
+    }
     const LocalNearest n =
         NearestWithin(grid, features, model.descriptors.row(v).data(), *px,
                       options.radius_px);

@@ -35,10 +35,14 @@ struct GuidedMatch {
 // frame's index search, one per keypoint), so a nearby but poor descriptor
 // is never taken; with `nearest` empty (tracking, where the prediction is
 // recent) only the local ratio test applies. One match per keypoint and per
-// model point (the lowest descriptor distance wins).
+// model point (the lowest descriptor distance wins). `predicted_points`,
+// when given, receives how many model points the pose puts in the frame
+// facing the camera (the matches' denominator: a right pose finds many of
+// them, a pose of the wrong object few).
 std::vector<GuidedMatch> MatchGuidedByPose(
     const ObjectModel& model, int model_row_offset, const FeatureSet& features,
     const std::vector<NearestTwo>& nearest, const Rigid3d& cam_from_object,
-    const CameraIntrinsics& camera, const GuidedMatchingOptions& options);
+    const CameraIntrinsics& camera, const GuidedMatchingOptions& options,
+    int* predicted_points = nullptr);
 
 }  // namespace scm

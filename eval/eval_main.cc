@@ -6,6 +6,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/catalog.h"
 #include "common/cli.h"
 #include "common/file_util.h"
 #include "common/model.h"
@@ -17,6 +18,10 @@ namespace {
 struct EvalArgs {
   std::string truth_path, detections_path;
   std::vector<std::string> train_truth_paths, model_paths;
+  std::string catalog_path;
+  // The catalog's models (after --model's): their names, as scm-detect
+  // --catalog reports them.
+  std::vector<std::string> catalog_names;
   std::string per_frame_path, frame_names_path;
   bool no_align = false, in_truth_order = false;
   scm::EvaluationOptions options;
@@ -42,8 +47,13 @@ void AddInputOptions(CLI::App& app, EvalArgs* a) {
   app.add_option("--model", a->model_paths,
                  "The model (.scm) the detections refer to; several (each "
                  "with its --train-truth) for a multi-object truth")
-      ->required()
       ->check(CLI::ExistingFile);
+  app.add_option("--catalog", a->catalog_path,
+                 "A catalog manifest (scm-synth catalog): its models, each "
+                 "with its training set's scene.json as its --train-truth, "
+                 "named as scm-detect --catalog names them")
+      ->check(CLI::ExistingFile)
+      ->excludes("--no-align");
   app.add_option("--detections", a->detections_path, "scm-detect's JSON Lines")
       ->required()
       ->check(CLI::ExistingFile);
@@ -77,8 +87,26 @@ void AddFrameOptions(CLI::App& app, EvalArgs* a) {
       ->excludes(names_opt);
 }
 
+// --catalog's models and training truths appended to --model's.
+void AddCatalog(EvalArgs* a) {
+  if (a->catalog_path.empty()) return;
+  for (const scm::CatalogEntry& e : scm::ReadCatalog(a->catalog_path).objects) {
+    if (e.images.empty())
+      throw std::runtime_error(a->catalog_path + ": object '" + e.name +
+                               "' has no \"images\" (its training set, "
+                               "whose scene.json aligns its model)");
+    a->model_paths.push_back(e.model);
+    a->train_truth_paths.push_back(e.images + "/scene.json");
+    a->catalog_names.push_back(e.name);
+  }
+}
+
 // The usage errors CLI11 does not see; an exit code when there is one.
 std::optional<int> CheckAlignmentUsage(const EvalArgs& a) {
+  if (a.model_paths.empty()) {
+    std::cerr << "scm-eval: give --model (or --catalog)\n";
+    return 2;
+  }
   if (a.train_truth_paths.empty() && !a.no_align) {
     std::cerr << "scm-eval: give --train-truth (to align the model to the "
                  "ground truth) or --no-align\n";
@@ -120,6 +148,10 @@ AlignedModels ReadAlignedModels(const EvalArgs& a) {
   AlignedModels out;
   for (size_t k = 0; k < a.model_paths.size(); ++k) {
     out.models.push_back(scm::ReadModel(a.model_paths[k]));
+    const size_t first_of_catalog =
+        a.model_paths.size() - a.catalog_names.size();
+    if (k >= first_of_catalog)
+      out.models.back().name = a.catalog_names[k - first_of_catalog];
     const scm::ObjectModel& model = out.models.back();
     std::vector<std::pair<std::string, scm::Rigid3d>> cams;
     for (const auto& c : model.cameras)
@@ -242,6 +274,12 @@ int RunEval(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
+  }
+  try {
+    AddCatalog(&args);
+  } catch (const std::exception& e) {
+    std::cerr << "scm-eval: error: " << scm::Printable(e.what()) << "\n";
+    return 1;
   }
   if (const std::optional<int> rc = CheckAlignmentUsage(args)) return *rc;
   try {

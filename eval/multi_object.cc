@@ -177,8 +177,34 @@ Matching MatchOneToOne(const std::vector<const ReportedDetection*>& dets,
 
 // Scores one model in one frame: its counts, errors and rows. True when
 // every copy was found and no detection was false.
+// Whether a false detection of model m lies on a copy of another object:
+// the centre it puts m's object at is within half that object's diameter
+// of the copy's centre.
+bool OnAnotherObject(const ReportedDetection& d, const ModelUnderTest& m,
+                     const MultiFrameTruth& f,
+                     const std::map<int, const SceneObjectTruth*>& objects) {
+  const Rigid3d est =
+      m.alignment.gt_from_model.TransformCamFromSource(d.cam_from_object);
+  const Eigen::Vector3d at = est * m.object_centre;
+  for (const CopyTruth& t : f.copies) {
+    if (t.object_id == m.object_id) continue;
+    const auto it = objects.find(t.object_id);
+    if (it == objects.end()) continue;
+    const SceneObjectTruth& o = *it->second;
+    // Objects stand on their base centre, z up.
+    const Eigen::Vector3d centre =
+        t.cam_from_object *
+        Eigen::Vector3d(0, 0,
+                        0.5 * (o.shape == "obj" ? o.dimensions.maxCoeff()
+                                                : o.dimensions.z()));
+    if ((at - centre).norm() <= 0.5 * o.diameter) return true;
+  }
+  return false;
+}
+
 bool ScoreModelInFrame(const MultiFrameTruth& f, const FrameResult& r,
                        const ModelUnderTest& m,
+                       const std::map<int, const SceneObjectTruth*>& objects,
                        const EvaluationOptions& options, MultiEvaluation* e) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   DetectionCounts& c = e->per_model[m.name];
@@ -215,6 +241,10 @@ bool ScoreModelInFrame(const MultiFrameTruth& f, const FrameResult& r,
   for (size_t i = 0; i < dets.size(); ++i) {
     if (match.det_copy[i] >= 0) continue;
     exact = false;
+    if (OnAnotherObject(*dets[i], m, f, objects)) {
+      ++c.wrong_object;
+      AddRow(f.file, m.name, "false_wrong_object", nan, nan, nan, nan, e);
+    }
     if (copies.empty()) {
       ++c.object_absent;
       AddRow(f.file, m.name, "false_absent", nan, nan, nan, nan, e);
@@ -241,6 +271,7 @@ void SumOverModels(MultiEvaluation* e) {
     a.true_positives += c.true_positives;
     a.wrong_pose += c.wrong_pose;
     a.object_absent += c.object_absent;
+    a.wrong_object += c.wrong_object;
     a.rotation_deg.insert(a.rotation_deg.end(), c.rotation_deg.begin(),
                           c.rotation_deg.end());
     a.translation_ratio.insert(a.translation_ratio.end(),
@@ -269,6 +300,8 @@ MultiEvaluation EvaluateMultiObject(const MultiSceneTruth& truth,
   for (const FrameResult& r : results) by_frame[r.frame] = &r;
   MultiEvaluation e;
   for (const ModelUnderTest& m : models) e.per_model[m.name];
+  std::map<int, const SceneObjectTruth*> objects;
+  for (const SceneObjectTruth& o : truth.objects) objects[o.id] = &o;
   for (const MultiFrameTruth& f : truth.frames) {
     const auto it = by_frame.find(f.file);
     if (it == by_frame.end()) {
@@ -287,7 +320,7 @@ MultiEvaluation EvaluateMultiObject(const MultiSceneTruth& truth,
     }
     bool exact = true;
     for (const ModelUnderTest& m : models)
-      exact = ScoreModelInFrame(f, r, m, options, &e) && exact;
+      exact = ScoreModelInFrame(f, r, m, objects, options, &e) && exact;
     e.frames_exact += exact;
   }
   SumOverModels(&e);
@@ -314,18 +347,18 @@ std::string MultiEvaluationMarkdown(const MultiEvaluation& e,
       "of a copy of its model's object, matched one to one\n\n",
       options.max_rotation_deg, 100 * options.max_translation_ratio);
   s << "| model | copies | detections | true pos. | false: wrong pose | "
-       "false: object absent | misses | precision | recall | median rot "
-       "(deg) | median trans (%) |\n"
+       "false: object absent | of them on another object | misses | "
+       "precision | recall | median rot (deg) | median trans (%) |\n"
        "|-------|--------|------------|-----------|-------------------|-----"
-       "-----------------|--------|-----------|--------|------------------|-"
-       "-----------------|\n";
+       "-----------------|---|--------|-----------|--------|---------------"
+       "---|------------------|\n";
   auto line = [&](const std::string& name, const DetectionCounts& c) {
     s << Format(
-        "| %s | %d | %d | %d | %d | %d | %d | %.1f%% | %.1f%% | "
+        "| %s | %d | %d | %d | %d | %d | %d | %d | %.1f%% | %.1f%% | "
         "%.3f | %.3f |\n",
         name.c_str(), c.copies, c.detections, c.true_positives, c.wrong_pose,
-        c.object_absent, c.copies - c.true_positives, 100 * c.Precision(),
-        100 * c.Recall(), Median(c.rotation_deg),
+        c.object_absent, c.wrong_object, c.copies - c.true_positives,
+        100 * c.Precision(), 100 * c.Recall(), Median(c.rotation_deg),
         100 * Median(c.translation_ratio));
   };
   for (const ModelUnderTest& m : models) line(m.name, e.per_model.at(m.name));

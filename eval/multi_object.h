@@ -74,6 +74,10 @@ struct DetectionCounts {
   int true_positives = 0;  // Matched one-to-one to a copy, within limits.
   int wrong_pose = 0;      // False: the object is in the frame.
   int object_absent = 0;   // False: the object is not in the frame.
+  // Of the false ones (either kind): those that lie on a copy of another
+  // object (its centre within half that object's diameter), a detection
+  // labelled with the wrong object.
+  int wrong_object = 0;
   std::vector<double> rotation_deg, translation_ratio;  // True positives.
   // Copies and those found, by hidden fraction (bins of 10%: 0..9).
   std::map<int, std::pair<int, int>> by_hidden;
