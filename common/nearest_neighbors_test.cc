@@ -131,5 +131,120 @@ TEST(NearestNeighborIndex, MutualNearestQuery) {
   (void)found;
 }
 
+// The exact k nearest (d2, row) by brute force, ascending.
+std::vector<std::pair<float, int>> BruteForceKnn(const DescriptorMatrix& index,
+                                                 const DescriptorMatrix& q,
+                                                 int row, int k) {
+  std::vector<std::pair<float, int>> all;
+  for (int r = 0; r < index.rows(); ++r) {
+    float d2 = 0;
+    for (int c = 0; c < 128; ++c) {
+      const float diff = static_cast<float>(index(r, c)) - q(row, c);
+      d2 += diff * diff;
+    }
+    all.emplace_back(d2, r);
+  }
+  std::sort(all.begin(), all.end());
+  all.resize(k);
+  return all;
+}
+
+TEST(NearestNeighborIndex, KnnMatchesBruteForce) {
+  // Random rows, and for each query k planted rows at growing distances
+  // (every byte shifted by 2, 4, ...): the k nearest, in order.
+  const int k = 5, num_queries = 30;
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> byte(20, 200);
+  DescriptorMatrix index(400 + num_queries * k, 128), queries(num_queries, 128);
+  for (int r = 0; r < index.rows(); ++r)
+    for (int c = 0; c < 128; ++c) index(r, c) = static_cast<uint8_t>(byte(rng));
+  for (int q = 0; q < num_queries; ++q) {
+    for (int c = 0; c < 128; ++c)
+      queries(q, c) = static_cast<uint8_t>(byte(rng));
+    for (int j = 0; j < k; ++j)
+      for (int c = 0; c < 128; ++c)
+        index(400 + q * k + j, c) =
+            static_cast<uint8_t>(queries(q, c) + 2 * (j + 1));
+  }
+  for (const auto method : {NearestNeighborIndex::Method::kExact,
+                            NearestNeighborIndex::Method::kPca,
+                            NearestNeighborIndex::Method::kKdTree}) {
+    const NearestNeighborIndex nn(index, method);
+    const std::vector<std::pair<float, int>> knn = nn.SearchKnn(queries, k);
+    ASSERT_EQ(knn.size(), static_cast<size_t>(num_queries * k));
+    for (int q = 0; q < num_queries; ++q) {
+      const auto want = BruteForceKnn(index, queries, q, k);
+      for (int i = 0; i < k; ++i) {
+        EXPECT_EQ(want[i].second, 400 + q * k + i);
+        EXPECT_EQ(knn[q * k + i].second, want[i].second)
+            << static_cast<int>(method) << " " << q << " " << i;
+        EXPECT_NEAR(knn[q * k + i].first, want[i].first,
+                    1e-3f * want[i].first + 1);
+      }
+    }
+  }
+}
+
+TEST(NearestNeighborIndex, KnnPadsWhenTheIndexIsSmall) {
+  const Data d = MakeData(3, 2);
+  const NearestNeighborIndex index(d.index,
+                                   NearestNeighborIndex::Method::kExact);
+  const auto knn = index.SearchKnn(d.queries, 5);
+  ASSERT_EQ(knn.size(), 10u);
+  EXPECT_GE(knn[2].second, 0);
+  EXPECT_EQ(knn[3].second, -1);
+  EXPECT_EQ(knn[4].second, -1);
+  EXPECT_THROW(index.SearchKnn(d.queries, 0), std::invalid_argument);
+}
+
+// Rows (d2, row) of one query, for the per-group ratio test.
+std::vector<std::pair<float, int>> Query(
+    std::initializer_list<std::pair<float, int>> rows) {
+  return rows;
+}
+
+TEST(DistinctiveMatchesPerGroup, AnAlikeObjectDoesNotMakeAMatchAmbiguous) {
+  // Rows 0, 1: object 0 (points 0, 1); rows 2, 3: object 1 (points 2, 3);
+  // row 4: object 1, point 2 again.
+  const std::vector<int64_t> point = {0, 1, 2, 3, 2};
+  const std::vector<int> group = {0, 0, 1, 1, 1};
+  const int k = 4;
+  // Object 0 at 100, object 1 (its twin's label) at 105, each object's
+  // second point far: a match to both, where the global test takes none.
+  auto knn = Query({{100, 0}, {105, 2}, {400, 1}, {420, 3}});
+  auto m = DistinctiveMatchesPerGroup(knn, k, point, group, 0.8, 0.8);
+  ASSERT_EQ(m.size(), 2u);
+  EXPECT_EQ(m[0].row, 0);
+  EXPECT_EQ(m[1].row, 2);
+  EXPECT_TRUE(DistinctiveMatches(NearestTwoOfKnn(knn, k), point, 0.8).empty());
+  // Object 1 clearly worse than the best (ratio 0.5 < 0.8): object 0 only.
+  knn = Query({{100, 0}, {400, 2}, {500, 1}, {600, 3}});
+  m = DistinctiveMatchesPerGroup(knn, k, point, group, 0.8, 0.8);
+  ASSERT_EQ(m.size(), 1u);
+  EXPECT_EQ(m[0].row, 0);
+  // Ambiguous within object 0 (its second point at 110): only object 1,
+  // which is within the share ratio and distinct within itself.
+  knn = Query({{100, 0}, {105, 2}, {110, 1}, {420, 3}});
+  m = DistinctiveMatchesPerGroup(knn, k, point, group, 0.8, 0.8);
+  ASSERT_EQ(m.size(), 1u);
+  EXPECT_EQ(m[0].row, 2);
+  // Rows of the same point are no ambiguity: object 1's second point is
+  // row 3, not row 4.
+  knn = Query({{100, 2}, {101, 4}, {400, 3}, {900, 0}});
+  m = DistinctiveMatchesPerGroup(knn, k, point, group, 0.8, 0.8);
+  ASSERT_EQ(m.size(), 1u);
+  EXPECT_EQ(m[0].row, 2);
+  // No second point of the object among the k: the k-th distance bounds
+  // it (100 < 0.64 * 200 passes, 100 < 0.64 * 120 does not).
+  knn = Query({{100, 2}, {101, 4}, {110, 4}, {200, 4}});
+  EXPECT_EQ(DistinctiveMatchesPerGroup(knn, k, point, group, 0.8, 0.8).size(),
+            1u);
+  knn = Query({{100, 2}, {101, 4}, {110, 4}, {120, 4}});
+  EXPECT_TRUE(
+      DistinctiveMatchesPerGroup(knn, k, point, group, 0.8, 0.8).empty());
+  EXPECT_THROW(DistinctiveMatchesPerGroup(knn, 3, point, group, 0.8, 0.8),
+               std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace scm

@@ -185,6 +185,15 @@ void AddFeatureOptions(CLI::App& app, DetectArgs* a) {
                      "components, candidates ranked by the full distance), "
                      "kdtree (FLANN), bruteforce (exact), or auto (pca up to "
                      "20,000 model descriptors, kdtree beyond)");
+  app.add_option("--index-checks", a->options.index.num_checks,
+                 "kdtree: descriptors compared per query (more: slower, "
+                 "closer to exact)")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--index-trees", a->options.index.num_trees,
+                 "kdtree: randomized trees")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
   app.add_option("--first-octave", a->first_octave,
                  "Extract frame features from this SIFT octave (-1 upsampled, "
                  "0 native: faster, fewer fine features). Default: the "

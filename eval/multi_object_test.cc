@@ -109,13 +109,47 @@ TEST(EvaluateMultiObject, MatchesCopiesOneToOne) {
   // One row per copy and per false detection.
   EXPECT_EQ(e.rows.size(), 4u + 3u);
   const std::string md = MultiEvaluationMarkdown(e, fx.models, {});
-  EXPECT_NE(md.find("| a | 2 | 4 | 2 | 1 | 1 | 0 | 50.0% | 100.0% |"),
+  EXPECT_NE(md.find("| a | 2 | 4 | 2 | 1 | 1 | 0 | 0 | 50.0% | 100.0% |"),
             std::string::npos)
       << md;
-  EXPECT_NE(md.find("| all | 4 | 6 | 3 | 2 | 1 | 1 | 50.0% | 75.0% |"),
+  EXPECT_NE(md.find("| all | 4 | 6 | 3 | 2 | 1 | 0 | 1 | 50.0% | 75.0% |"),
             std::string::npos)
       << md;
   EXPECT_NE(md.find("| total | 1 |"), std::string::npos) << md;
+}
+
+TEST(EvaluateMultiObject, CountsDetectionsOnAnotherObject) {
+  Fixture fx;
+  SceneObjectTruth one, two;
+  one.id = 1;
+  two.id = 2;
+  one.shape = two.shape = "box";
+  one.dimensions = two.dimensions = {100, 80, 120};
+  one.diameter = two.diameter = 175;
+  fx.truth.objects = {one, two};
+  // Object 2 alone; model a reports it at object 2's copy (the wrong
+  // object) and somewhere else (absent, not on another object).
+  MultiFrameTruth f{"f", {fx.Copy(2, 0)}};
+  CopyTruth elsewhere = fx.Copy(2, 0);
+  elsewhere.cam_from_object.translation += Eigen::Vector3d(400, 0, 0);
+  FrameResult r;
+  r.frame = "f";
+  r.detections = {fx.Detect("a", f.copies[0]), fx.Detect("a", elsewhere),
+                  fx.Detect("b", f.copies[0])};
+  fx.truth.frames = {f};
+  const MultiEvaluation e =
+      EvaluateMultiObject(fx.truth, {r}, fx.models, EvaluationOptions());
+  EXPECT_EQ(e.per_model.at("a").object_absent, 2);
+  EXPECT_EQ(e.per_model.at("a").wrong_object, 1);
+  EXPECT_EQ(e.per_model.at("b").true_positives, 1);
+  EXPECT_EQ(e.per_model.at("b").wrong_object, 0);
+  EXPECT_EQ(e.all.wrong_object, 1);
+  EXPECT_EQ(std::count_if(e.rows.begin(), e.rows.end(),
+                          [](const std::string& row) {
+                            return row.find(",false_wrong_object,") !=
+                                   std::string::npos;
+                          }),
+            1);
 }
 
 TEST(EvaluateMultiObject, UnknownModelAndSharedNames) {

@@ -457,14 +457,15 @@ void PrintOcclusionLevels(const scm::synth::Scene& scene) {
 
 // The multi frames' copies per object and their mean hidden fraction.
 void PrintCopies(const scm::synth::Scene& scene) {
-  std::vector<int> copies(scene.objects.size(), 0);
+  // Ids need not be 1..n (a catalog's subset).
+  std::map<int, int> copies;
   int empty = 0;
   double hidden = 0;
   int total = 0;
   for (const auto& t : scene.images) {
     empty += t.instances.empty();
     for (const auto& c : t.instances) {
-      ++copies[c.object_id - 1];
+      ++copies[c.object_id];
       hidden += c.occluded_fraction;
       ++total;
     }
@@ -472,7 +473,7 @@ void PrintCopies(const scm::synth::Scene& scene) {
   for (size_t k = 0; k < scene.objects.size(); ++k)
     std::fprintf(stderr, "  %s (id %d): %d copies\n",
                  scene.objects[k].spec.name.c_str(), scene.objects[k].spec.id,
-                 copies[k]);
+                 copies[scene.objects[k].spec.id]);
   std::fprintf(stderr, "  frames without any: %d; mean hidden fraction %.3f\n",
                empty, total ? hidden / total : 0.0);
 }
