@@ -1,9 +1,12 @@
 // scm-info: header, counts and camera table of a SIFT-Cloud-Model file.
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include <CLI/CLI.hpp>
 
+#include "common/catalog.h"
 #include "common/cli.h"
 #include "common/file_util.h"
 #include "common/model.h"
@@ -48,6 +51,51 @@ nlohmann::json ModelJson(const scm::ObjectModel& m, const std::string& path) {
   return j;
 }
 
+// --catalog: every model read (checksums checked) and compared with the
+// first's feature options, as the detector will; a table on standard
+// output. Exit code 1 when a model is missing, unreadable or incompatible.
+int CheckCatalog(const std::string& path) {
+  const scm::Catalog catalog = scm::ReadCatalog(path);
+  std::printf(
+      "| object | id | model | state | points | descriptors | cameras | bytes "
+      "|\n|---|---|---|---|---|---|---|---|\n");
+  int bad = 0;
+  std::optional<scm::FeatureOptions> first;
+  int64_t descriptors = 0;
+  for (const scm::CatalogEntry& e : catalog.objects) {
+    const std::string id = e.id > 0 ? std::to_string(e.id) : "-";
+    try {
+      const scm::ObjectModel m = scm::ReadModel(e.model);
+      scm::FeatureOptions same = m.feature_options;
+      std::string state = "ok";
+      if (first) {
+        same.contrast_threshold = first->contrast_threshold;
+        if (same != *first) state = "feature options differ from the first's";
+      } else {
+        first = m.feature_options;
+      }
+      bad += state != "ok";
+      descriptors += m.descriptors.rows();
+      std::error_code ec;
+      std::printf(
+          "| %s | %s | %s | %s | %zu | %zu | %zu | %lld |\n",
+          scm::Printable(e.name).c_str(), id.c_str(),
+          scm::Printable(e.model).c_str(), state.c_str(), m.points.size(),
+          m.views.size(), m.cameras.size(),
+          static_cast<long long>(std::filesystem::file_size(e.model, ec)));
+    } catch (const std::exception& err) {
+      ++bad;
+      std::printf("| %s | %s | %s | %s | | | | |\n",
+                  scm::Printable(e.name).c_str(), id.c_str(),
+                  scm::Printable(e.model).c_str(),
+                  scm::Printable(err.what()).c_str());
+    }
+  }
+  std::printf("\n%zu objects, %lld descriptors, %d with a problem\n",
+              catalog.objects.size(), static_cast<long long>(descriptors), bad);
+  return bad > 0 ? 1 : 0;
+}
+
 }  // namespace
 
 int RunInfo(int argc, char** argv) {
@@ -55,14 +103,27 @@ int RunInfo(int argc, char** argv) {
       "scm-info: print a SIFT-Cloud-Model's header, counts and camera table"};
   std::string path;
   bool json = false;
-  app.add_option("model", path, "Model file (.scm)")->required();
-  app.add_flag("--json", json, "Print JSON instead of text");
+  std::string catalog;
+  auto* model = app.add_option("model", path, "Model file (.scm)");
+  auto* json_flag = app.add_flag("--json", json, "Print JSON instead of text");
+  app.add_option("--catalog", catalog,
+                 "Instead of a model: check a catalog (manifest or folder of "
+                 "models): every model present, readable (checksums) and "
+                 "loadable together; a table of them")
+      ->check(CLI::ExistingPath)
+      ->excludes(model)
+      ->excludes(json_flag);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  if (path.empty() && catalog.empty()) {
+    std::cerr << "scm-info: error: give a model file or --catalog\n";
+    return 2;
+  }
   try {
+    if (!catalog.empty()) return CheckCatalog(catalog);
     const scm::ObjectModel m = scm::ReadModel(path);
     if (json) {
       std::cout << ModelJson(m, path).dump(2) << "\n";

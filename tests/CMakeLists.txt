@@ -36,6 +36,8 @@ endif()
 
 scm_add_test(scm_detect_e2e_test SLOW SOURCES e2e/detect_e2e_test.cc
              LIBS scm_builder scm_detector scm_eval scm_synth)
+scm_add_test(scm_catalog_e2e_test SLOW SOURCES e2e/catalog_e2e_test.cc
+             LIBS scm_builder scm_detector scm_eval scm_synth)
 scm_add_test(scm_board_e2e_test SLOW SOURCES e2e/board_e2e_test.cc
              LIBS scm_builder scm_detector scm_eval scm_synth opencv_imgproc)
 scm_add_test(scm_dtu_localize_test SLOW SOURCES e2e/dtu_localize_test.cc

@@ -1,0 +1,142 @@
+// End to end, a catalog: 30 rendered objects (three alike pairs among
+// them) -> scm-build --catalog's BuildCatalog -> one detector over all 30
+// models -> frames showing three objects each (twins together) -> scored
+// per copy by scm-eval's multi-object matching.
+#include <algorithm>
+#include <cstdio>
+#include <map>
+
+#include <gtest/gtest.h>
+
+#include "builder/catalog_build.h"
+#include "common/model.h"
+#include "detector/detector.h"
+#include "eval/multi_object.h"
+#include "tests/synth/scene.h"
+#include "tests/test_util.h"
+
+namespace scm {
+namespace {
+
+std::vector<FrameTruth> TruthOf(const synth::Scene& scene) {
+  std::vector<FrameTruth> out;
+  for (const synth::ImageTruth& t : scene.images)
+    out.push_back({t.file, t.object_present, t.cam_from_object,
+                   t.requested_occlusion, t.occluded_fraction});
+  return out;
+}
+
+TEST(CatalogEndToEnd, ThirtyObjectsWithAlikePairs) {
+  constexpr int kObjects = 30;
+  test::TempDir dir;
+  const synth::CatalogObjects objects =
+      synth::MakeCatalogObjects(kObjects, /*alike_pairs=*/3, /*seed=*/5);
+  Catalog catalog;
+  catalog.path = dir.File("catalog.json");
+  std::vector<synth::Scene> training;
+  for (const synth::ObjectSpec& spec : objects.objects) {
+    synth::TurntableOptions tt;
+    tt.object = spec;
+    tt.num_views = 18;
+    tt.elevations_deg = {25, 55};
+    tt.seed = static_cast<uint32_t>(spec.id);
+    std::vector<cv::Mat> images;
+    training.push_back(synth::RenderTurntable(tt, &images));
+    const std::string folder = dir.File(spec.name);
+    synth::WriteScene(folder, training.back(), images, /*write_masks=*/true);
+    catalog.objects.push_back({spec.name, spec.id,
+                               dir.File("models/" + spec.name + ".scm"),
+                               folder, folder + "/masks",
+                               folder + "/camera.yaml"});
+  }
+  BuildOptions common;
+  common.sfm.pairs = PairSelection::kSequential;
+  CatalogBuildOptions jobs;
+  jobs.jobs = 2;
+  const std::vector<CatalogBuildRow> rows =
+      BuildCatalog(common, catalog, jobs, nullptr);
+  std::fprintf(stderr, "%s", CatalogBuildTable(rows).c_str());
+
+  std::vector<ObjectModel> models;
+  std::vector<ModelUnderTest> under_test;
+  for (size_t k = 0; k < rows.size(); ++k) {
+    ASSERT_EQ(rows[k].status, "built") << rows[k].name << ": " << rows[k].error;
+    models.push_back(ReadModel(catalog.objects[k].model));
+    models.back().name = catalog.objects[k].name;
+    std::vector<std::pair<std::string, Rigid3d>> cams;
+    for (const ModelCamera& c : models.back().cameras)
+      cams.emplace_back(c.name, c.cam_from_object);
+    ModelUnderTest m;
+    m.name = catalog.objects[k].name;
+    m.object_id = catalog.objects[k].id;
+    m.alignment = AlignModelToTruth(cams, TruthOf(training[k]));
+    // The truth frame's centre: the object stands on its base centre.
+    m.object_centre =
+        Eigen::Vector3d(0, 0, 0.5 * objects.objects[k].dimensions.z());
+    under_test.push_back(m);
+  }
+
+  // Three objects a frame, in turn: each object twice, and each alike
+  // pair (the last six objects) together in a frame.
+  synth::MultiFramesOptions frames;
+  frames.objects = objects.objects;
+  frames.objects_per_frame = 3;
+  frames.num_frames = 2 * kObjects / 3;
+  frames.max_distractors = 2;
+  frames.seed = 8;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderMultiFrames(frames, &images);
+
+  const Detector detector(std::move(models), DetectorOptions());
+  std::vector<FrameResult> results;
+  MultiSceneTruth truth;
+  for (const synth::SceneObject& o : scene.objects) {
+    SceneObjectTruth t;
+    t.id = o.spec.id;
+    t.name = o.spec.name;
+    t.shape = o.spec.shape;
+    t.dimensions = o.spec.dimensions;
+    t.diameter = o.diameter;
+    truth.objects.push_back(t);
+  }
+  for (size_t i = 0; i < images.size(); ++i) {
+    MultiFrameTruth f;
+    f.file = scene.images[i].file;
+    for (const synth::InstanceTruth& c : scene.images[i].instances)
+      f.copies.push_back({c.object_id, c.cam_from_object, c.occluded_fraction});
+    truth.frames.push_back(f);
+    FrameResult r;
+    r.frame = f.file;
+    for (const Detection& d : detector.Detect(images[i], scene.camera).detections) {
+      ReportedDetection rd;
+      rd.model = d.model_name;
+      rd.score = d.score;
+      rd.cam_from_object = d.cam_from_object;
+      r.detections.push_back(rd);
+    }
+    results.push_back(r);
+  }
+  const MultiEvaluation e =
+      EvaluateMultiObject(truth, results, under_test, EvaluationOptions());
+  std::fprintf(stderr, "%s",
+               MultiEvaluationMarkdown(e, under_test, {}).c_str());
+  // Every object found in its own frames (each copy at most 40% hidden by
+  // the others is found), none confused with its twin or another object.
+  int missed_visible = 0;
+  for (const std::string& row : e.rows) {
+    double hidden = 0;
+    char kind[32] = {0};
+    if (std::sscanf(row.c_str(), "%*[^,],%*[^,],%31[^,],%lf", kind, &hidden) ==
+            2 &&
+        std::string(kind) == "miss" && hidden < 0.4)
+      ++missed_visible;
+  }
+  EXPECT_EQ(missed_visible, 0);
+  for (const auto& [name, c] : e.per_model)
+    EXPECT_GE(c.true_positives, 1) << name << " never found";
+  EXPECT_EQ(e.all.wrong_object, 0);
+  EXPECT_EQ(e.all.false_positives(), 0);
+}
+
+}  // namespace
+}  // namespace scm
