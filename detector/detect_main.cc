@@ -95,8 +95,8 @@ void AddInputOptions(CLI::App& app, DetectArgs* a) {
       ->check(scm::NonNegativeFinite())
       ->excludes(cam_opt);
   app.add_option("--input", a->input,
-                 "An image, a folder of images, a video file or a camera index")
-      ->required();
+                 "An image, a folder of images, a video file or a camera "
+                 "index (required)");
 }
 
 void AddOutputOptions(CLI::App& app, DetectArgs* a) {
@@ -279,7 +279,12 @@ void ApplyDerivedOptions(DetectArgs* a) {
 std::optional<int> CheckUsage(const DetectArgs& a) {
   if (a.model_paths.empty() && a.catalog_path.empty()) {
     std::cerr << "scm-detect: error: give --model MODEL.scm (repeatable) or "
-                 "--catalog\n";
+                 "--catalog"
+              << (a.input.empty() ? ", and --input" : "") << "\n";
+    return 2;
+  }
+  if (a.input.empty()) {
+    std::cerr << "scm-detect: error: --input is required\n";
     return 2;
   }
   // One rule for every option: a value out of range is a usage error.

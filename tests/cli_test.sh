@@ -53,6 +53,20 @@ expect 1 "bad.scm: "          -- "$INFO_TOOL" "$tmp/bad.scm"
 expect 1 "not found"          -- "$INFO_TOOL" "$tmp/none.scm"
 expect 2 ""                   -- "$INFO_TOOL"
 expect 0 "frames"             -- "$SYNTH_TOOL" frames --out "$tmp/frames" --count 2 --negatives 1
+# Catalogs: a manifest's problems are exit 1 naming the file; wrong
+# combinations of options exit 2.
+printf '{"objects": [{"name": "a"}]}' > "$tmp/cat_nomodel.json"
+printf '{"objects": [{"name": "a", "model": "bad.scm"}]}' > "$tmp/cat_bad.json"
+expect 2 "--catalog"          -- "$DETECT_TOOL" --fx 600 --input "$tmp/frames"
+expect 1 "cat_nomodel.json: object 1: no \"model\"" -- "$DETECT_TOOL" --catalog "$tmp/cat_nomodel.json" --fx 600 --input "$tmp/frames"
+expect 1 "bad.scm"            -- "$DETECT_TOOL" --catalog "$tmp/cat_bad.json" --fx 600 --input "$tmp/frames"
+expect 1 "no model files"     -- "$DETECT_TOOL" --catalog "$tmp/empty" --fx 600 --input "$tmp/frames"
+expect 2 "excludes"           -- "$BUILD_TOOL" --catalog "$tmp/cat_bad.json" --out "$tmp/m.scm"
+expect 2 "--jobs"             -- "$BUILD_TOOL" --images "$tmp/empty" --jobs 2 --out "$tmp/m.scm"
+expect 1 "has no \"images\""  -- "$BUILD_TOOL" --catalog "$tmp/cat_bad.json"
+expect 2 "not an object of"   -- "$BUILD_TOOL" --catalog "$tmp/cat_bad.json" --only nobody
+expect 1 "1 with a problem"   -- "$INFO_TOOL" --catalog "$tmp/cat_bad.json"
+expect 2 "excludes"           -- "$INFO_TOOL" "$tmp/bad.scm" --catalog "$tmp/cat_bad.json"
 [ -f "$tmp/frames/scene.json" ] && [ -f "$tmp/frames/camera.yaml" ] && [ -f "$tmp/frames/frame_0002.png" ] ||
   { echo "FAIL: scm-synth frames wrote no scene"; failures=$((failures + 1)); }
 expect 2 ""                   -- "$SYNTH_TOOL" frames --out "$tmp/x" --occlusions 2
