@@ -8,8 +8,11 @@
 #endif
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <numeric>
+#include <random>
 #include <stdexcept>
 
 #include <Eigen/Eigenvalues>
@@ -216,10 +219,84 @@ struct NearestNeighborIndex::Kd {
   std::unique_ptr<cv::flann::Index> index;
 };
 
+// The inverted file: list l holds rows rows[begin[l], begin[l + 1]), their
+// principal components in `data` (row-major, list after list) and squared
+// norms in `norms`.
+struct NearestNeighborIndex::Ivf {
+  using RowMatrix =
+      Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  RowMatrix centres;  // lists x dims.
+  Eigen::VectorXf centre_norms;
+  std::vector<int> begin, rows;
+  RowMatrix data;
+  Eigen::VectorXf norms;
+  int probes = 8;
+};
+
+namespace {
+
+// Each row's nearest centre (squared distance by |c|^2 - 2 x.c), in
+// blocks so that the products stay small.
+std::vector<int> NearestCentres(const Eigen::MatrixXf& points,
+                                const Eigen::MatrixXf& centres) {
+  const Eigen::VectorXf cn = centres.rowwise().squaredNorm();
+  std::vector<int> nearest(static_cast<size_t>(points.rows()));
+  constexpr Eigen::Index kBlock = 2048;
+  const int blocks = static_cast<int>((points.rows() + kBlock - 1) / kBlock);
+  cv::parallel_for_(cv::Range(0, blocks), [&](const cv::Range& range) {
+    for (int b = range.start; b < range.end; ++b) {
+      const Eigen::Index start = b * kBlock;
+      const Eigen::Index n = std::min(kBlock, points.rows() - start);
+      const Eigen::MatrixXf d =
+          (-2.0f * (centres * points.middleRows(start, n).transpose()))
+              .colwise() +
+          cn;  // centres x n.
+      for (Eigen::Index i = 0; i < n; ++i) {
+        Eigen::Index best = 0;
+        d.col(i).minCoeff(&best);
+        nearest[static_cast<size_t>(start + i)] = static_cast<int>(best);
+      }
+    }
+  });
+  return nearest;
+}
+
+// k-means (Lloyd, a fixed number of rounds) of a seeded sample of the rows;
+// an emptied centre restarts at a random sample row.
+Eigen::MatrixXf KMeansCentres(const Eigen::MatrixXf& points, int k,
+                              unsigned seed) {
+  std::mt19937 rng(seed);
+  std::vector<int> order(static_cast<size_t>(points.rows()));
+  std::iota(order.begin(), order.end(), 0);
+  std::shuffle(order.begin(), order.end(), rng);
+  const int sample_size =
+      static_cast<int>(std::min<Eigen::Index>(points.rows(), 32LL * k));
+  Eigen::MatrixXf sample(sample_size, points.cols());
+  for (int i = 0; i < sample_size; ++i) sample.row(i) = points.row(order[i]);
+  Eigen::MatrixXf centres = sample.topRows(k);
+  std::uniform_int_distribution<int> any(0, sample_size - 1);
+  for (int round = 0; round < 8; ++round) {
+    const std::vector<int> nearest = NearestCentres(sample, centres);
+    Eigen::MatrixXf sum = Eigen::MatrixXf::Zero(k, points.cols());
+    std::vector<int> count(static_cast<size_t>(k), 0);
+    for (int i = 0; i < sample_size; ++i) {
+      sum.row(nearest[i]) += sample.row(i);
+      ++count[nearest[i]];
+    }
+    for (int c = 0; c < k; ++c)
+      centres.row(c) = count[c] > 0 ? Eigen::RowVectorXf(sum.row(c) / count[c])
+                                    : Eigen::RowVectorXf(sample.row(any(rng)));
+  }
+  return centres;
+}
+
+}  // namespace
+
 NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
                                            Method method, int num_trees,
                                            int num_checks, unsigned seed,
-                                           int pca_dims, int pca_candidates)
+                                           int pca_dims, int pca_candidates,
+                                           int ivf_lists, int ivf_probes)
     : rows_(static_cast<int>(descriptors.rows())),
       method_(method),
       num_checks_(num_checks),
@@ -228,7 +305,7 @@ NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
     throw std::invalid_argument(
         "nearest neighbours: num_trees and num_checks must be >= 1");
   }
-  if (method == Method::kPca &&
+  if ((method == Method::kPca || method == Method::kIvf) &&
       (pca_dims < 1 || pca_dims > 128 || pca_candidates < 2)) {
     throw std::invalid_argument(
         "nearest neighbours: PCA dimensions must be in [1, 128] and "
@@ -240,7 +317,45 @@ NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
     norms_ = data_.rowwise().squaredNorm();
     return;
   }
+  if (method == Method::kIvf && (ivf_lists < 0 || ivf_probes < 1)) {
+    throw std::invalid_argument(
+        "nearest neighbours: inverted file lists must be >= 0 and probes "
+        ">= 1");
+  }
   kd_ = std::make_unique<Kd>();
+  if (method == Method::kIvf) {
+    pca_rows_ = descriptors;
+    const Eigen::MatrixXf data = descriptors.cast<float>();
+    pca_mean_ = data.colwise().mean();
+    const Eigen::MatrixXf centred = data.rowwise() - pca_mean_;
+    const Eigen::MatrixXf cov =
+        (centred.transpose() * centred) / static_cast<float>(rows_);
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXf> eig(cov);
+    pca_basis_ = eig.eigenvectors().rightCols(pca_dims);
+    const Eigen::MatrixXf projected = centred * pca_basis_;
+    pca_candidates_ = std::min(pca_candidates_, rows_);
+    const int lists = std::clamp(
+        ivf_lists > 0 ? ivf_lists : static_cast<int>(2 * std::sqrt(rows_)), 1,
+        rows_);
+    ivf_ = std::make_unique<Ivf>();
+    ivf_->probes = std::min(ivf_probes, lists);
+    ivf_->centres = KMeansCentres(projected, lists, seed);
+    ivf_->centre_norms = ivf_->centres.rowwise().squaredNorm();
+    const std::vector<int> list_of = NearestCentres(projected, ivf_->centres);
+    ivf_->begin.assign(static_cast<size_t>(lists) + 1, 0);
+    for (const int l : list_of) ++ivf_->begin[l + 1];
+    for (int l = 0; l < lists; ++l) ivf_->begin[l + 1] += ivf_->begin[l];
+    std::vector<int> at(ivf_->begin.begin(), ivf_->begin.end() - 1);
+    ivf_->rows.resize(static_cast<size_t>(rows_));
+    ivf_->data.resize(rows_, pca_dims);
+    for (int j = 0; j < rows_; ++j) {
+      const int slot = at[list_of[j]]++;
+      ivf_->rows[slot] = j;
+      ivf_->data.row(slot) = projected.row(j);
+    }
+    ivf_->norms = ivf_->data.rowwise().squaredNorm();
+    return;
+  }
   if (method == Method::kPca) {
     pca_rows_ = descriptors;
     const Eigen::MatrixXf data = descriptors.cast<float>();
@@ -306,6 +421,19 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
         case Method::kKdTree:
           SearchKdTreeBlock(queries, start, n, block_out);
           break;
+        case Method::kIvf: {
+          std::vector<std::pair<float, int>> two(static_cast<size_t>(n) * 2);
+          SearchIvfBlock(queries, start, n, 2, two.data());
+          for (Eigen::Index i = 0; i < n; ++i) {
+            const auto* t = two.data() + 2 * i;
+            block_out[i] = NoneYet();
+            for (int c = 0; c < 2; ++c)
+              if (t[c].second >= 0)
+                Offer(&block_out[i], t[c].first, t[c].second);
+            if (block_out[i].second < 0) block_out[i] = NearestTwo();
+          }
+          break;
+        }
         case Method::kExact:
           SearchExactBlock(queries, start, n, block_out,
                            nearest_query ? &block_best[b] : nullptr);
@@ -396,7 +524,7 @@ std::vector<std::pair<float, int>> NearestNeighborIndex::SearchKnn(
   std::vector<std::pair<float, int>> out(
       static_cast<size_t>(queries.rows()) * k,
       {std::numeric_limits<float>::max(), -1});
-  if (rows_ < 1 || queries.rows() == 0) return out;
+  if (rows_ < 2 || queries.rows() == 0) return out;  // As Search.
   constexpr Eigen::Index kBlock = 256;
   const int num_blocks =
       static_cast<int>((queries.rows() + kBlock - 1) / kBlock);
@@ -429,6 +557,9 @@ void NearestNeighborIndex::SearchKnnBlock(const DescriptorMatrix& queries,
     }
   };
   switch (method_) {
+    case Method::kIvf:
+      SearchIvfBlock(queries, start, n, k, out);
+      return;
     case Method::kPca: {
       const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
       const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
@@ -489,6 +620,44 @@ void NearestNeighborIndex::SearchKnnBlock(const DescriptorMatrix& queries,
           Insert(best, k, std::max(0.0f, qn[i] + norms_[j] - 2 * col[j]), j);
       }
       return;
+    }
+  }
+}
+
+void NearestNeighborIndex::SearchIvfBlock(const DescriptorMatrix& queries,
+                                          Eigen::Index start, Eigen::Index n,
+                                          int k,
+                                          std::pair<float, int>* out) const {
+  const Ivf& ivf = *ivf_;
+  const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
+  const Ivf::RowMatrix pq = (q.rowwise() - pca_mean_) * pca_basis_;
+  // Distances to the list centres, less |pq|^2: lists x n.
+  const Eigen::MatrixXf to_centres =
+      (-2.0f * (ivf.centres * pq.transpose())).colwise() + ivf.centre_norms;
+  const int lists = static_cast<int>(ivf.centres.rows());
+  const int num_cand = std::min(std::max(k, pca_candidates_), rows_);
+  std::vector<std::pair<float, int>> order(static_cast<size_t>(lists));
+  std::vector<std::pair<float, int>> cand(static_cast<size_t>(num_cand));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (int l = 0; l < lists; ++l) order[l] = {to_centres(l, i), l};
+    std::partial_sort(order.begin(), order.begin() + ivf.probes, order.end());
+    FillNone(cand.data(), num_cand);
+    const Eigen::VectorXf query = pq.row(i).transpose();
+    for (int p = 0; p < ivf.probes; ++p) {
+      const int l = order[p].second;
+      const int b = ivf.begin[l], m = ivf.begin[l + 1] - b;
+      if (m == 0) continue;
+      const Eigen::VectorXf d =
+          ivf.norms.segment(b, m) - 2.0f * (ivf.data.middleRows(b, m) * query);
+      for (int r = 0; r < m; ++r)
+        Insert(cand.data(), num_cand, d[r], ivf.rows[b + r]);
+    }
+    std::pair<float, int>* best = out + static_cast<size_t>(i) * k;
+    FillNone(best, k);
+    const uint8_t* row = queries.row(start + i).data();
+    for (const auto& [d, j] : cand) {
+      if (j < 0) continue;
+      Insert(best, k, SquaredDistance(row, pca_rows_.row(j).data()), j);
     }
   }
 }

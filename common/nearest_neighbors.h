@@ -29,14 +29,21 @@ class NearestNeighborIndex {
   // components (of the indexed descriptors) finds pca_candidates
   // candidates, which are then ranked by their exact 128-dimensional
   // distance.
-  enum class Method { kKdTree, kExact, kPca };
+  //
+  // kIvf: an inverted file over the same principal components: the rows
+  // clustered by k-means into ivf_lists lists (0: about 2 sqrt(rows)); a
+  // query scans the ivf_probes lists whose centres are nearest for its
+  // pca_candidates candidates, then ranked by their full distance. Its cost
+  // grows with the square root of the rows, the PCA search's with the rows.
+  enum class Method { kKdTree, kExact, kPca, kIvf };
 
   // num_trees and num_checks apply to kKdTree; seed fixes FLANN's random
   // tree construction.
   NearestNeighborIndex(const DescriptorMatrix& descriptors, Method method,
                        int num_trees = 4, int num_checks = 128,
                        unsigned seed = 0x5eed, int pca_dims = 32,
-                       int pca_candidates = 8);
+                       int pca_candidates = 8, int ivf_lists = 0,
+                       int ivf_probes = 8);
   ~NearestNeighborIndex();
   NearestNeighborIndex(const NearestNeighborIndex&) = delete;
   NearestNeighborIndex& operator=(const NearestNeighborIndex&) = delete;
@@ -50,7 +57,8 @@ class NearestNeighborIndex {
 
   // For each query row, its k nearest rows (k >= 1) ascending by squared
   // distance, as (d2, row) pairs: query q's are out[q * k, q * k + k),
-  // padded with (FLT_MAX, -1) where the index has fewer rows. kPca draws
+  // padded with (FLT_MAX, -1) where the index has fewer rows (all of them
+  // with fewer than two rows, as Search). kPca and kIvf draw
   // max(k, pca_candidates) candidates; kKdTree is approximate as Search.
   std::vector<std::pair<float, int>> SearchKnn(const DescriptorMatrix& queries,
                                                int k) const;
@@ -70,6 +78,9 @@ class NearestNeighborIndex {
   void SearchExactBlock(const DescriptorMatrix& queries, Eigen::Index start,
                         Eigen::Index n, NearestTwo* out,
                         std::vector<std::pair<float, int>>* best) const;
+  // kIvf: each query's k nearest of its candidates (out: n * k pairs).
+  void SearchIvfBlock(const DescriptorMatrix& queries, Eigen::Index start,
+                      Eigen::Index n, int k, std::pair<float, int>* out) const;
   // SearchKnn's stage for one block (out: n * k pairs).
   void SearchKnnBlock(const DescriptorMatrix& queries, Eigen::Index start,
                       Eigen::Index n, int k, std::pair<float, int>* out) const;
@@ -89,6 +100,8 @@ class NearestNeighborIndex {
   // padded with +inf, for the 8-wide kernel.
   std::vector<float> pca_blocked_, pca_blocked_norms_;
   std::unique_ptr<Kd> kd_;
+  struct Ivf;
+  std::unique_ptr<Ivf> ivf_;
 };
 
 // The default search over `rows` indexed descriptors: exact among the

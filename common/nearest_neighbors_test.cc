@@ -80,7 +80,8 @@ TEST(NearestNeighborIndex, ExactMatchesBruteForce) {
 TEST(NearestNeighborIndex, KdTreeAndPcaFindTheCopiedRows) {
   const Data d = MakeData(2000, 100);
   for (const auto method : {NearestNeighborIndex::Method::kKdTree,
-                            NearestNeighborIndex::Method::kPca}) {
+                            NearestNeighborIndex::Method::kPca,
+                            NearestNeighborIndex::Method::kIvf}) {
     const NearestNeighborIndex index(d.index, method);
     const std::vector<NearestTwo> found = index.Search(d.queries);
     int right = 0;
@@ -185,6 +186,32 @@ TEST(NearestNeighborIndex, KnnMatchesBruteForce) {
   }
 }
 
+TEST(NearestNeighborIndex, InvertedFileListsAndProbes) {
+  const Data d = MakeData(3000, 200);
+  // Every list probed: the same as the PCA search over all rows.
+  const NearestNeighborIndex all(d.index, NearestNeighborIndex::Method::kIvf, 4,
+                                 128, 7, 32, 8, /*ivf_lists=*/16,
+                                 /*ivf_probes=*/16);
+  const NearestNeighborIndex pca(d.index, NearestNeighborIndex::Method::kPca);
+  const std::vector<NearestTwo> a = all.Search(d.queries);
+  const std::vector<NearestTwo> b = pca.Search(d.queries);
+  for (int q = 0; q < 200; ++q) {
+    EXPECT_EQ(a[q].first, b[q].first) << q;
+    EXPECT_EQ(a[q].second, b[q].second) << q;
+  }
+  // One list of many probed: still the copied row for most queries (the
+  // query lies in its row's list unless the noise crosses a boundary).
+  const NearestNeighborIndex one(d.index, NearestNeighborIndex::Method::kIvf, 4,
+                                 128, 7, 32, 8, 64, 1);
+  const std::vector<NearestTwo> c = one.Search(d.queries);
+  int right = 0;
+  for (int q = 0; q < 200; ++q) right += c[q].first == d.truth[q];
+  EXPECT_GE(right, 180);
+  EXPECT_THROW(NearestNeighborIndex(d.index, NearestNeighborIndex::Method::kIvf,
+                                    4, 128, 7, 32, 8, 16, 0),
+               std::invalid_argument);
+}
+
 TEST(NearestNeighborIndex, KnnPadsWhenTheIndexIsSmall) {
   const Data d = MakeData(3, 2);
   const NearestNeighborIndex index(d.index,
@@ -195,6 +222,16 @@ TEST(NearestNeighborIndex, KnnPadsWhenTheIndexIsSmall) {
   EXPECT_EQ(knn[3].second, -1);
   EXPECT_EQ(knn[4].second, -1);
   EXPECT_THROW(index.SearchKnn(d.queries, 0), std::invalid_argument);
+  // One row: no neighbours, as Search gives none.
+  const Data one = MakeData(1, 1);
+  for (const auto method : {NearestNeighborIndex::Method::kExact,
+                            NearestNeighborIndex::Method::kPca,
+                            NearestNeighborIndex::Method::kKdTree,
+                            NearestNeighborIndex::Method::kIvf})
+    EXPECT_EQ(NearestNeighborIndex(one.index, method)
+                  .SearchKnn(one.queries, 2)[0]
+                  .second,
+              -1);
 }
 
 // Rows (d2, row) of one query, for the per-group ratio test.

@@ -18,6 +18,8 @@ NearestNeighborIndex::Method ChooseMethod(const DescriptorMatrix& d,
       return NearestNeighborIndex::Method::kKdTree;
     case Backend::kPca:
       return NearestNeighborIndex::Method::kPca;
+    case Backend::kIvf:
+      return NearestNeighborIndex::Method::kIvf;
     case Backend::kAuto:
       break;
   }
@@ -29,7 +31,7 @@ class NearestNeighborDescriptorIndex : public DescriptorIndex {
   NearestNeighborDescriptorIndex(const DescriptorMatrix& d,
                                  const DescriptorIndexOptions& o)
       : index_(d, ChooseMethod(d, o), o.num_trees, o.num_checks, o.random_seed,
-               o.pca_dims, o.pca_candidates) {}
+               o.pca_dims, o.pca_candidates, o.ivf_lists, o.ivf_probes) {}
   std::vector<NearestTwo> Search(
       const DescriptorMatrix& queries) const override {
     return index_.Search(queries);
@@ -45,6 +47,8 @@ class NearestNeighborDescriptorIndex : public DescriptorIndex {
         return "bruteforce";
       case NearestNeighborIndex::Method::kPca:
         return "pca";
+      case NearestNeighborIndex::Method::kIvf:
+        return "ivf";
       default:
         return "kdtree";
     }
@@ -64,6 +68,8 @@ void DescriptorIndexOptions::Check() const {
                 "in [1, 128]");
   RequireOption(pca_candidates >= 2, s, "pca_candidates", pca_candidates,
                 ">= 2");
+  RequireOption(ivf_lists >= 0, s, "ivf_lists", ivf_lists, ">= 0");
+  RequireOption(ivf_probes >= 1, s, "ivf_probes", ivf_probes, ">= 1");
   RequireOption(auto_pca_max_rows >= 0, s, "auto_pca_max_rows",
                 auto_pca_max_rows, ">= 0");
 }

@@ -33,12 +33,16 @@ struct DescriptorIndexOptions {
   // demo model (5,303 descriptors, 2,704 queries per frame): PCA 27-30 ms
   // per frame and every match that passes the ratio test exactly, against
   // 59-74 ms and 98.4% for the kd-trees (docs/RESULTS.md).
-  enum class Backend { kAuto, kKdTree, kBruteForce, kPca };
+  // kIvf: an inverted file over the same principal components (k-means
+  // lists, ivf_probes of them scanned per query; nearest_neighbors.h).
+  enum class Backend { kAuto, kKdTree, kBruteForce, kPca, kIvf };
   Backend backend = Backend::kAuto;
   int num_trees = 4;     // Randomized kd-trees (FLANN).
   int num_checks = 128;  // Leaves visited per query (FLANN).
   int pca_dims = 32;
   int pca_candidates = 8;
+  int ivf_lists = 0;  // 0: about 2 sqrt(descriptors).
+  int ivf_probes = 8;
   int auto_pca_max_rows = kAutoPcaMaxRows;
   uint32_t random_seed = 0x5eed;  // FLANN's random tree construction.
 

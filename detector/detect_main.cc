@@ -57,7 +57,8 @@ IndexBackendNames() {
       {"auto", Backend::kAuto},
       {"pca", Backend::kPca},
       {"kdtree", Backend::kKdTree},
-      {"bruteforce", Backend::kBruteForce}};
+      {"bruteforce", Backend::kBruteForce},
+      {"ivf", Backend::kIvf}};
   return names;
 }
 
@@ -183,8 +184,15 @@ void AddFeatureOptions(CLI::App& app, DetectArgs* a) {
                      IndexBackendNames(),
                      "Descriptor index: pca (exact search in 32 principal "
                      "components, candidates ranked by the full distance), "
-                     "kdtree (FLANN), bruteforce (exact), or auto (pca up to "
-                     "20,000 model descriptors, kdtree beyond)");
+                     "kdtree (FLANN), bruteforce (exact), ivf (an inverted "
+                     "file over the principal components, for catalogs), or "
+                     "auto (pca up to 20,000 model descriptors, kdtree "
+                     "beyond)");
+  app.add_option("--ivf-probes", a->options.index.ivf_probes,
+                 "ivf: lists scanned per query (more: slower, closer to "
+                 "exact)")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   app.add_option("--index-checks", a->options.index.num_checks,
                  "kdtree: descriptors compared per query (more: slower, "
                  "closer to exact)")
