@@ -223,7 +223,12 @@ void EvaluateMulti(const EvalArgs& a, const AlignedModels& aligned,
     m.object_centre = aligned.centres[k];
     for (const auto& o : truth.objects)
       if (o.SameObject(shown)) m.object_id = o.id;
-    if (m.object_id == 0) {
+    // A catalog's other objects are not in the frames: each of their
+    // detections is false. A --model's object must be (a wrong
+    // --train-truth, else).
+    const bool from_catalog =
+        k >= aligned.models.size() - a.catalog_names.size();
+    if (m.object_id == 0 && !from_catalog) {
       throw std::runtime_error(a.train_truth_paths[k] + ": its object (" +
                                shown.name + ") is not one of " + a.truth_path +
                                "'s objects");

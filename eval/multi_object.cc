@@ -332,7 +332,10 @@ std::string MultiEvaluationMarkdown(const MultiEvaluation& e,
                                     const EvaluationOptions& options) {
   std::ostringstream s;
   for (const ModelUnderTest& m : models) {
-    s << "model " << m.name << " (object " << m.object_id << "): ";
+    s << "model " << m.name
+      << (m.object_id > 0 ? " (object " + std::to_string(m.object_id) + ")"
+                          : std::string(" (its object is not in the frames)"))
+      << ": ";
     if (m.alignment.num_cameras > 0) {
       s << "aligned through " << m.alignment.num_cameras
         << " training cameras, RMS residual "

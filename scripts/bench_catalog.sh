@@ -14,7 +14,9 @@
 # 10 shown objects and others; '1' is each shown object's own model alone,
 # the baseline of the recall ratio.
 # SCM_CATALOG_OBJECTS (default 100) and SCM_CATALOG_FRAMES (default 40)
-# scale it down; SCM_CATALOG_RATIO_TEST=global compares the ratio test.
+# scale it down; SCM_CATALOG_RATIO_TEST=global compares the ratio test,
+# SCM_CATALOG_INDEX=kdtree|ivf|pca|auto the descriptor index (default: the
+# detector's).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh >/dev/null 2>&1 || { echo "bench_catalog: scripts/setup.sh failed" >&2; exit 1; }
@@ -23,6 +25,7 @@ WORK="$(realpath -m "${1:-$(mktemp -d)}")"
 N="${SCM_CATALOG_OBJECTS:-100}"
 FRAMES="${SCM_CATALOG_FRAMES:-40}"
 RATIO_TEST="${SCM_CATALOG_RATIO_TEST:-per-object}"
+INDEX="${SCM_CATALOG_INDEX:-auto}"
 [ "$N" -ge 10 ] || { echo "bench_catalog: SCM_CATALOG_OBJECTS must be at least 10" >&2; exit 2; }
 mkdir -p "$WORK"
 C="$WORK/catalog"
@@ -77,7 +80,7 @@ fi
 # detect CATALOG TAG -> the JSON Lines, the log, the evaluation.
 detect() {
   /usr/bin/time -v "$DETECT" --catalog "$1" --camera "$F/camera.yaml" --input "$F" \
-    --ratio-test "$RATIO_TEST" --jsonl "$WORK/det_$2.jsonl" 2> "$WORK/detect_$2.log"
+    --ratio-test "$RATIO_TEST" --index "$INDEX" --jsonl "$WORK/det_$2.jsonl" 2> "$WORK/detect_$2.log"
   "$EVAL" --truth "$F/scene.json" --catalog "$1" --detections "$WORK/det_$2.jsonl" \
     --per-frame "$WORK/per_$2.csv" > "$WORK/eval_$2.md"
 }
@@ -101,7 +104,7 @@ done
 
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
 echo "catalog: $N rendered objects (3 alike pairs), $(grep -c '| built\|| kept' "$WORK/build_table.md") built ($build_s s this run; build_table.md)"
-echo "frames: $FRAMES at 640x480, 4 of the 10 shown objects each ($alone_copies copies), up to 3 unknown objects, clutter; ratio test: $RATIO_TEST"
+echo "frames: $FRAMES at 640x480, 4 of the 10 shown objects each ($alone_copies copies), up to 3 unknown objects, clutter; ratio test: $RATIO_TEST, index: $INDEX"
 echo "targets (catalog issue), 100 objects: recall >= 90% of the objects alone, precision >= 99%, 0 wrong-object, >= 10 fps, load < 5 s, < 1.5 GB"
 echo
 echo "| catalog | descriptors | load s | p50 ms | p95 ms | fps | peak MB | found | recall | vs alone | precision | false | wrong object |"

@@ -1,7 +1,8 @@
-// End to end, a catalog: 30 rendered objects (three alike pairs among
-// them) -> scm-build --catalog's BuildCatalog -> one detector over all 30
-// models -> frames showing three objects each (twins together) -> scored
-// per copy by scm-eval's multi-object matching.
+// End to end, a catalog: 12 rendered objects (three alike pairs among
+// them) -> scm-build --catalog's BuildCatalog -> one detector over all 12
+// models -> frames showing four objects each (twins together) -> scored
+// per copy by scm-eval's multi-object matching. (Building is most of the
+// time, about 25 s of CPU per object; scripts/bench_catalog.sh runs 100.)
 #include <algorithm>
 #include <cstdio>
 #include <map>
@@ -26,8 +27,8 @@ std::vector<FrameTruth> TruthOf(const synth::Scene& scene) {
   return out;
 }
 
-TEST(CatalogEndToEnd, ThirtyObjectsWithAlikePairs) {
-  constexpr int kObjects = 30;
+TEST(CatalogEndToEnd, TwelveObjectsWithAlikePairs) {
+  constexpr int kObjects = 12;
   test::TempDir dir;
   const synth::CatalogObjects objects =
       synth::MakeCatalogObjects(kObjects, /*alike_pairs=*/3, /*seed=*/5);
@@ -37,7 +38,7 @@ TEST(CatalogEndToEnd, ThirtyObjectsWithAlikePairs) {
   for (const synth::ObjectSpec& spec : objects.objects) {
     synth::TurntableOptions tt;
     tt.object = spec;
-    tt.num_views = 18;
+    tt.num_views = 24;
     tt.elevations_deg = {25, 55};
     tt.seed = static_cast<uint32_t>(spec.id);
     std::vector<cv::Mat> images;
@@ -50,7 +51,6 @@ TEST(CatalogEndToEnd, ThirtyObjectsWithAlikePairs) {
                                folder + "/camera.yaml"});
   }
   BuildOptions common;
-  common.sfm.pairs = PairSelection::kSequential;
   CatalogBuildOptions jobs;
   jobs.jobs = 2;
   const std::vector<CatalogBuildRow> rows =
@@ -76,12 +76,12 @@ TEST(CatalogEndToEnd, ThirtyObjectsWithAlikePairs) {
     under_test.push_back(m);
   }
 
-  // Three objects a frame, in turn: each object twice, and each alike
-  // pair (the last six objects) together in a frame.
+  // Four objects a frame, in turn: each object twice, and each alike pair
+  // (the last six objects) together in a frame.
   synth::MultiFramesOptions frames;
   frames.objects = objects.objects;
-  frames.objects_per_frame = 3;
-  frames.num_frames = 2 * kObjects / 3;
+  frames.objects_per_frame = 4;
+  frames.num_frames = 2 * kObjects / 4;
   frames.max_distractors = 2;
   frames.seed = 8;
   std::vector<cv::Mat> images;
