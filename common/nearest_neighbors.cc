@@ -261,7 +261,8 @@ std::vector<int> NearestCentres(const Eigen::MatrixXf& points,
   return nearest;
 }
 
-// k-means (Lloyd, a fixed number of rounds) of a seeded sample of the rows;
+// k-means (Lloyd, six rounds) of a seeded sample of the rows (16 per
+// centre);
 // an emptied centre restarts at a random sample row.
 Eigen::MatrixXf KMeansCentres(const Eigen::MatrixXf& points, int k,
                               unsigned seed) {
@@ -270,12 +271,12 @@ Eigen::MatrixXf KMeansCentres(const Eigen::MatrixXf& points, int k,
   std::iota(order.begin(), order.end(), 0);
   std::shuffle(order.begin(), order.end(), rng);
   const int sample_size =
-      static_cast<int>(std::min<Eigen::Index>(points.rows(), 32LL * k));
+      static_cast<int>(std::min<Eigen::Index>(points.rows(), 16LL * k));
   Eigen::MatrixXf sample(sample_size, points.cols());
   for (int i = 0; i < sample_size; ++i) sample.row(i) = points.row(order[i]);
   Eigen::MatrixXf centres = sample.topRows(k);
   std::uniform_int_distribution<int> any(0, sample_size - 1);
-  for (int round = 0; round < 8; ++round) {
+  for (int round = 0; round < 6; ++round) {
     const std::vector<int> nearest = NearestCentres(sample, centres);
     Eigen::MatrixXf sum = Eigen::MatrixXf::Zero(k, points.cols());
     std::vector<int> count(static_cast<size_t>(k), 0);
@@ -335,7 +336,7 @@ NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
     const Eigen::MatrixXf projected = centred * pca_basis_;
     pca_candidates_ = std::min(pca_candidates_, rows_);
     const int lists = std::clamp(
-        ivf_lists > 0 ? ivf_lists : static_cast<int>(2 * std::sqrt(rows_)), 1,
+        ivf_lists > 0 ? ivf_lists : static_cast<int>(std::sqrt(rows_)), 1,
         rows_);
     ivf_ = std::make_unique<Ivf>();
     ivf_->probes = std::min(ivf_probes, lists);

@@ -31,7 +31,7 @@ class NearestNeighborIndex {
   // distance.
   //
   // kIvf: an inverted file over the same principal components: the rows
-  // clustered by k-means into ivf_lists lists (0: about 2 sqrt(rows)); a
+  // clustered by k-means into ivf_lists lists (0: about sqrt(rows)); a
   // query scans the ivf_probes lists whose centres are nearest for its
   // pca_candidates candidates, then ranked by their full distance. Its cost
   // grows with the square root of the rows, the PCA search's with the rows.

@@ -29,7 +29,8 @@ struct DescriptorIndexOptions {
   // kPca: exact search among the first pca_dims principal components, the
   // pca_candidates nearest ranked by their full distance (its cost grows
   // with the index size, a kd-tree's hardly). kAuto: kPca up to
-  // auto_pca_max_rows indexed descriptors, kKdTree beyond. Measured on the
+  // auto_pca_max_rows indexed descriptors, kKdTree beyond (kIvf when the
+  // Detector holds several models). Measured on the
   // demo model (5,303 descriptors, 2,704 queries per frame): PCA 27-30 ms
   // per frame and every match that passes the ratio test exactly, against
   // 59-74 ms and 98.4% for the kd-trees (docs/RESULTS.md).
@@ -41,7 +42,7 @@ struct DescriptorIndexOptions {
   int num_checks = 128;  // Leaves visited per query (FLANN).
   int pca_dims = 32;
   int pca_candidates = 8;
-  int ivf_lists = 0;  // 0: about 2 sqrt(descriptors).
+  int ivf_lists = 0;  // 0: about sqrt(descriptors).
   int ivf_probes = 8;
   int auto_pca_max_rows = kAutoPcaMaxRows;
   uint32_t random_seed = 0x5eed;  // FLANN's random tree construction.

@@ -186,8 +186,8 @@ void AddFeatureOptions(CLI::App& app, DetectArgs* a) {
                      "components, candidates ranked by the full distance), "
                      "kdtree (FLANN), bruteforce (exact), ivf (an inverted "
                      "file over the principal components, for catalogs), or "
-                     "auto (pca up to 20,000 model descriptors, kdtree "
-                     "beyond)");
+                     "auto (pca up to 20,000 model descriptors; beyond, ivf "
+                     "for several models, kdtree for one)");
   app.add_option("--ivf-probes", a->options.index.ivf_probes,
                  "ivf: lists scanned per query (more: slower, closer to "
                  "exact)")

@@ -300,7 +300,14 @@ Detector::Detector(std::vector<ObjectModel> models,
     }
     total_points += static_cast<int64_t>(m.points.size());
   }
-  index_ = MakeDescriptorIndex(all_descriptors_, options_.index);
+  // Several models beyond the PCA search's size (a catalog): the inverted
+  // file, measured faster than the kd-trees there with the same copies
+  // found (docs/experiments.md, 2026-12-21); one model keeps the kd-trees.
+  DescriptorIndexOptions index = options_.index;
+  if (index.backend == DescriptorIndexOptions::Backend::kAuto &&
+      models_.size() > 1 && rows > index.auto_pca_max_rows)
+    index.backend = DescriptorIndexOptions::Backend::kIvf;
+  index_ = MakeDescriptorIndex(all_descriptors_, index);
 }
 
 FeatureOptions Detector::FrameFeatureOptions(int frame_width) const {
