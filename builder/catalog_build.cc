@@ -57,6 +57,48 @@ bool KeepExisting(const std::string& path, CatalogBuildRow* row) {
   }
 }
 
+// One object's build into its row ("built" or "failed" with the reason).
+void BuildObject(const BuildOptions& options, const ProgressFn& say,
+                 CatalogBuildRow* row) {
+  try {
+    // The manifest names the model's folder: made when missing.
+    const std::filesystem::path folder =
+        std::filesystem::path(options.out).parent_path();
+    std::error_code ec;
+    if (!folder.empty() && !std::filesystem::exists(folder, ec) &&
+        !std::filesystem::create_directories(folder, ec) && ec)
+      throw std::runtime_error(
+          folder.string() +
+          ": cannot create the model's folder: " + ec.message());
+    const BuildReport r = RunBuild(options, say);
+    row->status = "built";
+    row->num_images = r.num_images;
+    row->num_registered = r.num_registered;
+    row->num_points = r.num_points;
+    row->model_bytes = r.model_bytes;
+  } catch (const std::exception& e) {
+    row->status = "failed";
+    row->error = e.what();
+  }
+}
+
+// The objects `only` names (all when empty), in catalog order. Throws
+// std::invalid_argument for a name not in the catalog.
+std::vector<const CatalogEntry*> ObjectsToBuild(
+    const Catalog& catalog, const std::vector<std::string>& only) {
+  std::set<std::string> wanted(only.begin(), only.end());
+  std::vector<const CatalogEntry*> todo;
+  for (const CatalogEntry& e : catalog.objects) {
+    if (!wanted.empty() && !wanted.count(e.name)) continue;
+    wanted.erase(e.name);
+    todo.push_back(&e);
+  }
+  if (!only.empty() && !wanted.empty())
+    throw std::invalid_argument("--only: '" + *wanted.begin() +
+                                "' is not an object of " + catalog.path);
+  return todo;
+}
+
 }  // namespace
 
 std::vector<CatalogBuildRow> BuildCatalog(const BuildOptions& common,
@@ -64,16 +106,8 @@ std::vector<CatalogBuildRow> BuildCatalog(const BuildOptions& common,
                                           const CatalogBuildOptions& options,
                                           const ProgressFn& say) {
   options.Check();
-  std::set<std::string> wanted(options.only.begin(), options.only.end());
-  std::vector<const CatalogEntry*> todo;
-  for (const CatalogEntry& e : catalog.objects) {
-    if (!wanted.empty() && !wanted.count(e.name)) continue;
-    wanted.erase(e.name);
-    todo.push_back(&e);
-  }
-  if (!options.only.empty() && !wanted.empty())
-    throw std::invalid_argument("--only: '" + *wanted.begin() +
-                                "' is not an object of " + catalog.path);
+  const std::vector<const CatalogEntry*> todo =
+      ObjectsToBuild(catalog, options.only);
   // Every entry's options first: a bad entry stops before any work.
   std::vector<BuildOptions> builds;
   for (const CatalogEntry* e : todo)
@@ -93,28 +127,8 @@ std::vector<CatalogBuildRow> BuildCatalog(const BuildOptions& common,
         if (line.rfind("warning", 0) == 0) ++row.num_warnings;
         if (say) say("[" + row.name + "] " + line);
       };
-      if (common.force || !KeepExisting(builds[k].out, &row)) {
-        try {
-          // The manifest names the model's folder: made when missing.
-          const std::filesystem::path folder =
-              std::filesystem::path(builds[k].out).parent_path();
-          std::error_code ec;
-          if (!folder.empty() && !std::filesystem::exists(folder, ec) &&
-              !std::filesystem::create_directories(folder, ec) && ec)
-            throw std::runtime_error(
-                folder.string() +
-                ": cannot create the model's folder: " + ec.message());
-          const BuildReport r = RunBuild(builds[k], object_say);
-          row.status = "built";
-          row.num_images = r.num_images;
-          row.num_registered = r.num_registered;
-          row.num_points = r.num_points;
-          row.model_bytes = r.model_bytes;
-        } catch (const std::exception& e) {
-          row.status = "failed";
-          row.error = e.what();
-        }
-      }
+      if (common.force || !KeepExisting(builds[k].out, &row))
+        BuildObject(builds[k], object_say, &row);
       row.seconds = std::chrono::duration<double>(
                         std::chrono::steady_clock::now() - start)
                         .count();

@@ -323,64 +323,17 @@ NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
         "nearest neighbours: inverted file lists must be >= 0 and probes "
         ">= 1");
   }
-  kd_ = std::make_unique<Kd>();
   if (method == Method::kIvf) {
-    pca_rows_ = descriptors;
-    const Eigen::MatrixXf data = descriptors.cast<float>();
-    pca_mean_ = data.colwise().mean();
-    const Eigen::MatrixXf centred = data.rowwise() - pca_mean_;
-    const Eigen::MatrixXf cov =
-        (centred.transpose() * centred) / static_cast<float>(rows_);
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXf> eig(cov);
-    pca_basis_ = eig.eigenvectors().rightCols(pca_dims);
-    const Eigen::MatrixXf projected = centred * pca_basis_;
-    pca_candidates_ = std::min(pca_candidates_, rows_);
-    const int lists = std::clamp(
-        ivf_lists > 0 ? ivf_lists : static_cast<int>(std::sqrt(rows_)), 1,
-        rows_);
-    ivf_ = std::make_unique<Ivf>();
-    ivf_->probes = std::min(ivf_probes, lists);
-    ivf_->centres = KMeansCentres(projected, lists, seed);
-    ivf_->centre_norms = ivf_->centres.rowwise().squaredNorm();
-    const std::vector<int> list_of = NearestCentres(projected, ivf_->centres);
-    ivf_->begin.assign(static_cast<size_t>(lists) + 1, 0);
-    for (const int l : list_of) ++ivf_->begin[l + 1];
-    for (int l = 0; l < lists; ++l) ivf_->begin[l + 1] += ivf_->begin[l];
-    std::vector<int> at(ivf_->begin.begin(), ivf_->begin.end() - 1);
-    ivf_->rows.resize(static_cast<size_t>(rows_));
-    ivf_->data.resize(rows_, pca_dims);
-    for (int j = 0; j < rows_; ++j) {
-      const int slot = at[list_of[j]]++;
-      ivf_->rows[slot] = j;
-      ivf_->data.row(slot) = projected.row(j);
-    }
-    ivf_->norms = ivf_->data.rowwise().squaredNorm();
+    const Eigen::MatrixXf projected = FitPca(descriptors, pca_dims);
+    BuildInvertedFile(
+        projected,
+        ivf_lists > 0 ? ivf_lists : static_cast<int>(std::sqrt(rows_)),
+        ivf_probes, seed);
     return;
   }
   if (method == Method::kPca) {
-    pca_rows_ = descriptors;
-    const Eigen::MatrixXf data = descriptors.cast<float>();
-    pca_mean_ = data.colwise().mean();
-    const Eigen::MatrixXf centred = data.rowwise() - pca_mean_;
-    const Eigen::MatrixXf cov =
-        (centred.transpose() * centred) / static_cast<float>(rows_);
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXf> eig(cov);
-    // Eigenvalues ascend: the last columns are the principal components.
-    pca_basis_ = eig.eigenvectors().rightCols(pca_dims);
-    pca_data_ = centred * pca_basis_;
-    pca_norms_ = pca_data_.rowwise().squaredNorm();
-    pca_candidates_ = std::min(pca_candidates_, rows_);
-    const int blocks = (rows_ + 7) / 8;
-    pca_blocked_.assign(static_cast<size_t>(blocks) * pca_dims * 8, 0.0f);
-    pca_blocked_norms_.assign(static_cast<size_t>(blocks) * 8,
-                              std::numeric_limits<float>::infinity());
-    for (int j = 0; j < rows_; ++j) {
-      for (int d = 0; d < pca_dims; ++d) {
-        pca_blocked_[(static_cast<size_t>(j / 8) * pca_dims + d) * 8 + j % 8] =
-            pca_data_(j, d);
-      }
-      pca_blocked_norms_[j] = pca_norms_[j];
-    }
+    pca_data_ = FitPca(descriptors, pca_dims);
+    BuildPcaBlocks();
     return;
   }
   kd_ = std::make_unique<Kd>();
@@ -389,6 +342,60 @@ NearestNeighborIndex::NearestNeighborIndex(const DescriptorMatrix& descriptors,
   kd_->index = std::make_unique<cv::flann::Index>(
       kd_->data, cv::flann::KDTreeIndexParams(num_trees),
       cvflann::FLANN_DIST_L2);
+}
+
+Eigen::MatrixXf NearestNeighborIndex::FitPca(
+    const DescriptorMatrix& descriptors, int pca_dims) {
+  pca_rows_ = descriptors;
+  const Eigen::MatrixXf data = descriptors.cast<float>();
+  pca_mean_ = data.colwise().mean();
+  const Eigen::MatrixXf centred = data.rowwise() - pca_mean_;
+  const Eigen::MatrixXf cov =
+      (centred.transpose() * centred) / static_cast<float>(rows_);
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXf> eig(cov);
+  // Eigenvalues ascend: the last columns are the principal components.
+  pca_basis_ = eig.eigenvectors().rightCols(pca_dims);
+  pca_candidates_ = std::min(pca_candidates_, rows_);
+  return centred * pca_basis_;
+}
+
+void NearestNeighborIndex::BuildPcaBlocks() {
+  const int dims = static_cast<int>(pca_data_.cols());
+  pca_norms_ = pca_data_.rowwise().squaredNorm();
+  const int blocks = (rows_ + 7) / 8;
+  pca_blocked_.assign(static_cast<size_t>(blocks) * dims * 8, 0.0f);
+  pca_blocked_norms_.assign(static_cast<size_t>(blocks) * 8,
+                            std::numeric_limits<float>::infinity());
+  for (int j = 0; j < rows_; ++j) {
+    for (int d = 0; d < dims; ++d) {
+      pca_blocked_[(static_cast<size_t>(j / 8) * dims + d) * 8 + j % 8] =
+          pca_data_(j, d);
+    }
+    pca_blocked_norms_[j] = pca_norms_[j];
+  }
+}
+
+void NearestNeighborIndex::BuildInvertedFile(const Eigen::MatrixXf& projected,
+                                             int lists, int probes,
+                                             unsigned seed) {
+  lists = std::clamp(lists, 1, rows_);
+  ivf_ = std::make_unique<Ivf>();
+  ivf_->probes = std::min(probes, lists);
+  ivf_->centres = KMeansCentres(projected, lists, seed);
+  ivf_->centre_norms = ivf_->centres.rowwise().squaredNorm();
+  const std::vector<int> list_of = NearestCentres(projected, ivf_->centres);
+  ivf_->begin.assign(static_cast<size_t>(lists) + 1, 0);
+  for (const int l : list_of) ++ivf_->begin[l + 1];
+  for (int l = 0; l < lists; ++l) ivf_->begin[l + 1] += ivf_->begin[l];
+  std::vector<int> at(ivf_->begin.begin(), ivf_->begin.end() - 1);
+  ivf_->rows.resize(static_cast<size_t>(rows_));
+  ivf_->data.resize(rows_, projected.cols());
+  for (int j = 0; j < rows_; ++j) {
+    const int slot = at[list_of[j]]++;
+    ivf_->rows[slot] = j;
+    ivf_->data.row(slot) = projected.row(j);
+  }
+  ivf_->norms = ivf_->data.rowwise().squaredNorm();
 }
 
 NearestNeighborIndex::~NearestNeighborIndex() = default;
@@ -540,6 +547,26 @@ std::vector<std::pair<float, int>> NearestNeighborIndex::SearchKnn(
   return out;
 }
 
+void NearestNeighborIndex::SearchKnnKdTreeBlock(
+    const DescriptorMatrix& queries, Eigen::Index start, Eigen::Index n, int k,
+    std::pair<float, int>* out) const {
+  cv::Mat q;
+  const DescriptorMatrix block = queries.middleRows(start, n);
+  cv::Mat(static_cast<int>(n), 128, CV_8U, const_cast<uint8_t*>(block.data()))
+      .convertTo(q, CV_32F);
+  const int kk = std::min(k, rows_);
+  cv::Mat idx(static_cast<int>(n), kk, CV_32S);
+  cv::Mat dist(static_cast<int>(n), kk, CV_32F);
+  kd_->index->knnSearch(q, idx, dist, kk, cv::flann::SearchParams(num_checks_));
+  for (int i = 0; i < idx.rows; ++i) {
+    std::pair<float, int>* best = out + static_cast<size_t>(i) * k;
+    FillNone(best, k);
+    for (int c = 0; c < kk; ++c)
+      if (idx.at<int>(i, c) >= 0)
+        Insert(best, k, dist.at<float>(i, c), idx.at<int>(i, c));
+  }
+}
+
 void NearestNeighborIndex::SearchKnnBlock(const DescriptorMatrix& queries,
                                           Eigen::Index start, Eigen::Index n,
                                           int k,
@@ -589,26 +616,9 @@ void NearestNeighborIndex::SearchKnnBlock(const DescriptorMatrix& queries,
       }
       return;
     }
-    case Method::kKdTree: {
-      cv::Mat q;
-      const DescriptorMatrix block = queries.middleRows(start, n);
-      cv::Mat(static_cast<int>(n), 128, CV_8U,
-              const_cast<uint8_t*>(block.data()))
-          .convertTo(q, CV_32F);
-      const int kk = std::min(k, rows_);
-      cv::Mat idx(static_cast<int>(n), kk, CV_32S);
-      cv::Mat dist(static_cast<int>(n), kk, CV_32F);
-      kd_->index->knnSearch(q, idx, dist, kk,
-                            cv::flann::SearchParams(num_checks_));
-      for (int i = 0; i < idx.rows; ++i) {
-        std::pair<float, int>* best = out + static_cast<size_t>(i) * k;
-        FillNone(best, k);
-        for (int c = 0; c < kk; ++c)
-          if (idx.at<int>(i, c) >= 0)
-            Insert(best, k, dist.at<float>(i, c), idx.at<int>(i, c));
-      }
+    case Method::kKdTree:
+      SearchKnnKdTreeBlock(queries, start, n, k, out);
       return;
-    }
     case Method::kExact: {
       const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
       const Eigen::VectorXf qn = q.rowwise().squaredNorm();

@@ -81,6 +81,17 @@ class NearestNeighborIndex {
   // kIvf: each query's k nearest of its candidates (out: n * k pairs).
   void SearchIvfBlock(const DescriptorMatrix& queries, Eigen::Index start,
                       Eigen::Index n, int k, std::pair<float, int>* out) const;
+  // kKdTree's k nearest for one block.
+  void SearchKnnKdTreeBlock(const DescriptorMatrix& queries, Eigen::Index start,
+                            Eigen::Index n, int k,
+                            std::pair<float, int>* out) const;
+  // The construction's stages: the principal components of the
+  // descriptors (kPca, kIvf; sets pca_rows_, pca_mean_, pca_basis_) and the
+  // rows projected on them; kPca's 8-row blocks of pca_data_; kIvf's lists.
+  Eigen::MatrixXf FitPca(const DescriptorMatrix& descriptors, int pca_dims);
+  void BuildPcaBlocks();
+  void BuildInvertedFile(const Eigen::MatrixXf& projected, int lists,
+                         int probes, unsigned seed);
   // SearchKnn's stage for one block (out: n * k pairs).
   void SearchKnnBlock(const DescriptorMatrix& queries, Eigen::Index start,
                       Eigen::Index n, int k, std::pair<float, int>* out) const;
