@@ -86,15 +86,16 @@ void BuildObject(const BuildOptions& options, const ProgressFn& say,
 // std::invalid_argument for a name not in the catalog.
 std::vector<const CatalogEntry*> ObjectsToBuild(
     const Catalog& catalog, const std::vector<std::string>& only) {
-  std::set<std::string> wanted(only.begin(), only.end());
+  const std::set<std::string> wanted(only.begin(), only.end());
+  std::set<std::string> missing = wanted;
   std::vector<const CatalogEntry*> todo;
   for (const CatalogEntry& e : catalog.objects) {
     if (!wanted.empty() && !wanted.count(e.name)) continue;
-    wanted.erase(e.name);
+    missing.erase(e.name);
     todo.push_back(&e);
   }
-  if (!only.empty() && !wanted.empty())
-    throw std::invalid_argument("--only: '" + *wanted.begin() +
+  if (!missing.empty())
+    throw std::invalid_argument("--only: '" + *missing.begin() +
                                 "' is not an object of " + catalog.path);
   return todo;
 }

@@ -62,8 +62,8 @@ SceneObjectTruth ReadSceneObjectTruth(const std::string& path);
 
 // A model under test, paired with the scene's object it was built from.
 struct ModelUnderTest {
-  std::string name;  // As the detections name it.
-  int object_id = 0;     // 0: its object is not in the truth's frames.
+  std::string name;     // As the detections name it.
+  int object_id = 0;    // 0: its object is not in the truth's frames.
   Alignment alignment;  // Model frame -> the object's truth frame.
   Eigen::Vector3d object_centre = Eigen::Vector3d::Zero();  // Truth frame.
 };

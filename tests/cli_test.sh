@@ -66,6 +66,16 @@ expect 2 "--jobs"             -- "$BUILD_TOOL" --images "$tmp/empty" --jobs 2 --
 expect 1 "has no \"images\""  -- "$BUILD_TOOL" --catalog "$tmp/cat_bad.json"
 expect 2 "not an object of"   -- "$BUILD_TOOL" --catalog "$tmp/cat_bad.json" --only nobody
 expect 1 "1 with a problem"   -- "$INFO_TOOL" --catalog "$tmp/cat_bad.json"
+# --only builds the objects it names and no other (both fail here: no
+# photos); the table lists only them.
+printf '{"objects": [{"name": "a", "model": "a.scm", "images": "empty"}, {"name": "b", "model": "b.scm", "images": "empty"}, {"name": "c", "model": "c.scm", "images": "empty"}]}' > "$tmp/cat_abc.json"
+only_out=$("$BUILD_TOOL" --catalog "$tmp/cat_abc.json" --only a 2>/dev/null); only_rc=$?
+if [ "$only_rc" -ne 1 ] || ! grep -q '^| a | failed' <<<"$only_out" || grep -q '^| [bc] ' <<<"$only_out"; then
+  echo "FAIL: scm-build --catalog --only a (rc $only_rc):"; echo "$only_out"; failures=$((failures + 1))
+else
+  passed=$((passed + 1))
+fi
+[ -e "$tmp/a.scm" ] && { echo "FAIL: a failed catalog build left a model"; failures=$((failures + 1)); }
 expect 2 "excludes"           -- "$INFO_TOOL" "$tmp/bad.scm" --catalog "$tmp/cat_bad.json"
 [ -f "$tmp/frames/scene.json" ] && [ -f "$tmp/frames/camera.yaml" ] && [ -f "$tmp/frames/frame_0002.png" ] ||
   { echo "FAIL: scm-synth frames wrote no scene"; failures=$((failures + 1)); }

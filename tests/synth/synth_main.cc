@@ -324,9 +324,11 @@ scm::synth::Scene RunMulti(const MultiCommand& c,
   scm::synth::MultiFramesOptions mu = c.options;
   if (!c.catalog.empty()) {
     const scm::Catalog catalog = scm::ReadCatalog(c.catalog);
-    std::set<std::string> wanted(c.only.begin(), c.only.end());
+    const std::set<std::string> wanted(c.only.begin(), c.only.end());
+    std::set<std::string> missing = wanted;
     for (const scm::CatalogEntry& e : catalog.objects) {
-      if (!wanted.empty() && !wanted.erase(e.name)) continue;
+      if (!wanted.empty() && !wanted.count(e.name)) continue;
+      missing.erase(e.name);
       if (e.images.empty())
         throw std::runtime_error(c.catalog + ": object '" + e.name +
                                  "' has no \"images\" (its training set)");
@@ -335,8 +337,8 @@ scm::synth::Scene RunMulti(const MultiCommand& c,
       spec.id = e.id > 0 ? e.id : static_cast<int>(mu.objects.size()) + 1;
       mu.objects.push_back(spec);
     }
-    if (!wanted.empty())
-      throw std::invalid_argument("--only: '" + *wanted.begin() +
+    if (!missing.empty())
+      throw std::invalid_argument("--only: '" + *missing.begin() +
                                   "' is not in " + c.catalog);
     return scm::synth::RenderMultiFrames(mu, images);
   }
