@@ -67,6 +67,16 @@ struct CommonArgs {
   RenderOptions render;
 };
 
+// The image size and focal length options every layout has.
+void AddFrameSize(CLI::App* app, RenderOptions* render) {
+  app->add_option("--width", render->width, "Image width, pixels")
+      ->capture_default_str();
+  app->add_option("--height", render->height, "Image height, pixels")
+      ->capture_default_str();
+  app->add_option("--focal", render->focal_px, "Focal length, pixels")
+      ->capture_default_str();
+}
+
 void AddCommon(CLI::App* app, CommonArgs* a) {
   app->add_option("--out", a->out, "Output folder (created if needed)")
       ->required();
@@ -92,12 +102,7 @@ void AddCommon(CLI::App* app, CommonArgs* a) {
       ->capture_default_str();
   app->add_option("--seed", a->seed, "Scene seed (poses, light, noise)")
       ->capture_default_str();
-  app->add_option("--width", a->render.width, "Image width, pixels")
-      ->capture_default_str();
-  app->add_option("--height", a->render.height, "Image height, pixels")
-      ->capture_default_str();
-  app->add_option("--focal", a->render.focal_px, "Focal length, pixels")
-      ->capture_default_str();
+  AddFrameSize(app, &a->render);
   app->add_option("--noise", a->render.noise_sigma,
                   "Sensor noise sigma, grey levels")
       ->capture_default_str();
@@ -311,12 +316,7 @@ void AddMulti(CLI::App* parent, MultiCommand* c) {
       ->capture_default_str();
   app->add_option("--seed", mu.seed, "Scene seed (poses, light, noise)")
       ->capture_default_str();
-  app->add_option("--width", mu.render.width, "Image width, pixels")
-      ->capture_default_str();
-  app->add_option("--height", mu.render.height, "Image height, pixels")
-      ->capture_default_str();
-  app->add_option("--focal", mu.render.focal_px, "Focal length, pixels")
-      ->capture_default_str();
+  AddFrameSize(app, &mu.render);
 }
 
 scm::synth::Scene RunMulti(const MultiCommand& c,
@@ -396,12 +396,7 @@ void AddCatalog(CLI::App* parent, CatalogCommand* c) {
       ->capture_default_str();
   app->add_option("--distance", tt.distance, "Camera distance, mm")
       ->capture_default_str();
-  app->add_option("--width", tt.render.width, "Image width, pixels")
-      ->capture_default_str();
-  app->add_option("--height", tt.render.height, "Image height, pixels")
-      ->capture_default_str();
-  app->add_option("--focal", tt.render.focal_px, "Focal length, pixels")
-      ->capture_default_str();
+  AddFrameSize(app, &tt.render);
 }
 
 // Renders and writes every object's training set, then the manifest.
