@@ -240,6 +240,8 @@ void DetectorOptions::Check() const {
   RequireOption(max_instances >= 1, s, "max_instances", max_instances, ">= 1");
   RequireOption(max_shared_inliers > 0 && max_shared_inliers <= 1, s,
                 "max_shared_inliers", max_shared_inliers, "in (0, 1]");
+  RequireOption(min_vote_ratio >= 1, s, "min_vote_ratio", min_vote_ratio,
+                ">= 1");
   RequireOption(max_box_overlap > 0 && max_box_overlap <= 1, s,
                 "max_box_overlap", max_box_overlap, "in (0, 1]");
   RequireOption(min_confidence >= 0 && min_confidence <= 1, s, "min_confidence",
@@ -511,18 +513,6 @@ std::vector<std::vector<Detector::Match>> Detector::MatchToModels(
   return per_model;
 }
 
-std::vector<int> Detector::PredictedKeypoints(
-    const Detection& d, const FrameSearch& search,
-    const CameraIntrinsics& camera) const {
-  std::vector<int> keypoints;
-  for (const GuidedMatch& m : MatchGuidedByPose(
-           models_[d.model_index], row_offset_[d.model_index], search.features,
-           search.nearest, d.cam_from_object, camera, options_.guided))
-    keypoints.push_back(m.keypoint);
-  std::sort(keypoints.begin(), keypoints.end());
-  return keypoints;
-}
-
 namespace {
 
 // A model box [lo, hi] projected by a pose (empty when a corner is behind
@@ -566,7 +556,8 @@ int SharedInliers(const Detection& a, const Detection& b) {
 
 std::vector<int> Detector::ResolveObjectConflicts(
     const FrameSearch& search, const CameraIntrinsics& camera,
-    std::vector<Detection>* detections) const {
+    std::vector<Detection>* detections,
+    std::vector<Box2<double>>* ambiguous) const {
   std::vector<Detection>& dets = *detections;
   if (models_.size() < 2 || dets.size() < 2) return {};
   const size_t n = dets.size();
@@ -586,10 +577,10 @@ std::vector<int> Detector::ResolveObjectConflicts(
                               options_.max_shared_inliers * smaller;
   };
   // Conflicting pairs, the strongest (most inliers together) first; of
-  // each pair still kept, the one with less evidence of its own is
-  // dropped: the keypoints guided matching finds for its pose and not for
-  // the other's (alike objects share a label; the right one's pose also
-  // explains its other faces).
+  // each pair still kept, the one the frame's descriptors clearly favour
+  // where both poses predict the object's surface is kept (alike objects
+  // share a label; the right one also explains its other faces). Neither
+  // when the votes are close: the object could be either.
   std::vector<std::pair<size_t, size_t>> pairs;
   for (size_t i = 0; i < n; ++i)
     for (size_t j = i + 1; j < n; ++j)
@@ -598,30 +589,32 @@ std::vector<int> Detector::ResolveObjectConflicts(
     return dets[a.first].num_inliers + dets[a.second].num_inliers >
            dets[b.first].num_inliers + dets[b.second].num_inliers;
   });
-  std::vector<std::optional<std::vector<int>>> found(n);
-  auto keypoints_of = [&](size_t i) -> const std::vector<int>& {
-    if (!found[i]) found[i] = PredictedKeypoints(dets[i], search, camera);
-    return *found[i];
-  };
-  auto exclusive = [](const std::vector<int>& a, const std::vector<int>& b) {
-    std::vector<int> out;
-    std::set_difference(a.begin(), a.end(), b.begin(), b.end(),
-                        std::back_inserter(out));
-    return static_cast<int>(out.size());
-  };
   std::vector<bool> keep(n, true);
   std::vector<int> losers;
   for (const auto& [i, j] : pairs) {
     if (!keep[i] || !keep[j]) continue;
-    const int ei = exclusive(keypoints_of(i), keypoints_of(j));
-    const int ej = exclusive(keypoints_of(j), keypoints_of(i));
-    dets[i].exclusive_support = ei;
-    dets[j].exclusive_support = ej;
-    const bool i_wins =
-        ei != ej ? ei > ej : dets[i].num_inliers >= dets[j].num_inliers;
-    const size_t loser = i_wins ? j : i;
-    keep[loser] = false;
-    losers.push_back(dets[loser].model_index);
+    const PoseVotes votes = VoteBetweenPoses(
+        models_[dets[i].model_index], dets[i].cam_from_object,
+        models_[dets[j].model_index], dets[j].cam_from_object, search.features,
+        camera, options_.guided);
+    dets[i].exclusive_support = votes.a;
+    dets[j].exclusive_support = votes.b;
+    const bool i_wins = votes.a >= options_.min_vote_ratio * votes.b &&
+                        votes.a > votes.b;
+    const bool j_wins = votes.b >= options_.min_vote_ratio * votes.a &&
+                        votes.b > votes.a;
+    if (!j_wins) {
+      keep[j] = false;
+      losers.push_back(dets[j].model_index);
+    }
+    if (!i_wins) {
+      keep[i] = false;
+      losers.push_back(dets[i].model_index);
+      if (!j_wins && ambiguous) {
+        ambiguous->push_back(boxes[i]);
+        ambiguous->push_back(boxes[j]);
+      }
+    }
   }
   std::vector<Detection> kept;
   for (size_t i = 0; i < n; ++i)
@@ -632,14 +625,66 @@ std::vector<int> Detector::ResolveObjectConflicts(
   return losers;
 }
 
-void Detector::SearchAgainAfterConflicts(const FrameSearch& search,
-                                         const CameraIntrinsics& camera,
-                                         const std::vector<int>& losers,
-                                         DetectionReport* report) const {
+void Detector::ChallengeByAlikeModels(const FrameSearch& search,
+                                      const CameraIntrinsics& camera,
+                                      DetectionReport* report) const {
+  const size_t n = report->detections.size();
+  DetectionReport challengers;
+  for (size_t i = 0; i < n; ++i) {
+    const Detection& d = report->detections[i];
+    const Box2<double> box =
+        ProjectedBox(model_extent_[d.model_index], d.cam_from_object, camera)
+            .Grown(0.1);
+    // The inlier keypoints, within 1.5 px (SharedInliers: the detection may
+    // come from the other octave's features).
+    auto is_inlier = [&](const Keypoint& kp) {
+      const Eigen::Vector2f p(kp.x, kp.y);
+      return std::any_of(d.inlier_pixels.begin(), d.inlier_pixels.end(),
+                         [&](const Eigen::Vector2f& q) {
+                           return (p - q).squaredNorm() <= 2.25f;
+                         });
+    };
+    for (size_t k = 0; k < models_.size(); ++k) {
+      if (static_cast<int>(k) == d.model_index) continue;
+      const bool seen = std::any_of(
+          report->detections.begin(), report->detections.end(),
+          [&](const Detection& o) {
+            return o.model_index == static_cast<int>(k) &&
+                   BoxOverlap(ProjectedBox(model_extent_[k], o.cam_from_object,
+                                           camera),
+                              box) >= options_.max_box_overlap;
+          });
+      if (seen) continue;
+      std::vector<Match> inside;
+      int shared = 0;
+      for (const Match& m : search.per_model[k]) {
+        const Keypoint& kp = search.features.keypoints[m.keypoint];
+        if (!box.Contains(kp.x, kp.y)) continue;
+        inside.push_back(m);
+        shared += is_inlier(kp);
+      }
+      if (shared < MinMatches() ||
+          shared < options_.max_shared_inliers * d.num_inliers)
+        continue;
+      DetectModel(static_cast<int>(k), search.features, search.nearest, inside,
+                  camera, &challengers);
+    }
+  }
+  for (const auto& [stage, ms] : challengers.timing_ms)
+    report->timing_ms[stage] += ms;
+  for (Detection& c : challengers.detections)
+    report->detections.push_back(std::move(c));
+}
+
+void Detector::SearchAgainAfterConflicts(
+    const FrameSearch& search, const CameraIntrinsics& camera,
+    const std::vector<int>& losers, const std::vector<Box2<double>>& ambiguous,
+    DetectionReport* report) const {
   // A model that lost its detection to another model's may still be
   // elsewhere in the frame (its twin stands beside it): searched again
   // without the matches inside the boxes of the frame's detections.
   std::vector<Box2<double>> taken;
+  for (const Box2<double>& b : ambiguous) taken.push_back(b.Grown(0.1));
   for (const Detection& d : report->detections)
     taken.push_back(
         ProjectedBox(model_extent_[d.model_index], d.cam_from_object, camera)
@@ -812,10 +857,12 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
   report.num_features = static_cast<int>(search.features.size());
   if (models_.size() > 1) {
     const auto t0 = Clock::now();
-    const std::vector<int> losers =
-        ResolveObjectConflicts(search, camera, &report.detections);
+    ChallengeByAlikeModels(search, camera, &report);
+    std::vector<Box2<double>> ambiguous;
+    const std::vector<int> losers = ResolveObjectConflicts(
+        search, camera, &report.detections, &ambiguous);
     if (!losers.empty())
-      SearchAgainAfterConflicts(search, camera, losers, &report);
+      SearchAgainAfterConflicts(search, camera, losers, ambiguous, &report);
     report.timing_ms["conflicts"] = Ms(t0);
   }
   std::sort(

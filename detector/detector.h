@@ -9,6 +9,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "common/box.h"
 #include "common/camera.h"
 #include "common/model.h"
 #include "common/rigid3.h"
@@ -71,11 +72,17 @@ struct DetectorOptions {
   // With several models: detections of different models whose projected
   // model boxes overlap this much (intersection over union), or that share
   // this fraction of the smaller one's inlier keypoints, are one object
-  // seen twice: the one whose pose's predicted points are found best
-  // (Detection::support) is kept, and the other model searched again
-  // outside the frame's detections.
+  // seen twice: the frame's descriptors vote between the two poses where
+  // both predict their surface (VoteBetweenPoses, guided_matching.h), and
+  // the one with at least min_vote_ratio times the other's votes is kept
+  // (the other model is searched again outside the frame's detections).
+  // Closer than that, the object could be either (alike objects seen where
+  // they are alike): neither is reported. Measured on label twins
+  // (docs/experiments.md, 2026-12-22): wrong winners had 1.04-1.38 times
+  // the loser's votes, right ones 1.08-5.3.
   double max_box_overlap = 0.5;
   double max_shared_inliers = 0.3;
+  double min_vote_ratio = 2;
   // Extract frames from this SIFT octave instead of the model's (e.g. 0 for
   // a model built at -1: about 3x faster extraction, without the finest
   // scales). Descriptors are otherwise the model's.
@@ -138,11 +145,10 @@ struct Detection {
   double alternative_rms_ratio = 0;
   double score = 0;  // In [0, 1], for ranking.
   // With several models, when this detection overlapped one of another
-  // model (alike objects): of the keypoints that guided matching finds near
-  // the points its pose predicts in view, how many the other's pose does
-  // not find (its own evidence, which decided between them: a wrong
-  // object's pose predicts its other faces where they are not); -1 when
-  // not measured.
+  // model (alike objects): the frame keypoints that voted for its pose
+  // against the other's (VoteBetweenPoses: its descriptors clearly nearer
+  // where both predict their surface), the evidence that decided between
+  // them; -1 when not measured.
   int exclusive_support = -1;
   // Calibrated: the probability that the pose is within 5 degrees and 5%
   // of the distance (confidence.h).
@@ -251,20 +257,30 @@ class Detector {
     std::vector<std::vector<Match>> per_model;
   };
   // Detections of different models on one object (alike objects): the
-  // best supported kept (options' max_box_overlap). Returns the models
-  // that lost one.
+  // one the votes clearly favour kept, or neither (options'
+  // min_vote_ratio). Returns the models that lost one; `ambiguous`, when
+  // given, receives the projected boxes of the pairs that were both
+  // dropped.
   std::vector<int> ResolveObjectConflicts(
       const FrameSearch& search, const CameraIntrinsics& camera,
-      std::vector<Detection>* detections) const;
+      std::vector<Detection>* detections,
+      std::vector<Box2<double>>* ambiguous = nullptr) const;
+  // Each detection challenged by the models that also matched its inlier
+  // keypoints (max_shared_inliers of them; alike objects share a label)
+  // and have no detection on it: such a model's verified pose from its
+  // matches inside the detection's box joins the detections, for
+  // ResolveObjectConflicts to decide between them (twins side by side in
+  // a frame may otherwise each be reported on the other's copy).
+  void ChallengeByAlikeModels(const FrameSearch& search,
+                              const CameraIntrinsics& camera,
+                              DetectionReport* report) const;
+  // The losers searched again outside the frame's detections and the
+  // `ambiguous` boxes.
   void SearchAgainAfterConflicts(const FrameSearch& search,
                                  const CameraIntrinsics& camera,
                                  const std::vector<int>& losers,
+                                 const std::vector<Box2<double>>& ambiguous,
                                  DetectionReport* report) const;
-  // The frame keypoints (sorted) that guided matching finds near the model
-  // points the detection's pose predicts in view.
-  std::vector<int> PredictedKeypoints(const Detection& d,
-                                      const FrameSearch& search,
-                                      const CameraIntrinsics& camera) const;
   FrameSearch Search(const cv::Mat& image, const FeatureOptions& options,
                      DetectionReport* report, const char* features_stage,
                      const char* match_stage) const;

@@ -186,4 +186,93 @@ std::vector<GuidedMatch> MatchGuidedByPose(
   return OneMatchPerPoint(model, best_for_keypoint);
 }
 
+std::vector<PredictedView> PredictViews(const ObjectModel& model,
+                                        const Rigid3d& cam_from_object,
+                                        const CameraIntrinsics& camera,
+                                        const GuidedMatchingOptions& options) {
+  const Eigen::Vector3d centre = cam_from_object.SourceCentreOfTarget();
+  const double cos_view = std::cos(options.max_view_angle_deg * M_PI / 180.0);
+  std::vector<PredictedView> out;
+  for (int v = 0; v < static_cast<int>(model.views.size()); ++v) {
+    const std::optional<Eigen::Vector2d> px =
+        PredictedPixel(model, model.views[v], cam_from_object, centre, camera,
+                       cos_view, options);
+    if (px) out.push_back({v, *px});
+  }
+  return out;
+}
+
+namespace {
+
+// A pose's predicted views in a grid of radius-sized cells, for the
+// nearest of their descriptors to a keypoint among those predicted near it.
+class PredictionGrid {
+ public:
+  PredictionGrid(const ObjectModel& model, std::vector<PredictedView> views,
+                 double radius)
+      : model_(model), views_(std::move(views)), radius_(radius) {
+    for (int i = 0; i < static_cast<int>(views_.size()); ++i)
+      cells_[Key(Cell(views_[i].pixel.x()), Cell(views_[i].pixel.y()))]
+          .push_back(i);
+  }
+  // The smallest squared descriptor distance from `descriptor` to a view
+  // predicted within the radius of `px`; max() when none is.
+  float Nearest(const uint8_t* descriptor, const Eigen::Vector2d& px) const {
+    float best = std::numeric_limits<float>::max();
+    const int gx = Cell(px.x()), gy = Cell(px.y());
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const auto it = cells_.find(Key(gx + dx, gy + dy));
+        if (it == cells_.end()) continue;
+        for (const int i : it->second) {
+          if ((views_[i].pixel - px).squaredNorm() > radius_ * radius_)
+            continue;
+          best = std::min(best, SquaredDistance(
+                                    model_.descriptors.row(views_[i].view).data(),
+                                    descriptor));
+        }
+      }
+    }
+    return best;
+  }
+
+ private:
+  int Cell(double v) const { return static_cast<int>(std::floor(v / radius_)); }
+  static int64_t Key(int cx, int cy) {
+    return (static_cast<int64_t>(cx) << 32) ^ static_cast<uint32_t>(cy);
+  }
+  const ObjectModel& model_;
+  std::vector<PredictedView> views_;
+  double radius_;
+  std::unordered_map<int64_t, std::vector<int>> cells_;
+};
+
+}  // namespace
+
+PoseVotes VoteBetweenPoses(const ObjectModel& model_a, const Rigid3d& pose_a,
+                           const ObjectModel& model_b, const Rigid3d& pose_b,
+                           const FeatureSet& features,
+                           const CameraIntrinsics& camera,
+                           const GuidedMatchingOptions& options) {
+  PoseVotes votes;
+  const PredictionGrid a(model_a, PredictViews(model_a, pose_a, camera, options),
+                         options.radius_px);
+  const PredictionGrid b(model_b, PredictViews(model_b, pose_b, camera, options),
+                         options.radius_px);
+  const float ratio2 =
+      static_cast<float>(options.max_ratio * options.max_ratio);
+  for (int k = 0; k < static_cast<int>(features.size()); ++k) {
+    const Keypoint& kp = features.keypoints[k];
+    const Eigen::Vector2d px(kp.x, kp.y);
+    const uint8_t* descriptor = features.descriptors.row(k).data();
+    const float da = a.Nearest(descriptor, px);
+    if (da == std::numeric_limits<float>::max()) continue;
+    const float db = b.Nearest(descriptor, px);
+    if (db == std::numeric_limits<float>::max()) continue;
+    if (da < ratio2 * db) ++votes.a;
+    else if (db < ratio2 * da) ++votes.b;
+  }
+  return votes;
+}
+
 }  // namespace scm

@@ -45,4 +45,36 @@ std::vector<GuidedMatch> MatchGuidedByPose(
     const CameraIntrinsics& camera, const GuidedMatchingOptions& options,
     int* predicted_points = nullptr);
 
+// The model's views that face the camera under a pose (as
+// MatchGuidedByPose projects them) and where, within radius_px of the
+// frame, in view order.
+struct PredictedView {
+  int view = 0;
+  Eigen::Vector2d pixel;
+};
+std::vector<PredictedView> PredictViews(const ObjectModel& model,
+                                        const Rigid3d& cam_from_object,
+                                        const CameraIntrinsics& camera,
+                                        const GuidedMatchingOptions& options);
+
+// Two poses of different models on one object (alike objects: a shared
+// label): which one the frame's descriptors support where both predict
+// their surface. Every keypoint that both poses predict a model point
+// within radius_px of is compared with the nearest such descriptor of
+// each model; it votes for the one clearly closer (squared distance ratio
+// below max_ratio^2) and for neither otherwise. A shared label gives
+// near-equal distances and no votes; where the objects differ (another
+// depth, other labels) the right model's descriptors match and the
+// other's do not. Only keypoints both poses explain take part, so neither
+// the models' point densities nor a hole in one model's points decide.
+struct PoseVotes {
+  int a = 0;
+  int b = 0;
+};
+PoseVotes VoteBetweenPoses(const ObjectModel& model_a, const Rigid3d& pose_a,
+                           const ObjectModel& model_b, const Rigid3d& pose_b,
+                           const FeatureSet& features,
+                           const CameraIntrinsics& camera,
+                           const GuidedMatchingOptions& options);
+
 }  // namespace scm

@@ -121,5 +121,40 @@ TEST(MatchGuidedByPose, ChecksOptions) {
   EXPECT_THROW(o.Check(), std::invalid_argument);
 }
 
+// Two models of one object's points (twins): where their descriptors are
+// the same (a shared label) the frame's keypoints vote for neither; where
+// they differ the keypoints vote for the model whose descriptors they
+// carry, whichever pose is given first.
+TEST(VoteBetweenPoses, SharedLabelGivesNoVotesAndTheOtherFacesDecide) {
+  const Scenario s = Make();
+  ObjectModel twin = s.model;
+  auto& rng = test::TestRng();
+  std::uniform_int_distribution<int> byte(0, 255);
+  // The twin's first 100 points carry the frame's descriptors too; its
+  // last 50 are other texture.
+  for (int i = 100; i < 150; ++i)
+    for (int d = 0; d < 128; ++d) twin.descriptors(i, d) = byte(rng);
+  const GuidedMatchingOptions options;
+  const PoseVotes votes = VoteBetweenPoses(s.model, kTruth, twin, kTruth,
+                                           s.features, kCamera, options);
+  // Every visible point of the last 50 votes for the frame's model, and
+  // (nearly) none of the shared ones for either.
+  int visible_other = 0;
+  for (int i = 100; i < 150; ++i) visible_other += s.keypoint_of_view[i] >= 0;
+  EXPECT_GE(votes.a, visible_other - 2);
+  EXPECT_LE(votes.a, visible_other + 5);
+  EXPECT_LE(votes.b, 3);
+  const PoseVotes swapped = VoteBetweenPoses(twin, kTruth, s.model, kTruth,
+                                             s.features, kCamera, options);
+  EXPECT_EQ(swapped.a, votes.b);
+  EXPECT_EQ(swapped.b, votes.a);
+  // A pose elsewhere predicts no surface where the object is: no votes.
+  const Rigid3d away(kTruth.rotation,
+                     kTruth.translation + Eigen::Vector3d(2000, 0, 0));
+  const PoseVotes apart = VoteBetweenPoses(s.model, kTruth, twin, away,
+                                           s.features, kCamera, options);
+  EXPECT_EQ(apart.a + apart.b, 0);
+}
+
 }  // namespace
 }  // namespace scm

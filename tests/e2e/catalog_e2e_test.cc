@@ -156,18 +156,27 @@ class CatalogEndToEnd : public ::testing::Test {
   static bool LabelTwin(int k) {
     return objects_->alike_of[k] >= 0 && objects_->alike_kind[k] == "label";
   }
-  // Every copy at most 40% hidden found and no false detection, for the
-  // objects `which` selects; the per-model failures said.
-  static void ExpectFoundAndNothingFalse(bool (*which)(int)) {
+  // No false detection (none on another object's copy), for the objects
+  // `which` selects; the per-model failures said.
+  static void ExpectNothingFalse(bool (*which)(int)) {
     ASSERT_NE(evaluation_, nullptr);
     for (size_t k = 0; k < objects_->objects.size(); ++k) {
       if (!which(static_cast<int>(k))) continue;
       const std::string& name = objects_->objects[k].name;
       const DetectionCounts& c = evaluation_->per_model.at(name);
-      EXPECT_EQ(MissedVisible(*evaluation_, name), 0) << name;
-      EXPECT_GE(c.true_positives, 1) << name << " never found";
       EXPECT_EQ(c.false_positives(), 0) << name;
       EXPECT_EQ(c.wrong_object, 0) << name;
+    }
+  }
+  // And every copy at most 40% hidden found.
+  static void ExpectFoundAndNothingFalse(bool (*which)(int)) {
+    ExpectNothingFalse(which);
+    for (size_t k = 0; k < objects_->objects.size(); ++k) {
+      if (!which(static_cast<int>(k))) continue;
+      const std::string& name = objects_->objects[k].name;
+      EXPECT_EQ(MissedVisible(*evaluation_, name), 0) << name;
+      EXPECT_GE(evaluation_->per_model.at(name).true_positives, 1)
+          << name << " never found";
     }
   }
   static synth::CatalogObjects* objects_;
@@ -183,9 +192,17 @@ TEST_F(CatalogEndToEnd, ObjectsFoundAndNoneConfused) {
   ExpectFoundAndNothingFalse([](int k) { return !LabelTwin(k); });
 }
 
-// The label twins (two pairs): not met yet, one twin reported on the
-// other's copy (docs/experiments.md, 2026-12-21, catalogs).
-TEST_F(CatalogEndToEnd, DISABLED_LabelTwinsFoundAndNotConfused) {
+// The label twins (two pairs) are never reported on each other's copies:
+// where the frame does not tell them apart, neither is reported. (Before
+// the votes, 2026-12-21, one twin was reported on the other's copy.)
+TEST_F(CatalogEndToEnd, LabelTwinsNeverConfused) {
+  ExpectNothingFalse([](int k) { return LabelTwin(k); });
+}
+
+// Not met yet (issue 22): every label twin's copies found. Measured
+// 2026-12-22: obj_011's unhidden copy beside its twin's gets no detection
+// (the votes between the two poses, 78 against 87, do not decide).
+TEST_F(CatalogEndToEnd, DISABLED_LabelTwinsFound) {
   ExpectFoundAndNothingFalse([](int k) { return LabelTwin(k); });
 }
 
