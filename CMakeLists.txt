@@ -146,7 +146,7 @@ install(TARGETS scm_common scm_detector EXPORT siftcloudTargets
 # SIFT extractor, P3P, POSIT, the text-tree parser, timing, the tools'
 # helpers) are not installed.
 set(SCM_PUBLIC_HEADERS_common
-  camera.h detection_record.h features.h image_io.h model.h
+  box.h camera.h detection_record.h features.h image_io.h model.h
   nearest_neighbors.h product_quantizer.h rigid3.h)
 set(SCM_PUBLIC_HEADERS_detector
   confidence.h descriptor_index.h detection_stream.h detector.h
