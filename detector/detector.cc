@@ -593,16 +593,16 @@ std::vector<int> Detector::ResolveObjectConflicts(
   std::vector<int> losers;
   for (const auto& [i, j] : pairs) {
     if (!keep[i] || !keep[j]) continue;
-    const PoseVotes votes = VoteBetweenPoses(
-        models_[dets[i].model_index], dets[i].cam_from_object,
-        models_[dets[j].model_index], dets[j].cam_from_object, search.features,
-        camera, options_.guided);
+    const PoseVotes votes =
+        VoteBetweenPoses(models_[dets[i].model_index], dets[i].cam_from_object,
+                         models_[dets[j].model_index], dets[j].cam_from_object,
+                         search.features, camera, options_.guided);
     dets[i].exclusive_support = votes.a;
     dets[j].exclusive_support = votes.b;
-    const bool i_wins = votes.a >= options_.min_vote_ratio * votes.b &&
-                        votes.a > votes.b;
-    const bool j_wins = votes.b >= options_.min_vote_ratio * votes.a &&
-                        votes.b > votes.a;
+    const bool i_wins =
+        votes.a >= options_.min_vote_ratio * votes.b && votes.a > votes.b;
+    const bool j_wins =
+        votes.b >= options_.min_vote_ratio * votes.a && votes.b > votes.a;
     if (!j_wins) {
       keep[j] = false;
       losers.push_back(dets[j].model_index);
@@ -859,8 +859,8 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
     const auto t0 = Clock::now();
     ChallengeByAlikeModels(search, camera, &report);
     std::vector<Box2<double>> ambiguous;
-    const std::vector<int> losers = ResolveObjectConflicts(
-        search, camera, &report.detections, &ambiguous);
+    const std::vector<int> losers =
+        ResolveObjectConflicts(search, camera, &report.detections, &ambiguous);
     if (!losers.empty())
       SearchAgainAfterConflicts(search, camera, losers, ambiguous, &report);
     report.timing_ms["conflicts"] = Ms(t0);

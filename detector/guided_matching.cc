@@ -21,26 +21,31 @@ float SquaredDistance(const uint8_t* a, const uint8_t* b) {
   return static_cast<float>(sum);
 }
 
+// A grid cell's key, for any signed cell coordinates (a predicted point
+// may lie up to a radius outside the frame).
+int64_t CellKey(int cx, int cy) {
+  return static_cast<int64_t>(
+      (static_cast<uint64_t>(static_cast<uint32_t>(cx)) << 32) |
+      static_cast<uint32_t>(cy));
+}
+
 // The frame's keypoints in a grid of radius-sized cells.
 class KeypointGrid {
  public:
   KeypointGrid(const FeatureSet& features, double cell) : cell_(cell) {
     for (int i = 0; i < static_cast<int>(features.size()); ++i) {
       const Keypoint& kp = features.keypoints[i];
-      cells_[Key(Cell(kp.x), Cell(kp.y))].push_back(i);
+      cells_[CellKey(Cell(kp.x), Cell(kp.y))].push_back(i);
     }
   }
   int Cell(double v) const { return static_cast<int>(std::floor(v / cell_)); }
   // The keypoints of the cell (cx, cy); null for an empty one.
   const std::vector<int>* At(int cx, int cy) const {
-    const auto it = cells_.find(Key(cx, cy));
+    const auto it = cells_.find(CellKey(cx, cy));
     return it == cells_.end() ? nullptr : &it->second;
   }
 
  private:
-  static int64_t Key(int cx, int cy) {
-    return (static_cast<int64_t>(cx) << 32) ^ static_cast<uint32_t>(cy);
-  }
   double cell_;
   std::unordered_map<int64_t, std::vector<int>> cells_;
 };
@@ -212,7 +217,7 @@ class PredictionGrid {
                  double radius)
       : model_(model), views_(std::move(views)), radius_(radius) {
     for (int i = 0; i < static_cast<int>(views_.size()); ++i)
-      cells_[Key(Cell(views_[i].pixel.x()), Cell(views_[i].pixel.y()))]
+      cells_[CellKey(Cell(views_[i].pixel.x()), Cell(views_[i].pixel.y()))]
           .push_back(i);
   }
   // The smallest squared descriptor distance from `descriptor` to a view
@@ -222,14 +227,15 @@ class PredictionGrid {
     const int gx = Cell(px.x()), gy = Cell(px.y());
     for (int dy = -1; dy <= 1; ++dy) {
       for (int dx = -1; dx <= 1; ++dx) {
-        const auto it = cells_.find(Key(gx + dx, gy + dy));
+        const auto it = cells_.find(CellKey(gx + dx, gy + dy));
         if (it == cells_.end()) continue;
         for (const int i : it->second) {
           if ((views_[i].pixel - px).squaredNorm() > radius_ * radius_)
             continue;
-          best = std::min(best, SquaredDistance(
-                                    model_.descriptors.row(views_[i].view).data(),
-                                    descriptor));
+          best = std::min(
+              best,
+              SquaredDistance(model_.descriptors.row(views_[i].view).data(),
+                              descriptor));
         }
       }
     }
@@ -238,9 +244,6 @@ class PredictionGrid {
 
  private:
   int Cell(double v) const { return static_cast<int>(std::floor(v / radius_)); }
-  static int64_t Key(int cx, int cy) {
-    return (static_cast<int64_t>(cx) << 32) ^ static_cast<uint32_t>(cy);
-  }
   const ObjectModel& model_;
   std::vector<PredictedView> views_;
   double radius_;
@@ -255,9 +258,11 @@ PoseVotes VoteBetweenPoses(const ObjectModel& model_a, const Rigid3d& pose_a,
                            const CameraIntrinsics& camera,
                            const GuidedMatchingOptions& options) {
   PoseVotes votes;
-  const PredictionGrid a(model_a, PredictViews(model_a, pose_a, camera, options),
+  const PredictionGrid a(model_a,
+                         PredictViews(model_a, pose_a, camera, options),
                          options.radius_px);
-  const PredictionGrid b(model_b, PredictViews(model_b, pose_b, camera, options),
+  const PredictionGrid b(model_b,
+                         PredictViews(model_b, pose_b, camera, options),
                          options.radius_px);
   const float ratio2 =
       static_cast<float>(options.max_ratio * options.max_ratio);
@@ -269,8 +274,10 @@ PoseVotes VoteBetweenPoses(const ObjectModel& model_a, const Rigid3d& pose_a,
     if (da == std::numeric_limits<float>::max()) continue;
     const float db = b.Nearest(descriptor, px);
     if (db == std::numeric_limits<float>::max()) continue;
-    if (da < ratio2 * db) ++votes.a;
-    else if (db < ratio2 * da) ++votes.b;
+    if (da < ratio2 * db)
+      ++votes.a;
+    else if (db < ratio2 * da)
+      ++votes.b;
   }
   return votes;
 }
