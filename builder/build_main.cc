@@ -315,25 +315,10 @@ bool ApplyChoices(const Choices& c, scm::BuildOptions* o) {
   return true;
 }
 
-// Runs `work` and turns what it throws into the exit code: an option value
-// the sub-stages check themselves (--overlap 0, --max-features -1) is still
-// a usage error (2), anything else a failure (1), each said.
-int WithExitCode(const std::function<int()>& work) {
-  try {
-    return work();
-  } catch (const std::invalid_argument& e) {
-    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
-    return 2;
-  } catch (const std::exception& e) {
-    std::cerr << "scm-build: error: " << scm::Printable(e.what()) << "\n";
-    return 1;
-  }
-}
-
 // Runs the build; the exit code (0 done, 1 failed, 2 a bad option value
 // the stages found).
 int Build(const scm::BuildOptions& o) {
-  return WithExitCode([&] {
+  return scm::ExitCodeOf("scm-build", [&] {
     const scm::BuildReport r = scm::RunBuild(o, [](const std::string& line) {
       std::cerr << "scm-build: " << scm::Printable(line) << "\n";
     });
@@ -355,7 +340,7 @@ int Build(const scm::BuildOptions& o) {
 // scm-build --catalog: every object, then the summary table on standard
 // output. Exit code 1 when an object failed.
 int BuildCatalog(scm::BuildOptions o, const Choices& c) {
-  return WithExitCode([&] {
+  return scm::ExitCodeOf("scm-build", [&] {
     const scm::Catalog catalog = scm::ReadCatalog(c.catalog);
     const int jobs = std::max(1, c.catalog_build.jobs);
     if (o.sfm.num_threads == -1 && jobs > 1) {

@@ -4,11 +4,24 @@
 #include <cstdio>
 #include <cstring>
 #include <iostream>
+#include <stdexcept>
 
 #include "common/file_util.h"
 #include "common/image_io.h"
 
 namespace scm {
+
+int ExitCodeOf(const char* name, const std::function<int()>& work) {
+  try {
+    return work();
+  } catch (const std::invalid_argument& e) {
+    std::cerr << name << ": error: " << Printable(e.what()) << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << name << ": error: " << Printable(e.what()) << "\n";
+    return 1;
+  }
+}
 
 int RunTool(const char* name, int (*body)(int, char**), int argc, char** argv) {
   std::signal(SIGPIPE, SIG_IGN);

@@ -5,6 +5,7 @@
 // *_main.cc files only; not installed.
 
 #include <cmath>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -24,6 +25,12 @@ namespace scm {
 // Exit codes: 0 success, 1 failure (a file, the data, a write), 2 a bad
 // command line (an unknown option, a value out of range).
 int RunTool(const char* name, int (*body)(int, char**), int argc, char** argv);
+
+// Runs `work` and turns what it throws into the exit code, said as
+// "NAME: error: WHAT": std::invalid_argument (an option value that a stage
+// checks itself) is a usage error, 2; any other exception a failure, 1;
+// otherwise work's own code.
+int ExitCodeOf(const char* name, const std::function<int()>& work);
 
 // A check of a numeric option: the value must parse, be finite and satisfy
 // `ok`; otherwise "must be RULE, got 'TEXT'" (CLI11 names the option).

@@ -468,18 +468,14 @@ std::optional<int> OpenOutputs(DetectArgs* a, const scm::Detector& detector,
   if (!a->bop_path.empty()) {
     if (const std::optional<int> rc = OpenBop(a, detector, out)) return rc;
   }
-  try {
+  const int rc = scm::ExitCodeOf("scm-detect", [&] {
     if (!a->overlay_path.empty()) {
       out->overlay = std::make_unique<scm::OverlaySink>(a->overlay_path,
                                                         &detector.models());
     }
-  } catch (const std::invalid_argument& e) {
-    std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
-    return 2;
-  } catch (const std::exception& e) {
-    std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
-    return 1;
-  }
+    return 0;
+  });
+  if (rc != 0) return rc;
   return std::nullopt;
 }
 
