@@ -540,15 +540,18 @@ double BoxOverlap(const Box2<double>& a, const Box2<double>& b) {
   return inter / (a.width() * a.height() + b.width() * b.height() - inter);
 }
 
-// How many of b's inlier keypoints are (within 1.5 px: the coarse and the
-// fine search extract them apart) inliers of a.
+// Whether a keypoint at `p` is one of d's inliers (within 1.5 px: the
+// coarse and the fine search extract them apart).
+bool IsInlierOf(const Detection& d, const Eigen::Vector2f& p) {
+  return std::any_of(
+      d.inlier_pixels.begin(), d.inlier_pixels.end(),
+      [&](const Eigen::Vector2f& q) { return (p - q).squaredNorm() <= 2.25f; });
+}
+
+// How many of b's inlier keypoints are inliers of a.
 int SharedInliers(const Detection& a, const Detection& b) {
   int n = 0;
-  for (const Eigen::Vector2f& p : b.inlier_pixels)
-    n += std::any_of(a.inlier_pixels.begin(), a.inlier_pixels.end(),
-                     [&](const Eigen::Vector2f& q) {
-                       return (p - q).squaredNorm() <= 2.25f;
-                     });
+  for (const Eigen::Vector2f& p : b.inlier_pixels) n += IsInlierOf(a, p);
   return n;
 }
 
@@ -628,32 +631,21 @@ std::vector<int> Detector::ResolveObjectConflicts(
 void Detector::ChallengeByAlikeModels(const FrameSearch& search,
                                       const CameraIntrinsics& camera,
                                       DetectionReport* report) const {
-  const size_t n = report->detections.size();
+  const std::vector<Detection>& dets = report->detections;
+  std::vector<Box2<double>> boxes;
+  for (const Detection& d : dets)
+    boxes.push_back(
+        ProjectedBox(model_extent_[d.model_index], d.cam_from_object, camera));
   DetectionReport challengers;
-  for (size_t i = 0; i < n; ++i) {
-    const Detection& d = report->detections[i];
-    const Box2<double> box =
-        ProjectedBox(model_extent_[d.model_index], d.cam_from_object, camera)
-            .Grown(0.1);
-    // The inlier keypoints, within 1.5 px (SharedInliers: the detection may
-    // come from the other octave's features).
-    auto is_inlier = [&](const Keypoint& kp) {
-      const Eigen::Vector2f p(kp.x, kp.y);
-      return std::any_of(d.inlier_pixels.begin(), d.inlier_pixels.end(),
-                         [&](const Eigen::Vector2f& q) {
-                           return (p - q).squaredNorm() <= 2.25f;
-                         });
-    };
+  for (size_t i = 0; i < dets.size(); ++i) {
+    const Detection& d = dets[i];
+    const Box2<double> box = boxes[i].Grown(0.1);
     for (size_t k = 0; k < models_.size(); ++k) {
       if (static_cast<int>(k) == d.model_index) continue;
-      const bool seen = std::any_of(
-          report->detections.begin(), report->detections.end(),
-          [&](const Detection& o) {
-            return o.model_index == static_cast<int>(k) &&
-                   BoxOverlap(ProjectedBox(model_extent_[k], o.cam_from_object,
-                                           camera),
-                              box) >= options_.max_box_overlap;
-          });
+      bool seen = false;
+      for (size_t o = 0; o < dets.size() && !seen; ++o)
+        seen = dets[o].model_index == static_cast<int>(k) &&
+               BoxOverlap(boxes[o], box) >= options_.max_box_overlap;
       if (seen) continue;
       std::vector<Match> inside;
       int shared = 0;
@@ -661,7 +653,7 @@ void Detector::ChallengeByAlikeModels(const FrameSearch& search,
         const Keypoint& kp = search.features.keypoints[m.keypoint];
         if (!box.Contains(kp.x, kp.y)) continue;
         inside.push_back(m);
-        shared += is_inlier(kp);
+        shared += IsInlierOf(d, Eigen::Vector2f(kp.x, kp.y));
       }
       if (shared < MinMatches() ||
           shared < options_.max_shared_inliers * d.num_inliers)

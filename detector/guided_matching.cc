@@ -156,24 +156,20 @@ std::vector<GuidedMatch> MatchGuidedByPose(
   std::vector<bool> predicted;
   if (predicted_points) predicted.assign(model.points.size(), false);
   const KeypointGrid grid(features, options.radius_px);
-  const Eigen::Vector3d centre = cam_from_object.SourceCentreOfTarget();
-  const double cos_view = std::cos(options.max_view_angle_deg * M_PI / 180.0);
   const float ratio2 =
       static_cast<float>(options.max_ratio * options.max_ratio);
   // Best match per keypoint: (distance, view).
   std::vector<std::pair<float, int>> best_for_keypoint(
       features.size(), {std::numeric_limits<float>::max(), -1});
-  for (int v = 0; v < static_cast<int>(model.views.size()); ++v) {
-    const std::optional<Eigen::Vector2d> px =
-        PredictedPixel(model, model.views[v], cam_from_object, centre, camera,
-                       cos_view, options);
-    if (!px) continue;
+  for (const PredictedView& p :
+       PredictViews(model, cam_from_object, camera, options)) {
+    const int v = p.view;
     if (predicted_points && !predicted[model.views[v].point_index]) {
       predicted[model.views[v].point_index] = true;
       ++*predicted_points;
     }
     const LocalNearest n =
-        NearestWithin(grid, features, model.descriptors.row(v).data(), *px,
+        NearestWithin(grid, features, model.descriptors.row(v).data(), p.pixel,
                       options.radius_px);
     if (n.k1 < 0 ||
         !(n.d1 < ratio2 * n.d2 || n.d2 == std::numeric_limits<float>::max()))
