@@ -155,27 +155,52 @@ void MergeNearestQueries(
   }
 }
 
+// Offers the rows of the 8-row blocks [b0, b1) (each dims x 8 floats,
+// component-major; norms: the rows' squared norms, +inf for padding) to the
+// k candidates of each of n queries, by |q - x|^2 minus |q|^2 (the same
+// for every row); a candidate's index is its slot, block * 8 + lane. The
+// candidates are kept across calls (filled before the first).
+void OfferBlocks(const float* const* q, std::pair<float, int>* const* cand,
+                 int n, int dims, const float* blocked, const float* norms,
+                 int b0, int b1, int k) {
+  for (int t = 0; t < n; ++t) {
+    std::pair<float, int>* c = cand[t];
+    for (int b = b0; b < b1; ++b) {
+      const float* blk = blocked + static_cast<size_t>(b) * dims * 8;
+      float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+      for (int d = 0; d < dims; ++d)
+        for (int lane = 0; lane < 8; ++lane)
+          acc[lane] += q[t][d] * blk[d * 8 + lane];
+      for (int lane = 0; lane < 8; ++lane) {
+        const float dv = norms[b * 8 + lane] - 2.0f * acc[lane];
+        if (dv < c[k - 1].first) Insert(c, k, dv, b * 8 + lane);
+      }
+    }
+  }
+}
+
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define SCM_PCA_AVX2 1
-// The k nearest rows in the principal subspace for four queries at a time,
-// with 8-wide fused multiply-adds (chosen at run time where the processor
-// has them). blocked: the rows' components in blocks of 8 rows, each block
-// dims x 8 (component-major); norms: their squared norms, +inf for padding.
-// pq: n x dims, row-major. cand: n x k, filled.
-__attribute__((target("avx2,fma"))) void PcaCandidatesAvx2(
-    const float* pq, int n, int dims, const float* blocked, const float* norms,
-    int num_blocks, int k, std::pair<float, int>* cand) {
+// OfferBlocks with 8-wide fused multiply-adds, four queries at a time
+// (chosen at run time where the processor has them; k <= 64).
+__attribute__((target("avx2,fma"))) void OfferBlocksAvx2(
+    const float* const* queries, std::pair<float, int>* const* cand, int n,
+    int dims, const float* blocked, const float* norms, int b0, int b1, int k) {
+  std::pair<float, int> scratch[4][64];
   for (int i0 = 0; i0 < n; i0 += 4) {
     const float* q[4];
-    for (int t = 0; t < 4; ++t) q[t] = pq + std::min(i0 + t, n - 1) * dims;
     std::pair<float, int>* c[4];
-    std::pair<float, int> scratch[4][64];
     for (int t = 0; t < 4; ++t) {
-      c[t] = i0 + t < n ? cand + (i0 + t) * k : scratch[t];
-      FillNone(c[t], k);
+      q[t] = queries[std::min(i0 + t, n - 1)];
+      if (i0 + t < n) {
+        c[t] = cand[i0 + t];
+      } else {
+        c[t] = scratch[t];
+        FillNone(c[t], k);
+      }
     }
     const __m256 two = _mm256_set1_ps(2.0f);
-    for (int b = 0; b < num_blocks; ++b) {
+    for (int b = b0; b < b1; ++b) {
       const float* blk = blocked + static_cast<size_t>(b) * dims * 8;
       __m256 a0 = _mm256_setzero_ps(), a1 = a0, a2 = a0, a3 = a0;
       for (int d = 0; d < dims; ++d) {
@@ -188,7 +213,6 @@ __attribute__((target("avx2,fma"))) void PcaCandidatesAvx2(
       const __m256 nb = _mm256_loadu_ps(norms + b * 8);
       const __m256 acc[4] = {a0, a1, a2, a3};
       for (int t = 0; t < 4; ++t) {
-        // |q - x|^2 minus |q|^2, which is the same for every row.
         const __m256 dv = _mm256_sub_ps(nb, _mm256_mul_ps(two, acc[t]));
         int bits = _mm256_movemask_ps(
             _mm256_cmp_ps(dv, _mm256_set1_ps(c[t][k - 1].first), _CMP_LT_OQ));
@@ -205,6 +229,22 @@ __attribute__((target("avx2,fma"))) void PcaCandidatesAvx2(
   }
 }
 
+// The k nearest rows in the principal subspace for n queries (pq: n x
+// dims, row-major; cand: n x k, filled) over all num_blocks blocks.
+void PcaCandidatesAvx2(const float* pq, int n, int dims, const float* blocked,
+                       const float* norms, int num_blocks, int k,
+                       std::pair<float, int>* cand) {
+  std::vector<const float*> q(static_cast<size_t>(n));
+  std::vector<std::pair<float, int>*> c(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    q[i] = pq + static_cast<size_t>(i) * dims;
+    c[i] = cand + static_cast<size_t>(i) * k;
+    FillNone(c[i], k);
+  }
+  OfferBlocksAvx2(q.data(), c.data(), n, dims, blocked, norms, 0, num_blocks,
+                  k);
+}
+
 bool HaveAvx2() {
   static const bool have =
       __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
@@ -219,17 +259,20 @@ struct NearestNeighborIndex::Kd {
   std::unique_ptr<cv::flann::Index> index;
 };
 
-// The inverted file: list l holds rows rows[begin[l], begin[l + 1]), their
-// principal components in `data` (row-major, list after list) and squared
-// norms in `norms`.
+// The inverted file: list l's rows lie in the 8-row blocks
+// [block_begin[l], block_begin[l + 1]), their principal components
+// component-major within a block (dims x 8 floats, as the PCA search's
+// blocks), slot_rows naming each slot's row (-1: padding, whose norm is
+// +inf, so that it is never a candidate).
 struct NearestNeighborIndex::Ivf {
   using RowMatrix =
       Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   RowMatrix centres;  // lists x dims.
   Eigen::VectorXf centre_norms;
-  std::vector<int> begin, rows;
-  RowMatrix data;
-  Eigen::VectorXf norms;
+  std::vector<int> block_begin;
+  std::vector<float> blocked;  // blocks x dims x 8.
+  std::vector<float> norms;    // blocks x 8.
+  std::vector<int> slot_rows;  // blocks x 8.
   int probes = 8;
 };
 
@@ -384,21 +427,35 @@ void NearestNeighborIndex::BuildInvertedFile(const Eigen::MatrixXf& projected,
   ivf_->centres = KMeansCentres(projected, lists, seed);
   ivf_->centre_norms = ivf_->centres.rowwise().squaredNorm();
   const std::vector<int> list_of = NearestCentres(projected, ivf_->centres);
-  ivf_->begin.assign(static_cast<size_t>(lists) + 1, 0);
-  for (const int l : list_of) ++ivf_->begin[l + 1];
-  for (int l = 0; l < lists; ++l) ivf_->begin[l + 1] += ivf_->begin[l];
-  std::vector<int> at(ivf_->begin.begin(), ivf_->begin.end() - 1);
-  ivf_->rows.resize(static_cast<size_t>(rows_));
-  ivf_->data.resize(rows_, projected.cols());
+  std::vector<int> count(static_cast<size_t>(lists), 0);
+  for (const int l : list_of) ++count[l];
+  Ivf& ivf = *ivf_;
+  ivf.block_begin.assign(static_cast<size_t>(lists) + 1, 0);
+  for (int l = 0; l < lists; ++l)
+    ivf.block_begin[l + 1] = ivf.block_begin[l] + (count[l] + 7) / 8;
+  const int dims = static_cast<int>(projected.cols());
+  const size_t slots = static_cast<size_t>(ivf.block_begin[lists]) * 8;
+  ivf.blocked.assign(slots * dims, 0.0f);
+  ivf.norms.assign(slots, std::numeric_limits<float>::infinity());
+  ivf.slot_rows.assign(slots, -1);
+  std::vector<size_t> at(static_cast<size_t>(lists));
+  for (int l = 0; l < lists; ++l)
+    at[l] = static_cast<size_t>(ivf.block_begin[l]) * 8;
   for (int j = 0; j < rows_; ++j) {
-    const int slot = at[list_of[j]]++;
-    ivf_->rows[slot] = j;
-    ivf_->data.row(slot) = projected.row(j);
+    const size_t slot = at[list_of[j]]++;
+    const size_t block = slot / 8, lane = slot % 8;
+    for (int d = 0; d < dims; ++d)
+      ivf.blocked[(block * dims + d) * 8 + lane] = projected(j, d);
+    ivf.norms[slot] = projected.row(j).squaredNorm();
+    ivf.slot_rows[slot] = j;
   }
-  ivf_->norms = ivf_->data.rowwise().squaredNorm();
 }
 
 NearestNeighborIndex::~NearestNeighborIndex() = default;
+
+Eigen::Index NearestNeighborIndex::QueryBlock() const {
+  return method_ == Method::kIvf ? 512 : 256;
+}
 
 std::vector<NearestTwo> NearestNeighborIndex::Search(
     const DescriptorMatrix& queries, std::vector<int>* nearest_query) const {
@@ -412,7 +469,7 @@ std::vector<NearestTwo> NearestNeighborIndex::Search(
   // Blocks of queries run in parallel (OpenCV's thread pool); each writes
   // its own rows, and the exact method's per-row bests are merged in block
   // order afterwards, so results do not depend on the thread count.
-  constexpr Eigen::Index kBlock = 256;
+  const Eigen::Index kBlock = QueryBlock();
   const int num_blocks =
       static_cast<int>((queries.rows() + kBlock - 1) / kBlock);
   std::vector<std::vector<std::pair<float, int>>> block_best(
@@ -533,7 +590,7 @@ std::vector<std::pair<float, int>> NearestNeighborIndex::SearchKnn(
       static_cast<size_t>(queries.rows()) * k,
       {std::numeric_limits<float>::max(), -1});
   if (rows_ < 2 || queries.rows() == 0) return out;  // As Search.
-  constexpr Eigen::Index kBlock = 256;
+  const Eigen::Index kBlock = QueryBlock();
   const int num_blocks =
       static_cast<int>((queries.rows() + kBlock - 1) / kBlock);
   cv::parallel_for_(cv::Range(0, num_blocks), [&](const cv::Range& range) {
@@ -642,32 +699,66 @@ void NearestNeighborIndex::SearchIvfBlock(const DescriptorMatrix& queries,
   const Ivf& ivf = *ivf_;
   const Eigen::MatrixXf q = queries.middleRows(start, n).cast<float>();
   const Ivf::RowMatrix pq = (q.rowwise() - pca_mean_) * pca_basis_;
+  const int dims = static_cast<int>(pq.cols());
   // Distances to the list centres, less |pq|^2: lists x n.
   const Eigen::MatrixXf to_centres =
       (-2.0f * (ivf.centres * pq.transpose())).colwise() + ivf.centre_norms;
   const int lists = static_cast<int>(ivf.centres.rows());
   const int num_cand = std::min(std::max(k, pca_candidates_), rows_);
+  // Each query's probed lists, then the queries of each list (ascending),
+  // so that a list's rows are read once for all the queries that probe it.
+  std::vector<int> probed(static_cast<size_t>(n) * ivf.probes);
   std::vector<std::pair<float, int>> order(static_cast<size_t>(lists));
-  std::vector<std::pair<float, int>> cand(static_cast<size_t>(num_cand));
   for (Eigen::Index i = 0; i < n; ++i) {
     for (int l = 0; l < lists; ++l) order[l] = {to_centres(l, i), l};
     std::partial_sort(order.begin(), order.begin() + ivf.probes, order.end());
-    FillNone(cand.data(), num_cand);
-    const Eigen::VectorXf query = pq.row(i).transpose();
-    for (int p = 0; p < ivf.probes; ++p) {
-      const int l = order[p].second;
-      const int b = ivf.begin[l], m = ivf.begin[l + 1] - b;
-      if (m == 0) continue;
-      const Eigen::VectorXf d =
-          ivf.norms.segment(b, m) - 2.0f * (ivf.data.middleRows(b, m) * query);
-      for (int r = 0; r < m; ++r)
-        Insert(cand.data(), num_cand, d[r], ivf.rows[b + r]);
+    for (int p = 0; p < ivf.probes; ++p)
+      probed[static_cast<size_t>(i) * ivf.probes + p] = order[p].second;
+  }
+  std::vector<int> first(static_cast<size_t>(lists) + 1, 0);
+  for (const int l : probed) ++first[l + 1];
+  for (int l = 0; l < lists; ++l) first[l + 1] += first[l];
+  std::vector<int> of_list(probed.size());
+  {
+    std::vector<int> at(first.begin(), first.end() - 1);
+    for (size_t j = 0; j < probed.size(); ++j)
+      of_list[at[probed[j]]++] = static_cast<int>(j / ivf.probes);
+  }
+  std::vector<std::pair<float, int>> cand(static_cast<size_t>(n) * num_cand);
+  for (Eigen::Index i = 0; i < n; ++i)
+    FillNone(cand.data() + static_cast<size_t>(i) * num_cand, num_cand);
+  std::vector<const float*> list_queries;
+  std::vector<std::pair<float, int>*> list_cand;
+  for (int l = 0; l < lists; ++l) {
+    if (first[l] == first[l + 1]) continue;
+    list_queries.clear();
+    list_cand.clear();
+    for (int j = first[l]; j < first[l + 1]; ++j) {
+      list_queries.push_back(pq.row(of_list[j]).data());
+      list_cand.push_back(cand.data() +
+                          static_cast<size_t>(of_list[j]) * num_cand);
     }
+    const int m = static_cast<int>(list_queries.size());
+#if defined(SCM_PCA_AVX2)
+    if (HaveAvx2() && num_cand <= 64) {
+      OfferBlocksAvx2(list_queries.data(), list_cand.data(), m, dims,
+                      ivf.blocked.data(), ivf.norms.data(), ivf.block_begin[l],
+                      ivf.block_begin[l + 1], num_cand);
+      continue;
+    }
+#endif
+    OfferBlocks(list_queries.data(), list_cand.data(), m, dims,
+                ivf.blocked.data(), ivf.norms.data(), ivf.block_begin[l],
+                ivf.block_begin[l + 1], num_cand);
+  }
+  for (Eigen::Index i = 0; i < n; ++i) {
     std::pair<float, int>* best = out + static_cast<size_t>(i) * k;
     FillNone(best, k);
     const uint8_t* row = queries.row(start + i).data();
-    for (const auto& [d, j] : cand) {
-      if (j < 0) continue;
+    for (int c = 0; c < num_cand; ++c) {
+      const int slot = cand[static_cast<size_t>(i) * num_cand + c].second;
+      if (slot < 0) continue;
+      const int j = ivf.slot_rows[slot];
       Insert(best, k, SquaredDistance(row, pca_rows_.row(j).data()), j);
     }
   }

@@ -92,6 +92,9 @@ class NearestNeighborIndex {
   void BuildPcaBlocks();
   void BuildInvertedFile(const Eigen::MatrixXf& projected, int lists,
                          int probes, unsigned seed);
+  // Queries per block of work: the inverted file reads each probed list
+  // once for a block's queries that probe it, so it takes larger blocks.
+  Eigen::Index QueryBlock() const;
   // SearchKnn's stage for one block (out: n * k pairs).
   void SearchKnnBlock(const DescriptorMatrix& queries, Eigen::Index start,
                       Eigen::Index n, int k, std::pair<float, int>* out) const;

@@ -4,6 +4,7 @@
 #include <random>
 
 #include <gtest/gtest.h>
+#include <opencv2/core.hpp>
 
 #include "tests/test_util.h"
 
@@ -210,6 +211,35 @@ TEST(NearestNeighborIndex, InvertedFileListsAndProbes) {
   EXPECT_THROW(NearestNeighborIndex(d.index, NearestNeighborIndex::Method::kIvf,
                                     4, 128, 7, 32, 8, 16, 0),
                std::invalid_argument);
+}
+
+// More queries than one block of work (each list's rows are read once for
+// a block's queries that probe it): every list probed is still the PCA
+// search's answer, and the answer does not depend on the thread count.
+TEST(NearestNeighborIndex, InvertedFileOverManyBlocks) {
+  const Data d = MakeData(3000, 1300);
+  const NearestNeighborIndex all(d.index, NearestNeighborIndex::Method::kIvf, 4,
+                                 128, 7, 32, 8, /*ivf_lists=*/16,
+                                 /*ivf_probes=*/16);
+  const NearestNeighborIndex pca(d.index, NearestNeighborIndex::Method::kPca);
+  const auto a = all.SearchKnn(d.queries, 4);
+  const auto b = pca.SearchKnn(d.queries, 4);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t j = 0; j < a.size(); ++j) {
+    EXPECT_EQ(a[j].second, b[j].second) << j;
+    EXPECT_EQ(a[j].first, b[j].first) << j;
+  }
+  const NearestNeighborIndex some(d.index, NearestNeighborIndex::Method::kIvf,
+                                  4, 128, 7, 32, 8, 64, 4);
+  const int threads = cv::getNumThreads();
+  const auto many = some.SearchKnn(d.queries, 4);
+  cv::setNumThreads(1);
+  const auto one = some.SearchKnn(d.queries, 4);
+  cv::setNumThreads(threads);
+  EXPECT_EQ(many, one);
+  int right = 0;
+  for (int q = 0; q < 1300; ++q) right += many[q * 4].second == d.truth[q];
+  EXPECT_GE(right, 1250);
 }
 
 TEST(NearestNeighborIndex, KnnPadsWhenTheIndexIsSmall) {
