@@ -45,6 +45,7 @@ struct DetectArgs {
   scm::DetectionStreamOptions stream;
   // Options stated the other way round, or whose default is the model's.
   bool no_gating = false, no_guided = false, no_coarse_first = false;
+  bool coarse_first = false;
   int first_octave = -99;  // -99: the model's.
 };
 
@@ -208,10 +209,16 @@ void AddFeatureOptions(CLI::App& app, DetectArgs* a) {
                  "model's, one octave later per doubling for frames at least "
                  "1.5x wider than its training photos")
       ->check(CLI::Range(-1, 4));
-  app.add_flag("--no-coarse-first", a->no_coarse_first,
-               "Search every frame from the finest octave at once, instead "
-               "of from the next octave first (about 3x faster) and the "
-               "finest only for the models that finds absent");
+  auto* no_coarse =
+      app.add_flag("--no-coarse-first", a->no_coarse_first,
+                   "Search every frame from the finest octave at once, "
+                   "instead of from the next octave first (about 3x faster) "
+                   "and the finest only for the models that finds absent. "
+                   "Default: coarse first with one model, the finest at "
+                   "once with several (some model is nearly always absent)");
+  app.add_flag("--coarse-first", a->coarse_first,
+               "Search coarse first with several models too")
+      ->excludes(no_coarse);
   app.add_option("--max-features", a->options.max_num_features,
                  "Keep at most N frame features, strongest first (0 = the "
                  "model's limit)")
@@ -279,7 +286,10 @@ void AddPoseOptions(CLI::App& app, scm::DetectorOptions* o) {
 void ApplyDerivedOptions(DetectArgs* a) {
   if (a->first_octave != -99) a->options.first_octave = a->first_octave;
   a->options.guided.enabled = !a->no_guided;
-  a->options.coarse_first = !a->no_coarse_first;
+  using CoarseFirst = scm::DetectorOptions::CoarseFirst;
+  a->options.coarse_first = a->no_coarse_first ? CoarseFirst::kOff
+                            : a->coarse_first  ? CoarseFirst::kOn
+                                               : CoarseFirst::kAuto;
   a->options.gating.enabled = !a->no_gating;
 }
 

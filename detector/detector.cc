@@ -390,11 +390,24 @@ FeatureSet Detector::FrameFeatures(const cv::Mat& image,
 }
 
 std::optional<int> Detector::CoarseOctave(int frame_width) const {
-  if (!options_.coarse_first || options_.first_octave ||
+  if (options_.coarse_first == DetectorOptions::CoarseFirst::kOff ||
+      options_.first_octave ||
       feature_options_.extractor != SiftImplementation::kNative) {
     return std::nullopt;
   }
   return FrameFeatureOptions(frame_width).first_octave + 1;
+}
+
+bool Detector::SearchesCoarseFirst() const {
+  switch (options_.coarse_first) {
+    case DetectorOptions::CoarseFirst::kOn:
+      return true;
+    case DetectorOptions::CoarseFirst::kOff:
+      return false;
+    case DetectorOptions::CoarseFirst::kAuto:
+      break;
+  }
+  return models_.size() == 1;
 }
 
 Detector::FrameSearch Detector::Search(const cv::Mat& image,
@@ -815,7 +828,8 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
                                      const CameraIntrinsics& camera) const {
   DetectionReport report;
   if (image.empty()) return report;
-  const std::optional<int> coarse = CoarseOctave(image.cols);
+  const std::optional<int> coarse =
+      SearchesCoarseFirst() ? CoarseOctave(image.cols) : std::nullopt;
   FeatureOptions first = FrameFeatureOptions(image.cols);
   if (coarse) first.first_octave = *coarse;
   for (const char* stage : {"gate", "pose", "guided"})
@@ -828,7 +842,7 @@ DetectionReport Detector::DetectImpl(const cv::Mat& image,
   if (coarse) {
     // The models the coarse search did not find, or found only by guided
     // matching (weak evidence: a seed pose on a few inliers), again from
-    // the finest octave, as without coarse_first.
+    // the finest octave, as with coarse_first kOff.
     std::vector<bool> again(models_.size(), true);
     for (const Detection& d : report.detections)
       if (!d.guided) again[d.model_index] = false;

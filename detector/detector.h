@@ -98,8 +98,15 @@ struct DetectorOptions {
   // this finds absent or finds only by guided matching (small, far or
   // heavily occluded objects). Tracking's search near the previous poses
   // is from the finest octave in its region, unless that region is larger
-  // than an 800x600 frame. Off: every frame from the finest octave.
-  bool coarse_first = true;
+  // than an 800x600 frame. kOff: every frame from the finest octave.
+  // kAuto: on with one model, off with several, as in a catalog some model
+  // is nearly always absent and so the finest search ran on nearly every
+  // frame after the coarse one (100 rendered objects: 94.2 ms a frame
+  // against 69.5 ms from the finest at once, 134 copies found against
+  // 133; docs/experiments.md, 2026-12-22); tracking's large regions start
+  // coarse with kAuto too.
+  enum class CoarseFirst { kAuto, kOn, kOff };
+  CoarseFirst coarse_first = CoarseFirst::kAuto;
   // Keep at most this many frame features (strongest first) instead of the
   // model's limit; 0 keeps the model's.
   int max_num_features = 0;
@@ -246,9 +253,13 @@ class Detector {
                            const ExtractionRegion& region,
                            DetectionReport* report,
                            const char* stage = "features") const;
-  // Whether frames of this width are searched coarse first (coarse_first),
-  // and the octave they start from then.
+  // The octave after the finest for frames of this width, where the
+  // coarse octave may be used at all (coarse_first not kOff, the project's
+  // SIFT, no fixed first_octave).
   std::optional<int> CoarseOctave(int frame_width) const;
+  // Whether full detection searches such frames coarse first
+  // (coarse_first, its kAuto by the number of models).
+  bool SearchesCoarseFirst() const;
   // A frame's features with `options`, their nearest neighbours in the
   // index, and the models' matches; the times under the two stage names.
   struct FrameSearch {

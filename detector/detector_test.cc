@@ -72,7 +72,7 @@ TEST_F(DetectorTest, SearchesTheFinestOctaveOnlyWhenTheCoarseFindsNothing) {
   const CameraIntrinsics camera = CardCamera();
   const Detector detector({model_}, DetectorOptions());
   DetectorOptions finest_options;
-  finest_options.coarse_first = false;
+  finest_options.coarse_first = DetectorOptions::CoarseFirst::kOff;
   const Detector finest({model_}, finest_options);
   DetectorOptions coarse_options;
   coarse_options.first_octave = 0;  // The coarse octave alone.
@@ -225,6 +225,26 @@ TEST_F(DetectorTest, MatchesEachModelOfSeveral) {
   EXPECT_EQ(r2.detections[0].model_name, "second");
   EXPECT_EQ(r2.detections[0].model_index, 1);
   EXPECT_THAT(r2.detections[0].cam_from_object, test::PoseNear(pose, 1, 5));
+  // Several models: from the finest octave at once by default (the other
+  // model is absent, so the finest search would follow the coarse one),
+  // exactly as coarse_first kOff; kOn searches coarse first as with one.
+  EXPECT_EQ(r1.timing_ms.count("fine_features"), 0u);
+  DetectorOptions off, on;
+  off.coarse_first = DetectorOptions::CoarseFirst::kOff;
+  on.coarse_first = DetectorOptions::CoarseFirst::kOn;
+  const DetectionReport finest =
+      Detector({model_, second}, off)
+          .Detect(RenderCard(texture_, pose, camera), camera);
+  ASSERT_EQ(finest.detections.size(), 1u);
+  EXPECT_EQ(r1.num_features, finest.num_features);
+  EXPECT_THAT(r1.detections[0].cam_from_object,
+              test::PoseNear(finest.detections[0].cam_from_object, 1e-9, 1e-9));
+  const DetectionReport coarse =
+      Detector({model_, second}, on)
+          .Detect(RenderCard(texture_, pose, camera), camera);
+  EXPECT_EQ(coarse.timing_ms.count("fine_features"), 1u);
+  ASSERT_EQ(coarse.detections.size(), 1u);
+  EXPECT_EQ(coarse.detections[0].model_name, "card");
 }
 
 }  // namespace
