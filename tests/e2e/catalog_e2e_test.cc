@@ -6,6 +6,7 @@
 // time, about 25 s of CPU per object; scripts/bench_catalog.sh runs 100.)
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 
 #include <gtest/gtest.h>
@@ -30,10 +31,12 @@ std::vector<FrameTruth> TruthOf(const synth::Scene& scene) {
 
 // Builds the catalog, renders the frames, detects and scores them.
 MultiEvaluation* RunCatalog(synth::CatalogObjects* objects_out) {
-  constexpr int kObjects = 12;
+  // SCM_CATALOG_E2E_OBJECTS (at least 8) runs a larger catalog by hand.
+  const char* env = std::getenv("SCM_CATALOG_E2E_OBJECTS");
+  const int num_objects = env ? std::max(8, std::atoi(env)) : 12;
   test::TempDir dir;
   const synth::CatalogObjects objects =
-      synth::MakeCatalogObjects(kObjects, /*alike_pairs=*/3, /*seed=*/5);
+      synth::MakeCatalogObjects(num_objects, /*alike_pairs=*/3, /*seed=*/5);
   Catalog catalog;
   catalog.path = dir.File("catalog.json");
   std::vector<synth::Scene> training;
@@ -83,7 +86,7 @@ MultiEvaluation* RunCatalog(synth::CatalogObjects* objects_out) {
   synth::MultiFramesOptions frames;
   frames.objects = objects.objects;
   frames.objects_per_frame = 4;
-  frames.num_frames = 2 * kObjects / 4;
+  frames.num_frames = 2 * num_objects / 4;
   frames.max_distractors = 2;
   frames.seed = 8;
   std::vector<cv::Mat> images;
