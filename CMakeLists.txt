@@ -30,6 +30,15 @@ option(SCM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer"
 # libFuzzer targets for the file readers (fuzz/); needs clang, implies
 # SCM_SANITIZE. scripts/fuzz.sh builds and runs them.
 option(SCM_FUZZ "Build the libFuzzer targets (clang only)" OFF)
+# The Python module (python/, pybind11): the libraries are then built with
+# position-independent code, to link into it. Not in sanitizer builds.
+option(SCM_PYTHON "Build the Python module (needs pybind11-dev)" ON)
+if(SCM_SANITIZE OR SCM_FUZZ)
+  set(SCM_PYTHON OFF)
+endif()
+if(SCM_PYTHON)
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 
 add_compile_options(-Wall -Wextra)
 if(SCM_NATIVE)
@@ -92,6 +101,9 @@ add_subdirectory(detector)
 add_subdirectory(eval)
 add_subdirectory(tests)
 add_subdirectory(fuzz)
+if(SCM_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(SCM_SANITIZE AND SCM_BUILD_TESTS)
   # The unit tests CI runs under the sanitizers (scripts/sanitize.sh

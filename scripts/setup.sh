@@ -18,6 +18,9 @@ PACKAGES=(
   gnuplot-nox
   # The sanitizer and fuzzing build (scripts/sanitize.sh, scripts/fuzz.sh).
   clang libclang-rt-14-dev
+  # The Python module (python/) and its tests; pip for the offline install.
+  python3-dev pybind11-dev python3-numpy python3-pytest python3-opencv
+  python3-pip python3-setuptools python3-wheel python3-venv
 )
 
 missing=()
@@ -44,6 +47,9 @@ fi
 
 BUILD_DIR="${SCM_BUILD_DIR:-build}"
 CMAKE_ARGS=(-DCMAKE_BUILD_TYPE=Release)
+# The Python module is built for Debian's interpreter (python3-numpy,
+# python3-pytest), whatever python3 comes first on PATH.
+if [ -x /usr/bin/python3 ]; then CMAKE_ARGS+=(-DPython_EXECUTABLE=/usr/bin/python3); fi
 # CI treats warnings as errors.
 if [ "${CI:-}" = "true" ]; then CMAKE_ARGS+=(-DSCM_WERROR=ON); fi
 cmake -S . -B "$BUILD_DIR" "${CMAKE_ARGS[@]}" > "$BUILD_DIR.configure.log" 2>&1 || {

@@ -29,8 +29,37 @@ std::vector<FrameTruth> TruthOf(const synth::Scene& scene) {
   return out;
 }
 
-// Builds the catalog, renders the frames, detects and scores them.
-MultiEvaluation* RunCatalog(synth::CatalogObjects* objects_out) {
+// The catalog's evaluation, and each object's copies found by its own
+// model alone on the same frames.
+struct CatalogRun {
+  MultiEvaluation catalog;
+  std::map<std::string, int> found_alone;
+};
+
+// The detections of `detector` on `images`, for the evaluation.
+std::vector<FrameResult> DetectAll(const Detector& detector,
+                                   const std::vector<cv::Mat>& images,
+                                   const synth::Scene& scene) {
+  std::vector<FrameResult> results;
+  for (size_t i = 0; i < images.size(); ++i) {
+    FrameResult r;
+    r.frame = scene.images[i].file;
+    for (const Detection& d :
+         detector.Detect(images[i], scene.camera).detections) {
+      ReportedDetection rd;
+      rd.model = d.model_name;
+      rd.score = d.score;
+      rd.cam_from_object = d.cam_from_object;
+      r.detections.push_back(rd);
+    }
+    results.push_back(r);
+  }
+  return results;
+}
+
+// Builds the catalog, renders the frames, detects and scores them, with
+// the catalog and with each model alone.
+CatalogRun* RunCatalog(synth::CatalogObjects* objects_out) {
   // SCM_CATALOG_E2E_OBJECTS (at least 8) runs a larger catalog by hand.
   const char* env = std::getenv("SCM_CATALOG_E2E_OBJECTS");
   const int num_objects = env ? std::max(8, std::atoi(env)) : 12;
@@ -92,8 +121,6 @@ MultiEvaluation* RunCatalog(synth::CatalogObjects* objects_out) {
   std::vector<cv::Mat> images;
   const synth::Scene scene = synth::RenderMultiFrames(frames, &images);
 
-  const Detector detector(std::move(models), DetectorOptions());
-  std::vector<FrameResult> results;
   MultiSceneTruth truth;
   for (const synth::SceneObject& o : scene.objects) {
     SceneObjectTruth t;
@@ -110,24 +137,23 @@ MultiEvaluation* RunCatalog(synth::CatalogObjects* objects_out) {
     for (const synth::InstanceTruth& c : scene.images[i].instances)
       f.copies.push_back({c.object_id, c.cam_from_object, c.occluded_fraction});
     truth.frames.push_back(f);
-    FrameResult r;
-    r.frame = f.file;
-    for (const Detection& d :
-         detector.Detect(images[i], scene.camera).detections) {
-      ReportedDetection rd;
-      rd.model = d.model_name;
-      rd.score = d.score;
-      rd.cam_from_object = d.cam_from_object;
-      r.detections.push_back(rd);
-    }
-    results.push_back(r);
   }
-  const MultiEvaluation e =
-      EvaluateMultiObject(truth, results, under_test, EvaluationOptions());
+  auto* run = new CatalogRun();
+  for (size_t k = 0; k < models.size(); ++k) {
+    const Detector alone({models[k]}, DetectorOptions());
+    const MultiEvaluation e =
+        EvaluateMultiObject(truth, DetectAll(alone, images, scene),
+                            {under_test[k]}, EvaluationOptions());
+    run->found_alone[under_test[k].name] =
+        e.per_model.at(under_test[k].name).true_positives;
+  }
+  const Detector detector(std::move(models), DetectorOptions());
+  run->catalog = EvaluateMultiObject(truth, DetectAll(detector, images, scene),
+                                     under_test, EvaluationOptions());
   std::fprintf(stderr, "%s",
-               MultiEvaluationMarkdown(e, under_test, {}).c_str());
+               MultiEvaluationMarkdown(run->catalog, under_test, {}).c_str());
   *objects_out = objects;
-  return new MultiEvaluation(e);
+  return run;
 }
 
 // The copies at most 40% hidden that a model missed, from the rows.
@@ -148,10 +174,10 @@ class CatalogEndToEnd : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     objects_ = new synth::CatalogObjects();
-    evaluation_ = RunCatalog(objects_);
+    run_ = RunCatalog(objects_);
   }
   static void TearDownTestSuite() {
-    delete evaluation_;
+    delete run_;
     delete objects_;
   }
   // Each model's object is a label twin: the same front and back labels as
@@ -162,37 +188,50 @@ class CatalogEndToEnd : public ::testing::Test {
   // No false detection (none on another object's copy), for the objects
   // `which` selects; the per-model failures said.
   static void ExpectNothingFalse(bool (*which)(int)) {
-    ASSERT_NE(evaluation_, nullptr);
+    ASSERT_NE(run_, nullptr);
     for (size_t k = 0; k < objects_->objects.size(); ++k) {
       if (!which(static_cast<int>(k))) continue;
       const std::string& name = objects_->objects[k].name;
-      const DetectionCounts& c = evaluation_->per_model.at(name);
+      const DetectionCounts& c = run_->catalog.per_model.at(name);
       EXPECT_EQ(c.false_positives(), 0) << name;
       EXPECT_EQ(c.wrong_object, 0) << name;
     }
   }
-  // And every copy at most 40% hidden found.
-  static void ExpectFoundAndNothingFalse(bool (*which)(int)) {
-    ExpectNothingFalse(which);
+  // Each object found in its frames, at least as often as its own model
+  // alone finds it there.
+  static void ExpectFoundAsAlone(bool (*which)(int)) {
+    ASSERT_NE(run_, nullptr);
     for (size_t k = 0; k < objects_->objects.size(); ++k) {
       if (!which(static_cast<int>(k))) continue;
       const std::string& name = objects_->objects[k].name;
-      EXPECT_EQ(MissedVisible(*evaluation_, name), 0) << name;
-      EXPECT_GE(evaluation_->per_model.at(name).true_positives, 1)
-          << name << " never found";
+      const int found = run_->catalog.per_model.at(name).true_positives;
+      EXPECT_GE(found, 1) << name << " never found";
+      EXPECT_GE(found, run_->found_alone.at(name))
+          << name << ": copies its model alone finds are lost in the catalog";
+    }
+  }
+  // Every copy at most 40% hidden found.
+  static void ExpectVisibleFound(bool (*which)(int)) {
+    ASSERT_NE(run_, nullptr);
+    for (size_t k = 0; k < objects_->objects.size(); ++k) {
+      if (!which(static_cast<int>(k))) continue;
+      const std::string& name = objects_->objects[k].name;
+      EXPECT_EQ(MissedVisible(run_->catalog, name), 0)
+          << name << " (alone: " << run_->found_alone.at(name) << " found)";
     }
   }
   static synth::CatalogObjects* objects_;
-  static MultiEvaluation* evaluation_;
+  static CatalogRun* run_;
 };
 
 synth::CatalogObjects* CatalogEndToEnd::objects_ = nullptr;
-MultiEvaluation* CatalogEndToEnd::evaluation_ = nullptr;
+CatalogRun* CatalogEndToEnd::run_ = nullptr;
 
-// The ten objects that are not label twins (distinct objects, and the pair
-// of the same box with other labels).
+// The objects that are not label twins (distinct objects, and the pair of
+// the same box with other labels).
 TEST_F(CatalogEndToEnd, ObjectsFoundAndNoneConfused) {
-  ExpectFoundAndNothingFalse([](int k) { return !LabelTwin(k); });
+  ExpectNothingFalse([](int k) { return !LabelTwin(k); });
+  ExpectFoundAsAlone([](int k) { return !LabelTwin(k); });
 }
 
 // The label twins (two pairs) are never reported on each other's copies:
@@ -206,7 +245,12 @@ TEST_F(CatalogEndToEnd, LabelTwinsNeverConfused) {
 // 2026-12-22: obj_011's unhidden copy beside its twin's gets no detection
 // (the votes between the two poses, 78 against 87, do not decide).
 TEST_F(CatalogEndToEnd, DISABLED_LabelTwinsFound) {
-  ExpectFoundAndNothingFalse([](int k) { return LabelTwin(k); });
+  ExpectFoundAsAlone([](int k) { return LabelTwin(k); });
+  ExpectVisibleFound([](int k) { return LabelTwin(k); });
+}
+
+TEST_F(CatalogEndToEnd, VisibleCopiesFound) {
+  ExpectVisibleFound([](int k) { return !LabelTwin(k); });
 }
 
 }  // namespace
