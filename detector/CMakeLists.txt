@@ -8,6 +8,7 @@ add_library(scm_detector
   gating.cc
   guided_matching.cc
   hess_check.cc
+  live_window.cc
   p3p.cc
   pose.cc
   pose_refine.cc
@@ -17,7 +18,8 @@ add_library(scm_detector
   smoothing.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
-                      PRIVATE Ceres::ceres opencv_videoio opencv_video opencv_calib3d opencv_imgproc opencv_imgcodecs)
+                      PRIVATE Ceres::ceres opencv_videoio opencv_video opencv_calib3d opencv_imgproc opencv_imgcodecs
+                              opencv_highgui)
 
 add_executable(scm-detect detect_main.cc)
 target_link_libraries(scm-detect PRIVATE scm_detector scm_cli)

@@ -46,6 +46,8 @@ struct DetectArgs {
   // Options stated the other way round, or whose default is the model's.
   bool no_gating = false, no_guided = false, no_coarse_first = false;
   bool coarse_first = false;
+  bool show = false;
+  int show_wait_ms = 0;
   int first_octave = -99;  // -99: the model's.
 };
 
@@ -122,6 +124,16 @@ void AddOutputOptions(CLI::App& app, DetectArgs* a) {
   app.add_option("--overlay", a->overlay_path,
                  "Draw detections (axes, 3D box) into PNGs in this folder, or "
                  "a video (.mp4/.avi)");
+  app.add_flag("--show", a->show,
+               "Show each frame's overlay in a window, with the detector's "
+               "time and the frame rate. Keys: q/Esc quit, space pause, n "
+               "step while paused, s save the frame shown "
+               "(<frame>_shown.png in the current folder)");
+  app.add_option("--show-wait", a->show_wait_ms,
+                 "With --show: each frame stays at least this many ms (0: as "
+                 "fast as frames come)")
+      ->check(CLI::Range(0, 60000))
+      ->capture_default_str();
 }
 
 void AddFrameOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
@@ -432,6 +444,7 @@ struct Outputs {
   std::ofstream jsonl_file;
   std::unique_ptr<scm::BopCsvSink> bop;
   std::unique_ptr<scm::OverlaySink> overlay;
+  std::unique_ptr<scm::LiveWindow> window;
 };
 
 // BOP's conventions need an object id and millimetres for every model:
@@ -482,6 +495,10 @@ std::optional<int> OpenOutputs(DetectArgs* a, const scm::Detector& detector,
     if (!a->overlay_path.empty()) {
       out->overlay = std::make_unique<scm::OverlaySink>(a->overlay_path,
                                                         &detector.models());
+    }
+    if (a->show) {
+      out->window = std::make_unique<scm::LiveWindow>(&detector.models(),
+                                                      a->show_wait_ms);
     }
     return 0;
   });
@@ -549,6 +566,7 @@ int RunDetect(int argc, char** argv) {
   sinks.bop = out.bop.get();
   sinks.bop_scene_id = args.scene_id;
   sinks.overlay = out.overlay.get();
+  sinks.window = out.window.get();
   sinks.log = &std::cerr;
   scm::DetectionStream stream(*in.detector, args.stream, sinks);
   if (!stream.Run(in.source.get())) return 1;
@@ -558,6 +576,11 @@ int RunDetect(int argc, char** argv) {
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
           .count();
+  if (out.window) {
+    for (const std::string& path : out.window->saved())
+      std::cerr << "scm-detect: saved " << scm::Printable(path) << "\n";
+    if (stream.quit()) std::cerr << "scm-detect: stopped from the window\n";
+  }
   PrintSummary(stream, *in.detector, seconds);
   return 0;
 }

@@ -78,6 +78,7 @@ bool DetectionStream::Run(FrameSource* source) {
     if (options_.max_frames > 0 && summary_.processed >= options_.max_frames)
       break;
     if (!Process(frame)) return false;
+    if (quit_) break;
   }
   return true;
 }
@@ -210,6 +211,9 @@ bool DetectionStream::WriteBopAndOverlay(const Frame& frame,
     }
     if (sinks_.overlay)
       sinks_.overlay->Write(frame.name, frame.image, camera, shown);
+    if (sinks_.window &&
+        !sinks_.window->Show(frame.name, frame.image, camera, shown, total_ms))
+      quit_ = true;
   } catch (const std::exception& e) {
     Log("error", Printable(e.what()));
     return false;

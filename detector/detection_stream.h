@@ -18,6 +18,7 @@
 #include "detector/detector.h"
 #include "detector/flow_tracker.h"
 #include "detector/frame_source.h"
+#include "detector/live_window.h"
 #include "detector/sinks.h"
 #include "detector/smoothing.h"
 
@@ -69,6 +70,8 @@ struct DetectionStreamSinks {
   BopCsvSink* bop = nullptr;
   int bop_scene_id = 0;
   OverlaySink* overlay = nullptr;
+  // A live window; the run stops (successfully) when its user quits.
+  LiveWindow* window = nullptr;
   // Warnings (once each) and errors, each line "<tool>: ...".
   std::ostream* log = nullptr;
   std::string tool = "scm-detect";
@@ -93,8 +96,8 @@ class DetectionStream {
   ~DetectionStream();
 
   // Processes the source's frames (every `every`-th, at most max_frames) to
-  // its end. Returns false when a write to a sink failed (logged); the
-  // frames before it are written.
+  // its end, or until the window's user quits. Returns false when a write
+  // to a sink failed (logged); the frames before it are written.
   bool Run(FrameSource* source);
   // Processes one frame: false when a write failed (logged).
   bool Process(const Frame& frame);
@@ -102,6 +105,8 @@ class DetectionStream {
   // The counts so far.
   DetectionStreamSummary summary() const;
   bool tracking() const { return tracker_ != nullptr; }
+  // Whether the window's user quit before the source's end.
+  bool quit() const { return quit_; }
 
  private:
   // The frame's camera, or none after writing its error line (*ok: whether
@@ -131,6 +136,7 @@ class DetectionStream {
   DetectionStreamSummary summary_;
   bool warned_size_ = false, warned_aspect_ = false;
   bool warned_image_id_ = false;
+  bool quit_ = false;
 };
 
 }  // namespace scm

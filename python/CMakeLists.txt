@@ -11,7 +11,9 @@ endif()
 find_package(Python 3 REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 2.6 CONFIG REQUIRED)
 
-pybind11_add_module(_siftcloud MODULE siftcloud_module.cc)
+# NO_EXTRAS: no link-time optimization (a thin wrapper; it only slowed the
+# link) and no stripping.
+pybind11_add_module(_siftcloud MODULE NO_EXTRAS siftcloud_module.cc)
 target_link_libraries(_siftcloud PRIVATE scm_builder scm_detector scm_common
                       opencv_core)
 set(SCM_PYTHON_PACKAGE_DIR ${CMAKE_CURRENT_BINARY_DIR}/siftcloud)

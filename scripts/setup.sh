@@ -21,6 +21,8 @@ PACKAGES=(
   # The Python module (python/) and its tests; pip for the offline install.
   python3-dev pybind11-dev python3-numpy python3-pytest python3-opencv
   python3-pip python3-setuptools python3-wheel python3-venv
+  # scm-detect --show's test: a virtual display.
+  xvfb
 )
 
 missing=()

@@ -7,11 +7,14 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <map>
 
 #include <gtest/gtest.h>
 
 #include "builder/catalog_build.h"
+#include "common/catalog.h"
+#include "common/file_util.h"
 #include "common/model.h"
 #include "detector/detector.h"
 #include "eval/multi_object.h"
@@ -63,11 +66,18 @@ CatalogRun* RunCatalog(synth::CatalogObjects* objects_out) {
   // SCM_CATALOG_E2E_OBJECTS (at least 8) runs a larger catalog by hand.
   const char* env = std::getenv("SCM_CATALOG_E2E_OBJECTS");
   const int num_objects = env ? std::max(8, std::atoi(env)) : 12;
-  test::TempDir dir;
+  // SCM_CATALOG_E2E_DIR keeps the catalog (built objects are reused) and
+  // the frames there, for scm-detect and scm-eval by hand.
+  const char* keep = std::getenv("SCM_CATALOG_E2E_DIR");
+  test::TempDir temp;
+  const std::filesystem::path root = keep ? keep : temp.path();
+  const auto file = [&](const std::string& name) {
+    return (root / name).string();
+  };
   const synth::CatalogObjects objects =
       synth::MakeCatalogObjects(num_objects, /*alike_pairs=*/3, /*seed=*/5);
   Catalog catalog;
-  catalog.path = dir.File("catalog.json");
+  catalog.path = file("catalog.json");
   std::vector<synth::Scene> training;
   for (const synth::ObjectSpec& spec : objects.objects) {
     synth::TurntableOptions tt;
@@ -77,10 +87,10 @@ CatalogRun* RunCatalog(synth::CatalogObjects* objects_out) {
     tt.seed = static_cast<uint32_t>(spec.id);
     std::vector<cv::Mat> images;
     training.push_back(synth::RenderTurntable(tt, &images));
-    const std::string folder = dir.File(spec.name);
+    const std::string folder = file(spec.name);
     synth::WriteScene(folder, training.back(), images, /*write_masks=*/true);
     catalog.objects.push_back({spec.name, spec.id,
-                               dir.File("models/" + spec.name + ".scm"), folder,
+                               file("models/" + spec.name + ".scm"), folder,
                                folder + "/masks", folder + "/camera.yaml"});
   }
   BuildOptions common;
@@ -93,8 +103,11 @@ CatalogRun* RunCatalog(synth::CatalogObjects* objects_out) {
   std::vector<ObjectModel> models;
   std::vector<ModelUnderTest> under_test;
   for (size_t k = 0; k < rows.size(); ++k) {
-    EXPECT_EQ(rows[k].status, "built") << rows[k].name << ": " << rows[k].error;
-    if (rows[k].status != "built") return nullptr;
+    const bool ok =
+        rows[k].status == "built" || (keep && rows[k].status == "kept");
+    EXPECT_TRUE(ok) << rows[k].name << ": " << rows[k].status << " "
+                    << rows[k].error;
+    if (!ok) return nullptr;
     models.push_back(ReadModel(catalog.objects[k].model));
     models.back().name = catalog.objects[k].name;
     std::vector<std::pair<std::string, Rigid3d>> cams;
@@ -120,6 +133,10 @@ CatalogRun* RunCatalog(synth::CatalogObjects* objects_out) {
   frames.seed = 8;
   std::vector<cv::Mat> images;
   const synth::Scene scene = synth::RenderMultiFrames(frames, &images);
+  if (keep) {
+    synth::WriteScene(file("frames"), scene, images, /*write_masks=*/false);
+    WriteFileAtomic(catalog.path, CatalogJson(catalog, root.string()));
+  }
 
   MultiSceneTruth truth;
   for (const synth::SceneObject& o : scene.objects) {
