@@ -9,6 +9,7 @@ add_library(scm_common
   image_io.cc
   model.cc
   model_sections.cc
+  model_picture.cc
   nearest_neighbors.cc
   product_quantizer.cc
   rigid3.cc
@@ -45,13 +46,15 @@ add_executable(scm-board board_main.cc)
 target_link_libraries(scm-board PRIVATE scm_board scm_cli)
 
 add_executable(scm-info info_main.cc)
-target_link_libraries(scm-info PRIVATE scm_cli)
+target_link_libraries(scm-info PRIVATE scm_cli opencv_imgcodecs)
 
 scm_add_test(scm_common_camera_test SOURCES camera_test.cc
              LIBS scm_common opencv_calib3d)
 scm_add_test(scm_common_text_tree_test SOURCES text_tree_test.cc LIBS scm_common)
 scm_add_test(scm_common_rigid3_test SOURCES rigid3_test.cc LIBS scm_common)
 scm_add_test(scm_common_crc32_test SOURCES crc32_test.cc LIBS scm_common)
+scm_add_test(scm_common_model_picture_test SOURCES model_picture_test.cc
+             LIBS scm_common opencv_imgproc)
 scm_add_test(scm_common_strings_test SOURCES strings_test.cc LIBS scm_common)
 scm_add_test(scm_common_box_test SOURCES box_test.cc LIBS scm_common)
 scm_add_test(scm_common_detection_record_test SOURCES detection_record_test.cc

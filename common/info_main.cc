@@ -5,11 +5,13 @@
 #include <optional>
 
 #include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "common/catalog.h"
 #include "common/cli.h"
 #include "common/file_util.h"
 #include "common/model.h"
+#include "common/model_picture.h"
 
 namespace {
 
@@ -113,6 +115,13 @@ int RunInfo(int argc, char** argv) {
       ->check(CLI::ExistingPath)
       ->excludes(model)
       ->excludes(json_flag);
+  std::string picture;
+  app.add_option("--picture", picture,
+                 "Also draw the model into this PNG: its points (coloured by "
+                 "how many photos saw each) and training cameras from above, "
+                 "the front and a three-quarter view")
+      ->needs(model)
+      ->excludes(json_flag);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -122,9 +131,30 @@ int RunInfo(int argc, char** argv) {
     std::cerr << "scm-info: error: give a model file or --catalog\n";
     return 2;
   }
+  if (!picture.empty()) {
+    if (scm::SameFile(picture, path)) {
+      std::cerr << "scm-info: error: --picture " << scm::Printable(picture)
+                << " is the model file itself\n";
+      return 2;
+    }
+    const std::string ext = std::filesystem::path(picture).extension().string();
+    if (ext != ".png" && ext != ".PNG") {
+      std::cerr << "scm-info: error: --picture " << scm::Printable(picture)
+                << ": the picture is a PNG (name it .png)\n";
+      return 2;
+    }
+  }
   try {
     if (!catalog.empty()) return CheckCatalog(catalog);
     const scm::ObjectModel m = scm::ReadModel(path);
+    if (!picture.empty()) {
+      std::vector<uchar> png;
+      cv::imencode(".png", scm::DrawModelPicture(m), png);
+      scm::WriteFileAtomic(
+          picture, std::string_view(reinterpret_cast<const char*>(png.data()),
+                                    png.size()));
+      std::cerr << "scm-info: drew " << scm::Printable(picture) << "\n";
+    }
     if (json) {
       std::cout << ModelJson(m, path).dump(2) << "\n";
       return 0;

@@ -52,6 +52,12 @@ expect 2 "--square-mm"        -- "$BOARD_TOOL" --out "$tmp/b3.png" --square-mm i
 expect 1 "bad.scm: "          -- "$INFO_TOOL" "$tmp/bad.scm"
 expect 1 "not found"          -- "$INFO_TOOL" "$tmp/none.scm"
 expect 2 ""                   -- "$INFO_TOOL"
+# --picture: a PNG, never the model itself, only with a model.
+expect 2 "name it .png"       -- "$INFO_TOOL" "$tmp/bad.scm" --picture "$tmp/p.gif"
+expect 2 "the model file itself" -- "$INFO_TOOL" "$tmp/bad.scm" --picture "$tmp/bad.scm"
+expect 2 "--picture"          -- "$INFO_TOOL" --picture "$tmp/p.png"
+expect 1 "bad.scm: "          -- "$INFO_TOOL" "$tmp/bad.scm" --picture "$tmp/p.png"
+[ -e "$tmp/p.png" ] && { echo "FAIL: a failed scm-info left a picture"; failures=$((failures + 1)); }
 expect 0 "frames"             -- "$SYNTH_TOOL" frames --out "$tmp/frames" --count 2 --negatives 1
 # Catalogs: a manifest's problems are exit 1 naming the file; wrong
 # combinations of options exit 2.

@@ -116,3 +116,17 @@ def test_no_display_is_a_clear_error(scene):
     out, err = run.communicate(timeout=60)
     assert run.returncode == 1
     assert "needs a display" in err
+
+
+def test_model_picture(scene, tmp_path):
+    """scm-info --picture on the module's model: a readable PNG of three
+    panels with the points drawn."""
+    picture = tmp_path / "model.png"
+    run = subprocess.run([tool("common", "scm-info"), str(scene["model_path"]),
+                          "--picture", str(picture)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    image = cv2.imread(str(picture))
+    assert image is not None and image.shape[1] == 3 * 480
+    panel = image[30:470, 10:470]
+    assert (np.abs(panel.astype(int) - 32).sum(axis=2) > 30).sum() > 500
