@@ -128,6 +128,7 @@ std::string WriteJsonLine(const FrameRecord& record) {
     line["num_features"] = record.num_features;
   }
   if (record.rss_mb) line["rss_mb"] = *record.rss_mb;
+  if (record.skipped > 0) line["skipped"] = record.skipped;
   // Text is made valid UTF-8 where it is put in; the replacing handler is
   // the last guard.
   return line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
@@ -153,6 +154,7 @@ FrameRecord ParseJsonLine(const std::string& line) {
   }
   if (j.contains("rss_mb") && j["rss_mb"].is_number())
     r.rss_mb = j["rss_mb"].get<double>();
+  ReadIf(j, "skipped", &r.skipped);
   return r;
 }
 

@@ -57,6 +57,9 @@ struct FrameRecord {
   std::map<std::string, double> timing_ms;
   int num_features = -1;         // The frame's features (-1: not recorded).
   std::optional<double> rss_mb;  // The process's resident memory, MiB.
+  // From a live source: the frames dropped just before this one (the
+  // detector was still busy with the previous); written when > 0.
+  int skipped = 0;
 };
 
 // The frame's line, without the line break. Text is made valid UTF-8

@@ -46,7 +46,7 @@ struct DetectArgs {
   // Options stated the other way round, or whose default is the model's.
   bool no_gating = false, no_guided = false, no_coarse_first = false;
   bool coarse_first = false;
-  bool show = false;
+  bool show = false, realtime = false;
   int show_wait_ms = 0;
   int first_octave = -99;  // -99: the model's.
 };
@@ -134,6 +134,11 @@ void AddOutputOptions(CLI::App& app, DetectArgs* a) {
                  "fast as frames come)")
       ->check(CLI::Range(0, 60000))
       ->capture_default_str();
+  app.add_flag("--realtime", a->realtime,
+               "Play a video file at its frame rate as if live: frames the "
+               "detector has no time for are dropped, as from a camera "
+               "(always so for a camera), and each line says how many "
+               "(\"skipped\")");
 }
 
 void AddFrameOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
@@ -428,9 +433,23 @@ std::optional<int> OpenInputs(DetectArgs* a, Inputs* in) {
     camera.cx = a->cx;
     camera.cy = a->cy;
     in->source = scm::OpenFrameSource(a->input);
+    if (a->realtime && !in->source->IsLive()) {
+      const double fps = in->source->FramesPerSecond();
+      if (fps <= 0) {
+        std::cerr << "scm-detect: error: --realtime needs a video file with "
+                     "a frame rate, or a camera; "
+                  << scm::Printable(in->source->Describe()) << " has none\n";
+        return 2;
+      }
+      in->source = scm::AtFrameRate(std::move(in->source), fps);
+    }
     // Files and folders are decoded a frame ahead while the detector works;
-    // a live camera is read as it delivers.
-    if (!in->source->IsLive())
+    // a live source is read on its own thread as it delivers, the detector
+    // given the newest frame (the frames it had no time for dropped and
+    // counted in the next line's "skipped").
+    if (in->source->IsLive())
+      in->source = scm::LatestOnly(std::move(in->source));
+    else
       in->source = scm::ReadAhead(std::move(in->source), 2);
   } catch (const std::exception& e) {
     std::cerr << "scm-detect: error: " << scm::Printable(e.what()) << "\n";
@@ -512,6 +531,11 @@ void PrintSummary(const scm::DetectionStream& stream,
   std::cerr << "scm-detect: " << s.processed << " frames (" << s.errors
             << " unreadable or failed) in " << seconds << " s, "
             << (seconds > 0 ? s.processed / seconds : 0) << " fps;";
+  if (s.skipped > 0) {
+    std::cerr << " " << s.skipped
+              << " frames of the live source skipped (the detector was "
+                 "slower than it);";
+  }
   for (size_t k = 0; k < s.found.size(); ++k) {
     std::cerr << " " << scm::Printable(detector.models()[k].name) << ": "
               << s.found[k] << " detections;";

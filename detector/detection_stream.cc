@@ -96,6 +96,8 @@ bool DetectionStream::Process(const Frame& frame) {
   ++summary_.processed;
   FrameRecord record;
   record.frame = frame.name;
+  record.skipped = frame.skipped;
+  summary_.skipped += frame.skipped;
   if (!frame.error.empty() || frame.image.empty())
     return Fail(frame.error.empty() ? "empty frame" : frame.error, &record);
   bool ok = true;

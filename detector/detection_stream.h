@@ -81,6 +81,7 @@ struct DetectionStreamSinks {
 struct DetectionStreamSummary {
   int processed = 0;
   int errors = 0;          // Frames unreadable or failed.
+  int skipped = 0;         // Frames of a live source dropped, unprocessed.
   std::vector<int> found;  // Detections reported per model.
   // With tracking: frames tracked by optical flow and by SIFT.
   int flow_frames = 0, detector_frames = 0;

@@ -2,10 +2,13 @@
 
 #include <cctype>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
+#include <cstdio>
 #include <deque>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -99,6 +102,10 @@ class VideoSource : public FrameSource {
   std::string Describe() const override { return description_; }
   std::string EndNote() const override { return end_note_; }
   bool IsLive() const override { return live_; }
+  double FramesPerSecond() const override {
+    const double fps = capture_->get(cv::CAP_PROP_FPS);
+    return std::isfinite(fps) && fps > 0 && fps < 1000 ? fps : 0;
+  }
 
  private:
   static constexpr int kCameraRetries = 50;
@@ -187,6 +194,110 @@ class ReadAheadSource : public FrameSource {
   std::thread reader_;  // Last: started once the rest is constructed.
 };
 
+class LatestOnlySource : public FrameSource {
+ public:
+  explicit LatestOnlySource(std::unique_ptr<FrameSource> source)
+      : source_(std::move(source)),
+        description_(source_->Describe()),
+        reader_([this] { Read(); }) {}
+
+  ~LatestOnlySource() override {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    reader_.join();  // After the frame the source is delivering.
+  }
+
+  bool Next(Frame* frame) override {
+    std::unique_lock<std::mutex> lock(mutex_);
+    changed_.wait(lock, [this] { return pending_.has_value() || ended_; });
+    if (!pending_) return false;
+    *frame = std::move(*pending_);
+    frame->skipped = dropped_;
+    pending_.reset();
+    dropped_ = 0;
+    return true;
+  }
+
+  std::string Describe() const override { return description_; }
+  std::string EndNote() const override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return ended_ ? end_note_ : std::string();
+  }
+  bool IsLive() const override { return true; }
+
+ private:
+  // The reader thread: the only user of source_.
+  void Read() {
+    for (;;) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (stop_) break;
+      }
+      Frame frame;
+      bool more = false;
+      try {
+        more = source_->Next(&frame);
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        end_note_ = description_ + ": " + e.what();
+      }
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!more) break;
+      if (pending_) ++dropped_;  // Replaced before the caller took it.
+      pending_ = std::move(frame);
+      changed_.notify_all();
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (end_note_.empty()) end_note_ = source_->EndNote();
+    ended_ = true;
+    changed_.notify_all();
+  }
+
+  std::unique_ptr<FrameSource> source_;
+  const std::string description_;
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  std::optional<Frame> pending_;
+  int dropped_ = 0;
+  bool stop_ = false, ended_ = false;
+  std::string end_note_;
+  std::thread reader_;  // Last: started once the rest is constructed.
+};
+
+class AtFrameRateSource : public FrameSource {
+ public:
+  AtFrameRateSource(std::unique_ptr<FrameSource> source, double fps)
+      : source_(std::move(source)), period_s_(1.0 / fps) {}
+
+  bool Next(Frame* frame) override {
+    const auto now = std::chrono::steady_clock::now();
+    if (!start_) start_ = now;
+    const auto due =
+        *start_ +
+        std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+            std::chrono::duration<double>(period_s_ * count_));
+    if (due > now) std::this_thread::sleep_until(due);
+    ++count_;
+    return source_->Next(frame);
+  }
+  std::string Describe() const override {
+    char rate[32];
+    std::snprintf(rate, sizeof(rate), "%.4g", 1.0 / period_s_);
+    return source_->Describe() + " at " + rate + " frames/s (as live)";
+  }
+  std::string EndNote() const override { return source_->EndNote(); }
+  bool IsLive() const override { return true; }
+  double FramesPerSecond() const override { return 1.0 / period_s_; }
+
+ private:
+  std::unique_ptr<FrameSource> source_;
+  const double period_s_;
+  std::optional<std::chrono::steady_clock::time_point> start_;
+  int64_t count_ = 0;
+};
+
 bool IsCameraIndex(const std::string& s) {
   if (s.empty() || s.size() > 4) return false;
   for (char c : s) {
@@ -251,6 +362,19 @@ std::unique_ptr<FrameSource> ReadAhead(std::unique_ptr<FrameSource> source,
   if (!source) throw std::invalid_argument("ReadAhead: no source");
   if (depth < 1) throw std::invalid_argument("ReadAhead: depth must be >= 1");
   return std::make_unique<ReadAheadSource>(std::move(source), depth);
+}
+
+std::unique_ptr<FrameSource> LatestOnly(std::unique_ptr<FrameSource> source) {
+  if (!source) throw std::invalid_argument("LatestOnly: no source");
+  return std::make_unique<LatestOnlySource>(std::move(source));
+}
+
+std::unique_ptr<FrameSource> AtFrameRate(std::unique_ptr<FrameSource> source,
+                                         double fps) {
+  if (!source) throw std::invalid_argument("AtFrameRate: no source");
+  if (!std::isfinite(fps) || fps <= 0)
+    throw std::invalid_argument("AtFrameRate: the rate must be positive");
+  return std::make_unique<AtFrameRateSource>(std::move(source), fps);
 }
 
 }  // namespace scm

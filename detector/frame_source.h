@@ -14,6 +14,10 @@ struct Frame {
   int index = 0;     // 0-based position in the stream.
   cv::Mat image;     // 8-bit, 1 or 3 channels, as decoded.
   std::string error;
+  // From a live source (LatestOnly): the frames dropped just before this
+  // one, those with the indices index - skipped .. index - 1, because the
+  // caller was still busy when they came.
+  int skipped = 0;
 };
 
 // A stream of frames from an image, a folder of images (sorted by name), a
@@ -33,6 +37,8 @@ class FrameSource {
   virtual std::string EndNote() const { return ""; }
   // A live camera (frames come at its pace, and waiting loses them).
   virtual bool IsLive() const { return false; }
+  // A video's frame rate from its header; 0 when unknown or not a video.
+  virtual double FramesPerSecond() const { return 0; }
 };
 
 // Opens `input`: an image file, a folder, a video file, or a camera index
@@ -47,5 +53,19 @@ std::unique_ptr<FrameSource> OpenFrameSource(const std::string& input);
 // Destroying it stops the reader (after the frame it is decoding).
 std::unique_ptr<FrameSource> ReadAhead(std::unique_ptr<FrameSource> source,
                                        int depth);
+
+// A live source read on its own thread as fast as it delivers, the caller
+// given the newest frame each time: a frame that a newer one replaces
+// before the caller asks is dropped (counted in the next frame's
+// `skipped`), so nothing queues up behind a slow caller and what it gets is
+// never stale by more than a frame. The last frame before the end is
+// always delivered. IsLive: true.
+std::unique_ptr<FrameSource> LatestOnly(std::unique_ptr<FrameSource> source);
+
+// A recorded source played as if live, at `fps` frames per second of wall
+// time from the first Next (a video at its own rate: scm-detect
+// --realtime). Throws std::invalid_argument for fps <= 0 or not finite.
+std::unique_ptr<FrameSource> AtFrameRate(std::unique_ptr<FrameSource> source,
+                                         double fps);
 
 }  // namespace scm

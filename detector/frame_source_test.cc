@@ -156,6 +156,62 @@ TEST(FrameSource, ReadAheadKeepsOrderAndBoundsMemory) {
   unfinished.reset();
 }
 
+// A live source with a slow caller: the caller always gets the newest
+// frame, every frame is either delivered or counted as skipped just before
+// the next one delivered (the index gap), the last is delivered, and
+// nothing queues up.
+TEST(FrameSource, LatestOnlyDropsWhatASlowCallerHasNoTimeFor) {
+  constexpr int kFrames = 60;
+  // 60 frames at 200 per second (5 ms apart), the caller 15 ms a frame.
+  auto source =
+      LatestOnly(AtFrameRate(std::make_unique<CountingSource>(kFrames), 200));
+  EXPECT_TRUE(source->IsLive());
+  Frame frame;
+  int delivered = 0, skipped = 0, previous = -1;
+  while (source->Next(&frame)) {
+    ++delivered;
+    skipped += frame.skipped;
+    EXPECT_EQ(frame.index - previous - 1, frame.skipped) << frame.index;
+    EXPECT_EQ(frame.image.at<cv::Vec3b>(0, 0)[0], frame.index);
+    previous = frame.index;
+    std::this_thread::sleep_for(std::chrono::milliseconds(15));
+  }
+  EXPECT_EQ(previous, kFrames - 1);  // The last frame is delivered.
+  EXPECT_EQ(delivered + skipped, kFrames);
+  EXPECT_GT(skipped, kFrames / 3);  // About two of every three.
+  EXPECT_EQ(source->EndNote(), "ended");
+  // A caller faster than the source gets (nearly) every frame.
+  auto fast =
+      LatestOnly(AtFrameRate(std::make_unique<CountingSource>(20), 50));
+  delivered = skipped = 0;
+  while (fast->Next(&frame)) ++delivered, skipped += frame.skipped;
+  EXPECT_EQ(delivered + skipped, 20);
+  EXPECT_LE(skipped, 3);
+  EXPECT_THROW(LatestOnly(nullptr), std::invalid_argument);
+  EXPECT_THROW(AtFrameRate(std::make_unique<CountingSource>(1), 0),
+               std::invalid_argument);
+  // Destroyed before the end: the reader stops.
+  auto unfinished =
+      LatestOnly(AtFrameRate(std::make_unique<CountingSource>(1000), 100));
+  ASSERT_TRUE(unfinished->Next(&frame));
+  unfinished.reset();
+}
+
+// Played at its frame rate: the frames come no faster than it.
+TEST(FrameSource, AtFrameRatePaces) {
+  auto source = AtFrameRate(std::make_unique<CountingSource>(11), 100);
+  EXPECT_DOUBLE_EQ(source->FramesPerSecond(), 100);
+  const auto start = std::chrono::steady_clock::now();
+  Frame frame;
+  int n = 0;
+  while (source->Next(&frame)) ++n;
+  const double s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  EXPECT_EQ(n, 11);
+  EXPECT_GE(s, 0.099);  // Ten periods after the first.
+}
+
 TEST(FrameSource, Errors) {
   test::TempDir dir;
   EXPECT_THROW(OpenFrameSource(dir.File("none.png")), std::runtime_error);

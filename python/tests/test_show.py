@@ -2,6 +2,7 @@
 overlay that --overlay writes for the same frame, and q, the end of the
 input and a missing display behave."""
 
+import json
 import os
 import pathlib
 import shutil
@@ -130,3 +131,46 @@ def test_model_picture(scene, tmp_path):
     assert image is not None and image.shape[1] == 3 * 480
     panel = image[30:470, 10:470]
     assert (np.abs(panel.astype(int) - 32).sum(axis=2) > 30).sum() > 500
+
+
+def test_realtime_video_drops_what_the_detector_has_no_time_for(scene,
+                                                                 tmp_path):
+    """--realtime plays a video at its rate: at 60 frames/s the detector
+    (tens of ms a frame) cannot keep up; the frames it skips are counted in
+    the next line, and every frame is accounted for."""
+    frames = [cv2.imread(str(p)) for p in scene["images"]]
+    video = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 60,
+                             (frames[0].shape[1], frames[0].shape[0]))
+    count = 0
+    for _ in range(4):
+        for f in frames:
+            writer.write(f)
+            count += 1
+    writer.release()
+    lines = tmp_path / "live.jsonl"
+    run = subprocess.run(
+        [tool("detector", "scm-detect"), "--model", str(scene["model_path"]),
+         "--camera", str(scene["frames"] / "camera.yaml"), "--input",
+         str(video), "--realtime", "--jsonl", str(lines)],
+        capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    records = [json.loads(line) for line in lines.read_text().splitlines()]
+    previous, skipped = -1, 0
+    for r in records:
+        index = int(r["frame"])
+        assert r.get("skipped", 0) == index - previous - 1, r
+        skipped += r.get("skipped", 0)
+        previous = index
+    assert previous == count - 1
+    assert len(records) + skipped == count
+    assert skipped >= 1
+    assert "skipped" in run.stderr
+    # A folder has no frame rate: a usage error.
+    folder = subprocess.run(
+        [tool("detector", "scm-detect"), "--model", str(scene["model_path"]),
+         "--camera", str(scene["frames"] / "camera.yaml"), "--input",
+         str(scene["frames"]), "--realtime"],
+        capture_output=True, text=True, timeout=60)
+    assert folder.returncode == 2
+    assert "--realtime needs a video" in folder.stderr
