@@ -790,6 +790,14 @@ void Detector::DetectModel(int model_index, const FeatureSet& features,
                            DetectionReport* report) const {
   const ObjectModel& model = models_[model_index];
   const int min_matches = MinMatches();
+  // Instances closer than half the object's size to an earlier one are
+  // that one again (two copies cannot overlap in space), found from its
+  // matches outside the earlier inliers' box: not reported, and not
+  // counted against max_instances (at most that many such repeats).
+  const double same_instance =
+      0.5 * (model.bbox_max - model.bbox_min).cast<double>().norm();
+  std::vector<Eigen::Vector3d> centres;
+  int repeats = 0;
   for (int instance = 0; instance < options_.max_instances; ++instance) {
     if (static_cast<int>(remaining.size()) < min_matches) break;
     const std::vector<Match> matches = OneMatchPerPoint(model, remaining);
@@ -815,11 +823,22 @@ void Detector::DetectModel(int model_index, const FeatureSet& features,
     }
     SetPose(found.pose, features, found.used, &det);
     det.confidence = Confidence(det);
-    // Below min_confidence: not reported, but its matches are set aside
-    // like a reported instance's.
-    if (det.confidence >= options_.min_confidence)
-      report->detections.push_back(det);
-    if (instance + 1 == options_.max_instances) break;
+    const Eigen::Vector3d centre = det.cam_from_object.translation;
+    const bool repeat = std::any_of(
+        centres.begin(), centres.end(), [&](const Eigen::Vector3d& c) {
+          return (c - centre).norm() < same_instance;
+        });
+    if (repeat) {
+      --instance;
+      if (++repeats > options_.max_instances) break;
+    } else {
+      centres.push_back(centre);
+      // Below min_confidence: not reported, but its matches are set aside
+      // like a reported instance's.
+      if (det.confidence >= options_.min_confidence)
+        report->detections.push_back(det);
+      if (instance + 1 == options_.max_instances) break;
+    }
     remaining = OutsideInlierBox(remaining, found.used, found.pose, features);
   }
 }

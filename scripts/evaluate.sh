@@ -282,8 +282,8 @@ fi
 # Plots (gnuplot).
 P="$OUT/plots"
 mkdir -p "$P"
-rate_dat() {  # scm-eval report -> "occlusion% success%"
-  awk -F'|' '/pose metrics/ { exit } /^\| [0-9]+%/ { o = $2; gsub(/[ %]/, "", o); s = $6; gsub(/[ %]/, "", s); print o, s }' "$1" | head -20
+rate_dat() {  # scm-eval report -> "occlusion% success% frames"
+  awk -F'|' '/pose metrics/ { exit } /^\| [0-9]+%/ { o = $2; gsub(/[ %]/, "", o); s = $6; gsub(/[ %]/, "", s); n = $3; gsub(/ /, "", n); print o, s, n }' "$1" | head -20
 }
 rate_dat "$S/eval.md" > "$P/rate_siftcloud.dat"
 rate_dat "$S/orb_eval.md" > "$P/rate_orb.dat"
@@ -292,51 +292,61 @@ awk -F, 'NR > 1 && $6 == 1 { print 100 * $9 }' "$S/per_frame.csv" > "$P/trans_er
 awk -F, 'NR > 1 && $6 == 1 { print $10, 100 * $9, $7 }' "$S/per_frame.csv" > "$P/err_vs_distance.dat"
 # Viewing direction of each correct detection (elevation, azimuth, errors).
 awk -F, 'NR > 1 && $6 == 1 { print $13, $14, $7, 100 * $9 }' "$S/per_frame.csv" > "$P/err_vs_view.dat"
-# Correct detections against the frame's number of features (bins of 500).
+# Correct detections against the frame's number of features (bins of 500,
+# those of at least 10 frames: a rate of one or two frames says nothing).
 awk -F, 'NR > 1 && $2 == 1 && $15 >= 0 { b = 500 * int($15 / 500); n[b]++; c[b] += $6 }
-  END { for (b in n) printf "%d %.1f %d\n", b + 250, 100 * c[b] / n[b], n[b] }' \
+  END { for (b in n) if (n[b] >= 10) printf "%d %.1f %d\n", b + 250, 100 * c[b] / n[b], n[b] }' \
   "$S/per_frame.csv" | sort -n > "$P/rate_vs_features.dat"
 plots=0
 if command -v gnuplot >/dev/null; then
+  # Legends below the plots, never over the data; rotation and translation
+  # in the same colour and marker in every plot.
   gnuplot <<EOF && plots=1
-set terminal pngcairo size 800,500 noenhanced
+set terminal pngcairo size 800,540 noenhanced
+set key outside below center horizontal
+set style line 1 pt 5 ps 0.8 lc rgb "#7b2fbf"
+set style line 2 pt 7 ps 0.8 lc rgb "#17a589"
 set output "$P/detection_vs_occlusion.png"
-set title "Correct detections against occlusion (synthetic)"
+set title "Correct detections against occlusion (synthetic; labels: frames per level)"
 set xlabel "occluded fraction of the silhouette (%)"; set ylabel "correct (%)"
-set yrange [0:105]; set grid
-plot "$P/rate_siftcloud.dat" with linespoints lw 2 title "siftcloud", \
-     "$P/rate_orb.dat" with linespoints lw 2 title "ORB baseline"
+set yrange [0:112]; set grid
+plot "$P/rate_siftcloud.dat" using 1:2 with linespoints lw 2 lc rgb "#7b2fbf" title "siftcloud", \
+     "" using 1:2:3 with labels offset 0,1 font ",8" notitle, \
+     "$P/rate_orb.dat" using 1:2 with linespoints lw 2 lc rgb "#e67e22" title "ORB baseline"
 set output "$P/rotation_error_histogram.png"
-set title "Rotation error of correct detections"
+set title "Rotation error of correct detections (bins of 0.1 degrees)"
 set xlabel "rotation error (degrees)"; set ylabel "frames"; set autoscale y
 binwidth = 0.1; bin(x) = binwidth * floor(x / binwidth)
+set boxwidth binwidth
 set style fill solid 0.6
-plot "$P/rot_err.dat" using (bin(\$1)):(1.0) smooth freq with boxes title "siftcloud"
+plot "$P/rot_err.dat" using (bin(\$1) + binwidth / 2):(1.0) smooth freq with boxes lc rgb "#7b2fbf" title "siftcloud"
 set output "$P/translation_error_histogram.png"
-set title "Translation error of correct detections"
+set title "Translation error of correct detections (bins of 0.05%)"
 set xlabel "translation error (% of the camera-object distance)"; set ylabel "frames"
-binwidth = 0.05
-plot "$P/trans_err.dat" using (bin(\$1)):(1.0) smooth freq with boxes title "siftcloud"
+binwidth = 0.05; set boxwidth binwidth
+plot "$P/trans_err.dat" using (bin(\$1) + binwidth / 2):(1.0) smooth freq with boxes lc rgb "#17a589" title "siftcloud"
+set ylabel "rotation error (degrees), translation error (% of distance)"
 set output "$P/error_vs_distance.png"
-set title "Pose error against camera distance"
-set xlabel "distance (mm)"; set ylabel "error"
-plot "$P/err_vs_distance.dat" using 1:2 with points pt 7 title "translation (% of distance)", \
-     "" using 1:3 with points pt 5 title "rotation (degrees)"
+set title "Pose error of correct detections against camera distance"
+set xlabel "distance (mm)"
+plot "$P/err_vs_distance.dat" using 1:3 with points ls 1 title "rotation (degrees)", \
+     "" using 1:2 with points ls 2 title "translation (% of distance)"
 set output "$P/error_vs_view_elevation.png"
-set title "Pose error against the viewing elevation"
-set xlabel "camera elevation above the object's x-y plane (degrees)"; set ylabel "error"
-plot "$P/err_vs_view.dat" using 1:3 with points pt 5 title "rotation (degrees)", \
-     "" using 1:4 with points pt 7 title "translation (% of distance)"
+set title "Pose error of correct detections against the viewing elevation"
+set xlabel "camera elevation above the object's x-y plane (degrees)"
+plot "$P/err_vs_view.dat" using 1:3 with points ls 1 title "rotation (degrees)", \
+     "" using 1:4 with points ls 2 title "translation (% of distance)"
 set output "$P/error_vs_view_azimuth.png"
-set title "Pose error against the viewing azimuth (rotation about the object's z axis)"
-set xlabel "camera azimuth in the object frame (degrees)"; set ylabel "error"
-plot "$P/err_vs_view.dat" using 2:3 with points pt 5 title "rotation (degrees)", \
-     "" using 2:4 with points pt 7 title "translation (% of distance)"
+set title "Pose error of correct detections against the viewing azimuth (about the object's z axis)"
+set xlabel "camera azimuth in the object frame (degrees)"
+plot "$P/err_vs_view.dat" using 2:3 with points ls 1 title "rotation (degrees)", \
+     "" using 2:4 with points ls 2 title "translation (% of distance)"
 set output "$P/detection_vs_features.png"
-set title "Correct detections against the frame's number of features"
-set xlabel "SIFT features in the frame (bins of 500)"; set ylabel "correct (%)"
-set yrange [0:105]
-plot "$P/rate_vs_features.dat" using 1:2 with linespoints lw 2 title "siftcloud"
+set title "Correct detections against the frame's number of features (labels: frames per bin)"
+set xlabel "SIFT features in the frame (bins of 500 with at least 10 frames)"; set ylabel "correct (%)"
+set yrange [0:112]
+plot "$P/rate_vs_features.dat" using 1:2 with points pt 7 ps 1.3 lc rgb "#7b2fbf" title "siftcloud", \
+     "" using 1:2:3 with labels offset 0,1 font ",8" notitle
 EOF
 else
   log "gnuplot not found: no plots (scripts/setup.sh installs gnuplot-nox)"

@@ -33,7 +33,9 @@ def draw(image, detection, model, camera):
                       0.5 * float(np.min(hi - lo)))
     label = f'{detection["model"]}: {detection["inliers"]} inliers, ' \
             f'confidence {detection["confidence"]:.2f}'
-    cv2.putText(image, label, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7,
+    (w, h), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.7, 2)
+    cv2.rectangle(image, (4, 4), (16 + w, 16 + h), (40, 40, 40), -1)
+    cv2.putText(image, label, (10, 10 + h), cv2.FONT_HERSHEY_SIMPLEX, 0.7,
                 (0, 255, 255), 2)
 
 

@@ -291,6 +291,48 @@ TEST_F(DetectEndToEnd, FindsTwoInstancesInOneFrame) {
   EXPECT_EQ(single_count, pairs) << "max_instances 1: one per frame";
 }
 
+// One or two copies a frame, with room for three instances: each copy is
+// reported once. A second detection of a copy from its matches outside the
+// first inliers' box (a repeat) was seen on evaluate.sh's two-model frames
+// (frame 12: 164 and 80 inliers, the same pose); these frames did not
+// produce one before the check in DetectModel either, so this guards the
+// behaviour rather than reproducing that frame.
+TEST_F(DetectEndToEnd, OneCopyIsOneInstance) {
+  // One or two copies side by side, in clutter (as evaluate.sh's
+  // several-objects frames, where a repeat was reported).
+  synth::MultiFramesOptions frames;
+  synth::ObjectSpec object;
+  object.id = 1;
+  object.name = "box";
+  frames.objects = {object};
+  frames.num_frames = 30;
+  frames.max_instances = 2;
+  frames.seed = 6;
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderMultiFrames(frames, &images);
+  DetectorOptions options;
+  options.max_instances = 3;
+  options.coarse_first = DetectorOptions::CoarseFirst::kOff;
+  const Detector detector({*model_}, options);
+  const double half_size =
+      0.5 * (model_->bbox_max - model_->bbox_min).cast<double>().norm();
+  int detections = 0, copies = 0, repeats = 0;
+  for (size_t i = 0; i < images.size(); ++i) {
+    copies += static_cast<int>(scene.images[i].instances.size());
+    const DetectionReport r = detector.Detect(images[i], scene.camera);
+    detections += static_cast<int>(r.detections.size());
+    for (size_t a = 0; a < r.detections.size(); ++a)
+      for (size_t b = a + 1; b < r.detections.size(); ++b)
+        repeats += (r.detections[a].cam_from_object.translation -
+                    r.detections[b].cam_from_object.translation)
+                       .norm() < half_size;
+  }
+  std::fprintf(stderr, "frames %zu, copies %d, detections %d, repeats %d\n",
+               images.size(), copies, detections, repeats);
+  EXPECT_GE(detections, copies * 3 / 4);
+  EXPECT_EQ(repeats, 0);
+}
+
 // A turntable sequence for the tracking tests: 72 steps of 5 degrees at 40
 // degrees elevation.
 synth::Scene RenderSequence(std::vector<cv::Mat>* images) {
