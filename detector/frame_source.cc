@@ -118,22 +118,29 @@ class VideoSource : public FrameSource {
   std::string end_note_;
 };
 
-class ReadAheadSource : public FrameSource {
+// A source read on a reader thread (the only user of the source) into a
+// queue: up to `depth` frames ahead, the reader waiting while they wait
+// for the caller (ReadAhead); or, latest_only, as fast as the source
+// delivers, a newer frame replacing one the caller has not taken, which is
+// counted in the next frame's `skipped` (LatestOnly).
+class ReaderThreadSource : public FrameSource {
  public:
-  ReadAheadSource(std::unique_ptr<FrameSource> source, int depth)
+  ReaderThreadSource(std::unique_ptr<FrameSource> source, int depth,
+                     bool latest_only)
       : source_(std::move(source)),
         depth_(static_cast<size_t>(depth)),
+        latest_only_(latest_only),
         description_(source_->Describe()),
-        live_(source_->IsLive()),
+        live_(latest_only || source_->IsLive()),
         reader_([this] { Read(); }) {}
 
-  ~ReadAheadSource() override {
+  ~ReaderThreadSource() override {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       stop_ = true;
     }
     changed_.notify_all();
-    reader_.join();
+    reader_.join();  // After the frame the source is delivering.
   }
 
   bool Next(Frame* frame) override {
@@ -142,6 +149,10 @@ class ReadAheadSource : public FrameSource {
     if (ready_.empty()) return false;
     *frame = std::move(ready_.front());
     ready_.pop_front();
+    if (latest_only_) {
+      frame->skipped = dropped_;
+      dropped_ = 0;
+    }
     changed_.notify_all();
     return true;
   }
@@ -154,12 +165,13 @@ class ReadAheadSource : public FrameSource {
   bool IsLive() const override { return live_; }
 
  private:
-  // The reader thread: the only user of source_.
   void Read() {
     for (;;) {
       {
         std::unique_lock<std::mutex> lock(mutex_);
-        changed_.wait(lock, [this] { return stop_ || ready_.size() < depth_; });
+        changed_.wait(lock, [this] {
+          return stop_ || latest_only_ || ready_.size() < depth_;
+        });
         if (stop_) break;
       }
       Frame frame;
@@ -167,12 +179,15 @@ class ReadAheadSource : public FrameSource {
       try {
         more = source_->Next(&frame);
       } catch (const std::exception& e) {
-        more = false;
         std::lock_guard<std::mutex> lock(mutex_);
         end_note_ = description_ + ": " + e.what();
       }
       std::lock_guard<std::mutex> lock(mutex_);
       if (!more) break;
+      if (latest_only_ && !ready_.empty()) {
+        ++dropped_;  // Replaced before the caller took it.
+        ready_.clear();
+      }
       ready_.push_back(std::move(frame));
       changed_.notify_all();
     }
@@ -184,82 +199,12 @@ class ReadAheadSource : public FrameSource {
 
   std::unique_ptr<FrameSource> source_;
   const size_t depth_;
+  const bool latest_only_;
   const std::string description_;
   const bool live_;
   mutable std::mutex mutex_;
   std::condition_variable changed_;
   std::deque<Frame> ready_;
-  bool stop_ = false, ended_ = false;
-  std::string end_note_;
-  std::thread reader_;  // Last: started once the rest is constructed.
-};
-
-class LatestOnlySource : public FrameSource {
- public:
-  explicit LatestOnlySource(std::unique_ptr<FrameSource> source)
-      : source_(std::move(source)),
-        description_(source_->Describe()),
-        reader_([this] { Read(); }) {}
-
-  ~LatestOnlySource() override {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
-    }
-    reader_.join();  // After the frame the source is delivering.
-  }
-
-  bool Next(Frame* frame) override {
-    std::unique_lock<std::mutex> lock(mutex_);
-    changed_.wait(lock, [this] { return pending_.has_value() || ended_; });
-    if (!pending_) return false;
-    *frame = std::move(*pending_);
-    frame->skipped = dropped_;
-    pending_.reset();
-    dropped_ = 0;
-    return true;
-  }
-
-  std::string Describe() const override { return description_; }
-  std::string EndNote() const override {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return ended_ ? end_note_ : std::string();
-  }
-  bool IsLive() const override { return true; }
-
- private:
-  // The reader thread: the only user of source_.
-  void Read() {
-    for (;;) {
-      {
-        std::lock_guard<std::mutex> lock(mutex_);
-        if (stop_) break;
-      }
-      Frame frame;
-      bool more = false;
-      try {
-        more = source_->Next(&frame);
-      } catch (const std::exception& e) {
-        std::lock_guard<std::mutex> lock(mutex_);
-        end_note_ = description_ + ": " + e.what();
-      }
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (!more) break;
-      if (pending_) ++dropped_;  // Replaced before the caller took it.
-      pending_ = std::move(frame);
-      changed_.notify_all();
-    }
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (end_note_.empty()) end_note_ = source_->EndNote();
-    ended_ = true;
-    changed_.notify_all();
-  }
-
-  std::unique_ptr<FrameSource> source_;
-  const std::string description_;
-  mutable std::mutex mutex_;
-  std::condition_variable changed_;
-  std::optional<Frame> pending_;
   int dropped_ = 0;
   bool stop_ = false, ended_ = false;
   std::string end_note_;
@@ -361,12 +306,14 @@ std::unique_ptr<FrameSource> ReadAhead(std::unique_ptr<FrameSource> source,
                                        int depth) {
   if (!source) throw std::invalid_argument("ReadAhead: no source");
   if (depth < 1) throw std::invalid_argument("ReadAhead: depth must be >= 1");
-  return std::make_unique<ReadAheadSource>(std::move(source), depth);
+  return std::make_unique<ReaderThreadSource>(std::move(source), depth,
+                                              /*latest_only=*/false);
 }
 
 std::unique_ptr<FrameSource> LatestOnly(std::unique_ptr<FrameSource> source) {
   if (!source) throw std::invalid_argument("LatestOnly: no source");
-  return std::make_unique<LatestOnlySource>(std::move(source));
+  return std::make_unique<ReaderThreadSource>(std::move(source), 1,
+                                              /*latest_only=*/true);
 }
 
 std::unique_ptr<FrameSource> AtFrameRate(std::unique_ptr<FrameSource> source,

@@ -181,8 +181,7 @@ TEST(FrameSource, LatestOnlyDropsWhatASlowCallerHasNoTimeFor) {
   EXPECT_GT(skipped, kFrames / 3);  // About two of every three.
   EXPECT_EQ(source->EndNote(), "ended");
   // A caller faster than the source gets (nearly) every frame.
-  auto fast =
-      LatestOnly(AtFrameRate(std::make_unique<CountingSource>(20), 50));
+  auto fast = LatestOnly(AtFrameRate(std::make_unique<CountingSource>(20), 50));
   delivered = skipped = 0;
   while (fast->Next(&frame)) ++delivered, skipped += frame.skipped;
   EXPECT_EQ(delivered + skipped, 20);
