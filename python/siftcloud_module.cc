@@ -66,6 +66,16 @@ cv::Mat MatOfArray(const py::array& array) {
                  info.ptr, static_cast<size_t>(info.strides[0]));
 }
 
+// An image read in place and the camera for its size: rescaled from
+// another size, a RuntimeError for another aspect ratio (as scm-detect).
+std::pair<cv::Mat, CameraIntrinsics> ImageAndCamera(
+    const py::array& image, const CameraIntrinsics& camera) {
+  cv::Mat mat = MatOfArray(image);
+  const CameraIntrinsics c =
+      CalibrationForImage(camera, mat.cols, mat.rows, "camera");
+  return {std::move(mat), c};
+}
+
 // A loaded model, shared by the Python objects that hold it.
 struct PyModel {
   std::shared_ptr<const ObjectModel> model;
@@ -156,13 +166,10 @@ class PyDetector {
     detector_ = std::make_unique<Detector>(std::move(copies), options);
   }
 
-  // The image's detections; the camera rescaled to the image's size (or a
-  // RuntimeError for another aspect ratio), as scm-detect does.
+  // The image's detections (ImageAndCamera).
   DetectionReport Detect(const py::array& image,
                          const CameraIntrinsics& camera) const {
-    const cv::Mat mat = MatOfArray(image);
-    const CameraIntrinsics c =
-        CalibrationForImage(camera, mat.cols, mat.rows, "camera");
+    const auto [mat, c] = ImageAndCamera(image, camera);
     py::gil_scoped_release release;
     return detector_->Detect(mat, c);
   }
@@ -178,9 +185,7 @@ class PyTracker {
   explicit PyTracker(const PyDetector& detector)
       : tracker_(detector.detector(), FlowTrackingOptions()) {}
   DetectionReport Next(const py::array& image, const CameraIntrinsics& camera) {
-    const cv::Mat mat = MatOfArray(image);
-    const CameraIntrinsics c =
-        CalibrationForImage(camera, mat.cols, mat.rows, "camera");
+    const auto [mat, c] = ImageAndCamera(image, camera);
     py::gil_scoped_release release;
     return tracker_.Next(mat, c);
   }
