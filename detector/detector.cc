@@ -507,9 +507,11 @@ std::vector<std::vector<Detector::Match>> Detector::MatchToModels(
   std::vector<DescriptorMatch> matches;
   if (models_.size() > 1 &&
       options_.ratio_test == DetectorOptions::RatioTest::kPerObject) {
-    // Four nearest: enough to find, for most queries, each nearby model's
-    // nearest descriptor of a second point.
-    constexpr int k = 4;
+    // Eight nearest: enough to find, for most queries, each nearby model's
+    // nearest descriptor of a second point (with four, the rows of other
+    // objects crowd out a weak copy's in a catalog of 30: docs/
+    // experiments.md, 2026-12-22, "the default solver").
+    constexpr int k = 8;
     const std::vector<std::pair<float, int>> knn =
         index_->SearchKnn(descriptors, k);
     *nearest = NearestTwoOfKnn(knn, k);

@@ -37,7 +37,11 @@ bool ParsePnpSolver(const std::string& name, PnpSolver* solver);
 bool ParsePoseRefinement(const std::string& name, PoseRefinement* refinement);
 
 struct PoseOptions {
-  PnpSolver solver = PnpSolver::kAp3p;
+  // Grunert's in the project's loop: the detections of OpenCV's AP3P at a
+  // tenth of the pose stage's time on catalog frames, where most models are
+  // absent and run RANSAC to its bound (docs/experiments.md, 2026-12-22,
+  // "the default solver").
+  PnpSolver solver = PnpSolver::kGrunert;
   PoseRefinement refinement = PoseRefinement::kCeres;
   double robust_loss_px = 1.0;  // Cauchy scale of the Ceres refinement.
   // A (nearly) planar set of inliers has two poses that explain it almost

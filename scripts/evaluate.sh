@@ -59,7 +59,7 @@ if [ "$QUICK" = 1 ]; then
 else
   VIEWS=36 FRAMES=300 NEGATIVES=100 ABL_FRAMES=100 ABL_NEG=20 MULTI_FRAMES=90
   ABLATIONS=("--no-gating" "--gate-angle 90" "--hess-check" "--no-guided" "--index kdtree" "--index bruteforce"
-             "--solver p3p" "--solver epnp" "--solver posit" "--solver grunert" "--refine lm")
+             "--solver ap3p" "--solver p3p" "--solver epnp" "--solver posit" "--refine lm")
 fi
 
 # Builder summary line ("done: ...") of a build log, and the model cameras
