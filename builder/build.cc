@@ -354,6 +354,7 @@ SparseReconstruction ReconstructFromPhotos(const BuildOptions& options,
   SfmReport sfm = RunStructureFromMotion(set, sfm_options, say);
   sparse.num_features = sfm.num_features;
   sparse.num_registered = sfm.num_registered_images;
+  sparse.unregistered = sfm.unregistered;
   sparse.model = std::move(sfm.model);
   sparse.colmap_version = sfm.colmap_version;
   sparse.log_path = sfm.log_path;
@@ -435,6 +436,14 @@ std::string ModelName(const BuildOptions& options) {
   return name.empty() ? "object" : name;
 }
 
+// [{"name": ..., "reason": ...}] of the photos left out.
+nlohmann::json UnregisteredJson(const std::vector<UnregisteredPhoto>& photos) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const UnregisteredPhoto& p : photos)
+    out.push_back({{"name", p.name}, {"reason", p.reason}});
+  return out;
+}
+
 nlohmann::json ModelSource(const BuildOptions& options,
                            const SparseReconstruction& sparse,
                            const FrameStageResult& frame,
@@ -445,6 +454,7 @@ nlohmann::json ModelSource(const BuildOptions& options,
       {"video", options.video_path},
       {"num_images", sparse.num_images},
       {"num_registered", sparse.num_registered},
+      {"unregistered", UnregisteredJson(sparse.unregistered)},
       {"colmap_version", sparse.colmap_version},
       {"builder", "siftcloud scm-build"},
       {"created_utc", UtcNow()},
@@ -584,6 +594,7 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
                                 progress);
   report.num_images = sparse.num_images;
   report.num_registered = sparse.num_registered;
+  report.unregistered = sparse.unregistered;
   report.num_features = sparse.num_features;
   report.raw_feature_bytes = sparse.num_features * (128 + 4 * 4);
 

@@ -62,6 +62,7 @@ struct BuildOptions {
 struct BuildReport {
   int num_images = 0;
   int num_registered = 0;
+  std::vector<UnregisteredPhoto> unregistered;  // The photos left out, why.
   int64_t num_features = 0;
   int64_t raw_feature_bytes = 0;  // Keypoints + descriptors extracted.
   int num_points = 0;
@@ -104,6 +105,8 @@ struct SparseReconstruction {
   int num_images = 0;
   int num_registered = 0;
   int64_t num_features = 0;  // Extracted; 0 for --from-colmap.
+  // The photos left out, and why (empty for --from-colmap).
+  std::vector<UnregisteredPhoto> unregistered;
 };
 
 // A COLMAP workspace made elsewhere: database.db and the largest binary

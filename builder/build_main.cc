@@ -34,6 +34,7 @@ struct Choices {
   std::string matcher = "project";
   std::string retrieval = "auto";
   bool keep_static = false;
+  bool no_retry = false;
   std::string representative = "medoid";
   std::string descriptor_code = "opq16";
 };
@@ -194,6 +195,11 @@ void AddSfmOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
                  "link the wrong photos), never")
       ->check(CLI::IsMember({"auto", "always", "never"}))
       ->capture_default_str();
+  app.add_flag("--no-retry", c->no_retry,
+               "Do not try the photos the mapper leaves out again (by "
+               "default a second pass from its reconstruction, the "
+               "registered cameras fixed and relaxed thresholds, adds those "
+               "that then observe enough reconstructed points)");
   app.add_flag("--keep-static", c->keep_static,
                "Keep features that stay at the same pixel in many photos (by "
                "default they "
@@ -276,6 +282,7 @@ void AddCatalogOptions(CLI::App& app, Choices* c) {
 // bad --known-distance.
 bool ApplyChoices(const Choices& c, scm::BuildOptions* o) {
   o->sfm.static_background.enabled = !c.keep_static;
+  o->sfm.retry_unregistered = !c.no_retry;
   if (c.contrast->count() > 0) o->min_features_per_photo = 0;
   o->quantize = c.descriptor_code != "u8";
   if (o->quantize) {

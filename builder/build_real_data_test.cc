@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <filesystem>
 
+#include <map>
+
 #include <gtest/gtest.h>
 
 #include "builder/build.h"
@@ -21,6 +23,9 @@ struct CameraAgreement {
   double median_rotation_deg = 0;
   double median_distance = 0;  // Camera to object centre, GT units.
   double scale = 0;            // Ground truth units per model unit.
+  // Per photo: the centre error as a fraction of its distance, and the
+  // rotation error (degrees).
+  std::map<std::string, std::pair<double, double>> per_photo;
 };
 
 // Aligns the model's camera centres to the ground truth by a similarity.
@@ -53,6 +58,8 @@ CameraAgreement CompareCameras(const ObjectModel& model,
     rot_err.push_back(
         RotationAngleDeg(aligned.rotation, gts[i]->cam_from_world.rotation));
     dist.push_back((gt_centres[i] - object_centre).norm());
+    a.per_photo[cams[i]->name] = {centre_err.back() / dist.back(),
+                                  rot_err.back()};
   }
   auto median = [](std::vector<double> v) {
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
@@ -125,6 +132,66 @@ TEST(RunBuildRealData, DtuScan37) {
             << "% of the camera-object distance; median rotation error "
             << a.median_rotation_deg << " deg\n";
   EXPECT_LT(a.median_centre_error, 0.01 * a.median_distance);
+}
+
+// The temple (16 photos on a ring, low texture): the mapper leaves three
+// out (measured 2026-12-22: templeSR0003, 0004 and 0014, a group linked to
+// the rest by 15-57 verified matches); the second pass registers them, and
+// without it each is named with its reason.
+TEST(RunBuildRealData, TempleEveryPhotoRegisteredOrExplained) {
+  const std::string dir = kData + "temple_sparse_ring";
+  if (!std::filesystem::exists(dir)) GTEST_SKIP() << dir << " not present";
+  test::TempDir tmp;
+  BuildOptions options;
+  options.images_dir = dir + "/images";
+  options.out = tmp.File("temple.scm");
+  const BuildReport report = RunBuild(options, nullptr);
+  EXPECT_EQ(report.num_registered, 16);
+  EXPECT_TRUE(report.unregistered.empty());
+  const ObjectModel model = ReadModel(options.out);
+  const CameraAgreement a =
+      CompareCameras(model, ReadCamsTxt(dir + "/cams.txt"));
+  EXPECT_EQ(a.matched, 16);
+  std::cerr << "temple_sparse_ring: median camera centre error "
+            << 100 * a.median_centre_error / a.median_distance
+            << "% of the camera-object distance; median rotation error "
+            << a.median_rotation_deg << " deg\n";
+
+  options.sfm.retry_unregistered = false;
+  options.out = tmp.File("temple_first_pass.scm");
+  const BuildReport first = RunBuild(options, nullptr);
+  EXPECT_EQ(first.num_registered, 13);
+  const CameraAgreement b =
+      CompareCameras(ReadModel(options.out), ReadCamsTxt(dir + "/cams.txt"));
+  std::cerr << "first pass alone: median camera centre error "
+            << 100 * b.median_centre_error / b.median_distance
+            << "%; median rotation error " << b.median_rotation_deg
+            << " deg\n";
+  ASSERT_EQ(first.unregistered.size(), 3u);
+  // The photos the second pass adds (the first pass's cameras stay fixed):
+  // rotations no worse than the worst of the first pass's, centres within
+  // 2.5% of the distance. Measured 2026-12-22: 0.85-2.02% and 1.06-1.40
+  // degrees against the first pass's median 0.94% / 1.33 degrees and worst
+  // 1.76% / 1.95 degrees (with cams.txt's calibration, --camera: 0.57-1.07%
+  // against a worst of 2.69%).
+  double worst_centre = 0, worst_rotation = 0;
+  for (const auto& [name, e] : b.per_photo) {
+    worst_centre = std::max(worst_centre, e.first);
+    worst_rotation = std::max(worst_rotation, e.second);
+  }
+  std::cerr << "first pass worst: centre error " << 100 * worst_centre
+            << "%, rotation error " << worst_rotation << " deg\n";
+  for (const UnregisteredPhoto& p : first.unregistered) {
+    std::cerr << p.name << ": " << p.reason << "\n";
+    EXPECT_NE(p.reason.find("too weak a link"), std::string::npos) << p.name;
+    ASSERT_TRUE(a.per_photo.count(p.name)) << p.name;
+    const auto [centre, rotation] = a.per_photo.at(p.name);
+    std::cerr << "  registered by the second pass: centre error "
+              << 100 * centre << "%, rotation error " << rotation << " deg\n";
+    EXPECT_LT(centre, 0.025) << p.name << " (first pass worst: "
+                             << 100 * worst_centre << "%)";
+    EXPECT_LE(rotation, worst_rotation) << p.name;
+  }
 }
 
 }  // namespace

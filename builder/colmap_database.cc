@@ -214,6 +214,25 @@ void ColmapDatabase::WriteDescriptors(int64_t image_id,
 
 void ColmapDatabase::WriteMatches(int64_t image_id1, int64_t image_id2,
                                   const FeatureMatches& matches) {
+  WritePairRows(
+      "INSERT OR REPLACE INTO matches(pair_id, rows, cols, data) "
+      "VALUES(?, ?, 2, ?);",
+      image_id1, image_id2, matches);
+}
+
+void ColmapDatabase::WriteTwoViewGeometry(int64_t image_id1,
+                                          int64_t image_id2,
+                                          const FeatureMatches& inliers) {
+  // Config 2: COLMAP's TwoViewGeometry::CALIBRATED.
+  WritePairRows(
+      "INSERT OR REPLACE INTO two_view_geometries(pair_id, rows, cols, data, "
+      "config) VALUES(?, ?, 2, ?, 2);",
+      image_id1, image_id2, inliers);
+}
+
+void ColmapDatabase::WritePairRows(const char* sql, int64_t image_id1,
+                                   int64_t image_id2,
+                                   const FeatureMatches& matches) {
   if (image_id1 == image_id2) Fail("matches of an image with itself");
   // COLMAP stores matches oriented from the smaller to the larger id.
   const bool swap = image_id1 > image_id2;
@@ -222,10 +241,7 @@ void ColmapDatabase::WriteMatches(int64_t image_id1, int64_t image_id2,
     data[2 * i] = swap ? matches[i].second : matches[i].first;
     data[2 * i + 1] = swap ? matches[i].first : matches[i].second;
   }
-  Statement s(db_,
-              "INSERT OR REPLACE INTO matches(pair_id, rows, cols, data) "
-              "VALUES(?, ?, 2, ?);",
-              *this);
+  Statement s(db_, sql, *this);
   s.BindInt(1, ColmapPairId(image_id1, image_id2));
   s.BindInt(2, static_cast<int64_t>(matches.size()));
   s.BindBlob(3, data.data(), data.size() * sizeof(uint32_t));

@@ -80,6 +80,11 @@ class ColmapDatabase {
   // the order (image_id1, image_id2) given.
   void WriteMatches(int64_t image_id1, int64_t image_id2,
                     const FeatureMatches& matches);
+  // Verified inlier matches of a pair, as COLMAP's geometric verification
+  // leaves them (a calibrated two-view geometry; its matrices left empty):
+  // databases made without COLMAP, for the builder's tests.
+  void WriteTwoViewGeometry(int64_t image_id1, int64_t image_id2,
+                            const FeatureMatches& inliers);
 
   // Empties the matches and two_view_geometries tables (before matching
   // again).
@@ -100,6 +105,10 @@ class ColmapDatabase {
 
  private:
   void Exec(const std::string& sql) const;
+  // One row of matches or two_view_geometries: `sql` binds the pair id,
+  // the row count and the blob of (smaller id, larger id) index pairs.
+  void WritePairRows(const char* sql, int64_t image_id1, int64_t image_id2,
+                     const FeatureMatches& matches);
   [[noreturn]] void Fail(const std::string& what) const;
 
   std::string path_;

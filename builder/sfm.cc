@@ -1,12 +1,14 @@
 #include "builder/sfm.h"
 
 #include <algorithm>
+#include <map>
 #include <optional>
 #include <set>
 #include <stdexcept>
 
 #include <opencv2/imgproc.hpp>
 
+#include "builder/colmap_database.h"
 #include "builder/colmap_runner.h"
 #include "builder/sfm_stages.h"
 #include "builder/stage_manifest.h"
@@ -187,7 +189,8 @@ std::string DescribeSequentialPairs(int num_images, int num_pairs,
                                 : " (no retrieval)");
 }
 
-// The mapping's summary lines, and the images it left out.
+// The mapping's summary lines, and the images it left out with the reasons
+// (the first dozen).
 void SayMappingSummary(const ImageSet& images, const SfmReport& report,
                        const SfmStageContext& context) {
   context.Say("mapping: " + std::to_string(report.num_registered_images) +
@@ -195,12 +198,19 @@ void SayMappingSummary(const ImageSet& images, const SfmReport& report,
               " images registered, " +
               std::to_string(report.model.points.size()) + " points (" +
               std::to_string(report.map_s) + " s)");
-  if (report.num_registered_images < static_cast<int>(images.images.size())) {
-    std::set<std::string> registered;
+  constexpr size_t kMaxListed = 12;
+  for (size_t i = 0; i < report.unregistered.size() && i < kMaxListed; ++i) {
+    context.Say("mapping: not registered: " + report.unregistered[i].name +
+                ": " + report.unregistered[i].reason);
+  }
+  if (report.unregistered.size() > kMaxListed) {
+    std::set<std::string> listed;
     for (const auto& [id, image] : report.model.images)
-      registered.insert(image.name);
-    context.Say("mapping: not registered: " +
-                UnregisteredList(images, registered, 12));
+      listed.insert(image.name);
+    for (size_t i = 0; i < kMaxListed; ++i)
+      listed.insert(report.unregistered[i].name);
+    context.Say("mapping: not registered either: " +
+                UnregisteredList(images, listed, 12));
   }
 }
 
@@ -266,6 +276,9 @@ void MatchAndMap(const ImageSet& images, const SfmOptions& options,
     report->model = ReadLargestModel(context.workspace.sparse);
     report->num_registered_images =
         static_cast<int>(report->model.images.size());
+    report->retried_registered = mapped.retried_registered;
+    report->unregistered = ExplainUnregistered(images, report->model,
+                                               context.workspace.database);
     SayMappingSummary(images, *report, context);
     if (use_retrieval || !plan.retrieval || attempt > 0 ||
         report->num_registered_images >= n)
@@ -282,6 +295,78 @@ void MatchAndMap(const ImageSet& images, const SfmOptions& options,
 }
 
 }  // namespace
+
+std::vector<UnregisteredPhoto> ExplainUnregistered(
+    const ImageSet& images, const SfmModel& model,
+    const std::string& database) {
+  std::set<std::string> registered;
+  for (const auto& [id, image] : model.images) registered.insert(image.name);
+  std::vector<UnregisteredPhoto> out;
+  if (registered.size() >= images.images.size()) return out;
+  const ColmapDatabase db(database);
+  std::map<int64_t, std::string> name_of;
+  std::map<int64_t, size_t> features;
+  std::vector<size_t> counts;
+  for (const ColmapImageRow& row : db.ReadImages()) {
+    name_of[row.image_id] = row.name;
+    features[row.image_id] = db.ReadKeypoints(row.image_id).size();
+    counts.push_back(features[row.image_id]);
+  }
+  std::sort(counts.begin(), counts.end());
+  const size_t median = counts.empty() ? 0 : counts[counts.size() / 2];
+  // COLMAP's least for a verified pair to count (Mapper.min_num_matches).
+  constexpr size_t kMinVerified = 15;
+  const std::map<int64_t, FeatureMatches> verified =
+      db.ReadTwoViewGeometries();
+  for (const ImageEntry& entry : images.images) {
+    if (registered.count(entry.name)) continue;
+    int64_t id = -1;
+    for (const auto& [i, name] : name_of)
+      if (name == entry.name) id = i;
+    UnregisteredPhoto photo{entry.name, ""};
+    if (id < 0) {
+      photo.reason = "not in the database (unreadable)";
+      out.push_back(photo);
+      continue;
+    }
+    // Its best verified pairs with registered and with other photos.
+    size_t best_registered = 0, best_other = 0;
+    std::string with_registered, with_other;
+    for (const auto& [pair, matches] : verified) {
+      if (matches.size() < kMinVerified) continue;
+      const auto [a, b] = ColmapPairFromId(pair);
+      if (a != id && b != id) continue;
+      const std::string& other = name_of[a == id ? b : a];
+      const bool in_model = registered.count(other) > 0;
+      size_t& best = in_model ? best_registered : best_other;
+      if (matches.size() > best) {
+        best = matches.size();
+        (in_model ? with_registered : with_other) = other;
+      }
+    }
+    const size_t n = features[id];
+    if (n < 100 || 4 * n < median) {
+      photo.reason = "too few features (" + std::to_string(n) +
+                     "; the median photo has " + std::to_string(median) +
+                     "): blurred, dark or without texture";
+    } else if (best_registered == 0 && best_other == 0) {
+      photo.reason =
+          "no overlap: no other photo shares enough verified matches with "
+          "it (at least " + std::to_string(kMinVerified) + ")";
+    } else if (best_registered == 0) {
+      photo.reason = "a separate group: it matches only photos that are not "
+                     "registered either (best: " + with_other + ", " +
+                     std::to_string(best_other) + " verified matches)";
+    } else {
+      photo.reason =
+          "too weak a link: its best verified pair with a registered photo "
+          "has " + std::to_string(best_registered) + " matches (" +
+          with_registered + "), too few of them on reconstructed points";
+    }
+    out.push_back(photo);
+  }
+  return out;
+}
 
 SfmReport RunStructureFromMotion(
     const ImageSet& images, const SfmOptions& options,

@@ -63,6 +63,11 @@ struct SfmOptions {
   std::optional<CameraIntrinsics> camera;
   // Static-background suppression for fixed-camera turntables.
   StaticSuppressionOptions static_background;
+  // Photos the mapper left out are tried again against its reconstruction:
+  // a second mapper pass from it with the registered cameras fixed and
+  // relaxed registration thresholds (a new photo kept only on enough
+  // reconstructed points).
+  bool retry_unregistered = true;
   // Redo every stage even when the workspace holds finished ones.
   bool rerun_all = false;
   // Fewer registered images than this is a failure.
@@ -71,8 +76,20 @@ struct SfmOptions {
   void Check() const;
 };
 
+// A photo structure from motion did not register, and why (from the
+// database: its features and its verified pairs).
+struct UnregisteredPhoto {
+  std::string name;
+  std::string reason;
+};
+
 struct SfmReport {
   SfmModel model;  // The largest reconstruction.
+  // The photos not in it, in input order.
+  std::vector<UnregisteredPhoto> unregistered;
+  // Photos the second mapper pass registered (SfmOptions::
+  // retry_unregistered), in input order.
+  std::vector<std::string> retried_registered;
   int num_input_images = 0;
   int num_registered_images = 0;
   int64_t num_features = 0;        // Extracted over all images.
@@ -87,6 +104,15 @@ struct SfmReport {
   std::string colmap_version;
   std::string log_path;
 };
+
+// Why each photo of `images` that `model` lacks is not registered, from the
+// COLMAP database at `database`: too few features (under a quarter of the
+// median photo's, or under 100), no verified pair at all, verified pairs
+// only with other unregistered photos (a separate group), or too weak a
+// link (its best verified pair with a registered photo named).
+std::vector<UnregisteredPhoto> ExplainUnregistered(const ImageSet& images,
+                                                   const SfmModel& model,
+                                                   const std::string& database);
 
 // Whether n images are matched sequentially (with retrieval) rather than
 // exhaustively.

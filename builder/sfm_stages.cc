@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <set>
 #include <stdexcept>
 #include <thread>
 
@@ -429,12 +430,131 @@ std::vector<std::string> MappingStageOptions::MapperArgs() const {
   // clang-format on
 }
 
-nlohmann::json MappingStageOptions::Fingerprint() const {
-  // Every field reaches the fingerprint through MapperArgs(); the binding
-  // stops this compiling when a field is added, until it is written too.
-  [[maybe_unused]] const auto& [camera_fixed] = *this;
-  return {{"args", MapperArgs()}};
+std::vector<std::string> MappingStageOptions::RetryArgs() const {
+  if (!retry_unregistered) return {};
+  std::vector<std::string> args = MapperArgs();
+  // clang-format off
+  const std::vector<std::string> relaxed = {
+      "--Mapper.fix_existing_images",        "1",
+      "--Mapper.abs_pose_min_num_inliers",   "10",
+      "--Mapper.abs_pose_min_inlier_ratio",  "0.1",
+      "--Mapper.tri_ignore_two_view_tracks", "0"};
+  // clang-format on
+  args.insert(args.end(), relaxed.begin(), relaxed.end());
+  return args;
 }
+
+nlohmann::json MappingStageOptions::Fingerprint() const {
+  // Every field reaches the fingerprint through MapperArgs() and
+  // RetryArgs(); the binding stops this compiling when a field is added,
+  // until it is written too.
+  [[maybe_unused]] const auto& [camera_fixed, retry_unregistered] = *this;
+  // Without the second pass, the record workspaces held before it.
+  nlohmann::json f = {{"args", MapperArgs()}};
+  if (retry_unregistered) f["retry"] = RetryArgs();
+  return f;
+}
+
+namespace {
+
+// A photo the second pass registers is kept only when it observes this many
+// reconstructed points (a wrong registration triangulates few: the fixed
+// cameras do not confirm its points).
+constexpr int kMinRetryPoints = 30;
+
+// The sub-folder of sparse/ holding the reconstruction with the most
+// images (empty when there is none), and that reconstruction.
+std::pair<fs::path, SfmModel> LargestModelFolder(const std::string& sparse) {
+  std::pair<fs::path, SfmModel> best;
+  for (const auto& entry : fs::directory_iterator(sparse)) {
+    if (!entry.is_directory()) continue;
+    SfmModel m = ReadColmapBinaryModel(entry.path().string());
+    if (best.first.empty() || m.images.size() > best.second.images.size())
+      best = {entry.path(), std::move(m)};
+  }
+  return best;
+}
+
+std::set<std::string> ImageNames(const SfmModel& model) {
+  std::set<std::string> names;
+  for (const auto& [id, image] : model.images) names.insert(image.name);
+  return names;
+}
+
+// The second mapper pass (RetryArgs) from the largest reconstruction in
+// sparse/; it replaces that reconstruction when it registers more photos,
+// without those on fewer than kMinRetryPoints points. The photos it added.
+std::vector<std::string> RetryUnregistered(const ImageSet& images,
+                                           const MappingStageOptions& options,
+                                           const SfmStageContext& context) {
+  const std::string& sparse = context.workspace.sparse;
+  auto [folder, model] = LargestModelFolder(sparse);
+  const int n = static_cast<int>(images.images.size());
+  const int before = static_cast<int>(model.images.size());
+  if (folder.empty() || before < 2 || before >= n) return {};
+  context.Say("mapping: " + std::to_string(n - before) +
+              " photo(s) left out; trying them again against the " +
+              std::to_string(before) +
+              " registered ones (their cameras fixed, relaxed thresholds)");
+  const fs::path retry = fs::path(sparse).parent_path() / "sparse_retry";
+  fs::remove_all(retry);
+  fs::create_directories(retry);
+  std::vector<std::string> args = {
+      "--database_path", context.workspace.database,
+      "--image_path",    fs::path(images.images[0].path).parent_path().string(),
+      "--input_path",    folder.string(),
+      "--output_path",   retry.string(),
+      "--Mapper.num_threads", std::to_string(context.num_threads)};
+  const std::vector<std::string> retry_args = options.RetryArgs();
+  args.insert(args.end(), retry_args.begin(), retry_args.end());
+  context.colmap->Run("mapper", args, context.workspace.log, {});
+  SfmModel again = ReadColmapBinaryModel(retry.string());
+  const std::set<std::string> registered = ImageNames(model);
+  std::vector<std::string> weak;
+  for (const auto& [id, image] : again.images) {
+    if (registered.count(image.name)) continue;
+    int observed = 0;
+    for (const int64_t point : image.point3D_ids) observed += point >= 0;
+    if (observed < kMinRetryPoints) weak.push_back(image.name);
+  }
+  if (!weak.empty()) {
+    // COLMAP's image_deleter takes them out again (their points go too).
+    const fs::path list = retry / "weak_images.txt";
+    std::string text;
+    for (const std::string& name : weak) text += name + "\n";
+    WriteFileAtomic(list.string(), text);
+    const fs::path kept = retry.string() + "_kept";
+    fs::remove_all(kept);
+    fs::create_directories(kept);
+    context.colmap->Run("image_deleter",
+                        {"--input_path", retry.string(), "--output_path",
+                         kept.string(), "--image_names_path", list.string()},
+                        context.workspace.log, {});
+    fs::remove_all(retry);
+    fs::rename(kept, retry);
+    again = ReadColmapBinaryModel(retry.string());
+  }
+  std::vector<std::string> added;
+  const std::set<std::string> now = ImageNames(again);
+  for (const ImageEntry& image : images.images) {
+    if (now.count(image.name) && !registered.count(image.name))
+      added.push_back(image.name);
+  }
+  if (added.empty()) {
+    fs::remove_all(retry);
+    context.Say("mapping: the second pass registered none of them");
+    return {};
+  }
+  fs::remove_all(folder);
+  fs::rename(retry, folder);
+  std::string list;
+  for (const std::string& name : added) list += (list.empty() ? "" : ", ") + name;
+  context.Say("mapping: the second pass registered " +
+              std::to_string(added.size()) + " more: " + list);
+  return added;
+}
+
+}  // namespace
 
 MappingStageResult RunMappingStage(const ImageSet& images,
                                    const MappingStageOptions& options,
@@ -472,6 +592,15 @@ MappingStageResult RunMappingStage(const ImageSet& images,
       ColmapLogProgress(ColmapLogProgress::Kind::kRegisteredImages,
                         static_cast<int>(images.images.size()),
                         [&context](const std::string& s) { context.Say(s); }));
+  if (options.retry_unregistered) {
+    try {
+      result.retried_registered = RetryUnregistered(images, options, context);
+    } catch (const std::runtime_error& e) {
+      // The first pass's reconstruction stands.
+      context.Say(std::string("mapping: the second pass failed (") +
+                  e.what() + "); keeping the first");
+    }
+  }
   result.seconds = Seconds(start);
   manifest.Record("mapping", inputs, {{"seconds", result.seconds}});
   return result;
@@ -496,7 +625,8 @@ SfmStageOptions SplitByStage(const SfmOptions& options) {
   const auto& [features, workspace, colmap_binary, num_threads, pairs, matcher,
                pair_matching, exhaustive_max_images, sequential_overlap,
                retrieval_neighbours, retrieval_mode, retrieval, camera,
-               static_background, rerun_all, min_registered_images] = options;
+               static_background, retry_unregistered, rerun_all,
+               min_registered_images] = options;
   // Where the stages run, and how fast.
   (void)workspace, (void)colmap_binary, (void)num_threads;
   // Pair selection: the pair list it gives is the matching stage's input.
@@ -511,6 +641,7 @@ SfmStageOptions SplitByStage(const SfmOptions& options) {
   stages.matching.matcher = matcher;
   stages.matching.pair_matching = pair_matching;
   stages.mapping.camera_fixed = camera.has_value();
+  stages.mapping.retry_unregistered = retry_unregistered;
   return stages;
 }
 

@@ -175,19 +175,30 @@ MatchingStageResult RunMatchingStage(const MatchingStageInput& input,
 struct MappingStageOptions {
   // A calibration was given: the mapper keeps focal length and distortion.
   bool camera_fixed = false;
+  // SfmOptions::retry_unregistered.
+  bool retry_unregistered = true;
 
   // The mapper's options that follow from these (besides paths and threads).
   std::vector<std::string> MapperArgs() const;
-  // {"args": MapperArgs()}.
+  // The second pass's (empty without retry_unregistered): MapperArgs() and
+  // the registered cameras fixed, registration on 10 inliers and a tenth of
+  // the matches (COLMAP: 30 and a quarter), two-view tracks triangulated.
+  std::vector<std::string> RetryArgs() const;
+  // {"args": MapperArgs(), "retry": RetryArgs()}, without "retry" when
+  // retry_unregistered is off.
   nlohmann::json Fingerprint() const;
 };
 
 struct MappingStageResult {
   double seconds = 0;
   bool reused = false;
+  // The photos the second pass registered (and kept), in input order.
+  std::vector<std::string> retried_registered;
 };
 
-// COLMAP's mapper into the workspace's sparse/ (replaced), or the
+// COLMAP's mapper into the workspace's sparse/ (replaced), then, when its
+// largest reconstruction leaves photos out and retry_unregistered, the
+// second pass from it, which replaces it when it keeps more photos; or the
 // workspace's model when its record matches and may_reuse.
 MappingStageResult RunMappingStage(const ImageSet& images,
                                    const MappingStageOptions& options,

@@ -55,8 +55,8 @@ auto Fields(MatchingStageOptions& o) {
   return std::tuple_cat(std::tie(matcher), Fields(pair_matching));
 }
 auto Fields(MappingStageOptions& o) {
-  auto& [camera_fixed] = o;
-  return std::tie(camera_fixed);
+  auto& [camera_fixed, retry_unregistered] = o;
+  return std::tie(camera_fixed, retry_unregistered);
 }
 
 // Another valid value of a field (a two-valued enum's other value).
@@ -156,13 +156,19 @@ TEST(StageFingerprint, KeepsTheRecordedFormat) {
   EXPECT_EQ(FeatureStageOptionsWithCamera().Fingerprint().at("camera"),
             nlohmann::json::parse("[160, 120, 150.0, 150.0, 79.5, 59.5, "
                                   "[0.01, -0.02, 0.001, 0.002, 0.003]]"));
+  // Without the second pass (added 2026-12-22), the record from before it.
   MappingStageOptions mapping;
   mapping.camera_fixed = true;
+  mapping.retry_unregistered = false;
   EXPECT_EQ(mapping.Fingerprint(),
             nlohmann::json::parse(
                 R"({"args": ["--Mapper.ba_refine_focal_length", "0",
                              "--Mapper.ba_refine_principal_point", "0",
                              "--Mapper.ba_refine_extra_params", "0"]})"));
+  mapping.retry_unregistered = true;
+  const MappingStageOptions without = {true, false};
+  EXPECT_EQ(mapping.Fingerprint().at("args"), without.Fingerprint().at("args"));
+  EXPECT_EQ(mapping.Fingerprint().at("retry").size(), 14u);
 }
 
 // Every SfmOptions field that changes a stage's result is in that stage's

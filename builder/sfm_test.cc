@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <optional>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "builder/colmap_database.h"
 #include "tests/synth/scene.h"
 #include "tests/synth/texture.h"
 #include "tests/test_util.h"
@@ -107,10 +109,33 @@ TEST(RunStructureFromMotion, ResumesFinishedStages) {
   EXPECT_EQ(run(options).second, 0);
 }
 
+// The camera centres of `model` against the scene's, after a similarity
+// fit: the largest error as a fraction of the mean camera distance.
+double WorstCentreError(const SfmModel& model, const synth::Scene& scene) {
+  std::vector<Eigen::Vector3d> got, truth;
+  for (const auto& [id, image] : model.images) {
+    for (const synth::ImageTruth& t : scene.images) {
+      if (std::filesystem::path(t.file).filename() != image.name) continue;
+      got.push_back(image.cam_from_world.SourceCentreOfTarget());
+      truth.push_back(t.cam_from_object.SourceCentreOfTarget());
+    }
+  }
+  const std::optional<Sim3d> fit = EstimateSim3dUmeyama(got, truth);
+  if (!fit) return 1e9;
+  double worst = 0, distance = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    worst = std::max(worst, (*fit * got[i] - truth[i]).norm());
+    distance += truth[i].norm() / got.size();
+  }
+  return worst / distance;
+}
+
 // Two rings of a turntable in name order: the sequential window joins them
 // only where the list wraps, and alone registers one ring (28 of 48 photos
 // measured). RetrievalMode::kAuto then matches and maps again with the
-// image-retrieval pairs, which join the rings; a re-run reuses that.
+// image-retrieval pairs, which join the rings; a re-run reuses that. (Run
+// without the second mapper pass, which registers the other ring from the
+// window's pairs too: below.)
 TEST(RunStructureFromMotion, RetrievalPairsJoinTheRingsWhenTheWindowCannot) {
   test::TempDir dir;
   synth::TurntableOptions render;
@@ -121,6 +146,7 @@ TEST(RunStructureFromMotion, RetrievalPairsJoinTheRingsWhenTheWindowCannot) {
   SfmOptions options;
   options.workspace = dir.File("ws");
   options.camera = scene.camera;
+  options.retry_unregistered = false;
   std::vector<std::string> lines;
   auto progress = [&](const std::string& s) { lines.push_back(s); };
   const SfmReport r = RunStructureFromMotion(set, options, progress);
@@ -144,6 +170,24 @@ TEST(RunStructureFromMotion, RetrievalPairsJoinTheRingsWhenTheWindowCannot) {
   const SfmReport never = RunStructureFromMotion(set, options, nullptr);
   EXPECT_FALSE(never.used_retrieval);
   EXPECT_LT(never.num_registered_images, 48);
+  // Every photo the window leaves out is named, with its reason.
+  EXPECT_EQ(never.unregistered.size(), 48u - never.num_registered_images);
+  for (const UnregisteredPhoto& p : never.unregistered)
+    EXPECT_FALSE(p.reason.empty()) << p.name;
+  // The window alone and the second pass: the other ring registered from
+  // the few pairs across the wrap, at the right poses.
+  options.retry_unregistered = true;
+  options.workspace = dir.File("ws_never_retry");
+  const SfmReport retried_pass = RunStructureFromMotion(set, options, nullptr);
+  EXPECT_EQ(retried_pass.num_registered_images, 48);
+  EXPECT_EQ(static_cast<int>(retried_pass.retried_registered.size()),
+            48 - never.num_registered_images);
+  EXPECT_TRUE(retried_pass.unregistered.empty());
+  const double worst = WorstCentreError(retried_pass.model, scene);
+  std::cerr << "second pass: worst camera centre error " << 100 * worst
+            << "% of the distance (first pass alone: "
+            << 100 * WorstCentreError(never.model, scene) << "%)\n";
+  EXPECT_LT(worst, 0.01);
 }
 
 // Photos of one texture at `contrast` (1 = as generated) around mid grey.
@@ -188,6 +232,68 @@ TEST(ChooseContrastThreshold, LowersTheThresholdOnlyForWeakTexture) {
   EXPECT_EQ(floor.threshold, 0.005);
   EXPECT_EQ(floor.median, 0);
   EXPECT_EQ(ChooseContrastThreshold(weak, features, 0).threshold, 0.04);
+}
+
+// Each reason, from a database made by hand: two registered photos, one
+// with a tenth of the median's features, one matching nothing, two matching
+// only each other, one linked to a registered photo by a few matches.
+TEST(ExplainUnregistered, NamesEachPhotosReason) {
+  test::TempDir dir;
+  const std::vector<std::pair<std::string, int>> photos = {
+      {"reg_a.png", 800}, {"reg_b.png", 800},  {"few.png", 60},
+      {"alone.png", 800}, {"group_1.png", 800}, {"group_2.png", 800},
+      {"weak.png", 800}};
+  ImageSet set;
+  SfmModel model;
+  {
+    ColmapDatabase db(dir.File("database.db"));
+    ColmapCameraRow camera;
+    camera.width = 640;
+    camera.height = 480;
+    camera.params = {500, 500, 320, 240};
+    const int64_t camera_id = db.AddCamera(camera);
+    for (const auto& [name, count] : photos) {
+      const int64_t id = db.AddImage(name, camera_id);
+      db.WriteKeypoints(id, std::vector<Keypoint>(count));
+      set.images.push_back({name, dir.File(name), 640, 480, ""});
+      if (name.rfind("reg_", 0) == 0) {
+        SfmImage image;
+        image.image_id = id;
+        image.name = name;
+        model.images[id] = image;
+      }
+    }
+    const auto matches = [](int n) {
+      FeatureMatches m;
+      for (int i = 0; i < n; ++i) m.emplace_back(i, i);
+      return m;
+    };
+    db.WriteTwoViewGeometry(1, 2, matches(300));
+    db.WriteTwoViewGeometry(5, 6, matches(120));
+    db.WriteTwoViewGeometry(7, 1, matches(22));
+    // Below COLMAP's 15: no link at all.
+    db.WriteTwoViewGeometry(4, 2, matches(9));
+  }
+  const std::vector<UnregisteredPhoto> out =
+      ExplainUnregistered(set, model, dir.File("database.db"));
+  ASSERT_EQ(out.size(), 5u);
+  const auto expect = [&](size_t i, const std::string& name,
+                          const std::string& reason) {
+    EXPECT_EQ(out[i].name, name);
+    EXPECT_NE(out[i].reason.find(reason), std::string::npos)
+        << name << ": " << out[i].reason;
+  };
+  expect(0, "few.png", "too few features (60; the median photo has 800)");
+  expect(1, "alone.png", "no overlap");
+  expect(2, "group_1.png", "a separate group");
+  expect(2, "group_1.png", "group_2.png, 120 verified matches");
+  expect(3, "group_2.png", "a separate group");
+  expect(4, "weak.png", "too weak a link");
+  expect(4, "weak.png", "22 matches (reg_a.png)");
+  // Everything registered: nothing to explain (and the database not read).
+  for (int64_t id = 3; id <= 7; ++id) model.images[id].name = photos[id - 1].first;
+  EXPECT_TRUE(ExplainUnregistered(set, model, dir.File("none.db")).empty());
+  EXPECT_FALSE(std::filesystem::exists(dir.File("none.db")));
 }
 
 }  // namespace
