@@ -13,6 +13,7 @@ add_library(scm_builder
   image_retrieval.cc
   image_set.cc
   object_frame.cc
+  object_region.cc
   ply_export.cc
   self_detection.cc
   sfm.cc
@@ -46,6 +47,7 @@ scm_add_test(scm_builder_build_test SLOW SOURCES build_test.cc LIBS scm_builder 
 scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_self_detection_test SOURCES self_detection_test.cc
   LIBS scm_builder)
+scm_add_test(scm_builder_object_region_test SOURCES object_region_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_object_frame_test SOURCES object_frame_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_build_real_data_test SLOW SOURCES build_real_data_test.cc
              LIBS scm_builder)

@@ -127,6 +127,7 @@ void BuildOptions::Check() const {
   if (out.empty()) throw std::invalid_argument("--out is required");
   self_detection.Check();
   tracks.Check();
+  if (object_rect) object_rect->Check();
   frame.Check();
   if (quantize) quantizer.Check();
   if (min_features_per_photo < 0)
@@ -461,6 +462,11 @@ nlohmann::json ModelSource(const BuildOptions& options,
       {"up_axis", frame.frame.up_source},
       {"min_photos_found", options.self_detection.min_photos},
       {"points_dropped_unfound", 0}};
+  if (options.object_rect) {
+    const ObjectRect& r = *options.object_rect;
+    source["object_rect"] = {{"image", r.image}, {"x", r.x}, {"y", r.y},
+                             {"width", r.width}, {"height", r.height}};
+  }
   if (frame.board && board) {
     const BoardSpec& spec = *board;
     const BoardFit& fit = *frame.board;
@@ -587,11 +593,31 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
   BuildReport report;
   report.workspace = WorkspaceFor(options);
 
-  const SparseReconstruction sparse =
+  SparseReconstruction sparse =
       options.from_colmap.empty()
           ? ReconstructFromPhotos(options, report.workspace, progress)
           : ReadColmapWorkspace(options.from_colmap, options.sfm.features,
                                 progress);
+  if (options.object_rect) {
+    const ObjectRegionReport region =
+        KeepInsideRect(*options.object_rect, &sparse.model);
+    const ObjectRect& r = *options.object_rect;
+    char line[400];
+    std::snprintf(line, sizeof(line),
+                  "object region: %d of %d points kept (%.0f%%) inside the "
+                  "rectangle %.0f,%.0f %.0fx%.0f on %s (%d project into it) "
+                  "at depths %.3g-%.3g from that camera%s",
+                  region.kept, region.total,
+                  region.total ? 100.0 * region.kept / region.total : 0.0,
+                  r.x, r.y, r.width, r.height, r.image.c_str(),
+                  region.in_rect, region.near, region.far,
+                  region.plane_found
+                      ? (", " + std::to_string(region.on_plane) +
+                         " more on the supporting plane dropped").c_str()
+                      : "; no supporting plane found");
+    Say(progress, line);
+    report.num_outside_object_rect = region.total - region.kept;
+  }
   report.num_images = sparse.num_images;
   report.num_registered = sparse.num_registered;
   report.unregistered = sparse.unregistered;

@@ -8,6 +8,7 @@
 
 #include "builder/board_frame.h"
 #include "builder/object_frame.h"
+#include "builder/object_region.h"
 #include "builder/self_detection.h"
 #include "builder/sfm.h"
 #include "builder/tracks.h"
@@ -55,6 +56,9 @@ struct BuildOptions {
   // scale, object frame and board points left out of the model.
   std::string board_path;
   BoardFrameOptions board;
+  // A rectangle drawn on one photo around the object: only the points it
+  // outlines are kept (builder/object_region.h).
+  std::optional<ObjectRect> object_rect;
 
   void Check() const;
 };
@@ -78,6 +82,7 @@ struct BuildReport {
   std::optional<BoardFit> board;  // With a board.
   int num_dropped_below_board = 0;
   int num_dropped_unfound = 0;  // By the self-detection filter.
+  int num_outside_object_rect = 0;  // Points outside BuildOptions::object_rect.
 };
 
 // The whole builder: image folder -> SfM -> track collapse -> object frame

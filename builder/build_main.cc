@@ -27,6 +27,7 @@ struct Choices {
   std::string catalog;  // --catalog: the manifest.
   scm::CatalogBuildOptions catalog_build;
   std::vector<std::string> known_distance;  // IMAGE_A IMAGE_B MM.
+  std::vector<std::string> object_rect;     // IMAGE X Y WIDTH HEIGHT.
   double object_size = 0, ring_radius = 0;
   CLI::Option* contrast = nullptr;  // Given: no --min-features adaptation.
   std::string extractor = "native";
@@ -94,6 +95,13 @@ void AddFrameOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
          "IMAGE_A IMAGE_B MM: distance between two training cameras' centres, "
          "for a model in millimetres")
       ->expected(3);
+  app.add_option(
+         "--object-rect", c->object_rect,
+         "IMAGE X Y WIDTH HEIGHT: a rectangle (pixels, top-left corner and "
+         "size) drawn on one training photo around the object: only the "
+         "points inside it, at the depths the object can occupy there, are "
+         "kept (for an object among clutter every photo sees alike)")
+      ->expected(5);
   app.add_option("--object-size", c->object_size,
                  "MM: the object's size along its longest axis (the largest "
                  "of its height and its footprint's length and width), for a "
@@ -279,7 +287,7 @@ void AddCatalogOptions(CLI::App& app, Choices* c) {
 }
 
 // The parsed choices into `o`. Returns false, with the message said, for a
-// bad --known-distance.
+// bad --known-distance or --object-rect.
 bool ApplyChoices(const Choices& c, scm::BuildOptions* o) {
   o->sfm.static_background.enabled = !c.keep_static;
   o->sfm.retry_unregistered = !c.no_retry;
@@ -318,6 +326,25 @@ bool ApplyChoices(const Choices& c, scm::BuildOptions* o) {
     }
     kd.distance = std::stod(c.known_distance[2]);
     o->frame.known_distance = kd;
+  }
+  if (!c.object_rect.empty()) {
+    scm::ObjectRect r;
+    r.image = c.object_rect[0];
+    double* fields[4] = {&r.x, &r.y, &r.width, &r.height};
+    for (int k = 0; k < 4; ++k) {
+      std::string value = c.object_rect[k + 1];
+      const bool size = k >= 2;
+      const std::string bad =
+          size ? scm::PositiveFinite()(value) : CLI::Number(value);
+      if (!bad.empty()) {
+        std::cerr << "scm-build: error: --object-rect: "
+                  << scm::Printable(c.object_rect[k + 1]) << ": "
+                  << scm::Printable(bad) << "\n";
+        return false;
+      }
+      *fields[k] = std::stod(c.object_rect[k + 1]);
+    }
+    o->object_rect = r;
   }
   return true;
 }

@@ -2,6 +2,7 @@
 #include "builder/colmap_runner.h"
 
 #include <algorithm>
+#include <filesystem>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -186,6 +187,77 @@ TEST(RunBuild, SyntheticTurntableStaticRoomWithoutMasks) {
   const auto [gt_from_model, median_rotation_deg] =
       AlignToTruth(ReadModel(options.out), scene);
   EXPECT_LT(median_rotation_deg, 0.5) << "median camera rotation error (deg)";
+}
+
+// The fraction of a model's points inside the object's box (grown by 5 mm)
+// once aligned to the scene's truth (the object stands on its base centre).
+double FractionOnObject(const ObjectModel& model, const synth::Scene& scene,
+                        const Eigen::Vector3d& dimensions) {
+  const Sim3d gt_from_model = AlignToTruth(model, scene).first;
+  int inside = 0;
+  for (const Eigen::Vector3f& p : model.points) {
+    const Eigen::Vector3d q = gt_from_model * p.cast<double>();
+    inside += std::abs(q.x()) <= dimensions.x() / 2 + 5 &&
+              std::abs(q.y()) <= dimensions.y() / 2 + 5 &&
+              q.z() >= -5 && q.z() <= dimensions.z() + 5;
+  }
+  return model.points.empty() ? 0 : double(inside) / model.points.size();
+}
+
+// A walk-around of a box on a textured table, without masks: the table's
+// points are part of the model; a rectangle drawn around the box on one
+// photo leaves the box alone.
+TEST(RunBuild, ObjectRectangleLeavesTheObjectAlone) {
+  test::TempDir dir;
+  synth::WalkaroundOptions render;
+  render.num_views = 18;
+  render.elevations_deg = {25, 45};
+  std::vector<cv::Mat> images;
+  const synth::Scene scene = synth::RenderWalkaround(render, &images);
+  synth::WriteScene(dir.File("images"), scene, images, /*write_masks=*/false);
+  BuildOptions options;
+  options.images_dir = dir.File("images");
+  options.camera_path = dir.File("images/camera.yaml");
+  options.workspace = dir.File("ws");
+  options.out = dir.File("whole.scm");
+  options.sfm.features.max_num_features = 2000;
+  RunBuild(options, nullptr);
+  const double whole = FractionOnObject(ReadModel(options.out), scene,
+                                        render.object.dimensions);
+  // The box's corners in the first photo, framed.
+  const synth::ImageTruth& first = scene.images.front();
+  double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
+  const Eigen::Vector3d d = render.object.dimensions;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3d corner((c & 1 ? 0.5 : -0.5) * d.x(),
+                                 (c & 2 ? 0.5 : -0.5) * d.y(),
+                                 c & 4 ? d.z() : 0);
+    const Eigen::Vector2d px =
+        scene.camera.Project(first.cam_from_object * corner);
+    x0 = std::min(x0, px.x()), y0 = std::min(y0, px.y());
+    x1 = std::max(x1, px.x()), y1 = std::max(y1, px.y());
+  }
+  options.object_rect = ObjectRect{
+      std::filesystem::path(first.file).filename().string(), x0, y0,
+      x1 - x0, y1 - y0};
+  options.out = dir.File("rect.scm");
+  std::vector<std::string> progress;
+  const BuildReport report =
+      RunBuild(options, [&](const std::string& s) { progress.push_back(s); });
+  const ObjectModel model = ReadModel(options.out);
+  const double rect = FractionOnObject(model, scene, d);
+  std::cerr << "points on the box: " << 100 * whole << "% of "
+            << ReadModel(dir.File("whole.scm")).points.size()
+            << " without the rectangle, " << 100 * rect << "% of "
+            << model.points.size() << " with it\n";
+  EXPECT_GE(rect, 0.95);
+  EXPECT_LT(whole, rect);
+  EXPECT_GT(report.num_outside_object_rect, 0);
+  EXPECT_TRUE(std::any_of(progress.begin(), progress.end(), [](auto& l) {
+    return l.find("object region:") != std::string::npos;
+  }));
+  EXPECT_EQ(model.source.at("object_rect").at("image"),
+            options.object_rect->image);
 }
 
 // A workspace made entirely by COLMAP (its own SIFT, matcher and mapper)

@@ -1,0 +1,133 @@
+#include "builder/object_region.h"
+
+#include <iterator>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace scm {
+namespace {
+
+// One 640x480 camera at the origin looking along +z (f = 500): 50 points of
+// a unit cube 10 units away in front of it, 30 of a wall 20 away behind
+// the cube, 20 of the cube's neighbours 4 units aside, one behind the
+// camera. The photo observes all but the last.
+// (The wall spans 12 units: a few of its points lie behind the cube.)
+SfmModel Scene() {
+  SfmModel model;
+  SfmCamera camera;
+  camera.camera_id = 1;
+  camera.model = 1;  // PINHOLE, COLMAP's principal point (+0.5).
+  camera.width = 640;
+  camera.height = 480;
+  camera.params = {500, 500, 320.5, 240.5};
+  model.cameras[1] = camera;
+  SfmImage image;
+  image.image_id = 1;
+  image.name = "photo.png";
+  image.camera_id = 1;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  int64_t id = 0;
+  auto add = [&](const Eigen::Vector3d& xyz) {
+    SfmPoint p;
+    p.point3D_id = ++id;
+    p.xyz = xyz;
+    model.points[id] = p;
+    image.point3D_ids.push_back(id);
+  };
+  for (int i = 0; i < 50; ++i) add({u(rng), u(rng), 10 + u(rng)});
+  for (int i = 0; i < 30; ++i) add({12 * u(rng), 12 * u(rng), 20});
+  for (int i = 0; i < 20; ++i) add({4 + u(rng), u(rng), 10 + u(rng)});
+  SfmPoint behind;
+  behind.point3D_id = ++id;
+  behind.xyz = {0, 0, -5};
+  model.points[id] = behind;
+  model.images[1] = image;
+  return model;
+}
+
+TEST(KeepInsideRect, KeepsTheOutlinedObjectAlone) {
+  SfmModel model = Scene();
+  // The cube projects within 26 px of the centre (319.5, 239.5).
+  const ObjectRect rect{"photo.png", 280, 200, 80, 80};
+  const ObjectRegionReport r = KeepInsideRect(rect, &model);
+  EXPECT_EQ(r.total, 101);
+  // The cube, and the part of the wall behind it that the rectangle covers.
+  EXPECT_GT(r.in_rect, 50);
+  EXPECT_EQ(r.kept, 50);
+  for (const auto& [id, p] : model.points) EXPECT_LE(id, 50);
+  // Median depth ~10, the rectangle's half diagonal 56.6 px = 1.13 there.
+  EXPECT_NEAR(r.near, 10 - 1.13, 0.2);
+  EXPECT_NEAR(r.far, 10 + 1.5 * 1.13, 0.3);
+  // The dropped points' observations are gone too.
+  int observed = 0;
+  for (const int64_t p : model.images.at(1).point3D_ids) observed += p >= 0;
+  EXPECT_EQ(observed, 50);
+}
+
+// A table just under the cube (its underside is y = 0.5; y points down in
+// the camera; the plane's band is 1% of the depth, 0.1): the table's points
+// inside the rectangle and the depth slab go with the supporting plane.
+TEST(KeepInsideRect, DropsTheSupportingPlane) {
+  SfmModel model = Scene();
+  std::mt19937 rng(6);
+  std::uniform_real_distribution<double> x(-4, 4), z(6, 16);
+  SfmImage& image = model.images.at(1);
+  for (int i = 0; i < 100; ++i) {
+    SfmPoint p;
+    p.point3D_id = 1000 + i;
+    p.xyz = {x(rng), 0.65, z(rng)};
+    model.points[p.point3D_id] = p;
+    image.point3D_ids.push_back(p.point3D_id);
+  }
+  const ObjectRegionReport r =
+      KeepInsideRect({"photo.png", 280, 200, 80, 80}, &model);
+  EXPECT_TRUE(r.plane_found);
+  EXPECT_GT(r.on_plane, 3);
+  EXPECT_EQ(r.kept, 50);
+  for (const auto& [id, p] : model.points) EXPECT_LE(id, 50);
+}
+
+// A flat object (a poster: 60 points on z = 10, inside the rectangle) holds
+// most points, but not beyond the rectangle: it is the object, not a
+// support.
+TEST(KeepInsideRect, AnObjectsOwnFaceIsNotTheSupport) {
+  SfmModel model = Scene();
+  SfmImage& image = model.images.at(1);
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  for (auto it = model.points.begin(); it != model.points.end();)
+    it = it->first <= 50 ? model.points.erase(it) : std::next(it);
+  for (int i = 0; i < 60; ++i) {
+    SfmPoint p;
+    p.point3D_id = 2000 + i;
+    p.xyz = {u(rng), u(rng), 10};
+    model.points[p.point3D_id] = p;
+    image.point3D_ids.push_back(p.point3D_id);
+  }
+  const ObjectRegionReport r =
+      KeepInsideRect({"photo.png", 280, 200, 80, 80}, &model);
+  EXPECT_FALSE(r.plane_found);
+  EXPECT_EQ(r.kept, 60);
+}
+
+TEST(KeepInsideRect, ClearErrors) {
+  SfmModel model = Scene();
+  EXPECT_THROW(KeepInsideRect({"other.png", 280, 200, 80, 80}, &model),
+               std::runtime_error);
+  EXPECT_THROW(KeepInsideRect({"photo.png", 700, 200, 80, 80}, &model),
+               std::runtime_error);
+  // Inside the frame but on nothing the photo observes.
+  EXPECT_THROW(KeepInsideRect({"photo.png", 0, 0, 30, 30}, &model),
+               std::runtime_error);
+  EXPECT_THROW(KeepInsideRect({"photo.png", 280, 200, 0, 80}, &model),
+               std::invalid_argument);
+  EXPECT_THROW(KeepInsideRect({"", 280, 200, 80, 80}, &model),
+               std::invalid_argument);
+  // Nothing removed by a failed call.
+  EXPECT_EQ(model.points.size(), 101u);
+}
+
+}  // namespace
+}  // namespace scm
