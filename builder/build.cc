@@ -1,6 +1,7 @@
 #include "builder/build.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -425,16 +426,35 @@ FrameStageResult EstimateModelFrame(const BuildOptions& options,
   return result;
 }
 
+namespace {
+
+// A folder's name, or its parent's when the name only says what the folder
+// holds (data/squirrel/images -> "squirrel").
+std::string FolderName(const std::string& path) {
+  fs::path p = fs::path(path).lexically_normal();
+  if (p.filename().empty()) p = p.parent_path();  // A trailing slash.
+  std::string name = p.filename().string();
+  std::string lower = name;
+  std::transform(lower.begin(), lower.end(), lower.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  static const std::set<std::string> kGeneric = {
+      "images", "image", "imgs", "img",   "photos", "pictures",
+      "frames", "rgb",   "color", "train", "training"};
+  const std::string parent = p.parent_path().filename().string();
+  if (kGeneric.count(lower) && !parent.empty() && parent != "." &&
+      parent != "..")
+    return parent;
+  return name;
+}
+
+}  // namespace
+
 std::string ModelName(const BuildOptions& options) {
   const std::string name =
-      !options.name.empty() ? options.name
-      : options.from_colmap.empty()
-          ? fs::path(options.images_dir).lexically_normal().filename().string()
-          : fs::path(options.from_colmap)
-                .lexically_normal()
-                .filename()
-                .string();
-  return name.empty() ? "object" : name;
+      !options.name.empty()         ? options.name
+      : options.from_colmap.empty() ? FolderName(options.images_dir)
+                                    : FolderName(options.from_colmap);
+  return name.empty() || name == "." ? "object" : name;
 }
 
 // [{"name": ..., "reason": ...}] of the photos left out.

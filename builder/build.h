@@ -184,7 +184,9 @@ ObjectModel AssembleModel(const SfmModel& sfm,
                           const std::string& name);
 
 // The model's name: options.name, else the images' (or COLMAP workspace's)
-// folder name, else "object".
+// folder name, or its parent's when that name only says what the folder
+// holds ("images", "photos", "frames", ...: data/squirrel/images ->
+// "squirrel"), else "object".
 std::string ModelName(const BuildOptions& options);
 
 // The model's record of its source (the "source" JSON of the .scm header).

@@ -68,7 +68,8 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
   EXPECT_GE(progress.size(), 6u);
 
   const ObjectModel model = ReadModel(options.out);
-  EXPECT_EQ(model.name, "images");
+  // Named by the folder above "images".
+  EXPECT_EQ(model.name, std::filesystem::path(dir.path()).filename().string());
   EXPECT_EQ(model.cameras.size(), static_cast<size_t>(report.num_registered));
   EXPECT_EQ(model.feature_options, options.sfm.features);
   for (const PointStats& s : model.stats) EXPECT_GE(s.track_length, 3u);
@@ -335,6 +336,27 @@ TEST(RunBuild, BadInput) {
   options.out = dir.File("no/such/dir/x.scm");
   EXPECT_THROW(RunBuild(options, nullptr), std::runtime_error);
   EXPECT_FALSE(FileExists(dir.File("x.scm")));
+}
+
+TEST(ModelName, TheFolderOrTheOneAboveAGenericName) {
+  BuildOptions o;
+  o.images_dir = "data/squirrel/images";
+  EXPECT_EQ(ModelName(o), "squirrel");
+  o.images_dir = "data/squirrel/Photos/";
+  EXPECT_EQ(ModelName(o), "squirrel");
+  o.images_dir = "data/mug_photos";
+  EXPECT_EQ(ModelName(o), "mug_photos");
+  o.images_dir = "images";  // Nothing above it.
+  EXPECT_EQ(ModelName(o), "images");
+  o.images_dir = "./images/";
+  EXPECT_EQ(ModelName(o), "images");
+  o.name = "mug";
+  EXPECT_EQ(ModelName(o), "mug");
+  o = BuildOptions();
+  o.from_colmap = "/work/kermit_ws";
+  EXPECT_EQ(ModelName(o), "kermit_ws");
+  o = BuildOptions();
+  EXPECT_EQ(ModelName(o), "object");
 }
 
 TEST(BuildOptions, ExactlyOneSourceOfPhotos) {
