@@ -482,6 +482,7 @@ nlohmann::json ModelSource(const BuildOptions& options,
       {"up_axis", frame.frame.up_source},
       {"min_photos_found", options.self_detection.min_photos},
       {"points_dropped_unfound", 0}};
+  source["support_plane_dropped"] = sparse.num_on_support_plane;
   if (options.object_rect) {
     const ObjectRect& r = *options.object_rect;
     source["object_rect"] = {{"image", r.image}, {"x", r.x}, {"y", r.y},
@@ -637,6 +638,16 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
                       : "; no supporting plane found");
     Say(progress, line);
     report.num_outside_object_rect = region.total - region.kept;
+  } else if (options.masks_dir.empty() && options.remove_support_plane) {
+    const SupportPlaneReport plane = RemoveSupportingPlane(&sparse.model);
+    if (plane.found) {
+      Say(progress, "support plane: " + std::to_string(plane.removed) +
+                        " of " + std::to_string(plane.total) +
+                        " points on the plane the object stands on (a "
+                        "table) dropped (--keep-plane keeps them)");
+    }
+    sparse.num_on_support_plane = plane.removed;
+    report.num_on_support_plane = plane.removed;
   }
   report.num_images = sparse.num_images;
   report.num_registered = sparse.num_registered;

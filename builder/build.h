@@ -59,6 +59,9 @@ struct BuildOptions {
   // A rectangle drawn on one photo around the object: only the points it
   // outlines are kept (builder/object_region.h).
   std::optional<ObjectRect> object_rect;
+  // Without masks or a rectangle: the points of the plane the object stands
+  // on (a table reaching beyond it) are dropped (RemoveSupportingPlane).
+  bool remove_support_plane = true;
 
   void Check() const;
 };
@@ -83,6 +86,7 @@ struct BuildReport {
   int num_dropped_below_board = 0;
   int num_dropped_unfound = 0;  // By the self-detection filter.
   int num_outside_object_rect = 0;  // Points outside BuildOptions::object_rect.
+  int num_on_support_plane = 0;  // On the plane the object stands on.
 };
 
 // The whole builder: image folder -> SfM -> track collapse -> object frame
@@ -112,6 +116,7 @@ struct SparseReconstruction {
   int64_t num_features = 0;  // Extracted; 0 for --from-colmap.
   // The photos left out, and why (empty for --from-colmap).
   std::vector<UnregisteredPhoto> unregistered;
+  int num_on_support_plane = 0;  // Points dropped with the support plane.
 };
 
 // A COLMAP workspace made elsewhere: database.db and the largest binary

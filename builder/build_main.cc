@@ -36,6 +36,7 @@ struct Choices {
   std::string retrieval = "auto";
   bool keep_static = false;
   bool no_retry = false;
+  bool keep_plane = false;
   std::string representative = "medoid";
   std::string descriptor_code = "opq16";
 };
@@ -102,6 +103,10 @@ void AddFrameOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
          "points inside it, at the depths the object can occupy there, are "
          "kept (for an object among clutter every photo sees alike)")
       ->expected(5);
+  app.add_flag("--keep-plane", c->keep_plane,
+               "Keep the points of the plane the object stands on (by "
+               "default, without --masks or --object-rect, a table seen "
+               "from above that reaches beyond the object is dropped)");
   app.add_option("--object-size", c->object_size,
                  "MM: the object's size along its longest axis (the largest "
                  "of its height and its footprint's length and width), for a "
@@ -291,6 +296,7 @@ void AddCatalogOptions(CLI::App& app, Choices* c) {
 bool ApplyChoices(const Choices& c, scm::BuildOptions* o) {
   o->sfm.static_background.enabled = !c.keep_static;
   o->sfm.retry_unregistered = !c.no_retry;
+  o->remove_support_plane = !c.keep_plane;
   if (c.contrast->count() > 0) o->min_features_per_photo = 0;
   o->quantize = c.descriptor_code != "u8";
   if (o->quantize) {

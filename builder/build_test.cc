@@ -206,9 +206,10 @@ double FractionOnObject(const ObjectModel& model, const synth::Scene& scene,
 }
 
 // A walk-around of a box on a textured table, without masks: the table's
-// points are part of the model; a rectangle drawn around the box on one
-// photo leaves the box alone.
-TEST(RunBuild, ObjectRectangleLeavesTheObjectAlone) {
+// points are most of the reconstruction; dropping the support plane (the
+// default) leaves the box alone, and so does a rectangle drawn around the
+// box on one photo.
+TEST(RunBuild, WalkAroundWithoutMasksLeavesTheObjectAlone) {
   test::TempDir dir;
   synth::WalkaroundOptions render;
   render.num_views = 18;
@@ -220,11 +221,21 @@ TEST(RunBuild, ObjectRectangleLeavesTheObjectAlone) {
   options.images_dir = dir.File("images");
   options.camera_path = dir.File("images/camera.yaml");
   options.workspace = dir.File("ws");
-  options.out = dir.File("whole.scm");
+  options.out = dir.File("default.scm");
   options.sfm.features.max_num_features = 2000;
+  const BuildReport by_default = RunBuild(options, nullptr);
+  const ObjectModel default_model = ReadModel(options.out);
+  const double on_box = FractionOnObject(default_model, scene,
+                                         render.object.dimensions);
+  EXPECT_GT(by_default.num_on_support_plane, 0);
+  EXPECT_EQ(default_model.source.at("support_plane_dropped"),
+            by_default.num_on_support_plane);
+  options.remove_support_plane = false;
+  options.out = dir.File("whole.scm");
   RunBuild(options, nullptr);
   const double whole = FractionOnObject(ReadModel(options.out), scene,
                                         render.object.dimensions);
+  options.remove_support_plane = true;
   // The box's corners in the first photo, framed.
   const synth::ImageTruth& first = scene.images.front();
   double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
@@ -247,12 +258,14 @@ TEST(RunBuild, ObjectRectangleLeavesTheObjectAlone) {
       RunBuild(options, [&](const std::string& s) { progress.push_back(s); });
   const ObjectModel model = ReadModel(options.out);
   const double rect = FractionOnObject(model, scene, d);
-  std::cerr << "points on the box: " << 100 * whole << "% of "
-            << ReadModel(dir.File("whole.scm")).points.size()
-            << " without the rectangle, " << 100 * rect << "% of "
-            << model.points.size() << " with it\n";
+  std::cerr << "points on the box: " << 100 * on_box << "% of "
+            << default_model.points.size() << " by default, " << 100 * whole
+            << "% of " << ReadModel(dir.File("whole.scm")).points.size()
+            << " with the table kept, " << 100 * rect << "% of "
+            << model.points.size() << " with the rectangle\n";
+  EXPECT_GE(on_box, 0.95);
+  EXPECT_LT(whole, 0.5);
   EXPECT_GE(rect, 0.95);
-  EXPECT_LT(whole, rect);
   EXPECT_GT(report.num_outside_object_rect, 0);
   EXPECT_TRUE(std::any_of(progress.begin(), progress.end(), [](auto& l) {
     return l.find("object region:") != std::string::npos;

@@ -42,6 +42,31 @@ PlaneFit DominantPlane(const std::vector<Eigen::Vector3d>& points,
   return best;
 }
 
+// Median distance of `points` from their coordinate-wise median.
+double Spread(const std::vector<Eigen::Vector3d>& points) {
+  if (points.empty()) return 0;
+  Eigen::Vector3d centre;
+  for (int k = 0; k < 3; ++k) {
+    std::vector<double> c;
+    for (const Eigen::Vector3d& p : points) c.push_back(p[k]);
+    std::nth_element(c.begin(), c.begin() + c.size() / 2, c.end());
+    centre[k] = c[c.size() / 2];
+  }
+  std::vector<double> d;
+  for (const Eigen::Vector3d& p : points) d.push_back((p - centre).norm());
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return d[d.size() / 2];
+}
+
+// Drops `ids` from the model's points and their observations.
+void RemovePoints(const std::set<int64_t>& ids, SfmModel* model) {
+  for (const int64_t id : ids) model->points.erase(id);
+  for (auto& [id, image] : model->images) {
+    for (int64_t& point : image.point3D_ids)
+      if (point >= 0 && ids.count(point)) point = -1;
+  }
+}
+
 }  // namespace
 
 void ObjectRect::Check() const {
@@ -142,6 +167,60 @@ ObjectRegionReport KeepInsideRect(const ObjectRect& rect, SfmModel* model) {
     for (int64_t& point : image.point3D_ids)
       if (point >= 0 && !model->points.count(point)) point = -1;
   }
+  return report;
+}
+
+SupportPlaneReport RemoveSupportingPlane(SfmModel* model) {
+  SupportPlaneReport report;
+  report.total = static_cast<int>(model->points.size());
+  constexpr int kMinLeft = 30;
+  if (report.total < kMinLeft || model->images.empty()) return report;
+  std::vector<Eigen::Vector3d> all;
+  std::vector<int64_t> ids;
+  for (const auto& [id, p] : model->points) {
+    all.push_back(p.xyz);
+    ids.push_back(id);
+  }
+  // The scale: the median distance from the cameras to the points' middle.
+  const double spread_all = Spread(all);
+  Eigen::Vector3d middle = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& p : all) middle += p / all.size();
+  std::vector<double> distances;
+  std::vector<Eigen::Vector3d> centres;
+  for (const auto& [id, image] : model->images) {
+    centres.push_back(image.cam_from_world.SourceCentreOfTarget());
+    distances.push_back((centres.back() - middle).norm());
+  }
+  std::nth_element(distances.begin(), distances.begin() + distances.size() / 2,
+                   distances.end());
+  const double band = 0.01 * distances[distances.size() / 2];
+  if (!(band > 0) || !(spread_all > 0)) return report;
+  const PlaneFit plane = DominantPlane(all, band);
+  std::vector<Eigen::Vector3d> on, off;
+  std::set<int64_t> on_ids;
+  for (size_t i = 0; i < all.size(); ++i) {
+    if (std::abs(plane.normal.dot(all[i]) - plane.offset) <= band) {
+      on.push_back(all[i]);
+      on_ids.insert(ids[i]);
+    } else {
+      off.push_back(all[i]);
+    }
+  }
+  int above = 0;
+  for (const Eigen::Vector3d& c : centres)
+    above += plane.normal.dot(c) - plane.offset > 0;
+  report.camera_side_fraction =
+      static_cast<double>(std::max<int>(above, centres.size() - above)) /
+      centres.size();
+  const double spread_off = Spread(off);
+  report.spread_ratio = spread_off > 0 ? Spread(on) / spread_off : 0;
+  report.found = 4 * static_cast<int>(on.size()) >= report.total &&
+                 report.camera_side_fraction >= 0.9 &&
+                 report.spread_ratio >= 2 &&
+                 static_cast<int>(off.size()) >= kMinLeft;
+  if (!report.found) return report;
+  RemovePoints(on_ids, model);
+  report.removed = static_cast<int>(on_ids.size());
   return report;
 }
 

@@ -47,4 +47,26 @@ struct ObjectRegionReport {
 // it observes falls inside.
 ObjectRegionReport KeepInsideRect(const ObjectRect& rect, SfmModel* model);
 
+// Without masks or a rectangle: the table under an object photographed by
+// walking around it, which can hold most of the reconstruction's points.
+struct SupportPlaneReport {
+  bool found = false;
+  int removed = 0;  // Points on it, removed.
+  int total = 0;
+  // Its points' spread (median distance from their median) over the spread
+  // of the points off it.
+  double spread_ratio = 0;
+  double camera_side_fraction = 0;  // Cameras on the side most are on.
+};
+
+// Removes the supporting plane's points from `model` (their observations
+// set to -1): the plane RANSAC finds through the most points, within 1% of
+// the median camera-to-points distance, when it holds a quarter of the
+// points or more, nine tenths of the cameras look at it from one side (a
+// support seen from above, not one of the object's faces seen all around),
+// its points spread at least twice as far as the others (a table reaches
+// beyond the object; a face of a box seen from one side does not), and at
+// least 30 points are left off it. Nothing is removed otherwise.
+SupportPlaneReport RemoveSupportingPlane(SfmModel* model);
+
 }  // namespace scm

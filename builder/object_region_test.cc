@@ -1,5 +1,6 @@
 #include "builder/object_region.h"
 
+#include <cmath>
 #include <iterator>
 #include <random>
 
@@ -110,6 +111,64 @@ TEST(KeepInsideRect, AnObjectsOwnFaceIsNotTheSupport) {
       KeepInsideRect({"photo.png", 280, 200, 80, 80}, &model);
   EXPECT_FALSE(r.plane_found);
   EXPECT_EQ(r.kept, 60);
+}
+
+// A 60 cm table (300 points, z = 0) under a 10 cm box (100 points),
+// cameras on a ring 40 cm out; `camera_height` their height (negative:
+// below the table).
+SfmModel TableScene(double camera_height, double table_half_width) {
+  SfmModel model;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> t(-table_half_width,
+                                           table_half_width),
+      b(-50, 50), h(0, 100);
+  int64_t id = 0;
+  for (int i = 0; i < 300; ++i) {
+    SfmPoint p;
+    p.point3D_id = ++id;
+    p.xyz = {t(rng), t(rng), 0};
+    model.points[id] = p;
+  }
+  for (int i = 0; i < 100; ++i) {
+    SfmPoint p;
+    p.point3D_id = ++id;
+    p.xyz = {b(rng), b(rng), 5 + h(rng)};
+    model.points[id] = p;
+  }
+  for (int k = 0; k < 12; ++k) {
+    SfmImage image;
+    image.image_id = k + 1;
+    const double a = k * M_PI / 6;
+    const Eigen::Vector3d centre(400 * std::cos(a), 400 * std::sin(a),
+                                 (k % 2 ? camera_height : std::abs(camera_height)));
+    image.cam_from_world.translation = -centre;  // Identity rotation.
+    model.images[k + 1] = image;
+  }
+  return model;
+}
+
+TEST(RemoveSupportingPlane, DropsTheTableAlone) {
+  SfmModel model = TableScene(300, 300);
+  const SupportPlaneReport r = RemoveSupportingPlane(&model);
+  EXPECT_TRUE(r.found);
+  EXPECT_EQ(r.removed, 300);
+  EXPECT_EQ(model.points.size(), 100u);
+  for (const auto& [id, p] : model.points) EXPECT_GT(id, 300);
+}
+
+TEST(RemoveSupportingPlane, KeepsPlanesThatAreNotASupport) {
+  // Cameras above and below it: not a support seen from above.
+  SfmModel both_sides = TableScene(-300, 300);
+  SupportPlaneReport r = RemoveSupportingPlane(&both_sides);
+  EXPECT_FALSE(r.found);
+  EXPECT_NEAR(r.camera_side_fraction, 0.5, 1e-9);
+  EXPECT_EQ(both_sides.points.size(), 400u);
+  // A plane no wider than the rest (a face of the object).
+  SfmModel small = TableScene(300, 50);
+  r = RemoveSupportingPlane(&small);
+  EXPECT_FALSE(r.found);
+  EXPECT_LT(r.spread_ratio, 2);
+  EXPECT_EQ(small.points.size(), 400u);
 }
 
 TEST(KeepInsideRect, ClearErrors) {

@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Builder benchmark: scm-build against COLMAP's own CPU pipeline
 # (feature_extractor + exhaustive_matcher + mapper) on the same images, in
-# the same run, on a synthetic 36-view 1024x768 turntable and on dtu_scan37.
-# Prints wall times, their ratio, registered images and points for both, and
-# the model size as a fraction of the raw extracted features.
+# the same run, on a synthetic 36-view 1024x768 turntable, dtu_scan37 and
+# temple_sparse_ring (16 photos of low texture; COLMAP's mapper leaves photos
+# out, the builder's second pass registers them). Prints wall times, their
+# ratio, registered images and points for both, and the model size as a
+# fraction of the raw extracted features.
 #   scripts/bench_build.sh [WORK_DIR]     (default: a temporary folder)
+#   SCM_BENCH_SETS="temple_sparse_ring" runs only the sets named.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh >/dev/null 2>&1 || { echo "bench_build: scripts/setup.sh failed" >&2; exit 1; }
@@ -15,8 +18,10 @@ export QT_QPA_PLATFORM=offscreen
 
 now() { date +%s.%N; }
 
-"$BUILD/tests/synth/scm-synth" turntable --out "$WORK/synth" --views 36 --width 1024 \
-  --height 768 --focal 960 --seed 7 >/dev/null 2>&1
+if [[ " ${SCM_BENCH_SETS:-synthetic_1024x768} " == *" synthetic_1024x768 "* ]]; then
+  "$BUILD/tests/synth/scm-synth" turntable --out "$WORK/synth" --views 36 --width 1024 \
+    --height 768 --focal 960 --seed 7 >/dev/null 2>&1
+fi
 
 declare -a ROWS
 run_case() {
@@ -64,10 +69,16 @@ run_case() {
     "$ours_reg" "$colmap_reg/$n" "$ours_pts" "$colmap_pts" "$ours_pct")")
 }
 
-run_case synthetic_1024x768 "$WORK/synth" --camera "$WORK/synth/camera.yaml"
-if [ -d ../shared/data/dtu_scan37/images ]; then
-  run_case dtu_scan37 ../shared/data/dtu_scan37/images
+SETS="${SCM_BENCH_SETS:-synthetic_1024x768 dtu_scan37 temple_sparse_ring}"
+wanted() { [[ " $SETS " == *" $1 "* ]]; }
+if wanted synthetic_1024x768; then
+  run_case synthetic_1024x768 "$WORK/synth" --camera "$WORK/synth/camera.yaml"
 fi
+for set in dtu_scan37 temple_sparse_ring; do
+  if wanted "$set" && [ -d "../shared/data/$set/images" ]; then
+    run_case "$set" "../shared/data/$set/images"
+  fi
+done
 
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'); $(colmap -h 2>&1 | grep -m1 -o 'COLMAP [0-9.]*')"
 echo "target: time ratio <= 0.33 with at least as many registered images; model <= 2% of raw features"
