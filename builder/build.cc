@@ -270,12 +270,12 @@ ImageSet LoadTrainingImages(const std::string& images_dir,
                  " images have no mask (first: " + set.missing_masks.front() +
                  ")");
   }
-  // Named by the folder given (empty for a video), as before the frames.
+  // Named by the folder read (a video's sampled frames).
   if (set.images.empty()) {
-    throw std::runtime_error(options.images_dir + ": no readable images");
+    throw std::runtime_error(images_dir + ": no readable images");
   }
   Say(say, "images: " + std::to_string(set.images.size()) + " in " +
-               options.images_dir);
+               images_dir);
   return set;
 }
 
@@ -645,6 +645,16 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
                         " of " + std::to_string(plane.total) +
                         " points on the plane the object stands on (a "
                         "table) dropped (--keep-plane keeps them)");
+    } else if (10 * plane.on_plane >= plane.total) {
+      char line[300];
+      std::snprintf(line, sizeof(line),
+                    "support plane: none dropped (the largest plane holds "
+                    "%d of %d points, %.0f%% of the cameras on one side of "
+                    "it, its spread %.2f times the rest's; a support needs "
+                    "25%%, 90%% and 2)",
+                    plane.on_plane, plane.total,
+                    100 * plane.camera_side_fraction, plane.spread_ratio);
+      Say(progress, line);
     }
     sparse.num_on_support_plane = plane.removed;
     report.num_on_support_plane = plane.removed;

@@ -7,6 +7,9 @@
 #include <set>
 #include <stdexcept>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
 namespace scm {
 namespace {
 
@@ -56,6 +59,30 @@ double Spread(const std::vector<Eigen::Vector3d>& points) {
   for (const Eigen::Vector3d& p : points) d.push_back((p - centre).norm());
   std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
   return d[d.size() / 2];
+}
+
+// The point nearest to every camera's optical axis (least squares), or
+// `fallback` when the axes are (nearly) parallel.
+Eigen::Vector3d Convergence(const SfmModel& model,
+                            const Eigen::Vector3d& fallback) {
+  Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  for (const auto& [id, image] : model.images) {
+    const Eigen::Vector3d centre = image.cam_from_world.SourceCentreOfTarget();
+    const Eigen::Vector3d axis =
+        (image.cam_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ())
+            .normalized();
+    const Eigen::Matrix3d off_axis =
+        Eigen::Matrix3d::Identity() - axis * axis.transpose();
+    a += off_axis;
+    b += off_axis * centre;
+  }
+  // Symmetric: its eigenvalues (ascending) say how well the axes pin the
+  // point down.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(a);
+  const Eigen::Vector3d values = eigen.eigenvalues();
+  if (!(values(0) > 1e-3 * values(2))) return fallback;
+  return a.ldlt().solve(b);
 }
 
 // Drops `ids` from the model's points and their observations.
@@ -212,8 +239,25 @@ SupportPlaneReport RemoveSupportingPlane(SfmModel* model) {
   report.camera_side_fraction =
       static_cast<double>(std::max<int>(above, centres.size() - above)) /
       centres.size();
-  const double spread_off = Spread(off);
-  report.spread_ratio = spread_off > 0 ? Spread(on) / spread_off : 0;
+  report.on_plane = static_cast<int>(on.size());
+  // The spreads near what the cameras look at (within the median camera
+  // distance of their optical axes' convergence), so that a far room does
+  // not count as the object.
+  std::vector<Eigen::Vector3d> near_on, near_off;
+  const Eigen::Vector3d focus = Convergence(*model, middle);
+  std::vector<double> camera_distances;
+  for (const Eigen::Vector3d& c : centres)
+    camera_distances.push_back((c - focus).norm());
+  std::nth_element(camera_distances.begin(),
+                   camera_distances.begin() + camera_distances.size() / 2,
+                   camera_distances.end());
+  const double reach = camera_distances[camera_distances.size() / 2];
+  for (const Eigen::Vector3d& p : on)
+    if ((p - focus).norm() <= reach) near_on.push_back(p);
+  for (const Eigen::Vector3d& p : off)
+    if ((p - focus).norm() <= reach) near_off.push_back(p);
+  const double spread_off = Spread(near_off);
+  report.spread_ratio = spread_off > 0 ? Spread(near_on) / spread_off : 0;
   report.found = 4 * static_cast<int>(on.size()) >= report.total &&
                  report.camera_side_fraction >= 0.9 &&
                  report.spread_ratio >= 2 &&

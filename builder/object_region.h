@@ -53,6 +53,7 @@ struct SupportPlaneReport {
   bool found = false;
   int removed = 0;  // Points on it, removed.
   int total = 0;
+  int on_plane = 0;  // Points on the best plane, removed or not.
   // Its points' spread (median distance from their median) over the spread
   // of the points off it.
   double spread_ratio = 0;
