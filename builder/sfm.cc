@@ -270,8 +270,18 @@ void MatchAndMap(const ImageSet& images, const SfmOptions& options,
     report->num_verified_pairs = matched.num_verified_pairs;
     report->match_s = matched.seconds;
 
+    // The second mapper pass only on the last attempt: when image-retrieval
+    // pairs may follow, they join the photos left out with their full
+    // matches and a global bundle adjustment, far more accurately (a
+    // two-ring turntable: 0.13% median camera error against 1.19% through
+    // the second pass; docs/experiments.md, 2026-12-22, session 18).
+    const bool retrieval_may_follow =
+        !use_retrieval && plan.retrieval && attempt == 0;
+    MappingStageOptions mapping = stages.mapping;
+    mapping.retry_unregistered =
+        mapping.retry_unregistered && !retrieval_may_follow;
     const MappingStageResult mapped =
-        RunMappingStage(images, stages.mapping, reuse, context);
+        RunMappingStage(images, mapping, reuse, context);
     report->map_s = mapped.seconds;
     report->model = ReadLargestModel(context.workspace.sparse);
     report->num_registered_images =

@@ -63,8 +63,9 @@ struct SfmOptions {
   std::optional<CameraIntrinsics> camera;
   // Static-background suppression for fixed-camera turntables.
   StaticSuppressionOptions static_background;
-  // Photos the mapper left out are tried again against its reconstruction:
-  // a second mapper pass from it with the registered cameras fixed and
+  // Photos the mapper's last attempt left out (after the image-retrieval
+  // pairs, when they apply) are tried again against its reconstruction: a
+  // second mapper pass from it with the registered cameras fixed and
   // relaxed registration thresholds (a new photo kept only on enough
   // reconstructed points).
   bool retry_unregistered = true;
