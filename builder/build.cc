@@ -651,7 +651,7 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
                     "support plane: none dropped (the largest plane holds "
                     "%d of %d points, %.0f%% of the cameras on one side of "
                     "it, its spread %.2f times the rest's; a support needs "
-                    "25%%, 90%% and 2)",
+                    "25%%, 90%% and 1.25)",
                     plane.on_plane, plane.total,
                     100 * plane.camera_side_fraction, plane.spread_ratio);
       Say(progress, line);

@@ -197,6 +197,12 @@ ObjectRegionReport KeepInsideRect(const ObjectRect& rect, SfmModel* model) {
   return report;
 }
 
+// A support's points spread this much more than the rest near the focus.
+// Measured (2026-12-22): tables under walked-around boxes 1.52-1.69 and
+// above; the largest planes of the real sets, which are not supports
+// (temple, kermit, squirrel), 0.60-0.73.
+constexpr double kMinSpreadRatio = 1.25;
+
 SupportPlaneReport RemoveSupportingPlane(SfmModel* model) {
   SupportPlaneReport report;
   report.total = static_cast<int>(model->points.size());
@@ -260,7 +266,7 @@ SupportPlaneReport RemoveSupportingPlane(SfmModel* model) {
   report.spread_ratio = spread_off > 0 ? Spread(near_on) / spread_off : 0;
   report.found = 4 * static_cast<int>(on.size()) >= report.total &&
                  report.camera_side_fraction >= 0.9 &&
-                 report.spread_ratio >= 2 &&
+                 report.spread_ratio >= kMinSpreadRatio &&
                  static_cast<int>(off.size()) >= kMinLeft;
   if (!report.found) return report;
   RemovePoints(on_ids, model);

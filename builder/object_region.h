@@ -55,7 +55,7 @@ struct SupportPlaneReport {
   int total = 0;
   int on_plane = 0;  // Points on the best plane, removed or not.
   // Its points' spread (median distance from their median) over the spread
-  // of the points off it.
+  // of the points off it, both near the cameras' focus.
   double spread_ratio = 0;
   double camera_side_fraction = 0;  // Cameras on the side most are on.
 };
@@ -65,9 +65,11 @@ struct SupportPlaneReport {
 // the median camera-to-points distance, when it holds a quarter of the
 // points or more, nine tenths of the cameras look at it from one side (a
 // support seen from above, not one of the object's faces seen all around),
-// its points spread at least twice as far as the others (a table reaches
-// beyond the object; a face of a box seen from one side does not), and at
-// least 30 points are left off it. Nothing is removed otherwise.
+// near what the cameras look at (within the median camera distance of
+// their optical axes' convergence) its points spread at least 1.25 times
+// as far as the others (a table reaches beyond the object; a face of a box
+// seen from one side does not), and at least 30 points are left off it.
+// Nothing is removed otherwise.
 SupportPlaneReport RemoveSupportingPlane(SfmModel* model);
 
 }  // namespace scm

@@ -167,7 +167,7 @@ TEST(RemoveSupportingPlane, KeepsPlanesThatAreNotASupport) {
   SfmModel small = TableScene(300, 50);
   r = RemoveSupportingPlane(&small);
   EXPECT_FALSE(r.found);
-  EXPECT_LT(r.spread_ratio, 2);
+  EXPECT_LT(r.spread_ratio, 1.25);
   EXPECT_EQ(small.points.size(), 400u);
 }
 
