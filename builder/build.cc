@@ -638,7 +638,9 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
                       : "; no supporting plane found");
     Say(progress, line);
     report.num_outside_object_rect = region.total - region.kept;
-  } else if (options.masks_dir.empty() && options.remove_support_plane) {
+  } else if (options.masks_dir.empty() && options.board_path.empty() &&
+             options.remove_support_plane) {
+    // (With a board, the board's own plane drops what lies below it.)
     const SupportPlaneReport plane = RemoveSupportingPlane(&sparse.model);
     if (plane.found) {
       Say(progress, "support plane: " + std::to_string(plane.removed) +

@@ -59,8 +59,9 @@ struct BuildOptions {
   // A rectangle drawn on one photo around the object: only the points it
   // outlines are kept (builder/object_region.h).
   std::optional<ObjectRect> object_rect;
-  // Without masks or a rectangle: the points of the plane the object stands
-  // on (a table reaching beyond it) are dropped (RemoveSupportingPlane).
+  // Without masks, a rectangle or a board: the points of the plane the
+  // object stands on (a table reaching beyond it) are dropped
+  // (RemoveSupportingPlane).
   bool remove_support_plane = true;
 
   void Check() const;
