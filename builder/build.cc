@@ -274,8 +274,8 @@ ImageSet LoadTrainingImages(const std::string& images_dir,
   if (set.images.empty()) {
     throw std::runtime_error(images_dir + ": no readable images");
   }
-  Say(say, "images: " + std::to_string(set.images.size()) + " in " +
-               images_dir);
+  Say(say,
+      "images: " + std::to_string(set.images.size()) + " in " + images_dir);
   return set;
 }
 
@@ -438,7 +438,7 @@ std::string FolderName(const std::string& path) {
   std::transform(lower.begin(), lower.end(), lower.begin(),
                  [](unsigned char c) { return std::tolower(c); });
   static const std::set<std::string> kGeneric = {
-      "images", "image", "imgs", "img",   "photos", "pictures",
+      "images", "image", "imgs",  "img",   "photos",  "pictures",
       "frames", "rgb",   "color", "train", "training"};
   const std::string parent = p.parent_path().filename().string();
   if (kGeneric.count(lower) && !parent.empty() && parent != "." &&
@@ -450,10 +450,10 @@ std::string FolderName(const std::string& path) {
 }  // namespace
 
 std::string ModelName(const BuildOptions& options) {
-  const std::string name =
-      !options.name.empty()         ? options.name
-      : options.from_colmap.empty() ? FolderName(options.images_dir)
-                                    : FolderName(options.from_colmap);
+  const std::string name = !options.name.empty() ? options.name
+                           : options.from_colmap.empty()
+                               ? FolderName(options.images_dir)
+                               : FolderName(options.from_colmap);
   return name.empty() || name == "." ? "object" : name;
 }
 
@@ -485,8 +485,11 @@ nlohmann::json ModelSource(const BuildOptions& options,
   source["support_plane_dropped"] = sparse.num_on_support_plane;
   if (options.object_rect) {
     const ObjectRect& r = *options.object_rect;
-    source["object_rect"] = {{"image", r.image}, {"x", r.x}, {"y", r.y},
-                             {"width", r.width}, {"height", r.height}};
+    source["object_rect"] = {{"image", r.image},
+                             {"x", r.x},
+                             {"y", r.y},
+                             {"width", r.width},
+                             {"height", r.height}};
   }
   if (frame.board && board) {
     const BoardSpec& spec = *board;
@@ -629,13 +632,13 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
                   "rectangle %.0f,%.0f %.0fx%.0f on %s (%d project into it) "
                   "at depths %.3g-%.3g from that camera%s",
                   region.kept, region.total,
-                  region.total ? 100.0 * region.kept / region.total : 0.0,
-                  r.x, r.y, r.width, r.height, r.image.c_str(),
-                  region.in_rect, region.near, region.far,
-                  region.plane_found
-                      ? (", " + std::to_string(region.on_plane) +
-                         " more on the supporting plane dropped").c_str()
-                      : "; no supporting plane found");
+                  region.total ? 100.0 * region.kept / region.total : 0.0, r.x,
+                  r.y, r.width, r.height, r.image.c_str(), region.in_rect,
+                  region.near, region.far,
+                  region.plane_found ? (", " + std::to_string(region.on_plane) +
+                                        " more on the supporting plane dropped")
+                                           .c_str()
+                                     : "; no supporting plane found");
     Say(progress, line);
     report.num_outside_object_rect = region.total - region.kept;
   } else if (options.masks_dir.empty() && options.board_path.empty() &&
@@ -643,8 +646,8 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
     // (With a board, the board's own plane drops what lies below it.)
     const SupportPlaneReport plane = RemoveSupportingPlane(&sparse.model);
     if (plane.found) {
-      Say(progress, "support plane: " + std::to_string(plane.removed) +
-                        " of " + std::to_string(plane.total) +
+      Say(progress, "support plane: " + std::to_string(plane.removed) + " of " +
+                        std::to_string(plane.total) +
                         " points on the plane the object stands on (a "
                         "table) dropped (--keep-plane keeps them)");
     } else if (10 * plane.on_plane >= plane.total) {

@@ -85,9 +85,9 @@ struct BuildReport {
   std::string scale_source;
   std::optional<BoardFit> board;  // With a board.
   int num_dropped_below_board = 0;
-  int num_dropped_unfound = 0;  // By the self-detection filter.
+  int num_dropped_unfound = 0;      // By the self-detection filter.
   int num_outside_object_rect = 0;  // Points outside BuildOptions::object_rect.
-  int num_on_support_plane = 0;  // On the plane the object stands on.
+  int num_on_support_plane = 0;     // On the plane the object stands on.
 };
 
 // The whole builder: image folder -> SfM -> track collapse -> object frame

@@ -165,8 +165,7 @@ TEST(RunBuildRealData, TempleEveryPhotoRegisteredOrExplained) {
       CompareCameras(ReadModel(options.out), ReadCamsTxt(dir + "/cams.txt"));
   std::cerr << "first pass alone: median camera centre error "
             << 100 * b.median_centre_error / b.median_distance
-            << "%; median rotation error " << b.median_rotation_deg
-            << " deg\n";
+            << "%; median rotation error " << b.median_rotation_deg << " deg\n";
   ASSERT_EQ(first.unregistered.size(), 3u);
   // The photos the second pass adds (the first pass's cameras stay fixed):
   // rotations no worse than the worst of the first pass's, centres within
@@ -188,8 +187,8 @@ TEST(RunBuildRealData, TempleEveryPhotoRegisteredOrExplained) {
     const auto [centre, rotation] = a.per_photo.at(p.name);
     std::cerr << "  registered by the second pass: centre error "
               << 100 * centre << "%, rotation error " << rotation << " deg\n";
-    EXPECT_LT(centre, 0.025) << p.name << " (first pass worst: "
-                             << 100 * worst_centre << "%)";
+    EXPECT_LT(centre, 0.025)
+        << p.name << " (first pass worst: " << 100 * worst_centre << "%)";
     EXPECT_LE(rotation, worst_rotation) << p.name;
   }
 }

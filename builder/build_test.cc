@@ -199,8 +199,8 @@ double FractionOnObject(const ObjectModel& model, const synth::Scene& scene,
   for (const Eigen::Vector3f& p : model.points) {
     const Eigen::Vector3d q = gt_from_model * p.cast<double>();
     inside += std::abs(q.x()) <= dimensions.x() / 2 + 5 &&
-              std::abs(q.y()) <= dimensions.y() / 2 + 5 &&
-              q.z() >= -5 && q.z() <= dimensions.z() + 5;
+              std::abs(q.y()) <= dimensions.y() / 2 + 5 && q.z() >= -5 &&
+              q.z() <= dimensions.z() + 5;
   }
   return model.points.empty() ? 0 : double(inside) / model.points.size();
 }
@@ -225,16 +225,16 @@ TEST(RunBuild, WalkAroundWithoutMasksLeavesTheObjectAlone) {
   options.sfm.features.max_num_features = 2000;
   const BuildReport by_default = RunBuild(options, nullptr);
   const ObjectModel default_model = ReadModel(options.out);
-  const double on_box = FractionOnObject(default_model, scene,
-                                         render.object.dimensions);
+  const double on_box =
+      FractionOnObject(default_model, scene, render.object.dimensions);
   EXPECT_GT(by_default.num_on_support_plane, 0);
   EXPECT_EQ(default_model.source.at("support_plane_dropped"),
             by_default.num_on_support_plane);
   options.remove_support_plane = false;
   options.out = dir.File("whole.scm");
   RunBuild(options, nullptr);
-  const double whole = FractionOnObject(ReadModel(options.out), scene,
-                                        render.object.dimensions);
+  const double whole =
+      FractionOnObject(ReadModel(options.out), scene, render.object.dimensions);
   options.remove_support_plane = true;
   // The box's corners in the first photo, framed.
   const synth::ImageTruth& first = scene.images.front();
@@ -249,9 +249,9 @@ TEST(RunBuild, WalkAroundWithoutMasksLeavesTheObjectAlone) {
     x0 = std::min(x0, px.x()), y0 = std::min(y0, px.y());
     x1 = std::max(x1, px.x()), y1 = std::max(y1, px.y());
   }
-  options.object_rect = ObjectRect{
-      std::filesystem::path(first.file).filename().string(), x0, y0,
-      x1 - x0, y1 - y0};
+  options.object_rect =
+      ObjectRect{std::filesystem::path(first.file).filename().string(), x0, y0,
+                 x1 - x0, y1 - y0};
   options.out = dir.File("rect.scm");
   std::vector<std::string> progress;
   const BuildReport report =

@@ -220,8 +220,7 @@ void ColmapDatabase::WriteMatches(int64_t image_id1, int64_t image_id2,
       image_id1, image_id2, matches);
 }
 
-void ColmapDatabase::WriteTwoViewGeometry(int64_t image_id1,
-                                          int64_t image_id2,
+void ColmapDatabase::WriteTwoViewGeometry(int64_t image_id1, int64_t image_id2,
                                           const FeatureMatches& inliers) {
   // Config 2: COLMAP's TwoViewGeometry::CALIBRATED.
   WritePairRows(

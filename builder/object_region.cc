@@ -99,8 +99,8 @@ void RemovePoints(const std::set<int64_t>& ids, SfmModel* model) {
 void ObjectRect::Check() const {
   if (image.empty())
     throw std::invalid_argument("object rectangle: no photo named");
-  if (!(width > 0) || !(height > 0) || !std::isfinite(x) ||
-      !std::isfinite(y) || !std::isfinite(width) || !std::isfinite(height)) {
+  if (!(width > 0) || !(height > 0) || !std::isfinite(x) || !std::isfinite(y) ||
+      !std::isfinite(width) || !std::isfinite(height)) {
     throw std::invalid_argument(
         "object rectangle on " + image +
         ": the position must be finite and the size positive");
@@ -121,8 +121,8 @@ ObjectRegionReport KeepInsideRect(const ObjectRect& rect, SfmModel* model) {
   const SfmCamera& sfm_camera = model->cameras.at(photo->camera_id);
   if (rect.x >= sfm_camera.width || rect.y >= sfm_camera.height ||
       rect.x + rect.width <= 0 || rect.y + rect.height <= 0) {
-    throw std::runtime_error("object rectangle: outside " + rect.image +
-                             " (" + std::to_string(sfm_camera.width) + "x" +
+    throw std::runtime_error("object rectangle: outside " + rect.image + " (" +
+                             std::to_string(sfm_camera.width) + "x" +
                              std::to_string(sfm_camera.height) + ")");
   }
   const CameraIntrinsics camera = ToIntrinsics(sfm_camera);
@@ -150,9 +150,8 @@ ObjectRegionReport KeepInsideRect(const ObjectRect& rect, SfmModel* model) {
   }
   std::nth_element(seen.begin(), seen.begin() + seen.size() / 2, seen.end());
   const double median = seen[seen.size() / 2];
-  const double half_size =
-      0.5 * std::hypot(rect.width, rect.height) * median /
-      (0.5 * (camera.fx + camera.fy));
+  const double half_size = 0.5 * std::hypot(rect.width, rect.height) * median /
+                           (0.5 * (camera.fx + camera.fy));
   ObjectRegionReport report;
   report.total = static_cast<int>(model->points.size());
   report.near = median - half_size;

@@ -20,11 +20,11 @@ struct ObjectRect {
 };
 
 struct ObjectRegionReport {
-  int kept = 0;        // Points left.
-  int total = 0;       // Points before.
-  int in_rect = 0;     // Of them, projecting inside the rectangle.
-  double near = 0;     // The depth slab kept, in the photo's camera
-  double far = 0;      // (model units).
+  int kept = 0;     // Points left.
+  int total = 0;    // Points before.
+  int in_rect = 0;  // Of them, projecting inside the rectangle.
+  double near = 0;  // The depth slab kept, in the photo's camera
+  double far = 0;   // (model units).
   // Of the points in the rectangle and slab, those on the supporting plane
   // (a table, a turntable) removed; false when no plane qualifies.
   bool plane_found = false;
@@ -42,9 +42,9 @@ struct ObjectRegionReport {
 // median depth), when it holds a quarter of them or more and more of them
 // outside the rectangle's region than inside (a table reaches beyond the
 // object, the object's own face does not). Other points are
-// removed, and their observations in the images set to -1. Throws std::runtime_error naming the photo when it
-// is not in the reconstruction, the rectangle lies outside it, or no point
-// it observes falls inside.
+// removed, and their observations in the images set to -1. Throws
+// std::runtime_error naming the photo when it is not in the reconstruction, the
+// rectangle lies outside it, or no point it observes falls inside.
 ObjectRegionReport KeepInsideRect(const ObjectRect& rect, SfmModel* model);
 
 // Without masks or a rectangle: the table under an object photographed by

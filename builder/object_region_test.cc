@@ -48,6 +48,15 @@ SfmModel Scene() {
   return model;
 }
 
+// Adds a point with this id and position, observed by image 1.
+void AddObservedPoint(int64_t id, const Eigen::Vector3d& xyz, SfmModel* model) {
+  SfmPoint p;
+  p.point3D_id = id;
+  p.xyz = xyz;
+  model->points[id] = p;
+  model->images.at(1).point3D_ids.push_back(id);
+}
+
 TEST(KeepInsideRect, KeepsTheOutlinedObjectAlone) {
   SfmModel model = Scene();
   // The cube projects within 26 px of the centre (319.5, 239.5).
@@ -74,13 +83,9 @@ TEST(KeepInsideRect, DropsTheSupportingPlane) {
   SfmModel model = Scene();
   std::mt19937 rng(6);
   std::uniform_real_distribution<double> x(-4, 4), z(6, 16);
-  SfmImage& image = model.images.at(1);
   for (int i = 0; i < 100; ++i) {
-    SfmPoint p;
-    p.point3D_id = 1000 + i;
-    p.xyz = {x(rng), 0.65, z(rng)};
-    model.points[p.point3D_id] = p;
-    image.point3D_ids.push_back(p.point3D_id);
+    const double xi = x(rng);
+    AddObservedPoint(1000 + i, {xi, 0.65, z(rng)}, &model);
   }
   const ObjectRegionReport r =
       KeepInsideRect({"photo.png", 280, 200, 80, 80}, &model);
@@ -95,17 +100,13 @@ TEST(KeepInsideRect, DropsTheSupportingPlane) {
 // support.
 TEST(KeepInsideRect, AnObjectsOwnFaceIsNotTheSupport) {
   SfmModel model = Scene();
-  SfmImage& image = model.images.at(1);
   std::mt19937 rng(8);
   std::uniform_real_distribution<double> u(-0.5, 0.5);
   for (auto it = model.points.begin(); it != model.points.end();)
     it = it->first <= 50 ? model.points.erase(it) : std::next(it);
   for (int i = 0; i < 60; ++i) {
-    SfmPoint p;
-    p.point3D_id = 2000 + i;
-    p.xyz = {u(rng), u(rng), 10};
-    model.points[p.point3D_id] = p;
-    image.point3D_ids.push_back(p.point3D_id);
+    const double xi = u(rng);
+    AddObservedPoint(2000 + i, {xi, u(rng), 10}, &model);
   }
   const ObjectRegionReport r =
       KeepInsideRect({"photo.png", 280, 200, 80, 80}, &model);
@@ -119,8 +120,7 @@ TEST(KeepInsideRect, AnObjectsOwnFaceIsNotTheSupport) {
 SfmModel TableScene(double camera_height, double table_half_width) {
   SfmModel model;
   std::mt19937 rng(9);
-  std::uniform_real_distribution<double> t(-table_half_width,
-                                           table_half_width),
+  std::uniform_real_distribution<double> t(-table_half_width, table_half_width),
       b(-50, 50), h(0, 100);
   int64_t id = 0;
   for (int i = 0; i < 300; ++i) {
@@ -139,8 +139,9 @@ SfmModel TableScene(double camera_height, double table_half_width) {
     SfmImage image;
     image.image_id = k + 1;
     const double a = k * M_PI / 6;
-    const Eigen::Vector3d centre(400 * std::cos(a), 400 * std::sin(a),
-                                 (k % 2 ? camera_height : std::abs(camera_height)));
+    const Eigen::Vector3d centre(
+        400 * std::cos(a), 400 * std::sin(a),
+        (k % 2 ? camera_height : std::abs(camera_height)));
     image.cam_from_world.translation = -centre;  // Identity rotation.
     model.images[k + 1] = image;
   }

@@ -287,8 +287,8 @@ void MatchAndMap(const ImageSet& images, const SfmOptions& options,
     report->num_registered_images =
         static_cast<int>(report->model.images.size());
     report->retried_registered = mapped.retried_registered;
-    report->unregistered = ExplainUnregistered(images, report->model,
-                                               context.workspace.database);
+    report->unregistered =
+        ExplainUnregistered(images, report->model, context.workspace.database);
     SayMappingSummary(images, *report, context);
     if (use_retrieval || !plan.retrieval || attempt > 0 ||
         report->num_registered_images >= n)
@@ -326,8 +326,7 @@ std::vector<UnregisteredPhoto> ExplainUnregistered(
   const size_t median = counts.empty() ? 0 : counts[counts.size() / 2];
   // COLMAP's least for a verified pair to count (Mapper.min_num_matches).
   constexpr size_t kMinVerified = 15;
-  const std::map<int64_t, FeatureMatches> verified =
-      db.ReadTwoViewGeometries();
+  const std::map<int64_t, FeatureMatches> verified = db.ReadTwoViewGeometries();
   for (const ImageEntry& entry : images.images) {
     if (registered.count(entry.name)) continue;
     int64_t id = -1;
@@ -362,16 +361,19 @@ std::vector<UnregisteredPhoto> ExplainUnregistered(
     } else if (best_registered == 0 && best_other == 0) {
       photo.reason =
           "no overlap: no other photo shares enough verified matches with "
-          "it (at least " + std::to_string(kMinVerified) + ")";
+          "it (at least " +
+          std::to_string(kMinVerified) + ")";
     } else if (best_registered == 0) {
-      photo.reason = "a separate group: it matches only photos that are not "
-                     "registered either (best: " + with_other + ", " +
-                     std::to_string(best_other) + " verified matches)";
+      photo.reason =
+          "a separate group: it matches only photos that are not "
+          "registered either (best: " +
+          with_other + ", " + std::to_string(best_other) + " verified matches)";
     } else {
       photo.reason =
           "too weak a link: its best verified pair with a registered photo "
-          "has " + std::to_string(best_registered) + " matches (" +
-          with_registered + "), too few of them on reconstructed points";
+          "has " +
+          std::to_string(best_registered) + " matches (" + with_registered +
+          "), too few of them on reconstructed points";
     }
     out.push_back(photo);
   }

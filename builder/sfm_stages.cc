@@ -500,11 +500,16 @@ std::vector<std::string> RetryUnregistered(const ImageSet& images,
   fs::remove_all(retry);
   fs::create_directories(retry);
   std::vector<std::string> args = {
-      "--database_path", context.workspace.database,
-      "--image_path",    fs::path(images.images[0].path).parent_path().string(),
-      "--input_path",    folder.string(),
-      "--output_path",   retry.string(),
-      "--Mapper.num_threads", std::to_string(context.num_threads)};
+      "--database_path",
+      context.workspace.database,
+      "--image_path",
+      fs::path(images.images[0].path).parent_path().string(),
+      "--input_path",
+      folder.string(),
+      "--output_path",
+      retry.string(),
+      "--Mapper.num_threads",
+      std::to_string(context.num_threads)};
   const std::vector<std::string> retry_args = options.RetryArgs();
   args.insert(args.end(), retry_args.begin(), retry_args.end());
   context.colmap->Run("mapper", args, context.workspace.log, {});
@@ -548,7 +553,8 @@ std::vector<std::string> RetryUnregistered(const ImageSet& images,
   fs::remove_all(folder);
   fs::rename(retry, folder);
   std::string list;
-  for (const std::string& name : added) list += (list.empty() ? "" : ", ") + name;
+  for (const std::string& name : added)
+    list += (list.empty() ? "" : ", ") + name;
   context.Say("mapping: the second pass registered " +
               std::to_string(added.size()) + " more: " + list);
   return added;
@@ -597,8 +603,8 @@ MappingStageResult RunMappingStage(const ImageSet& images,
       result.retried_registered = RetryUnregistered(images, options, context);
     } catch (const std::runtime_error& e) {
       // The first pass's reconstruction stands.
-      context.Say(std::string("mapping: the second pass failed (") +
-                  e.what() + "); keeping the first");
+      context.Say(std::string("mapping: the second pass failed (") + e.what() +
+                  "); keeping the first");
     }
   }
   result.seconds = Seconds(start);
