@@ -463,13 +463,13 @@ namespace {
 constexpr int kMinRetryPoints = 30;
 
 // The sub-folder of sparse/ holding the reconstruction with the most
-// images (empty when there is none), and that reconstruction.
+// images (empty when none has an image), and that reconstruction.
 std::pair<fs::path, SfmModel> LargestModelFolder(const std::string& sparse) {
   std::pair<fs::path, SfmModel> best;
   for (const auto& entry : fs::directory_iterator(sparse)) {
     if (!entry.is_directory()) continue;
     SfmModel m = ReadColmapBinaryModel(entry.path().string());
-    if (best.first.empty() || m.images.size() > best.second.images.size())
+    if (m.images.size() > best.second.images.size())
       best = {entry.path(), std::move(m)};
   }
   return best;
@@ -613,13 +613,7 @@ MappingStageResult RunMappingStage(const ImageSet& images,
 }
 
 SfmModel ReadLargestModel(const std::string& sparse) {
-  SfmModel best;
-  for (const auto& entry : fs::directory_iterator(sparse)) {
-    if (!entry.is_directory()) continue;
-    SfmModel m = ReadColmapBinaryModel(entry.path().string());
-    if (m.images.size() > best.images.size()) best = std::move(m);
-  }
-  return best;
+  return LargestModelFolder(sparse).second;
 }
 
 // --- All stages -------------------------------------------------------------

@@ -240,7 +240,7 @@ TEST(ChooseContrastThreshold, LowersTheThresholdOnlyForWeakTexture) {
 TEST(ExplainUnregistered, NamesEachPhotosReason) {
   test::TempDir dir;
   const std::vector<std::pair<std::string, int>> photos = {
-      {"reg_a.png", 800}, {"reg_b.png", 800},  {"few.png", 60},
+      {"reg_a.png", 800}, {"reg_b.png", 800},   {"few.png", 60},
       {"alone.png", 800}, {"group_1.png", 800}, {"group_2.png", 800},
       {"weak.png", 800}};
   ImageSet set;
@@ -291,7 +291,8 @@ TEST(ExplainUnregistered, NamesEachPhotosReason) {
   expect(4, "weak.png", "too weak a link");
   expect(4, "weak.png", "22 matches (reg_a.png)");
   // Everything registered: nothing to explain (and the database not read).
-  for (int64_t id = 3; id <= 7; ++id) model.images[id].name = photos[id - 1].first;
+  for (int64_t id = 3; id <= 7; ++id)
+    model.images[id].name = photos[id - 1].first;
   EXPECT_TRUE(ExplainUnregistered(set, model, dir.File("none.db")).empty());
   EXPECT_FALSE(std::filesystem::exists(dir.File("none.db")));
 }

@@ -248,8 +248,8 @@ class CatalogEndToEnd : public ::testing::Test {
       const std::set<std::string>& alone = run_->missed_visible_alone.at(name);
       missed_alone += static_cast<int>(alone.size());
       for (const std::string& frame : MissedVisible(run_->catalog, name)) {
-        EXPECT_TRUE(alone.count(frame))
-            << name << " missed in " << frame << ", which its model alone finds";
+        EXPECT_TRUE(alone.count(frame)) << name << " missed in " << frame
+                                        << ", which its model alone finds";
       }
     }
     EXPECT_LE(missed_alone, max_missed_alone);
