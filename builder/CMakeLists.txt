@@ -2,6 +2,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
 
 add_library(scm_builder
+  affine_views.cc
   board_frame.cc
   build.cc
   catalog_build.cc
@@ -45,6 +46,8 @@ scm_add_test(scm_builder_sfm_stages_test SOURCES sfm_stages_test.cc
              LIBS scm_builder opencv_imgcodecs opencv_imgproc)
 scm_add_test(scm_builder_build_test SLOW SOURCES build_test.cc LIBS scm_builder scm_eval scm_synth)
 scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
+scm_add_test(scm_builder_affine_views_test SOURCES affine_views_test.cc
+             LIBS scm_builder opencv_imgproc)
 scm_add_test(scm_builder_self_detection_test SOURCES self_detection_test.cc
   LIBS scm_builder)
 scm_add_test(scm_builder_object_region_test SOURCES object_region_test.cc LIBS scm_builder)

@@ -138,6 +138,14 @@ void BuildOptions::Check() const {
         "--max-images above 65535: the model file indexes its cameras with "
         "16 bits");
   }
+  if (affine_views) {
+    affine.Check();
+    if (!from_colmap.empty()) {
+      throw std::invalid_argument(
+          "--affine-views needs the photos (--images or --video), not "
+          "--from-colmap");
+    }
+  }
   if (!board_path.empty()) {
     board.Check();
     if (!from_colmap.empty()) {
@@ -402,6 +410,35 @@ TrackCollapseReport CollapseRegisteredTracks(
                              sparse.log_path);
   }
   return tracks;
+}
+
+AffineViewReport AddSimulatedViews(const BuildOptions& options,
+                                   const SparseReconstruction& sparse,
+                                   const RegisteredFeatures& features,
+                                   TrackCollapseReport* tracks,
+                                   const ProgressFn& say) {
+  const AffineViewReport r = AddAffineViews(
+      sparse.model,
+      [&](int64_t id) {
+        return ReadImageGray(
+            (fs::path(sparse.images_dir) / sparse.model.images.at(id).name)
+                .string());
+      },
+      [&](int64_t id) -> const std::vector<Keypoint>& {
+        return features.keypoints.at(id);
+      },
+      sparse.features, options.affine, options.tracks, tracks);
+  char line[300];
+  std::snprintf(line, sizeof(line),
+                "affine views: %d simulated views of %d photos, %lld oblique "
+                "descriptors tied to points, %d representatives added to %d "
+                "of %zu points (%.1f s)",
+                r.num_simulated_views, r.num_photos,
+                static_cast<long long>(r.num_descriptors),
+                r.num_representatives, r.num_points_gained,
+                tracks->points.size(), r.seconds);
+  Say(say, line);
+  return r;
 }
 
 FrameStageResult EstimateModelFrame(const BuildOptions& options,
@@ -671,9 +708,13 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
   report.raw_feature_bytes = sparse.num_features * (128 + 4 * 4);
 
   RegisteredFeatures features = ReadRegisteredFeatures(
-      sparse, /*with_keypoints=*/options.self_detection.min_photos > 0);
+      sparse, /*with_keypoints=*/options.self_detection.min_photos > 0 ||
+                  options.affine_views);
   TrackCollapseReport tracks =
       CollapseRegisteredTracks(sparse, features, options.tracks, progress);
+  if (options.affine_views)
+    report.affine =
+        AddSimulatedViews(options, sparse, features, &tracks, progress);
   const FrameStageResult frame =
       EstimateModelFrame(options, board, sparse, &tracks, progress);
   report.up_source = frame.frame.up_source;
@@ -686,6 +727,13 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
                                     sparse.features, ModelName(options));
   model.descriptor_kind = sparse.descriptor_kind;
   model.source = ModelSource(options, sparse, frame, board);
+  if (report.affine) {
+    model.source["affine_views"] = {
+        {"tilts", options.affine.tilts},
+        {"rotation_step_deg", options.affine.rotation_step_deg},
+        {"representatives", report.affine->num_representatives},
+        {"points", report.affine->num_points_gained}};
+  }
   if (options.self_detection.min_photos > 0 && !model.views.empty()) {
     report.num_dropped_unfound = DropUnfoundPoints(
         sparse, std::move(features), options.self_detection, &model, progress);

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "builder/affine_views.h"
 #include "builder/board_frame.h"
 #include "builder/object_frame.h"
 #include "builder/object_region.h"
@@ -43,6 +44,10 @@ struct BuildOptions {
   // objects; ChooseContrastThreshold); 0 keeps sfm.features' threshold.
   int min_features_per_photo = 400;
   TrackCollapseOptions tracks;
+  // Oblique views simulated from the photos (builder/affine_views.h) add
+  // descriptors of views far from every photo; off by default.
+  bool affine_views = false;
+  AffineViewOptions affine;
   // Points the detector's matching finds in fewer training photos are
   // dropped (builder/self_detection.h).
   SelfDetectionOptions self_detection;
@@ -88,6 +93,7 @@ struct BuildReport {
   int num_dropped_unfound = 0;      // By the self-detection filter.
   int num_outside_object_rect = 0;  // Points outside BuildOptions::object_rect.
   int num_on_support_plane = 0;     // On the plane the object stands on.
+  std::optional<AffineViewReport> affine;  // With affine_views.
 };
 
 // The whole builder: image folder -> SfM -> track collapse -> object frame
@@ -168,6 +174,14 @@ RegisteredFeatures ReadRegisteredFeatures(const SparseReconstruction& sparse,
 TrackCollapseReport CollapseRegisteredTracks(
     const SparseReconstruction& sparse, const RegisteredFeatures& features,
     const TrackCollapseOptions& options, const ProgressFn& say);
+
+// 3b. With options.affine_views: oblique representatives from simulated
+// views of the registered photos (features with keypoints).
+AffineViewReport AddSimulatedViews(const BuildOptions& options,
+                                   const SparseReconstruction& sparse,
+                                   const RegisteredFeatures& features,
+                                   TrackCollapseReport* tracks,
+                                   const ProgressFn& say);
 
 // 4. The object frame: from the board (which also drops the tracks' points
 // of the board and below it) or estimated (object_frame.h).

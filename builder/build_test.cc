@@ -159,6 +159,25 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
   EXPECT_EQ(unfiltered.num_points,
             report.num_points + report.num_dropped_unfound);
   EXPECT_GT(report.num_points, unfiltered.num_points / 2);
+
+  // Affine views (the same reconstruction): the same points, more
+  // descriptors, each a view from a registered camera, and the model says
+  // how it was made.
+  options.affine_views = true;
+  const BuildReport affine = RunBuild(options, nullptr);
+  ASSERT_TRUE(affine.affine.has_value());
+  EXPECT_EQ(affine.affine->num_photos, unfiltered.num_registered);
+  EXPECT_EQ(affine.num_points, unfiltered.num_points);
+  EXPECT_GT(affine.affine->num_representatives, unfiltered.num_points / 2);
+  EXPECT_EQ(affine.num_views,
+            unfiltered.num_views + affine.affine->num_representatives);
+  const ObjectModel oblique = ReadModel(options.out);
+  EXPECT_EQ(oblique.views.size(), static_cast<size_t>(affine.num_views));
+  ASSERT_TRUE(oblique.source.contains("affine_views"));
+  EXPECT_EQ(oblique.source["affine_views"].value("representatives", -1),
+            affine.affine->num_representatives);
+  EXPECT_EQ(oblique.source["affine_views"]["tilts"].size(),
+            options.affine.tilts.size());
 }
 
 // The case that breaks naive structure-from-motion: a fixed camera in a
@@ -392,6 +411,19 @@ TEST(BuildOptions, ExactlyOneSourceOfPhotos) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("--video"), std::string::npos);
   }
+}
+
+TEST(BuildOptions, AffineViewsNeedThePhotos) {
+  BuildOptions options;
+  options.out = "x.scm";
+  options.from_colmap = "workspace";
+  options.affine_views = true;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.from_colmap.clear();
+  options.images_dir = "photos";
+  EXPECT_NO_THROW(options.Check());
+  options.affine.tilts = {1.0};  // No tilt at all.
+  EXPECT_THROW(options.Check(), std::invalid_argument);
 }
 
 }  // namespace

@@ -74,7 +74,8 @@ void AddScoringOptions(CLI::App& app, scm::EvaluationOptions* o) {
 void AddFrameOptions(CLI::App& app, EvalArgs* a) {
   app.add_option(
       "--per-frame", a->per_frame_path,
-      "Also write one CSV row per frame (errors, detected, correct)");
+      "Also write one CSV row per frame (errors, detected, correct, the "
+      "viewing direction and its angle to the nearest training view)");
   auto* names_opt =
       app.add_option("--frame-names", a->frame_names_path,
                      "A file of frame names, one per line: the k-th detection "
@@ -256,6 +257,14 @@ void EvaluateSingle(const EvalArgs& a, const AlignedModels& aligned,
   if (!model.points.empty()) options.object_centre = aligned.centres[0];
   const std::vector<scm::FrameTruth> truth =
       scm::ReadTruth(a.truth_path, &options.units_per_cm);
+  if (!a.train_truth_paths.empty()) {
+    // Each frame's angle to the nearest of the model's training views.
+    std::vector<std::string> names;
+    for (const auto& c : model.cameras) names.push_back(c.name);
+    options.training_view_directions = scm::TrainingViewDirections(
+        scm::ReadTruth(a.train_truth_paths[0]), names,
+        options.object_centre.value_or(Eigen::Vector3d::Zero()));
+  }
   const scm::Evaluation e =
       scm::Evaluate(truth, detections, alignment, options);
   if (!a.per_frame_path.empty())

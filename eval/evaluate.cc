@@ -283,6 +283,14 @@ FrameEvaluation FrameOf(const FrameTruth& t, const FrameResult& r,
           ? std::asin(std::clamp(v.z() / v.norm(), -1.0, 1.0)) * 180 / M_PI
           : 0;
   f.view_azimuth_deg = std::atan2(v.y(), v.x()) * 180 / M_PI;
+  f.nearest_training_view_deg = std::numeric_limits<double>::quiet_NaN();
+  if (v.norm() > 0 && !options.training_view_directions.empty()) {
+    double best = -1;
+    for (const Eigen::Vector3d& d : options.training_view_directions)
+      best = std::max(best, d.dot(v.normalized()));
+    f.nearest_training_view_deg =
+        std::acos(std::clamp(best, -1.0, 1.0)) * 180 / M_PI;
+  }
   return f;
 }
 
@@ -401,12 +409,28 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
   return e;
 }
 
+std::vector<Eigen::Vector3d> TrainingViewDirections(
+    const std::vector<FrameTruth>& training_truth,
+    const std::vector<std::string>& names,
+    const Eigen::Vector3d& object_centre) {
+  const std::set<std::string> wanted(names.begin(), names.end());
+  std::vector<Eigen::Vector3d> out;
+  for (const FrameTruth& t : training_truth) {
+    if (!wanted.count(t.file)) continue;
+    const Eigen::Vector3d v =
+        t.cam_from_object.SourceCentreOfTarget() - object_centre;
+    if (v.norm() > 0) out.push_back(v.normalized());
+  }
+  return out;
+}
+
 std::string PerFrameCsv(const Evaluation& e) {
   std::ostringstream s;
   s << "frame,object_present,requested_occlusion,occluded_fraction,detected,"
        "correct,rotation_deg,translation,translation_ratio,distance,add,"
        "add_s,view_elevation_deg,view_azimuth_deg,num_features,"
-       "projection_px,confidence,confidence_features\n";
+       "projection_px,confidence,confidence_features,"
+       "nearest_training_view_deg\n";
   for (const FrameEvaluation& f : e.frames) {
     s << Format(
         "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.2f,%.2f,%d,"
@@ -420,7 +444,7 @@ std::string PerFrameCsv(const Evaluation& e) {
     for (size_t i = 0; i < f.confidence_features.size(); ++i) {
       s << Format("%s%.6g", i ? " " : "", f.confidence_features[i]);
     }
-    s << "\n";
+    s << Format(",%.2f\n", f.nearest_training_view_deg);
   }
   return s.str();
 }

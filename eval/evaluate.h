@@ -117,6 +117,10 @@ struct EvaluationOptions {
   // Truth units per centimetre (10 for millimetres), for the n cm / n
   // degree metrics; 0 when the units are unknown (not computed).
   double units_per_cm = 0;
+  // The model's training views as unit directions from the object's centre
+  // to each training camera (truth frame), for each frame's angle to the
+  // nearest of them; empty: not computed.
+  std::vector<Eigen::Vector3d> training_view_directions;
 };
 
 struct BinStats {
@@ -150,6 +154,10 @@ struct FrameEvaluation {
   // centre, as elevation above the object's x-y plane and azimuth from its
   // x axis, degrees.
   double view_elevation_deg = 0, view_azimuth_deg = 0;
+  // The angle between that direction and the nearest training view's
+  // (EvaluationOptions::training_view_directions), degrees; NaN when not
+  // computed.
+  double nearest_training_view_deg = 0;
   int num_features = -1;   // The frame's, from its detection line.
   double confidence = -1;  // The best detection's; -1 when none.
   std::vector<double> confidence_features;
@@ -173,6 +181,13 @@ Evaluation Evaluate(const std::vector<FrameTruth>& truth,
                     const std::vector<FrameResult>& results,
                     const Alignment& alignment,
                     const EvaluationOptions& options);
+
+// The unit directions from `object_centre` (truth frame) to the cameras of
+// the training truth frames named in `names` (others are skipped).
+std::vector<Eigen::Vector3d> TrainingViewDirections(
+    const std::vector<FrameTruth>& training_truth,
+    const std::vector<std::string>& names,
+    const Eigen::Vector3d& object_centre);
 
 // One CSV row per frame (header first).
 std::string PerFrameCsv(const Evaluation& e);

@@ -117,6 +117,45 @@ TEST(Evaluate, AlignsAndScores) {
   EXPECT_NE(csv.find("f3,1,0.400,0.0000,1,0,20,"), std::string::npos) << csv;
 }
 
+TEST(Evaluate, AngleToTheNearestTrainingView) {
+  // Training cameras on the equator at azimuths 0 and 90 degrees; a frame
+  // from 60 degrees above azimuth 0 is 60 degrees from the nearest one.
+  auto looking_from = [](double elevation_deg, double azimuth_deg) {
+    const double e = elevation_deg * M_PI / 180, a = azimuth_deg * M_PI / 180;
+    const Eigen::Vector3d centre =
+        500 * Eigen::Vector3d(std::cos(e) * std::cos(a),
+                              std::cos(e) * std::sin(a), std::sin(e));
+    FrameTruth t;
+    // Only the centre matters here: an identity rotation.
+    t.cam_from_object = Rigid3d(Eigen::Quaterniond::Identity(), -centre);
+    return t;
+  };
+  std::vector<FrameTruth> training = {looking_from(0, 0), looking_from(0, 90),
+                                      looking_from(0, 180)};
+  training[0].file = "a.png";
+  training[1].file = "b.png";
+  training[2].file = "unregistered.png";
+  EvaluationOptions options;
+  options.training_view_directions = TrainingViewDirections(
+      training, {"a.png", "b.png"}, Eigen::Vector3d::Zero());
+  ASSERT_EQ(options.training_view_directions.size(), 2u);
+  std::vector<FrameTruth> test = {looking_from(60, 0), looking_from(0, 170)};
+  test[0].file = "up.png";
+  test[1].file = "back.png";
+  std::vector<FrameResult> results(2);
+  results[0].frame = "up.png";
+  results[1].frame = "back.png";
+  const Evaluation e = Evaluate(test, results, Alignment(), options);
+  ASSERT_EQ(e.frames.size(), 2u);
+  EXPECT_NEAR(e.frames[0].nearest_training_view_deg, 60, 1e-6);
+  // The camera at 180 degrees did not register: 80 degrees to b.png.
+  EXPECT_NEAR(e.frames[1].nearest_training_view_deg, 80, 1e-6);
+  EXPECT_NE(PerFrameCsv(e).find(",60.00\n"), std::string::npos);
+  // Without training views: not computed.
+  const Evaluation none = Evaluate(test, results, Alignment(), {});
+  EXPECT_TRUE(std::isnan(none.frames[0].nearest_training_view_deg));
+}
+
 TEST(ReadDetections, BestScoreAndErrors) {
   test::TempDir dir;
   std::ofstream(dir.File("d.jsonl"))
