@@ -152,7 +152,7 @@ if command -v gnuplot >/dev/null; then
   plots=""
   for f in "$WORK"/angle_*.dat; do
     t=$(basename "$f" .dat); t=${t#angle_}
-    plots+="${plots:+, }\"$f\" using 1:2 with linespoints lw 2 title \"$t\""
+    plots+="${plots:+, }\"$f\" using 1:2 with linespoints lw 2 title \"$t\" noenhanced"
   done
   gnuplot <<EOF || echo "bench_features: gnuplot failed" >&2
 set terminal pngcairo size 900,520
