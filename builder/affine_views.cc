@@ -63,9 +63,9 @@ int64_t SquaredDistance(const uint8_t* a, const uint8_t* b) {
 
 // One photo's observations of kept points: where they are and which point.
 struct Observation {
-  cv::Point2d xy;      // Input pixels.
-  double sigma = 0;    // The keypoint's scale, input pixels.
-  int point = 0;       // Index into tracks->points.
+  cv::Point2d xy;    // Input pixels.
+  double sigma = 0;  // The keypoint's scale, input pixels.
+  int point = 0;     // Index into tracks->points.
 };
 
 // An oblique descriptor tied to a point.
@@ -161,9 +161,8 @@ cv::Rect CropAround(const std::vector<Observation>& obs, const cv::Size& size,
 // The oblique descriptors of one photo's simulated view.
 std::vector<ObliqueDescriptor> DescriptorsOfView(
     const cv::Mat& crop, const cv::Point& offset, double tilt,
-    double rotation_deg, const std::vector<Observation>& obs,
-    int64_t image_id, const FeatureOptions& features,
-    const AffineViewOptions& options) {
+    double rotation_deg, const std::vector<Observation>& obs, int64_t image_id,
+    const FeatureOptions& features, const AffineViewOptions& options) {
   const SimulatedView view = SimulateTilt(crop, tilt, rotation_deg);
   ExtractionRegion region;
   region.mask = ValidMask(crop.size(), view);
@@ -176,8 +175,8 @@ std::vector<ObliqueDescriptor> DescriptorsOfView(
   std::vector<ObliqueDescriptor> out;
   for (size_t k = 0; k < f.keypoints.size(); ++k) {
     const Keypoint& kp = f.keypoints[k];
-    const double radius =
-        options.max_position_error_px + options.position_scale_fraction * kp.scale;
+    const double radius = options.max_position_error_px +
+                          options.position_scale_fraction * kp.scale;
     const int i = grid.Nearest(kp.x, kp.y, radius, kp.scale, tilt,
                                options.max_scale_ratio);
     if (i < 0) continue;
@@ -199,8 +198,8 @@ std::vector<Representative> ObliqueRepresentatives(
     const std::vector<int>& mine,
     const std::map<int64_t, Eigen::Vector3d>& centres,
     const AffineViewOptions& options, const TrackCollapseOptions& collapse) {
-  const double limit2 = collapse.split_rms_distance *
-                        collapse.split_rms_distance * 512.0 * 512.0;
+  const double limit2 =
+      collapse.split_rms_distance * collapse.split_rms_distance * 512.0 * 512.0;
   std::vector<const uint8_t*> rows;
   std::vector<int64_t> images;
   for (int k : mine) {
@@ -279,8 +278,8 @@ SimulatedView SimulateTilt(const cv::Mat& gray, double tilt,
   cv::Mat blurred;
   cv::GaussianBlur(rotated, blurred, cv::Size(2 * half + 1, 1), sigma,
                    /*sigmaY=*/0.01);
-  const int width = std::max(1, static_cast<int>(std::lround(
-                                    rotated.cols / tilt)));
+  const int width =
+      std::max(1, static_cast<int>(std::lround(rotated.cols / tilt)));
   cv::resize(blurred, view.image, cv::Size(width, rotated.rows), 0, 0,
              cv::INTER_LINEAR);
   // OpenCV's resize maps pixel centres: x' = (x + 0.5) * fx - 0.5.
@@ -320,7 +319,8 @@ AffineViewReport AddAffineViews(
         ObservationsOf(image, keypoints_of(id), point_index);
     if (obs.empty()) continue;
     const cv::Mat gray = photo_of(id);
-    const cv::Rect crop_rect = CropAround(obs, gray.size(), options.crop_margin_px);
+    const cv::Rect crop_rect =
+        CropAround(obs, gray.size(), options.crop_margin_px);
     if (crop_rect.width < 8 || crop_rect.height < 8) continue;
     const cv::Mat crop = gray(crop_rect);
     ++report.num_photos;
@@ -346,8 +346,8 @@ AffineViewReport AddAffineViews(
     centres[id] = im.cam_from_world.SourceCentreOfTarget();
   for (size_t i = 0; i < tracks->points.size(); ++i) {
     CollapsedPoint& p = tracks->points[i];
-    const std::vector<Representative> added = ObliqueRepresentatives(
-        p, all, by_point[i], centres, options, collapse);
+    const std::vector<Representative> added =
+        ObliqueRepresentatives(p, all, by_point[i], centres, options, collapse);
     if (added.empty()) continue;
     ++report.num_points_gained;
     report.num_representatives += static_cast<int>(added.size());

@@ -89,8 +89,7 @@ struct AffineViewReport {
 // `keypoints_of(image_id)` its keypoints, indexed like the image's 2D
 // points. `features` are the options the photos were extracted with.
 AffineViewReport AddAffineViews(
-    const SfmModel& sfm,
-    const std::function<cv::Mat(int64_t)>& photo_of,
+    const SfmModel& sfm, const std::function<cv::Mat(int64_t)>& photo_of,
     const std::function<const std::vector<Keypoint>&(int64_t)>& keypoints_of,
     const FeatureOptions& features, const AffineViewOptions& options,
     const TrackCollapseOptions& collapse, TrackCollapseReport* tracks);

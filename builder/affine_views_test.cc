@@ -22,8 +22,8 @@ cv::Mat TexturedPhoto(std::mt19937& rng, cv::Size size = {480, 360}) {
     if (i % 2) {
       cv::circle(img, p, r(rng), cv::Scalar(g(rng)), cv::FILLED);
     } else {
-      cv::rectangle(img, p, p + cv::Point(r(rng), r(rng)),
-                    cv::Scalar(g(rng)), cv::FILLED);
+      cv::rectangle(img, p, p + cv::Point(r(rng), r(rng)), cv::Scalar(g(rng)),
+                    cv::FILLED);
     }
   }
   cv::GaussianBlur(img, img, cv::Size(0, 0), 1.0);
@@ -190,8 +190,7 @@ TEST(AddAffineViews, ObliqueRepresentativesMatchAnObliqueView) {
   const double tilt = 2.5, phi = 20 * M_PI / 180, scale = 0.9;
   const cv::Matx22d rot(std::cos(phi), -std::sin(phi), std::sin(phi),
                         std::cos(phi));
-  const cv::Matx22d lin =
-      cv::Matx22d(scale / tilt, 0, 0, scale) * rot;
+  const cv::Matx22d lin = cv::Matx22d(scale / tilt, 0, 0, scale) * rot;
   const cv::Matx23d frame_from_photo(lin(0, 0), lin(0, 1), 160, lin(1, 0),
                                      lin(1, 1), 20);
   cv::Mat smooth, frame_img;

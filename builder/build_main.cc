@@ -233,11 +233,12 @@ void AddModelOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
                  "of the training photos (ratio test, within 4 px of the "
                  "point's projection); 0 keeps them all")
       ->capture_default_str();
-  auto* affine = app.add_flag("--affine-views", o->affine_views,
-               "Also store descriptors of simulated oblique views (ASIFT's "
-               "tilts of each photo, tied to the points they show): "
-               "detection from views far from every photo, a larger model "
-               "and a longer build; the detector stays plain SIFT");
+  auto* affine =
+      app.add_flag("--affine-views", o->affine_views,
+                   "Also store descriptors of simulated oblique views (ASIFT's "
+                   "tilts of each photo, tied to the points they show): "
+                   "detection from views far from every photo, a larger model "
+                   "and a longer build; the detector stays plain SIFT");
   app.add_option("--affine-tilts", o->affine.tilts,
                  "With --affine-views: the tilts simulated (each in (1, 16]; "
                  "a tilt t is a view arccos(1/t) away)")
