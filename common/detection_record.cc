@@ -59,6 +59,7 @@ nlohmann::json DetectionJson(const DetectionRecord& d) {
                         {"std_rotation_deg", d.rotation_std_deg},
                         {"std_translation_ratio", d.translation_std_ratio}};
   if (d.exclusive_support) det["exclusive_support"] = *d.exclusive_support;
+  if (d.surface_support) det["surface_support"] = *d.surface_support;
   return det;
 }
 
@@ -105,6 +106,8 @@ DetectionRecord ParseDetection(const nlohmann::json& d) {
   if (d.contains("exclusive_support") &&
       d["exclusive_support"].is_number_integer())
     det.exclusive_support = d["exclusive_support"].get<int>();
+  if (d.contains("surface_support") && d["surface_support"].is_number())
+    det.surface_support = d["surface_support"].get<double>();
   ReadIf(d, "guided", &det.guided);
   ReadIf(d, "tracked", &det.tracked);
   ReadIf(d, "flow", &det.flow);

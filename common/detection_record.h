@@ -40,6 +40,8 @@ struct DetectionRecord {
   bool flow = false;
   double rotation_std_deg = 0;
   double translation_std_ratio = 0;
+  // Detection::surface_support (detector.h); absent when not measured.
+  std::optional<double> surface_support;
 };
 
 // One frame's line.

@@ -31,6 +31,7 @@ DetectionRecord MakeDetection() {
   d.flow = true;
   d.rotation_std_deg = 0.125;
   d.translation_std_ratio = 0.0625;
+  d.surface_support = 0.875;
   return d;
 }
 
@@ -72,6 +73,11 @@ TEST(DetectionRecord, Nominal) {
   EXPECT_EQ(b.flow, a.flow);
   EXPECT_EQ(b.rotation_std_deg, a.rotation_std_deg);
   EXPECT_EQ(b.translation_std_ratio, a.translation_std_ratio);
+  EXPECT_EQ(b.surface_support, a.surface_support);
+  // Absent when not measured.
+  frame.detections[0].surface_support.reset();
+  EXPECT_FALSE(
+      ParseJsonLine(WriteJsonLine(frame)).detections[0].surface_support);
 }
 
 TEST(DetectionRecord, TheLineIsTheDocumentedFormat) {

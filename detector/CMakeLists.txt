@@ -16,6 +16,7 @@ add_library(scm_detector
   ransac.cc
   sinks.cc
   smoothing.cc
+  surface_support.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
                       PRIVATE Ceres::ceres opencv_videoio opencv_video opencv_calib3d opencv_imgproc opencv_imgcodecs
@@ -29,6 +30,8 @@ scm_add_test(scm_detector_frame_source_test SOURCES frame_source_test.cc
 scm_add_test(scm_detector_confidence_test SOURCES confidence_test.cc
              LIBS scm_detector)
 scm_add_test(scm_detector_gating_test SOURCES gating_test.cc LIBS scm_detector)
+scm_add_test(scm_detector_surface_support_test SOURCES surface_support_test.cc
+             LIBS scm_detector)
 scm_add_test(scm_detector_posit_test SOURCES posit_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_hess_check_test SOURCES hess_check_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_descriptor_index_test SOURCES descriptor_index_test.cc

@@ -195,6 +195,15 @@ void AddAcceptanceOptions(CLI::App& app, scm::DetectorOptions* o) {
                  "passes verification")
       ->check(scm::FiniteNumber() & CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  app.add_option("--min-surface-support", o->support.min_fraction,
+                 "Report a pose only when at least this fraction of the "
+                 "frame's 32-pixel cells where it puts the object's surface "
+                 "hold keypoints (the JSON line's `surface_support`): a pose "
+                 "fitted to a look-alike (one face's texture on a can or a "
+                 "poster) predicts the rest of the object where the frame is "
+                 "blank; 0 turns the check off")
+      ->check(scm::FiniteNumber() & CLI::Range(0.0, 1.0))
+      ->capture_default_str();
 }
 
 void AddFeatureOptions(CLI::App& app, DetectArgs* a) {

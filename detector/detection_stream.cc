@@ -250,6 +250,7 @@ DetectionRecord DetectionStream::RecordOf(const Detection& d) const {
   r.flow = d.flow;
   r.rotation_std_deg = d.rotation_std_deg;
   r.translation_std_ratio = d.translation_std_ratio;
+  if (d.surface_support >= 0) r.surface_support = d.surface_support;
   return r;
 }
 

@@ -247,6 +247,7 @@ void DetectorOptions::Check() const {
   RequireOption(min_confidence >= 0 && min_confidence <= 1, s, "min_confidence",
                 min_confidence, "in [0, 1]");
   guided.Check();
+  support.Check();
 }
 
 Detector::Detector(std::vector<ObjectModel> models,
@@ -480,11 +481,14 @@ std::vector<Detection> Detector::MatchNearPrevious(
     det.model_name = model.name;
     det.num_matches = det.num_gated = static_cast<int>(matches.size());
     det.guided = det.tracked = true;
+    bool supported = false;
     if (pose.success) {
       SetPose(pose, features, matches, &det);
       det.confidence = Confidence(det);
+      supported = SupportedPose(model, features, camera, &det);
     }
-    if (!pose.success || pose.num_inliers < tracking.min_inliers ||
+    if (!pose.success || !supported ||
+        pose.num_inliers < tracking.min_inliers ||
         pose.mean_reproj_px > tracking.max_mean_reproj_error_px ||
         det.confidence < options_.min_confidence ||
         !WithinTrackingJump(prior.cam_from_object, pose.cam_from_object,
@@ -717,6 +721,21 @@ void Detector::SearchAgainAfterConflicts(
   ResolveObjectConflicts(search, camera, &report->detections);
 }
 
+bool Detector::SupportedPose(const ObjectModel& model,
+                             const FeatureSet& features,
+                             const CameraIntrinsics& camera,
+                             Detection* det) const {
+  std::vector<Eigen::Vector2d> predicted;
+  for (const PredictedView& p :
+       PredictViews(model, det->cam_from_object, camera, options_.guided))
+    predicted.push_back(p.pixel);
+  const SurfaceSupport support =
+      MeasureSurfaceSupport(predicted, features.keypoints, camera.width,
+                            camera.height, options_.support.cell_px);
+  det->surface_support = support.Fraction();
+  return IsSupported(support, options_.support);
+}
+
 int Detector::MinMatches() const {
   return options_.guided.enabled ? std::min(options_.pose.min_inliers,
                                             options_.guided.min_seed_inliers)
@@ -825,6 +844,7 @@ void Detector::DetectModel(int model_index, const FeatureSet& features,
     }
     SetPose(found.pose, features, found.used, &det);
     det.confidence = Confidence(det);
+    const bool supported = SupportedPose(model, features, camera, &det);
     const Eigen::Vector3d centre = det.cam_from_object.translation;
     const bool repeat = std::any_of(
         centres.begin(), centres.end(), [&](const Eigen::Vector3d& c) {
@@ -835,9 +855,10 @@ void Detector::DetectModel(int model_index, const FeatureSet& features,
       if (++repeats > options_.max_instances) break;
     } else {
       centres.push_back(centre);
-      // Below min_confidence: not reported, but its matches are set aside
-      // like a reported instance's.
-      if (det.confidence >= options_.min_confidence)
+      // Below min_confidence, or predicting the object's surface where the
+      // frame is blank: not reported, but its matches are set aside like a
+      // reported instance's.
+      if (det.confidence >= options_.min_confidence && supported)
         report->detections.push_back(det);
       if (instance + 1 == options_.max_instances) break;
     }

@@ -18,6 +18,7 @@
 #include "detector/guided_matching.h"
 #include "detector/hess_check.h"
 #include "detector/pose.h"
+#include "detector/surface_support.h"
 
 namespace scm {
 
@@ -129,6 +130,10 @@ struct DetectorOptions {
   // wrong pose is worse than "absent"; docs/experiments.md, 2026-12-18,
   // has what it costs). 0 reports every verified pose.
   double min_confidence = 0.5;
+  // A pose that predicts the object's surface where the frame is blank is
+  // not reported (surface_support.h: look-alikes); tracked poses failing it
+  // go to full detection.
+  SurfaceSupportOptions support;
 
   void Check() const;
 };
@@ -163,6 +168,9 @@ struct Detection {
   double rotation_std_deg = 0;       // First-order pose uncertainty
   double translation_std_ratio = 0;  // (pose.h).
   bool flow = false;  // Found by optical-flow tracking (SequenceTracker).
+  // The fraction of the cells where the pose predicts the object's surface
+  // that hold frame keypoints (surface_support.h); -1 when not measured.
+  double surface_support = -1;
   // The inliers: frame pixels (distorted, as detected) and the rows of the
   // model's views they matched, in the same order.
   std::vector<Eigen::Vector2f> inlier_pixels;
@@ -244,6 +252,10 @@ class Detector {
                              const std::vector<NearestTwo>& nearest,
                              const std::vector<Match>& gated,
                              const CameraIntrinsics& camera) const;
+  // The pose's surface support in the frame of `features` (the camera's
+  // size), into det->surface_support; whether it may be reported.
+  bool SupportedPose(const ObjectModel& model, const FeatureSet& features,
+                     const CameraIntrinsics& camera, Detection* det) const;
   // The fewest gated matches worth a pose (a guided seed needs fewer).
   int MinMatches() const;
   // The frame's features in `region` with `options`, their count and time

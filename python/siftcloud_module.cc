@@ -116,6 +116,7 @@ py::dict DetectionDict(const Detection& d) {
   out["reproj_px"] = d.mean_reproj_px;
   out["rotation_std_deg"] = d.rotation_std_deg;
   out["translation_std_ratio"] = d.translation_std_ratio;
+  out["surface_support"] = d.surface_support;
   out["guided"] = d.guided;
   out["tracked"] = d.tracked;
   out["flow"] = d.flow;

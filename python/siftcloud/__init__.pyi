@@ -18,6 +18,7 @@ class Detection(TypedDict):
     reproj_px: float
     rotation_std_deg: float
     translation_std_ratio: float
+    surface_support: float  # cells of the predicted surface with keypoints; -1: not measured
     guided: bool
     tracked: bool
     flow: bool

@@ -165,13 +165,18 @@ TEST_F(DetectEndToEnd, HeavyOcclusionGivesRightPosesOrNone) {
   EXPECT_GE(right, 10) << "of " << frames.num_frames;
 }
 
-// Not met yet (issue 18, open): look-alikes - the object's own side-face
-// textures wrapped on a 50 mm can, without the object, on a plain
-// background - must get no pose. Measured 2026-12-18: 5 poses on 12 frames
-// at the defaults (22-37 inliers, 1 px mean error, confidence 0.66-0.96),
-// 7 at --min-confidence 0. Run with --gtest_also_run_disabled_tests.
-TEST_F(DetectEndToEnd, DISABLED_LookAlikesGiveNoPose) {
+// Look-alikes (issue 18): the object's own side-face textures wrapped on
+// a 50 mm can, without the object, on a plain background, get no pose.
+// Before the surface support check (surface_support.h): 5 poses on 12
+// frames at the defaults (22-37 inliers, 1 px mean error, confidence
+// 0.66-0.96), 7 at --min-confidence 0, their support 0.20-0.45 (right
+// poses 0.66 and above).
+TEST_F(DetectEndToEnd, LookAlikesGiveNoPose) {
   const Detector detector({*model_}, DetectorOptions());
+  DetectorOptions off;
+  off.support.enabled = false;
+  const Detector without_support({*model_}, off);
+  int unchecked = 0;
   const CameraIntrinsics camera = CameraIntrinsics::Pinhole(640, 480, 600);
   const synth::TexturedMesh object = synth::MakeObject(synth::ObjectSpec());
   std::mt19937 rng(11);
@@ -194,10 +199,15 @@ TEST_F(DetectEndToEnd, DISABLED_LookAlikesGiveNoPose) {
     synth::RenderMesh(can, cam_from_can, camera, synth::Lighting(), 1, &buffer);
     const cv::Mat frame = synth::FinishImage(buffer, 0.6, 2.0, 1.0, 100 + f);
     poses += static_cast<int>(detector.Detect(frame, camera).detections.size());
+    unchecked += static_cast<int>(
+        without_support.Detect(frame, camera).detections.size());
   }
-  std::fprintf(stderr, "look-alike frames: %d poses of %d\n", poses,
-               num_frames);
+  std::fprintf(stderr, "look-alike frames: %d poses of %d (%d unchecked)\n",
+               poses, num_frames, unchecked);
   EXPECT_EQ(poses, 0);
+  // The frames do fool the rest of verification: the check is what
+  // rejects them.
+  EXPECT_GE(unchecked, 3);
 }
 
 // Two copies of the object in one frame. Test frames centre the object, so
