@@ -141,6 +141,9 @@ struct TestFramesOptions {
   double max_roll_deg = 30;  // In-plane rotation spread (+/-).
   int max_distractors = 3;   // Other objects per frame (0..max).
   bool clutter_background = true;
+  // Occluders of one flat colour instead of a label texture (a blank card
+  // in front of the object).
+  bool plain_occluders = false;
   uint32_t seed = 1;
 
   void Check() const;

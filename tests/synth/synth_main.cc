@@ -242,6 +242,9 @@ void AddFrames(CLI::App* parent, FramesCommand* c) {
                   "Distractor objects per frame")
       ->capture_default_str();
   app->add_flag("--no-clutter", c->no_clutter, "Plain grey background");
+  app->add_flag("--plain-occluders", c->options.plain_occluders,
+                "Occluders of one flat colour (a blank card) instead of "
+                "textured ones");
 }
 
 scm::synth::Scene RunFrames(const FramesCommand& c,
