@@ -163,7 +163,7 @@ set(SCM_PUBLIC_HEADERS_common
 set(SCM_PUBLIC_HEADERS_detector
   confidence.h descriptor_index.h detection_stream.h detector.h
   flow_tracker.h frame_source.h gating.h guided_matching.h hess_check.h
-  pose.h ransac.h sinks.h smoothing.h)
+  pose.h ransac.h sinks.h smoothing.h surface_support.h)
 foreach(module common detector)
   set(headers)
   foreach(h ${SCM_PUBLIC_HEADERS_${module}})

@@ -1,5 +1,6 @@
 add_library(scm_detector
   confidence.cc
+  depth.cc
   descriptor_index.cc
   detection_stream.cc
   detector.cc
@@ -41,6 +42,8 @@ scm_add_test(scm_detector_p3p_test SOURCES p3p_test.cc LIBS scm_detector)
 scm_add_test(scm_detector_ransac_test SOURCES ransac_test.cc LIBS scm_detector)
 # The detector class and the flow tracker on a flat textured card
 # (card_fixture.h): a model without structure from motion, exact poses.
+scm_add_test(scm_detector_depth_test SOURCES depth_test.cc
+             LIBS scm_detector scm_synth opencv_imgcodecs)
 scm_add_test(scm_detector_detector_test SOURCES detector_test.cc
              LIBS scm_detector scm_synth)
 scm_add_test(scm_detector_flow_tracker_test SOURCES flow_tracker_test.cc

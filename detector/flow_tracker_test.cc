@@ -71,8 +71,13 @@ TEST_F(SequenceTrackerTest, LosingHalfThePointsGoesToTheDetector) {
   const Detector detector({model_}, DetectorOptions());
   const Rigid3d pose = CardPose(10, 0, 440);
   const cv::Mat whole = RenderCard(texture_, pose, camera);
+  // Covered by another textured card (a blank cover would also hide the
+  // card from the detector: its surface support, surface_support.h).
   cv::Mat covered = whole.clone();
-  covered(cv::Rect(150, 0, 215, 480)).setTo(cv::Scalar::all(110));
+  const cv::Rect cover(150, 0, 215, 480);
+  cv::Mat other;
+  cv::resize(test::CardTexture(/*seed=*/99), other, cover.size());
+  other.copyTo(covered(cover));
   for (double fraction : {0.5, 0.0}) {
     FlowTrackingOptions options;
     options.min_kept_fraction = fraction;

@@ -42,6 +42,25 @@ struct ReprojectionResidual {
   PinholeK k;
 };
 
+// Residual of one depth measurement: the point's camera-frame z minus the
+// measured one, in standard deviations.
+struct DepthResidual {
+  DepthResidual(const Eigen::Vector3d& point, double z, double sigma)
+      : point(point), z(z), sigma(sigma) {}
+
+  template <typename T>
+  bool operator()(const T* const pose, T* residual) const {
+    const T x[3] = {T(point.x()), T(point.y()), T(point.z())};
+    T p[3];
+    ceres::AngleAxisRotatePoint(pose, x, p);
+    residual[0] = (p[2] + pose[5] - T(z)) / T(sigma);
+    return true;
+  }
+
+  Eigen::Vector3d point;
+  double z, sigma;
+};
+
 void ToParameters(const Rigid3d& pose, double* parameters) {
   const Eigen::AngleAxisd aa(pose.rotation.normalized());
   const Eigen::Vector3d v = aa.angle() * aa.axis();
@@ -84,17 +103,23 @@ double RobustReprojectionCost(const std::vector<Eigen::Vector3d>& points,
   return cost;
 }
 
-RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
-                                  const std::vector<Eigen::Vector2d>& pixels,
-                                  const PinholeK& k,
-                                  const RefinementOptions& options,
-                                  Rigid3d* cam_from_object) {
+namespace {
+
+// Both refinements: the reprojection residuals, and the depth ones when
+// given.
+RefinementSummary SolvePose(const std::vector<Eigen::Vector3d>& points,
+                            const std::vector<Eigen::Vector2d>& pixels,
+                            const PinholeK& k,
+                            const std::vector<DepthObservation>& depths,
+                            const RefinementOptions& options,
+                            Rigid3d* cam_from_object) {
   RefinementSummary summary;
   if (points.empty() || points.size() != pixels.size()) return summary;
   double parameters[6];
   ToParameters(*cam_from_object, parameters);
-  // One loss shared by every residual block, owned here.
+  // The losses shared by every residual block of their kind, owned here.
   ceres::CauchyLoss loss(options.loss_scale_px);
+  ceres::CauchyLoss depth_loss(1.0);
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
@@ -103,6 +128,15 @@ RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
         new ceres::AutoDiffCostFunction<ReprojectionResidual, 2, 6>(
             new ReprojectionResidual(points[i], pixels[i], k)),
         &loss, parameters);
+  }
+  for (const DepthObservation& d : depths) {
+    if (d.index < 0 || d.index >= static_cast<int>(points.size()) ||
+        !(d.sigma > 0))
+      continue;
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<DepthResidual, 1, 6>(
+            new DepthResidual(points[d.index], d.z, d.sigma)),
+        &depth_loss, parameters);
   }
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::DENSE_QR;
@@ -118,6 +152,24 @@ RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
   summary.usable = ceres_summary.IsSolutionUsable();
   if (summary.usable) *cam_from_object = FromParameters(parameters);
   return summary;
+}
+
+}  // namespace
+
+RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
+                                  const std::vector<Eigen::Vector2d>& pixels,
+                                  const PinholeK& k,
+                                  const RefinementOptions& options,
+                                  Rigid3d* cam_from_object) {
+  return SolvePose(points, pixels, k, {}, options, cam_from_object);
+}
+
+RefinementSummary RefinePoseWithDepthCeres(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const std::vector<DepthObservation>& depths,
+    const RefinementOptions& options, Rigid3d* cam_from_object) {
+  return SolvePose(points, pixels, k, depths, options, cam_from_object);
 }
 
 PoseUncertainty EstimatePoseUncertainty(

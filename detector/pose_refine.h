@@ -46,6 +46,24 @@ RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
                                   const RefinementOptions& options,
                                   Rigid3d* cam_from_object);
 
+// A measured depth of correspondence `index`: the camera-frame z of its
+// point, with its standard deviation, in the points' units.
+struct DepthObservation {
+  int index = 0;
+  double z = 0;
+  double sigma = 1;
+};
+
+// RefinePoseCeres with depth: the reprojection errors (pixels, Cauchy at
+// loss_scale_px) and, for the observed correspondences, the depth error in
+// standard deviations (Cauchy at 1), one problem. Leaves the pose
+// unchanged when Ceres fails.
+RefinementSummary RefinePoseWithDepthCeres(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const std::vector<DepthObservation>& depths,
+    const RefinementOptions& options, Rigid3d* cam_from_object);
+
 // First-order uncertainty of a pose from its inliers: the covariance
 // sigma^2 (J^T J)^-1 of a small rotation (camera frame) and translation,
 // with sigma the inliers' RMS reprojection error (at least 0.5 px, so

@@ -1,4 +1,5 @@
 add_library(scm_synth
+  depth_sensor.cc
   mesh.cc
   render.cc
   scene.cc
@@ -9,7 +10,8 @@ target_link_libraries(scm_synth
   PRIVATE opencv_imgcodecs)
 
 add_executable(scm-synth synth_main.cc)
-target_link_libraries(scm-synth PRIVATE scm_synth CLI11::CLI11)
+target_link_libraries(scm-synth PRIVATE scm_synth CLI11::CLI11 opencv_imgcodecs
+                      opencv_imgproc)
 
 scm_add_test(scm_synth_render_test SOURCES render_test.cc LIBS scm_synth)
 scm_add_test(scm_synth_scene_test SOURCES scene_test.cc

@@ -688,7 +688,8 @@ std::optional<FrameView> RandomView(const TestFramesOptions& options,
 }  // namespace
 
 Scene RenderTestFrames(const TestFramesOptions& options,
-                       std::vector<cv::Mat>* images) {
+                       std::vector<cv::Mat>* images,
+                       std::vector<cv::Mat>* depths) {
   options.Check();
   const TexturedMesh object = MakeObject(options.object);
   Scene scene =
@@ -752,6 +753,7 @@ Scene RenderTestFrames(const TestFramesOptions& options,
     }
     scene.images.push_back(truth);
     images->push_back(Finish(buffer, options.render, rng));
+    if (depths) depths->push_back(buffer.depth().clone());
   }
   return scene;
 }

@@ -238,8 +238,12 @@ Scene RenderTurntable(const TurntableOptions& options,
                       std::vector<cv::Mat>* images);
 Scene RenderWalkaround(const WalkaroundOptions& options,
                        std::vector<cv::Mat>* images);
+// With `depths`, each frame's exact camera-frame depth too (CV_32F,
+// millimetres, +inf where nothing was drawn; depth_sensor.h makes sensor
+// frames of it).
 Scene RenderTestFrames(const TestFramesOptions& options,
-                       std::vector<cv::Mat>* images);
+                       std::vector<cv::Mat>* images,
+                       std::vector<cv::Mat>* depths = nullptr);
 Scene RenderMultiFrames(const MultiFramesOptions& options,
                         std::vector<cv::Mat>* images);
 

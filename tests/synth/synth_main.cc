@@ -16,9 +16,12 @@
 #include <set>
 
 #include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "common/catalog.h"
 #include "common/file_util.h"
+#include "tests/synth/depth_sensor.h"
 #include "tests/synth/scene.h"
 
 namespace {
@@ -212,6 +215,8 @@ struct FramesCommand {
   CommonArgs common;
   scm::synth::TestFramesOptions options;
   bool no_clutter = false;
+  bool depth = false;
+  scm::synth::DepthSensorOptions sensor;
 };
 
 void AddFrames(CLI::App* parent, FramesCommand* c) {
@@ -242,19 +247,30 @@ void AddFrames(CLI::App* parent, FramesCommand* c) {
                   "Distractor objects per frame")
       ->capture_default_str();
   app->add_flag("--no-clutter", c->no_clutter, "Plain grey background");
+  app->add_flag("--depth", c->depth,
+                "Also write registered depth frames (depth/<frame>.png, 16-bit, "
+                "value x --depth-scale = mm, 0 = none) with a Kinect-like noise "
+                "model, and depth/depth.json with the sensor's parameters");
+  app->add_option("--depth-scale", c->sensor.depth_scale_mm,
+                  "With --depth: millimetres per stored unit (BOP's depth_scale)")
+      ->capture_default_str();
+  app->add_option("--depth-noise", c->sensor.noise_mm_at_1m,
+                  "With --depth: noise sigma at 1 m, mm (grows with z^2)")
+      ->capture_default_str();
   app->add_flag("--plain-occluders", c->options.plain_occluders,
                 "Occluders of one flat colour (a blank card) instead of "
                 "textured ones");
 }
 
 scm::synth::Scene RunFrames(const FramesCommand& c,
-                            std::vector<cv::Mat>* images) {
+                            std::vector<cv::Mat>* images,
+                            std::vector<cv::Mat>* depths) {
   scm::synth::TestFramesOptions fr = c.options;
   fr.object = MakeSpec(c.common);
   fr.render = c.common.render;
   fr.seed = c.common.seed;
   fr.clutter_background = !c.no_clutter;
-  return scm::synth::RenderTestFrames(fr, images);
+  return scm::synth::RenderTestFrames(fr, images, c.depth ? depths : nullptr);
 }
 
 struct MultiCommand {
@@ -480,6 +496,41 @@ void PrintCopies(const scm::synth::Scene& scene) {
 
 }  // namespace
 
+// The frames' depth as a sensor would give it: depth/<frame>.png and
+// depth/depth.json (the sensor model's parameters).
+void WriteDepthFrames(const std::string& folder,
+                      const scm::synth::Scene& scene,
+                      const std::vector<cv::Mat>& images,
+                      const std::vector<cv::Mat>& depths,
+                      const FramesCommand& c) {
+  const std::filesystem::path dir = std::filesystem::path(folder) / "depth";
+  std::filesystem::create_directories(dir);
+  for (size_t i = 0; i < depths.size() && i < scene.images.size(); ++i) {
+    scm::synth::DepthSensorOptions sensor = c.sensor;
+    sensor.seed = c.common.seed * 100003u + static_cast<uint32_t>(i);
+    cv::Mat gray;
+    cv::cvtColor(images[i], gray, cv::COLOR_BGR2GRAY);
+    const cv::Mat measured =
+        scm::synth::SimulateDepthSensor(depths[i], gray, sensor);
+    std::vector<uchar> png;
+    if (!cv::imencode(".png", measured, png))
+      throw std::runtime_error((dir / scene.images[i].file).string() +
+                               ": cannot encode the depth frame");
+    scm::WriteFileAtomic((dir / scene.images[i].file).string(),
+                         std::string(png.begin(), png.end()));
+  }
+  const scm::synth::DepthSensorOptions& o = c.sensor;
+  char json[512];
+  std::snprintf(json, sizeof(json),
+                "{\"depth_scale\": %.17g, \"noise_mm_at_1m\": %.17g, "
+                "\"quantization_mm_at_1m\": %.17g, \"edge_jump_mm\": %.17g, "
+                "\"dark_grey\": %.17g, \"dropout\": %.17g, "
+                "\"background_mm\": %.17g}\n",
+                o.depth_scale_mm, o.noise_mm_at_1m, o.quantization_mm_at_1m,
+                o.edge_jump_mm, o.dark_grey, o.dropout, o.background_mm);
+  scm::WriteFileAtomic((dir / "depth.json").string(), json);
+}
+
 int RunSynth(int argc, char** argv) {
   CLI::App app{
       "scm-synth: render synthetic photo sets with exact ground truth "
@@ -507,7 +558,7 @@ int RunSynth(int argc, char** argv) {
       return 0;
     }
     const auto start = std::chrono::steady_clock::now();
-    std::vector<cv::Mat> images;
+    std::vector<cv::Mat> images, depths;
     scm::synth::Scene scene;
     Output out;
     if (multi.app->parsed()) {
@@ -521,12 +572,13 @@ int RunSynth(int argc, char** argv) {
       scene = RunWalkaround(walkaround, &images);
     } else {
       out = {frames.common.out, frames.common.masks};
-      scene = RunFrames(frames, &images);
+      scene = RunFrames(frames, &images, &depths);
     }
     const double render_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
             .count();
     scm::synth::WriteScene(out.folder, scene, images, out.masks);
+    if (!depths.empty()) WriteDepthFrames(out.folder, scene, images, depths, frames);
     std::cerr << "scm-synth: " << scene.layout << ": " << images.size()
               << " images rendered in " << render_s << " s ("
               << (images.empty() ? 0.0 : 1000.0 * render_s / images.size())

@@ -1,0 +1,231 @@
+#include "detector/depth.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "common/options_check.h"
+#include "detector/guided_matching.h"
+#include "detector/pose_refine.h"
+
+namespace scm {
+
+cv::Mat ReadDepthFrame(const std::string& path, double depth_scale) {
+  if (!(depth_scale > 0) || !std::isfinite(depth_scale))
+    throw std::invalid_argument("depth scale must be positive");
+  const cv::Mat raw = cv::imread(path, cv::IMREAD_UNCHANGED);
+  if (raw.empty())
+    throw std::runtime_error(path + ": cannot read the depth frame");
+  if (raw.type() != CV_16UC1) {
+    throw std::runtime_error(
+        path + ": a depth frame must be a 16-bit single-channel image (" +
+        std::to_string(raw.channels()) + " channels, " +
+        std::to_string(8 * static_cast<int>(raw.elemSize1())) +
+        "-bit here)");
+  }
+  cv::Mat mm;
+  raw.convertTo(mm, CV_32F, depth_scale);
+  return mm;
+}
+
+void DepthOptions::Check() const {
+  const char* s = "DepthOptions";
+  RequireOption(mm_per_unit > 0 && std::isfinite(mm_per_unit), s,
+                "mm_per_unit", mm_per_unit, "> 0");
+  RequireOption(noise_mm_at_1m >= 0, s, "noise_mm_at_1m", noise_mm_at_1m,
+                ">= 0");
+  RequireOption(min_sigma_mm > 0, s, "min_sigma_mm", min_sigma_mm, "> 0");
+  RequireOption(gate_sigma > 0, s, "gate_sigma", gate_sigma, "> 0");
+  RequireOption(min_points >= 3, s, "min_points", min_points, ">= 3");
+  RequireOption(free_space_mm >= 0, s, "free_space_mm", free_space_mm, ">= 0");
+  RequireOption(min_checked >= 1, s, "min_checked", min_checked, ">= 1");
+  RequireOption(max_free_space_fraction >= 0 && max_free_space_fraction <= 1,
+                s, "max_free_space_fraction", max_free_space_fraction,
+                "in [0, 1]");
+  RequireOption(max_iterations >= 1, s, "max_iterations", max_iterations,
+                ">= 1");
+}
+
+double DepthSigmaMm(double z_mm, const DepthOptions& options) {
+  const double z_m = z_mm / 1000;
+  return std::max(options.min_sigma_mm, options.noise_mm_at_1m * z_m * z_m);
+}
+
+namespace {
+
+// The measured depth at a pixel (ideal pinhole coordinates, the frame's
+// pixel grid): the median of the valid values in its 3x3 neighbourhood,
+// so one hole or an edge pixel does not decide; 0 when fewer than 5 are
+// valid.
+double DepthAt(const cv::Mat& depth_mm, const Eigen::Vector2d& px) {
+  const int x = static_cast<int>(std::lround(px.x()));
+  const int y = static_cast<int>(std::lround(px.y()));
+  float values[9];
+  int n = 0;
+  for (int dy = -1; dy <= 1; ++dy) {
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int u = x + dx, v = y + dy;
+      if (u < 0 || v < 0 || u >= depth_mm.cols || v >= depth_mm.rows) continue;
+      const float d = depth_mm.at<float>(v, u);
+      if (d > 0 && std::isfinite(d)) values[n++] = d;
+    }
+  }
+  if (n < 5) return 0;
+  std::nth_element(values, values + n / 2, values + n);
+  return values[n / 2];
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+PinholeK KOf(const CameraIntrinsics& camera) {
+  return {camera.fx, camera.fy, camera.cx, camera.cy};
+}
+
+// The detection's inliers as model points and ideal (undistorted) pixels.
+void InliersOf(const ObjectModel& model, const Detection& detection,
+               const CameraIntrinsics& camera,
+               std::vector<Eigen::Vector3d>* points,
+               std::vector<Eigen::Vector2d>* pixels) {
+  const size_t n =
+      std::min(detection.inlier_pixels.size(), detection.inlier_views.size());
+  for (size_t i = 0; i < n; ++i) {
+    const int v = detection.inlier_views[i];
+    if (v < 0 || v >= static_cast<int>(model.views.size())) continue;
+    points->push_back(
+        model.points[model.views[v].point_index].cast<double>());
+    const Eigen::Vector2d px = detection.inlier_pixels[i].cast<double>();
+    pixels->push_back(camera.HasDistortion() ? camera.UndistortPixel(px) : px);
+  }
+}
+
+// The depth observations of the inliers whose measured depth agrees with
+// the pose once the median offset between the two is removed (in model
+// units), and that offset's ratio to the predicted depths (the start of
+// the refinement: the monocular pose is weakest along the viewing axis).
+struct InlierDepths {
+  std::vector<DepthObservation> observations;
+  double scale = 1;  // Median measured / predicted depth.
+};
+
+InlierDepths MeasureInlierDepths(const std::vector<Eigen::Vector3d>& points,
+                                 const std::vector<Eigen::Vector2d>& pixels,
+                                 const Rigid3d& pose, const cv::Mat& depth_mm,
+                                 const DepthOptions& options) {
+  InlierDepths out;
+  std::vector<int> index;
+  std::vector<double> measured, predicted, ratio;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const double z = (pose * points[i]).z() * options.mm_per_unit;
+    const double d = DepthAt(depth_mm, pixels[i]);
+    if (!(z > 0) || !(d > 0)) continue;
+    index.push_back(static_cast<int>(i));
+    measured.push_back(d);
+    predicted.push_back(z);
+    ratio.push_back(d / z);
+  }
+  if (index.empty()) return out;
+  out.scale = Median(ratio);
+  for (size_t j = 0; j < index.size(); ++j) {
+    const double sigma = DepthSigmaMm(measured[j], options);
+    if (std::abs(measured[j] - out.scale * predicted[j]) >
+        options.gate_sigma * sigma + options.free_space_mm)
+      continue;
+    out.observations.push_back({index[j], measured[j] / options.mm_per_unit,
+                                sigma / options.mm_per_unit});
+  }
+  return out;
+}
+
+// Free space: the model points the pose predicts facing the camera whose
+// measured depth lies beyond the predicted surface.
+void CheckFreeSpace(const ObjectModel& model, const Rigid3d& pose,
+                    const cv::Mat& depth_mm, const CameraIntrinsics& camera,
+                    const GuidedMatchingOptions& predict,
+                    const DepthOptions& options, DepthReport* report) {
+  std::vector<char> seen(model.points.size(), 0);
+  for (const PredictedView& p : PredictViews(model, pose, camera, predict)) {
+    const uint32_t point = model.views[p.view].point_index;
+    if (seen[point]) continue;
+    seen[point] = 1;
+    const double z =
+        (pose * model.points[point].cast<double>()).z() * options.mm_per_unit;
+    const Eigen::Vector2d px =
+        camera.HasDistortion() ? camera.UndistortPixel(p.pixel) : p.pixel;
+    const double d = DepthAt(depth_mm, px);
+    if (!(d > 0) || !(z > 0)) continue;
+    ++report->num_checked;
+    if (d > z + options.free_space_mm +
+                options.gate_sigma * DepthSigmaMm(z, options))
+      ++report->num_free_space;
+  }
+}
+
+}  // namespace
+
+DepthReport RefineWithDepth(const ObjectModel& model, const Detection& detection,
+                            const cv::Mat& depth_mm,
+                            const CameraIntrinsics& camera,
+                            const GuidedMatchingOptions& predict,
+                            const DepthOptions& options) {
+  options.Check();
+  if (depth_mm.type() != CV_32FC1)
+    throw std::invalid_argument("RefineWithDepth: depth must be CV_32FC1 mm");
+  DepthReport report;
+  report.cam_from_object = detection.cam_from_object;
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Eigen::Vector2d> pixels;
+  InliersOf(model, detection, camera, &points, &pixels);
+  const PinholeK k = KOf(camera);
+
+  InlierDepths depths = MeasureInlierDepths(
+      points, pixels, detection.cam_from_object, depth_mm, options);
+  if (static_cast<int>(depths.observations.size()) >= options.min_points) {
+    // Start where the measured depths put the object along the viewing
+    // ray (the projections hardly change), then refine both errors.
+    Rigid3d pose = detection.cam_from_object;
+    pose.translation *= depths.scale;
+    depths = MeasureInlierDepths(points, pixels, pose, depth_mm, options);
+    if (static_cast<int>(depths.observations.size()) >= options.min_points) {
+      RefinementOptions refine;
+      refine.max_iterations = options.max_iterations;
+      const RefinementSummary s = RefinePoseWithDepthCeres(
+          points, pixels, k, depths.observations, refine, &pose);
+      if (s.usable) {
+        report.refined = true;
+        report.cam_from_object = pose;
+        report.num_points = static_cast<int>(depths.observations.size());
+        double sq = 0;
+        for (const DepthObservation& o : depths.observations) {
+          const double r =
+              ((pose * points[o.index]).z() - o.z) * options.mm_per_unit;
+          sq += r * r;
+        }
+        report.depth_rms_mm = std::sqrt(sq / depths.observations.size());
+      }
+    }
+  }
+  double sq = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3d x = report.cam_from_object * points[i];
+    if (!(x.z() > 0)) continue;
+    const Eigen::Vector2d r(k.fx * x.x() / x.z() + k.cx - pixels[i].x(),
+                            k.fy * x.y() / x.z() + k.cy - pixels[i].y());
+    sq += r.squaredNorm();
+  }
+  report.reproj_rms_px = points.empty() ? 0 : std::sqrt(sq / points.size());
+
+  CheckFreeSpace(model, report.cam_from_object, depth_mm, camera, predict,
+                 options, &report);
+  report.rejected = report.num_checked >= options.min_checked &&
+                    report.FreeSpaceFraction() > options.max_free_space_fraction;
+  return report;
+}
+
+}  // namespace scm

@@ -1,0 +1,89 @@
+#pragma once
+
+// RGB-D (issue 24): a depth frame registered to the colour frame gives the
+// pose what a single image measures worst, the distance along the viewing
+// axis, and metric evidence against a wrong pose. The SIFT pose is the
+// start; its inliers' measured depths join their reprojection errors in one
+// robust refinement (the model's sparse points: no dense cloud is needed),
+// and the model points the pose predicts facing the camera are checked
+// against the measured surface: where the sensor sees farther than the
+// object's surface would be, the object is not there (free space).
+
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "common/camera.h"
+#include "common/model.h"
+#include "common/rigid3.h"
+#include "detector/detector.h"
+
+namespace scm {
+
+// A depth frame as the sensor writes it: a 16-bit PNG (or any 16-bit
+// single-channel image OpenCV reads), value x depth_scale = millimetres
+// (BOP's depth_scale convention), 0 = no measurement. Returns CV_32F
+// millimetres, 0 where there is none. Throws std::runtime_error naming the
+// file when it cannot be read or is not 16-bit single-channel, and
+// std::invalid_argument for depth_scale <= 0.
+cv::Mat ReadDepthFrame(const std::string& path, double depth_scale);
+
+struct DepthOptions {
+  // Millimetres per model unit (1 for a model in millimetres).
+  double mm_per_unit = 1;
+  // The depth noise the refinement expects: a standard deviation of
+  // noise_mm_at_1m at 1 m, growing with the square of the distance (a
+  // structured-light or stereo sensor), at least min_sigma_mm.
+  double noise_mm_at_1m = 1.5;
+  double min_sigma_mm = 0.5;
+  // An inlier whose measured depth differs from the pose's by more than
+  // this many standard deviations (after the median offset is removed) is
+  // not on the object's surface there (an occluder's edge, a hole): left
+  // out of the depth term.
+  double gate_sigma = 4;
+  // Fewer inliers with depth: the pose is not refined.
+  int min_points = 6;
+  // Free space: a predicted surface point whose measured depth is farther
+  // than the pose's by more than free_space_mm plus gate_sigma standard
+  // deviations counts against the pose; with at least min_checked points
+  // checked and more than max_free_space_fraction of them against it, the
+  // pose is rejected.
+  double free_space_mm = 10;
+  int min_checked = 20;
+  double max_free_space_fraction = 0.25;
+  // Ceres iterations of the joint refinement.
+  int max_iterations = 30;
+
+  void Check() const;
+};
+
+struct DepthReport {
+  bool refined = false;   // The pose was refined with depth.
+  bool rejected = false;  // Free space says the object is not there.
+  int num_points = 0;     // Inliers whose depth entered the refinement.
+  double depth_rms_mm = 0;     // Their depth residuals after refinement.
+  double reproj_rms_px = 0;    // The inliers' reprojection error after it.
+  int num_checked = 0;         // Predicted points with a measured depth.
+  int num_free_space = 0;      // Of those, seen through.
+  Rigid3d cam_from_object;     // Refined (or the input pose).
+
+  double FreeSpaceFraction() const {
+    return num_checked ? static_cast<double>(num_free_space) / num_checked
+                       : 0;
+  }
+};
+
+// The standard deviation of a depth measurement at z_mm under `options`.
+double DepthSigmaMm(double z_mm, const DepthOptions& options);
+
+// Refines a detection's pose with a depth frame (`depth_mm`, CV_32F, 0 =
+// none, the size of the colour frame `camera` describes) and checks it
+// against free space. `predict` says which model points face the camera
+// (guided matching's view angle).
+DepthReport RefineWithDepth(const ObjectModel& model, const Detection& detection,
+                            const cv::Mat& depth_mm,
+                            const CameraIntrinsics& camera,
+                            const GuidedMatchingOptions& predict,
+                            const DepthOptions& options);
+
+}  // namespace scm

@@ -1,0 +1,145 @@
+#include "detector/depth.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "detector/card_fixture.h"
+#include "tests/test_util.h"
+
+namespace scm {
+namespace {
+
+using test::CardCamera;
+using test::CardPose;
+using test::RenderCard;
+
+// The depth frame of the card at `pose`: each pixel's ray met with the
+// card's plane (camera z, mm), Gaussian noise of `noise_mm`; the wall
+// behind it at `wall_mm` (0: no return).
+cv::Mat CardDepth(const Rigid3d& pose, const CameraIntrinsics& camera,
+                  double noise_mm, double wall_mm, std::mt19937& rng) {
+  std::normal_distribution<double> normal(0, 1);
+  const Eigen::Matrix3d r = pose.RotationMatrix();
+  const Eigen::Vector3d n = r.col(2);  // The plane's normal, camera frame.
+  const double d = n.dot(pose.translation);
+  const double half = test::kCardSize / 2;
+  cv::Mat depth(camera.height, camera.width, CV_32F, cv::Scalar(wall_mm));
+  for (int y = 0; y < camera.height; ++y) {
+    for (int x = 0; x < camera.width; ++x) {
+      const Eigen::Vector3d ray((x - camera.cx) / camera.fx,
+                                (y - camera.cy) / camera.fy, 1);
+      const double s = d / n.dot(ray);
+      if (!(s > 0)) continue;
+      const Eigen::Vector3d on_card = pose.Inverse() * (s * ray);
+      if (std::abs(on_card.x()) > half || std::abs(on_card.y()) > half)
+        continue;
+      depth.at<float>(y, x) = static_cast<float>(s + noise_mm * normal(rng));
+    }
+  }
+  return depth;
+}
+
+class DepthTest : public ::testing::Test {
+ protected:
+  Detection DetectCard(const Rigid3d& truth) {
+    const Detector detector({model_}, DetectorOptions());
+    const DetectionReport r =
+        detector.Detect(RenderCard(texture_, truth, camera_), camera_);
+    EXPECT_EQ(r.detections.size(), 1u);
+    return r.detections.empty() ? Detection() : r.detections[0];
+  }
+
+  const cv::Mat& texture_ = test::SharedCard().texture;
+  const ObjectModel& model_ = test::SharedCard().model;
+  const CameraIntrinsics camera_ = CardCamera();
+};
+
+TEST_F(DepthTest, RecoversAPosePerturbedAlongTheViewingAxis) {
+  auto& rng = test::TestRng();
+  const Rigid3d truth = CardPose(20, 10, 450, -15, 10);
+  Detection det = DetectCard(truth);
+  ASSERT_GT(det.num_inliers, 20);
+  const cv::Mat depth =
+      CardDepth(truth, camera_, /*noise_mm=*/0.5, /*wall_mm=*/900, rng);
+  // The monocular pose moved 2% along its ray (9 mm), its direction kept:
+  // what a single image measures worst.
+  det.cam_from_object.translation *= 1.02;
+  const DepthReport r = RefineWithDepth(model_, det, depth, camera_,
+                                        GuidedMatchingOptions(), DepthOptions());
+  EXPECT_TRUE(r.refined);
+  EXPECT_FALSE(r.rejected);
+  EXPECT_GE(r.num_points, 20);
+  EXPECT_THAT(r.cam_from_object, test::PoseNear(truth, 0.1, 1.0));
+  EXPECT_LT(r.depth_rms_mm, 1.5);
+  EXPECT_LT(r.reproj_rms_px, 1.0);
+  EXPECT_GT(r.num_checked, 100);
+  EXPECT_LT(r.FreeSpaceFraction(), 0.05);
+}
+
+TEST_F(DepthTest, FreeSpaceRejectsAPoseInFrontOfTheSurface) {
+  auto& rng = test::TestRng();
+  const Rigid3d truth = CardPose(-15, 0, 430);
+  Detection det = DetectCard(truth);
+  const cv::Mat depth = CardDepth(truth, camera_, 0.5, 900, rng);
+  // The right pose passes.
+  DepthOptions no_refine;
+  no_refine.min_points = 1000000;  // Only the check.
+  const DepthReport right = RefineWithDepth(model_, det, depth, camera_,
+                                            GuidedMatchingOptions(), no_refine);
+  EXPECT_FALSE(right.rejected);
+  EXPECT_LT(right.FreeSpaceFraction(), 0.05);
+  // 5 cm towards the camera: the sensor sees the card behind where the
+  // pose puts it.
+  det.cam_from_object.translation -=
+      50 * det.cam_from_object.translation.normalized();
+  const DepthReport front = RefineWithDepth(
+      model_, det, depth, camera_, GuidedMatchingOptions(), no_refine);
+  EXPECT_TRUE(front.rejected);
+  EXPECT_GT(front.FreeSpaceFraction(), 0.9);
+  // An occluder in front of the card (nearer depth) is not free space.
+  cv::Mat occluded = depth.clone();
+  occluded(cv::Rect(0, 0, 640, 300)).setTo(cv::Scalar(200));
+  const DepthReport behind = RefineWithDepth(
+      model_, DetectCard(truth), occluded, camera_, GuidedMatchingOptions(),
+      no_refine);
+  EXPECT_FALSE(behind.rejected);
+}
+
+TEST_F(DepthTest, NoDepthLeavesThePose) {
+  const Rigid3d truth = CardPose(10, 0, 440);
+  const Detection det = DetectCard(truth);
+  const cv::Mat none = cv::Mat::zeros(camera_.height, camera_.width, CV_32F);
+  const DepthReport r = RefineWithDepth(model_, det, none, camera_,
+                                        GuidedMatchingOptions(), DepthOptions());
+  EXPECT_FALSE(r.refined);
+  EXPECT_FALSE(r.rejected);
+  EXPECT_EQ(r.num_checked, 0);
+  EXPECT_THAT(r.cam_from_object, test::PoseNear(det.cam_from_object, 0, 0));
+}
+
+TEST(ReadDepthFrame, SixteenBitScaledAndErrorsNamed) {
+  test::TempDir dir;
+  cv::Mat raw(4, 5, CV_16UC1, cv::Scalar(0));
+  raw.at<uint16_t>(1, 2) = 4500;
+  ASSERT_TRUE(cv::imwrite(dir.File("d.png"), raw));
+  const cv::Mat mm = ReadDepthFrame(dir.File("d.png"), 0.1);
+  ASSERT_EQ(mm.type(), CV_32FC1);
+  EXPECT_FLOAT_EQ(mm.at<float>(1, 2), 450.0f);
+  EXPECT_EQ(mm.at<float>(0, 0), 0.0f);
+  cv::Mat eight(4, 5, CV_8UC1, cv::Scalar(3));
+  ASSERT_TRUE(cv::imwrite(dir.File("e.png"), eight));
+  try {
+    ReadDepthFrame(dir.File("e.png"), 1);
+    FAIL() << "an 8-bit depth frame was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("e.png"), std::string::npos);
+  }
+  EXPECT_THROW(ReadDepthFrame(dir.File("missing.png"), 1), std::runtime_error);
+  EXPECT_THROW(ReadDepthFrame(dir.File("d.png"), 0), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace scm
