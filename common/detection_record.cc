@@ -60,6 +60,12 @@ nlohmann::json DetectionJson(const DetectionRecord& d) {
                         {"std_translation_ratio", d.translation_std_ratio}};
   if (d.exclusive_support) det["exclusive_support"] = *d.exclusive_support;
   if (d.surface_support) det["surface_support"] = *d.surface_support;
+  if (d.depth) {
+    det["depth"] = {{"points", d.depth->points},
+                    {"rms_mm", d.depth->rms_mm},
+                    {"reproj_px", d.depth->reproj_px},
+                    {"free_space", d.depth->free_space}};
+  }
   return det;
 }
 
@@ -108,6 +114,14 @@ DetectionRecord ParseDetection(const nlohmann::json& d) {
     det.exclusive_support = d["exclusive_support"].get<int>();
   if (d.contains("surface_support") && d["surface_support"].is_number())
     det.surface_support = d["surface_support"].get<double>();
+  if (d.contains("depth") && d["depth"].is_object()) {
+    DetectionRecord::Depth depth;
+    ReadIf(d["depth"], "points", &depth.points);
+    ReadIf(d["depth"], "rms_mm", &depth.rms_mm);
+    ReadIf(d["depth"], "reproj_px", &depth.reproj_px);
+    ReadIf(d["depth"], "free_space", &depth.free_space);
+    det.depth = depth;
+  }
   ReadIf(d, "guided", &det.guided);
   ReadIf(d, "tracked", &det.tracked);
   ReadIf(d, "flow", &det.flow);

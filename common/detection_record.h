@@ -42,6 +42,13 @@ struct DetectionRecord {
   double translation_std_ratio = 0;
   // Detection::surface_support (detector.h); absent when not measured.
   std::optional<double> surface_support;
+  // With a depth frame: Detection::depth_* (detector.h), written as
+  // "depth": {"points", "rms_mm", "reproj_px", "free_space"}.
+  struct Depth {
+    int points = 0;
+    double rms_mm = 0, reproj_px = 0, free_space = 0;
+  };
+  std::optional<Depth> depth;
 };
 
 // One frame's line.

@@ -23,8 +23,7 @@ cv::Mat ReadDepthFrame(const std::string& path, double depth_scale) {
     throw std::runtime_error(
         path + ": a depth frame must be a 16-bit single-channel image (" +
         std::to_string(raw.channels()) + " channels, " +
-        std::to_string(8 * static_cast<int>(raw.elemSize1())) +
-        "-bit here)");
+        std::to_string(8 * static_cast<int>(raw.elemSize1())) + "-bit here)");
   }
   cv::Mat mm;
   raw.convertTo(mm, CV_32F, depth_scale);
@@ -33,8 +32,8 @@ cv::Mat ReadDepthFrame(const std::string& path, double depth_scale) {
 
 void DepthOptions::Check() const {
   const char* s = "DepthOptions";
-  RequireOption(mm_per_unit > 0 && std::isfinite(mm_per_unit), s,
-                "mm_per_unit", mm_per_unit, "> 0");
+  RequireOption(mm_per_unit > 0 && std::isfinite(mm_per_unit), s, "mm_per_unit",
+                mm_per_unit, "> 0");
   RequireOption(noise_mm_at_1m >= 0, s, "noise_mm_at_1m", noise_mm_at_1m,
                 ">= 0");
   RequireOption(min_sigma_mm > 0, s, "min_sigma_mm", min_sigma_mm, "> 0");
@@ -42,8 +41,8 @@ void DepthOptions::Check() const {
   RequireOption(min_points >= 3, s, "min_points", min_points, ">= 3");
   RequireOption(free_space_mm >= 0, s, "free_space_mm", free_space_mm, ">= 0");
   RequireOption(min_checked >= 1, s, "min_checked", min_checked, ">= 1");
-  RequireOption(max_free_space_fraction >= 0 && max_free_space_fraction <= 1,
-                s, "max_free_space_fraction", max_free_space_fraction,
+  RequireOption(max_free_space_fraction >= 0 && max_free_space_fraction <= 1, s,
+                "max_free_space_fraction", max_free_space_fraction,
                 "in [0, 1]");
   RequireOption(max_iterations >= 1, s, "max_iterations", max_iterations,
                 ">= 1");
@@ -98,8 +97,7 @@ void InliersOf(const ObjectModel& model, const Detection& detection,
   for (size_t i = 0; i < n; ++i) {
     const int v = detection.inlier_views[i];
     if (v < 0 || v >= static_cast<int>(model.views.size())) continue;
-    points->push_back(
-        model.points[model.views[v].point_index].cast<double>());
+    points->push_back(model.points[model.views[v].point_index].cast<double>());
     const Eigen::Vector2d px = detection.inlier_pixels[i].cast<double>();
     pixels->push_back(camera.HasDistortion() ? camera.UndistortPixel(px) : px);
   }
@@ -169,8 +167,8 @@ void CheckFreeSpace(const ObjectModel& model, const Rigid3d& pose,
 
 }  // namespace
 
-DepthReport RefineWithDepth(const ObjectModel& model, const Detection& detection,
-                            const cv::Mat& depth_mm,
+DepthReport RefineWithDepth(const ObjectModel& model,
+                            const Detection& detection, const cv::Mat& depth_mm,
                             const CameraIntrinsics& camera,
                             const GuidedMatchingOptions& predict,
                             const DepthOptions& options) {
@@ -223,8 +221,9 @@ DepthReport RefineWithDepth(const ObjectModel& model, const Detection& detection
 
   CheckFreeSpace(model, report.cam_from_object, depth_mm, camera, predict,
                  options, &report);
-  report.rejected = report.num_checked >= options.min_checked &&
-                    report.FreeSpaceFraction() > options.max_free_space_fraction;
+  report.rejected =
+      report.num_checked >= options.min_checked &&
+      report.FreeSpaceFraction() > options.max_free_space_fraction;
   return report;
 }
 

@@ -58,18 +58,17 @@ struct DepthOptions {
 };
 
 struct DepthReport {
-  bool refined = false;   // The pose was refined with depth.
-  bool rejected = false;  // Free space says the object is not there.
-  int num_points = 0;     // Inliers whose depth entered the refinement.
-  double depth_rms_mm = 0;     // Their depth residuals after refinement.
-  double reproj_rms_px = 0;    // The inliers' reprojection error after it.
-  int num_checked = 0;         // Predicted points with a measured depth.
-  int num_free_space = 0;      // Of those, seen through.
-  Rigid3d cam_from_object;     // Refined (or the input pose).
+  bool refined = false;      // The pose was refined with depth.
+  bool rejected = false;     // Free space says the object is not there.
+  int num_points = 0;        // Inliers whose depth entered the refinement.
+  double depth_rms_mm = 0;   // Their depth residuals after refinement.
+  double reproj_rms_px = 0;  // The inliers' reprojection error after it.
+  int num_checked = 0;       // Predicted points with a measured depth.
+  int num_free_space = 0;    // Of those, seen through.
+  Rigid3d cam_from_object;   // Refined (or the input pose).
 
   double FreeSpaceFraction() const {
-    return num_checked ? static_cast<double>(num_free_space) / num_checked
-                       : 0;
+    return num_checked ? static_cast<double>(num_free_space) / num_checked : 0;
   }
 };
 
@@ -80,8 +79,8 @@ double DepthSigmaMm(double z_mm, const DepthOptions& options);
 // none, the size of the colour frame `camera` describes) and checks it
 // against free space. `predict` says which model points face the camera
 // (guided matching's view angle).
-DepthReport RefineWithDepth(const ObjectModel& model, const Detection& detection,
-                            const cv::Mat& depth_mm,
+DepthReport RefineWithDepth(const ObjectModel& model,
+                            const Detection& detection, const cv::Mat& depth_mm,
                             const CameraIntrinsics& camera,
                             const GuidedMatchingOptions& predict,
                             const DepthOptions& options);

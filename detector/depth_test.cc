@@ -67,8 +67,8 @@ TEST_F(DepthTest, RecoversAPosePerturbedAlongTheViewingAxis) {
   // The monocular pose moved 2% along its ray (9 mm), its direction kept:
   // what a single image measures worst.
   det.cam_from_object.translation *= 1.02;
-  const DepthReport r = RefineWithDepth(model_, det, depth, camera_,
-                                        GuidedMatchingOptions(), DepthOptions());
+  const DepthReport r = RefineWithDepth(
+      model_, det, depth, camera_, GuidedMatchingOptions(), DepthOptions());
   EXPECT_TRUE(r.refined);
   EXPECT_FALSE(r.rejected);
   EXPECT_GE(r.num_points, 20);
@@ -95,16 +95,16 @@ TEST_F(DepthTest, FreeSpaceRejectsAPoseInFrontOfTheSurface) {
   // pose puts it.
   det.cam_from_object.translation -=
       50 * det.cam_from_object.translation.normalized();
-  const DepthReport front = RefineWithDepth(
-      model_, det, depth, camera_, GuidedMatchingOptions(), no_refine);
+  const DepthReport front = RefineWithDepth(model_, det, depth, camera_,
+                                            GuidedMatchingOptions(), no_refine);
   EXPECT_TRUE(front.rejected);
   EXPECT_GT(front.FreeSpaceFraction(), 0.9);
   // An occluder in front of the card (nearer depth) is not free space.
   cv::Mat occluded = depth.clone();
   occluded(cv::Rect(0, 0, 640, 300)).setTo(cv::Scalar(200));
-  const DepthReport behind = RefineWithDepth(
-      model_, DetectCard(truth), occluded, camera_, GuidedMatchingOptions(),
-      no_refine);
+  const DepthReport behind =
+      RefineWithDepth(model_, DetectCard(truth), occluded, camera_,
+                      GuidedMatchingOptions(), no_refine);
   EXPECT_FALSE(behind.rejected);
 }
 
@@ -112,8 +112,8 @@ TEST_F(DepthTest, NoDepthLeavesThePose) {
   const Rigid3d truth = CardPose(10, 0, 440);
   const Detection det = DetectCard(truth);
   const cv::Mat none = cv::Mat::zeros(camera_.height, camera_.width, CV_32F);
-  const DepthReport r = RefineWithDepth(model_, det, none, camera_,
-                                        GuidedMatchingOptions(), DepthOptions());
+  const DepthReport r = RefineWithDepth(
+      model_, det, none, camera_, GuidedMatchingOptions(), DepthOptions());
   EXPECT_FALSE(r.refined);
   EXPECT_FALSE(r.rejected);
   EXPECT_EQ(r.num_checked, 0);

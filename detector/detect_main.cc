@@ -151,6 +151,36 @@ void AddFrameOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
       ->capture_default_str();
 }
 
+// RGB-D: registered depth frames.
+void AddDepthOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
+  auto* depth =
+      app.add_option("--depth", stream->depth_dir,
+                     "Folder of depth frames registered to the colour frames "
+                     "(16-bit PNG named as the frame, or its stem .png; value "
+                     "x --depth-scale = mm, 0 = no measurement): each pose is "
+                     "refined with its inliers' depths and rejected where the "
+                     "sensor sees through the object")
+          ->check(CLI::ExistingDirectory);
+  app.add_option("--depth-scale", stream->depth_scale,
+                 "With --depth: millimetres per depth unit (BOP's "
+                 "depth_scale)")
+      ->check(scm::PositiveFinite())
+      ->needs(depth)
+      ->capture_default_str();
+  app.add_option("--depth-mm-per-unit", stream->depth_mm_per_unit,
+                 "With --depth: millimetres per model unit, for a model "
+                 "without metric units (default: the model's, which must be "
+                 "mm)")
+      ->check(scm::PositiveFinite())
+      ->needs(depth);
+  app.add_option("--depth-noise", stream->depth.noise_mm_at_1m,
+                 "With --depth: the sensor's depth noise at 1 m, mm (it "
+                 "grows with the square of the distance)")
+      ->check(scm::NonNegativeFinite())
+      ->needs(depth)
+      ->capture_default_str();
+}
+
 void AddMatchingOptions(CLI::App& app, DetectArgs* a) {
   scm::DetectorOptions& o = a->options;
   app.add_option("--ratio", o.max_ratio, "Lowe's ratio test, in (0, 1]")
@@ -567,6 +597,7 @@ int RunDetect(int argc, char** argv) {
   AddInputOptions(app, &args);
   AddOutputOptions(app, &args);
   AddFrameOptions(app, &args.stream);
+  AddDepthOptions(app, &args.stream);
   AddMatchingOptions(app, &args);
   AddAcceptanceOptions(app, &args.options);
   AddFeatureOptions(app, &args);
@@ -587,6 +618,18 @@ int RunDetect(int argc, char** argv) {
     return *rc;
   Inputs in;
   if (const std::optional<int> rc = OpenInputs(&args, &in)) return *rc;
+  if (!args.stream.depth_dir.empty() && !args.stream.depth_mm_per_unit) {
+    for (const scm::ObjectModel& m : in.detector->models()) {
+      if (m.units != "mm") {
+        std::cerr << "scm-detect: error: --depth: model "
+                  << scm::Printable(m.name)
+                  << " has no metric units; build it in millimetres "
+                     "(--board, --object-size, --known-distance) or give "
+                     "--depth-mm-per-unit\n";
+        return 1;
+      }
+    }
+  }
   Outputs out;
   if (const std::optional<int> rc = OpenOutputs(&args, *in.detector, &out))
     return *rc;

@@ -1,5 +1,8 @@
 #include "detector/detection_stream.h"
 
+#include <cmath>
+#include <filesystem>
+
 #include <chrono>
 #include <fstream>
 #include <stdexcept>
@@ -52,6 +55,15 @@ void DetectionStreamOptions::Check() const {
     throw std::invalid_argument("detection stream: smooth must be in (0, 1]");
   flow.Check();
   camera.Check();
+  if (!depth_dir.empty()) {
+    if (!(depth_scale > 0) || !std::isfinite(depth_scale))
+      throw std::invalid_argument(
+          "detection stream: depth_scale must be positive");
+    if (depth_mm_per_unit && !(*depth_mm_per_unit > 0))
+      throw std::invalid_argument(
+          "detection stream: depth_mm_per_unit must be positive");
+    depth.Check();
+  }
 }
 
 DetectionStream::DetectionStream(const Detector& detector,
@@ -59,6 +71,17 @@ DetectionStream::DetectionStream(const Detector& detector,
                                  const DetectionStreamSinks& sinks)
     : detector_(detector), options_(options), sinks_(sinks) {
   options_.Check();
+  if (!options_.depth_dir.empty() && !options_.depth_mm_per_unit) {
+    // Depth is metric: a model without units cannot be compared with it.
+    for (const ObjectModel& m : detector_.models()) {
+      if (m.units != "mm") {
+        throw std::invalid_argument(
+            "--depth: model " + m.name + " has no metric units (" + m.units +
+            "); build it in millimetres (--board, --object-size, "
+            "--known-distance) or give --depth-mm-per-unit");
+      }
+    }
+  }
   for (const ObjectModel& m : detector_.models())
     noise_px_.push_back(ModelNoisePx(m));
   summary_.found.assign(detector_.models().size(), 0);
@@ -108,6 +131,14 @@ bool DetectionStream::Process(const Frame& frame) {
       Detect(frame, *camera, &record, &ok);
   if (!report) return ok;
   std::vector<Detection> shown = report->detections;
+  double depth_ms = -1;
+  if (!options_.depth_dir.empty()) {
+    const auto td = std::chrono::steady_clock::now();
+    if (!ApplyDepth(frame, *camera, &shown, &record, &ok)) return ok;
+    depth_ms = std::chrono::duration<double, std::milli>(
+                   std::chrono::steady_clock::now() - td)
+                   .count();
+  }
   Smooth(&shown);
   const double total_ms = std::chrono::duration<double, std::milli>(
                               std::chrono::steady_clock::now() - t0)
@@ -117,6 +148,7 @@ bool DetectionStream::Process(const Frame& frame) {
     ++summary_.found[d.model_index];
   }
   record.timing_ms = report->timing_ms;
+  if (depth_ms >= 0) record.timing_ms["depth"] = depth_ms;
   record.timing_ms["total"] = total_ms;
   record.num_features = report->num_features;
   if (!WriteLine(&record)) return false;
@@ -161,6 +193,51 @@ std::optional<DetectionReport> DetectionStream::Detect(
     *ok = Fail(std::string("detection failed: ") + e.what(), record);
     return std::nullopt;
   }
+}
+
+bool DetectionStream::ApplyDepth(const Frame& frame,
+                                 const CameraIntrinsics& camera,
+                                 std::vector<Detection>* detections,
+                                 FrameRecord* record, bool* ok) {
+  namespace fs = std::filesystem;
+  const fs::path name = fs::path(frame.name).filename();
+  fs::path path = fs::path(options_.depth_dir) / name;
+  if (!fs::exists(path))
+    path = fs::path(options_.depth_dir) / name.stem().concat(".png");
+  cv::Mat depth;
+  try {
+    depth = ReadDepthFrame(path.string(), options_.depth_scale);
+  } catch (const std::exception& e) {
+    *ok = Fail(std::string("depth: ") + e.what(), record);
+    return false;
+  }
+  if (depth.cols != frame.image.cols || depth.rows != frame.image.rows) {
+    *ok = Fail("depth: " + path.string() + " is " + std::to_string(depth.cols) +
+                   "x" + std::to_string(depth.rows) + ", the frame " +
+                   std::to_string(frame.image.cols) + "x" +
+                   std::to_string(frame.image.rows) +
+                   " (depth frames must be registered to the colour frames)",
+               record);
+    return false;
+  }
+  std::vector<Detection> kept;
+  for (Detection& d : *detections) {
+    const ObjectModel& model = detector_.models()[d.model_index];
+    DepthOptions options = options_.depth;
+    options.mm_per_unit = options_.depth_mm_per_unit.value_or(
+        model.units == "mm" ? 1.0 : options_.depth.mm_per_unit);
+    const DepthReport r = RefineWithDepth(model, d, depth, camera,
+                                          detector_.options().guided, options);
+    if (r.rejected) continue;
+    d.cam_from_object = r.cam_from_object;
+    d.depth_points = r.num_points;
+    d.depth_rms_mm = r.depth_rms_mm;
+    d.depth_reproj_px = r.reproj_rms_px;
+    d.depth_free_space = r.FreeSpaceFraction();
+    kept.push_back(d);
+  }
+  *detections = std::move(kept);
+  return true;
 }
 
 void DetectionStream::Smooth(std::vector<Detection>* detections) {
@@ -251,6 +328,10 @@ DetectionRecord DetectionStream::RecordOf(const Detection& d) const {
   r.rotation_std_deg = d.rotation_std_deg;
   r.translation_std_ratio = d.translation_std_ratio;
   if (d.surface_support >= 0) r.surface_support = d.surface_support;
+  if (d.depth_points >= 0) {
+    r.depth = DetectionRecord::Depth{d.depth_points, d.depth_rms_mm,
+                                     d.depth_reproj_px, d.depth_free_space};
+  }
   return r;
 }
 

@@ -15,6 +15,7 @@
 
 #include "common/camera.h"
 #include "common/detection_record.h"
+#include "detector/depth.h"
 #include "detector/detector.h"
 #include "detector/flow_tracker.h"
 #include "detector/frame_source.h"
@@ -57,6 +58,17 @@ struct DetectionStreamOptions {
   // the weight of each new pose in (0, 1]; 1: none (PoseSmoother).
   double smooth = 1.0;
   bool log_memory = false;  // Add the resident memory (rss_mb) to each line.
+  // RGB-D: each frame's registered depth frame is read from this folder
+  // (the frame's file name, else its stem with .png), value x depth_scale =
+  // millimetres, and each detection is refined and checked with it
+  // (depth.h; a pose the sensor sees through is not reported). A frame
+  // without its depth frame is an error line.
+  std::string depth_dir;
+  double depth_scale = 1;
+  // Its mm_per_unit is each model's (1 for a model in millimetres) unless
+  // depth_mm_per_unit is set.
+  DepthOptions depth;
+  std::optional<double> depth_mm_per_unit;
   FrameCameraOptions camera;
 
   // Throws std::invalid_argument naming the field that is out of range.
@@ -118,6 +130,12 @@ class DetectionStream {
   std::optional<DetectionReport> Detect(const Frame& frame,
                                         const CameraIntrinsics& camera,
                                         FrameRecord* record, bool* ok);
+  // With depth_dir: the frame's depth frame, refining and checking
+  // `detections` (those the sensor sees through are removed); false after
+  // writing the frame's error line (*ok: whether that write succeeded).
+  bool ApplyDepth(const Frame& frame, const CameraIntrinsics& camera,
+                  std::vector<Detection>* detections, FrameRecord* record,
+                  bool* ok);
   // Smooths each model's first instance; resets the models not seen.
   void Smooth(std::vector<Detection>* detections);
   // The line of a frame that gave no result: tracking restarts.

@@ -158,6 +158,47 @@ TEST_F(DetectionStreamTest, Nominal) {
   EXPECT_EQ(log_.str(), "");
 }
 
+TEST_F(DetectionStreamTest, DepthFramesRefineAndCheckThePoses) {
+  // The poster measured at 520 mm in f0 (the monocular pose says 500: the
+  // model's scale) and at 500 in f1; f2 has no depth frame.
+  test::TempDir depth_dir;
+  cv::imwrite(depth_dir.File("f0.png"),
+              cv::Mat(kHeight, kWidth, CV_16UC1, cv::Scalar(5200)));
+  cv::imwrite(depth_dir.File("f1.png"),
+              cv::Mat(kHeight, kWidth, CV_16UC1, cv::Scalar(5000)));
+  DetectionStreamOptions options = WithCalibration(kCamera);
+  options.depth_dir = depth_dir.path().string();
+  options.depth_scale = 0.1;
+  DetectionStreamSummary summary;
+  const std::vector<FrameRecord> lines = Run(options, &summary);
+  ASSERT_EQ(lines.size(), 4u);
+  ASSERT_EQ(lines[0].detections.size(), 1u);
+  const DetectionRecord& d = lines[0].detections[0];
+  ASSERT_TRUE(d.depth.has_value());
+  EXPECT_GT(d.depth->points, 20);
+  EXPECT_LT(d.depth->rms_mm, 1.0);
+  EXPECT_LT(d.depth->free_space, 0.05);
+  EXPECT_NEAR(d.cam_from_object.translation.z(), 520, 1.0);
+  EXPECT_TRUE(lines[0].timing_ms.count("depth"));
+  ASSERT_EQ(lines[1].detections.size(), 1u);
+  EXPECT_NEAR(lines[1].detections[0].cam_from_object.translation.z(), 500, 1.0);
+  // No depth frame: an error line naming it.
+  EXPECT_NE(lines[2].error.find("f2.png"), std::string::npos) << lines[2].error;
+  EXPECT_NE(lines[2].error.find("depth"), std::string::npos);
+  EXPECT_EQ(summary.errors, 2);  // f2's depth, f3 no picture.
+  // The poster 5 cm nearer than the sensor sees it, everywhere: free
+  // space, no pose.
+  cv::imwrite(depth_dir.File("f0.png"),
+              cv::Mat(kHeight, kWidth, CV_16UC1, cv::Scalar(5600)));
+  options.depth.min_points = 1000;  // The check alone.
+  EXPECT_TRUE(Run(options)[0].detections.empty());
+  // A model without metric units cannot be compared with depth.
+  model_.units = "unknown";
+  EXPECT_THROW(Run(options), std::invalid_argument);
+  options.depth_mm_per_unit = 1.0;
+  EXPECT_NO_THROW(Run(options));
+}
+
 TEST_F(DetectionStreamTest, EveryAndMaxFrames) {
   DetectionStreamOptions options = WithCalibration(kCamera);
   options.every = 2;

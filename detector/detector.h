@@ -171,6 +171,14 @@ struct Detection {
   // The fraction of the cells where the pose predicts the object's surface
   // that hold frame keypoints (surface_support.h); -1 when not measured.
   double surface_support = -1;
+  // With a depth frame (depth.h): the inliers whose depth refined the pose
+  // (-1: no depth frame), their depth error after it, the inliers'
+  // reprojection error after it, and the fraction of the predicted surface
+  // points the sensor saw through.
+  int depth_points = -1;
+  double depth_rms_mm = 0;
+  double depth_reproj_px = 0;
+  double depth_free_space = 0;
   // The inliers: frame pixels (distorted, as detected) and the rows of the
   // model's views they matched, in the same order.
   std::vector<Eigen::Vector2f> inlier_pixels;

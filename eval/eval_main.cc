@@ -23,7 +23,7 @@ struct EvalArgs {
   // --catalog reports them.
   std::vector<std::string> catalog_names;
   std::string per_frame_path, frame_names_path;
-  bool no_align = false, in_truth_order = false;
+  bool no_align = false, in_truth_order = false, rigid_align = false;
   scm::EvaluationOptions options;
 };
 
@@ -39,6 +39,10 @@ void AddInputOptions(CLI::App& app, EvalArgs* a) {
                                "(scene.json or cams.txt; matched by image "
                                "name); one per --model, in the same order")
                     ->check(CLI::ExistingFile);
+  app.add_flag("--rigid-align", a->rigid_align,
+               "Align the model frame to the ground truth without a scale: "
+               "a metric model's own scale error then counts (the errors of "
+               "metric poses, e.g. with --depth)");
   app.add_flag("--no-align", a->no_align,
                "Take the model's frame and units as the ground truth's (a "
                "model built with a board on a synthetic set, whose frame is "
@@ -158,9 +162,10 @@ AlignedModels ReadAlignedModels(const EvalArgs& a) {
     for (const auto& c : model.cameras)
       cams.emplace_back(c.name, c.cam_from_object);
     out.alignments.push_back(
-        a.no_align ? scm::Alignment()
-                   : scm::AlignModelToTruth(
-                         cams, scm::ReadTruth(a.train_truth_paths[k])));
+        a.no_align
+            ? scm::Alignment()
+            : scm::AlignModelToTruth(
+                  cams, scm::ReadTruth(a.train_truth_paths[k]), a.rigid_align));
     Eigen::Vector3d median = Eigen::Vector3d::Zero();
     if (!model.points.empty()) {
       for (int axis = 0; axis < 3; ++axis) {

@@ -33,8 +33,16 @@ PoseError ComparePose(const Rigid3d& estimated_cam_from_model,
   PoseError e;
   e.rotation_deg =
       RotationAngleDeg(est.rotation, truth_cam_from_object.rotation);
-  e.translation = (est.translation - truth_cam_from_object.translation).norm();
-  e.distance = (truth_cam_from_object * object_centre).norm();
+  const Eigen::Vector3d error =
+      est.translation - truth_cam_from_object.translation;
+  e.translation = error.norm();
+  const Eigen::Vector3d ray = truth_cam_from_object * object_centre;
+  e.distance = ray.norm();
+  if (e.distance > 0) {
+    const double along = error.dot(ray / e.distance);
+    e.translation_along = std::abs(along);
+    e.translation_lateral = (error - along * ray / e.distance).norm();
+  }
   e.translation_ratio = e.distance > 0 ? e.translation / e.distance : 0;
   return e;
 }
@@ -167,7 +175,7 @@ std::vector<FrameResult> ReadDetections(const std::string& path) {
 
 Alignment AlignModelToTruth(
     const std::vector<std::pair<std::string, Rigid3d>>& model_cameras,
-    const std::vector<FrameTruth>& training_truth) {
+    const std::vector<FrameTruth>& training_truth, bool rigid) {
   std::map<std::string, Rigid3d> truth;
   for (const FrameTruth& t : training_truth)
     if (t.object_present) truth[t.file] = t.cam_from_object;
@@ -178,7 +186,7 @@ Alignment AlignModelToTruth(
     src.push_back(pose.SourceCentreOfTarget());
     dst.push_back(it->second.SourceCentreOfTarget());
   }
-  const auto sim = EstimateSim3dUmeyama(src, dst);
+  const auto sim = EstimateSim3dUmeyama(src, dst, /*estimate_scale=*/!rigid);
   if (!sim) {
     throw std::runtime_error(
         "cannot align the model to the ground truth: fewer than 3 training "
@@ -267,6 +275,8 @@ FrameEvaluation FrameOf(const FrameTruth& t, const FrameResult& r,
   f.rotation_deg = f.translation = f.translation_ratio =
       std::numeric_limits<double>::quiet_NaN();
   f.add = f.add_s = f.projection_px = std::numeric_limits<double>::quiet_NaN();
+  f.translation_along = f.translation_lateral =
+      std::numeric_limits<double>::quiet_NaN();
   f.distance = options.object_centre
                    ? (t.cam_from_object * *options.object_centre).norm()
                    : t.cam_from_object.translation.norm();
@@ -338,6 +348,8 @@ void ScorePose(const FrameTruth& t, const Rigid3d& cam_from_model,
                   options.object_centre.value_or(Eigen::Vector3d::Zero()));
   f->rotation_deg = pe.rotation_deg;
   f->translation = pe.translation;
+  f->translation_along = pe.translation_along;
+  f->translation_lateral = pe.translation_lateral;
   f->translation_ratio = f->translation / f->distance;
   f->correct = f->rotation_deg <= options.max_rotation_deg &&
                f->translation_ratio <= options.max_translation_ratio;
@@ -430,7 +442,7 @@ std::string PerFrameCsv(const Evaluation& e) {
        "correct,rotation_deg,translation,translation_ratio,distance,add,"
        "add_s,view_elevation_deg,view_azimuth_deg,num_features,"
        "projection_px,confidence,confidence_features,"
-       "nearest_training_view_deg\n";
+       "nearest_training_view_deg,translation_along,translation_lateral\n";
   for (const FrameEvaluation& f : e.frames) {
     s << Format(
         "%s,%d,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.2f,%.2f,%d,"
@@ -444,7 +456,8 @@ std::string PerFrameCsv(const Evaluation& e) {
     for (size_t i = 0; i < f.confidence_features.size(); ++i) {
       s << Format("%s%.6g", i ? " " : "", f.confidence_features[i]);
     }
-    s << Format(",%.2f\n", f.nearest_training_view_deg);
+    s << Format(",%.2f,%.6g,%.6g\n", f.nearest_training_view_deg,
+                f.translation_along, f.translation_lateral);
   }
   return s.str();
 }

@@ -91,9 +91,11 @@ struct Alignment {
 
 // Similarity from the model frame to the ground-truth frame through the
 // model's training cameras and their ground-truth poses (matched by name).
+// With rigid, no scale is fitted: the model's units are taken as the
+// truth's (a metric model's own scale error then shows in the errors).
 Alignment AlignModelToTruth(
     const std::vector<std::pair<std::string, Rigid3d>>& model_cameras,
-    const std::vector<FrameTruth>& training_truth);
+    const std::vector<FrameTruth>& training_truth, bool rigid = false);
 
 struct EvaluationOptions {
   double max_rotation_deg = 5;          // A detection is correct within
@@ -146,10 +148,12 @@ struct FrameEvaluation {
   double rotation_deg = 0;
   double translation = 0;        // Ground-truth units.
   double translation_ratio = 0;  // Of the ground-truth camera distance.
-  double distance = 0;           // Ground-truth camera-object distance.
-  double add = 0, add_s = 0;     // Truth units; NaN when not computed.
-  double projection_px = 0;      // Mean 2D projection error; NaN when not
-                                 // computed.
+  // Its parts along the viewing direction and across it (PoseError).
+  double translation_along = 0, translation_lateral = 0;
+  double distance = 0;        // Ground-truth camera-object distance.
+  double add = 0, add_s = 0;  // Truth units; NaN when not computed.
+  double projection_px = 0;   // Mean 2D projection error; NaN when not
+                              // computed.
   // The true viewing direction: the camera centre seen from the object's
   // centre, as elevation above the object's x-y plane and azimuth from its
   // x axis, degrees.
@@ -209,7 +213,10 @@ std::string TimingMarkdown(
 // in model units and frame against the truth, through the alignment.
 struct PoseError {
   double rotation_deg = 0;
-  double translation = 0;        // Ground-truth units.
+  double translation = 0;  // Ground-truth units.
+  // The translation error split along the true viewing direction (the
+  // camera's ray through the object's centre) and across it.
+  double translation_along = 0, translation_lateral = 0;
   double translation_ratio = 0;  // Of the distance.
   double distance = 0;           // Truth camera to the object's centre.
 };

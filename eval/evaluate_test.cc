@@ -150,10 +150,46 @@ TEST(Evaluate, AngleToTheNearestTrainingView) {
   EXPECT_NEAR(e.frames[0].nearest_training_view_deg, 60, 1e-6);
   // The camera at 180 degrees did not register: 80 degrees to b.png.
   EXPECT_NEAR(e.frames[1].nearest_training_view_deg, 80, 1e-6);
-  EXPECT_NE(PerFrameCsv(e).find(",60.00\n"), std::string::npos);
+  EXPECT_NE(PerFrameCsv(e).find(",60.00,nan,nan\n"), std::string::npos)
+      << PerFrameCsv(e);
   // Without training views: not computed.
   const Evaluation none = Evaluate(test, results, Alignment(), {});
   EXPECT_TRUE(std::isnan(none.frames[0].nearest_training_view_deg));
+}
+
+TEST(ComparePose, SplitsTheTranslationErrorAlongAndAcrossTheView) {
+  const Rigid3d truth(Eigen::Quaterniond::Identity(),
+                      Eigen::Vector3d(0, 0, 500));
+  const Rigid3d est(Eigen::Quaterniond::Identity(), Eigen::Vector3d(3, 0, 504));
+  const PoseError e =
+      ComparePose(est, truth, Alignment(), Eigen::Vector3d::Zero());
+  EXPECT_NEAR(e.translation, 5, 1e-12);
+  EXPECT_NEAR(e.translation_along, 4, 1e-12);
+  EXPECT_NEAR(e.translation_lateral, 3, 1e-12);
+}
+
+TEST(AlignModelToTruth, RigidKeepsTheModelsScale) {
+  // The model's cameras 2% too far apart: the similarity takes the scale
+  // out, the rigid fit leaves it (a residual).
+  std::vector<FrameTruth> truth;
+  std::vector<std::pair<std::string, Rigid3d>> model;
+  for (int i = 0; i < 8; ++i) {
+    const double a = i * M_PI / 4;
+    const Eigen::Vector3d c(500 * std::cos(a), 500 * std::sin(a),
+                            100 * (i % 2));
+    FrameTruth t;
+    t.file = "c" + std::to_string(i);
+    t.cam_from_object = Rigid3d(Eigen::Quaterniond::Identity(), -c);
+    truth.push_back(t);
+    model.emplace_back(t.file,
+                       Rigid3d(Eigen::Quaterniond::Identity(), -1.02 * c));
+  }
+  const Alignment sim = AlignModelToTruth(model, truth);
+  EXPECT_NEAR(sim.gt_from_model.scale, 1 / 1.02, 1e-9);
+  EXPECT_LT(sim.rms_residual, 1e-9);
+  const Alignment rigid = AlignModelToTruth(model, truth, /*rigid=*/true);
+  EXPECT_EQ(rigid.gt_from_model.scale, 1);
+  EXPECT_GT(rigid.rms_residual, 5);
 }
 
 TEST(ReadDetections, BestScoreAndErrors) {

@@ -31,7 +31,8 @@ cv::Mat SimulateDepthSensor(const cv::Mat& depth_mm, const cv::Mat& gray,
   for (int y = 0; y < z.rows; ++y) {
     float* row = z.ptr<float>(y);
     for (int x = 0; x < z.cols; ++x)
-      if (!std::isfinite(row[x])) row[x] = static_cast<float>(options.background_mm);
+      if (!std::isfinite(row[x]))
+        row[x] = static_cast<float>(options.background_mm);
   }
   // Depth edges: the largest jump to a 4-neighbour, dilated.
   cv::Mat edge = cv::Mat::zeros(z.size(), CV_8UC1);

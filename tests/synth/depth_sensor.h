@@ -16,9 +16,9 @@
 namespace scm::synth {
 
 struct DepthSensorOptions {
-  double depth_scale_mm = 0.1;           // Millimetres per stored unit.
-  double noise_mm_at_1m = 1.5;           // Gaussian sigma at 1 m, ~z^2.
-  double quantization_mm_at_1m = 2.85;   // Depth step at 1 m, ~z^2.
+  double depth_scale_mm = 0.1;          // Millimetres per stored unit.
+  double noise_mm_at_1m = 1.5;          // Gaussian sigma at 1 m, ~z^2.
+  double quantization_mm_at_1m = 2.85;  // Depth step at 1 m, ~z^2.
   // Pixels within edge_radius_px of a depth jump of more than
   // edge_jump_mm return nothing (the projector's shadow, mixed pixels).
   double edge_jump_mm = 15;

@@ -697,10 +697,9 @@ Scene RenderTestFrames(const TestFramesOptions& options,
   const CameraIntrinsics& camera = scene.camera;
   const Eigen::Vector3d centre(0, 0, object.Max().z() / 2);
   const double margin = 8;  // Pixels between the object and the frame edge.
-  const Texture occluder_texture = Texture::FromImage(
-      MakeTexture(options.plain_occluders ? TextureStyle::kPlain
-                                          : TextureStyle::kLabel,
-                  512, 512, options.seed * 31u + 9u));
+  const Texture occluder_texture = Texture::FromImage(MakeTexture(
+      options.plain_occluders ? TextureStyle::kPlain : TextureStyle::kLabel,
+      512, 512, options.seed * 31u + 9u));
   const std::vector<TexturedMesh> distractor_pool = MakeDistractorPool(
       options.max_distractors, options.seed, {options.object.texture_seed});
   FrameBuffer buffer(camera.width, camera.height);

@@ -247,12 +247,14 @@ void AddFrames(CLI::App* parent, FramesCommand* c) {
                   "Distractor objects per frame")
       ->capture_default_str();
   app->add_flag("--no-clutter", c->no_clutter, "Plain grey background");
-  app->add_flag("--depth", c->depth,
-                "Also write registered depth frames (depth/<frame>.png, 16-bit, "
-                "value x --depth-scale = mm, 0 = none) with a Kinect-like noise "
-                "model, and depth/depth.json with the sensor's parameters");
-  app->add_option("--depth-scale", c->sensor.depth_scale_mm,
-                  "With --depth: millimetres per stored unit (BOP's depth_scale)")
+  app->add_flag(
+      "--depth", c->depth,
+      "Also write registered depth frames (depth/<frame>.png, 16-bit, "
+      "value x --depth-scale = mm, 0 = none) with a Kinect-like noise "
+      "model, and depth/depth.json with the sensor's parameters");
+  app->add_option(
+         "--depth-scale", c->sensor.depth_scale_mm,
+         "With --depth: millimetres per stored unit (BOP's depth_scale)")
       ->capture_default_str();
   app->add_option("--depth-noise", c->sensor.noise_mm_at_1m,
                   "With --depth: noise sigma at 1 m, mm (grows with z^2)")
@@ -498,8 +500,7 @@ void PrintCopies(const scm::synth::Scene& scene) {
 
 // The frames' depth as a sensor would give it: depth/<frame>.png and
 // depth/depth.json (the sensor model's parameters).
-void WriteDepthFrames(const std::string& folder,
-                      const scm::synth::Scene& scene,
+void WriteDepthFrames(const std::string& folder, const scm::synth::Scene& scene,
                       const std::vector<cv::Mat>& images,
                       const std::vector<cv::Mat>& depths,
                       const FramesCommand& c) {
@@ -578,7 +579,8 @@ int RunSynth(int argc, char** argv) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
             .count();
     scm::synth::WriteScene(out.folder, scene, images, out.masks);
-    if (!depths.empty()) WriteDepthFrames(out.folder, scene, images, depths, frames);
+    if (!depths.empty())
+      WriteDepthFrames(out.folder, scene, images, depths, frames);
     std::cerr << "scm-synth: " << scene.layout << ": " << images.size()
               << " images rendered in " << render_s << " s ("
               << (images.empty() ? 0.0 : 1000.0 * render_s / images.size())
