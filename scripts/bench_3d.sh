@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# 3D evidence benchmark (issue 24): the same rendered frames, the same
+# model, monocular against RGB-D (scm-detect --depth) in one run. A metric
+# model (a rendered two-ring turntable built with --object-size 160, its
+# scale as a user would get it) and 120 frames in clutter at 0.4-1.2 m,
+# 0-60% occlusion, with depth frames from scm-synth's Kinect-like sensor
+# model. Prints success, the median and p95 translation error split along
+# the viewing axis and across it (mm), the median rotation error and the
+# p50 time per frame, per distance band, with the RGB-D/mono ratios.
+#
+# Errors are against the truth with a rigid alignment of the model's frame
+# (scm-eval --rigid-align): a metric pose's error, the model's own scale
+# error included. "mono, scale fitted" aligns with a similarity instead
+# (the scale taken from the truth): the best a monocular pose could do.
+# Stereo is not built yet.
+#
+#   scripts/bench_3d.sh [WORK_DIR]   (default: a temporary folder)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh >/dev/null 2>&1 || { echo "bench_3d: scripts/setup.sh failed" >&2; exit 1; }
+BUILD="${SCM_BUILD_DIR:-build}"
+WORK="${1:-$(mktemp -d)}"
+mkdir -p "$WORK"
+WORK="$(cd "$WORK" && pwd)"
+SYNTH="$BUILD/tests/synth/scm-synth"
+FRAMES="${SCM_BENCH_FRAMES:-120}"
+export QT_QPA_PLATFORM=offscreen
+
+if [ ! -f "$WORK/model.scm" ]; then
+  "$SYNTH" turntable --out "$WORK/train" --views 36 --elevations 25,55 --masks --seed 1 \
+    >/dev/null 2>&1
+  "$BUILD/builder/scm-build" --images "$WORK/train" --masks "$WORK/train/masks" \
+    --camera "$WORK/train/camera.yaml" --out "$WORK/model.scm" --name box --force \
+    --object-size 160 2> "$WORK/build.log" || { cat "$WORK/build.log" >&2; exit 1; }
+fi
+if [ ! -f "$WORK/frames/scene.json" ]; then
+  "$SYNTH" frames --out "$WORK/frames" --count "$FRAMES" --occlusions 0,0.2,0.4,0.6 \
+    --min-distance 400 --max-distance 1200 --seed 31 --depth >/dev/null 2>&1
+fi
+depth_scale=$(sed -nE 's/.*"depth_scale": ([0-9.eE+-]+).*/\1/p' "$WORK/frames/depth/depth.json")
+
+detect() {  # NAME [scm-detect options]
+  local name="$1"; shift
+  "$BUILD/detector/scm-detect" --model "$WORK/model.scm" --camera "$WORK/frames/camera.yaml" \
+    --input "$WORK/frames" --jsonl "$WORK/$name.jsonl" "$@" 2> "$WORK/$name.log"
+}
+evaluate() {  # NAME CSV [scm-eval options]
+  local name="$1" csv="$2"; shift 2
+  "$BUILD/eval/scm-eval" --truth "$WORK/frames/scene.json" --train-truth "$WORK/train/scene.json" \
+    --model "$WORK/model.scm" --detections "$WORK/$name.jsonl" --per-frame "$WORK/$csv" "$@" \
+    > "$WORK/${csv%.csv}.md"
+}
+detect mono
+detect rgbd --depth "$WORK/frames/depth" --depth-scale "$depth_scale"
+evaluate mono mono.csv --rigid-align
+evaluate mono mono_fitted.csv
+evaluate rgbd rgbd.csv --rigid-align
+
+# p50 of the per-frame totals of a JSON Lines file.
+p50_ms() {
+  sed -nE 's/.*"total":([0-9.eE+-]+).*/\1/p' "$1" | sort -g |
+    awk '{ v[NR] = $1 } END { if (NR) printf "%.1f", v[int((NR + 1) / 2)]; else print "n/a" }'
+}
+
+# "frames correct along_med along_p95 lateral_med lateral_p95 rot_med" of a
+# per-frame CSV for frames at distances [lo, hi) mm (correct poses only).
+stats() {
+  awk -F, -v lo="$2" -v hi="$3" 'NR > 1 && $2 == 1 && $10 >= lo && $10 < hi {
+      n++; if ($6 == 1) { c++; a[c] = $20; l[c] = $21; r[c] = $7 } }
+    function q(v, k, f,   i, j, t) {
+      for (i = 1; i <= k; i++) for (j = i + 1; j <= k; j++) if (v[j] < v[i]) { t = v[i]; v[i] = v[j]; v[j] = t }
+      return k ? v[int((k - 1) * f + 1.5)] : 0 }
+    END { printf "%d %d %.2f %.2f %.2f %.2f %.3f\n", n, c, q(a, c, 0.5), q(a, c, 0.95), q(l, c, 0.5), q(l, c, 0.95), q(r, c, 0.5) }' "$1"
+}
+
+{
+  echo "| distance | mode | correct | along-axis median / p95 (mm) | lateral median / p95 (mm) | rotation median (deg) | along-axis median, mono / this |"
+  echo "|---|---|---|---|---|---|---|"
+  for band in "400 600" "600 900" "900 1200" "400 1200"; do
+    read -r lo hi <<<"$band"
+    read -r n_m c_m a_m a95_m l_m l95_m r_m <<<"$(stats "$WORK/mono.csv" "$lo" "$hi")"
+    for mode in mono mono_fitted rgbd; do
+      read -r n c a a95 l l95 r <<<"$(stats "$WORK/$mode.csv" "$lo" "$hi")"
+      label=$mode; [ "$mode" = mono_fitted ] && label="mono, scale fitted"; [ "$mode" = rgbd ] && label="RGB-D"
+      ratio=$(awk -v m="$a_m" -v x="$a" 'BEGIN { printf (x > 0 ? "%.1f" : "-"), m / x }')
+      echo "| $((lo / 100))-$((hi / 100)) dm | $label | $c/$n | $a / $a95 | $l / $l95 | $r | $ratio |"
+    done
+  done
+  echo
+  echo "p50 ms per frame (640x480, detector total): mono $(p50_ms "$WORK/mono.jsonl"), RGB-D $(p50_ms "$WORK/rgbd.jsonl") (depth stage included)."
+  echo "Stereo: not built yet. Work folder: $WORK"
+} | tee "$WORK/bench_3d.md"
