@@ -17,6 +17,8 @@ scm_add_test(scm_synth_render_test SOURCES render_test.cc LIBS scm_synth)
 scm_add_test(scm_synth_scene_test SOURCES scene_test.cc
              LIBS scm_synth opencv_imgcodecs)
 scm_add_test(scm_synth_mesh_test SOURCES mesh_test.cc LIBS scm_synth)
+scm_add_test(scm_synth_depth_sensor_test SOURCES depth_sensor_test.cc
+             LIBS scm_synth)
 
 find_package(benchmark QUIET)
 if(benchmark_FOUND)
