@@ -9,6 +9,7 @@ add_library(scm_builder
   colmap_database.cc
   colmap_model.cc
   colmap_runner.cc
+  depth_scale.cc
   exif.cc
   feature_matching.cc
   image_retrieval.cc
@@ -44,7 +45,8 @@ scm_add_test(scm_builder_colmap_runner_test SOURCES colmap_runner_test.cc
 scm_add_test(scm_builder_sfm_test SLOW SOURCES sfm_test.cc LIBS scm_builder scm_synth)
 scm_add_test(scm_builder_sfm_stages_test SOURCES sfm_stages_test.cc
              LIBS scm_builder opencv_imgcodecs opencv_imgproc)
-scm_add_test(scm_builder_build_test SLOW SOURCES build_test.cc LIBS scm_builder scm_eval scm_synth)
+scm_add_test(scm_builder_build_test SLOW SOURCES build_test.cc
+             LIBS scm_builder scm_eval scm_synth opencv_imgcodecs)
 scm_add_test(scm_builder_tracks_test SOURCES tracks_test.cc LIBS scm_builder)
 scm_add_test(scm_builder_affine_views_test SOURCES affine_views_test.cc
              LIBS scm_builder opencv_imgproc)

@@ -146,6 +146,18 @@ void BuildOptions::Check() const {
           "--from-colmap");
     }
   }
+  if (!depth_dir.empty()) {
+    if (!(depth_scale > 0))
+      throw std::invalid_argument("--depth-scale must be positive");
+    if (!video_path.empty())
+      throw std::invalid_argument(
+          "--depth needs photos (--images or --from-colmap), not --video");
+    if (!board_path.empty() || frame.known_distance || frame.object_size ||
+        frame.ring_radius)
+      throw std::invalid_argument(
+          "--depth sets the scale: drop --board, --known-distance, "
+          "--object-size and --ring-radius");
+  }
   if (!board_path.empty()) {
     board.Check();
     if (!from_colmap.empty()) {
@@ -441,6 +453,32 @@ AffineViewReport AddSimulatedViews(const BuildOptions& options,
   return r;
 }
 
+DepthScaleReport MeasureTrainingDepthScale(const BuildOptions& options,
+                                           const SparseReconstruction& sparse,
+                                           const ProgressFn& say) {
+  const DepthScaleReport r =
+      MeasureDepthScale(sparse.model, [&](const std::string& name) {
+        const fs::path file = fs::path(name).filename();
+        fs::path path = fs::path(options.depth_dir) / file;
+        if (!fs::exists(path))
+          path = fs::path(options.depth_dir) / file.stem().concat(".png");
+        if (!fs::exists(path)) return cv::Mat();
+        return ReadDepthFrame(path.string(), options.depth_scale);
+      });
+  if (r.num_observations < 20) {
+    throw std::runtime_error(
+        options.depth_dir + ": " + std::to_string(r.num_observations) +
+        " observations of the reconstruction have a depth (in " +
+        std::to_string(r.num_images) +
+        " depth frames named as the photos); 20 are needed for the scale");
+  }
+  Say(say,
+      Format("depth: %.6g mm per reconstruction unit from %d "
+             "observations in %d depth frames (spread %.2f%%)",
+             r.mm_per_unit, r.num_observations, r.num_images, 100 * r.spread));
+  return r;
+}
+
 FrameStageResult EstimateModelFrame(const BuildOptions& options,
                                     const std::optional<BoardSpec>& board,
                                     const SparseReconstruction& sparse,
@@ -715,8 +753,15 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
   if (options.affine_views)
     report.affine =
         AddSimulatedViews(options, sparse, features, &tracks, progress);
+  BuildOptions framing = options;
+  if (!options.depth_dir.empty()) {
+    report.depth_scale = MeasureTrainingDepthScale(options, sparse, progress);
+    framing.frame.mm_per_sfm_unit = report.depth_scale->mm_per_unit;
+    framing.frame.measured_scale_source =
+        Format("depth (%d observations)", report.depth_scale->num_observations);
+  }
   const FrameStageResult frame =
-      EstimateModelFrame(options, board, sparse, &tracks, progress);
+      EstimateModelFrame(framing, board, sparse, &tracks, progress);
   report.up_source = frame.frame.up_source;
   report.units = frame.frame.units;
   report.scale_source = frame.frame.scale_source;
@@ -727,6 +772,14 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
                                     sparse.features, ModelName(options));
   model.descriptor_kind = sparse.descriptor_kind;
   model.source = ModelSource(options, sparse, frame, board);
+  if (report.depth_scale) {
+    model.source["depth"] = {
+        {"folder", options.depth_dir},
+        {"depth_scale", options.depth_scale},
+        {"observations", report.depth_scale->num_observations},
+        {"frames", report.depth_scale->num_images},
+        {"spread", report.depth_scale->spread}};
+  }
   if (report.affine) {
     model.source["affine_views"] = {
         {"tilts", options.affine.tilts},

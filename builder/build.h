@@ -8,6 +8,7 @@
 
 #include "builder/affine_views.h"
 #include "builder/board_frame.h"
+#include "builder/depth_scale.h"
 #include "builder/object_frame.h"
 #include "builder/object_region.h"
 #include "builder/self_detection.h"
@@ -61,6 +62,11 @@ struct BuildOptions {
   // scale, object frame and board points left out of the model.
   std::string board_path;
   BoardFrameOptions board;
+  // RGB-D training photos: a folder of depth frames registered to them
+  // (the photo's name, else its stem with .png; value x depth_scale = mm):
+  // the model's metric scale is measured from them (depth_scale.h).
+  std::string depth_dir;
+  double depth_scale = 1;
   // A rectangle drawn on one photo around the object: only the points it
   // outlines are kept (builder/object_region.h).
   std::optional<ObjectRect> object_rect;
@@ -93,7 +99,8 @@ struct BuildReport {
   int num_dropped_unfound = 0;      // By the self-detection filter.
   int num_outside_object_rect = 0;  // Points outside BuildOptions::object_rect.
   int num_on_support_plane = 0;     // On the plane the object stands on.
-  std::optional<AffineViewReport> affine;  // With affine_views.
+  std::optional<AffineViewReport> affine;       // With affine_views.
+  std::optional<DepthScaleReport> depth_scale;  // With depth_dir.
 };
 
 // The whole builder: image folder -> SfM -> track collapse -> object frame
@@ -182,6 +189,13 @@ AffineViewReport AddSimulatedViews(const BuildOptions& options,
                                    const RegisteredFeatures& features,
                                    TrackCollapseReport* tracks,
                                    const ProgressFn& say);
+
+// 3c. With options.depth_dir: the reconstruction's scale from the
+// photos' depth frames. Throws std::runtime_error naming the folder when
+// fewer than 20 observations have a depth.
+DepthScaleReport MeasureTrainingDepthScale(const BuildOptions& options,
+                                           const SparseReconstruction& sparse,
+                                           const ProgressFn& say);
 
 // 4. The object frame: from the board (which also drops the tracks' points
 // of the board and below it) or estimated (object_frame.h).

@@ -96,6 +96,18 @@ void AddFrameOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
          "IMAGE_A IMAGE_B MM: distance between two training cameras' centres, "
          "for a model in millimetres")
       ->expected(3);
+  auto* depth =
+      app.add_option("--depth", o->depth_dir,
+                     "Folder of depth frames registered to the photos (16-bit "
+                     "PNG named as the photo, or its stem .png; value x "
+                     "--depth-scale = mm, 0 = none): the model's metric scale "
+                     "is measured from them (no board needed)")
+          ->check(CLI::ExistingDirectory);
+  app.add_option("--depth-scale", o->depth_scale,
+                 "With --depth: millimetres per depth unit (BOP's depth_scale)")
+      ->check(kPositiveMm)
+      ->needs(depth)
+      ->capture_default_str();
   app.add_option(
          "--object-rect", c->object_rect,
          "IMAGE X Y WIDTH HEIGHT: a rectangle (pixels, top-left corner and "

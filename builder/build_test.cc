@@ -6,10 +6,13 @@
 #include <fstream>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "common/file_util.h"
 #include "common/model.h"
 #include "eval/evaluate.h"
+#include "tests/synth/depth_sensor.h"
 #include "tests/synth/scene.h"
 #include "tests/test_util.h"
 
@@ -178,6 +181,63 @@ TEST(RunBuild, SyntheticTurntableEndToEnd) {
             affine.affine->num_representatives);
   EXPECT_EQ(oblique.source["affine_views"]["tilts"].size(),
             options.affine.tilts.size());
+}
+
+// RGB-D training photos (issue 24): the depth frames give the model its
+// metric scale, within 0.5%, without a board.
+TEST(RunBuild, MetricScaleFromTrainingDepth) {
+  test::TempDir dir;
+  synth::TurntableOptions render;
+  render.num_views = 24;
+  std::vector<cv::Mat> images, depths;
+  const synth::Scene scene = synth::RenderTurntable(render, &images, &depths);
+  synth::WriteScene(dir.File("images"), scene, images, /*write_masks=*/true);
+  std::filesystem::create_directories(dir.File("depth"));
+  synth::DepthSensorOptions sensor;  // Kinect-like, 0.1 mm units.
+  for (size_t i = 0; i < images.size(); ++i) {
+    cv::Mat gray;
+    cv::cvtColor(images[i], gray, cv::COLOR_BGR2GRAY);
+    sensor.seed = 7 + static_cast<uint32_t>(i);
+    ASSERT_TRUE(
+        cv::imwrite(dir.File("depth/" + scene.images[i].file),
+                    synth::SimulateDepthSensor(depths[i], gray, sensor)));
+  }
+  BuildOptions options;
+  options.images_dir = dir.File("images");
+  options.masks_dir = dir.File("images/masks");
+  options.camera_path = dir.File("images/camera.yaml");
+  options.out = dir.File("object.scm");
+  options.sfm.features.max_num_features = 2000;
+  options.sfm.pairs = PairSelection::kSequential;
+  options.depth_dir = dir.File("depth");
+  options.depth_scale = sensor.depth_scale_mm;
+  std::vector<std::string> progress;
+  const BuildReport report =
+      RunBuild(options, [&](const std::string& s) { progress.push_back(s); });
+  ASSERT_TRUE(report.depth_scale.has_value());
+  EXPECT_GT(report.depth_scale->num_observations, 1000);
+  EXPECT_EQ(report.depth_scale->num_images, report.num_registered);
+  EXPECT_EQ(report.units, "mm");
+  const ObjectModel model = ReadModel(options.out);
+  EXPECT_EQ(model.units, "mm");
+  ASSERT_TRUE(model.source.contains("depth"));
+  // The truth is in millimetres: a metric model needs no scale to align.
+  const double scale = AlignToTruth(model, scene).first.scale;
+  std::cerr << "scale from depth: error " << 100 * std::abs(scale - 1) << "% ("
+            << report.depth_scale->num_observations << " observations, spread "
+            << 100 * report.depth_scale->spread << "%)\n";
+  EXPECT_LT(std::abs(scale - 1), 0.005);
+  // Depth frames for none of the photos: refused, naming the folder.
+  std::filesystem::remove_all(dir.File("depth"));
+  std::filesystem::create_directories(dir.File("depth"));
+  options.force = true;
+  try {
+    RunBuild(options, nullptr);
+    FAIL() << "a build without depth frames was given a scale";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(dir.File("depth")), std::string::npos)
+        << e.what();
+  }
 }
 
 // The case that breaks naive structure-from-motion: a fixed camera in a
@@ -411,6 +471,26 @@ TEST(BuildOptions, ExactlyOneSourceOfPhotos) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("--video"), std::string::npos);
   }
+}
+
+TEST(BuildOptions, DepthIsTheOneScale) {
+  BuildOptions options;
+  options.out = "x.scm";
+  options.images_dir = "photos";
+  options.depth_dir = "depth";
+  EXPECT_NO_THROW(options.Check());
+  options.frame.object_size = 160;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.frame.object_size.reset();
+  options.board_path = "board.yaml";
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.board_path.clear();
+  options.depth_scale = 0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.depth_scale = 1;
+  options.images_dir.clear();
+  options.video_path = "clip.mp4";
+  EXPECT_THROW(options.Check(), std::invalid_argument);
 }
 
 TEST(BuildOptions, AffineViewsNeedThePhotos) {

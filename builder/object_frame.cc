@@ -279,6 +279,11 @@ FrameScale ChooseScale(const ObjectFrame& frame,
     s.units = "mm";
     s.source = Format("ring-radius %.6g mm", *options.ring_radius);
   }
+  if (options.mm_per_sfm_unit) {
+    s.scale = *options.mm_per_sfm_unit;
+    s.units = "mm";
+    s.source = options.measured_scale_source;
+  }
   if (options.known_distance) {
     const KnownDistance& kd = *options.known_distance;
     const double d = (CentreOfImage(kd.image_a, centres, camera_names) -
@@ -313,11 +318,15 @@ void ObjectFrameOptions::Check() const {
   if (ring_radius && !(*ring_radius > 0)) {
     throw std::invalid_argument("--ring-radius must be positive");
   }
+  if (mm_per_sfm_unit && !(*mm_per_sfm_unit > 0)) {
+    throw std::invalid_argument("frame: a measured scale must be positive");
+  }
   if (int(known_distance.has_value()) + int(object_size.has_value()) +
-          int(ring_radius.has_value()) >
+          int(ring_radius.has_value()) + int(mm_per_sfm_unit.has_value()) >
       1) {
     throw std::invalid_argument(
-        "give one scale: --known-distance, --object-size or --ring-radius");
+        "give one scale: --known-distance, --object-size, --ring-radius or "
+        "--depth");
   }
 }
 

@@ -41,6 +41,10 @@ struct ObjectFrameOptions {
   // the turntable axis (the radius of the ring the cameras form in the
   // object frame). Needs a ring.
   std::optional<double> ring_radius;
+  // Millimetres per SfM unit as measured elsewhere (from RGB-D training
+  // photos: depth_scale.h); `scale_source` names how.
+  std::optional<double> mm_per_sfm_unit;
+  std::string measured_scale_source = "depth";
 
   void Check() const;
 };

@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -204,6 +205,23 @@ cv::Mat ReadImageGray(const std::string& path) {
 
 cv::Mat ReadImageColor(const std::string& path) {
   return ToBgr8(ReadAnyDepth(path));
+}
+
+cv::Mat ReadDepthFrame(const std::string& path, double depth_scale) {
+  if (!(depth_scale > 0) || !std::isfinite(depth_scale))
+    throw std::invalid_argument("depth scale must be positive");
+  const cv::Mat raw = cv::imread(path, cv::IMREAD_UNCHANGED);
+  if (raw.empty())
+    throw std::runtime_error(path + ": cannot read the depth frame");
+  if (raw.type() != CV_16UC1) {
+    throw std::runtime_error(
+        path + ": a depth frame must be a 16-bit single-channel image (" +
+        std::to_string(raw.channels()) + " channels, " +
+        std::to_string(8 * static_cast<int>(raw.elemSize1())) + "-bit here)");
+  }
+  cv::Mat mm;
+  raw.convertTo(mm, CV_32F, depth_scale);
+  return mm;
 }
 
 }  // namespace scm

@@ -54,4 +54,11 @@ cv::Mat ToBgr8(const cv::Mat& image);
 cv::Mat ReadImageGray(const std::string& path);
 cv::Mat ReadImageColor(const std::string& path);
 
+// A depth frame as a depth camera writes it: a 16-bit single-channel image
+// (PNG), value x depth_scale = millimetres (BOP's depth_scale convention),
+// 0 = no measurement. Returns CV_32F millimetres, 0 where there is none.
+// Throws std::runtime_error naming the file when it cannot be read or is not
+// 16-bit single-channel, and std::invalid_argument for depth_scale <= 0.
+cv::Mat ReadDepthFrame(const std::string& path, double depth_scale);
+
 }  // namespace scm

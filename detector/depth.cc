@@ -5,30 +5,11 @@
 #include <stdexcept>
 #include <vector>
 
-#include <opencv2/imgcodecs.hpp>
-
 #include "common/options_check.h"
 #include "detector/guided_matching.h"
 #include "detector/pose_refine.h"
 
 namespace scm {
-
-cv::Mat ReadDepthFrame(const std::string& path, double depth_scale) {
-  if (!(depth_scale > 0) || !std::isfinite(depth_scale))
-    throw std::invalid_argument("depth scale must be positive");
-  const cv::Mat raw = cv::imread(path, cv::IMREAD_UNCHANGED);
-  if (raw.empty())
-    throw std::runtime_error(path + ": cannot read the depth frame");
-  if (raw.type() != CV_16UC1) {
-    throw std::runtime_error(
-        path + ": a depth frame must be a 16-bit single-channel image (" +
-        std::to_string(raw.channels()) + " channels, " +
-        std::to_string(8 * static_cast<int>(raw.elemSize1())) + "-bit here)");
-  }
-  cv::Mat mm;
-  raw.convertTo(mm, CV_32F, depth_scale);
-  return mm;
-}
 
 void DepthOptions::Check() const {
   const char* s = "DepthOptions";

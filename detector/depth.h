@@ -14,19 +14,12 @@
 #include <opencv2/core.hpp>
 
 #include "common/camera.h"
+#include "common/image_io.h"  // ReadDepthFrame.
 #include "common/model.h"
 #include "common/rigid3.h"
 #include "detector/detector.h"
 
 namespace scm {
-
-// A depth frame as the sensor writes it: a 16-bit PNG (or any 16-bit
-// single-channel image OpenCV reads), value x depth_scale = millimetres
-// (BOP's depth_scale convention), 0 = no measurement. Returns CV_32F
-// millimetres, 0 where there is none. Throws std::runtime_error naming the
-// file when it cannot be read or is not 16-bit single-channel, and
-// std::invalid_argument for depth_scale <= 0.
-cv::Mat ReadDepthFrame(const std::string& path, double depth_scale);
 
 struct DepthOptions {
   // Millimetres per model unit (1 for a model in millimetres).

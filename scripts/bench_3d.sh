@@ -4,7 +4,8 @@
 # model (a rendered two-ring turntable built with --object-size 160, its
 # scale as a user would get it) and 120 frames in clutter at 0.4-1.2 m,
 # 0-60% occlusion, with depth frames from scm-synth's Kinect-like sensor
-# model. Prints success, the median and p95 translation error split along
+# model; and a second model from the same photos scaled by their depth
+# frames (scm-build --depth). Prints success, the median and p95 translation error split along
 # the viewing axis and across it (mm), the median rotation error and the
 # p50 time per frame, per distance band, with the RGB-D/mono ratios.
 #
@@ -26,12 +27,18 @@ SYNTH="$BUILD/tests/synth/scm-synth"
 FRAMES="${SCM_BENCH_FRAMES:-120}"
 export QT_QPA_PLATFORM=offscreen
 
-if [ ! -f "$WORK/model.scm" ]; then
+if [ ! -f "$WORK/model_depth.scm" ]; then
   "$SYNTH" turntable --out "$WORK/train" --views 36 --elevations 25,55 --masks --seed 1 \
-    >/dev/null 2>&1
+    --depth >/dev/null 2>&1
   "$BUILD/builder/scm-build" --images "$WORK/train" --masks "$WORK/train/masks" \
     --camera "$WORK/train/camera.yaml" --out "$WORK/model.scm" --name box --force \
     --object-size 160 2> "$WORK/build.log" || { cat "$WORK/build.log" >&2; exit 1; }
+  # The same photos' depth frames give the second model its scale.
+  "$BUILD/builder/scm-build" --images "$WORK/train" --masks "$WORK/train/masks" \
+    --camera "$WORK/train/camera.yaml" --out "$WORK/model_depth.scm" --name box --force \
+    --workspace "$WORK/model_workspace" --depth "$WORK/train/depth" \
+    --depth-scale "$(sed -nE 's/.*"depth_scale": ([0-9.eE+-]+).*/\1/p' "$WORK/train/depth/depth.json")" \
+    2> "$WORK/build_depth.log" || { cat "$WORK/build_depth.log" >&2; exit 1; }
 fi
 if [ ! -f "$WORK/frames/scene.json" ]; then
   "$SYNTH" frames --out "$WORK/frames" --count "$FRAMES" --occlusions 0,0.2,0.4,0.6 \
@@ -39,22 +46,26 @@ if [ ! -f "$WORK/frames/scene.json" ]; then
 fi
 depth_scale=$(sed -nE 's/.*"depth_scale": ([0-9.eE+-]+).*/\1/p' "$WORK/frames/depth/depth.json")
 
-detect() {  # NAME [scm-detect options]
-  local name="$1"; shift
-  "$BUILD/detector/scm-detect" --model "$WORK/model.scm" --camera "$WORK/frames/camera.yaml" \
+detect() {  # NAME MODEL [scm-detect options]
+  local name="$1" model="$2"; shift 2
+  "$BUILD/detector/scm-detect" --model "$WORK/$model" --camera "$WORK/frames/camera.yaml" \
     --input "$WORK/frames" --jsonl "$WORK/$name.jsonl" "$@" 2> "$WORK/$name.log"
 }
-evaluate() {  # NAME CSV [scm-eval options]
-  local name="$1" csv="$2"; shift 2
+evaluate() {  # NAME MODEL CSV [scm-eval options]
+  local name="$1" model="$2" csv="$3"; shift 3
   "$BUILD/eval/scm-eval" --truth "$WORK/frames/scene.json" --train-truth "$WORK/train/scene.json" \
-    --model "$WORK/model.scm" --detections "$WORK/$name.jsonl" --per-frame "$WORK/$csv" "$@" \
+    --model "$WORK/$model" --detections "$WORK/$name.jsonl" --per-frame "$WORK/$csv" "$@" \
     > "$WORK/${csv%.csv}.md"
 }
-detect mono
-detect rgbd --depth "$WORK/frames/depth" --depth-scale "$depth_scale"
-evaluate mono mono.csv --rigid-align
-evaluate mono mono_fitted.csv
-evaluate rgbd rgbd.csv --rigid-align
+detect mono model.scm
+detect rgbd model.scm --depth "$WORK/frames/depth" --depth-scale "$depth_scale"
+detect mono_dm model_depth.scm
+detect rgbd_dm model_depth.scm --depth "$WORK/frames/depth" --depth-scale "$depth_scale"
+evaluate mono model.scm mono.csv --rigid-align
+evaluate mono model.scm mono_fitted.csv
+evaluate rgbd model.scm rgbd.csv --rigid-align
+evaluate mono_dm model_depth.scm mono_dm.csv --rigid-align
+evaluate rgbd_dm model_depth.scm rgbd_dm.csv --rigid-align
 
 # p50 of the per-frame totals of a JSON Lines file.
 p50_ms() {
@@ -79,14 +90,18 @@ stats() {
   for band in "400 600" "600 900" "900 1200" "400 1200"; do
     read -r lo hi <<<"$band"
     read -r n_m c_m a_m a95_m l_m l95_m r_m <<<"$(stats "$WORK/mono.csv" "$lo" "$hi")"
-    for mode in mono mono_fitted rgbd; do
+    for mode in mono mono_fitted rgbd mono_dm rgbd_dm; do
       read -r n c a a95 l l95 r <<<"$(stats "$WORK/$mode.csv" "$lo" "$hi")"
-      label=$mode; [ "$mode" = mono_fitted ] && label="mono, scale fitted"; [ "$mode" = rgbd ] && label="RGB-D"
+      case "$mode" in
+        mono) label="mono" ;; mono_fitted) label="mono, scale fitted" ;; rgbd) label="RGB-D" ;;
+        mono_dm) label="mono, model scaled by depth" ;; rgbd_dm) label="RGB-D, model scaled by depth" ;;
+      esac
       ratio=$(awk -v m="$a_m" -v x="$a" 'BEGIN { printf (x > 0 ? "%.1f" : "-"), m / x }')
       echo "| $((lo / 100))-$((hi / 100)) dm | $label | $c/$n | $a / $a95 | $l / $l95 | $r | $ratio |"
     done
   done
   echo
   echo "p50 ms per frame (640x480, detector total): mono $(p50_ms "$WORK/mono.jsonl"), RGB-D $(p50_ms "$WORK/rgbd.jsonl") (depth stage included)."
+  echo "Models: --object-size 160 ($(sed -nE 's/.*units mm from (.*)$/\1/p' "$WORK/build.log")); scaled by depth: $(grep -m1 'depth:' "$WORK/build_depth.log" | sed 's/^scm-build: //')."
   echo "Stereo: not built yet. Work folder: $WORK"
 } | tee "$WORK/bench_3d.md"

@@ -511,7 +511,8 @@ TexturedMesh MakeRoom(uint32_t seed, double disk_height) {
 }  // namespace
 
 Scene RenderTurntable(const TurntableOptions& options,
-                      std::vector<cv::Mat>* images) {
+                      std::vector<cv::Mat>* images,
+                      std::vector<cv::Mat>* depths) {
   options.Check();
   const TexturedMesh object = MakeObject(options.object);
   Scene scene = NewScene("turntable", options.seed, options.render,
@@ -564,6 +565,7 @@ Scene RenderTurntable(const TurntableOptions& options,
       FillTruthFromBuffer(buffer, silhouette, &truth);
       scene.images.push_back(truth);
       images->push_back(Finish(buffer, options.render, rng));
+      if (depths) depths->push_back(buffer.depth().clone());
     }
   }
   return scene;

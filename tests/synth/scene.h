@@ -234,8 +234,10 @@ struct Scene {
 
 // Renders a layout into memory: images[i] and scene.images[i] correspond.
 // Progress callbacks are not needed: 640x480 frames take milliseconds.
+// With `depths`, each photo's camera-frame depth too (as RenderTestFrames).
 Scene RenderTurntable(const TurntableOptions& options,
-                      std::vector<cv::Mat>* images);
+                      std::vector<cv::Mat>* images,
+                      std::vector<cv::Mat>* depths = nullptr);
 Scene RenderWalkaround(const WalkaroundOptions& options,
                        std::vector<cv::Mat>* images);
 // With `depths`, each frame's exact camera-frame depth too (CV_32F,

@@ -136,6 +136,27 @@ struct Output {
   bool masks = false;
 };
 
+// --depth and the sensor model's options (turntable and frames).
+struct DepthArgs {
+  bool depth = false;
+  scm::synth::DepthSensorOptions sensor;
+};
+
+void AddDepthArgs(CLI::App* app, DepthArgs* d) {
+  app->add_flag(
+      "--depth", d->depth,
+      "Also write registered depth frames (depth/<image>.png, 16-bit, "
+      "value x --depth-scale = mm, 0 = none) with a Kinect-like noise "
+      "model, and depth/depth.json with the sensor's parameters");
+  app->add_option(
+         "--depth-scale", d->sensor.depth_scale_mm,
+         "With --depth: millimetres per stored unit (BOP's depth_scale)")
+      ->capture_default_str();
+  app->add_option("--depth-noise", d->sensor.noise_mm_at_1m,
+                  "With --depth: noise sigma at 1 m, mm (grows with z^2)")
+      ->capture_default_str();
+}
+
 struct TurntableCommand {
   CLI::App* app = nullptr;
   CommonArgs common;
@@ -143,6 +164,7 @@ struct TurntableCommand {
   bool plain_background = false;
   bool plain_turntable = false;
   BoardArgs board;
+  DepthArgs depth;
 };
 
 void AddTurntable(CLI::App* parent, TurntableCommand* c) {
@@ -162,11 +184,13 @@ void AddTurntable(CLI::App* parent, TurntableCommand* c) {
                 "Dark plain background instead of a textured room");
   app->add_flag("--plain-turntable", c->plain_turntable,
                 "Untextured turntable top");
+  AddDepthArgs(app, &c->depth);
   AddBoard(app, &c->board, "on the turntable under the object");
 }
 
 scm::synth::Scene RunTurntable(const TurntableCommand& c,
-                               std::vector<cv::Mat>* images) {
+                               std::vector<cv::Mat>* images,
+                               std::vector<cv::Mat>* depths) {
   scm::synth::TurntableOptions tt = c.options;
   tt.object = MakeSpec(c.common);
   tt.render = c.common.render;
@@ -174,7 +198,8 @@ scm::synth::Scene RunTurntable(const TurntableCommand& c,
   tt.textured_background = !c.plain_background;
   tt.textured_turntable = !c.plain_turntable;
   tt.board = MakeBoard(c.board);
-  return scm::synth::RenderTurntable(tt, images);
+  return scm::synth::RenderTurntable(tt, images,
+                                     c.depth.depth ? depths : nullptr);
 }
 
 struct WalkaroundCommand {
@@ -215,8 +240,7 @@ struct FramesCommand {
   CommonArgs common;
   scm::synth::TestFramesOptions options;
   bool no_clutter = false;
-  bool depth = false;
-  scm::synth::DepthSensorOptions sensor;
+  DepthArgs depth;
 };
 
 void AddFrames(CLI::App* parent, FramesCommand* c) {
@@ -247,18 +271,7 @@ void AddFrames(CLI::App* parent, FramesCommand* c) {
                   "Distractor objects per frame")
       ->capture_default_str();
   app->add_flag("--no-clutter", c->no_clutter, "Plain grey background");
-  app->add_flag(
-      "--depth", c->depth,
-      "Also write registered depth frames (depth/<frame>.png, 16-bit, "
-      "value x --depth-scale = mm, 0 = none) with a Kinect-like noise "
-      "model, and depth/depth.json with the sensor's parameters");
-  app->add_option(
-         "--depth-scale", c->sensor.depth_scale_mm,
-         "With --depth: millimetres per stored unit (BOP's depth_scale)")
-      ->capture_default_str();
-  app->add_option("--depth-noise", c->sensor.noise_mm_at_1m,
-                  "With --depth: noise sigma at 1 m, mm (grows with z^2)")
-      ->capture_default_str();
+  AddDepthArgs(app, &c->depth);
   app->add_flag("--plain-occluders", c->options.plain_occluders,
                 "Occluders of one flat colour (a blank card) instead of "
                 "textured ones");
@@ -272,7 +285,8 @@ scm::synth::Scene RunFrames(const FramesCommand& c,
   fr.render = c.common.render;
   fr.seed = c.common.seed;
   fr.clutter_background = !c.no_clutter;
-  return scm::synth::RenderTestFrames(fr, images, c.depth ? depths : nullptr);
+  return scm::synth::RenderTestFrames(fr, images,
+                                      c.depth.depth ? depths : nullptr);
 }
 
 struct MultiCommand {
@@ -502,13 +516,13 @@ void PrintCopies(const scm::synth::Scene& scene) {
 // depth/depth.json (the sensor model's parameters).
 void WriteDepthFrames(const std::string& folder, const scm::synth::Scene& scene,
                       const std::vector<cv::Mat>& images,
-                      const std::vector<cv::Mat>& depths,
-                      const FramesCommand& c) {
+                      const std::vector<cv::Mat>& depths, const DepthArgs& args,
+                      uint32_t seed) {
   const std::filesystem::path dir = std::filesystem::path(folder) / "depth";
   std::filesystem::create_directories(dir);
   for (size_t i = 0; i < depths.size() && i < scene.images.size(); ++i) {
-    scm::synth::DepthSensorOptions sensor = c.sensor;
-    sensor.seed = c.common.seed * 100003u + static_cast<uint32_t>(i);
+    scm::synth::DepthSensorOptions sensor = args.sensor;
+    sensor.seed = seed * 100003u + static_cast<uint32_t>(i);
     cv::Mat gray;
     cv::cvtColor(images[i], gray, cv::COLOR_BGR2GRAY);
     const cv::Mat measured =
@@ -520,7 +534,7 @@ void WriteDepthFrames(const std::string& folder, const scm::synth::Scene& scene,
     scm::WriteFileAtomic((dir / scene.images[i].file).string(),
                          std::string(png.begin(), png.end()));
   }
-  const scm::synth::DepthSensorOptions& o = c.sensor;
+  const scm::synth::DepthSensorOptions& o = args.sensor;
   char json[512];
   std::snprintf(json, sizeof(json),
                 "{\"depth_scale\": %.17g, \"noise_mm_at_1m\": %.17g, "
@@ -567,7 +581,7 @@ int RunSynth(int argc, char** argv) {
       scene = RunMulti(multi, &images);
     } else if (turntable.app->parsed()) {
       out = {turntable.common.out, turntable.common.masks};
-      scene = RunTurntable(turntable, &images);
+      scene = RunTurntable(turntable, &images, &depths);
     } else if (walkaround.app->parsed()) {
       out = {walkaround.common.out, walkaround.common.masks};
       scene = RunWalkaround(walkaround, &images);
@@ -579,8 +593,12 @@ int RunSynth(int argc, char** argv) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
             .count();
     scm::synth::WriteScene(out.folder, scene, images, out.masks);
-    if (!depths.empty())
-      WriteDepthFrames(out.folder, scene, images, depths, frames);
+    if (!depths.empty()) {
+      const bool tt = turntable.app->parsed();
+      WriteDepthFrames(out.folder, scene, images, depths,
+                       tt ? turntable.depth : frames.depth,
+                       tt ? turntable.common.seed : frames.common.seed);
+    }
     std::cerr << "scm-synth: " << scene.layout << ": " << images.size()
               << " images rendered in " << render_s << " s ("
               << (images.empty() ? 0.0 : 1000.0 * render_s / images.size())

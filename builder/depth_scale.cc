@@ -1,0 +1,64 @@
+#include "builder/depth_scale.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace scm {
+namespace {
+
+double DepthAt(const cv::Mat& depth_mm, double px, double py) {
+  const int x = static_cast<int>(std::lround(px));
+  const int y = static_cast<int>(std::lround(py));
+  float values[9];
+  int n = 0;
+  for (int dy = -1; dy <= 1; ++dy) {
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int u = x + dx, v = y + dy;
+      if (u < 0 || v < 0 || u >= depth_mm.cols || v >= depth_mm.rows) continue;
+      const float d = depth_mm.at<float>(v, u);
+      if (d > 0 && std::isfinite(d)) values[n++] = d;
+    }
+  }
+  if (n < 5) return 0;
+  std::nth_element(values, values + n / 2, values + n);
+  return values[n / 2];
+}
+
+double Median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+DepthScaleReport MeasureDepthScale(
+    const SfmModel& sfm,
+    const std::function<cv::Mat(const std::string&)>& depth_of) {
+  DepthScaleReport report;
+  std::vector<double> ratios;
+  for (const auto& [id, image] : sfm.images) {
+    const cv::Mat depth = depth_of(image.name);
+    if (depth.empty()) continue;
+    ++report.num_images;
+    for (size_t j = 0; j < image.points2D.size(); ++j) {
+      if (j >= image.point3D_ids.size() || image.point3D_ids[j] < 0) continue;
+      auto it = sfm.points.find(image.point3D_ids[j]);
+      if (it == sfm.points.end()) continue;
+      const double z = (image.cam_from_world * it->second.xyz).z();
+      const double d =
+          DepthAt(depth, image.points2D[j].x(), image.points2D[j].y());
+      if (!(z > 0) || !(d > 0)) continue;
+      ratios.push_back(d / z);
+    }
+  }
+  report.num_observations = static_cast<int>(ratios.size());
+  if (ratios.empty()) return report;
+  report.mm_per_unit = Median(ratios);
+  std::vector<double> deviation;
+  for (double r : ratios) deviation.push_back(std::abs(r - report.mm_per_unit));
+  report.spread = Median(deviation) / report.mm_per_unit;
+  return report;
+}
+
+}  // namespace scm
