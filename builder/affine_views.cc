@@ -325,13 +325,15 @@ AffineViewReport AddAffineViews(
     const cv::Mat crop = gray(crop_rect);
     ++report.num_photos;
     // The views are independent: extracted in parallel, merged in order.
+    const int64_t image_id = id;  // (A structured binding: not capturable.)
     std::vector<std::vector<ObliqueDescriptor>> per_view(tilts.size());
     cv::parallel_for_(cv::Range(0, static_cast<int>(tilts.size())),
                       [&](const cv::Range& range) {
                         for (int v = range.start; v < range.end; ++v) {
                           per_view[v] = DescriptorsOfView(
                               crop, crop_rect.tl(), tilts[v].first,
-                              tilts[v].second, obs, id, features, options);
+                              tilts[v].second, obs, image_id, features,
+                              options);
                         }
                       });
     for (const auto& v : per_view) all.insert(all.end(), v.begin(), v.end());
