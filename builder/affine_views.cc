@@ -118,12 +118,15 @@ class ObservationGrid {
  private:
   static constexpr double kCell = 8;
   static int Cell(double v) { return static_cast<int>(std::floor(v / kCell)); }
-  static int64_t Key(int cx, int cy) {
-    return (static_cast<int64_t>(cx) << 32) ^ static_cast<uint32_t>(cy);
+  static uint64_t Key(int cx, int cy) {
+    // Unsigned: a negative cell (a keypoint left of the crop) must not be
+    // shifted as a signed value.
+    return (static_cast<uint64_t>(static_cast<uint32_t>(cx)) << 32) |
+           static_cast<uint32_t>(cy);
   }
   const std::vector<Observation>& obs_;
   std::vector<cv::Point2d> warped_;
-  std::unordered_map<int64_t, std::vector<int>> cells_;
+  std::unordered_map<uint64_t, std::vector<int>> cells_;
 };
 
 // The photo's observations of kept points and the rectangle around them
