@@ -322,6 +322,8 @@ AffineViewReport AddAffineViews(
         ObservationsOf(image, keypoints_of(id), point_index);
     if (obs.empty()) continue;
     const cv::Mat gray = photo_of(id);
+    // (A margin grown with the largest tilt, 2.83 x 24 px, was tried: one
+    // wrong pose on dtu_scan37 in scripts/bench_features.sh, none with 24.)
     const cv::Rect crop_rect =
         CropAround(obs, gray.size(), options.crop_margin_px);
     if (crop_rect.width < 8 || crop_rect.height < 8) continue;

@@ -456,15 +456,19 @@ AffineViewReport AddSimulatedViews(const BuildOptions& options,
 DepthScaleReport MeasureTrainingDepthScale(const BuildOptions& options,
                                            const SparseReconstruction& sparse,
                                            const ProgressFn& say) {
-  const DepthScaleReport r =
-      MeasureDepthScale(sparse.model, [&](const std::string& name) {
-        const fs::path file = fs::path(name).filename();
-        fs::path path = fs::path(options.depth_dir) / file;
-        if (!fs::exists(path))
-          path = fs::path(options.depth_dir) / file.stem().concat(".png");
-        if (!fs::exists(path)) return cv::Mat();
-        return ReadDepthFrame(path.string(), options.depth_scale);
-      });
+  DepthScaleReport r;
+  try {
+    r = MeasureDepthScale(sparse.model, [&](const std::string& name) {
+      const fs::path file = fs::path(name).filename();
+      fs::path path = fs::path(options.depth_dir) / file;
+      if (!fs::exists(path))
+        path = fs::path(options.depth_dir) / file.stem().concat(".png");
+      if (!fs::exists(path)) return cv::Mat();
+      return ReadDepthFrame(path.string(), options.depth_scale);
+    });
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(options.depth_dir + ": " + e.what());
+  }
   if (r.num_observations < 20) {
     throw std::runtime_error(
         options.depth_dir + ": " + std::to_string(r.num_observations) +

@@ -2,12 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace scm {
 namespace {
 
 double DepthAt(const cv::Mat& depth_mm, double px, double py) {
+  if (!(px > -2 && py > -2 && px < depth_mm.cols + 1 && py < depth_mm.rows + 1))
+    return 0;
   const int x = static_cast<int>(std::lround(px));
   const int y = static_cast<int>(std::lround(py));
   float values[9];
@@ -40,6 +44,19 @@ DepthScaleReport MeasureDepthScale(
   for (const auto& [id, image] : sfm.images) {
     const cv::Mat depth = depth_of(image.name);
     if (depth.empty()) continue;
+    auto camera = sfm.cameras.find(image.camera_id);
+    if (depth.type() != CV_32FC1 || (camera != sfm.cameras.end() &&
+                                     (depth.cols != camera->second.width ||
+                                      depth.rows != camera->second.height))) {
+      throw std::runtime_error(
+          "the depth frame of " + image.name + " is " +
+          std::to_string(depth.cols) + "x" + std::to_string(depth.rows) +
+          (camera != sfm.cameras.end()
+               ? ", the photo " + std::to_string(camera->second.width) + "x" +
+                     std::to_string(camera->second.height)
+               : std::string()) +
+          " (depth frames must be registered to the photos)");
+    }
     ++report.num_images;
     for (size_t j = 0; j < image.points2D.size(); ++j) {
       if (j >= image.point3D_ids.size() || image.point3D_ids[j] < 0) continue;

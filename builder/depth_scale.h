@@ -27,7 +27,8 @@ struct DepthScaleReport {
 // `depth_of(image name)` returns the photo's depth frame (CV_32F
 // millimetres, 0 = none, the photo's size) or an empty matrix when it has
 // none. Each observation's depth is the median of the valid values in its
-// 3x3 neighbourhood (5 of 9 needed).
+// 3x3 neighbourhood (5 of 9 needed). Throws std::runtime_error naming the
+// photo when its depth frame is not CV_32F or not the photo's size.
 DepthScaleReport MeasureDepthScale(
     const SfmModel& sfm,
     const std::function<cv::Mat(const std::string&)>& depth_of);

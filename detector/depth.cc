@@ -27,6 +27,8 @@ void DepthOptions::Check() const {
                 "in [0, 1]");
   RequireOption(max_iterations >= 1, s, "max_iterations", max_iterations,
                 ">= 1");
+  RequireOption(max_scale_change > 0, s, "max_scale_change", max_scale_change,
+                "> 0");
 }
 
 double DepthSigmaMm(double z_mm, const DepthOptions& options) {
@@ -41,6 +43,9 @@ namespace {
 // so one hole or an edge pixel does not decide; 0 when fewer than 5 are
 // valid.
 double DepthAt(const cv::Mat& depth_mm, const Eigen::Vector2d& px) {
+  if (!(px.x() > -2 && px.y() > -2 && px.x() < depth_mm.cols + 1 &&
+        px.y() < depth_mm.rows + 1))
+    return 0;  // Outside the frame (or not finite).
   const int x = static_cast<int>(std::lround(px.x()));
   const int y = static_cast<int>(std::lround(px.y()));
   float values[9];
@@ -68,11 +73,14 @@ PinholeK KOf(const CameraIntrinsics& camera) {
   return {camera.fx, camera.fy, camera.cx, camera.cy};
 }
 
-// The detection's inliers as model points and ideal (undistorted) pixels.
+// The detection's inliers as model points, ideal (undistorted) pixels for
+// the reprojection error and the detected (distorted) ones, where the
+// registered depth frame is read.
 void InliersOf(const ObjectModel& model, const Detection& detection,
                const CameraIntrinsics& camera,
                std::vector<Eigen::Vector3d>* points,
-               std::vector<Eigen::Vector2d>* pixels) {
+               std::vector<Eigen::Vector2d>* pixels,
+               std::vector<Eigen::Vector2d>* raw_pixels) {
   const size_t n =
       std::min(detection.inlier_pixels.size(), detection.inlier_views.size());
   for (size_t i = 0; i < n; ++i) {
@@ -81,6 +89,7 @@ void InliersOf(const ObjectModel& model, const Detection& detection,
     points->push_back(model.points[model.views[v].point_index].cast<double>());
     const Eigen::Vector2d px = detection.inlier_pixels[i].cast<double>();
     pixels->push_back(camera.HasDistortion() ? camera.UndistortPixel(px) : px);
+    raw_pixels->push_back(px);
   }
 }
 
@@ -94,7 +103,7 @@ struct InlierDepths {
 };
 
 InlierDepths MeasureInlierDepths(const std::vector<Eigen::Vector3d>& points,
-                                 const std::vector<Eigen::Vector2d>& pixels,
+                                 const std::vector<Eigen::Vector2d>& raw_pixels,
                                  const Rigid3d& pose, const cv::Mat& depth_mm,
                                  const DepthOptions& options) {
   InlierDepths out;
@@ -102,7 +111,7 @@ InlierDepths MeasureInlierDepths(const std::vector<Eigen::Vector3d>& points,
   std::vector<double> measured, predicted, ratio;
   for (size_t i = 0; i < points.size(); ++i) {
     const double z = (pose * points[i]).z() * options.mm_per_unit;
-    const double d = DepthAt(depth_mm, pixels[i]);
+    const double d = DepthAt(depth_mm, raw_pixels[i]);
     if (!(z > 0) || !(d > 0)) continue;
     index.push_back(static_cast<int>(i));
     measured.push_back(d);
@@ -122,6 +131,23 @@ InlierDepths MeasureInlierDepths(const std::vector<Eigen::Vector3d>& points,
   return out;
 }
 
+// The RMS reprojection error of the points in front of the camera.
+double ReprojectionRms(const std::vector<Eigen::Vector3d>& points,
+                       const std::vector<Eigen::Vector2d>& pixels,
+                       const PinholeK& k, const Rigid3d& pose) {
+  double sq = 0;
+  int n = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3d x = pose * points[i];
+    if (!(x.z() > 0)) continue;
+    const Eigen::Vector2d r(k.fx * x.x() / x.z() + k.cx - pixels[i].x(),
+                            k.fy * x.y() / x.z() + k.cy - pixels[i].y());
+    sq += r.squaredNorm();
+    ++n;
+  }
+  return n ? std::sqrt(sq / n) : 0;
+}
+
 // Free space: the model points the pose predicts facing the camera whose
 // measured depth lies beyond the predicted surface.
 void CheckFreeSpace(const ObjectModel& model, const Rigid3d& pose,
@@ -135,9 +161,9 @@ void CheckFreeSpace(const ObjectModel& model, const Rigid3d& pose,
     seen[point] = 1;
     const double z =
         (pose * model.points[point].cast<double>()).z() * options.mm_per_unit;
-    const Eigen::Vector2d px =
-        camera.HasDistortion() ? camera.UndistortPixel(p.pixel) : p.pixel;
-    const double d = DepthAt(depth_mm, px);
+    // The predicted pixel is where the (distorted) frame shows the point,
+    // and so where the registered depth frame measures it.
+    const double d = DepthAt(depth_mm, p.pixel);
     if (!(d > 0) || !(z > 0)) continue;
     ++report->num_checked;
     if (d > z + options.free_space_mm +
@@ -159,18 +185,25 @@ DepthReport RefineWithDepth(const ObjectModel& model,
   DepthReport report;
   report.cam_from_object = detection.cam_from_object;
   std::vector<Eigen::Vector3d> points;
-  std::vector<Eigen::Vector2d> pixels;
-  InliersOf(model, detection, camera, &points, &pixels);
+  std::vector<Eigen::Vector2d> pixels, raw_pixels;
+  InliersOf(model, detection, camera, &points, &pixels, &raw_pixels);
   const PinholeK k = KOf(camera);
 
   InlierDepths depths = MeasureInlierDepths(
-      points, pixels, detection.cam_from_object, depth_mm, options);
-  if (static_cast<int>(depths.observations.size()) >= options.min_points) {
+      points, raw_pixels, detection.cam_from_object, depth_mm, options);
+  report.scale_ratio = depths.scale;
+  // Depth that disagrees with the model's scale this much is not the
+  // object's (a wrong depth scale, model units or registration): the pose
+  // is left as it is, and free space decides.
+  const bool consistent =
+      std::abs(depths.scale - 1) <= options.max_scale_change;
+  if (consistent &&
+      static_cast<int>(depths.observations.size()) >= options.min_points) {
     // Start where the measured depths put the object along the viewing
     // ray (the projections hardly change), then refine both errors.
     Rigid3d pose = detection.cam_from_object;
     pose.translation *= depths.scale;
-    depths = MeasureInlierDepths(points, pixels, pose, depth_mm, options);
+    depths = MeasureInlierDepths(points, raw_pixels, pose, depth_mm, options);
     if (static_cast<int>(depths.observations.size()) >= options.min_points) {
       RefinementOptions refine;
       refine.max_iterations = options.max_iterations;
@@ -190,15 +223,8 @@ DepthReport RefineWithDepth(const ObjectModel& model,
       }
     }
   }
-  double sq = 0;
-  for (size_t i = 0; i < points.size(); ++i) {
-    const Eigen::Vector3d x = report.cam_from_object * points[i];
-    if (!(x.z() > 0)) continue;
-    const Eigen::Vector2d r(k.fx * x.x() / x.z() + k.cx - pixels[i].x(),
-                            k.fy * x.y() / x.z() + k.cy - pixels[i].y());
-    sq += r.squaredNorm();
-  }
-  report.reproj_rms_px = points.empty() ? 0 : std::sqrt(sq / points.size());
+  report.reproj_rms_px =
+      ReprojectionRms(points, pixels, k, report.cam_from_object);
 
   CheckFreeSpace(model, report.cam_from_object, depth_mm, camera, predict,
                  options, &report);

@@ -46,6 +46,10 @@ struct DepthOptions {
   double max_free_space_fraction = 0.25;
   // Ceres iterations of the joint refinement.
   int max_iterations = 30;
+  // The inliers' median measured / predicted depth must lie within this of
+  // 1 for the pose to be refined: further, the depth frames do not fit the
+  // model's scale (a wrong --depth-scale, model units or registration).
+  double max_scale_change = 0.15;
 
   void Check() const;
 };
@@ -58,7 +62,10 @@ struct DepthReport {
   double reproj_rms_px = 0;  // The inliers' reprojection error after it.
   int num_checked = 0;       // Predicted points with a measured depth.
   int num_free_space = 0;    // Of those, seen through.
-  Rigid3d cam_from_object;   // Refined (or the input pose).
+  // The inliers' median measured / predicted depth before refinement (1
+  // when none had a depth).
+  double scale_ratio = 1;
+  Rigid3d cam_from_object;  // Refined (or the input pose).
 
   double FreeSpaceFraction() const {
     return num_checked ? static_cast<double>(num_free_space) / num_checked : 0;

@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "common/file_util.h"
+#include "common/strings.h"
 #include "detector/confidence.h"
 
 namespace scm {
@@ -202,7 +203,8 @@ bool DetectionStream::ApplyDepth(const Frame& frame,
   namespace fs = std::filesystem;
   const fs::path name = fs::path(frame.name).filename();
   fs::path path = fs::path(options_.depth_dir) / name;
-  if (!fs::exists(path))
+  std::error_code error;
+  if (!fs::exists(path, error))
     path = fs::path(options_.depth_dir) / name.stem().concat(".png");
   cv::Mat depth;
   try {
@@ -224,10 +226,23 @@ bool DetectionStream::ApplyDepth(const Frame& frame,
   for (Detection& d : *detections) {
     const ObjectModel& model = detector_.models()[d.model_index];
     DepthOptions options = options_.depth;
-    options.mm_per_unit = options_.depth_mm_per_unit.value_or(
-        model.units == "mm" ? 1.0 : options_.depth.mm_per_unit);
+    // --depth-mm-per-unit is for the models without metric units.
+    options.mm_per_unit =
+        model.units == "mm"
+            ? 1.0
+            : options_.depth_mm_per_unit.value_or(options_.depth.mm_per_unit);
     const DepthReport r = RefineWithDepth(model, d, depth, camera,
                                           detector_.options().guided, options);
+    if (std::abs(r.scale_ratio - 1) > options.max_scale_change &&
+        !warned_depth_scale_) {
+      Log("warning",
+          Format("depth: %s's inliers are %.3g times as far in the depth "
+                 "frame %s as the pose puts them: not refined (check "
+                 "--depth-scale, the model's units and the registration)",
+                 Printable(model.name).c_str(), r.scale_ratio,
+                 Printable(path.string()).c_str()));
+      warned_depth_scale_ = true;
+    }
     if (r.rejected) continue;
     d.cam_from_object = r.cam_from_object;
     d.depth_points = r.num_points;

@@ -155,6 +155,7 @@ class DetectionStream {
   DetectionStreamSummary summary_;
   bool warned_size_ = false, warned_aspect_ = false;
   bool warned_image_id_ = false;
+  bool warned_depth_scale_ = false;
   bool quit_ = false;
 };
 

@@ -192,6 +192,14 @@ TEST_F(DetectionStreamTest, DepthFramesRefineAndCheckThePoses) {
               cv::Mat(kHeight, kWidth, CV_16UC1, cv::Scalar(5600)));
   options.depth.min_points = 1000;  // The check alone.
   EXPECT_TRUE(Run(options)[0].detections.empty());
+  // The wrong depth scale (BOP's 1 for 0.1): ten times too far, not
+  // refined, said once; the sensor then sees through every pose.
+  options.depth.min_points = DepthOptions().min_points;
+  options.depth_scale = 1;
+  log_.str("");
+  EXPECT_TRUE(Run(options)[0].detections.empty());
+  EXPECT_NE(log_.str().find("--depth-scale"), std::string::npos) << log_.str();
+  options.depth_scale = 0.1;
   // A model without metric units cannot be compared with depth.
   model_.units = "unknown";
   EXPECT_THROW(Run(options), std::invalid_argument);
