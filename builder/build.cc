@@ -684,6 +684,75 @@ void SummarizeModel(const ObjectModel& model, BuildReport* report) {
   report->mean_reproj_error_px = err_sum / model.stats.size();
 }
 
+// The object's points alone: inside options.object_rect, or (without
+// masks, a rectangle or a board) without the plane it stands on
+// (builder/object_region.h), said in the progress.
+void RestrictToObject(const BuildOptions& options, SparseReconstruction* sparse,
+                      BuildReport* report, const ProgressFn& progress) {
+  if (options.object_rect) {
+    const ObjectRegionReport region =
+        KeepInsideRect(*options.object_rect, &sparse->model);
+    const ObjectRect& r = *options.object_rect;
+    char line[400];
+    std::snprintf(line, sizeof(line),
+                  "object region: %d of %d points kept (%.0f%%) inside the "
+                  "rectangle %.0f,%.0f %.0fx%.0f on %s (%d project into it) "
+                  "at depths %.3g-%.3g from that camera%s",
+                  region.kept, region.total,
+                  region.total ? 100.0 * region.kept / region.total : 0.0, r.x,
+                  r.y, r.width, r.height, r.image.c_str(), region.in_rect,
+                  region.near, region.far,
+                  region.plane_found ? (", " + std::to_string(region.on_plane) +
+                                        " more on the supporting plane dropped")
+                                           .c_str()
+                                     : "; no supporting plane found");
+    Say(progress, line);
+    report->num_outside_object_rect = region.total - region.kept;
+  } else if (options.masks_dir.empty() && options.board_path.empty() &&
+             options.remove_support_plane) {
+    // (With a board, the board's own plane drops what lies below it.)
+    const SupportPlaneReport plane = RemoveSupportingPlane(&sparse->model);
+    if (plane.found) {
+      Say(progress, "support plane: " + std::to_string(plane.removed) + " of " +
+                        std::to_string(plane.total) +
+                        " points on the plane the object stands on (a "
+                        "table) dropped (--keep-plane keeps them)");
+    } else if (10 * plane.on_plane >= plane.total) {
+      char line[300];
+      std::snprintf(line, sizeof(line),
+                    "support plane: none dropped (the largest plane holds "
+                    "%d of %d points, %.0f%% of the cameras on one side of "
+                    "it, its spread %.2f times the rest's; a support needs "
+                    "25%%, 90%% and 1.25)",
+                    plane.on_plane, plane.total,
+                    100 * plane.camera_side_fraction, plane.spread_ratio);
+      Say(progress, line);
+    }
+    sparse->num_on_support_plane = plane.removed;
+    report->num_on_support_plane = plane.removed;
+  }
+}
+
+// What the optional stages measured, in the model's source record.
+void RecordMeasurements(const BuildOptions& options, const BuildReport& report,
+                        nlohmann::json* source) {
+  if (report.depth_scale) {
+    (*source)["depth"] = {
+        {"folder", options.depth_dir},
+        {"depth_scale", options.depth_scale},
+        {"observations", report.depth_scale->num_observations},
+        {"frames", report.depth_scale->num_images},
+        {"spread", report.depth_scale->spread}};
+  }
+  if (report.affine) {
+    (*source)["affine_views"] = {
+        {"tilts", options.affine.tilts},
+        {"rotation_step_deg", options.affine.rotation_step_deg},
+        {"representatives", report.affine->num_representatives},
+        {"points", report.affine->num_points_gained}};
+  }
+}
+
 }  // namespace
 
 BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
@@ -701,48 +770,7 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
           ? ReconstructFromPhotos(options, report.workspace, progress)
           : ReadColmapWorkspace(options.from_colmap, options.sfm.features,
                                 progress);
-  if (options.object_rect) {
-    const ObjectRegionReport region =
-        KeepInsideRect(*options.object_rect, &sparse.model);
-    const ObjectRect& r = *options.object_rect;
-    char line[400];
-    std::snprintf(line, sizeof(line),
-                  "object region: %d of %d points kept (%.0f%%) inside the "
-                  "rectangle %.0f,%.0f %.0fx%.0f on %s (%d project into it) "
-                  "at depths %.3g-%.3g from that camera%s",
-                  region.kept, region.total,
-                  region.total ? 100.0 * region.kept / region.total : 0.0, r.x,
-                  r.y, r.width, r.height, r.image.c_str(), region.in_rect,
-                  region.near, region.far,
-                  region.plane_found ? (", " + std::to_string(region.on_plane) +
-                                        " more on the supporting plane dropped")
-                                           .c_str()
-                                     : "; no supporting plane found");
-    Say(progress, line);
-    report.num_outside_object_rect = region.total - region.kept;
-  } else if (options.masks_dir.empty() && options.board_path.empty() &&
-             options.remove_support_plane) {
-    // (With a board, the board's own plane drops what lies below it.)
-    const SupportPlaneReport plane = RemoveSupportingPlane(&sparse.model);
-    if (plane.found) {
-      Say(progress, "support plane: " + std::to_string(plane.removed) + " of " +
-                        std::to_string(plane.total) +
-                        " points on the plane the object stands on (a "
-                        "table) dropped (--keep-plane keeps them)");
-    } else if (10 * plane.on_plane >= plane.total) {
-      char line[300];
-      std::snprintf(line, sizeof(line),
-                    "support plane: none dropped (the largest plane holds "
-                    "%d of %d points, %.0f%% of the cameras on one side of "
-                    "it, its spread %.2f times the rest's; a support needs "
-                    "25%%, 90%% and 1.25)",
-                    plane.on_plane, plane.total,
-                    100 * plane.camera_side_fraction, plane.spread_ratio);
-      Say(progress, line);
-    }
-    sparse.num_on_support_plane = plane.removed;
-    report.num_on_support_plane = plane.removed;
-  }
+  RestrictToObject(options, &sparse, &report, progress);
   report.num_images = sparse.num_images;
   report.num_registered = sparse.num_registered;
   report.unregistered = sparse.unregistered;
@@ -776,21 +804,7 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
                                     sparse.features, ModelName(options));
   model.descriptor_kind = sparse.descriptor_kind;
   model.source = ModelSource(options, sparse, frame, board);
-  if (report.depth_scale) {
-    model.source["depth"] = {
-        {"folder", options.depth_dir},
-        {"depth_scale", options.depth_scale},
-        {"observations", report.depth_scale->num_observations},
-        {"frames", report.depth_scale->num_images},
-        {"spread", report.depth_scale->spread}};
-  }
-  if (report.affine) {
-    model.source["affine_views"] = {
-        {"tilts", options.affine.tilts},
-        {"rotation_step_deg", options.affine.rotation_step_deg},
-        {"representatives", report.affine->num_representatives},
-        {"points", report.affine->num_points_gained}};
-  }
+  RecordMeasurements(options, report, &model.source);
   if (options.self_detection.min_photos > 0 && !model.views.empty()) {
     report.num_dropped_unfound = DropUnfoundPoints(
         sparse, std::move(features), options.self_detection, &model, progress);
