@@ -6,28 +6,10 @@
 #include <string>
 #include <vector>
 
+#include "common/image_io.h"
+
 namespace scm {
 namespace {
-
-double DepthAt(const cv::Mat& depth_mm, double px, double py) {
-  if (!(px > -2 && py > -2 && px < depth_mm.cols + 1 && py < depth_mm.rows + 1))
-    return 0;
-  const int x = static_cast<int>(std::lround(px));
-  const int y = static_cast<int>(std::lround(py));
-  float values[9];
-  int n = 0;
-  for (int dy = -1; dy <= 1; ++dy) {
-    for (int dx = -1; dx <= 1; ++dx) {
-      const int u = x + dx, v = y + dy;
-      if (u < 0 || v < 0 || u >= depth_mm.cols || v >= depth_mm.rows) continue;
-      const float d = depth_mm.at<float>(v, u);
-      if (d > 0 && std::isfinite(d)) values[n++] = d;
-    }
-  }
-  if (n < 5) return 0;
-  std::nth_element(values, values + n / 2, values + n);
-  return values[n / 2];
-}
 
 double Median(std::vector<double> v) {
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
@@ -64,7 +46,7 @@ DepthScaleReport MeasureDepthScale(
       if (it == sfm.points.end()) continue;
       const double z = (image.cam_from_world * it->second.xyz).z();
       const double d =
-          DepthAt(depth, image.points2D[j].x(), image.points2D[j].y());
+          DepthAtPixel(depth, image.points2D[j].x(), image.points2D[j].y());
       if (!(z > 0) || !(d > 0)) continue;
       ratios.push_back(d / z);
     }

@@ -224,4 +224,24 @@ cv::Mat ReadDepthFrame(const std::string& path, double depth_scale) {
   return mm;
 }
 
+double DepthAtPixel(const cv::Mat& depth_mm, double px, double py) {
+  if (!(px > -2 && py > -2 && px < depth_mm.cols + 1 && py < depth_mm.rows + 1))
+    return 0;
+  const int x = static_cast<int>(std::lround(px));
+  const int y = static_cast<int>(std::lround(py));
+  float values[9];
+  int n = 0;
+  for (int dy = -1; dy <= 1; ++dy) {
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int u = x + dx, v = y + dy;
+      if (u < 0 || v < 0 || u >= depth_mm.cols || v >= depth_mm.rows) continue;
+      const float d = depth_mm.at<float>(v, u);
+      if (d > 0 && std::isfinite(d)) values[n++] = d;
+    }
+  }
+  if (n < 5) return 0;
+  std::nth_element(values, values + n / 2, values + n);
+  return values[n / 2];
+}
+
 }  // namespace scm

@@ -61,4 +61,10 @@ cv::Mat ReadImageColor(const std::string& path);
 // 16-bit single-channel, and std::invalid_argument for depth_scale <= 0.
 cv::Mat ReadDepthFrame(const std::string& path, double depth_scale);
 
+// The depth a depth frame (ReadDepthFrame's CV_32F millimetres, 0 = none)
+// measures at pixel (x, y): the median of the valid values of its 3x3
+// neighbourhood, so one hole or an edge pixel does not decide; 0 when fewer
+// than 5 are valid or the pixel is outside the frame (or not finite).
+double DepthAtPixel(const cv::Mat& depth_mm, double x, double y);
+
 }  // namespace scm

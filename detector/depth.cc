@@ -38,31 +38,6 @@ double DepthSigmaMm(double z_mm, const DepthOptions& options) {
 
 namespace {
 
-// The measured depth at a pixel (ideal pinhole coordinates, the frame's
-// pixel grid): the median of the valid values in its 3x3 neighbourhood,
-// so one hole or an edge pixel does not decide; 0 when fewer than 5 are
-// valid.
-double DepthAt(const cv::Mat& depth_mm, const Eigen::Vector2d& px) {
-  if (!(px.x() > -2 && px.y() > -2 && px.x() < depth_mm.cols + 1 &&
-        px.y() < depth_mm.rows + 1))
-    return 0;  // Outside the frame (or not finite).
-  const int x = static_cast<int>(std::lround(px.x()));
-  const int y = static_cast<int>(std::lround(px.y()));
-  float values[9];
-  int n = 0;
-  for (int dy = -1; dy <= 1; ++dy) {
-    for (int dx = -1; dx <= 1; ++dx) {
-      const int u = x + dx, v = y + dy;
-      if (u < 0 || v < 0 || u >= depth_mm.cols || v >= depth_mm.rows) continue;
-      const float d = depth_mm.at<float>(v, u);
-      if (d > 0 && std::isfinite(d)) values[n++] = d;
-    }
-  }
-  if (n < 5) return 0;
-  std::nth_element(values, values + n / 2, values + n);
-  return values[n / 2];
-}
-
 double Median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
@@ -111,7 +86,8 @@ InlierDepths MeasureInlierDepths(const std::vector<Eigen::Vector3d>& points,
   std::vector<double> measured, predicted, ratio;
   for (size_t i = 0; i < points.size(); ++i) {
     const double z = (pose * points[i]).z() * options.mm_per_unit;
-    const double d = DepthAt(depth_mm, raw_pixels[i]);
+    const double d =
+        DepthAtPixel(depth_mm, raw_pixels[i].x(), raw_pixels[i].y());
     if (!(z > 0) || !(d > 0)) continue;
     index.push_back(static_cast<int>(i));
     measured.push_back(d);
@@ -163,7 +139,7 @@ void CheckFreeSpace(const ObjectModel& model, const Rigid3d& pose,
         (pose * model.points[point].cast<double>()).z() * options.mm_per_unit;
     // The predicted pixel is where the (distorted) frame shows the point,
     // and so where the registered depth frame measures it.
-    const double d = DepthAt(depth_mm, p.pixel);
+    const double d = DepthAtPixel(depth_mm, p.pixel.x(), p.pixel.y());
     if (!(d > 0) || !(z > 0)) continue;
     ++report->num_checked;
     if (d > z + options.free_space_mm +
