@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <initializer_list>
 #include <sstream>
 #include <stdexcept>
 
@@ -267,33 +268,60 @@ CameraIntrinsics ReadCalibration(const std::string& path) {
   return ParseCalibration(ReadFileBytes(path), path);
 }
 
-CameraIntrinsics ParseCalibration(const std::string& contents,
-                                  const std::string& path) {
+namespace {
+
+// The root of a calibration file's contents, checked for size and binary
+// data.
+TextNode ParseCalibrationTree(const std::string& contents,
+                              const std::string& path) {
   if (contents.size() > kMaxCalibrationBytes) {
     throw std::runtime_error(path + ": too large for a calibration file");
   }
   if (contents.find('\0') != std::string::npos) {
     throw std::runtime_error(path + ": binary data in a calibration file");
   }
-  TextNode root;
   try {
-    root = ParseTextTree(contents);
+    return ParseTextTree(contents);
   } catch (const std::runtime_error& e) {
     throw std::runtime_error(path +
                              ": cannot parse calibration file: " + e.what());
   }
+}
+
+// The first of `keys` the root holds, with its name; null when none.
+const TextNode* FindAny(const TextNode& root,
+                        std::initializer_list<const char*> keys,
+                        std::string* found) {
+  for (const char* key : keys) {
+    if (const TextNode* node = root.Find(key)) {
+      *found = key;
+      return node;
+    }
+  }
+  return nullptr;
+}
+
+// One camera's intrinsics: the 3x3 matrix under the first of `k_keys`, the
+// distortion under the first of `d_keys` (optional), image_width and
+// image_height.
+CameraIntrinsics ReadIntrinsics(const TextNode& root,
+                                std::initializer_list<const char*> k_keys,
+                                std::initializer_list<const char*> d_keys,
+                                const std::string& path) {
   CameraIntrinsics c;
-  const TextNode* k_node = root.Find("camera_matrix");
-  if (!k_node) throw std::runtime_error(path + ": missing 'camera_matrix'");
+  std::string k_key, d_key;
+  const TextNode* k_node = FindAny(root, k_keys, &k_key);
+  if (!k_node)
+    throw std::runtime_error(path + ": missing '" + *k_keys.begin() + "'");
   if (!root.Find("image_width") || !root.Find("image_height")) {
     throw std::runtime_error(path +
                              ": missing 'image_width' or 'image_height'");
   }
   int rows = 0, cols = 0;
   const std::vector<double> k =
-      ReadMatrix(*k_node, 9, "camera_matrix", path, &rows, &cols);
+      ReadMatrix(*k_node, 9, k_key, path, &rows, &cols);
   if (rows != 3 || cols != 3) {
-    throw std::runtime_error(path + ": 'camera_matrix' must be 3x3");
+    throw std::runtime_error(path + ": '" + k_key + "' must be 3x3");
   }
   c.width = ParseInt(root.Find("image_width"), "image_width", path);
   c.height = ParseInt(root.Find("image_height"), "image_height", path);
@@ -302,27 +330,25 @@ CameraIntrinsics ParseCalibration(const std::string& contents,
   c.cx = k[2];
   c.cy = k[5];
   if (k[1] != 0.0) {
-    throw std::runtime_error(path +
-                             ": 'camera_matrix' has a non-zero skew, which "
-                             "is not supported");
+    throw std::runtime_error(path + ": '" + k_key +
+                             "' has a non-zero skew, which is not supported");
   }
-  if (const TextNode* d_node = root.Find("distortion_coefficients")) {
+  if (const TextNode* d_node = FindAny(root, d_keys, &d_key)) {
     const std::vector<double> d =
-        ReadMatrix(*d_node, 14, "distortion_coefficients", path, &rows, &cols);
+        ReadMatrix(*d_node, 14, d_key, path, &rows, &cols);
     const int n = static_cast<int>(d.size());
     if ((rows != 1 && cols != 1) ||
         (n != 4 && n != 5 && n != 8 && n != 12 && n != 14)) {
-      throw std::runtime_error(
-          path +
-          ": 'distortion_coefficients' must be a vector of 4, 5, 8, "
-          "12 or 14 values");
+      throw std::runtime_error(path + ": '" + d_key +
+                               "' must be a vector of 4, 5, 8, 12 or 14 "
+                               "values");
     }
     for (int i = 0; i < n; ++i) {
       if (i < 5) {
         c.distortion[i] = d[i];
       } else if (d[i] != 0.0) {
         throw std::runtime_error(
-            path + ": distortion coefficient " + std::to_string(i + 1) +
+            path + ": '" + d_key + "' coefficient " + std::to_string(i + 1) +
             " is non-zero; only the five-coefficient model (k1 k2 p1 p2 k3) "
             "is supported");
       }
@@ -334,6 +360,98 @@ CameraIntrinsics ParseCalibration(const std::string& contents,
     throw std::runtime_error(path + ": " + e.what());
   }
   return c;
+}
+
+}  // namespace
+
+CameraIntrinsics ParseCalibration(const std::string& contents,
+                                  const std::string& path) {
+  const TextNode root = ParseCalibrationTree(contents, path);
+  return ReadIntrinsics(root, {"camera_matrix"}, {"distortion_coefficients"},
+                        path);
+}
+
+StereoCalibration ReadStereoCalibration(const std::string& path) {
+  if (!FileExists(path)) {
+    throw std::runtime_error(path + ": stereo calibration file not found");
+  }
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(path, ec);
+  if (!ec && bytes > kMaxCalibrationBytes) {
+    throw std::runtime_error(path + ": " + std::to_string(bytes) +
+                             " bytes is too large for a calibration file");
+  }
+  return ParseStereoCalibration(ReadFileBytes(path), path);
+}
+
+StereoCalibration ParseStereoCalibration(const std::string& contents,
+                                         const std::string& path) {
+  const TextNode root = ParseCalibrationTree(contents, path);
+  StereoCalibration s;
+  s.left = ReadIntrinsics(root, {"M1", "K1", "cameraMatrix1"},
+                          {"D1", "distCoeffs1"}, path);
+  s.right = ReadIntrinsics(root, {"M2", "K2", "cameraMatrix2"},
+                           {"D2", "distCoeffs2"}, path);
+  const TextNode* r_node = root.Find("R");
+  const TextNode* t_node = root.Find("T");
+  if (!r_node || !t_node)
+    throw std::runtime_error(path +
+                             ": missing 'R' or 'T' (the right camera's "
+                             "rotation and translation from the left's, as "
+                             "stereoCalibrate returns them)");
+  int rows = 0, cols = 0;
+  const std::vector<double> r = ReadMatrix(*r_node, 9, "R", path, &rows, &cols);
+  if (rows != 3 || cols != 3)
+    throw std::runtime_error(path + ": 'R' must be a 3x3 rotation matrix");
+  const std::vector<double> t = ReadMatrix(*t_node, 3, "T", path, &rows, &cols);
+  if (t.size() != 3 || (rows != 1 && cols != 1))
+    throw std::runtime_error(path + ": 'T' must be a vector of 3 values");
+  Eigen::Matrix3d rm;
+  rm << r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8];
+  const Eigen::Vector3d tv(t[0], t[1], t[2]);
+  if (!rm.allFinite() || !tv.allFinite() ||
+      (rm.transpose() * rm - Eigen::Matrix3d::Identity()).norm() > 1e-3 ||
+      rm.determinant() < 0)
+    throw std::runtime_error(path + ": 'R' is not a rotation matrix");
+  if (!(tv.norm() > 0))
+    throw std::runtime_error(path +
+                             ": 'T' is zero: the two cameras must be apart");
+  s.right_from_left = Rigid3d(rm, tv);
+  return s;
+}
+
+void WriteStereoCalibration(const std::string& path,
+                            const StereoCalibration& stereo) {
+  stereo.left.Check();
+  stereo.right.Check();
+  if (stereo.left.width != stereo.right.width ||
+      stereo.left.height != stereo.right.height)
+    throw std::runtime_error(path +
+                             ": the two cameras' image sizes must be equal");
+  cv::FileStorage fs(".yaml", cv::FileStorage::WRITE |
+                                  cv::FileStorage::MEMORY |
+                                  cv::FileStorage::FORMAT_YAML);
+  fs << "image_width" << stereo.left.width;
+  fs << "image_height" << stereo.left.height;
+  const CameraIntrinsics* cams[2] = {&stereo.left, &stereo.right};
+  const char* k_keys[2] = {"M1", "M2"};
+  const char* d_keys[2] = {"D1", "D2"};
+  for (int i = 0; i < 2; ++i) {
+    const CameraIntrinsics& c = *cams[i];
+    fs << k_keys[i]
+       << (cv::Mat_<double>(3, 3) << c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1);
+    cv::Mat dist(5, 1, CV_64F);
+    for (int j = 0; j < 5; ++j) dist.at<double>(j) = c.distortion[j];
+    fs << d_keys[i] << dist;
+  }
+  const Eigen::Matrix3d r = stereo.right_from_left.RotationMatrix();
+  cv::Mat rm(3, 3, CV_64F), tm(3, 1, CV_64F);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) rm.at<double>(i, j) = r(i, j);
+    tm.at<double>(i) = stereo.right_from_left.translation[i];
+  }
+  fs << "R" << rm << "T" << tm;
+  WriteFileAtomic(path, fs.releaseAndGetString());
 }
 
 void WriteCalibration(const std::string& path, const CameraIntrinsics& camera) {

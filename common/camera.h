@@ -5,6 +5,8 @@
 
 #include <Eigen/Core>
 
+#include "common/rigid3.h"
+
 namespace scm {
 
 // A pinhole camera with OpenCV's five-coefficient distortion model
@@ -73,6 +75,27 @@ CameraIntrinsics ReadCalibration(const std::string& path);
 // type is checked before OpenCV reads it.
 CameraIntrinsics ParseCalibration(const std::string& contents,
                                   const std::string& path);
+
+// A calibrated stereo pair, as OpenCV's stereoCalibrate gives it: both
+// cameras' intrinsics and the right camera's pose from the left's,
+// x_right = R * x_left + T, with T in the calibration's units (those of the
+// board's square size; millimetres for the detector unless told).
+struct StereoCalibration {
+  CameraIntrinsics left, right;
+  Rigid3d right_from_left;
+};
+
+// Reads a stereo calibration from an OpenCV FileStorage file (YAML, XML or
+// JSON) with the names OpenCV's stereo sample writes (M1, D1, M2, D2, R, T;
+// K1/K2 and cameraMatrix1/2, distCoeffs1/2 are accepted too) and
+// image_width, image_height (both cameras'). R must be a rotation, T not
+// zero. Throws std::runtime_error naming the file and the problem.
+StereoCalibration ReadStereoCalibration(const std::string& path);
+StereoCalibration ParseStereoCalibration(const std::string& contents,
+                                         const std::string& path);
+// Writes M1, D1, M2, D2, R, T, image_width, image_height (YAML), atomically.
+void WriteStereoCalibration(const std::string& path,
+                            const StereoCalibration& stereo);
 
 // A calibration applied to images of width x height. The same size: the
 // calibration itself. The same aspect ratio (within 1%) at another size (a

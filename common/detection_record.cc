@@ -66,6 +66,14 @@ nlohmann::json DetectionJson(const DetectionRecord& d) {
                     {"reproj_px", d.depth->reproj_px},
                     {"free_space", d.depth->free_space}};
   }
+  if (d.stereo) {
+    det["stereo"] = {{"matches", d.stereo->matches},
+                     {"inliers", d.stereo->inliers},
+                     {"rms_mm", d.stereo->rms_mm},
+                     {"reproj_left_px", d.stereo->reproj_left_px},
+                     {"reproj_right_px", d.stereo->reproj_right_px},
+                     {"refined", d.stereo->refined}};
+  }
   return det;
 }
 
@@ -121,6 +129,16 @@ DetectionRecord ParseDetection(const nlohmann::json& d) {
     ReadIf(d["depth"], "reproj_px", &depth.reproj_px);
     ReadIf(d["depth"], "free_space", &depth.free_space);
     det.depth = depth;
+  }
+  if (d.contains("stereo") && d["stereo"].is_object()) {
+    DetectionRecord::Stereo stereo;
+    ReadIf(d["stereo"], "matches", &stereo.matches);
+    ReadIf(d["stereo"], "inliers", &stereo.inliers);
+    ReadIf(d["stereo"], "rms_mm", &stereo.rms_mm);
+    ReadIf(d["stereo"], "reproj_left_px", &stereo.reproj_left_px);
+    ReadIf(d["stereo"], "reproj_right_px", &stereo.reproj_right_px);
+    ReadIf(d["stereo"], "refined", &stereo.refined);
+    det.stereo = stereo;
   }
   ReadIf(d, "guided", &det.guided);
   ReadIf(d, "tracked", &det.tracked);

@@ -49,6 +49,15 @@ struct DetectionRecord {
     double rms_mm = 0, reproj_px = 0, free_space = 0;
   };
   std::optional<Depth> depth;
+  // With a stereo pair: Detection::stereo_* (detector.h), written as
+  // "stereo": {"matches", "inliers", "rms_mm", "reproj_left_px",
+  // "reproj_right_px", "refined"}.
+  struct Stereo {
+    int matches = 0, inliers = 0;
+    double rms_mm = 0, reproj_left_px = 0, reproj_right_px = 0;
+    bool refined = false;
+  };
+  std::optional<Stereo> stereo;
 };
 
 // One frame's line.

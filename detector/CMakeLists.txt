@@ -17,6 +17,7 @@ add_library(scm_detector
   ransac.cc
   sinks.cc
   smoothing.cc
+  stereo.cc
   surface_support.cc
 )
 target_link_libraries(scm_detector PUBLIC scm_common opencv_core
@@ -65,3 +66,5 @@ if(SCM_SANITIZE AND TARGET scm_detector_frame_source_test)
   set_tests_properties(scm_detector_frame_source_test PROPERTIES ENVIRONMENT
     "ASAN_OPTIONS=detect_leaks=1:fast_unwind_on_malloc=0")
 endif()
+scm_add_test(scm_detector_stereo_test SOURCES stereo_test.cc
+             LIBS scm_detector scm_synth)

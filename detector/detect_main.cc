@@ -36,6 +36,7 @@ struct DetectArgs {
   // The catalog's models (after --model's in model_paths): their names.
   std::vector<std::string> catalog_names;
   std::string camera_path, input;
+  std::string stereo_path;  // --stereo: the rig; its left camera the frames'.
   double fx = 0, fy = 0, cx = -1, cy = -1;
   std::string jsonl_path, bop_path, overlay_path;
   std::vector<std::string> obj_ids;
@@ -179,6 +180,36 @@ void AddDepthOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
       ->check(scm::NonNegativeFinite())
       ->needs(depth)
       ->capture_default_str();
+}
+
+// Stereo: a calibrated rig and its right frames.
+void AddStereoOptions(CLI::App& app, DetectArgs* a) {
+  scm::DetectionStreamOptions* stream = &a->stream;
+  auto* stereo =
+      app.add_option("--stereo", a->stereo_path,
+                     "A stereo rig's calibration (OpenCV FileStorage as "
+                     "stereoCalibrate gives it: M1 D1 M2 D2 R T, image_width, "
+                     "image_height; T in mm): the frames are its left "
+                     "camera's (instead of --camera), and each pose is "
+                     "refined with the right frame (--right or "
+                     "--side-by-side) by triangulation")
+          ->check(CLI::ExistingFile);
+  auto* right = app.add_option("--right", stream->right_dir,
+                               "With --stereo: the folder of the right "
+                               "camera's frames, named as the left ones")
+                    ->check(CLI::ExistingDirectory)
+                    ->needs(stereo);
+  app.add_flag("--side-by-side", stream->side_by_side,
+               "With --stereo: each frame holds the left and right images "
+               "side by side (left half, right half)")
+      ->needs(stereo)
+      ->excludes(right);
+  app.add_option("--stereo-mm-per-unit", stream->stereo_mm_per_unit,
+                 "With --stereo: millimetres per model unit, for a model "
+                 "without metric units (default: the model's, which must be "
+                 "mm)")
+      ->check(scm::PositiveFinite())
+      ->needs(stereo);
 }
 
 void AddMatchingOptions(CLI::App& app, DetectArgs* a) {
@@ -369,7 +400,18 @@ std::optional<int> CheckUsage(const DetectArgs& a) {
     std::cerr << "scm-detect: error: " << e.what() << "\n";
     return 2;
   }
-  if (a.camera_path.empty() && !(a.fx > 0)) {
+  if (!a.stereo_path.empty()) {
+    if (!a.camera_path.empty() || a.fx > 0) {
+      std::cerr << "scm-detect: error: --stereo holds the frames' camera: "
+                   "give it without --camera or --fx\n";
+      return 2;
+    }
+    if (a.stream.right_dir.empty() && !a.stream.side_by_side) {
+      std::cerr << "scm-detect: error: --stereo needs the right frames: "
+                   "--right DIR or --side-by-side\n";
+      return 2;
+    }
+  } else if (a.camera_path.empty() && !(a.fx > 0)) {
     std::cerr << "scm-detect: error: give --camera CALIB.yaml or --fx (and "
                  "optionally --fy "
                  "--cx --cy)\n";
@@ -405,6 +447,8 @@ std::optional<int> AddCatalog(DetectArgs* a) {
 std::optional<int> RefuseOutputsThatAreInputs(const DetectArgs& a) {
   std::vector<std::string> inputs = a.model_paths;
   if (!a.camera_path.empty()) inputs.push_back(a.camera_path);
+  if (!a.stereo_path.empty()) inputs.push_back(a.stereo_path);
+  if (!a.stream.right_dir.empty()) inputs.push_back(a.stream.right_dir);
   inputs.push_back(a.input);
   struct stat st;
   if (::stat(a.input.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
@@ -466,6 +510,12 @@ std::optional<int> OpenInputs(DetectArgs* a, Inputs* in) {
     if (!a->camera_path.empty()) {
       camera.calibration = scm::ReadCalibration(a->camera_path);
       camera.calibration_path = a->camera_path;
+    }
+    if (!a->stereo_path.empty()) {
+      a->stream.stereo = scm::ReadStereoCalibration(a->stereo_path);
+      a->stream.stereo_path = a->stereo_path;
+      camera.calibration = a->stream.stereo->left;
+      camera.calibration_path = a->stereo_path;
     }
     camera.fx = a->fx;
     camera.fy = a->fy;
@@ -598,6 +648,7 @@ int RunDetect(int argc, char** argv) {
   AddOutputOptions(app, &args);
   AddFrameOptions(app, &args.stream);
   AddDepthOptions(app, &args.stream);
+  AddStereoOptions(app, &args);
   AddMatchingOptions(app, &args);
   AddAcceptanceOptions(app, &args.options);
   AddFeatureOptions(app, &args);
@@ -618,14 +669,22 @@ int RunDetect(int argc, char** argv) {
     return *rc;
   Inputs in;
   if (const std::optional<int> rc = OpenInputs(&args, &in)) return *rc;
-  if (!args.stream.depth_dir.empty() && !args.stream.depth_mm_per_unit) {
+  // Depth and stereo measure millimetres: a model without units cannot be
+  // compared with them.
+  for (const auto& [flag, used] :
+       {std::pair<const char*, bool>{"--depth",
+                                     !args.stream.depth_dir.empty() &&
+                                         !args.stream.depth_mm_per_unit},
+        {"--stereo",
+         args.stream.stereo && !args.stream.stereo_mm_per_unit}}) {
+    if (!used) continue;
     for (const scm::ObjectModel& m : in.detector->models()) {
       if (m.units != "mm") {
-        std::cerr << "scm-detect: error: --depth: model "
+        std::cerr << "scm-detect: error: " << flag << ": model "
                   << scm::Printable(m.name)
                   << " has no metric units; build it in millimetres "
                      "(--board, --object-size, --known-distance) or give "
-                     "--depth-mm-per-unit\n";
+                  << flag << "-mm-per-unit\n";
         return 1;
       }
     }

@@ -65,6 +65,19 @@ void DetectionStreamOptions::Check() const {
           "detection stream: depth_mm_per_unit must be positive");
     depth.Check();
   }
+  if (stereo) {
+    if (right_dir.empty() == !side_by_side)
+      throw std::invalid_argument(
+          "detection stream: a stereo rig needs right frames from a folder "
+          "or side-by-side frames (one of the two)");
+    if (stereo_mm_per_unit && !(*stereo_mm_per_unit > 0))
+      throw std::invalid_argument(
+          "detection stream: stereo_mm_per_unit must be positive");
+    stereo_options.Check();
+  } else if (!right_dir.empty() || side_by_side) {
+    throw std::invalid_argument(
+        "detection stream: right frames need a stereo rig");
+  }
 }
 
 DetectionStream::DetectionStream(const Detector& detector,
@@ -72,16 +85,20 @@ DetectionStream::DetectionStream(const Detector& detector,
                                  const DetectionStreamSinks& sinks)
     : detector_(detector), options_(options), sinks_(sinks) {
   options_.Check();
-  if (!options_.depth_dir.empty() && !options_.depth_mm_per_unit) {
-    // Depth is metric: a model without units cannot be compared with it.
-    for (const ObjectModel& m : detector_.models()) {
-      if (m.units != "mm") {
-        throw std::invalid_argument(
-            "--depth: model " + m.name + " has no metric units (" + m.units +
-            "); build it in millimetres (--board, --object-size, "
-            "--known-distance) or give --depth-mm-per-unit");
-      }
-    }
+  // Depth and stereo are metric: a model without units cannot be compared
+  // with them.
+  const bool depth_units = !options_.depth_dir.empty() &&
+                           !options_.depth_mm_per_unit;
+  const bool stereo_units = options_.stereo && !options_.stereo_mm_per_unit;
+  for (const ObjectModel& m : detector_.models()) {
+    if (m.units == "mm") continue;
+    const char* flag = depth_units ? "--depth" : "--stereo";
+    if (depth_units || stereo_units)
+      throw std::invalid_argument(
+          std::string(flag) + ": model " + m.name + " has no metric units (" +
+          m.units +
+          "); build it in millimetres (--board, --object-size, "
+          "--known-distance) or give " + flag + "-mm-per-unit");
   }
   for (const ObjectModel& m : detector_.models())
     noise_px_.push_back(ModelNoisePx(m));
@@ -124,6 +141,26 @@ bool DetectionStream::Process(const Frame& frame) {
   summary_.skipped += frame.skipped;
   if (!frame.error.empty() || frame.image.empty())
     return Fail(frame.error.empty() ? "empty frame" : frame.error, &record);
+  if (options_.side_by_side) {
+    // The left half is the frame, the right half its stereo partner.
+    if (frame.image.cols < 32 || frame.image.cols % 2 != 0)
+      return Fail("--side-by-side: the frame is " +
+                      std::to_string(frame.image.cols) +
+                      " pixels wide, not two halves of equal width",
+                  &record);
+    const int half = frame.image.cols / 2;
+    Frame left = frame;
+    left.image = frame.image(cv::Rect(0, 0, half, frame.image.rows)).clone();
+    return ProcessFrame(
+        left, frame.image(cv::Rect(half, 0, half, frame.image.rows)).clone(),
+        &record);
+  }
+  return ProcessFrame(frame, cv::Mat(), &record);
+}
+
+bool DetectionStream::ProcessFrame(const Frame& frame, const cv::Mat& right,
+                                   FrameRecord* out) {
+  FrameRecord& record = *out;
   bool ok = true;
   const std::optional<CameraIntrinsics> camera = CameraOf(frame, &record, &ok);
   if (!camera) return ok;
@@ -140,6 +177,14 @@ bool DetectionStream::Process(const Frame& frame) {
                    std::chrono::steady_clock::now() - td)
                    .count();
   }
+  double stereo_ms = -1;
+  if (options_.stereo) {
+    const auto ts = std::chrono::steady_clock::now();
+    if (!ApplyStereo(frame, *camera, right, &shown, &record, &ok)) return ok;
+    stereo_ms = std::chrono::duration<double, std::milli>(
+                    std::chrono::steady_clock::now() - ts)
+                    .count();
+  }
   Smooth(&shown);
   const double total_ms = std::chrono::duration<double, std::milli>(
                               std::chrono::steady_clock::now() - t0)
@@ -150,6 +195,7 @@ bool DetectionStream::Process(const Frame& frame) {
   }
   record.timing_ms = report->timing_ms;
   if (depth_ms >= 0) record.timing_ms["depth"] = depth_ms;
+  if (stereo_ms >= 0) record.timing_ms["stereo"] = stereo_ms;
   record.timing_ms["total"] = total_ms;
   record.num_features = report->num_features;
   if (!WriteLine(&record)) return false;
@@ -255,6 +301,80 @@ bool DetectionStream::ApplyDepth(const Frame& frame,
   return true;
 }
 
+bool DetectionStream::ApplyStereo(const Frame& frame,
+                                  const CameraIntrinsics& camera,
+                                  const cv::Mat& right_half,
+                                  std::vector<Detection>* detections,
+                                  FrameRecord* record, bool* ok) {
+  namespace fs = std::filesystem;
+  cv::Mat right = right_half;
+  std::string right_name = frame.name + " (right half)";
+  if (right.empty()) {
+    const fs::path path =
+        fs::path(options_.right_dir) / fs::path(frame.name).filename();
+    right_name = path.string();
+    try {
+      right = ReadImageGray(path.string());
+    } catch (const std::exception& e) {
+      *ok = Fail(std::string("stereo: ") + e.what(), record);
+      return false;
+    }
+  }
+  if (detections->empty()) return true;
+  StereoCalibration rig;
+  rig.left = camera;
+  rig.right_from_left = options_.stereo->right_from_left;
+  std::string note;
+  try {
+    rig.right = CalibrationForImage(options_.stereo->right, right.cols,
+                                    right.rows, options_.stereo_path, &note);
+  } catch (const std::exception& e) {
+    *ok = Fail(std::string("stereo: right frame ") + right_name + ": " +
+                   e.what(),
+               record);
+    return false;
+  }
+  if (!note.empty() && !warned_right_size_) {
+    Log("warning", Printable("stereo: right frames: " + note));
+    warned_right_size_ = true;
+  }
+  // The right frame's features, once, where any detection can lie.
+  cv::Rect roi;
+  std::vector<StereoOptions> per_detection;
+  for (const Detection& d : *detections) {
+    const ObjectModel& model = detector_.models()[d.model_index];
+    StereoOptions o = options_.stereo_options;
+    o.mm_per_unit = model.units == "mm" ? 1.0
+                                        : options_.stereo_mm_per_unit.value_or(
+                                              options_.stereo_options.mm_per_unit);
+    per_detection.push_back(o);
+    roi |= RightSearchRegion(model, d, rig, o);
+  }
+  if (roi.empty()) return true;
+  FeatureSet features;
+  try {
+    ExtractionRegion region;
+    region.roi = roi;
+    features = ExtractFeatures(right, detector_.FrameFeatureOptions(right.cols),
+                               region);
+  } catch (const std::invalid_argument&) {
+    return true;  // An unusable right frame: the monocular poses stay.
+  }
+  for (size_t i = 0; i < detections->size(); ++i) {
+    Detection& d = (*detections)[i];
+    const StereoReport r = RefineWithStereo(detector_.models()[d.model_index],
+                                            d, features, rig, per_detection[i]);
+    d.cam_from_object = r.cam_from_object;
+    d.stereo_matches = r.num_matches;
+    d.stereo_inliers = r.num_inliers;
+    d.stereo_rms_mm = r.rms_mm;
+    d.stereo_reproj_left_px = r.reproj_left_px;
+    d.stereo_reproj_right_px = r.reproj_right_px;
+    d.stereo_refined = r.refined;
+  }
+  return true;
+}
+
 void DetectionStream::Smooth(std::vector<Detection>* detections) {
   if (!smoother_) return;
   std::vector<bool> seen(detector_.models().size(), false);
@@ -346,6 +466,11 @@ DetectionRecord DetectionStream::RecordOf(const Detection& d) const {
   if (d.depth_points >= 0) {
     r.depth = DetectionRecord::Depth{d.depth_points, d.depth_rms_mm,
                                      d.depth_reproj_px, d.depth_free_space};
+  }
+  if (d.stereo_matches >= 0) {
+    r.stereo = DetectionRecord::Stereo{
+        d.stereo_matches,        d.stereo_inliers,         d.stereo_rms_mm,
+        d.stereo_reproj_left_px, d.stereo_reproj_right_px, d.stereo_refined};
   }
   return r;
 }

@@ -22,6 +22,7 @@
 #include "detector/live_window.h"
 #include "detector/sinks.h"
 #include "detector/smoothing.h"
+#include "detector/stereo.h"
 
 namespace scm {
 
@@ -69,6 +70,19 @@ struct DetectionStreamOptions {
   // depth_mm_per_unit is set.
   DepthOptions depth;
   std::optional<double> depth_mm_per_unit;
+  // Stereo: the rig (its left camera is the frames'; `camera` should be
+  // its left calibration) and each frame's right frame, from right_dir
+  // (the frame's file name) or, with side_by_side, the frame's right half
+  // (the left half is the frame). Each detection is refined with it
+  // (stereo.h). A frame without its right frame is an error line.
+  std::optional<StereoCalibration> stereo;
+  std::string stereo_path;  // Names the rig in messages.
+  std::string right_dir;
+  bool side_by_side = false;
+  // Its mm_per_unit is each model's (1 for a model in millimetres) unless
+  // stereo_mm_per_unit is set; the rig's T is millimetres.
+  StereoOptions stereo_options;
+  std::optional<double> stereo_mm_per_unit;
   FrameCameraOptions camera;
 
   // Throws std::invalid_argument naming the field that is out of range.
@@ -122,6 +136,10 @@ class DetectionStream {
   bool quit() const { return quit_; }
 
  private:
+  // Process after the side-by-side split: `right` is the right half (or
+  // empty).
+  bool ProcessFrame(const Frame& frame, const cv::Mat& right,
+                    FrameRecord* record);
   // The frame's camera, or none after writing its error line (*ok: whether
   // that write succeeded).
   std::optional<CameraIntrinsics> CameraOf(const Frame& frame,
@@ -136,6 +154,12 @@ class DetectionStream {
   bool ApplyDepth(const Frame& frame, const CameraIntrinsics& camera,
                   std::vector<Detection>* detections, FrameRecord* record,
                   bool* ok);
+  // With a stereo rig: the frame's right frame (`right`: the side-by-side
+  // frame's right half, else read from right_dir), refining `detections`;
+  // false after writing the frame's error line.
+  bool ApplyStereo(const Frame& frame, const CameraIntrinsics& camera,
+                   const cv::Mat& right, std::vector<Detection>* detections,
+                   FrameRecord* record, bool* ok);
   // Smooths each model's first instance; resets the models not seen.
   void Smooth(std::vector<Detection>* detections);
   // The line of a frame that gave no result: tracking restarts.
@@ -156,6 +180,7 @@ class DetectionStream {
   bool warned_size_ = false, warned_aspect_ = false;
   bool warned_image_id_ = false;
   bool warned_depth_scale_ = false;
+  bool warned_right_size_ = false;
   bool quit_ = false;
 };
 

@@ -179,6 +179,15 @@ struct Detection {
   double depth_rms_mm = 0;
   double depth_reproj_px = 0;
   double depth_free_space = 0;
+  // With a stereo pair (stereo.h): the inliers found in the right frame and
+  // triangulated (-1: no right frame), the 3D fit's inliers, their 3D error
+  // and both images' reprojection errors after the refinement, and whether
+  // the pose was refined (false: too few, the monocular pose kept).
+  int stereo_matches = -1;
+  int stereo_inliers = 0;
+  double stereo_rms_mm = 0;
+  double stereo_reproj_left_px = 0, stereo_reproj_right_px = 0;
+  bool stereo_refined = false;
   // The inliers: frame pixels (distorted, as detected) and the rows of the
   // model's views they matched, in the same order.
   std::vector<Eigen::Vector2f> inlier_pixels;

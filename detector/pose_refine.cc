@@ -61,6 +61,44 @@ struct DepthResidual {
   double z, sigma;
 };
 
+// Residual of one correspondence seen by a second camera of a rig:
+// x_second = second_from_first * (pose * X), projected minus observed.
+struct SecondViewResidual {
+  SecondViewResidual(const Eigen::Vector3d& point, const Eigen::Vector2d& pixel,
+                     const PinholeK& k, const Rigid3d& second_from_first)
+      : point(point),
+        pixel(pixel),
+        k(k),
+        r(second_from_first.RotationMatrix()),
+        t(second_from_first.translation) {}
+
+  template <typename T>
+  bool operator()(const T* const pose, T* residual) const {
+    const T x[3] = {T(point.x()), T(point.y()), T(point.z())};
+    T p[3];
+    ceres::AngleAxisRotatePoint(pose, x, p);
+    for (int i = 0; i < 3; ++i) p[i] += pose[3 + i];
+    T q[3];
+    for (int i = 0; i < 3; ++i)
+      q[i] = T(r(i, 0)) * p[0] + T(r(i, 1)) * p[1] + T(r(i, 2)) * p[2] +
+             T(t[i]);
+    if (!(q[2] > T(1e-9))) {
+      residual[0] = T(1e3);
+      residual[1] = T(1e3);
+      return true;
+    }
+    residual[0] = T(k.fx) * q[0] / q[2] + T(k.cx) - T(pixel.x());
+    residual[1] = T(k.fy) * q[1] / q[2] + T(k.cy) - T(pixel.y());
+    return true;
+  }
+
+  Eigen::Vector3d point;
+  Eigen::Vector2d pixel;
+  PinholeK k;
+  Eigen::Matrix3d r;
+  Eigen::Vector3d t;
+};
+
 void ToParameters(const Rigid3d& pose, double* parameters) {
   const Eigen::AngleAxisd aa(pose.rotation.normalized());
   const Eigen::Vector3d v = aa.angle() * aa.axis();
@@ -105,12 +143,13 @@ double RobustReprojectionCost(const std::vector<Eigen::Vector3d>& points,
 
 namespace {
 
-// Both refinements: the reprojection residuals, and the depth ones when
-// given.
+// Every refinement: the reprojection residuals, the depth ones and a
+// second camera's when given.
 RefinementSummary SolvePose(const std::vector<Eigen::Vector3d>& points,
                             const std::vector<Eigen::Vector2d>& pixels,
                             const PinholeK& k,
                             const std::vector<DepthObservation>& depths,
+                            const SecondViewObservations* second,
                             const RefinementOptions& options,
                             Rigid3d* cam_from_object) {
   RefinementSummary summary;
@@ -138,6 +177,18 @@ RefinementSummary SolvePose(const std::vector<Eigen::Vector3d>& points,
             new DepthResidual(points[d.index], d.z, d.sigma)),
         &depth_loss, parameters);
   }
+  if (second) {
+    for (size_t i = 0; i < second->index.size() && i < second->pixels.size();
+         ++i) {
+      const int j = second->index[i];
+      if (j < 0 || j >= static_cast<int>(points.size())) continue;
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<SecondViewResidual, 2, 6>(
+              new SecondViewResidual(points[j], second->pixels[i], second->k,
+                                     second->second_from_first)),
+          &loss, parameters);
+    }
+  }
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::DENSE_QR;
   solver_options.max_num_iterations = options.max_iterations;
@@ -161,7 +212,7 @@ RefinementSummary RefinePoseCeres(const std::vector<Eigen::Vector3d>& points,
                                   const PinholeK& k,
                                   const RefinementOptions& options,
                                   Rigid3d* cam_from_object) {
-  return SolvePose(points, pixels, k, {}, options, cam_from_object);
+  return SolvePose(points, pixels, k, {}, nullptr, options, cam_from_object);
 }
 
 RefinementSummary RefinePoseWithDepthCeres(
@@ -169,7 +220,16 @@ RefinementSummary RefinePoseWithDepthCeres(
     const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
     const std::vector<DepthObservation>& depths,
     const RefinementOptions& options, Rigid3d* cam_from_object) {
-  return SolvePose(points, pixels, k, depths, options, cam_from_object);
+  return SolvePose(points, pixels, k, depths, nullptr, options,
+                   cam_from_object);
+}
+
+RefinementSummary RefinePoseStereoCeres(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const SecondViewObservations& second, const RefinementOptions& options,
+    Rigid3d* cam_from_object) {
+  return SolvePose(points, pixels, k, {}, &second, options, cam_from_object);
 }
 
 PoseUncertainty EstimatePoseUncertainty(

@@ -64,6 +64,25 @@ RefinementSummary RefinePoseWithDepthCeres(
     const std::vector<DepthObservation>& depths,
     const RefinementOptions& options, Rigid3d* cam_from_object);
 
+// A second camera's view of some of the correspondences (a stereo rig's
+// right camera): x_second = second_from_first * x_cam, in the points'
+// units; pixels[i] (ideal) observes points[index[i]].
+struct SecondViewObservations {
+  Rigid3d second_from_first;
+  PinholeK k;
+  std::vector<int> index;
+  std::vector<Eigen::Vector2d> pixels;
+};
+
+// RefinePoseCeres over both cameras of a rig: the first camera's
+// reprojection errors and the second's, one problem, the same Cauchy loss.
+// Leaves the pose unchanged when Ceres fails.
+RefinementSummary RefinePoseStereoCeres(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const SecondViewObservations& second, const RefinementOptions& options,
+    Rigid3d* cam_from_object);
+
 // First-order uncertainty of a pose from its inliers: the covariance
 // sigma^2 (J^T J)^-1 of a small rotation (camera frame) and translation,
 // with sigma the inliers' RMS reprojection error (at least 0.5 px, so

@@ -120,49 +120,82 @@ Scene NewScene(const std::string& layout, uint32_t seed,
 // board sliding in from a random direction: the board is the band of pixels
 // whose coordinate along the direction is below the fraction's quantile,
 // bounded across by the silhouette's extent plus a margin.
-void AddOccluder(double fraction, Rng& rng, const Texture& texture,
-                 FrameBuffer* buffer) {
-  const cv::Mat& ids = buffer->ids();
+// An occluder: a strip of card over the object's silhouette, in image
+// space, covering the pixels of the silhouette below `threshold` along the
+// direction (dx, dy).
+struct OccluderStrip {
+  double dx = 1, dy = 0;
+  double threshold = 0, s_start = 0, t_min = 0, t_max = 0, margin = 0;
+  double shade = 1, scale = 1;
+};
+
+// The strip that hides `fraction` of the object's pixels (id 1) in the
+// buffer; none when nothing is to be hidden.
+std::optional<OccluderStrip> PlanOccluder(double fraction, Rng& rng,
+                                          const Texture& texture,
+                                          const FrameBuffer& buffer) {
+  const cv::Mat& ids = buffer.ids();
+  OccluderStrip o;
   const double angle = Uniform(rng, 0, 2 * M_PI);
-  const double dx = std::cos(angle), dy = std::sin(angle);
+  o.dx = std::cos(angle);
+  o.dy = std::sin(angle);
   std::vector<double> along;
-  double t_min = 1e300, t_max = -1e300;
+  o.t_min = 1e300;
+  o.t_max = -1e300;
   for (int y = 0; y < ids.rows; ++y) {
     const uint16_t* row = ids.ptr<uint16_t>(y);
     for (int x = 0; x < ids.cols; ++x) {
       if (row[x] != 1) continue;
-      along.push_back(x * dx + y * dy);
-      const double t = -x * dy + y * dx;
-      t_min = std::min(t_min, t);
-      t_max = std::max(t_max, t);
+      along.push_back(x * o.dx + y * o.dy);
+      const double t = -x * o.dy + y * o.dx;
+      o.t_min = std::min(o.t_min, t);
+      o.t_max = std::max(o.t_max, t);
     }
   }
-  if (along.empty() || fraction <= 0) return;
+  if (along.empty() || fraction <= 0) return std::nullopt;
   std::sort(along.begin(), along.end());
   const size_t n = along.size();
   const size_t k = std::min(n, static_cast<size_t>(std::lround(fraction * n)));
-  const double threshold = k >= n ? along.back() + 1.0 : along[k];
-  const double margin = Uniform(rng, 10, 40);
-  const double s_start = along.front() - margin;
-  const double shade = Uniform(rng, 0.6, 1.0);
-  const double scale = Uniform(rng, 1.0, 2.0) / texture.width();
+  o.threshold = k >= n ? along.back() + 1.0 : along[k];
+  o.margin = Uniform(rng, 10, 40);
+  o.s_start = along.front() - o.margin;
+  o.shade = Uniform(rng, 0.6, 1.0);
+  o.scale = Uniform(rng, 1.0, 2.0) / texture.width();
+  return o;
+}
+
+// Draws the strip, moved by shift_x pixels (a second camera's view of it).
+void PaintOccluder(const OccluderStrip& o, const Texture& texture,
+                   double shift_x, FrameBuffer* buffer) {
+  const cv::Mat& ids = buffer->ids();
   for (int y = 0; y < ids.rows; ++y) {
     cv::Vec3f* color = buffer->color().ptr<cv::Vec3f>(y);
     uint16_t* id = buffer->ids().ptr<uint16_t>(y);
     float* depth = buffer->depth().ptr<float>(y);
     for (int x = 0; x < ids.cols; ++x) {
-      const double s = x * dx + y * dy;
-      const double t = -x * dy + y * dx;
-      if (s >= threshold || s < s_start || t < t_min - margin ||
-          t > t_max + margin)
+      const double xs = x - shift_x;
+      const double s = xs * o.dx + y * o.dy;
+      const double t = -xs * o.dy + y * o.dx;
+      if (s >= o.threshold || s < o.s_start || t < o.t_min - o.margin ||
+          t > o.t_max + o.margin)
         continue;
-      color[x] = texture.Sample(static_cast<float>((s - s_start) * scale),
-                                static_cast<float>((t - t_min) * scale), 0) *
-                 static_cast<float>(shade);
+      color[x] = texture.Sample(static_cast<float>((s - o.s_start) * o.scale),
+                                static_cast<float>((t - o.t_min) * o.scale),
+                                0) *
+                 static_cast<float>(o.shade);
       id[x] = 2;
       depth[x] = 0;
     }
   }
+}
+
+std::optional<OccluderStrip> AddOccluder(double fraction, Rng& rng,
+                                         const Texture& texture,
+                                         FrameBuffer* buffer) {
+  std::optional<OccluderStrip> strip =
+      PlanOccluder(fraction, rng, texture, *buffer);
+  if (strip) PaintOccluder(*strip, texture, 0, buffer);
+  return strip;
 }
 
 void FillTruthFromBuffer(const FrameBuffer& buffer, int silhouette_pixels,
@@ -235,11 +268,19 @@ std::vector<TexturedMesh> MakeDistractorPool(
 // Draws 0..max_count distractors from the pool at random poses and depths in
 // [min_depth, max_depth], none overlapping a keep-out box grown by 10
 // pixels; buffer ids 3, 4, ... Returns how many were drawn.
+// A distractor drawn into a frame: which of the pool, where, its id.
+struct PlacedMesh {
+  size_t pool_index = 0;
+  Rigid3d cam_from_mesh;
+  uint16_t id = 0;
+};
+
 int AddDistractors(const std::vector<TexturedMesh>& pool, int max_count,
                    double min_depth, double max_depth,
                    const std::vector<cv::Rect2d>& keep_out,
                    const CameraIntrinsics& camera, const Lighting& light,
-                   Rng& rng, FrameBuffer* buffer) {
+                   Rng& rng, FrameBuffer* buffer,
+                   std::vector<PlacedMesh>* placed = nullptr) {
   if (pool.empty()) return 0;
   std::vector<cv::Rect2d> grown;
   for (cv::Rect2d b : keep_out) {
@@ -271,6 +312,8 @@ int AddDistractors(const std::vector<TexturedMesh>& pool, int max_count,
         continue;
       RenderMesh(mesh, pose, camera, light, static_cast<uint16_t>(3 + k),
                  buffer);
+      if (placed)
+        placed->push_back({pick, pose, static_cast<uint16_t>(3 + k)});
       ++drawn;
       break;
     }
@@ -447,6 +490,14 @@ void WalkaroundOptions::Check() const {
   if (board) board->Check();
 }
 
+Rigid3d TestFramesOptions::RightFromLeft() const {
+  // The right camera stands stereo_baseline_mm along the left's x axis,
+  // turned about its y axis towards the left's line of sight.
+  const Eigen::Quaterniond r =
+      AngleAxisDeg(-stereo_convergence_deg, Eigen::Vector3d(0, 1, 0));
+  return Rigid3d(r, -(r * Eigen::Vector3d(stereo_baseline_mm, 0, 0)));
+}
+
 void TestFramesOptions::Check() const {
   object.Check();
   render.Check();
@@ -466,6 +517,11 @@ void TestFramesOptions::Check() const {
     throw std::invalid_argument("frames: bad elevation range");
   if (max_distractors < 0 || max_distractors > 20)
     throw std::invalid_argument("frames: distractors must be in [0, 20]");
+  if (!(stereo_baseline_mm >= 0 && stereo_baseline_mm <= 2000) ||
+      !(std::abs(stereo_convergence_deg) <= 20))
+    throw std::invalid_argument(
+        "frames: stereo baseline must be in [0, 2000] mm, convergence in "
+        "[-20, 20] degrees");
 }
 
 namespace {
@@ -691,7 +747,8 @@ std::optional<FrameView> RandomView(const TestFramesOptions& options,
 
 Scene RenderTestFrames(const TestFramesOptions& options,
                        std::vector<cv::Mat>* images,
-                       std::vector<cv::Mat>* depths) {
+                       std::vector<cv::Mat>* depths,
+                       std::vector<cv::Mat>* right_images) {
   options.Check();
   const TexturedMesh object = MakeObject(options.object);
   Scene scene =
@@ -705,6 +762,9 @@ Scene RenderTestFrames(const TestFramesOptions& options,
   const std::vector<TexturedMesh> distractor_pool = MakeDistractorPool(
       options.max_distractors, options.seed, {options.object.texture_seed});
   FrameBuffer buffer(camera.width, camera.height);
+  FrameBuffer right_buffer(camera.width, camera.height);
+  const bool stereo = right_images && options.stereo_baseline_mm > 0;
+  if (stereo) scene.right_from_left = options.RightFromLeft();
   const int total = options.num_frames + options.num_negatives;
   for (int i = 0; i < total; ++i) {
     Rng rng = ImageRng(options.seed, i, 3);
@@ -738,16 +798,20 @@ Scene RenderTestFrames(const TestFramesOptions& options,
     // projected box (so the measured occlusion is the occluder's alone).
     std::vector<cv::Rect2d> keep_out;
     if (present) keep_out.push_back(placed.object_box);
+    std::vector<PlacedMesh> distractors;
     truth.num_distractors = AddDistractors(
         distractor_pool, options.max_distractors, options.min_distance * 0.8,
-        options.max_distance * 1.2, keep_out, camera, light, rng, &buffer);
+        options.max_distance * 1.2, keep_out, camera, light, rng, &buffer,
+        &distractors);
 
+    std::optional<OccluderStrip> strip;
     if (present) {
       RenderMesh(object, placed.cam_from_object, camera, light, 1, &buffer);
       const int silhouette = cv::countNonZero(IdMask(buffer, 1));
       truth.requested_occlusion =
           options.occlusions[i % options.occlusions.size()];
-      AddOccluder(truth.requested_occlusion, rng, occluder_texture, &buffer);
+      strip = AddOccluder(truth.requested_occlusion, rng, occluder_texture,
+                          &buffer);
       FillTruthFromBuffer(buffer, silhouette, &truth);
     } else {
       truth.object_mask = cv::Mat::zeros(camera.height, camera.width, CV_8UC1);
@@ -755,6 +819,30 @@ Scene RenderTestFrames(const TestFramesOptions& options,
     scene.images.push_back(truth);
     images->push_back(Finish(buffer, options.render, rng));
     if (depths) depths->push_back(buffer.depth().clone());
+    if (stereo) {
+      // The right camera's view of the same scene: its own generator, so
+      // the left frames are those of a monocular run. The background is
+      // far (the same picture); the occluder card stands at 0.7 of the
+      // object's distance.
+      Rng right_rng = ImageRng(options.seed, i, 7);
+      const Rigid3d& rig = *scene.right_from_left;
+      ClearBackground(options.clutter_background, options.seed * 100003u + i,
+                      camera, &right_buffer);
+      for (const PlacedMesh& m : distractors)
+        RenderMesh(distractor_pool[m.pool_index], rig * m.cam_from_mesh, camera,
+                   light, m.id, &right_buffer);
+      if (present) {
+        RenderMesh(object, rig * placed.cam_from_object, camera, light, 1,
+                   &right_buffer);
+        if (strip) {
+          const Eigen::Vector3d c = placed.cam_from_object * centre * 0.7;
+          const double shift =
+              camera.ProjectIdeal(rig * c).x() - camera.ProjectIdeal(c).x();
+          PaintOccluder(*strip, occluder_texture, shift, &right_buffer);
+        }
+      }
+      right_images->push_back(Finish(right_buffer, options.render, right_rng));
+    }
   }
   return scene;
 }

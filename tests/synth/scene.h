@@ -144,9 +144,16 @@ struct TestFramesOptions {
   // Occluders of one flat colour instead of a label texture (a blank card
   // in front of the object).
   bool plain_occluders = false;
+  // Stereo (with right images asked for): a second camera of the same
+  // intrinsics, stereo_baseline_mm to the right, turned towards the first
+  // by stereo_convergence_deg.
+  double stereo_baseline_mm = 0;
+  double stereo_convergence_deg = 0;
   uint32_t seed = 1;
 
   void Check() const;
+  // x_right = R x_left + T of the stereo pair (millimetres).
+  Rigid3d RightFromLeft() const;
 };
 
 // (d) Several modelled objects per frame, for precision and recall with
@@ -228,6 +235,9 @@ struct Scene {
   std::optional<BoardPlacement> board;
   // Layout "multi": its objects (`object` above is then unused).
   std::vector<SceneObject> objects;
+  // Stereo test frames: the right camera's pose from the left's (mm); the
+  // right camera has the same intrinsics.
+  std::optional<Rigid3d> right_from_left;
 
   nlohmann::json ToJson() const;
 };
@@ -243,9 +253,12 @@ Scene RenderWalkaround(const WalkaroundOptions& options,
 // With `depths`, each frame's exact camera-frame depth too (CV_32F,
 // millimetres, +inf where nothing was drawn; depth_sensor.h makes sensor
 // frames of it).
+// With `right_images` and options.stereo_baseline_mm > 0, the stereo pair's
+// right frames too (the left ones are those of a monocular run).
 Scene RenderTestFrames(const TestFramesOptions& options,
                        std::vector<cv::Mat>* images,
-                       std::vector<cv::Mat>* depths = nullptr);
+                       std::vector<cv::Mat>* depths = nullptr,
+                       std::vector<cv::Mat>* right_images = nullptr);
 Scene RenderMultiFrames(const MultiFramesOptions& options,
                         std::vector<cv::Mat>* images);
 

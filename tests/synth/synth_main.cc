@@ -275,18 +275,30 @@ void AddFrames(CLI::App* parent, FramesCommand* c) {
   app->add_flag("--plain-occluders", c->options.plain_occluders,
                 "Occluders of one flat colour (a blank card) instead of "
                 "textured ones");
+  app->add_option("--stereo-baseline", c->options.stereo_baseline_mm,
+                  "Also render a stereo pair's right frames (right/<frame>, "
+                  "the same intrinsics) with the right camera this many mm "
+                  "to the right, and stereo.yaml (M1 D1 M2 D2 R T, mm)")
+      ->check(CLI::Range(0.0, 2000.0));
+  app->add_option("--stereo-convergence", c->options.stereo_convergence_deg,
+                  "With --stereo-baseline: the right camera turned towards "
+                  "the left's line of sight by this many degrees")
+      ->capture_default_str()
+      ->check(CLI::Range(-20.0, 20.0));
 }
 
 scm::synth::Scene RunFrames(const FramesCommand& c,
                             std::vector<cv::Mat>* images,
-                            std::vector<cv::Mat>* depths) {
+                            std::vector<cv::Mat>* depths,
+                            std::vector<cv::Mat>* right_images) {
   scm::synth::TestFramesOptions fr = c.options;
   fr.object = MakeSpec(c.common);
   fr.render = c.common.render;
   fr.seed = c.common.seed;
   fr.clutter_background = !c.no_clutter;
   return scm::synth::RenderTestFrames(fr, images,
-                                      c.depth.depth ? depths : nullptr);
+                                      c.depth.depth ? depths : nullptr,
+                                      right_images);
 }
 
 struct MultiCommand {
@@ -546,6 +558,28 @@ void WriteDepthFrames(const std::string& folder, const scm::synth::Scene& scene,
   scm::WriteFileAtomic((dir / "depth.json").string(), json);
 }
 
+// A stereo pair's right frames (right/<frame>) and the pair's calibration
+// (stereo.yaml, as OpenCV's stereo sample names it; millimetres).
+void WriteStereoFrames(const std::string& folder,
+                       const scm::synth::Scene& scene,
+                       const std::vector<cv::Mat>& right_images) {
+  const std::filesystem::path dir = std::filesystem::path(folder) / "right";
+  std::filesystem::create_directories(dir);
+  for (size_t i = 0; i < right_images.size() && i < scene.images.size(); ++i) {
+    std::vector<uchar> png;
+    if (!cv::imencode(".png", right_images[i], png))
+      throw std::runtime_error((dir / scene.images[i].file).string() +
+                               ": cannot encode the right frame");
+    scm::WriteFileAtomic((dir / scene.images[i].file).string(),
+                         std::string(png.begin(), png.end()));
+  }
+  scm::StereoCalibration stereo;
+  stereo.left = stereo.right = scene.camera;
+  stereo.right_from_left = *scene.right_from_left;
+  scm::WriteStereoCalibration(
+      (std::filesystem::path(folder) / "stereo.yaml").string(), stereo);
+}
+
 int RunSynth(int argc, char** argv) {
   CLI::App app{
       "scm-synth: render synthetic photo sets with exact ground truth "
@@ -573,7 +607,7 @@ int RunSynth(int argc, char** argv) {
       return 0;
     }
     const auto start = std::chrono::steady_clock::now();
-    std::vector<cv::Mat> images, depths;
+    std::vector<cv::Mat> images, depths, right_images;
     scm::synth::Scene scene;
     Output out;
     if (multi.app->parsed()) {
@@ -587,7 +621,7 @@ int RunSynth(int argc, char** argv) {
       scene = RunWalkaround(walkaround, &images);
     } else {
       out = {frames.common.out, frames.common.masks};
-      scene = RunFrames(frames, &images, &depths);
+      scene = RunFrames(frames, &images, &depths, &right_images);
     }
     const double render_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
@@ -599,6 +633,8 @@ int RunSynth(int argc, char** argv) {
                        tt ? turntable.depth : frames.depth,
                        tt ? turntable.common.seed : frames.common.seed);
     }
+    if (scene.right_from_left)
+      WriteStereoFrames(out.folder, scene, right_images);
     std::cerr << "scm-synth: " << scene.layout << ": " << images.size()
               << " images rendered in " << render_s << " s ("
               << (images.empty() ? 0.0 : 1000.0 * render_s / images.size())
