@@ -252,3 +252,84 @@ TEST(Calibration, DescribesItself) {
 
 }  // namespace
 }  // namespace scm
+
+namespace scm {
+namespace {
+
+void ExpectStereoFails(const std::string& contents, const std::string& what) {
+  try {
+    ParseStereoCalibration(contents, "rig.yaml");
+    ADD_FAILURE() << "accepted: " << what;
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("rig.yaml"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+  }
+}
+
+// A rig in OpenCV's FileStorage with the given key names.
+std::string RigFile(const char* k1, const char* k2, const cv::Mat& r,
+                    const cv::Mat& t, bool size = true) {
+  cv::FileStorage fs(".yaml", cv::FileStorage::WRITE |
+                                  cv::FileStorage::MEMORY |
+                                  cv::FileStorage::FORMAT_YAML);
+  if (size) fs << "image_width" << 640 << "image_height" << 480;
+  fs << k1 << cv::Mat(cv::Matx33d(600, 0, 320, 0, 601, 240, 0, 0, 1));
+  fs << k2 << cv::Mat(cv::Matx33d(610, 0, 318, 0, 611, 242, 0, 0, 1));
+  fs << "D2" << cv::Mat(cv::Matx<double, 5, 1>(-0.1, 0.02, 0, 0, 0));
+  fs << "R" << r << "T" << t;
+  return fs.releaseAndGetString();
+}
+
+TEST(StereoCalibration, ReadsOpenCvNamesAndRoundTrips) {
+  const Eigen::Quaterniond q = AngleAxisDeg(3, Eigen::Vector3d(0.1, 1, 0));
+  const Eigen::Matrix3d rm = q.toRotationMatrix();
+  cv::Mat r(3, 3, CV_64F), t = (cv::Mat_<double>(3, 1) << -120, 1.5, -2);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r.at<double>(i, j) = rm(i, j);
+  for (const auto& [k1, k2] : {std::pair<const char*, const char*>{"M1", "M2"},
+                               {"K1", "K2"},
+                               {"cameraMatrix1", "cameraMatrix2"}}) {
+    const StereoCalibration s =
+        ParseStereoCalibration(RigFile(k1, k2, r, t), "rig.yaml");
+    EXPECT_EQ(s.left.width, 640);
+    EXPECT_EQ(s.right.height, 480);
+    EXPECT_DOUBLE_EQ(s.left.fy, 601);
+    EXPECT_DOUBLE_EQ(s.right.fx, 610);
+    EXPECT_DOUBLE_EQ(s.right.distortion[0], -0.1);
+    EXPECT_FALSE(s.left.HasDistortion());
+    EXPECT_LT(RotationAngleDeg(s.right_from_left.rotation, q), 1e-9);
+    EXPECT_DOUBLE_EQ(s.right_from_left.translation.x(), -120);
+  }
+  test::TempDir dir;
+  StereoCalibration rig = ParseStereoCalibration(RigFile("M1", "M2", r, t), "");
+  WriteStereoCalibration(dir.File("rig.yaml"), rig);
+  const StereoCalibration back = ReadStereoCalibration(dir.File("rig.yaml"));
+  EXPECT_DOUBLE_EQ(back.right.cx, 318);
+  EXPECT_DOUBLE_EQ(back.right.distortion[1], 0.02);
+  EXPECT_LT(RotationAngleDeg(back.right_from_left.rotation, q), 1e-9);
+  EXPECT_LT((back.right_from_left.translation - rig.right_from_left.translation)
+                .norm(),
+            1e-12);
+}
+
+TEST(StereoCalibration, ClearErrors) {
+  const cv::Mat r = cv::Mat::eye(3, 3, CV_64F);
+  const cv::Mat t = (cv::Mat_<double>(3, 1) << -60, 0, 0);
+  ExpectStereoFails(RigFile("A1", "M2", r, t), "'M1'");
+  ExpectStereoFails(RigFile("M1", "B2", r, t), "'M2'");
+  ExpectStereoFails(RigFile("M1", "M2", r, t, /*size=*/false), "image_width");
+  ExpectStereoFails(RigFile("M1", "M2", 2 * r, t), "not a rotation");
+  ExpectStereoFails(RigFile("M1", "M2", -r, t), "not a rotation");
+  ExpectStereoFails(RigFile("M1", "M2", r, cv::Mat::zeros(3, 1, CV_64F)),
+                    "zero");
+  ExpectStereoFails(RigFile("M1", "M2", r, cv::Mat::zeros(2, 1, CV_64F)),
+                    "'T'");
+  ExpectStereoFails(RigFile("M1", "M2", cv::Mat::eye(3, 1, CV_64F), t), "'R'");
+  ExpectStereoFails("%YAML:1.0\nimage_width: 640\n", "'M1'");
+  EXPECT_THROW(ReadStereoCalibration("/nonexistent/rig.yaml"),
+               std::runtime_error);
+}
+
+}  // namespace
+}  // namespace scm

@@ -338,32 +338,53 @@ bool DetectionStream::ApplyStereo(const Frame& frame,
     Log("warning", Printable("stereo: right frames: " + note));
     warned_right_size_ = true;
   }
-  // The right frame's features, once, where any detection can lie.
-  cv::Rect roi;
+  StereoFrames frames;
+  try {
+    frames.left = ToGray8(frame.image);
+    frames.right = ToGray8(right);
+  } catch (const std::exception& e) {
+    *ok = Fail(std::string("stereo: right frame ") + right_name + ": " +
+                   e.what(),
+               record);
+    return false;
+  }
+  // Patches first; the right frame's SIFT features, extracted once where
+  // any detection can lie, only for the poses patches could not refine.
   std::vector<StereoOptions> per_detection;
   for (const Detection& d : *detections) {
-    const ObjectModel& model = detector_.models()[d.model_index];
     StereoOptions o = options_.stereo_options;
-    o.mm_per_unit = model.units == "mm" ? 1.0
-                                        : options_.stereo_mm_per_unit.value_or(
-                                              options_.stereo_options.mm_per_unit);
+    o.mm_per_unit = detector_.models()[d.model_index].units == "mm"
+                        ? 1.0
+                        : options_.stereo_mm_per_unit.value_or(
+                              options_.stereo_options.mm_per_unit);
     per_detection.push_back(o);
-    roi |= RightSearchRegion(model, d, rig, o);
   }
-  if (roi.empty()) return true;
-  FeatureSet features;
-  try {
-    ExtractionRegion region;
-    region.roi = roi;
-    features = ExtractFeatures(right, detector_.FrameFeatureOptions(right.cols),
-                               region);
-  } catch (const std::invalid_argument&) {
-    return true;  // An unusable right frame: the monocular poses stay.
-  }
+  std::optional<FeatureSet> features;
+  auto right_features = [&]() -> const FeatureSet* {
+    if (features) return &*features;
+    features.emplace();
+    cv::Rect roi;
+    for (size_t i = 0; i < detections->size(); ++i)
+      roi |= RightSearchRegion(detector_.models()[(*detections)[i].model_index],
+                               (*detections)[i], rig, per_detection[i]);
+    if (roi.empty()) return &*features;
+    try {
+      ExtractionRegion region;
+      region.roi = roi;
+      *features = ExtractFeatures(
+          frames.right, detector_.FrameFeatureOptions(right.cols), region);
+    } catch (const std::invalid_argument&) {
+      // An unusable right frame: no features, the monocular poses stay.
+    }
+    return &*features;
+  };
   for (size_t i = 0; i < detections->size(); ++i) {
     Detection& d = (*detections)[i];
-    const StereoReport r = RefineWithStereo(detector_.models()[d.model_index],
-                                            d, features, rig, per_detection[i]);
+    const ObjectModel& model = detector_.models()[d.model_index];
+    StereoFrames with_features = frames;
+    with_features.right_features = right_features();
+    const StereoReport r =
+        RefineWithStereo(model, d, with_features, rig, per_detection[i]);
     d.cam_from_object = r.cam_from_object;
     d.stereo_matches = r.num_matches;
     d.stereo_inliers = r.num_inliers;

@@ -93,7 +93,8 @@ class DetectionStreamTest : public ::testing::Test {
   // Runs a stream over the folder; its lines, parsed.
   std::vector<FrameRecord> Run(const DetectionStreamOptions& options,
                                DetectionStreamSummary* summary = nullptr,
-                               bool* ok = nullptr) {
+                               bool* ok = nullptr,
+                               const std::string& input = "") {
     const Detector detector({model_}, DetectorOptions());
     std::ostringstream jsonl;
     DetectionStreamSinks sinks;
@@ -101,7 +102,7 @@ class DetectionStreamTest : public ::testing::Test {
     sinks.log = &log_;
     DetectionStream stream(detector, options, sinks);
     const std::unique_ptr<FrameSource> source =
-        OpenFrameSource(dir_.path().string());
+        OpenFrameSource(input.empty() ? dir_.path().string() : input);
     const bool run_ok = stream.Run(source.get());
     if (ok) *ok = run_ok;
     if (summary) *summary = stream.summary();
@@ -204,6 +205,69 @@ TEST_F(DetectionStreamTest, DepthFramesRefineAndCheckThePoses) {
   model_.units = "unknown";
   EXPECT_THROW(Run(options), std::invalid_argument);
   options.depth_mm_per_unit = 1.0;
+  EXPECT_NO_THROW(Run(options));
+}
+
+TEST_F(DetectionStreamTest, StereoFramesRefineThePoses) {
+  // A rectified rig with a 50 mm baseline: the poster, 500 mm away, is 60
+  // pixels further left in the right frames. f2 has no right frame.
+  StereoCalibration rig;
+  rig.left = rig.right = kCamera;
+  rig.right_from_left =
+      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-50, 0, 0));
+  test::TempDir right_dir, side_by_side;
+  for (const char* name : {"f0.png", "f1.png"}) {
+    const cv::Mat left = cv::imread(dir_.File(name), cv::IMREAD_GRAYSCALE);
+    cv::Mat right, both;
+    const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, -60, 0, 1, 0);
+    cv::warpAffine(left, right, shift, left.size(), cv::INTER_LINEAR,
+                   cv::BORDER_REPLICATE);
+    cv::imwrite(right_dir.File(name), right);
+    cv::hconcat(left, right, both);
+    cv::imwrite(side_by_side.File(name), both);
+  }
+  DetectionStreamOptions options = WithCalibration(kCamera);
+  options.stereo = rig;
+  options.stereo_path = "rig.yaml";
+  options.right_dir = right_dir.path().string();
+  DetectionStreamSummary summary;
+  std::vector<FrameRecord> lines = Run(options, &summary);
+  ASSERT_EQ(lines.size(), 4u);
+  for (int f : {0, 1}) {
+    ASSERT_EQ(lines[f].detections.size(), 1u) << f;
+    const DetectionRecord& d = lines[f].detections[0];
+    ASSERT_TRUE(d.stereo.has_value());
+    EXPECT_TRUE(d.stereo->refined);
+    EXPECT_GT(d.stereo->inliers, 20);
+    EXPECT_LT(d.stereo->reproj_right_px, 1.0);
+    EXPECT_NEAR(d.cam_from_object.translation.z(), 500, 1.0);
+    EXPECT_TRUE(lines[f].timing_ms.count("stereo"));
+  }
+  EXPECT_NE(lines[2].error.find("f2.png"), std::string::npos) << lines[2].error;
+  EXPECT_NE(lines[2].error.find("stereo"), std::string::npos);
+  EXPECT_EQ(summary.errors, 2);  // f2's right frame, f3 no picture.
+  // The same pairs side by side.
+  options.right_dir.clear();
+  options.side_by_side = true;
+  lines = Run(options, nullptr, nullptr, side_by_side.path().string());
+  ASSERT_EQ(lines.size(), 2u);
+  for (const FrameRecord& line : lines) {
+    ASSERT_EQ(line.detections.size(), 1u) << line.frame;
+    ASSERT_TRUE(line.detections[0].stereo.has_value());
+    EXPECT_TRUE(line.detections[0].stereo->refined);
+    EXPECT_NEAR(line.detections[0].cam_from_object.translation.z(), 500, 1.0);
+  }
+  // Right frames need a rig, a rig right frames; a model without units
+  // cannot be compared with triangulated millimetres.
+  options.side_by_side = false;
+  EXPECT_THROW(Run(options), std::invalid_argument);
+  DetectionStreamOptions no_rig = WithCalibration(kCamera);
+  no_rig.right_dir = right_dir.path().string();
+  EXPECT_THROW(Run(no_rig), std::invalid_argument);
+  options.right_dir = right_dir.path().string();
+  model_.units = "unknown";
+  EXPECT_THROW(Run(options), std::invalid_argument);
+  options.stereo_mm_per_unit = 1.0;
   EXPECT_NO_THROW(Run(options));
 }
 

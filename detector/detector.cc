@@ -79,12 +79,18 @@ void SetPose(const PoseReport& pose, const FeatureSet& features,
              const std::vector<M>& matches, Detection* det) {
   det->inlier_pixels.clear();
   det->inlier_views.clear();
+  std::vector<int> rows;
   for (size_t i = 0; i < matches.size() && i < pose.inlier_mask.size(); ++i) {
     if (!pose.inlier_mask[i]) continue;
     const Keypoint& kp = features.keypoints[matches[i].keypoint];
     det->inlier_pixels.emplace_back(kp.x, kp.y);
     det->inlier_views.push_back(matches[i].view);
+    rows.push_back(matches[i].keypoint);
   }
+  det->inlier_descriptors.resize(static_cast<Eigen::Index>(rows.size()), 128);
+  for (size_t r = 0; r < rows.size(); ++r)
+    det->inlier_descriptors.row(static_cast<Eigen::Index>(r)) =
+        features.descriptors.row(rows[r]);
   CopyPoseFigures(pose, det);
 }
 

@@ -192,6 +192,9 @@ struct Detection {
   // model's views they matched, in the same order.
   std::vector<Eigen::Vector2f> inlier_pixels;
   std::vector<int> inlier_views;
+  // Their frame descriptors, one row each (empty where not kept: poses
+  // tracked by optical flow).
+  DescriptorMatrix inlier_descriptors;
 };
 
 // A verified pose's figures (pose, inliers, errors, score, uncertainty) in

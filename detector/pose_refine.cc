@@ -178,14 +178,12 @@ RefinementSummary SolvePose(const std::vector<Eigen::Vector3d>& points,
         &depth_loss, parameters);
   }
   if (second) {
-    for (size_t i = 0; i < second->index.size() && i < second->pixels.size();
+    for (size_t i = 0; i < second->points.size() && i < second->pixels.size();
          ++i) {
-      const int j = second->index[i];
-      if (j < 0 || j >= static_cast<int>(points.size())) continue;
       problem.AddResidualBlock(
           new ceres::AutoDiffCostFunction<SecondViewResidual, 2, 6>(
-              new SecondViewResidual(points[j], second->pixels[i], second->k,
-                                     second->second_from_first)),
+              new SecondViewResidual(second->points[i], second->pixels[i],
+                                     second->k, second->second_from_first)),
           &loss, parameters);
     }
   }

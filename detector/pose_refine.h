@@ -64,13 +64,13 @@ RefinementSummary RefinePoseWithDepthCeres(
     const std::vector<DepthObservation>& depths,
     const RefinementOptions& options, Rigid3d* cam_from_object);
 
-// A second camera's view of some of the correspondences (a stereo rig's
-// right camera): x_second = second_from_first * x_cam, in the points'
-// units; pixels[i] (ideal) observes points[index[i]].
+// A second camera's view of model points (a stereo rig's right camera):
+// x_second = second_from_first * x_cam, in the points' units; pixels[i]
+// (ideal) observes points[i].
 struct SecondViewObservations {
   Rigid3d second_from_first;
   PinholeK k;
-  std::vector<int> index;
+  std::vector<Eigen::Vector3d> points;
   std::vector<Eigen::Vector2d> pixels;
 };
 

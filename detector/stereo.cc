@@ -7,8 +7,10 @@
 #include <stdexcept>
 
 #include <Eigen/LU>
+#include <opencv2/video/tracking.hpp>
 
 #include "common/options_check.h"
+#include "detector/guided_matching.h"
 #include "detector/pose_refine.h"
 #include "detector/ransac.h"
 
@@ -23,6 +25,11 @@ void StereoOptions::Check() const {
   RequireOption(max_ratio > 0 && max_ratio <= 1, s, "max_ratio", max_ratio,
                 "in (0, 1]");
   RequireOption(max_distance > 0, s, "max_distance", max_distance, "> 0");
+  RequireOption(patch_window_px >= 5 && patch_window_px <= 101, s,
+                "patch_window_px", patch_window_px, "in [5, 101]");
+  RequireOption(patch_levels >= 0 && patch_levels <= 6, s, "patch_levels",
+                patch_levels, "in [0, 6]");
+  RequireOption(max_back_px > 0, s, "max_back_px", max_back_px, "> 0");
   RequireOption(pixel_sigma > 0, s, "pixel_sigma", pixel_sigma, "> 0");
   RequireOption(model_sigma_mm >= 0, s, "model_sigma_mm", model_sigma_mm,
                 ">= 0");
@@ -33,6 +40,7 @@ void StereoOptions::Check() const {
   RequireOption(max_iterations >= 1, s, "max_iterations", max_iterations,
                 ">= 1");
   RequireOption(roi_margin_px >= 0, s, "roi_margin_px", roi_margin_px, ">= 0");
+  guided.Check();
 }
 
 namespace {
@@ -57,6 +65,12 @@ bool Midpoint(const StereoCalibration& rig, const Eigen::Vector2d& left,
   return point->allFinite();
 }
 
+PinholeK KOf(const CameraIntrinsics& c) { return {c.fx, c.fy, c.cx, c.cy}; }
+
+Eigen::Vector2d Ideal(const CameraIntrinsics& c, const Eigen::Vector2d& px) {
+  return c.HasDistortion() ? c.UndistortPixel(px) : px;
+}
+
 int SquaredDistance(const uint8_t* a, const uint8_t* b) {
   int sum = 0;
   for (int i = 0; i < 128; ++i) {
@@ -78,23 +92,28 @@ double SegmentDistance(const Eigen::Vector2d& p, const Eigen::Vector2d& q0,
 
 // An inlier of the detection found in the right frame.
 struct RightMatch {
-  int inlier = 0;    // Index among the detection's inliers.
-  int keypoint = 0;  // Right keypoint.
-  int distance = 0;  // Squared descriptor distance.
+  int inlier = 0;     // Index among the detection's inliers.
+  int keypoint = -1;  // Right keypoint (-1: found by its patch alone).
+  int distance = 0;   // Squared descriptor distance.
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // Right, as detected.
 };
 
-// Each inlier's nearest right keypoint along its epipolar segment, by the
-// model descriptor it matched; a keypoint claimed by several inliers goes
-// to the nearest.
-std::vector<RightMatch> MatchAlongEpipolarLines(
-    const ObjectModel& model, const Detection& detection,
-    const FeatureSet& right, const std::vector<Eigen::Vector2d>& right_ideal,
-    const StereoCalibration& rig, const StereoOptions& options) {
-  std::vector<RightMatch> matches;
-  const double max_d2 = options.max_distance * options.max_distance;
-  const double ratio2 = options.max_ratio * options.max_ratio;
+// Where each inlier can lie in the right frame: its epipolar segment (ideal
+// pixels) over the depths searched, and where the pose puts it (as
+// detected); valid false where the segment is behind the right camera.
+struct EpipolarSegment {
+  bool valid = false;
+  Eigen::Vector2d q0, q1;
+  Eigen::Vector2d predicted;
+};
+
+std::vector<EpipolarSegment> EpipolarSegments(const ObjectModel& model,
+                                              const Detection& detection,
+                                              const StereoCalibration& rig,
+                                              const StereoOptions& options) {
   const size_t n =
       std::min(detection.inlier_pixels.size(), detection.inlier_views.size());
+  std::vector<EpipolarSegment> segments(n);
   for (size_t i = 0; i < n; ++i) {
     const int v = detection.inlier_views[i];
     if (v < 0 || v >= static_cast<int>(model.views.size())) continue;
@@ -109,12 +128,38 @@ std::vector<RightMatch> MatchAlongEpipolarLines(
         rig.right_from_left * (ray * (x.z() / options.depth_range));
     const Eigen::Vector3d e1 =
         rig.right_from_left * (ray * (x.z() * options.depth_range));
-    if (!(e0.z() > 0) || !(e1.z() > 0)) continue;
-    const Eigen::Vector2d q0 = rig.right.ProjectIdeal(e0);
-    const Eigen::Vector2d q1 = rig.right.ProjectIdeal(e1);
+    const Eigen::Vector3d on_ray = rig.right_from_left * (ray * x.z());
+    if (!(e0.z() > 0) || !(e1.z() > 0) || !(on_ray.z() > 0)) continue;
+    segments[i] = {true, rig.right.ProjectIdeal(e0), rig.right.ProjectIdeal(e1),
+                   rig.right.Project(on_ray)};
+  }
+  return segments;
+}
+
+// Each inlier's nearest right keypoint along its epipolar segment, by its
+// descriptor; a keypoint claimed by several inliers goes to the nearest.
+std::vector<RightMatch> MatchAlongEpipolarLines(
+    const ObjectModel& model, const Detection& detection,
+    const std::vector<EpipolarSegment>& segments, const FeatureSet& right,
+    const std::vector<Eigen::Vector2d>& right_ideal,
+    const StereoOptions& options) {
+  std::vector<RightMatch> matches;
+  const double max_d2 = options.max_distance * options.max_distance;
+  const double ratio2 = options.max_ratio * options.max_ratio;
+  const size_t n = segments.size();
+  for (size_t i = 0; i < n; ++i) {
+    if (!segments[i].valid) continue;
+    const int v = detection.inlier_views[i];
+    const Eigen::Vector2d& q0 = segments[i].q0;
+    const Eigen::Vector2d& q1 = segments[i].q1;
     const Eigen::Vector2d lo = q0.cwiseMin(q1).array() - options.epipolar_px;
     const Eigen::Vector2d hi = q0.cwiseMax(q1).array() + options.epipolar_px;
-    const uint8_t* descriptor = model.descriptors.row(v).data();
+    // The inlier's own descriptor (the right view is nearly the same
+    // view), else the model's it matched.
+    const uint8_t* descriptor =
+        detection.inlier_descriptors.rows() == static_cast<Eigen::Index>(n)
+            ? detection.inlier_descriptors.row(i).data()
+            : model.descriptors.row(v).data();
     int best = std::numeric_limits<int>::max(), second = best, best_k = -1;
     for (size_t k = 0; k < right_ideal.size(); ++k) {
       const Eigen::Vector2d& p = right_ideal[k];
@@ -133,7 +178,9 @@ std::vector<RightMatch> MatchAlongEpipolarLines(
     if (best_k < 0 || best > max_d2) continue;
     if (second != std::numeric_limits<int>::max() && best > ratio2 * second)
       continue;
-    matches.push_back({static_cast<int>(i), best_k, best});
+    matches.push_back({static_cast<int>(i), best_k, best,
+                       Eigen::Vector2d(right.keypoints[best_k].x,
+                                       right.keypoints[best_k].y)});
   }
   // One inlier per right keypoint: the nearest descriptor keeps it.
   std::sort(matches.begin(), matches.end(), [](const auto& a, const auto& b) {
@@ -145,6 +192,68 @@ std::vector<RightMatch> MatchAlongEpipolarLines(
     if (unique.empty() || unique.back().keypoint != m.keypoint)
       unique.push_back(m);
   return unique;
+}
+
+// Patch matching: each inlier's patch followed from the left frame into the
+// right (pyramidal Lucas-Kanade) from its descriptor match where it has
+// one, else from where the pose puts it, and back; kept when it returns
+// within max_back_px and lands on its epipolar segment. The inliers it
+// loses keep their descriptor matches.
+std::vector<RightMatch> MatchPatches(
+    const Detection& detection, const std::vector<EpipolarSegment>& segments,
+    const std::vector<RightMatch>& by_descriptor, const StereoFrames& frames,
+    const StereoCalibration& rig, const StereoOptions& options) {
+  std::vector<int> start(segments.size(), -1);  // Descriptor match.
+  for (size_t m = 0; m < by_descriptor.size(); ++m)
+    start[by_descriptor[m].inlier] = static_cast<int>(m);
+  std::vector<cv::Point2f> from, to;
+  std::vector<int> inlier;
+  const float edge = 2;
+  for (size_t i = 0; i < segments.size(); ++i) {
+    if (!segments[i].valid || start[i] >= 0) continue;
+    const Eigen::Vector2d guess = segments[i].predicted;
+    if (!(guess.x() >= edge && guess.y() >= edge &&
+          guess.x() <= frames.right.cols - 1 - edge &&
+          guess.y() <= frames.right.rows - 1 - edge))
+      continue;
+    from.emplace_back(detection.inlier_pixels[i].x(),
+                      detection.inlier_pixels[i].y());
+    to.emplace_back(static_cast<float>(guess.x()),
+                    static_cast<float>(guess.y()));
+    inlier.push_back(static_cast<int>(i));
+  }
+  std::vector<RightMatch> matches;
+  std::vector<char> found(segments.size(), 0);
+  if (!from.empty()) {
+    const cv::Size window(options.patch_window_px, options.patch_window_px);
+    const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
+                                30, 0.01);
+    std::vector<uchar> ok, ok_back;
+    std::vector<float> err;
+    cv::calcOpticalFlowPyrLK(frames.left, frames.right, from, to, ok, err,
+                             window, options.patch_levels, stop,
+                             cv::OPTFLOW_USE_INITIAL_FLOW);
+    std::vector<cv::Point2f> back = from;
+    cv::calcOpticalFlowPyrLK(frames.right, frames.left, to, back, ok_back, err,
+                             window, options.patch_levels, stop,
+                             cv::OPTFLOW_USE_INITIAL_FLOW);
+    for (size_t j = 0; j < from.size(); ++j) {
+      if (!ok[j] || !ok_back[j]) continue;
+      if (!(std::hypot(back[j].x - from[j].x, back[j].y - from[j].y) <=
+            options.max_back_px))
+        continue;
+      const Eigen::Vector2d px(to[j].x, to[j].y);
+      const EpipolarSegment& s = segments[inlier[j]];
+      if (!(SegmentDistance(Ideal(rig.right, px), s.q0, s.q1) <=
+            options.epipolar_px))
+        continue;
+      matches.push_back({inlier[j], -1, 0, px});
+      found[inlier[j]] = 1;
+    }
+  }
+  for (const RightMatch& m : by_descriptor)
+    if (!found[m.inlier]) matches.push_back(m);
+  return matches;
 }
 
 // Rigid fits of model points (mm) to triangulated ones, residuals in
@@ -189,12 +298,6 @@ struct RigidFitEstimator {
     return Fit(inliers);
   }
 };
-
-PinholeK KOf(const CameraIntrinsics& c) { return {c.fx, c.fy, c.cx, c.cy}; }
-
-Eigen::Vector2d Ideal(const CameraIntrinsics& c, const Eigen::Vector2d& px) {
-  return c.HasDistortion() ? c.UndistortPixel(px) : px;
-}
 
 }  // namespace
 
@@ -263,7 +366,7 @@ cv::Rect RightSearchRegion(const ObjectModel& model, const Detection& detection,
 
 StereoReport RefineWithStereo(const ObjectModel& model,
                               const Detection& detection,
-                              const FeatureSet& right_features,
+                              const StereoFrames& frames,
                               const StereoCalibration& rig,
                               const StereoOptions& options) {
   options.Check();
@@ -271,12 +374,20 @@ StereoReport RefineWithStereo(const ObjectModel& model,
   report.cam_from_object = detection.cam_from_object;
   const double mm = options.mm_per_unit;
 
-  std::vector<Eigen::Vector2d> right_ideal;
-  right_ideal.reserve(right_features.size());
-  for (const Keypoint& k : right_features.keypoints)
-    right_ideal.push_back(Ideal(rig.right, Eigen::Vector2d(k.x, k.y)));
-  const std::vector<RightMatch> matches = MatchAlongEpipolarLines(
-      model, detection, right_features, right_ideal, rig, options);
+  const std::vector<EpipolarSegment> segments =
+      EpipolarSegments(model, detection, rig, options);
+  std::vector<RightMatch> matches;
+  if (frames.right_features) {
+    const FeatureSet& right = *frames.right_features;
+    std::vector<Eigen::Vector2d> right_ideal;
+    right_ideal.reserve(right.size());
+    for (const Keypoint& k : right.keypoints)
+      right_ideal.push_back(Ideal(rig.right, Eigen::Vector2d(k.x, k.y)));
+    matches = MatchAlongEpipolarLines(model, detection, segments, right,
+                                      right_ideal, options);
+  }
+  if (!frames.left.empty() && !frames.right.empty())
+    matches = MatchPatches(detection, segments, matches, frames, rig, options);
 
   // Triangulated pairs and the model points they measure (mm).
   std::vector<Eigen::Vector3d> source, target;
@@ -286,10 +397,9 @@ StereoReport RefineWithStereo(const ObjectModel& model,
       options.model_sigma_mm * options.model_sigma_mm *
       Eigen::Matrix3d::Identity();
   for (const RightMatch& m : matches) {
-    const Keypoint& k = right_features.keypoints[m.keypoint];
     const TriangulatedPoint t = TriangulateStereo(
-        rig, detection.inlier_pixels[m.inlier].cast<double>(),
-        Eigen::Vector2d(k.x, k.y), options.pixel_sigma);
+        rig, detection.inlier_pixels[m.inlier].cast<double>(), m.pixel,
+        options.pixel_sigma);
     if (!t.ok) continue;
     const Eigen::Matrix3d cov = t.covariance + model_noise;
     if (!(std::abs(cov.determinant()) > 0)) continue;
@@ -330,25 +440,59 @@ StereoReport RefineWithStereo(const ObjectModel& model,
   second.second_from_first = Rigid3d(rig.right_from_left.rotation,
                                      rig.right_from_left.translation / mm);
   second.k = KOf(rig.right);
+  std::vector<char> in_right(model.views.size(), 0);
   for (int i : fit->inliers) {
-    second.index.push_back(point_of_inlier[used[i]->inlier]);
-    second.pixels.push_back(right_ideal[used[i]->keypoint]);
+    second.points.push_back(points[point_of_inlier[used[i]->inlier]]);
+    second.pixels.push_back(Ideal(rig.right, used[i]->pixel));
+    in_right[detection.inlier_views[used[i]->inlier]] = 1;
   }
   Rigid3d pose(fit->model.rotation, fit->model.translation / mm);
   RefinementOptions refine;
   refine.max_iterations = options.max_iterations;
-  const RefinementSummary s =
-      RefinePoseStereoCeres(points, pixels, KOf(rig.left), second, refine, &pose);
-  if (!s.usable) return report;
+  if (!RefinePoseStereoCeres(points, pixels, KOf(rig.left), second, refine,
+                             &pose)
+           .usable)
+    return report;
+  // The right frame's own view of the object: the model points the pose
+  // puts facing the right camera, matched near where it puts them (guided
+  // matching; they include parts the left frame's occluders hide), join
+  // the refinement.
+  if (frames.right_features && options.guided.enabled) {
+    const std::vector<GuidedMatch> guided = MatchGuidedByPose(
+        model, 0, *frames.right_features, {}, second.second_from_first * pose,
+        rig.right, options.guided);
+    const size_t before = second.points.size();
+    for (const GuidedMatch& g : guided) {
+      // Alone in the radius, a keypoint passes the local ratio test
+      // whatever its descriptor: it must be near the model's too.
+      if (in_right[g.view] ||
+          SquaredDistance(model.descriptors.row(g.view).data(),
+                          frames.right_features->descriptors.row(g.keypoint)
+                              .data()) >
+              options.max_distance * options.max_distance)
+        continue;
+      const Keypoint& k = frames.right_features->keypoints[g.keypoint];
+      second.points.push_back(
+          model.points[model.views[g.view].point_index].cast<double>());
+      second.pixels.push_back(Ideal(rig.right, Eigen::Vector2d(k.x, k.y)));
+    }
+    report.num_guided = static_cast<int>(second.points.size() - before);
+    if (report.num_guided > 0) {
+      Rigid3d again = pose;
+      if (RefinePoseStereoCeres(points, pixels, KOf(rig.left), second, refine,
+                                &again)
+              .usable)
+        pose = again;
+    }
+  }
 
   double left_sq = 0, right_sq = 0, mm_sq = 0;
   for (size_t i = 0; i < points.size(); ++i) {
     const Eigen::Vector3d x = pose * points[i];
     if (x.z() > 0) left_sq += (rig.left.ProjectIdeal(x) - pixels[i]).squaredNorm();
   }
-  for (size_t j = 0; j < second.index.size(); ++j) {
-    const Eigen::Vector3d x =
-        second.second_from_first * (pose * points[second.index[j]]);
+  for (size_t j = 0; j < second.points.size(); ++j) {
+    const Eigen::Vector3d x = second.second_from_first * (pose * second.points[j]);
     if (x.z() > 0)
       right_sq += (rig.right.ProjectIdeal(x) - second.pixels[j]).squaredNorm();
   }
@@ -366,7 +510,7 @@ StereoReport RefineWithStereo(const ObjectModel& model,
   report.cam_from_object = pose;
   report.reproj_left_px = left_rms;
   report.reproj_right_px =
-      std::sqrt(right_sq / std::max<size_t>(1, second.index.size()));
+      std::sqrt(right_sq / std::max<size_t>(1, second.points.size()));
   report.rms_mm = std::sqrt(mm_sq / fit->inliers.size());
   return report;
 }

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "common/image_io.h"
 #include "detector/card_fixture.h"
 #include "tests/test_util.h"
 
@@ -21,7 +22,7 @@ StereoCalibration CardRig(double baseline, double right_k1 = 0) {
   StereoCalibration rig;
   rig.left = rig.right = CardCamera();
   rig.right.distortion[0] = right_k1;
-  const Eigen::Quaterniond r = AngleAxisDeg(-2, Eigen::Vector3d::UnitY());
+  const Eigen::Quaterniond r = AngleAxisDeg(2, Eigen::Vector3d::UnitY());
   rig.right_from_left =
       Rigid3d(r, -(r * Eigen::Vector3d(baseline, 0, 0)));
   return rig;
@@ -89,6 +90,18 @@ class StereoTest : public ::testing::Test {
     EXPECT_FALSE(region.roi.empty());
     return ExtractFeatures(right, model_.feature_options, region);
   }
+  // The frames by patches alone, or by descriptors alone.
+  static StereoFrames Patches(const cv::Mat& left, const cv::Mat& right) {
+    StereoFrames f;
+    f.left = ToGray8(left);
+    f.right = ToGray8(right);
+    return f;
+  }
+  static StereoFrames Descriptors(const FeatureSet* features) {
+    StereoFrames f;
+    f.right_features = features;
+    return f;
+  }
 
   const cv::Mat& texture_ = test::SharedCard().texture;
   const ObjectModel& model_ = test::SharedCard().model;
@@ -97,37 +110,52 @@ class StereoTest : public ::testing::Test {
 
 TEST_F(StereoTest, RecoversAPosePerturbedAlongTheViewingAxis) {
   const Rigid3d truth = CardPose(20, 10, 450, -15, 10);
-  Detection det = DetectCard(RenderCard(texture_, truth, rig_.left));
+  const cv::Mat left = RenderCard(texture_, truth, rig_.left);
+  Detection det = DetectCard(left);
   ASSERT_GT(det.num_inliers, 20);
   const cv::Mat right =
       RenderCard(texture_, rig_.right_from_left * truth, rig_.right);
   // The monocular pose moved 3% along its ray (13 mm), its direction kept:
   // what a single image measures worst.
   det.cam_from_object.translation *= 1.03;
-  const StereoReport r = RefineWithStereo(model_, det, RightFeatures(right, det),
-                                          rig_, StereoOptions());
-  EXPECT_TRUE(r.refined);
-  EXPECT_GE(r.num_matches, 20);
-  EXPECT_GE(r.num_inliers, 0.8 * r.num_matches);
-  EXPECT_THAT(r.cam_from_object, test::PoseNear(truth, 0.2, 1.0));
-  EXPECT_LT(r.reproj_left_px, 1.0);
-  EXPECT_LT(r.reproj_right_px, 1.0);
-  EXPECT_LT(r.rms_mm, 3.0);
+  const FeatureSet features = RightFeatures(right, det);
+  // By patches (from where the moved pose puts each point), and by
+  // descriptors alone.
+  for (const StereoFrames& frames :
+       {Patches(left, right), Descriptors(&features)}) {
+    const StereoReport r =
+        RefineWithStereo(model_, det, frames, rig_, StereoOptions());
+    SCOPED_TRACE(frames.left.empty() ? "descriptors" : "patches");
+    EXPECT_TRUE(r.refined);
+    EXPECT_GE(r.num_matches, 0.6 * det.num_inliers);
+    EXPECT_GE(r.num_inliers, 0.8 * r.num_matches);
+    EXPECT_THAT(r.cam_from_object, test::PoseNear(truth, 0.2, 1.0));
+    EXPECT_LT(r.reproj_left_px, 1.0);
+    EXPECT_LT(r.reproj_right_px, 1.0);
+    EXPECT_LT(r.rms_mm, 3.0);
+  }
 }
 
 TEST_F(StereoTest, KeepsTheMonocularPoseWhenTheRightFrameShowsNothing) {
   const Rigid3d truth = CardPose(-10, 0, 500);
-  const Detection det = DetectCard(RenderCard(texture_, truth, rig_.left));
+  const cv::Mat left = RenderCard(texture_, truth, rig_.left);
+  const Detection det = DetectCard(left);
   ASSERT_GT(det.num_inliers, 20);
   // Another texture where the card should be.
   const cv::Mat other = test::CardTexture(99);
   const cv::Mat right =
       RenderCard(other, rig_.right_from_left * truth, rig_.right);
-  const StereoReport r = RefineWithStereo(model_, det, RightFeatures(right, det),
-                                          rig_, StereoOptions());
-  EXPECT_FALSE(r.refined);
-  EXPECT_LT(r.num_inliers, StereoOptions().min_points);
-  EXPECT_THAT(r.cam_from_object, test::PoseNear(det.cam_from_object, 0, 0));
+  const FeatureSet features = RightFeatures(right, det);
+  StereoFrames both = Patches(left, right);
+  both.right_features = &features;
+  for (const StereoFrames& frames :
+       {Patches(left, right), Descriptors(&features), both}) {
+    const StereoReport r =
+        RefineWithStereo(model_, det, frames, rig_, StereoOptions());
+    EXPECT_FALSE(r.refined);
+    EXPECT_LT(r.num_inliers, StereoOptions().min_points);
+    EXPECT_THAT(r.cam_from_object, test::PoseNear(det.cam_from_object, 0, 0));
+  }
 }
 
 TEST(StereoOptions, RejectsValuesOutOfRange) {

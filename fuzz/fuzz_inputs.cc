@@ -73,7 +73,12 @@ void ReadModelInput(const std::string& data) {
 }
 
 void ReadCalibrationInput(const std::string& data) {
-  ParseCalibration(data, "fuzz.yaml");
+  // A camera's calibration, or (without its camera_matrix) a stereo rig's.
+  if (data.find("camera_matrix") != std::string::npos) {
+    ParseCalibration(data, "fuzz.yaml");
+  } else {
+    ParseStereoCalibration(data, "fuzz.yaml");
+  }
 }
 
 void ReadColmapModelInput(const std::string& data) {

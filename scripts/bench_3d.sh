@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # 3D evidence benchmark (issue 24): the same rendered frames, the same
-# model, monocular against RGB-D (scm-detect --depth) in one run. A metric
+# model, monocular against RGB-D (scm-detect --depth) and stereo
+# (scm-detect --stereo, the same frames as the left camera's, with a right
+# camera SCM_BENCH_BASELINE mm beside it, default 120, turned 2 degrees
+# towards it) in one run. A metric
 # model (a rendered two-ring turntable built with --object-size 160, its
 # scale as a user would get it) and 120 frames in clutter at 0.4-1.2 m,
 # 0-60% occlusion, with depth frames from scm-synth's Kinect-like sensor
@@ -13,7 +16,6 @@
 # (scm-eval --rigid-align): a metric pose's error, the model's own scale
 # error included. "mono, scale fitted" aligns with a similarity instead
 # (the scale taken from the truth): the best a monocular pose could do.
-# Stereo is not built yet.
 #
 #   scripts/bench_3d.sh [WORK_DIR]   (default: a temporary folder)
 set -euo pipefail
@@ -40,15 +42,21 @@ if [ ! -f "$WORK/model_depth.scm" ]; then
     --depth-scale "$(sed -nE 's/.*"depth_scale": ([0-9.eE+-]+).*/\1/p' "$WORK/train/depth/depth.json")" \
     2> "$WORK/build_depth.log" || { cat "$WORK/build_depth.log" >&2; exit 1; }
 fi
-if [ ! -f "$WORK/frames/scene.json" ]; then
+BASELINE="${SCM_BENCH_BASELINE:-120}"
+if [ ! -f "$WORK/frames/stereo.yaml" ] || ! grep -q "baseline $BASELINE$" "$WORK/frames/rig.txt" 2>/dev/null; then
+  rm -rf "$WORK/frames"
   "$SYNTH" frames --out "$WORK/frames" --count "$FRAMES" --occlusions 0,0.2,0.4,0.6 \
-    --min-distance 400 --max-distance 1200 --seed 31 --depth >/dev/null 2>&1
+    --min-distance 400 --max-distance 1200 --seed 31 --depth \
+    --stereo-baseline "$BASELINE" --stereo-convergence 2 >/dev/null 2>&1
+  echo "baseline $BASELINE" > "$WORK/frames/rig.txt"
 fi
 depth_scale=$(sed -nE 's/.*"depth_scale": ([0-9.eE+-]+).*/\1/p' "$WORK/frames/depth/depth.json")
 
 detect() {  # NAME MODEL [scm-detect options]
   local name="$1" model="$2"; shift 2
-  "$BUILD/detector/scm-detect" --model "$WORK/$model" --camera "$WORK/frames/camera.yaml" \
+  local camera=(--camera "$WORK/frames/camera.yaml")
+  [[ " $* " == *" --stereo "* ]] && camera=()
+  "$BUILD/detector/scm-detect" --model "$WORK/$model" "${camera[@]}" \
     --input "$WORK/frames" --jsonl "$WORK/$name.jsonl" "$@" 2> "$WORK/$name.log"
 }
 evaluate() {  # NAME MODEL CSV [scm-eval options]
@@ -61,11 +69,15 @@ detect mono model.scm
 detect rgbd model.scm --depth "$WORK/frames/depth" --depth-scale "$depth_scale"
 detect mono_dm model_depth.scm
 detect rgbd_dm model_depth.scm --depth "$WORK/frames/depth" --depth-scale "$depth_scale"
+detect stereo model.scm --stereo "$WORK/frames/stereo.yaml" --right "$WORK/frames/right"
+detect stereo_dm model_depth.scm --stereo "$WORK/frames/stereo.yaml" --right "$WORK/frames/right"
 evaluate mono model.scm mono.csv --rigid-align
 evaluate mono model.scm mono_fitted.csv
 evaluate rgbd model.scm rgbd.csv --rigid-align
 evaluate mono_dm model_depth.scm mono_dm.csv --rigid-align
 evaluate rgbd_dm model_depth.scm rgbd_dm.csv --rigid-align
+evaluate stereo model.scm stereo.csv --rigid-align
+evaluate stereo_dm model_depth.scm stereo_dm.csv --rigid-align
 
 # p50 of the per-frame totals of a JSON Lines file.
 p50_ms() {
@@ -90,10 +102,11 @@ stats() {
   for band in "400 600" "600 900" "900 1200" "400 1200"; do
     read -r lo hi <<<"$band"
     read -r n_m c_m a_m a95_m l_m l95_m r_m <<<"$(stats "$WORK/mono.csv" "$lo" "$hi")"
-    for mode in mono mono_fitted rgbd mono_dm rgbd_dm; do
+    for mode in mono mono_fitted rgbd stereo mono_dm rgbd_dm stereo_dm; do
       read -r n c a a95 l l95 r <<<"$(stats "$WORK/$mode.csv" "$lo" "$hi")"
       case "$mode" in
         mono) label="mono" ;; mono_fitted) label="mono, scale fitted" ;; rgbd) label="RGB-D" ;;
+        stereo) label="stereo" ;; stereo_dm) label="stereo, model scaled by depth" ;;
         mono_dm) label="mono, model scaled by depth" ;; rgbd_dm) label="RGB-D, model scaled by depth" ;;
       esac
       ratio=$(awk -v m="$a_m" -v x="$a" 'BEGIN { printf (x > 0 ? "%.1f" : "-"), m / x }')
@@ -101,7 +114,10 @@ stats() {
     done
   done
   echo
-  echo "p50 ms per frame (640x480, detector total): mono $(p50_ms "$WORK/mono.jsonl"), RGB-D $(p50_ms "$WORK/rgbd.jsonl") (depth stage included)."
+  echo "p50 ms per frame (640x480, detector total): mono $(p50_ms "$WORK/mono.jsonl"), RGB-D $(p50_ms "$WORK/rgbd.jsonl") (depth stage included), stereo $(p50_ms "$WORK/stereo.jsonl") (the right frame's features and the refinement included; its decoding not)."
+  refined=$(grep -o '"refined":true' "$WORK/stereo.jsonl" | wc -l)
+  kept=$(grep -o '"refined":false' "$WORK/stereo.jsonl" | wc -l)
+  echo "Stereo: $refined poses refined by the right frame, $kept left monocular (too few triangulated inliers); baseline $BASELINE mm."
   echo "Models: --object-size 160 ($(sed -nE 's/.*units mm from (.*)$/\1/p' "$WORK/build.log")); scaled by depth: $(grep -m1 'depth:' "$WORK/build_depth.log" | sed 's/^scm-build: //')."
-  echo "Stereo: not built yet. Work folder: $WORK"
+  echo "Work folder: $WORK"
 } | tee "$WORK/bench_3d.md"

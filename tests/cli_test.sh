@@ -86,6 +86,14 @@ expect 2 "excludes"           -- "$INFO_TOOL" "$tmp/bad.scm" --catalog "$tmp/cat
 [ -f "$tmp/frames/scene.json" ] && [ -f "$tmp/frames/camera.yaml" ] && [ -f "$tmp/frames/frame_0002.png" ] ||
   { echo "FAIL: scm-synth frames wrote no scene"; failures=$((failures + 1)); }
 expect 2 ""                   -- "$SYNTH_TOOL" frames --out "$tmp/x" --occlusions 2
+# Stereo: the rig is the frames' camera, and it needs right frames.
+expect 0 "frames"             -- "$SYNTH_TOOL" frames --out "$tmp/stereo" --count 1 --stereo-baseline 60
+[ -f "$tmp/stereo/stereo.yaml" ] && [ -f "$tmp/stereo/right/frame_0000.png" ] ||
+  { echo "FAIL: scm-synth frames --stereo-baseline wrote no rig or right frame"; failures=$((failures + 1)); }
+expect 2 "without --camera"   -- "$DETECT_TOOL" --model "$tmp/bad.scm" --stereo "$tmp/stereo/stereo.yaml" --right "$tmp/stereo/right" --camera "$tmp/stereo/camera.yaml" --input "$tmp/stereo"
+expect 2 "--right DIR or --side-by-side" -- "$DETECT_TOOL" --model "$tmp/bad.scm" --stereo "$tmp/stereo/stereo.yaml" --input "$tmp/stereo"
+expect 2 "--right"            -- "$DETECT_TOOL" --model "$tmp/bad.scm" --fx 600 --right "$tmp/stereo/right" --input "$tmp/stereo"
+expect 2 "excludes"           -- "$DETECT_TOOL" --model "$tmp/bad.scm" --stereo "$tmp/stereo/stereo.yaml" --right "$tmp/stereo/right" --side-by-side --input "$tmp/stereo"
 expect 2 ""                   -- "$SYNTH_TOOL"
 
 expect 2 "--model"            -- "$DETECT_TOOL"

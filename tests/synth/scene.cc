@@ -494,7 +494,7 @@ Rigid3d TestFramesOptions::RightFromLeft() const {
   // The right camera stands stereo_baseline_mm along the left's x axis,
   // turned about its y axis towards the left's line of sight.
   const Eigen::Quaterniond r =
-      AngleAxisDeg(-stereo_convergence_deg, Eigen::Vector3d(0, 1, 0));
+      AngleAxisDeg(stereo_convergence_deg, Eigen::Vector3d(0, 1, 0));
   return Rigid3d(r, -(r * Eigen::Vector3d(stereo_baseline_mm, 0, 0)));
 }
 
