@@ -301,6 +301,10 @@ bool DetectionStream::ApplyDepth(const Frame& frame,
   return true;
 }
 
+// A right-frame search region at least this many pixels across is searched
+// from the input resolution (not the upsampled octave).
+constexpr int kCoarseRightPx = 160;
+
 bool DetectionStream::ApplyStereo(const Frame& frame,
                                   const CameraIntrinsics& camera,
                                   const cv::Mat& right_half,
@@ -371,8 +375,13 @@ bool DetectionStream::ApplyStereo(const Frame& frame,
     try {
       ExtractionRegion region;
       region.roi = roi;
-      *features = ExtractFeatures(
-          frames.right, detector_.FrameFeatureOptions(right.cols), region);
+      // An object this large is found at the input resolution: the
+      // upsampled octave (four times the pixels) is for small ones.
+      FeatureOptions o = detector_.FrameFeatureOptions(right.cols);
+      if (std::min(roi.width, roi.height) >= kCoarseRightPx &&
+          o.extractor == SiftImplementation::kNative)
+        o.first_octave = std::max(o.first_octave, 0);
+      *features = ExtractFeatures(frames.right, o, region);
     } catch (const std::invalid_argument&) {
       // An unusable right frame: no features, the monocular poses stay.
     }
