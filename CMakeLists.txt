@@ -132,6 +132,7 @@ if(SCM_SANITIZE AND SCM_BUILD_TESTS)
     scm_detector_detection_stream_test scm_detector_ransac_test
     scm_detector_detector_test scm_detector_flow_tracker_test
     scm_detector_surface_support_test scm_detector_depth_test
+    scm_detector_stereo_test
     scm_builder_affine_views_test
     scm_eval_calibration_test scm_fuzz_regression_test)
   add_custom_target(scm_sanitize_quick)

@@ -65,12 +65,14 @@ struct DepthResidual {
 // x_second = second_from_first * (pose * X), projected minus observed.
 struct SecondViewResidual {
   SecondViewResidual(const Eigen::Vector3d& point, const Eigen::Vector2d& pixel,
-                     const PinholeK& k, const Rigid3d& second_from_first)
+                     const PinholeK& k, const Rigid3d& second_from_first,
+                     double sigma)
       : point(point),
         pixel(pixel),
         k(k),
         r(second_from_first.RotationMatrix()),
-        t(second_from_first.translation) {}
+        t(second_from_first.translation),
+        weight(1 / sigma) {}
 
   template <typename T>
   bool operator()(const T* const pose, T* residual) const {
@@ -87,8 +89,10 @@ struct SecondViewResidual {
       residual[1] = T(1e3);
       return true;
     }
-    residual[0] = T(k.fx) * q[0] / q[2] + T(k.cx) - T(pixel.x());
-    residual[1] = T(k.fy) * q[1] / q[2] + T(k.cy) - T(pixel.y());
+    residual[0] =
+        T(weight) * (T(k.fx) * q[0] / q[2] + T(k.cx) - T(pixel.x()));
+    residual[1] =
+        T(weight) * (T(k.fy) * q[1] / q[2] + T(k.cy) - T(pixel.y()));
     return true;
   }
 
@@ -97,6 +101,7 @@ struct SecondViewResidual {
   PinholeK k;
   Eigen::Matrix3d r;
   Eigen::Vector3d t;
+  double weight;
 };
 
 void ToParameters(const Rigid3d& pose, double* parameters) {
@@ -182,8 +187,12 @@ RefinementSummary SolvePose(const std::vector<Eigen::Vector3d>& points,
          ++i) {
       problem.AddResidualBlock(
           new ceres::AutoDiffCostFunction<SecondViewResidual, 2, 6>(
-              new SecondViewResidual(second->points[i], second->pixels[i],
-                                     second->k, second->second_from_first)),
+              new SecondViewResidual(
+                  second->points[i], second->pixels[i], second->k,
+                  second->second_from_first,
+                  i < second->sigma_px.size() && second->sigma_px[i] > 0
+                      ? second->sigma_px[i]
+                      : 1.0)),
           &loss, parameters);
     }
   }

@@ -66,12 +66,14 @@ RefinementSummary RefinePoseWithDepthCeres(
 
 // A second camera's view of model points (a stereo rig's right camera):
 // x_second = second_from_first * x_cam, in the points' units; pixels[i]
-// (ideal) observes points[i].
+// (ideal) observes points[i], with a standard deviation of sigma_px[i]
+// pixels (1 where sigma_px is shorter).
 struct SecondViewObservations {
   Rigid3d second_from_first;
   PinholeK k;
   std::vector<Eigen::Vector3d> points;
   std::vector<Eigen::Vector2d> pixels;
+  std::vector<double> sigma_px;
 };
 
 // RefinePoseCeres over both cameras of a rig: the first camera's

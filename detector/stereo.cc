@@ -41,6 +41,7 @@ void StereoOptions::Check() const {
                 ">= 1");
   RequireOption(roi_margin_px >= 0, s, "roi_margin_px", roi_margin_px, ">= 0");
   guided.Check();
+  RequireOption(pixel_scale > 0, s, "pixel_scale", pixel_scale, "> 0");
 }
 
 namespace {
@@ -475,6 +476,10 @@ StereoReport RefineWithStereo(const ObjectModel& model,
       second.points.push_back(
           model.points[model.views[g.view].point_index].cast<double>());
       second.pixels.push_back(Ideal(rig.right, Eigen::Vector2d(k.x, k.y)));
+      // Located by the right frame's keypoint alone: as well as its scale
+      // allows (the triangulated pairs' are 1 pixel).
+      second.sigma_px.resize(second.points.size() - 1, 1.0);
+      second.sigma_px.push_back(std::max(1.0, k.scale / options.pixel_scale));
     }
     report.num_guided = static_cast<int>(second.points.size() - before);
     if (report.num_guided > 0) {

@@ -66,6 +66,9 @@ struct StereoOptions {
   // After the first refinement, the model points the pose puts facing the
   // right camera are matched there (guided matching, its local ratio test)
   // and join the refinement; enabled = false: not.
+  // Their reprojection errors count as of a standard deviation of their
+  // keypoint's scale (Gaussian sigma, pixels) over pixel_scale, at least 1.
+  double pixel_scale = 2;
   GuidedMatchingOptions guided = [] {
     GuidedMatchingOptions g;
     g.radius_px = 1.5;
