@@ -10,6 +10,7 @@ add_library(scm_builder
   colmap_model.cc
   colmap_runner.cc
   depth_scale.cc
+  surface_fusion.cc
   exif.cc
   feature_matching.cc
   image_retrieval.cc
@@ -71,3 +72,5 @@ scm_add_test(scm_builder_image_retrieval_test SOURCES image_retrieval_test.cc
              LIBS scm_builder scm_synth opencv_imgproc)
 scm_add_test(scm_builder_board_frame_test SOURCES board_frame_test.cc
              LIBS scm_builder)
+scm_add_test(scm_builder_surface_fusion_test SOURCES surface_fusion_test.cc
+             LIBS scm_builder scm_synth)

@@ -10,9 +10,12 @@
 #include <sstream>
 #include <stdexcept>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "builder/colmap_database.h"
 #include "builder/ply_export.h"
 #include "builder/self_detection.h"
+#include "builder/surface_fusion.h"
 #include "common/camera.h"
 #include "common/file_util.h"
 #include "common/image_io.h"
@@ -453,18 +456,25 @@ AffineViewReport AddSimulatedViews(const BuildOptions& options,
   return r;
 }
 
+// A training photo's depth frame (named as the photo, or its stem with
+// .png) in millimetres, or empty when it has none.
+cv::Mat TrainingDepthFrame(const BuildOptions& options,
+                           const std::string& name) {
+  const fs::path file = fs::path(name).filename();
+  fs::path path = fs::path(options.depth_dir) / file;
+  if (!fs::exists(path))
+    path = fs::path(options.depth_dir) / file.stem().concat(".png");
+  if (!fs::exists(path)) return cv::Mat();
+  return ReadDepthFrame(path.string(), options.depth_scale);
+}
+
 DepthScaleReport MeasureTrainingDepthScale(const BuildOptions& options,
                                            const SparseReconstruction& sparse,
                                            const ProgressFn& say) {
   DepthScaleReport r;
   try {
     r = MeasureDepthScale(sparse.model, [&](const std::string& name) {
-      const fs::path file = fs::path(name).filename();
-      fs::path path = fs::path(options.depth_dir) / file;
-      if (!fs::exists(path))
-        path = fs::path(options.depth_dir) / file.stem().concat(".png");
-      if (!fs::exists(path)) return cv::Mat();
-      return ReadDepthFrame(path.string(), options.depth_scale);
+      return TrainingDepthFrame(options, name);
     });
   } catch (const std::runtime_error& e) {
     throw std::runtime_error(options.depth_dir + ": " + e.what());
@@ -481,6 +491,36 @@ DepthScaleReport MeasureTrainingDepthScale(const BuildOptions& options,
              "observations in %d depth frames (spread %.2f%%)",
              r.mm_per_unit, r.num_observations, r.num_images, 100 * r.spread));
   return r;
+}
+
+// The model's surface from the training photos' depth frames (and masks).
+void FuseTrainingSurface(const BuildOptions& options, ObjectModel* model,
+                         const ProgressFn& say) {
+  const auto start = timing::Clock::now();
+  SurfaceFusionReport r;
+  try {
+    model->surface = FuseSurface(
+        *model, /*mm_per_unit=*/1.0,
+        [&](const std::string& name) {
+          return TrainingDepthFrame(options, name);
+        },
+        [&](const std::string& name) {
+          if (options.masks_dir.empty()) return cv::Mat();
+          const fs::path path = fs::path(options.masks_dir) /
+                                (fs::path(name).filename().string() + ".png");
+          return fs::exists(path) ? cv::imread(path.string(),
+                                               cv::IMREAD_GRAYSCALE)
+                                  : cv::Mat();
+        },
+        options.surface, &r);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(options.depth_dir + ": " + e.what());
+  }
+  Say(say, Format("surface: %zu points every %.3g mm from %lld depth samples "
+                  "in %d frames (%.1f s)",
+                  r.num_points, options.surface.spacing_mm,
+                  static_cast<long long>(r.num_samples), r.num_photos,
+                  Seconds(start)));
 }
 
 FrameStageResult EstimateModelFrame(const BuildOptions& options,
@@ -811,6 +851,8 @@ BuildReport RunBuild(const BuildOptions& options, const ProgressFn& progress) {
     if (report.num_dropped_unfound > 0)
       model.source["points_dropped_unfound"] = report.num_dropped_unfound;
   }
+  if (!options.depth_dir.empty() && options.fuse_surface && model.units == "mm")
+    FuseTrainingSurface(options, &model, progress);
   SummarizeModel(model, &report);
   if (options.quantize && !model.views.empty())
     QuantizeModel(options.quantizer, &model, progress);

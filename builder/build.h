@@ -13,6 +13,7 @@
 #include "builder/object_region.h"
 #include "builder/self_detection.h"
 #include "builder/sfm.h"
+#include "builder/surface_fusion.h"
 #include "builder/tracks.h"
 #include "builder/video_frames.h"
 #include "common/model.h"
@@ -67,6 +68,11 @@ struct BuildOptions {
   // the model's metric scale is measured from them (depth_scale.h).
   std::string depth_dir;
   double depth_scale = 1;
+  // With depth_dir: the object's surface fused from the depth frames (and
+  // masks) into the model (surface_fusion.h), for the detector's
+  // point-to-plane refinement.
+  bool fuse_surface = true;
+  SurfaceFusionOptions surface;
   // A rectangle drawn on one photo around the object: only the points it
   // outlines are kept (builder/object_region.h).
   std::optional<ObjectRect> object_rect;

@@ -101,13 +101,24 @@ void AddFrameOptions(CLI::App& app, scm::BuildOptions* o, Choices* c) {
                      "Folder of depth frames registered to the photos (16-bit "
                      "PNG named as the photo, or its stem .png; value x "
                      "--depth-scale = mm, 0 = none): the model's metric scale "
-                     "is measured from them (no board needed)")
+                     "is measured from them (no board needed), and the "
+                     "object's surface fused from them (inside the model's "
+                     "box and the masks) is stored in the model for the "
+                     "detector's --depth refinement")
           ->check(CLI::ExistingDirectory);
   app.add_option("--depth-scale", o->depth_scale,
                  "With --depth: millimetres per depth unit (BOP's depth_scale)")
       ->check(kPositiveMm)
       ->needs(depth)
       ->capture_default_str();
+  app.add_option("--surface-spacing", o->surface.spacing_mm,
+                 "With --depth: the fused surface's grid cell, mm")
+      ->check(kPositiveMm)
+      ->needs(depth)
+      ->capture_default_str();
+  app.add_flag("!--no-surface", o->fuse_surface,
+               "With --depth: the scale only, no fused surface in the model")
+      ->needs(depth);
   app.add_option(
          "--object-rect", c->object_rect,
          "IMAGE X Y WIDTH HEIGHT: a rectangle (pixels, top-left corner and "

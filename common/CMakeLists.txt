@@ -8,6 +8,7 @@ add_library(scm_common
   ground_truth.cc
   image_io.cc
   model.cc
+  surface_cloud.cc
   model_sections.cc
   model_picture.cc
   nearest_neighbors.cc

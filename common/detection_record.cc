@@ -64,7 +64,8 @@ nlohmann::json DetectionJson(const DetectionRecord& d) {
     det["depth"] = {{"points", d.depth->points},
                     {"rms_mm", d.depth->rms_mm},
                     {"reproj_px", d.depth->reproj_px},
-                    {"free_space", d.depth->free_space}};
+                    {"free_space", d.depth->free_space},
+                    {"surface", d.depth->surface}};
   }
   if (d.stereo) {
     det["stereo"] = {{"matches", d.stereo->matches},
@@ -128,6 +129,7 @@ DetectionRecord ParseDetection(const nlohmann::json& d) {
     ReadIf(d["depth"], "rms_mm", &depth.rms_mm);
     ReadIf(d["depth"], "reproj_px", &depth.reproj_px);
     ReadIf(d["depth"], "free_space", &depth.free_space);
+    ReadIf(d["depth"], "surface", &depth.surface);
     det.depth = depth;
   }
   if (d.contains("stereo") && d["stereo"].is_object()) {

@@ -43,10 +43,11 @@ struct DetectionRecord {
   // Detection::surface_support (detector.h); absent when not measured.
   std::optional<double> surface_support;
   // With a depth frame: Detection::depth_* (detector.h), written as
-  // "depth": {"points", "rms_mm", "reproj_px", "free_space"}.
+  // "depth": {"points", "rms_mm", "reproj_px", "free_space", "surface"}.
   struct Depth {
     int points = 0;
     double rms_mm = 0, reproj_px = 0, free_space = 0;
+    bool surface = false;  // "surface": ICP against the model's surface.
   };
   std::optional<Depth> depth;
   // With a stereo pair: Detection::stereo_* (detector.h), written as

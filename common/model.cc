@@ -20,6 +20,7 @@ void ObjectModel::Check(bool check_decoding) const {
     throw std::invalid_argument("model: " + what);
   };
   if (stats.size() != points.size()) fail("stats and points differ in count");
+  surface.Check();
   if (static_cast<size_t>(descriptors.rows()) != views.size())
     fail("descriptors and views differ in count");
   for (const ModelView& v : views) {
@@ -75,6 +76,8 @@ std::string SerializeModel(const ObjectModel& model) {
     sections.push_back(std::move(s));
   sections.push_back({"VIEW", EncodeViews(model)});
   sections.push_back({"CAMS", EncodeCameras(model)});
+  if (!model.surface.empty())
+    sections.push_back({"SURF", EncodeSurfaceCloud(model.surface)});
   return AssembleFile(sections, model.name);
 }
 
@@ -111,6 +114,13 @@ ObjectModel ParseSections(std::string_view bytes) {
   DecodePointsAndStats(pnts, stat, layout, num_points, &model);
   DecodeDescriptorPayloads(descriptors, num_views, &model);
   model.cameras = DecodeCameras(table.Payload("CAMS"), counts.num_cameras);
+  if (table.Has("SURF")) {
+    try {
+      model.surface = DecodeSurfaceCloud(table.Payload("SURF"));
+    } catch (const std::runtime_error& e) {
+      throw FormatError(e.what());
+    }
+  }
   model.views = layout.implicit_views
                     ? DecodeImplicitViews(view, stat, layout, num_views,
                                           model.points, model.cameras)

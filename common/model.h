@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "common/surface_cloud.h"
 #include "common/camera.h"
 #include "common/features.h"
 #include "common/product_quantizer.h"
@@ -87,6 +88,8 @@ struct ObjectModel {
   // The version of the file the model was read from (0: not read).
   uint32_t format_version = 0;
   std::vector<ModelCamera> cameras;
+  // Optional: the surface fused from RGB-D training photos (empty: none).
+  SurfaceCloud surface;
 
   // Throws std::invalid_argument when sizes or indices are inconsistent,
   // or (with check_decoding) when `descriptors` are not the decoding of

@@ -75,6 +75,7 @@ class SectionTable {
   // The payload of `tag` after its CRC is checked; FormatError when the
   // section is missing or its checksum is wrong.
   std::string_view Payload(const std::string& tag) const;
+  bool Has(const std::string& tag) const { return entries_.count(tag) > 0; }
 
  private:
   struct Entry {

@@ -6,6 +6,7 @@
 // rendered by a homography. Exact ground truth, in milliseconds.
 
 #include <cstdint>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,7 @@
 #include "common/features.h"
 #include "common/model.h"
 #include "common/rigid3.h"
+#include "common/surface_cloud.h"
 #include "tests/synth/texture.h"
 
 namespace scm::test {
@@ -136,6 +138,47 @@ inline ObjectModel CardModel(const cv::Mat& texture,
   model.bbox_max = Eigen::Vector3f(half, half, 1);
   model.Check();
   return model;
+}
+
+// The depth frame of the card at `pose`: each pixel's ray met with the
+// card's plane (camera z, mm), Gaussian noise of `noise_mm`; the wall
+// behind it at `wall_mm` (0: no return).
+inline cv::Mat CardDepth(const Rigid3d& pose, const CameraIntrinsics& camera,
+                  double noise_mm, double wall_mm, std::mt19937& rng) {
+  std::normal_distribution<double> normal(0, 1);
+  const Eigen::Matrix3d r = pose.RotationMatrix();
+  const Eigen::Vector3d n = r.col(2);  // The plane's normal, camera frame.
+  const double d = n.dot(pose.translation);
+  const double half = kCardSize / 2;
+  cv::Mat depth(camera.height, camera.width, CV_32F, cv::Scalar(wall_mm));
+  for (int y = 0; y < camera.height; ++y) {
+    for (int x = 0; x < camera.width; ++x) {
+      const Eigen::Vector3d ray((x - camera.cx) / camera.fx,
+                                (y - camera.cy) / camera.fy, 1);
+      const double s = d / n.dot(ray);
+      if (!(s > 0)) continue;
+      const Eigen::Vector3d on_card = pose.Inverse() * (s * ray);
+      if (std::abs(on_card.x()) > half || std::abs(on_card.y()) > half)
+        continue;
+      depth.at<float>(y, x) = static_cast<float>(s + noise_mm * normal(rng));
+    }
+  }
+  return depth;
+}
+
+// The card's surface sampled every `spacing` model units, its normal
+// towards the side the cameras see (-z: CardPose looks at the card from
+// below its plane).
+inline SurfaceCloud CardSurface(double spacing) {
+  SurfaceCloud s;
+  s.spacing = static_cast<float>(spacing);
+  const double half = kCardSize / 2 - spacing / 2;
+  for (double y = -half; y <= half; y += spacing)
+    for (double x = -half; x <= half; x += spacing) {
+      s.points.emplace_back(static_cast<float>(x), static_cast<float>(y), 0.f);
+      s.normals.emplace_back(0.f, 0.f, -1.f);
+    }
+  return s;
 }
 
 // The card's texture and its model from two training views (15 degrees to

@@ -29,6 +29,10 @@ void DepthOptions::Check() const {
                 ">= 1");
   RequireOption(max_scale_change > 0, s, "max_scale_change", max_scale_change,
                 "> 0");
+  RequireOption(icp_iterations >= 1, s, "icp_iterations", icp_iterations,
+                ">= 1");
+  RequireOption(max_surface_points >= 10, s, "max_surface_points",
+                max_surface_points, ">= 10");
 }
 
 double DepthSigmaMm(double z_mm, const DepthOptions& options) {
@@ -124,6 +128,42 @@ double ReprojectionRms(const std::vector<Eigen::Vector3d>& points,
   return n ? std::sqrt(sq / n) : 0;
 }
 
+// Point-to-plane pairs: the model's surface points the pose puts facing
+// the camera, inside the frame, with a measured depth there that agrees
+// with the pose (after `offset`, the median measured / predicted ratio)
+// within the gate (occluders in front, holes and the background behind
+// are left out). Model units.
+std::vector<PlaneObservation> PairWithSurface(const SurfaceCloud& surface,
+                                              const Rigid3d& pose,
+                                              const cv::Mat& depth_mm,
+                                              const CameraIntrinsics& camera,
+                                              const DepthOptions& options,
+                                              double slack_mm) {
+  std::vector<PlaneObservation> planes;
+  const double mm = options.mm_per_unit;
+  const size_t step = std::max<size_t>(
+      1, surface.points.size() / options.max_surface_points);
+  const Eigen::Matrix3d r = pose.RotationMatrix();
+  for (size_t i = 0; i < surface.points.size(); i += step) {
+    const Eigen::Vector3d p = surface.points[i].cast<double>();
+    const Eigen::Vector3d n = surface.normals[i].cast<double>();
+    const Eigen::Vector3d x = pose * p;
+    if (!(x.z() > 0) || (r * n).dot(x) >= 0) continue;  // Faces away.
+    const Eigen::Vector2d px = camera.Project(x);
+    if (!(px.x() >= 0 && px.y() >= 0 && px.x() <= camera.width - 1 &&
+          px.y() <= camera.height - 1))
+      continue;
+    const double d = DepthAtPixel(depth_mm, px.x(), px.y());
+    if (!(d > 0)) continue;
+    const double sigma = DepthSigmaMm(d, options);
+    if (std::abs(d - x.z() * mm) > options.gate_sigma * sigma + slack_mm)
+      continue;
+    const Eigen::Vector3d target = camera.Unproject(px) * (d / mm);
+    planes.push_back({p, n, target, sigma / mm});
+  }
+  return planes;
+}
+
 // Free space: the model points the pose predicts facing the camera whose
 // measured depth lies beyond the predicted surface.
 void CheckFreeSpace(const ObjectModel& model, const Rigid3d& pose,
@@ -180,7 +220,40 @@ DepthReport RefineWithDepth(const ObjectModel& model,
     Rigid3d pose = detection.cam_from_object;
     pose.translation *= depths.scale;
     depths = MeasureInlierDepths(points, raw_pixels, pose, depth_mm, options);
-    if (static_cast<int>(depths.observations.size()) >= options.min_points) {
+    if (options.use_surface && !model.surface.empty()) {
+      RefinementOptions refine;
+      refine.max_iterations = options.max_iterations;
+      std::vector<PlaneObservation> planes;
+      bool usable = false;
+      for (int it = 0; it < options.icp_iterations; ++it) {
+        // The first pairing allows for the start's error along the ray.
+        planes = PairWithSurface(model.surface, pose, depth_mm, camera, options,
+                                 it == 0 ? options.free_space_mm : 0);
+        if (static_cast<int>(planes.size()) < options.min_points) break;
+        Rigid3d next = pose;
+        if (!RefinePoseWithPlanesCeres(points, pixels, k, planes, refine, &next)
+                 .usable)
+          break;
+        pose = next;
+        usable = true;
+      }
+      if (usable) {
+        report.refined = report.surface = true;
+        report.cam_from_object = pose;
+        planes =
+            PairWithSurface(model.surface, pose, depth_mm, camera, options, 0);
+        report.num_points = static_cast<int>(planes.size());
+        double sq = 0;
+        for (const PlaneObservation& o : planes) {
+          const double d = (pose.rotation * o.normal)
+                               .dot(pose * o.point - o.target) *
+                           options.mm_per_unit;
+          sq += d * d;
+        }
+        report.depth_rms_mm = planes.empty() ? 0 : std::sqrt(sq / planes.size());
+      }
+    } else if (static_cast<int>(depths.observations.size()) >=
+               options.min_points) {
       RefinementOptions refine;
       refine.max_iterations = options.max_iterations;
       const RefinementSummary s = RefinePoseWithDepthCeres(

@@ -50,6 +50,15 @@ struct DepthOptions {
   // 1 for the pose to be refined: further, the depth frames do not fit the
   // model's scale (a wrong --depth-scale, model units or registration).
   double max_scale_change = 0.15;
+  // With the model's fused surface (ObjectModel::surface): point-to-plane
+  // ICP instead of the inliers' depths: the surface points the pose puts
+  // facing the camera (at most max_surface_points of them, evenly taken)
+  // paired with the depth measured where they project, icp_iterations
+  // rounds of pairing and refinement; use_surface = false: the inliers'
+  // depths even so.
+  bool use_surface = true;
+  int icp_iterations = 4;
+  int max_surface_points = 1500;
 
   void Check() const;
 };
@@ -57,7 +66,9 @@ struct DepthOptions {
 struct DepthReport {
   bool refined = false;      // The pose was refined with depth.
   bool rejected = false;     // Free space says the object is not there.
-  int num_points = 0;        // Inliers whose depth entered the refinement.
+  int num_points = 0;        // Inliers whose depth entered the refinement
+                             // (or surface points, with the surface).
+  bool surface = false;      // Refined against the model's surface (ICP).
   double depth_rms_mm = 0;   // Their depth residuals after refinement.
   double reproj_rms_px = 0;  // The inliers' reprojection error after it.
   int num_checked = 0;       // Predicted points with a measured depth.

@@ -14,33 +14,8 @@ namespace {
 
 using test::CardCamera;
 using test::CardPose;
+using test::CardDepth;
 using test::RenderCard;
-
-// The depth frame of the card at `pose`: each pixel's ray met with the
-// card's plane (camera z, mm), Gaussian noise of `noise_mm`; the wall
-// behind it at `wall_mm` (0: no return).
-cv::Mat CardDepth(const Rigid3d& pose, const CameraIntrinsics& camera,
-                  double noise_mm, double wall_mm, std::mt19937& rng) {
-  std::normal_distribution<double> normal(0, 1);
-  const Eigen::Matrix3d r = pose.RotationMatrix();
-  const Eigen::Vector3d n = r.col(2);  // The plane's normal, camera frame.
-  const double d = n.dot(pose.translation);
-  const double half = test::kCardSize / 2;
-  cv::Mat depth(camera.height, camera.width, CV_32F, cv::Scalar(wall_mm));
-  for (int y = 0; y < camera.height; ++y) {
-    for (int x = 0; x < camera.width; ++x) {
-      const Eigen::Vector3d ray((x - camera.cx) / camera.fx,
-                                (y - camera.cy) / camera.fy, 1);
-      const double s = d / n.dot(ray);
-      if (!(s > 0)) continue;
-      const Eigen::Vector3d on_card = pose.Inverse() * (s * ray);
-      if (std::abs(on_card.x()) > half || std::abs(on_card.y()) > half)
-        continue;
-      depth.at<float>(y, x) = static_cast<float>(s + noise_mm * normal(rng));
-    }
-  }
-  return depth;
-}
 
 class DepthTest : public ::testing::Test {
  protected:
@@ -77,6 +52,40 @@ TEST_F(DepthTest, RecoversAPosePerturbedAlongTheViewingAxis) {
   EXPECT_LT(r.reproj_rms_px, 1.0);
   EXPECT_GT(r.num_checked, 100);
   EXPECT_LT(r.FreeSpaceFraction(), 0.05);
+}
+
+TEST_F(DepthTest, IcpOnTheSurfaceRecoversAPerturbedPose) {
+  // The model with its fused surface (the card's plane every 3 mm), a
+  // noisy depth frame, and the monocular pose moved 3% along its ray and
+  // tilted 1 degree: point-to-plane ICP brings it back.
+  auto& rng = test::TestRng();
+  ObjectModel model = model_;
+  model.surface = test::CardSurface(3);
+  const Rigid3d truth = CardPose(25, -10, 470, 12, -8);
+  const Detection found = DetectCard(truth);
+  ASSERT_GT(found.num_inliers, 20);
+  const cv::Mat depth =
+      CardDepth(truth, camera_, /*noise_mm=*/1.0, /*wall_mm=*/1200, rng);
+  Detection det = found;
+  det.cam_from_object.translation *= 1.03;
+  det.cam_from_object.rotation =
+      det.cam_from_object.rotation * AngleAxisDeg(1, Eigen::Vector3d(1, 1, 0));
+  const DepthReport r = RefineWithDepth(model, det, depth, camera_,
+                                        GuidedMatchingOptions(), DepthOptions());
+  EXPECT_TRUE(r.refined);
+  EXPECT_TRUE(r.surface);
+  EXPECT_GT(r.num_points, 500);
+  EXPECT_THAT(r.cam_from_object, test::PoseNear(truth, 0.1, 1.0));
+  EXPECT_LT(r.depth_rms_mm, 1.5);  // The sensor's noise.
+  EXPECT_FALSE(r.rejected);
+  // Without the surface (or told not to use it), the inliers' depths.
+  DepthOptions sparse;
+  sparse.use_surface = false;
+  const DepthReport s =
+      RefineWithDepth(model, det, depth, camera_, GuidedMatchingOptions(), sparse);
+  EXPECT_TRUE(s.refined);
+  EXPECT_FALSE(s.surface);
+  EXPECT_LE(s.num_points, found.num_inliers);
 }
 
 TEST_F(DepthTest, FreeSpaceRejectsAPoseInFrontOfTheSurface) {

@@ -180,6 +180,11 @@ void AddDepthOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
       ->check(scm::NonNegativeFinite())
       ->needs(depth)
       ->capture_default_str();
+  app.add_flag("!--depth-no-surface", stream->depth.use_surface,
+               "With --depth: refine with the inliers' depths even where "
+               "the model holds a fused surface (default: point-to-plane "
+               "ICP against it)")
+      ->needs(depth);
 }
 
 // Stereo: a calibrated rig and its right frames.

@@ -295,6 +295,7 @@ bool DetectionStream::ApplyDepth(const Frame& frame,
     d.depth_rms_mm = r.depth_rms_mm;
     d.depth_reproj_px = r.reproj_rms_px;
     d.depth_free_space = r.FreeSpaceFraction();
+    d.depth_surface = r.surface;
     kept.push_back(d);
   }
   *detections = std::move(kept);
@@ -495,7 +496,8 @@ DetectionRecord DetectionStream::RecordOf(const Detection& d) const {
   if (d.surface_support >= 0) r.surface_support = d.surface_support;
   if (d.depth_points >= 0) {
     r.depth = DetectionRecord::Depth{d.depth_points, d.depth_rms_mm,
-                                     d.depth_reproj_px, d.depth_free_space};
+                                     d.depth_reproj_px, d.depth_free_space,
+                                     d.depth_surface};
   }
   if (d.stereo_matches >= 0) {
     r.stereo = DetectionRecord::Stereo{

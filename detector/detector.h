@@ -179,6 +179,7 @@ struct Detection {
   double depth_rms_mm = 0;
   double depth_reproj_px = 0;
   double depth_free_space = 0;
+  bool depth_surface = false;  // Refined against the model's surface (ICP).
   // With a stereo pair (stereo.h): the inliers found in the right frame and
   // triangulated (-1: no right frame), the 3D fit's inliers, their 3D error
   // and both images' reprojection errors after the refinement, and whether

@@ -61,6 +61,26 @@ struct DepthResidual {
   double z, sigma;
 };
 
+// Residual of one point-to-plane pair: (R n) . (R X + t - target) / sigma.
+struct PlaneResidual {
+  explicit PlaneResidual(const PlaneObservation& o) : o(o) {}
+
+  template <typename T>
+  bool operator()(const T* const pose, T* residual) const {
+    const T x[3] = {T(o.point.x()), T(o.point.y()), T(o.point.z())};
+    const T n[3] = {T(o.normal.x()), T(o.normal.y()), T(o.normal.z())};
+    T p[3], m[3];
+    ceres::AngleAxisRotatePoint(pose, x, p);
+    ceres::AngleAxisRotatePoint(pose, n, m);
+    T d = T(0);
+    for (int i = 0; i < 3; ++i) d += m[i] * (p[i] + pose[3 + i] - T(o.target[i]));
+    residual[0] = d / T(o.sigma);
+    return true;
+  }
+
+  PlaneObservation o;
+};
+
 // Residual of one correspondence seen by a second camera of a rig:
 // x_second = second_from_first * (pose * X), projected minus observed.
 struct SecondViewResidual {
@@ -156,7 +176,8 @@ RefinementSummary SolvePose(const std::vector<Eigen::Vector3d>& points,
                             const std::vector<DepthObservation>& depths,
                             const SecondViewObservations* second,
                             const RefinementOptions& options,
-                            Rigid3d* cam_from_object) {
+                            Rigid3d* cam_from_object,
+                            const std::vector<PlaneObservation>& planes = {}) {
   RefinementSummary summary;
   if (points.empty() || points.size() != pixels.size()) return summary;
   double parameters[6];
@@ -180,6 +201,13 @@ RefinementSummary SolvePose(const std::vector<Eigen::Vector3d>& points,
     problem.AddResidualBlock(
         new ceres::AutoDiffCostFunction<DepthResidual, 1, 6>(
             new DepthResidual(points[d.index], d.z, d.sigma)),
+        &depth_loss, parameters);
+  }
+  for (const PlaneObservation& o : planes) {
+    if (!(o.sigma > 0)) continue;
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<PlaneResidual, 1, 6>(
+            new PlaneResidual(o)),
         &depth_loss, parameters);
   }
   if (second) {
@@ -229,6 +257,15 @@ RefinementSummary RefinePoseWithDepthCeres(
     const RefinementOptions& options, Rigid3d* cam_from_object) {
   return SolvePose(points, pixels, k, depths, nullptr, options,
                    cam_from_object);
+}
+
+RefinementSummary RefinePoseWithPlanesCeres(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const std::vector<PlaneObservation>& planes,
+    const RefinementOptions& options, Rigid3d* cam_from_object) {
+  return SolvePose(points, pixels, k, {}, nullptr, options, cam_from_object,
+                   planes);
 }
 
 RefinementSummary RefinePoseStereoCeres(

@@ -64,6 +64,24 @@ RefinementSummary RefinePoseWithDepthCeres(
     const std::vector<DepthObservation>& depths,
     const RefinementOptions& options, Rigid3d* cam_from_object);
 
+// A measured surface point `target` (camera frame) that model point
+// `point` with normal `normal` (object frame) lies on: the residual is the
+// point's distance from the plane through target along the normal, in
+// standard deviations (sigma, the points' units).
+struct PlaneObservation {
+  Eigen::Vector3d point, normal, target;
+  double sigma = 1;
+};
+
+// RefinePoseCeres with point-to-plane distances (Cauchy at 1 standard
+// deviation) beside the reprojection errors, one problem (ICP's step with
+// its pairs fixed). Leaves the pose unchanged when Ceres fails.
+RefinementSummary RefinePoseWithPlanesCeres(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<Eigen::Vector2d>& pixels, const PinholeK& k,
+    const std::vector<PlaneObservation>& planes,
+    const RefinementOptions& options, Rigid3d* cam_from_object);
+
 // A second camera's view of model points (a stereo rig's right camera):
 // x_second = second_from_first * x_cam, in the points' units; pixels[i]
 // (ideal) observes points[i], with a standard deviation of sigma_px[i]

@@ -29,13 +29,16 @@ SYNTH="$BUILD/tests/synth/scm-synth"
 FRAMES="${SCM_BENCH_FRAMES:-120}"
 export QT_QPA_PLATFORM=offscreen
 
-if [ ! -f "$WORK/model_depth.scm" ]; then
+if [ ! -f "$WORK/model.scm" ]; then
   "$SYNTH" turntable --out "$WORK/train" --views 36 --elevations 25,55 --masks --seed 1 \
     --depth >/dev/null 2>&1
   "$BUILD/builder/scm-build" --images "$WORK/train" --masks "$WORK/train/masks" \
     --camera "$WORK/train/camera.yaml" --out "$WORK/model.scm" --name box --force \
     --object-size 160 2> "$WORK/build.log" || { cat "$WORK/build.log" >&2; exit 1; }
-  # The same photos' depth frames give the second model its scale.
+fi
+if [ ! -f "$WORK/model_depth.scm" ]; then
+  # The same photos' depth frames give the second model its scale and its
+  # fused surface.
   "$BUILD/builder/scm-build" --images "$WORK/train" --masks "$WORK/train/masks" \
     --camera "$WORK/train/camera.yaml" --out "$WORK/model_depth.scm" --name box --force \
     --workspace "$WORK/model_workspace" --depth "$WORK/train/depth" \
@@ -69,6 +72,7 @@ detect mono model.scm
 detect rgbd model.scm --depth "$WORK/frames/depth" --depth-scale "$depth_scale"
 detect mono_dm model_depth.scm
 detect rgbd_dm model_depth.scm --depth "$WORK/frames/depth" --depth-scale "$depth_scale"
+detect rgbd_dm_sparse model_depth.scm --depth "$WORK/frames/depth" --depth-scale "$depth_scale" --depth-no-surface
 detect stereo model.scm --stereo "$WORK/frames/stereo.yaml" --right "$WORK/frames/right"
 detect stereo_dm model_depth.scm --stereo "$WORK/frames/stereo.yaml" --right "$WORK/frames/right"
 evaluate mono model.scm mono.csv --rigid-align
@@ -76,6 +80,7 @@ evaluate mono model.scm mono_fitted.csv
 evaluate rgbd model.scm rgbd.csv --rigid-align
 evaluate mono_dm model_depth.scm mono_dm.csv --rigid-align
 evaluate rgbd_dm model_depth.scm rgbd_dm.csv --rigid-align
+evaluate rgbd_dm_sparse model_depth.scm rgbd_dm_sparse.csv --rigid-align
 evaluate stereo model.scm stereo.csv --rigid-align
 evaluate stereo_dm model_depth.scm stereo_dm.csv --rigid-align
 
@@ -102,12 +107,13 @@ stats() {
   for band in "400 600" "600 900" "900 1200" "400 1200"; do
     read -r lo hi <<<"$band"
     read -r n_m c_m a_m a95_m l_m l95_m r_m <<<"$(stats "$WORK/mono.csv" "$lo" "$hi")"
-    for mode in mono mono_fitted rgbd stereo mono_dm rgbd_dm stereo_dm; do
+    for mode in mono mono_fitted rgbd stereo mono_dm rgbd_dm rgbd_dm_sparse stereo_dm; do
       read -r n c a a95 l l95 r <<<"$(stats "$WORK/$mode.csv" "$lo" "$hi")"
       case "$mode" in
         mono) label="mono" ;; mono_fitted) label="mono, scale fitted" ;; rgbd) label="RGB-D" ;;
         stereo) label="stereo" ;; stereo_dm) label="stereo, model scaled by depth" ;;
-        mono_dm) label="mono, model scaled by depth" ;; rgbd_dm) label="RGB-D, model scaled by depth" ;;
+        mono_dm) label="mono, model scaled by depth" ;; rgbd_dm) label="RGB-D (ICP on its fused surface), model scaled by depth" ;;
+        rgbd_dm_sparse) label="RGB-D (inliers' depths, --depth-no-surface), model scaled by depth" ;;
       esac
       ratio=$(awk -v m="$a_m" -v x="$a" 'BEGIN { printf (x > 0 ? "%.1f" : "-"), m / x }')
       echo "| $((lo / 100))-$((hi / 100)) dm | $label | $c/$n | $a / $a95 | $l / $l95 | $r | $ratio |"
@@ -118,7 +124,8 @@ stats() {
   refined=$(grep -o '"refined":true' "$WORK/stereo.jsonl" | wc -l)
   kept=$(grep -o '"refined":false' "$WORK/stereo.jsonl" | wc -l)
   echo "Stereo: $refined poses refined by the right frame, $kept left monocular (too few triangulated inliers); baseline $BASELINE mm."
-  echo "Models: --object-size 160 ($(sed -nE 's/.*units mm from (.*)$/\1/p' "$WORK/build.log")); scaled by depth: $(grep -m1 'depth:' "$WORK/build_depth.log" | sed 's/^scm-build: //')."
+  echo "Models: --object-size 160 ($(sed -nE 's/.*units mm from (.*)$/\1/p' "$WORK/build.log")); scaled by depth: $(grep -m1 'depth:' "$WORK/build_depth.log" | sed 's/^scm-build: //'); $(grep -m1 'surface:' "$WORK/build_depth.log" | sed 's/^scm-build: //')."
+  echo "p50 ms per frame, RGB-D with the model scaled by depth: ICP $(p50_ms "$WORK/rgbd_dm.jsonl"), inliers' depths $(p50_ms "$WORK/rgbd_dm_sparse.jsonl")."
   echo "Work folder: $WORK"
 } | tee "$WORK/bench_3d.md"
 
