@@ -508,9 +508,9 @@ void FuseTrainingSurface(const BuildOptions& options, ObjectModel* model,
           if (options.masks_dir.empty()) return cv::Mat();
           const fs::path path = fs::path(options.masks_dir) /
                                 (fs::path(name).filename().string() + ".png");
-          return fs::exists(path) ? cv::imread(path.string(),
-                                               cv::IMREAD_GRAYSCALE)
-                                  : cv::Mat();
+          return fs::exists(path)
+                     ? cv::imread(path.string(), cv::IMREAD_GRAYSCALE)
+                     : cv::Mat();
         },
         options.surface, &r);
   } catch (const std::runtime_error& e) {

@@ -18,17 +18,17 @@
 namespace scm {
 
 struct SurfaceFusionOptions {
-  double spacing_mm = 3;    // The grid's cell.
-  int stride_px = 2;        // Every n-th pixel of each row and column.
-  int min_photos = 2;       // A cell must be seen by this many photos.
-  int min_neighbours = 6;   // For a normal: cells within 2 cells around.
+  double spacing_mm = 3;     // The grid's cell.
+  int stride_px = 2;         // Every n-th pixel of each row and column.
+  int min_photos = 2;        // A cell must be seen by this many photos.
+  int min_neighbours = 6;    // For a normal: cells within 2 cells around.
   double box_margin = 0.05;  // The model's box grown by this of its size.
 
   void Check() const;
 };
 
 struct SurfaceFusionReport {
-  int num_photos = 0;      // Photos with a depth frame.
+  int num_photos = 0;       // Photos with a depth frame.
   int64_t num_samples = 0;  // Depth pixels inside the box (and mask).
   size_t num_points = 0;    // Points of the cloud.
 };

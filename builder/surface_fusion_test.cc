@@ -27,8 +27,8 @@ TEST(FuseSurface, TheCardsPlaneFromThreeDepthFrames) {
   const CameraIntrinsics camera = CardCamera();
   for (const Rigid3d& pose :
        {CardPose(-20, 0, 420), CardPose(0, 15, 450), CardPose(20, -5, 400)})
-    model.cameras.push_back({"c" + std::to_string(model.cameras.size()), pose,
-                             camera});
+    model.cameras.push_back(
+        {"c" + std::to_string(model.cameras.size()), pose, camera});
   auto& rng = test::TestRng();
   std::map<std::string, cv::Mat> depths;
   for (const ModelCamera& c : model.cameras)

@@ -428,8 +428,7 @@ void WriteStereoCalibration(const std::string& path,
       stereo.left.height != stereo.right.height)
     throw std::runtime_error(path +
                              ": the two cameras' image sizes must be equal");
-  cv::FileStorage fs(".yaml", cv::FileStorage::WRITE |
-                                  cv::FileStorage::MEMORY |
+  cv::FileStorage fs(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
                                   cv::FileStorage::FORMAT_YAML);
   fs << "image_width" << stereo.left.width;
   fs << "image_height" << stereo.left.height;

@@ -270,8 +270,7 @@ void ExpectStereoFails(const std::string& contents, const std::string& what) {
 // A rig in OpenCV's FileStorage with the given key names.
 std::string RigFile(const char* k1, const char* k2, const cv::Mat& r,
                     const cv::Mat& t, bool size = true) {
-  cv::FileStorage fs(".yaml", cv::FileStorage::WRITE |
-                                  cv::FileStorage::MEMORY |
+  cv::FileStorage fs(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
                                   cv::FileStorage::FORMAT_YAML);
   if (size) fs << "image_width" << 640 << "image_height" << 480;
   fs << k1 << cv::Mat(cv::Matx33d(600, 0, 320, 0, 601, 240, 0, 0, 1));

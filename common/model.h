@@ -8,11 +8,11 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
-#include "common/surface_cloud.h"
 #include "common/camera.h"
 #include "common/features.h"
 #include "common/product_quantizer.h"
 #include "common/rigid3.h"
+#include "common/surface_cloud.h"
 
 namespace scm {
 

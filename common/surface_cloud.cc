@@ -10,9 +10,9 @@ namespace scm {
 
 void SurfaceCloud::Check() const {
   if (points.size() != normals.size())
-    throw std::invalid_argument("surface cloud: " +
-                                std::to_string(points.size()) + " points, " +
-                                std::to_string(normals.size()) + " normals");
+    throw std::invalid_argument(
+        "surface cloud: " + std::to_string(points.size()) + " points, " +
+        std::to_string(normals.size()) + " normals");
   if (points.size() > kMaxSurfacePoints)
     throw std::invalid_argument("surface cloud: too many points");
   if (points.empty()) return;
@@ -96,9 +96,9 @@ SurfaceCloud DecodeSurfaceCloud(std::string_view payload) {
     lo[i] = Get<float>(p + 8 + 4 * i);
     step[i] = Get<float>(p + 20 + 4 * i);
   }
-  if (count > 0 && (!(cloud.spacing > 0) || !std::isfinite(cloud.spacing) ||
-                    !lo.allFinite() || !step.allFinite() ||
-                    !(step.minCoeff() > 0)))
+  if (count > 0 &&
+      (!(cloud.spacing > 0) || !std::isfinite(cloud.spacing) ||
+       !lo.allFinite() || !step.allFinite() || !(step.minCoeff() > 0)))
     fail("bad spacing or quantization box");
   cloud.points.reserve(count);
   cloud.normals.reserve(count);

@@ -144,7 +144,7 @@ inline ObjectModel CardModel(const cv::Mat& texture,
 // card's plane (camera z, mm), Gaussian noise of `noise_mm`; the wall
 // behind it at `wall_mm` (0: no return).
 inline cv::Mat CardDepth(const Rigid3d& pose, const CameraIntrinsics& camera,
-                  double noise_mm, double wall_mm, std::mt19937& rng) {
+                         double noise_mm, double wall_mm, std::mt19937& rng) {
   std::normal_distribution<double> normal(0, 1);
   const Eigen::Matrix3d r = pose.RotationMatrix();
   const Eigen::Vector3d n = r.col(2);  // The plane's normal, camera frame.

@@ -141,8 +141,8 @@ std::vector<PlaneObservation> PairWithSurface(const SurfaceCloud& surface,
                                               double slack_mm) {
   std::vector<PlaneObservation> planes;
   const double mm = options.mm_per_unit;
-  const size_t step = std::max<size_t>(
-      1, surface.points.size() / options.max_surface_points);
+  const size_t step =
+      std::max<size_t>(1, surface.points.size() / options.max_surface_points);
   const Eigen::Matrix3d r = pose.RotationMatrix();
   for (size_t i = 0; i < surface.points.size(); i += step) {
     const Eigen::Vector3d p = surface.points[i].cast<double>();
@@ -245,12 +245,13 @@ DepthReport RefineWithDepth(const ObjectModel& model,
         report.num_points = static_cast<int>(planes.size());
         double sq = 0;
         for (const PlaneObservation& o : planes) {
-          const double d = (pose.rotation * o.normal)
-                               .dot(pose * o.point - o.target) *
-                           options.mm_per_unit;
+          const double d =
+              (pose.rotation * o.normal).dot(pose * o.point - o.target) *
+              options.mm_per_unit;
           sq += d * d;
         }
-        report.depth_rms_mm = planes.empty() ? 0 : std::sqrt(sq / planes.size());
+        report.depth_rms_mm =
+            planes.empty() ? 0 : std::sqrt(sq / planes.size());
       }
     } else if (static_cast<int>(depths.observations.size()) >=
                options.min_points) {

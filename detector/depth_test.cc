@@ -13,8 +13,8 @@ namespace scm {
 namespace {
 
 using test::CardCamera;
-using test::CardPose;
 using test::CardDepth;
+using test::CardPose;
 using test::RenderCard;
 
 class DepthTest : public ::testing::Test {
@@ -70,8 +70,8 @@ TEST_F(DepthTest, IcpOnTheSurfaceRecoversAPerturbedPose) {
   det.cam_from_object.translation *= 1.03;
   det.cam_from_object.rotation =
       det.cam_from_object.rotation * AngleAxisDeg(1, Eigen::Vector3d(1, 1, 0));
-  const DepthReport r = RefineWithDepth(model, det, depth, camera_,
-                                        GuidedMatchingOptions(), DepthOptions());
+  const DepthReport r = RefineWithDepth(
+      model, det, depth, camera_, GuidedMatchingOptions(), DepthOptions());
   EXPECT_TRUE(r.refined);
   EXPECT_TRUE(r.surface);
   EXPECT_GT(r.num_points, 500);
@@ -81,8 +81,8 @@ TEST_F(DepthTest, IcpOnTheSurfaceRecoversAPerturbedPose) {
   // Without the surface (or told not to use it), the inliers' depths.
   DepthOptions sparse;
   sparse.use_surface = false;
-  const DepthReport s =
-      RefineWithDepth(model, det, depth, camera_, GuidedMatchingOptions(), sparse);
+  const DepthReport s = RefineWithDepth(model, det, depth, camera_,
+                                        GuidedMatchingOptions(), sparse);
   EXPECT_TRUE(s.refined);
   EXPECT_FALSE(s.surface);
   EXPECT_LE(s.num_points, found.num_inliers);

@@ -677,11 +677,10 @@ int RunDetect(int argc, char** argv) {
   // Depth and stereo measure millimetres: a model without units cannot be
   // compared with them.
   for (const auto& [flag, used] :
-       {std::pair<const char*, bool>{"--depth",
-                                     !args.stream.depth_dir.empty() &&
-                                         !args.stream.depth_mm_per_unit},
-        {"--stereo",
-         args.stream.stereo && !args.stream.stereo_mm_per_unit}}) {
+       {std::pair<const char*, bool>{
+            "--depth",
+            !args.stream.depth_dir.empty() && !args.stream.depth_mm_per_unit},
+        {"--stereo", args.stream.stereo && !args.stream.stereo_mm_per_unit}}) {
     if (!used) continue;
     for (const scm::ObjectModel& m : in.detector->models()) {
       if (m.units != "mm") {

@@ -87,8 +87,8 @@ DetectionStream::DetectionStream(const Detector& detector,
   options_.Check();
   // Depth and stereo are metric: a model without units cannot be compared
   // with them.
-  const bool depth_units = !options_.depth_dir.empty() &&
-                           !options_.depth_mm_per_unit;
+  const bool depth_units =
+      !options_.depth_dir.empty() && !options_.depth_mm_per_unit;
   const bool stereo_units = options_.stereo && !options_.stereo_mm_per_unit;
   for (const ObjectModel& m : detector_.models()) {
     if (m.units == "mm") continue;
@@ -98,7 +98,8 @@ DetectionStream::DetectionStream(const Detector& detector,
           std::string(flag) + ": model " + m.name + " has no metric units (" +
           m.units +
           "); build it in millimetres (--board, --object-size, "
-          "--known-distance) or give " + flag + "-mm-per-unit");
+          "--known-distance) or give " +
+          flag + "-mm-per-unit");
   }
   for (const ObjectModel& m : detector_.models())
     noise_px_.push_back(ModelNoisePx(m));
@@ -334,9 +335,9 @@ bool DetectionStream::ApplyStereo(const Frame& frame,
     rig.right = CalibrationForImage(options_.stereo->right, right.cols,
                                     right.rows, options_.stereo_path, &note);
   } catch (const std::exception& e) {
-    *ok = Fail(std::string("stereo: right frame ") + right_name + ": " +
-                   e.what(),
-               record);
+    *ok =
+        Fail(std::string("stereo: right frame ") + right_name + ": " + e.what(),
+             record);
     return false;
   }
   if (!note.empty() && !warned_right_size_) {
@@ -348,9 +349,9 @@ bool DetectionStream::ApplyStereo(const Frame& frame,
     frames.left = ToGray8(frame.image);
     frames.right = ToGray8(right);
   } catch (const std::exception& e) {
-    *ok = Fail(std::string("stereo: right frame ") + right_name + ": " +
-                   e.what(),
-               record);
+    *ok =
+        Fail(std::string("stereo: right frame ") + right_name + ": " + e.what(),
+             record);
     return false;
   }
   // Patches first; the right frame's SIFT features, extracted once where

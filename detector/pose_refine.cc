@@ -73,7 +73,8 @@ struct PlaneResidual {
     ceres::AngleAxisRotatePoint(pose, x, p);
     ceres::AngleAxisRotatePoint(pose, n, m);
     T d = T(0);
-    for (int i = 0; i < 3; ++i) d += m[i] * (p[i] + pose[3 + i] - T(o.target[i]));
+    for (int i = 0; i < 3; ++i)
+      d += m[i] * (p[i] + pose[3 + i] - T(o.target[i]));
     residual[0] = d / T(o.sigma);
     return true;
   }
@@ -102,17 +103,15 @@ struct SecondViewResidual {
     for (int i = 0; i < 3; ++i) p[i] += pose[3 + i];
     T q[3];
     for (int i = 0; i < 3; ++i)
-      q[i] = T(r(i, 0)) * p[0] + T(r(i, 1)) * p[1] + T(r(i, 2)) * p[2] +
-             T(t[i]);
+      q[i] =
+          T(r(i, 0)) * p[0] + T(r(i, 1)) * p[1] + T(r(i, 2)) * p[2] + T(t[i]);
     if (!(q[2] > T(1e-9))) {
       residual[0] = T(1e3);
       residual[1] = T(1e3);
       return true;
     }
-    residual[0] =
-        T(weight) * (T(k.fx) * q[0] / q[2] + T(k.cx) - T(pixel.x()));
-    residual[1] =
-        T(weight) * (T(k.fy) * q[1] / q[2] + T(k.cy) - T(pixel.y()));
+    residual[0] = T(weight) * (T(k.fx) * q[0] / q[2] + T(k.cx) - T(pixel.x()));
+    residual[1] = T(weight) * (T(k.fy) * q[1] / q[2] + T(k.cy) - T(pixel.y()));
     return true;
   }
 

@@ -167,7 +167,8 @@ std::vector<RightMatch> MatchAlongEpipolarLines(
       if (p.x() < lo.x() || p.y() < lo.y() || p.x() > hi.x() || p.y() > hi.y())
         continue;
       if (SegmentDistance(p, q0, q1) > options.epipolar_px) continue;
-      const int d = SquaredDistance(descriptor, right.descriptors.row(k).data());
+      const int d =
+          SquaredDistance(descriptor, right.descriptors.row(k).data());
       if (d < best) {
         second = best;
         best = d;
@@ -394,13 +395,13 @@ StereoReport RefineWithStereo(const ObjectModel& model,
   std::vector<Eigen::Vector3d> source, target;
   std::vector<Eigen::Matrix3d> information;
   std::vector<const RightMatch*> used;
-  const Eigen::Matrix3d model_noise =
-      options.model_sigma_mm * options.model_sigma_mm *
-      Eigen::Matrix3d::Identity();
+  const Eigen::Matrix3d model_noise = options.model_sigma_mm *
+                                      options.model_sigma_mm *
+                                      Eigen::Matrix3d::Identity();
   for (const RightMatch& m : matches) {
-    const TriangulatedPoint t = TriangulateStereo(
-        rig, detection.inlier_pixels[m.inlier].cast<double>(), m.pixel,
-        options.pixel_sigma);
+    const TriangulatedPoint t =
+        TriangulateStereo(rig, detection.inlier_pixels[m.inlier].cast<double>(),
+                          m.pixel, options.pixel_sigma);
     if (!t.ok) continue;
     const Eigen::Matrix3d cov = t.covariance + model_noise;
     if (!(std::abs(cov.determinant()) > 0)) continue;
@@ -467,9 +468,9 @@ StereoReport RefineWithStereo(const ObjectModel& model,
       // Alone in the radius, a keypoint passes the local ratio test
       // whatever its descriptor: it must be near the model's too.
       if (in_right[g.view] ||
-          SquaredDistance(model.descriptors.row(g.view).data(),
-                          frames.right_features->descriptors.row(g.keypoint)
-                              .data()) >
+          SquaredDistance(
+              model.descriptors.row(g.view).data(),
+              frames.right_features->descriptors.row(g.keypoint).data()) >
               options.max_distance * options.max_distance)
         continue;
       const Keypoint& k = frames.right_features->keypoints[g.keypoint];
@@ -494,10 +495,12 @@ StereoReport RefineWithStereo(const ObjectModel& model,
   double left_sq = 0, right_sq = 0, mm_sq = 0;
   for (size_t i = 0; i < points.size(); ++i) {
     const Eigen::Vector3d x = pose * points[i];
-    if (x.z() > 0) left_sq += (rig.left.ProjectIdeal(x) - pixels[i]).squaredNorm();
+    if (x.z() > 0)
+      left_sq += (rig.left.ProjectIdeal(x) - pixels[i]).squaredNorm();
   }
   for (size_t j = 0; j < second.points.size(); ++j) {
-    const Eigen::Vector3d x = second.second_from_first * (pose * second.points[j]);
+    const Eigen::Vector3d x =
+        second.second_from_first * (pose * second.points[j]);
     if (x.z() > 0)
       right_sq += (rig.right.ProjectIdeal(x) - second.pixels[j]).squaredNorm();
   }

@@ -95,12 +95,12 @@ TriangulatedPoint TriangulateStereo(const StereoCalibration& rig,
                                     double pixel_sigma);
 
 struct StereoReport {
-  bool refined = false;  // The pose was refined with the right frame.
-  int num_matches = 0;   // Inliers found in the right frame, triangulated.
-  int num_inliers = 0;   // Of those, inliers of the 3D fit.
-  int num_guided = 0;    // Model points matched in the right frame alone.
-  double rms_mm = 0;     // Their 3D distance to the refined pose's points.
-  double reproj_left_px = 0;   // RMS reprojection errors after refinement
+  bool refined = false;       // The pose was refined with the right frame.
+  int num_matches = 0;        // Inliers found in the right frame, triangulated.
+  int num_inliers = 0;        // Of those, inliers of the 3D fit.
+  int num_guided = 0;         // Model points matched in the right frame alone.
+  double rms_mm = 0;          // Their 3D distance to the refined pose's points.
+  double reproj_left_px = 0;  // RMS reprojection errors after refinement
   double reproj_right_px = 0;  // (left: all inliers; right: the 3D ones
                                // and the guided ones).
   Rigid3d cam_from_object;     // Refined (or the input pose).

@@ -23,8 +23,7 @@ StereoCalibration CardRig(double baseline, double right_k1 = 0) {
   rig.left = rig.right = CardCamera();
   rig.right.distortion[0] = right_k1;
   const Eigen::Quaterniond r = AngleAxisDeg(2, Eigen::Vector3d::UnitY());
-  rig.right_from_left =
-      Rigid3d(r, -(r * Eigen::Vector3d(baseline, 0, 0)));
+  rig.right_from_left = Rigid3d(r, -(r * Eigen::Vector3d(baseline, 0, 0)));
   return rig;
 }
 
@@ -42,8 +41,7 @@ TEST(TriangulateStereo, ErrorWithinThePredictedUncertainty) {
   int n = 0;
   while (n < 2000) {
     const double depth = z(rng);
-    const Eigen::Vector3d x(u(rng) * 0.35 * depth, u(rng) * 0.3 * depth,
-                            depth);
+    const Eigen::Vector3d x(u(rng) * 0.35 * depth, u(rng) * 0.3 * depth, depth);
     const Eigen::Vector3d xr = rig.right_from_left * x;
     const Eigen::Vector2d l = rig.left.Project(x), r = rig.right.Project(xr);
     if (r.x() < 0 || r.x() > 639 || r.y() < 0 || r.y() > 479) continue;
@@ -70,10 +68,8 @@ TEST(TriangulateStereo, RefusesPointsBehindACamera) {
   const Eigen::Vector2d l(320, 240);
   const Eigen::Vector2d inf = rig.right.ProjectIdeal(
       rig.right_from_left.rotation * rig.left.Unproject(l));
-  EXPECT_FALSE(
-      TriangulateStereo(rig, l, inf + Eigen::Vector2d(30, 0), 0.5).ok);
-  EXPECT_TRUE(
-      TriangulateStereo(rig, l, inf - Eigen::Vector2d(30, 0), 0.5).ok);
+  EXPECT_FALSE(TriangulateStereo(rig, l, inf + Eigen::Vector2d(30, 0), 0.5).ok);
+  EXPECT_TRUE(TriangulateStereo(rig, l, inf - Eigen::Vector2d(30, 0), 0.5).ok);
 }
 
 class StereoTest : public ::testing::Test {

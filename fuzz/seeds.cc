@@ -119,9 +119,8 @@ int WriteCalibrationSeeds(const std::string& dir, const std::string& scratch) {
   // A stereo rig (M1 D1 M2 D2 R T), as scm-synth writes it.
   StereoCalibration rig;
   rig.left = rig.right = k;
-  rig.right_from_left =
-      Rigid3d(AngleAxisDeg(2, Eigen::Vector3d::UnitY()),
-              Eigen::Vector3d(-119.9, 0.4, -4.2));
+  rig.right_from_left = Rigid3d(AngleAxisDeg(2, Eigen::Vector3d::UnitY()),
+                                Eigen::Vector3d(-119.9, 0.4, -4.2));
   WriteStereoCalibration(scratch + "/stereo.yaml", rig);
   WriteBytes(dir + "/calibration/stereo.yaml",
              ReadFileBytes(scratch + "/stereo.yaml"));

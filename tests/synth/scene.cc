@@ -179,10 +179,10 @@ void PaintOccluder(const OccluderStrip& o, const Texture& texture,
       if (s >= o.threshold || s < o.s_start || t < o.t_min - o.margin ||
           t > o.t_max + o.margin)
         continue;
-      color[x] = texture.Sample(static_cast<float>((s - o.s_start) * o.scale),
-                                static_cast<float>((t - o.t_min) * o.scale),
-                                0) *
-                 static_cast<float>(o.shade);
+      color[x] =
+          texture.Sample(static_cast<float>((s - o.s_start) * o.scale),
+                         static_cast<float>((t - o.t_min) * o.scale), 0) *
+          static_cast<float>(o.shade);
       id[x] = 2;
       depth[x] = 0;
     }
@@ -312,8 +312,7 @@ int AddDistractors(const std::vector<TexturedMesh>& pool, int max_count,
         continue;
       RenderMesh(mesh, pose, camera, light, static_cast<uint16_t>(3 + k),
                  buffer);
-      if (placed)
-        placed->push_back({pick, pose, static_cast<uint16_t>(3 + k)});
+      if (placed) placed->push_back({pick, pose, static_cast<uint16_t>(3 + k)});
       ++drawn;
       break;
     }
@@ -799,10 +798,10 @@ Scene RenderTestFrames(const TestFramesOptions& options,
     std::vector<cv::Rect2d> keep_out;
     if (present) keep_out.push_back(placed.object_box);
     std::vector<PlacedMesh> distractors;
-    truth.num_distractors = AddDistractors(
-        distractor_pool, options.max_distractors, options.min_distance * 0.8,
-        options.max_distance * 1.2, keep_out, camera, light, rng, &buffer,
-        &distractors);
+    truth.num_distractors =
+        AddDistractors(distractor_pool, options.max_distractors,
+                       options.min_distance * 0.8, options.max_distance * 1.2,
+                       keep_out, camera, light, rng, &buffer, &distractors);
 
     std::optional<OccluderStrip> strip;
     if (present) {

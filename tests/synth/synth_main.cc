@@ -296,9 +296,8 @@ scm::synth::Scene RunFrames(const FramesCommand& c,
   fr.render = c.common.render;
   fr.seed = c.common.seed;
   fr.clutter_background = !c.no_clutter;
-  return scm::synth::RenderTestFrames(fr, images,
-                                      c.depth.depth ? depths : nullptr,
-                                      right_images);
+  return scm::synth::RenderTestFrames(
+      fr, images, c.depth.depth ? depths : nullptr, right_images);
 }
 
 struct MultiCommand {
