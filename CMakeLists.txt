@@ -162,11 +162,12 @@ install(TARGETS scm_common scm_detector EXPORT siftcloudTargets
 # helpers) are not installed.
 set(SCM_PUBLIC_HEADERS_common
   box.h camera.h detection_record.h features.h image_io.h model.h
-  nearest_neighbors.h product_quantizer.h rigid3.h)
+  nearest_neighbors.h product_quantizer.h rigid3.h surface_cloud.h)
 set(SCM_PUBLIC_HEADERS_detector
-  confidence.h descriptor_index.h detection_stream.h detector.h
+  confidence.h depth.h descriptor_index.h detection_stream.h detector.h
   flow_tracker.h frame_source.h gating.h guided_matching.h hess_check.h
-  pose.h ransac.h sinks.h smoothing.h surface_support.h)
+  live_window.h pose.h ransac.h sinks.h smoothing.h stereo.h
+  surface_support.h)
 foreach(module common detector)
   set(headers)
   foreach(h ${SCM_PUBLIC_HEADERS_${module}})

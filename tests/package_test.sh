@@ -18,6 +18,16 @@ for internal in common/sift.h common/cli.h common/text_tree.h detector/p3p.h \
     exit 1
   fi
 done
+# Every project header an installed header includes is installed too.
+inc="$tmp/prefix/include/siftcloud"
+while read -r header; do
+  for dep in $(sed -nE 's|^#include "((common\|detector)/[^"]+)".*|\1|p' "$header"); do
+    if [ ! -f "$inc/$dep" ]; then
+      echo "package test: ${header#"$inc"/} includes $dep, which is not installed" >&2
+      exit 1
+    fi
+  done
+done < <(find "$inc" -name '*.h')
 test -x "$tmp/prefix/bin/scm-detect"
 cmake -S "$src/examples/detect_api" -B "$tmp/example" \
   -DCMAKE_PREFIX_PATH="$tmp/prefix" -DCMAKE_BUILD_TYPE=Release >/dev/null
