@@ -35,6 +35,47 @@ void DepthOptions::Check() const {
                 max_surface_points, ">= 10");
 }
 
+cv::Mat RegisterDepthToColour(const cv::Mat& depth_mm,
+                              const StereoCalibration& rig) {
+  if (depth_mm.type() != CV_32FC1)
+    throw std::invalid_argument(
+        "RegisterDepthToColour: depth must be CV_32FC1 mm");
+  const CameraIntrinsics& colour = rig.left;
+  const CameraIntrinsics& sensor = rig.right;
+  const Rigid3d colour_from_depth = rig.right_from_left.Inverse();
+  cv::Mat out(colour.height, colour.width, CV_32F, cv::Scalar(0));
+  // Each depth pixel covers the colour pixels within half its footprint
+  // there (a little more, so that neighbours overlap).
+  const double half = std::max(
+      0.75, 0.55 * std::max(colour.fx / sensor.fx, colour.fy / sensor.fy));
+  for (int y = 0; y < depth_mm.rows; ++y) {
+    const float* row = depth_mm.ptr<float>(y);
+    for (int x = 0; x < depth_mm.cols; ++x) {
+      const double d = row[x];
+      if (!(d > 0) || !std::isfinite(d)) continue;
+      const Eigen::Vector3d p =
+          colour_from_depth * (sensor.Unproject(Eigen::Vector2d(x, y)) * d);
+      if (!(p.z() > 0)) continue;
+      const Eigen::Vector2d q = colour.Project(p);
+      if (!q.allFinite()) continue;
+      const int u0 = static_cast<int>(std::ceil(q.x() - half));
+      const int u1 = static_cast<int>(std::floor(q.x() + half));
+      const int v0 = static_cast<int>(std::ceil(q.y() - half));
+      const int v1 = static_cast<int>(std::floor(q.y() + half));
+      const float z = static_cast<float>(p.z());
+      for (int v = v0; v <= v1; ++v) {
+        if (v < 0 || v >= out.rows) continue;
+        float* o = out.ptr<float>(v);
+        for (int u = u0; u <= u1; ++u) {
+          if (u < 0 || u >= out.cols) continue;
+          if (o[u] == 0 || z < o[u]) o[u] = z;
+        }
+      }
+    }
+  }
+  return out;
+}
+
 double DepthSigmaMm(double z_mm, const DepthOptions& options) {
   const double z_m = z_mm / 1000;
   return std::max(options.min_sigma_mm, options.noise_mm_at_1m * z_m * z_m);

@@ -83,6 +83,19 @@ struct DepthReport {
   }
 };
 
+// A depth frame of a depth camera that is not registered to the colour
+// camera, mapped onto the colour camera's pixels: `rig` holds the colour
+// camera as its left camera and the depth camera as its right one
+// (right_from_left = depth_from_colour, millimetres), as a stereo
+// calibration of the two gives it. Each depth pixel is lifted to 3D,
+// moved into the colour camera and projected (lens distortion included);
+// where several land on one pixel the nearest wins, and each fills the
+// colour pixels its footprint covers, so a coarser depth camera leaves no
+// gaps.
+// Returns the colour frame's size (rig.left), CV_32F millimetres, 0 = none.
+cv::Mat RegisterDepthToColour(const cv::Mat& depth_mm,
+                              const StereoCalibration& rig);
+
 // The standard deviation of a depth measurement at z_mm under `options`.
 double DepthSigmaMm(double z_mm, const DepthOptions& options);
 

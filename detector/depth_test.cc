@@ -88,6 +88,46 @@ TEST_F(DepthTest, IcpOnTheSurfaceRecoversAPerturbedPose) {
   EXPECT_LE(s.num_points, found.num_inliers);
 }
 
+TEST_F(DepthTest, UnregisteredDepthIsMappedOntoTheColourFrame) {
+  // A depth camera of half the resolution, 25 mm beside the colour camera
+  // and turned 2 degrees: its frame mapped onto the colour frame agrees
+  // with the colour camera's own view of the card, and refines the pose.
+  auto& rng = test::TestRng();
+  StereoCalibration rig;
+  rig.left = camera_;
+  rig.right = CameraIntrinsics::Pinhole(320, 240, 290);
+  rig.right_from_left = Rigid3d(AngleAxisDeg(2, Eigen::Vector3d(0, 1, 0.2)),
+                                Eigen::Vector3d(-25, 1, 2));
+  const Rigid3d truth = CardPose(15, 5, 460, -10, 6);
+  const cv::Mat sensor = CardDepth(rig.right_from_left * truth, rig.right,
+                                   /*noise_mm=*/0, /*wall_mm=*/0, rng);
+  const cv::Mat registered = RegisterDepthToColour(sensor, rig);
+  ASSERT_EQ(registered.size(), cv::Size(camera_.width, camera_.height));
+  const cv::Mat direct = CardDepth(truth, camera_, 0, 0, rng);
+  int card = 0, covered = 0;
+  std::vector<double> diff;
+  for (int y = 0; y < direct.rows; ++y)
+    for (int x = 0; x < direct.cols; ++x) {
+      const float d = direct.at<float>(y, x), r = registered.at<float>(y, x);
+      if (!(d > 0)) continue;
+      ++card;
+      if (!(r > 0)) continue;
+      ++covered;
+      diff.push_back(std::abs(r - d));
+    }
+  ASSERT_GT(card, 10000);
+  EXPECT_GT(covered, 0.95 * card);  // Off the card's border, no gaps.
+  std::nth_element(diff.begin(), diff.begin() + diff.size() / 2, diff.end());
+  EXPECT_LT(diff[diff.size() / 2], 0.5);  // mm: the card's depth itself.
+  Detection det = DetectCard(truth);
+  det.cam_from_object.translation *= 1.02;
+  const DepthReport r =
+      RefineWithDepth(model_, det, registered, camera_, GuidedMatchingOptions(),
+                      DepthOptions());
+  EXPECT_TRUE(r.refined);
+  EXPECT_THAT(r.cam_from_object, test::PoseNear(truth, 0.2, 1.0));
+}
+
 TEST_F(DepthTest, FreeSpaceRejectsAPoseInFrontOfTheSurface) {
   auto& rng = test::TestRng();
   const Rigid3d truth = CardPose(-15, 0, 430);

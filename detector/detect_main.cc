@@ -37,6 +37,7 @@ struct DetectArgs {
   std::vector<std::string> catalog_names;
   std::string camera_path, input;
   std::string stereo_path;  // --stereo: the rig; its left camera the frames'.
+  std::string depth_rig_path;  // --depth-rig: colour and depth cameras.
   double fx = 0, fy = 0, cx = -1, cy = -1;
   std::string jsonl_path, bop_path, overlay_path;
   std::vector<std::string> obj_ids;
@@ -153,7 +154,8 @@ void AddFrameOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
 }
 
 // RGB-D: registered depth frames.
-void AddDepthOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
+void AddDepthOptions(CLI::App& app, DetectArgs* a) {
+  scm::DetectionStreamOptions* stream = &a->stream;
   auto* depth =
       app.add_option("--depth", stream->depth_dir,
                      "Folder of depth frames registered to the colour frames "
@@ -180,6 +182,15 @@ void AddDepthOptions(CLI::App& app, scm::DetectionStreamOptions* stream) {
       ->check(scm::NonNegativeFinite())
       ->needs(depth)
       ->capture_default_str();
+  app.add_option("--depth-rig", a->depth_rig_path,
+                 "With --depth, for depth frames not registered to the "
+                 "colour frames: the two cameras' stereo calibration (as "
+                 "--stereo reads it: M1 D1 the colour camera, whose "
+                 "intrinsics --camera gives; M2 D2 the depth camera; R T "
+                 "the depth camera's pose from the colour one, mm); each "
+                 "depth frame is mapped onto the colour frame")
+      ->check(CLI::ExistingFile)
+      ->needs(depth);
   app.add_flag("!--depth-no-surface", stream->depth.use_surface,
                "With --depth: refine with the inliers' depths even where "
                "the model holds a fused surface (default: point-to-plane "
@@ -453,6 +464,8 @@ std::optional<int> RefuseOutputsThatAreInputs(const DetectArgs& a) {
   std::vector<std::string> inputs = a.model_paths;
   if (!a.camera_path.empty()) inputs.push_back(a.camera_path);
   if (!a.stereo_path.empty()) inputs.push_back(a.stereo_path);
+  if (!a.depth_rig_path.empty()) inputs.push_back(a.depth_rig_path);
+  if (!a.stream.depth_dir.empty()) inputs.push_back(a.stream.depth_dir);
   if (!a.stream.right_dir.empty()) inputs.push_back(a.stream.right_dir);
   inputs.push_back(a.input);
   struct stat st;
@@ -515,6 +528,10 @@ std::optional<int> OpenInputs(DetectArgs* a, Inputs* in) {
     if (!a->camera_path.empty()) {
       camera.calibration = scm::ReadCalibration(a->camera_path);
       camera.calibration_path = a->camera_path;
+    }
+    if (!a->depth_rig_path.empty()) {
+      a->stream.depth_rig = scm::ReadStereoCalibration(a->depth_rig_path);
+      a->stream.depth_rig_path = a->depth_rig_path;
     }
     if (!a->stereo_path.empty()) {
       a->stream.stereo = scm::ReadStereoCalibration(a->stereo_path);
@@ -652,7 +669,7 @@ int RunDetect(int argc, char** argv) {
   AddInputOptions(app, &args);
   AddOutputOptions(app, &args);
   AddFrameOptions(app, &args.stream);
-  AddDepthOptions(app, &args.stream);
+  AddDepthOptions(app, &args);
   AddStereoOptions(app, &args);
   AddMatchingOptions(app, &args);
   AddAcceptanceOptions(app, &args.options);

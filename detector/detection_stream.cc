@@ -260,6 +260,18 @@ bool DetectionStream::ApplyDepth(const Frame& frame,
     *ok = Fail(std::string("depth: ") + e.what(), record);
     return false;
   }
+  if (options_.depth_rig) {
+    try {
+      StereoCalibration rig = *options_.depth_rig;
+      rig.left = camera;
+      rig.right = CalibrationForImage(options_.depth_rig->right, depth.cols,
+                                      depth.rows, options_.depth_rig_path);
+      depth = RegisterDepthToColour(depth, rig);
+    } catch (const std::exception& e) {
+      *ok = Fail("depth: " + path.string() + ": " + e.what(), record);
+      return false;
+    }
+  }
   if (depth.cols != frame.image.cols || depth.rows != frame.image.rows) {
     *ok = Fail("depth: " + path.string() + " is " + std::to_string(depth.cols) +
                    "x" + std::to_string(depth.rows) + ", the frame " +

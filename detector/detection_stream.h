@@ -70,6 +70,11 @@ struct DetectionStreamOptions {
   // depth_mm_per_unit is set.
   DepthOptions depth;
   std::optional<double> depth_mm_per_unit;
+  // Depth frames not registered to the colour frames: the colour (left)
+  // and depth (right) cameras' calibration; each depth frame is mapped
+  // onto the colour frame first (RegisterDepthToColour).
+  std::optional<StereoCalibration> depth_rig;
+  std::string depth_rig_path;  // Names it in messages.
   // Stereo: the rig (its left camera is the frames'; `camera` should be
   // its left calibration) and each frame's right frame, from right_dir
   // (the frame's file name) or, with side_by_side, the frame's right half

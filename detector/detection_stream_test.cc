@@ -208,6 +208,35 @@ TEST_F(DetectionStreamTest, DepthFramesRefineAndCheckThePoses) {
   EXPECT_NO_THROW(Run(options));
 }
 
+TEST_F(DetectionStreamTest, UnregisteredDepthFramesWithTheirRig) {
+  // A 320x240 depth camera 20 mm beside the colour camera sees the poster
+  // at 520 mm: mapped onto the colour frames, it refines the pose as a
+  // registered frame would; without the rig, another size is an error.
+  test::TempDir depth_dir;
+  for (const char* name : {"f0.png", "f1.png", "f2.png"})
+    cv::imwrite(depth_dir.File(name),
+                cv::Mat(240, 320, CV_16UC1, cv::Scalar(5200)));
+  DetectionStreamOptions options = WithCalibration(kCamera);
+  options.depth_dir = depth_dir.path().string();
+  options.depth_scale = 0.1;
+  std::vector<FrameRecord> lines = Run(options);
+  EXPECT_NE(lines[0].error.find("registered"), std::string::npos)
+      << lines[0].error;
+  StereoCalibration rig;
+  rig.left = kCamera;
+  rig.right = CameraIntrinsics::Pinhole(320, 240, 300);
+  rig.right_from_left =
+      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-20, 0, 0));
+  options.depth_rig = rig;
+  options.depth_rig_path = "rig.yaml";
+  lines = Run(options);
+  ASSERT_EQ(lines.size(), 4u);
+  ASSERT_EQ(lines[0].detections.size(), 1u) << lines[0].error;
+  ASSERT_TRUE(lines[0].detections[0].depth.has_value());
+  EXPECT_GT(lines[0].detections[0].depth->points, 20);
+  EXPECT_NEAR(lines[0].detections[0].cam_from_object.translation.z(), 520, 1.0);
+}
+
 TEST_F(DetectionStreamTest, StereoFramesRefineThePoses) {
   // A rectified rig with a 50 mm baseline: the poster, 500 mm away, is 60
   // pixels further left in the right frames. f2 has no right frame.
