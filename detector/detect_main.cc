@@ -5,6 +5,7 @@
 // holds the frame loop.
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -38,6 +39,9 @@ struct DetectArgs {
   std::string camera_path, input;
   std::string stereo_path;  // --stereo: the rig; its left camera the frames'.
   std::string depth_rig_path;  // --depth-rig: colour and depth cameras.
+  // --right given a video, an image or a camera (not a folder): read in
+  // step with --input, the pairs side by side.
+  std::string right_source;
   double fx = 0, fy = 0, cx = -1, cy = -1;
   std::string jsonl_path, bop_path, overlay_path;
   std::vector<std::string> obj_ids;
@@ -210,11 +214,22 @@ void AddStereoOptions(CLI::App& app, DetectArgs* a) {
                      "refined with the right frame (--right or "
                      "--side-by-side) by triangulation")
           ->check(CLI::ExistingFile);
-  auto* right = app.add_option("--right", stream->right_dir,
-                               "With --stereo: the folder of the right "
-                               "camera's frames, named as the left ones")
-                    ->check(CLI::ExistingDirectory)
-                    ->needs(stereo);
+  auto* right =
+      app.add_option("--right", stream->right_dir,
+                     "With --stereo: the right camera's frames: a folder "
+                     "(named as the left ones), or a video, an image or a "
+                     "camera index read in step with --input")
+          ->check(CLI::ExistingPath |
+                  CLI::Validator(
+                      [](std::string& s) {
+                        return !s.empty() &&
+                                       s.find_first_not_of("0123456789") ==
+                                           std::string::npos
+                                   ? std::string()
+                                   : "not a camera index";
+                      },
+                      "INDEX"))
+          ->needs(stereo);
   app.add_flag("--side-by-side", stream->side_by_side,
                "With --stereo: each frame holds the left and right images "
                "side by side (left half, right half)")
@@ -394,6 +409,15 @@ void ApplyDerivedOptions(DetectArgs* a) {
                             : a->coarse_first  ? CoarseFirst::kOn
                                                : CoarseFirst::kAuto;
   a->options.gating.enabled = !a->no_gating;
+  // A right source that is not a folder is paired with the input frame by
+  // frame, side by side.
+  std::error_code error;
+  if (!a->stream.right_dir.empty() &&
+      !std::filesystem::is_directory(a->stream.right_dir, error)) {
+    a->right_source = a->stream.right_dir;
+    a->stream.right_dir.clear();
+    a->stream.side_by_side = true;
+  }
 }
 
 // The usage errors CLI11 does not see; an exit code when there is one.
@@ -467,6 +491,7 @@ std::optional<int> RefuseOutputsThatAreInputs(const DetectArgs& a) {
   if (!a.depth_rig_path.empty()) inputs.push_back(a.depth_rig_path);
   if (!a.stream.depth_dir.empty()) inputs.push_back(a.stream.depth_dir);
   if (!a.stream.right_dir.empty()) inputs.push_back(a.stream.right_dir);
+  if (!a.right_source.empty()) inputs.push_back(a.right_source);
   inputs.push_back(a.input);
   struct stat st;
   if (::stat(a.input.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
@@ -544,6 +569,15 @@ std::optional<int> OpenInputs(DetectArgs* a, Inputs* in) {
     camera.cx = a->cx;
     camera.cy = a->cy;
     in->source = scm::OpenFrameSource(a->input);
+    if (!a->right_source.empty()) {
+      // Two cameras: each read as it delivers, the newest of each paired.
+      std::unique_ptr<scm::FrameSource> right =
+          scm::OpenFrameSource(a->right_source);
+      if (right->IsLive()) right = scm::LatestOnly(std::move(right));
+      if (in->source->IsLive())
+        in->source = scm::LatestOnly(std::move(in->source));
+      in->source = scm::SideBySide(std::move(in->source), std::move(right));
+    }
     if (a->realtime && !in->source->IsLive()) {
       const double fps = in->source->FramesPerSecond();
       if (fps <= 0) {

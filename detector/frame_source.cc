@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/core.hpp>
 #include <opencv2/videoio.hpp>
 
 #include "common/image_io.h"
@@ -314,6 +315,73 @@ std::unique_ptr<FrameSource> LatestOnly(std::unique_ptr<FrameSource> source) {
   if (!source) throw std::invalid_argument("LatestOnly: no source");
   return std::make_unique<ReaderThreadSource>(std::move(source), 1,
                                               /*latest_only=*/true);
+}
+
+namespace {
+
+// Two sources read in step, each pair one side-by-side frame (SideBySide).
+class SideBySideSource : public FrameSource {
+ public:
+  SideBySideSource(std::unique_ptr<FrameSource> left,
+                   std::unique_ptr<FrameSource> right)
+      : left_(std::move(left)), right_(std::move(right)) {}
+
+  bool Next(Frame* frame) override {
+    Frame right;
+    if (!left_->Next(frame)) return false;
+    if (!right_->Next(&right)) {
+      ended_ = true;
+      return false;
+    }
+    if (!frame->error.empty() || frame->image.empty()) return true;
+    if (!right.error.empty() || right.image.empty()) {
+      frame->image.release();
+      frame->error = "right frame " + right.name + ": " +
+                     (right.error.empty() ? "empty" : right.error);
+      return true;
+    }
+    if (right.image.size() != frame->image.size() ||
+        right.image.type() != frame->image.type()) {
+      frame->error = "right frame " + right.name + " is " +
+                     std::to_string(right.image.cols) + "x" +
+                     std::to_string(right.image.rows) + ", the left one " +
+                     std::to_string(frame->image.cols) + "x" +
+                     std::to_string(frame->image.rows) +
+                     " (a stereo pair's frames must have one size)";
+      frame->image.release();
+      return true;
+    }
+    cv::Mat both;
+    cv::hconcat(frame->image, right.image, both);
+    frame->image = both;
+    frame->skipped += right.skipped;
+    return true;
+  }
+
+  std::string Describe() const override {
+    return left_->Describe() + " with right frames from " + right_->Describe();
+  }
+  std::string EndNote() const override {
+    if (ended_)
+      return "the right frames (" + right_->Describe() +
+             ") ended before the left ones";
+    const std::string l = left_->EndNote(), r = right_->EndNote();
+    return l.empty() ? r : (r.empty() ? l : l + "; " + r);
+  }
+  bool IsLive() const override { return left_->IsLive() || right_->IsLive(); }
+  double FramesPerSecond() const override { return left_->FramesPerSecond(); }
+
+ private:
+  std::unique_ptr<FrameSource> left_, right_;
+  bool ended_ = false;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameSource> SideBySide(std::unique_ptr<FrameSource> left,
+                                        std::unique_ptr<FrameSource> right) {
+  if (!left || !right) throw std::invalid_argument("SideBySide: no source");
+  return std::make_unique<SideBySideSource>(std::move(left), std::move(right));
 }
 
 std::unique_ptr<FrameSource> AtFrameRate(std::unique_ptr<FrameSource> source,

@@ -62,6 +62,15 @@ std::unique_ptr<FrameSource> ReadAhead(std::unique_ptr<FrameSource> source,
 // always delivered. IsLive: true.
 std::unique_ptr<FrameSource> LatestOnly(std::unique_ptr<FrameSource> source);
 
+// A stereo pair's two sources (two videos, two cameras, two folders) read
+// in step: each frame is the left frame with the right one beside it (the
+// side-by-side layout scm-detect --side-by-side splits), named and
+// numbered as the left. A right frame that cannot be read, or of another
+// size, makes the pair a frame with an error; the stream ends with the
+// shorter source (EndNote says when the right one ended first).
+std::unique_ptr<FrameSource> SideBySide(std::unique_ptr<FrameSource> left,
+                                        std::unique_ptr<FrameSource> right);
+
 // A recorded source played as if live, at `fps` frames per second of wall
 // time from the first Next (a video at its own rate: scm-detect
 // --realtime). Throws std::invalid_argument for fps <= 0 or not finite.

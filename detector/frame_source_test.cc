@@ -211,6 +211,35 @@ TEST(FrameSource, AtFrameRatePaces) {
   EXPECT_GE(s, 0.099);  // Ten periods after the first.
 }
 
+TEST(FrameSource, SideBySidePairsTwoSourcesInStep) {
+  // Left: three frames; right: two, the second of another size.
+  test::TempDir left, right;
+  for (int i = 0; i < 3; ++i)
+    cv::imwrite(left.File("l" + std::to_string(i) + ".png"),
+                cv::Mat(20, 30, CV_8UC3, cv::Scalar(10 * i, 0, 0)));
+  cv::imwrite(right.File("r0.png"),
+              cv::Mat(20, 30, CV_8UC3, cv::Scalar(0, 99, 0)));
+  cv::imwrite(right.File("r1.png"), cv::Mat(20, 32, CV_8UC3, cv::Scalar(0)));
+  auto pair = SideBySide(OpenFrameSource(left.path().string()),
+                         OpenFrameSource(right.path().string()));
+  Frame frame;
+  ASSERT_TRUE(pair->Next(&frame));
+  EXPECT_EQ(frame.name, "l0.png");
+  EXPECT_TRUE(frame.error.empty()) << frame.error;
+  ASSERT_EQ(frame.image.size(), cv::Size(60, 20));
+  EXPECT_EQ(frame.image.at<cv::Vec3b>(5, 40)[1], 99);  // The right half.
+  ASSERT_TRUE(pair->Next(&frame));
+  EXPECT_EQ(frame.name, "l1.png");
+  EXPECT_TRUE(frame.image.empty());
+  EXPECT_NE(frame.error.find("r1.png is 32x20"), std::string::npos)
+      << frame.error;
+  EXPECT_FALSE(pair->Next(&frame));  // The right frames ended.
+  EXPECT_NE(pair->EndNote().find("ended before"), std::string::npos);
+  EXPECT_NE(pair->Describe().find("right frames"), std::string::npos);
+  EXPECT_THROW(SideBySide(nullptr, OpenFrameSource(right.path().string())),
+               std::invalid_argument);
+}
+
 TEST(FrameSource, Errors) {
   test::TempDir dir;
   EXPECT_THROW(OpenFrameSource(dir.File("none.png")), std::runtime_error);
