@@ -366,8 +366,9 @@ bool DetectionStream::ApplyStereo(const Frame& frame,
              record);
     return false;
   }
-  // Patches first; the right frame's SIFT features, extracted once where
-  // any detection can lie, only for the poses patches could not refine.
+  // The right frame's SIFT features, extracted once where any detection can
+  // lie (the first detection asks for them); patches for the inliers that
+  // no descriptor finds (stereo.h).
   std::vector<StereoOptions> per_detection;
   for (const Detection& d : *detections) {
     StereoOptions o = options_.stereo_options;
