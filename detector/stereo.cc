@@ -196,11 +196,11 @@ std::vector<RightMatch> MatchAlongEpipolarLines(
   return unique;
 }
 
-// Patch matching: each inlier's patch followed from the left frame into the
-// right (pyramidal Lucas-Kanade) from its descriptor match where it has
-// one, else from where the pose puts it, and back; kept when it returns
-// within max_back_px and lands on its epipolar segment. The inliers it
-// loses keep their descriptor matches.
+// Patch matching for the inliers without a descriptor match: each one's
+// patch followed from the left frame into the right (pyramidal
+// Lucas-Kanade) from where the pose puts it, and back; kept when it
+// returns within max_back_px and lands on its epipolar segment. The
+// descriptor matches are kept as they are.
 std::vector<RightMatch> MatchPatches(
     const Detection& detection, const std::vector<EpipolarSegment>& segments,
     const std::vector<RightMatch>& by_descriptor, const StereoFrames& frames,

@@ -4,15 +4,16 @@
 // distance by triangulation, which a single image measures worst. The
 // monocular pose finds the object and its inliers; each inlier is found in
 // the right frame along its epipolar line, within a range of depths about
-// the monocular pose's: by the image patch around it (pyramidal
-// Lucas-Kanade from where the pose puts it, checked back to the left
-// frame: sub-pixel disparities) and, where that finds too few, by its SIFT
-// descriptor among the right frame's keypoints (then refined by the patch).
-// The pairs are triangulated with their uncertainty, the model points are
-// fitted to the triangulated ones (RANSAC over three-point samples,
-// Umeyama's rigid fit, residuals in standard deviations of each point's
-// uncertainty), and the pose is refined with the reprojection errors in
-// both images. With too few triangulated points the monocular pose stays.
+// the monocular pose's: by its SIFT descriptor among the right frame's
+// keypoints there and, for the inliers no descriptor finds, by the image
+// patch around it (pyramidal Lucas-Kanade from where the pose puts it,
+// checked back to the left frame). The pairs are triangulated with their
+// uncertainty, the model points are fitted to the triangulated ones
+// (RANSAC over three-point samples, Umeyama's rigid fit, residuals in
+// standard deviations of each point's uncertainty), and the pose is
+// refined with the reprojection errors in both images, then again with the
+// model points it puts facing the right camera matched there (guided
+// matching). With too few triangulated points the monocular pose stays.
 
 #include <vector>
 
